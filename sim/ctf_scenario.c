@@ -1,0 +1,421 @@
+/*
+ * ctf_scenario.c - scenario parser and validator (see ctf_scenario.h).
+ *
+ * The schema is one table (kSchema below): each key with its JSON type, where it goes in
+ * ctf_scenario_t, the array length, and its allowed range. The walker rejects missing,
+ * unknown and duplicate keys, wrong types and lengths, non-finite and out-of-range values,
+ * and reports the first problem as one line naming the file, the key path and the value.
+ */
+#include "ctf_scenario.h"
+
+#include <cjson/cJSON.h>
+#include <errno.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define SCN_MAX_BYTES (1L << 20) /* a scenario is small; refuse anything larger */
+
+typedef enum { K_NUM, K_BOOL, K_OBJ, K_ENUM } kind_t;
+
+/* Range of a number: lo/hi with open/closed ends; -HUGE_VAL/HUGE_VAL for no bound. */
+typedef struct {
+    double lo, hi;
+    int lo_open, hi_open;
+    const char *expect; /* the words used in messages */
+} range_t;
+
+typedef struct field {
+    const char *name;
+    kind_t kind;
+    size_t off;                  /* offset into ctf_scenario_t (K_NUM: double, else int) */
+    int count;                   /* 0: scalar, n > 0: array of exactly n numbers */
+    range_t range;               /* K_NUM only */
+    const struct field *children; /* K_OBJ only, terminated by name == NULL */
+    const char *const *enums;    /* K_ENUM only, terminated by NULL; stored as index */
+    int optional;                /* may be absent (keeps the default set by the loader) */
+} field_t;
+
+#define OFF(member) offsetof(ctf_scenario_t, member)
+#define RANGE(lo, hi, lo_open, hi_open, txt) {lo, hi, lo_open, hi_open, txt}
+#define R_POS RANGE(0.0, HUGE_VAL, 1, 0, "a finite number > 0")
+#define R_NONNEG RANGE(0.0, HUGE_VAL, 0, 0, "a finite number >= 0")
+#define R_ANY RANGE(-HUGE_VAL, HUGE_VAL, 0, 0, "a finite number")
+#define R_NONE RANGE(-HUGE_VAL, HUGE_VAL, 0, 0, NULL)
+#define NUM(n, m, r) {n, K_NUM, OFF(m), 0, r, NULL, NULL, 0}
+#define ARR(n, m, c, r) {n, K_NUM, OFF(m), c, r, NULL, NULL, 0}
+#define BOOL(n, m) {n, K_BOOL, OFF(m), 0, R_NONE, NULL, NULL, 0}
+#define OBJ(n, ch) {n, K_OBJ, 0, 0, R_NONE, ch, NULL, 0}
+#define ENUM(n, m, e) {n, K_ENUM, OFF(m), 0, R_NONE, NULL, e, 1}
+#define END {NULL, K_NUM, 0, 0, R_NONE, NULL, NULL, 0}
+
+static const char *const kDesigns[] = {"theta_d", "lqr", "sdre", NULL};
+static const char *const kSdcs[] = {"moon", "target", NULL};
+
+static const field_t kSrp[] = {
+    BOOL("enabled", srp.enabled),
+    NUM("A1", srp.A1, R_NONNEG),
+    NUM("A2", srp.A2, R_NONNEG),
+    NUM("cone_deg", srp.cone_deg, RANGE(-90.0, 90.0, 0, 0, "a number in [-90, 90]")),
+    NUM("clock_deg", srp.clock_deg, RANGE(-360.0, 360.0, 0, 0, "a number in [-360, 360]")),
+    END};
+
+static const field_t kInitial[] = {
+    ARR("dpos_km", initial.dpos_km, 3, RANGE(-1e5, 1e5, 0, 0, "a number in [-1e5, 1e5] km")),
+    NUM("alpha", initial.alpha, RANGE(-1.5707963, 1.5707963, 1, 1, "an angle in (-pi/2, pi/2) rad")),
+    NUM("beta", initial.beta, RANGE(-1.5707963, 1.5707963, 1, 1, "an angle in (-pi/2, pi/2) rad")),
+    NUM("Ld_m", initial.Ld_m, R_POS),
+    ARR("rates", initial.rates, CTF_SCN_NU, R_ANY),
+    END};
+
+static const field_t kTarget[] = {NUM("Ld_m", target.Ld_m, R_POS), END};
+
+static const field_t kControl[] = {
+    ARR("Q", control.Q, CTF_SCN_NX, R_NONNEG),
+    ARR("R_u", control.R_u, CTF_SCN_NU, R_POS),
+    NUM("rho", control.rho, R_POS),
+    ARR("k", control.k, 2, R_ANY),
+    ARR("c", control.c, 2, R_NONNEG),
+    NUM("period_s", control.period_s, R_POS),
+    NUM("debye_m", control.debye_m, R_POS),
+    BOOL("feedforward", control.feedforward),
+    ENUM("design", control.design, kDesigns),
+    ENUM("sdc", control.sdc, kSdcs),
+    END};
+
+static const field_t kLimits[] = {
+    NUM("thrust_N", limits.thrust_N, R_POS),
+    NUM("torque_Nm", limits.torque_Nm, R_POS),
+    NUM("charge_C", limits.charge_C, R_POS),
+    END};
+
+static const field_t kSim[] = {
+    NUM("rk4_step_s", sim.rk4_step_s, R_POS),
+    NUM("duration_days", sim.duration_days, RANGE(0.0, 1000.0, 1, 0, "a number in (0, 1000] days")),
+    END};
+
+static const field_t kSchema[] = {
+    NUM("nu", nu, RANGE(0.0, 0.5, 1, 1, "a number in (0, 0.5)")),
+    NUM("l_m", l_m, R_POS),
+    NUM("omega", omega, R_POS),
+    NUM("omega_B", omega_B, R_NONNEG),
+    NUM("m1", m1, R_POS),
+    NUM("m2", m2, R_POS),
+    NUM("kc", kc, R_POS),
+    NUM("Cr", Cr, RANGE(0.0, 2.0, 0, 0, "a number in [0, 2]")),
+    NUM("solar_flux", solar_flux, R_POS),
+    NUM("c_light", c_light, R_POS),
+    OBJ("srp", kSrp),
+    NUM("debye_m", debye_m, R_POS),
+    OBJ("initial", kInitial),
+    OBJ("target", kTarget),
+    OBJ("control", kControl),
+    OBJ("limits", kLimits),
+    OBJ("sim", kSim),
+    END};
+
+/* ---------------------------------------------------------------------------------------- */
+
+typedef struct {
+    const char *name; /* file, for messages */
+    char *err;
+    size_t errlen;
+} ctx_t;
+
+static ctf_scn_status_t fail(const ctx_t *c, ctf_scn_status_t st, const char *path,
+                             const char *value, const char *expected)
+{
+    if (c->err != NULL && c->errlen > 0) {
+        (void)snprintf(c->err, c->errlen, "scenario %s: key %s: value %s: expected %s", c->name,
+                       path, value, expected);
+    }
+    return st;
+}
+
+/* The JSON text of an item, shortened for a message. */
+static void describe(const cJSON *item, char *buf, size_t len)
+{
+    char *txt = cJSON_PrintUnformatted(item);
+    if (txt == NULL) {
+        (void)snprintf(buf, len, "(unprintable)");
+        return;
+    }
+    if (strlen(txt) > 60) {
+        (void)snprintf(buf, len, "%.57s...", txt);
+    } else {
+        (void)snprintf(buf, len, "%s", txt);
+    }
+    cJSON_free(txt);
+}
+
+static const char *type_name(const cJSON *item)
+{
+    if (cJSON_IsBool(item)) return "a boolean";
+    if (cJSON_IsNumber(item)) return "a number";
+    if (cJSON_IsString(item)) return "a string";
+    if (cJSON_IsArray(item)) return "an array";
+    if (cJSON_IsObject(item)) return "an object";
+    if (cJSON_IsNull(item)) return "null";
+    return "an invalid item";
+}
+
+static int in_range(const range_t *r, double v)
+{
+    if (!isfinite(v)) return 0;
+    if (r->lo_open ? !(v > r->lo) : !(v >= r->lo)) return 0;
+    if (r->hi_open ? !(v < r->hi) : !(v <= r->hi)) return 0;
+    return 1;
+}
+
+static ctf_scn_status_t check_number(const ctx_t *c, const cJSON *item, const range_t *r,
+                                     const char *path, double *out)
+{
+    char val[96];
+    describe(item, val, sizeof val);
+    if (!cJSON_IsNumber(item)) {
+        char exp[160];
+        (void)snprintf(exp, sizeof exp, "%s (got %s)", r->expect, type_name(item));
+        return fail(c, CTF_SCN_ETYPE, path, val, exp);
+    }
+    if (!in_range(r, item->valuedouble)) {
+        char num[40];
+        (void)snprintf(num, sizeof num, "%.17g", item->valuedouble);
+        return fail(c, CTF_SCN_ERANGE, path, num, r->expect);
+    }
+    *out = item->valuedouble;
+    return CTF_SCN_OK;
+}
+
+static ctf_scn_status_t walk(const ctx_t *c, const cJSON *obj, const field_t *fields,
+                             const char *prefix, ctf_scenario_t *s);
+
+/* "prefix.name" (or "name" at the top level), truncated to fit. */
+static void join_path(char *dst, size_t n, const char *prefix, const char *name)
+{
+    if (snprintf(dst, n, "%s%s%s", prefix, prefix[0] ? "." : "", name) >= (int)n) {
+        dst[n - 1] = '\0';
+    }
+}
+
+static ctf_scn_status_t parse_field(const ctx_t *c, const cJSON *item, const field_t *f,
+                                    const char *path, ctf_scenario_t *s)
+{
+    unsigned char *base = (unsigned char *)s;
+    char val[96];
+    describe(item, val, sizeof val);
+
+    switch (f->kind) {
+    case K_OBJ:
+        if (!cJSON_IsObject(item)) {
+            char exp[96];
+            (void)snprintf(exp, sizeof exp, "an object (got %s)", type_name(item));
+            return fail(c, CTF_SCN_ETYPE, path, val, exp);
+        }
+        return walk(c, item, f->children, path, s);
+    case K_BOOL:
+        if (!cJSON_IsBool(item)) {
+            char exp[96];
+            (void)snprintf(exp, sizeof exp, "true or false (got %s)", type_name(item));
+            return fail(c, CTF_SCN_ETYPE, path, val, exp);
+        }
+        *(int *)(void *)(base + f->off) = cJSON_IsTrue(item) ? 1 : 0;
+        return CTF_SCN_OK;
+    case K_ENUM: {
+        char exp[160] = "one of";
+        for (int i = 0; f->enums[i] != NULL; ++i) {
+            size_t used = strlen(exp);
+            (void)snprintf(exp + used, sizeof exp - used, "%s \"%s\"", i ? "," : "", f->enums[i]);
+        }
+        if (cJSON_IsString(item)) {
+            for (int i = 0; f->enums[i] != NULL; ++i) {
+                if (strcmp(item->valuestring, f->enums[i]) == 0) {
+                    *(int *)(void *)(base + f->off) = i;
+                    return CTF_SCN_OK;
+                }
+            }
+            return fail(c, CTF_SCN_ERANGE, path, val, exp);
+        }
+        return fail(c, CTF_SCN_ETYPE, path, val, exp);
+    }
+    case K_NUM:
+    default:
+        break;
+    }
+
+    double *dst = (double *)(void *)(base + f->off);
+    if (f->count == 0) {
+        return check_number(c, item, &f->range, path, dst);
+    }
+    if (!cJSON_IsArray(item) || cJSON_GetArraySize(item) != f->count) {
+        char exp[160];
+        (void)snprintf(exp, sizeof exp, "an array of %d numbers (got %s%s)", f->count,
+                       type_name(item), cJSON_IsArray(item) ? " of another length" : "");
+        return fail(c, CTF_SCN_ETYPE, path, val, exp);
+    }
+    for (int i = 0; i < f->count; ++i) {
+        char ipath[160];
+        if (snprintf(ipath, sizeof ipath, "%s[%d]", path, i) >= (int)sizeof ipath) {
+            ipath[sizeof ipath - 1] = '\0'; /* a key path is short; keep what fits */
+        }
+        ctf_scn_status_t st = check_number(c, cJSON_GetArrayItem(item, i), &f->range, ipath, &dst[i]);
+        if (st != CTF_SCN_OK) return st;
+    }
+    return CTF_SCN_OK;
+}
+
+static ctf_scn_status_t walk(const ctx_t *c, const cJSON *obj, const field_t *fields,
+                             const char *prefix, ctf_scenario_t *s)
+{
+    char path[160];
+    /* unknown and duplicate keys first: a misspelt key is the likelier mistake */
+    for (const cJSON *it = obj->child; it != NULL; it = it->next) {
+        const field_t *f = fields;
+        while (f->name != NULL && strcmp(f->name, it->string) != 0) ++f;
+        join_path(path, sizeof path, prefix, it->string);
+        if (f->name == NULL) {
+            char known[256] = "";
+            for (const field_t *g = fields; g->name != NULL; ++g) {
+                size_t used = strlen(known);
+                (void)snprintf(known + used, sizeof known - used, "%s%s", used ? ", " : "", g->name);
+            }
+            char exp[320];
+            (void)snprintf(exp, sizeof exp, "no such key (known here: %s)", known);
+            char val[96];
+            describe(it, val, sizeof val);
+            return fail(c, CTF_SCN_EKEY, path, val, exp);
+        }
+        for (const cJSON *jt = it->next; jt != NULL; jt = jt->next) {
+            if (strcmp(jt->string, it->string) == 0) {
+                char val[96];
+                describe(jt, val, sizeof val);
+                return fail(c, CTF_SCN_EKEY, path, val, "the key once (it appears twice)");
+            }
+        }
+    }
+    for (const field_t *f = fields; f->name != NULL; ++f) {
+        join_path(path, sizeof path, prefix, f->name);
+        const cJSON *item = cJSON_GetObjectItemCaseSensitive(obj, f->name);
+        if (item == NULL) {
+            if (f->optional) continue;
+            return fail(c, CTF_SCN_EKEY, path, "(missing)",
+                        f->kind == K_OBJ ? "an object (required key)" : "a value (required key)");
+        }
+        ctf_scn_status_t st = parse_field(c, item, f, path, s);
+        if (st != CTF_SCN_OK) return st;
+    }
+    return CTF_SCN_OK;
+}
+
+/* Checks that need more than one key. */
+static ctf_scn_status_t cross_check(const ctx_t *c, const ctf_scenario_t *s)
+{
+    char val[64];
+    double ratio = s->control.period_s / s->sim.rk4_step_s;
+    double whole = floor(ratio + 0.5);
+    if (s->sim.rk4_step_s > s->control.period_s || whole < 1.0 ||
+        fabs(ratio - whole) > 1e-9 * whole) {
+        (void)snprintf(val, sizeof val, "%.17g", s->sim.rk4_step_s);
+        return fail(c, CTF_SCN_ERANGE, "sim.rk4_step_s", val,
+                    "a step that divides control.period_s a whole number of times");
+    }
+    double steps = s->sim.duration_days * 86400.0 / s->control.period_s;
+    if (steps < 1.0 || steps > 1e9) {
+        (void)snprintf(val, sizeof val, "%.17g", s->sim.duration_days);
+        return fail(c, CTF_SCN_ERANGE, "sim.duration_days", val,
+                    "a duration of 1 to 1e9 control periods");
+    }
+    return CTF_SCN_OK;
+}
+
+ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scenario_t *out,
+                                    char *err, size_t errlen)
+{
+    ctx_t c = {name != NULL ? name : "(memory)", err, errlen};
+    if (err != NULL && errlen > 0) err[0] = '\0';
+    if (json == NULL || out == NULL) return fail(&c, CTF_SCN_EARG, "(none)", "(null)", "arguments");
+
+    ctf_scenario_t s;
+    memset(&s, 0, sizeof s);
+    (void)snprintf(s.path, sizeof s.path, "%s", c.name);
+    s.control.design = CTF_DESIGN_THETA_D;
+    s.control.sdc = CTF_SDC_MOON;
+
+    const char *end = NULL;
+    cJSON *root = cJSON_ParseWithOpts(json, &end, 1);
+    if (root == NULL) {
+        const char *at = cJSON_GetErrorPtr();
+        if (at == NULL) at = end != NULL ? end : json;
+        char val[96];
+        long offset = (long)(at - json);
+        int line = 1;
+        for (const char *p = json; p < at && *p != '\0'; ++p) line += (*p == '\n');
+        char near[24];
+        size_t k = 0;
+        for (; k + 1 < sizeof near && at[k] != '\0'; ++k) {
+            near[k] = (at[k] == '\n' || at[k] == '\r' || at[k] == '\t') ? ' ' : at[k];
+        }
+        near[k] = '\0';
+        (void)snprintf(val, sizeof val, "at line %d (byte %ld) %s%s%s", line, offset,
+                       k ? "\"" : "", k ? near : "end of text", k ? "\"" : "");
+        return fail(&c, CTF_SCN_ESYNTAX, "(document)", val, "valid JSON");
+    }
+    ctf_scn_status_t st;
+    if (!cJSON_IsObject(root)) {
+        char val[96];
+        describe(root, val, sizeof val);
+        st = fail(&c, CTF_SCN_ETYPE, "(document)", val, "a JSON object at the top level");
+    } else {
+        st = walk(&c, root, kSchema, "", &s);
+    }
+    cJSON_Delete(root);
+    if (st == CTF_SCN_OK) st = cross_check(&c, &s);
+    if (st == CTF_SCN_OK) *out = s;
+    return st;
+}
+
+ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *err,
+                                   size_t errlen)
+{
+    ctx_t c = {path != NULL ? path : "(null)", err, errlen};
+    if (path == NULL || out == NULL) return fail(&c, CTF_SCN_EARG, "(none)", "(null)", "arguments");
+
+    FILE *fp = fopen(path, "rb");
+    if (fp == NULL) {
+        return fail(&c, CTF_SCN_EIO, "(file)", strerror(errno), "a readable file");
+    }
+    char *buf = malloc((size_t)SCN_MAX_BYTES + 1);
+    if (buf == NULL) {
+        (void)fclose(fp);
+        return fail(&c, CTF_SCN_EIO, "(file)", "out of memory", "a readable file");
+    }
+    size_t n = fread(buf, 1, (size_t)SCN_MAX_BYTES + 1, fp);
+    int rd_err = ferror(fp);
+    (void)fclose(fp);
+    ctf_scn_status_t st;
+    if (rd_err) {
+        st = fail(&c, CTF_SCN_EIO, "(file)", "read error", "a readable file");
+    } else if (n > (size_t)SCN_MAX_BYTES) {
+        st = fail(&c, CTF_SCN_EIO, "(file)", "more than 1 MiB", "a scenario of at most 1 MiB");
+    } else if (n == 0) {
+        st = fail(&c, CTF_SCN_ESYNTAX, "(document)", "an empty file", "a JSON object");
+    } else if (memchr(buf, '\0', n) != NULL) {
+        st = fail(&c, CTF_SCN_ESYNTAX, "(document)", "a NUL byte", "a JSON text");
+    } else {
+        buf[n] = '\0';
+        st = ctf_scenario_parse(buf, path, out, err, errlen);
+    }
+    free(buf);
+    return st;
+}
+
+long ctf_scenario_substeps(const ctf_scenario_t *s)
+{
+    return (long)floor(s->control.period_s / s->sim.rk4_step_s + 0.5);
+}
+
+long ctf_scenario_steps(const ctf_scenario_t *s)
+{
+    return (long)floor(s->sim.duration_days * 86400.0 / s->control.period_s + 0.5);
+}

@@ -1,0 +1,120 @@
+/*
+ * ctf_scenario.h - scenario files (JSON): the one parser and validator of the format.
+ *
+ * A scenario holds the physical parameters of the plant (MODEL.md Sec. 6), the initial
+ * and target states (Sec. 7), the controller design (CONTROL.md Sec. 2) and the run
+ * settings. Units are SI unless a key names them (_km, _deg, _days); initial rates are
+ * non-dimensional (d/dtau). docs/model.md lists every key.
+ *
+ * Host-side only (it uses stdio and cJSON): the plant program and the ground tool read
+ * scenarios; the flight software never does - it reads the table the ground tool makes.
+ *
+ * Every failure is one line in err: "scenario FILE: key PATH: value V: expected E".
+ */
+#ifndef CTF_SCENARIO_H
+#define CTF_SCENARIO_H
+
+#include <stddef.h>
+
+#define CTF_SCN_NX 12        /* state size (MODEL.md Eq. 33) */
+#define CTF_SCN_NU 6         /* real controls */
+#define CTF_SCN_ERRLEN 512   /* room for one error line */
+#define CTF_SCN_PATHLEN 256
+
+typedef enum {
+    CTF_SCN_OK = 0,
+    CTF_SCN_EIO = 1,      /* file cannot be read */
+    CTF_SCN_ESYNTAX = 2,  /* not JSON */
+    CTF_SCN_EKEY = 3,     /* missing or unknown key */
+    CTF_SCN_ETYPE = 4,    /* wrong JSON type or array length */
+    CTF_SCN_ERANGE = 5,   /* non-finite or out-of-range value */
+    CTF_SCN_EARG = 6      /* NULL argument */
+} ctf_scn_status_t;
+
+/* Controller structure (CONTROL.md Sec. 4 and 7); the paper's is THETA_D. */
+typedef enum {
+    CTF_DESIGN_THETA_D = 0, /* T0 + T1 + T2 (paper) */
+    CTF_DESIGN_LQR = 1,     /* T0 only: the theta-D law's own LQR part */
+    CTF_DESIGN_SDRE = 2     /* Riccati at every step (baseline, host only) */
+} ctf_design_t;
+
+/* Which SDC factorization the controller uses (CONTROL.md Sec. 3 and 8). */
+typedef enum {
+    CTF_SDC_MOON = 0,  /* Appendix A: f(X) = F(X) X, taken from the Moon (paper) */
+    CTF_SDC_TARGET = 1 /* error dynamics about the target: f(X) - f(Xr) = Fe(X)(X - Xr) */
+} ctf_sdc_t;
+
+typedef struct {
+    char path[CTF_SCN_PATHLEN]; /* the file it came from, for messages */
+
+    /* plant constants (Table 1) */
+    double nu;         /* M2/(M1+M2) */
+    double l_m;        /* Earth-Moon distance l [m] */
+    double omega;      /* rate of the primaries [rad/s] */
+    double omega_B;    /* rate of the Earth-Moon system about the Sun [rad/s] */
+    double m1, m2;     /* satellite masses [kg] */
+    double kc;         /* Coulomb constant [N m^2/C^2] */
+    double Cr;         /* reflectivity coefficient */
+    double solar_flux; /* F [W/m^2] at 1 AU */
+    double c_light;    /* c [m/s] */
+
+    struct {
+        int enabled;
+        double A1, A2;    /* true sun-facing areas [m^2] */
+        double cone_deg;  /* gamma */
+        double clock_deg; /* delta */
+    } srp;
+
+    double debye_m; /* true Debye length, known to the plant [m] */
+
+    struct {
+        double dpos_km[3];          /* C's offset from L2 [km] */
+        double alpha, beta;         /* libration angles [rad] */
+        double Ld_m;                /* separation [m] */
+        double rates[CTF_SCN_NU];   /* x' y' z' alpha' beta' eps' (non-dimensional) */
+    } initial;
+
+    struct {
+        double Ld_m; /* target separation [m]; C at the CRTBP L2, alpha = beta = 0 */
+    } target;
+
+    struct {
+        double Q[CTF_SCN_NX];   /* diag of the state weight (non-dimensional state) */
+        double R_u[CTF_SCN_NU]; /* diag of the weight on U */
+        double rho;             /* weight on v is rho^2 I12 */
+        double k[2], c[2];      /* zeta_i = 1 - k_i exp(-c_i tau) */
+        double period_s;        /* control period [s] (zero-order hold) */
+        double debye_m;         /* Debye length the flight software assumes [m] */
+        int feedforward;        /* U_ff = -B^+(Xr) f(Xr) (CONTROL.md Sec. 7) */
+        ctf_design_t design;    /* optional, default "theta_d" */
+        ctf_sdc_t sdc;          /* optional, default "moon" */
+    } control;
+
+    struct {
+        double thrust_N;  /* per axis */
+        double torque_Nm; /* per libration torque */
+        double charge_C;  /* per charge magnitude */
+    } limits;
+
+    struct {
+        double rk4_step_s;    /* fixed RK4 sub-step; divides control.period_s */
+        double duration_days; /* length of the run */
+    } sim;
+} ctf_scenario_t;
+
+/* Reads and validates FILE. On failure returns the status and writes one line into err
+ * (at most errlen bytes, NUL-terminated) naming the file, the key path, the value and what
+ * was expected. */
+ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *err,
+                                   size_t errlen);
+
+/* The same from a JSON text in memory; name is used in messages in place of a path. */
+ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scenario_t *out,
+                                    char *err, size_t errlen);
+
+/* Number of RK4 sub-steps per control period (period_s / rk4_step_s, validated integer)
+ * and number of control steps in the run (rounded to the nearest whole period). */
+long ctf_scenario_substeps(const ctf_scenario_t *s);
+long ctf_scenario_steps(const ctf_scenario_t *s);
+
+#endif /* CTF_SCENARIO_H */

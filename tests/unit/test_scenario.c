@@ -1,0 +1,141 @@
+/*
+ * test_scenario.c - the scenario parser: paper.json loads with its printed values, and each
+ * kind of broken file is rejected with the right status and a message naming the key.
+ * Run from the repository root (make unit does).
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "ctf_scenario.h"
+
+#define PAPER "harness/scenarios/paper.json"
+
+static char *read_text(const char *path)
+{
+    FILE *fp = fopen(path, "rb");
+    assert_non_null(fp);
+    char *buf = malloc(1 << 16);
+    assert_non_null(buf);
+    size_t n = fread(buf, 1, (1 << 16) - 1, fp);
+    buf[n] = '\0';
+    (void)fclose(fp);
+    return buf;
+}
+
+/* The paper text with the first occurrence of `from` replaced by `to`. */
+static char *variant(const char *from, const char *to)
+{
+    char *src = read_text(PAPER);
+    char *at = strstr(src, from);
+    assert_non_null(at);
+    size_t head = (size_t)(at - src), nf = strlen(from), nt = strlen(to);
+    char *out = malloc(strlen(src) - nf + nt + 1);
+    assert_non_null(out);
+    memcpy(out, src, head);
+    memcpy(out + head, to, nt);
+    strcpy(out + head + nt, at + nf);
+    free(src);
+    return out;
+}
+
+static void test_paper_loads(void **state)
+{
+    (void)state;
+    ctf_scenario_t s;
+    char err[CTF_SCN_ERRLEN];
+    assert_int_equal(ctf_scenario_load(PAPER, &s, err, sizeof err), CTF_SCN_OK);
+    /* Table 1 and Section 4 as printed (MODEL.md Sec. 6-7, CONTROL.md Sec. 2) */
+    assert_true(s.nu > 0.0121505849 && s.nu < 0.0121505851);
+    assert_true(s.l_m > 3.88999e8 && s.l_m < 3.89001e8);
+    assert_true(s.m1 > 149.999 && s.m1 < 150.001);
+    assert_true(s.srp.A1 > 1.4999 && s.srp.A1 < 1.5001); /* true area, 50 % above 1 m^2 */
+    assert_true(s.srp.A2 > 2.5999 && s.srp.A2 < 2.6001); /* 30 % above 2 m^2 */
+    assert_true(s.control.Q[5] > 0.999e9 && s.control.Q[5] < 1.001e9);
+    assert_true(s.control.R_u[3] > 199.999 && s.control.R_u[3] < 200.001);
+    assert_true(s.initial.dpos_km[0] < -189.999 && s.initial.dpos_km[0] > -190.001);
+    assert_int_equal(s.srp.enabled, 1);
+    assert_int_equal(s.control.feedforward, 0);
+    assert_int_equal(s.control.design, CTF_DESIGN_THETA_D);
+    assert_int_equal(ctf_scenario_substeps(&s), 10);
+    /* 54.6372 days at 10 s: 472 065.4 -> 472 065 steps */
+    assert_int_equal(ctf_scenario_steps(&s), 472065);
+    assert_string_equal(err, "");
+}
+
+typedef struct {
+    const char *from, *to;
+    ctf_scn_status_t status;
+    const char *key; /* must appear in the message as "key <key>:" */
+} bad_case_t;
+
+static const bad_case_t kBad[] = {
+    {"\"nu\": 0.012150585", "\"nu\": \"x\"", CTF_SCN_ETYPE, "nu"},
+    {"\"m1\": 150.0,", "", CTF_SCN_EKEY, "m1"},
+    {"\"rho\": 200.0", "\"rho\": 200.0, \"rhoo\": 1", CTF_SCN_EKEY, "control.rhoo"},
+    {"\"nu\": 0.012150585", "\"nu\": 0.012150585, \"extra\": 1", CTF_SCN_EKEY, "extra"},
+    {"\"Ld_m\": 25.0", "\"Ld_m\": 1e999", CTF_SCN_ERANGE, "initial.Ld_m"},
+    {"\"Ld_m\": 25.0", "\"Ld_m\": -25.0", CTF_SCN_ERANGE, "initial.Ld_m"},
+    {"\"rk4_step_s\": 1.0", "\"rk4_step_s\": 3.0", CTF_SCN_ERANGE, "sim.rk4_step_s"},
+    {"\"enabled\": true", "\"enabled\": 1", CTF_SCN_ETYPE, "srp.enabled"},
+    {"\"feedforward\": false", "\"feedforward\": \"no\"", CTF_SCN_ETYPE, "control.feedforward"},
+    {"\"design\": \"theta_d\"", "\"design\": \"pid\"", CTF_SCN_ERANGE, "control.design"},
+    {"\"beta\": 0.1", "\"beta\": 1.5707963267948966", CTF_SCN_ERANGE, "initial.beta"},
+    {"[-190.0, 155.6, -155.6]", "[-190.0, 155.6]", CTF_SCN_ETYPE, "initial.dpos_km"},
+    {"\"m2\": 150.0", "\"m2\": 0", CTF_SCN_ERANGE, "m2"},
+    {"2e6, 1e6", "2e6, -1e6", CTF_SCN_ERANGE, "control.Q[1]"},
+    {"\"srp\": {", "\"srp\": 3, \"srpx\": {", CTF_SCN_EKEY, "srpx"},
+    {"\"srp\": {\"enabled\": true, \"A1\": 1.5, \"A2\": 2.6, \"cone_deg\": 15.0, \"clock_deg\": 30.0}",
+     "\"srp\": true", CTF_SCN_ETYPE, "srp"},
+    {"\"m1\": 150.0", "\"m1\": 150.0, \"m1\": 151.0", CTF_SCN_EKEY, "m1"},
+    {"\"duration_days\": 54.6372", "\"duration_days\": 0", CTF_SCN_ERANGE, "sim.duration_days"},
+    {"\"Ld_m\": 25.0", "\"Ld_m\": NaN", CTF_SCN_ESYNTAX, "(document)"},
+};
+
+static void test_bad_files(void **state)
+{
+    (void)state;
+    for (size_t i = 0; i < sizeof kBad / sizeof kBad[0]; ++i) {
+        char *txt = variant(kBad[i].from, kBad[i].to);
+        ctf_scenario_t s;
+        char err[CTF_SCN_ERRLEN];
+        ctf_scn_status_t st = ctf_scenario_parse(txt, "bad.json", &s, err, sizeof err);
+        char want[160];
+        (void)snprintf(want, sizeof want, "key %s:", kBad[i].key);
+        if (st != kBad[i].status || strstr(err, want) == NULL || strstr(err, "bad.json") == NULL ||
+            strchr(err, '\n') != NULL) {
+            print_error("case %zu: status %d (want %d), message '%s' (want '%s')\n", i, (int)st,
+                        (int)kBad[i].status, err, want);
+            fail();
+        }
+        free(txt);
+    }
+}
+
+static void test_not_a_file(void **state)
+{
+    (void)state;
+    ctf_scenario_t s;
+    char err[CTF_SCN_ERRLEN];
+    assert_int_equal(ctf_scenario_load("no/such/file.json", &s, err, sizeof err), CTF_SCN_EIO);
+    assert_non_null(strstr(err, "no/such/file.json"));
+    assert_int_equal(ctf_scenario_parse("", "e.json", &s, err, sizeof err), CTF_SCN_ESYNTAX);
+    assert_int_equal(ctf_scenario_parse("[1,2]", "a.json", &s, err, sizeof err), CTF_SCN_ETYPE);
+    assert_int_equal(ctf_scenario_parse(NULL, "n.json", &s, err, sizeof err), CTF_SCN_EARG);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_paper_loads),
+        cmocka_unit_test(test_bad_files),
+        cmocka_unit_test(test_not_a_file),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
