@@ -159,10 +159,10 @@ run: deps all
 .PHONY: run
 
 # --- lint -----------------------------------------------------------------------------------
-LINT_SRC := $(SIM_SRC) $(FSW_SRC) $(GROUND_SRC) $(wildcard sim/app/*.c fsw/app/*.c fsw/ground/*_main.c)
+LINT_SRC := $(SIM_SRC) $(FSW_SRC) $(GROUND_SRC) $(wildcard sim/app/*.c fsw/app/*.c fsw/ground/*_main.c lcm_types/*.c)
 lint: $(BUILD)/.stamp-apt $(BUILD)/gen/.stamp
 	cppcheck --quiet --error-exitcode=1 --enable=warning,performance,portability \
-	  --std=c99 --inline-suppr -Isim -Ifsw/core -Ifsw/ground $(LINT_SRC)
+	  --std=c99 --inline-suppr -Ilcm_types -Isim -Isim/app -Ifsw/core -Ifsw/ground -Ifsw/app $(LINT_SRC)
 	clang-tidy --quiet $(LINT_SRC) -- $(CPPFLAGS) -std=c99
 .PHONY: lint
 

@@ -1,0 +1,392 @@
+/*
+ * ctf_sim_node.c - `ctf-sim run`: the plant as an LCM node (docs/sil.md).
+ *
+ * Lockstep (default): publish state k, wait for the command answering k (re-send on
+ * timeout, bounded), hold it over one control period while RK4 integrates, publish truth k,
+ * repeat; end with an END_OF_RUN state answered by the flight software's final health.
+ * Paced (--speed N): publish state k at wall time k dt / N, integrate each period with the
+ * latest command received by its end; never wait for the flight software.
+ *
+ * All I/O of the plant lives here; the model is sim/ctf_plant.c.
+ */
+#include "ctf_sim_node.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "ctf_lcmio.h"
+#include "ctf_plant.h"
+#include "ctf_scenario.h"
+
+typedef struct {
+    const char *scenario;
+    const char *lcm_url;
+    int timeout_ms;
+    int retries;
+    double speed;        /* 0: lockstep */
+    long steps;          /* 0: the scenario's */
+    int progress;        /* print "progress k K" lines on stderr */
+    double guard_thrust; /* N; 0: 10 x limits.thrust_N */
+    double guard_charge; /* C; 0: 10 x limits.charge_C */
+    double guard_ld_min, guard_ld_max; /* m */
+    double guard_beta;   /* rad */
+    double guard_pos_km; /* distance of C from L2 */
+} node_opts_t;
+
+/* What the LCM handlers see: the seq awaited and the last command/health received. */
+typedef struct {
+    long expect_seq;
+    volatile int got;         /* lockstep: the command answering expect_seq arrived */
+    volatile int got_health;  /* end of run: the final health arrived */
+    int have_cmd;             /* paced: at least one command arrived */
+    ctf_command_t cmd;
+    long commands, bad_decodes;
+} node_io_t;
+
+static node_io_t g_io;
+
+static void on_command(const lcm_recv_buf_t *rb, const char *chan, void *user)
+{
+    (void)chan;
+    (void)user;
+    ctf_command_t m;
+    if (ctf_command_t_decode(rb->data, 0, (int)rb->data_size, &m) < 0) {
+        g_io.bad_decodes++;
+        return;
+    }
+    g_io.commands++;
+    if (m.state_seq == g_io.expect_seq) {
+        g_io.cmd = m;
+        g_io.got = 1;
+        g_io.have_cmd = 1;
+    } else if (m.state_seq < g_io.expect_seq && !g_io.have_cmd) {
+        g_io.cmd = m; /* paced: an older answer is still the latest command */
+        g_io.have_cmd = 1;
+    }
+}
+
+static void on_health(const lcm_recv_buf_t *rb, const char *chan, void *user)
+{
+    (void)chan;
+    (void)user;
+    ctf_health_t m;
+    if (ctf_health_t_decode(rb->data, 0, (int)rb->data_size, &m) < 0) return;
+    if (m.flags & CTF_HEALTH_T_FLAG_FINAL) g_io.got_health = 1;
+}
+
+static void usage(void)
+{
+    fprintf(stderr,
+            "usage: ctf-sim run --scenario FILE [--lcm-url URL] [--timeout-ms MS] [--retries N]\n"
+            "                   [--speed N] [--steps K] [--progress]\n"
+            "                   [--guard-thrust-n F] [--guard-charge-c Q] [--guard-ld-m MIN MAX]\n"
+            "                   [--guard-beta-rad B] [--guard-pos-km D]\n"
+            "  lockstep by default; --speed N paces the plant at N simulated s per wall s.\n");
+}
+
+static int parse_double(const char *s, double *out)
+{
+    char *end = NULL;
+    double v = strtod(s, &end);
+    if (end == s || *end != '\0' || !isfinite(v)) return -1;
+    *out = v;
+    return 0;
+}
+
+static int parse_opts(int argc, char **argv, node_opts_t *o)
+{
+    memset(o, 0, sizeof *o);
+    o->timeout_ms = 1000;
+    o->retries = 10;
+    o->guard_ld_min = 1.0;
+    o->guard_ld_max = 1000.0;
+    o->guard_beta = 1.5;
+    o->guard_pos_km = 1e5;
+    for (int i = 1; i < argc; ++i) {
+        const char *a = argv[i];
+        int more = i + 1 < argc;
+        double v = 0.0;
+        if (strcmp(a, "--scenario") == 0 && more) {
+            o->scenario = argv[++i];
+        } else if (strcmp(a, "--lcm-url") == 0 && more) {
+            o->lcm_url = argv[++i];
+        } else if (strcmp(a, "--progress") == 0) {
+            o->progress = 1;
+        } else if (strcmp(a, "--guard-ld-m") == 0 && i + 2 < argc) {
+            if (parse_double(argv[i + 1], &o->guard_ld_min) != 0 ||
+                parse_double(argv[i + 2], &o->guard_ld_max) != 0) {
+                fprintf(stderr, "ctf-sim run: --guard-ld-m: expected two numbers\n");
+                return -1;
+            }
+            i += 2;
+        } else if (more && parse_double(argv[i + 1], &v) == 0 &&
+                   (strcmp(a, "--timeout-ms") == 0 || strcmp(a, "--retries") == 0 ||
+                    strcmp(a, "--speed") == 0 || strcmp(a, "--steps") == 0 ||
+                    strcmp(a, "--guard-thrust-n") == 0 || strcmp(a, "--guard-charge-c") == 0 ||
+                    strcmp(a, "--guard-beta-rad") == 0 || strcmp(a, "--guard-pos-km") == 0)) {
+            ++i;
+            if (v < 0.0) {
+                fprintf(stderr, "ctf-sim run: %s: value %g: expected a number >= 0\n", a, v);
+                return -1;
+            }
+            if (strcmp(a, "--timeout-ms") == 0) o->timeout_ms = (int)v;
+            else if (strcmp(a, "--retries") == 0) o->retries = (int)v;
+            else if (strcmp(a, "--speed") == 0) o->speed = v;
+            else if (strcmp(a, "--steps") == 0) o->steps = (long)v;
+            else if (strcmp(a, "--guard-thrust-n") == 0) o->guard_thrust = v;
+            else if (strcmp(a, "--guard-charge-c") == 0) o->guard_charge = v;
+            else if (strcmp(a, "--guard-beta-rad") == 0) o->guard_beta = v;
+            else o->guard_pos_km = v;
+        } else {
+            fprintf(stderr, "ctf-sim run: unknown or incomplete option '%s'\n", a);
+            return -1;
+        }
+    }
+    if (o->scenario == NULL) {
+        fprintf(stderr, "ctf-sim run: --scenario FILE is required\n");
+        return -1;
+    }
+    if (o->timeout_ms < 1) o->timeout_ms = 1;
+    return 0;
+}
+
+/* The divergence guard on the state reached; returns a reason or NULL. */
+static const char *guard_state(const node_opts_t *o, const ctf_plant_params_t *p,
+                               const double X[CTF_SIM_NX])
+{
+    for (int i = 0; i < CTF_SIM_NX; ++i) {
+        if (!isfinite(X[i])) return "non-finite state";
+    }
+    double ld = X[5] * p->l;
+    if (ld < o->guard_ld_min || ld > o->guard_ld_max) return "separation Ld outside the guard range";
+    if (fabs(X[4]) > o->guard_beta) return "|beta| beyond the guard";
+    double dx = (X[0] - p->x_l2) * p->l, dy = X[1] * p->l, dz = X[2] * p->l;
+    if (sqrt(dx * dx + dy * dy + dz * dz) > o->guard_pos_km * 1e3) return "position error beyond the guard";
+    return NULL;
+}
+
+/* The divergence guard on a command; returns a reason or NULL. */
+static const char *guard_command(const node_opts_t *o, const ctf_plant_input_t *in)
+{
+    for (int i = 0; i < 3; ++i) {
+        if (!isfinite(in->thrust_N[i]) || fabs(in->thrust_N[i]) > o->guard_thrust) return "thrust beyond the guard";
+    }
+    for (int i = 0; i < 2; ++i) {
+        if (!isfinite(in->torque_Nm[i])) return "non-finite torque";
+        if (!isfinite(in->q_C[i]) || fabs(in->q_C[i]) > o->guard_charge) return "charge beyond the guard";
+    }
+    return NULL;
+}
+
+static void input_from_command(const ctf_command_t *c, ctf_plant_input_t *in)
+{
+    memcpy(in->thrust_N, c->thrust_N, sizeof in->thrust_N);
+    memcpy(in->torque_Nm, c->torque_Nm, sizeof in->torque_Nm);
+    memcpy(in->q_C, c->q_C, sizeof in->q_C);
+}
+
+static void fill_state(ctf_state_t *m, long k, const ctf_plant_params_t *p, double period_s,
+                       const double X[CTF_SIM_NX])
+{
+    memset(m, 0, sizeof *m);
+    m->seq = k;
+    m->t_s = (double)k * period_s;
+    m->tau = m->t_s * p->omega;
+    memcpy(m->x, X, sizeof m->x);
+}
+
+static int publish_truth(lcm_t *lc, long k, const ctf_plant_params_t *p, double period_s,
+                         const double X[CTF_SIM_NX], const ctf_plant_input_t *in)
+{
+    ctf_truth_t t;
+    ctf_plant_aux_t aux;
+    double dX[CTF_SIM_NX];
+    memset(&t, 0, sizeof t);
+    memset(&aux, 0, sizeof aux);
+    t.seq = k;
+    t.t_s = (double)k * period_s;
+    t.tau = t.t_s * p->omega;
+    memcpy(t.x, X, sizeof t.x);
+    if (ctf_plant_deriv(p, t.tau, X, in, dX, &aux) != CTF_SIM_OK) return -1;
+    memcpy(t.srp1_N, aux.srp1_N, sizeof t.srp1_N);
+    memcpy(t.srp2_N, aux.srp2_N, sizeof t.srp2_N);
+    memcpy(t.d, aux.d, sizeof t.d);
+    t.coulomb_N = aux.coulomb_N;
+    memcpy(t.q_C, in->q_C, sizeof t.q_C);
+    memcpy(t.thrust_N, in->thrust_N, sizeof t.thrust_N);
+    memcpy(t.torque_Nm, in->torque_Nm, sizeof t.torque_Nm);
+    t.wall_ns = ctf_lcmio_now_ns();
+    return ctf_lcmio_publish_truth(lc, CTF_CHAN_TRUTH, &t);
+}
+
+/* Integrates one control period [tau_k, tau_k + dt] with the held input. */
+static ctf_sim_status_t integrate_period(const ctf_plant_params_t *p, long k, double period_s,
+                                         long substeps, const ctf_plant_input_t *in,
+                                         double X[CTF_SIM_NX])
+{
+    double tau_k = (double)k * period_s * p->omega;
+    double h = period_s * p->omega / (double)substeps;
+    for (long j = 0; j < substeps; ++j) {
+        ctf_sim_status_t st = ctf_plant_rk4(p, tau_k + (double)j * h, h, in, X);
+        if (st != CTF_SIM_OK) return st;
+    }
+    return CTF_SIM_OK;
+}
+
+/* End of run: publish END_OF_RUN until the flight software's final health arrives. */
+static void finish(lcm_t *lc, const node_opts_t *o, long k, const ctf_plant_params_t *p,
+                   double period_s, const double X[CTF_SIM_NX])
+{
+    ctf_state_t m;
+    fill_state(&m, k, p, period_s, X);
+    m.flags = CTF_STATE_T_FLAG_END_OF_RUN;
+    g_io.expect_seq = k;
+    for (int attempt = 0; attempt <= o->retries && !g_io.got_health; ++attempt) {
+        m.resend = attempt;
+        m.wall_ns = ctf_lcmio_now_ns();
+        (void)ctf_lcmio_publish_state(lc, CTF_CHAN_STATE, &m);
+        (void)ctf_lcmio_wait(lc, ctf_lcmio_now_ns() + (int64_t)o->timeout_ms * 1000000LL,
+                             &g_io.got_health);
+    }
+    if (!g_io.got_health) {
+        fprintf(stderr, "ctf-sim: warning: no final health from the flight software after the end of run\n");
+    }
+}
+
+static void progress(const node_opts_t *o, long k, long n)
+{
+    long every = n / 100 > 0 ? n / 100 : 1;
+    if (o->progress && (k % every == 0 || k == n)) {
+        fprintf(stderr, "progress %ld %ld\n", k, n);
+        fflush(stderr);
+    }
+}
+
+int ctf_sim_node_main(int argc, char **argv)
+{
+    node_opts_t o;
+    if (parse_opts(argc, argv, &o) != 0) {
+        usage();
+        return CTF_SIM_EXIT_USAGE;
+    }
+    static ctf_scenario_t s;
+    char err[CTF_SCN_ERRLEN];
+    if (ctf_scenario_load(o.scenario, &s, err, sizeof err) != CTF_SCN_OK) {
+        fprintf(stderr, "ctf-sim: %s\n", err);
+        return CTF_SIM_EXIT_USAGE;
+    }
+    if (o.guard_thrust <= 0.0) o.guard_thrust = 10.0 * s.limits.thrust_N;
+    if (o.guard_charge <= 0.0) o.guard_charge = 10.0 * s.limits.charge_C;
+
+    ctf_plant_params_t p;
+    double X[CTF_SIM_NX];
+    if (ctf_plant_params_from_scenario(&s, &p) != CTF_SIM_OK ||
+        ctf_plant_initial_state(&p, &s, X) != CTF_SIM_OK) {
+        fprintf(stderr, "ctf-sim: scenario %s: the plant cannot be set up from it\n", o.scenario);
+        return CTF_SIM_EXIT_USAGE;
+    }
+    const double period_s = s.control.period_s;
+    const long substeps = ctf_scenario_substeps(&s);
+    const long n = o.steps > 0 ? o.steps : ctf_scenario_steps(&s);
+
+    lcm_t *lc = lcm_create(o.lcm_url);
+    if (lc == NULL) {
+        fprintf(stderr, "ctf-sim: cannot open LCM (url %s)\n", o.lcm_url ? o.lcm_url : "(default)");
+        return CTF_SIM_EXIT_INTERNAL;
+    }
+    memset(&g_io, 0, sizeof g_io);
+    (void)lcm_subscribe(lc, CTF_CHAN_COMMAND, on_command, NULL);
+    (void)lcm_subscribe(lc, CTF_CHAN_HEALTH, on_health, NULL);
+
+    int status = CTF_SIM_EXIT_OK;
+    const char *why = NULL;
+    ctf_plant_input_t in;
+    memset(&in, 0, sizeof in);
+    long k = 0;
+    long resends = 0;
+    const int64_t wall_period = o.speed > 0.0 ? (int64_t)(period_s / o.speed * 1e9) : 0;
+    const int64_t t0 = ctf_lcmio_now_ns();
+
+    for (k = 0; k < n; ++k) {
+        progress(&o, k, n);
+        ctf_state_t m;
+        fill_state(&m, k, &p, period_s, X);
+        g_io.expect_seq = k;
+        g_io.got = 0;
+        if (o.speed > 0.0) {
+            /* paced: publish at the period's start, integrate at its end with the latest command */
+            ctf_lcmio_sleep_until(t0 + (int64_t)k * wall_period);
+            m.wall_ns = ctf_lcmio_now_ns();
+            if (ctf_lcmio_publish_state(lc, CTF_CHAN_STATE, &m) != 0) {
+                status = CTF_SIM_EXIT_INTERNAL;
+                why = "lcm_publish failed";
+                break;
+            }
+            static const int never = 0;
+            if (ctf_lcmio_wait(lc, t0 + (int64_t)(k + 1) * wall_period, &never) < 0) {
+                status = CTF_SIM_EXIT_INTERNAL;
+                why = "LCM receive failed";
+                break;
+            }
+            if (g_io.have_cmd) input_from_command(&g_io.cmd, &in);
+        } else {
+            int attempt = 0;
+            for (; attempt <= o.retries && !g_io.got; ++attempt) {
+                m.resend = attempt;
+                m.wall_ns = ctf_lcmio_now_ns();
+                if (ctf_lcmio_publish_state(lc, CTF_CHAN_STATE, &m) != 0) break;
+                if (attempt > 0) resends++;
+                if (ctf_lcmio_wait(lc, m.wall_ns + (int64_t)o.timeout_ms * 1000000LL, &g_io.got) < 0) break;
+            }
+            if (!g_io.got) {
+                fprintf(stderr,
+                        "ctf-sim: no command for state seq %ld after %d re-sends (timeout %d ms each); "
+                        "last command answered seq %ld\n",
+                        k, o.retries, o.timeout_ms, k - 1);
+                status = CTF_SIM_EXIT_LOST;
+                break;
+            }
+            input_from_command(&g_io.cmd, &in);
+        }
+        why = guard_command(&o, &in);
+        if (why != NULL) {
+            status = CTF_SIM_EXIT_GUARD;
+            break;
+        }
+        if (publish_truth(lc, k, &p, period_s, X, &in) != 0) {
+            status = CTF_SIM_EXIT_INTERNAL;
+            why = "truth message failed (model or LCM)";
+            break;
+        }
+        ctf_sim_status_t st = integrate_period(&p, k, period_s, substeps, &in, X);
+        if (st != CTF_SIM_OK) {
+            why = st == CTF_SIM_EDOMAIN ? "state left the model's domain" : "non-finite state";
+            status = CTF_SIM_EXIT_GUARD;
+            ++k;
+            break;
+        }
+        why = guard_state(&o, &p, X);
+        if (why != NULL) {
+            status = CTF_SIM_EXIT_GUARD;
+            ++k;
+            break;
+        }
+    }
+    if (status == CTF_SIM_EXIT_OK || status == CTF_SIM_EXIT_GUARD) {
+        finish(lc, &o, k, &p, period_s, X);
+        progress(&o, k, n);
+    }
+    if (status == CTF_SIM_EXIT_GUARD) {
+        fprintf(stderr, "ctf-sim: stopped at the divergence guard at step %ld (t = %.6g days): %s\n", k,
+                (double)k * period_s / 86400.0, why);
+    } else if (status == CTF_SIM_EXIT_INTERNAL) {
+        fprintf(stderr, "ctf-sim: stopped at step %ld: %s\n", k, why != NULL ? why : "internal error");
+    }
+    double wall_s = (double)(ctf_lcmio_now_ns() - t0) * 1e-9;
+    fprintf(stderr, "ctf-sim: %ld steps, %.3f s wall, %ld re-sends, %ld commands received, %ld undecodable\n",
+            k, wall_s, resends, g_io.commands, g_io.bad_decodes);
+    lcm_destroy(lc);
+    return status;
+}

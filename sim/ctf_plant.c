@@ -1,0 +1,708 @@
+/*
+ * ctf_plant.c - truth dynamics of the two-satellite Coulomb tether formation near the
+ * Earth-Moon L2 point (MODEL.md Sec. 1-5; Huang, Ma, Liu, Aerosp. Sci. Technol. 2014).
+ *
+ * Units: the state is non-dimensional (Eq. 17): x = X/l, eps = Ld/l, tau = omega t, with
+ * l in metres. Commands and SRP forces are physical (N, N m, C) and are scaled here, once,
+ * into the generalised inputs U and d of Eq. 33. The Lagrangian and the energy are per
+ * m omega^2 l^2.
+ *
+ * Equations and where they are implemented:
+ *   Eq. 4         tether unit vectors u1, u2, u3        plant_geometry()
+ *   Eqs. 13, 17   potential, scaling (MODEL.md Sec. 2)  plant_energy_split()
+ *   Eqs. 18-23    equations of motion (MODEL.md Sec. 3) plant_free_accel()
+ *   Eqs. 14, 25   Coulomb potential, force (Sec. 4)     plant_coulomb_potential(), _force()
+ *                 (Eqs. 26-28, charges from T_L, are the flight software's)
+ *   Eqs. 29-32    SRP and its generalised forces (Sec.5) plant_srp_eval()
+ *   Eq. 33        X' = f(X) + B(X) U + d                ctf_plant_deriv()
+ *
+ * No heap, no recursion, every loop bounded by a named constant.
+ */
+#include "ctf_plant.h"
+
+#include <float.h>
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+#define PLANT_PI 3.14159265358979323846
+#define PLANT_DEG2RAD (PLANT_PI / 180.0)
+
+/* Domain limits. cos beta = 0 is the singularity of the (alpha, beta) parametrisation
+ * (alpha'' divides by cos beta); r = 0 is a primary's centre. Below these the model is not
+ * evaluated. The limits are far from any physical state (r2 >= Moon radius ~ 4.5e-3). */
+#define PLANT_COS_BETA_MIN 1e-12
+#define PLANT_R_MIN 1e-12
+
+/* Newton iteration for x_L2: monotone from the Hill guess (see ctf_plant_x_l2); it
+ * converges in about 5 iterations, the bound only stops a broken input. */
+#define PLANT_L2_MAX_ITER 60
+#define PLANT_L2_REL_TOL (4.0 * DBL_EPSILON)
+
+/* Tolerance of the consistency check m = m1 + m2, b = m1 m2 / m^2 of a parameter set. */
+#define PLANT_PARAM_REL_TOL 1e-12
+
+/* Generalised-input indices: U[k], d[k] for the rows x'', y'', z'', alpha'', beta'', eps''. */
+enum { IN_X = 0, IN_Y = 1, IN_Z = 2, IN_ALPHA = 3, IN_BETA = 4, IN_L = 5 };
+
+/* State indices (MODEL.md Eq. 33). */
+enum {
+    SX = 0, SY = 1, SZ = 2, SALPHA = 3, SBETA = 4, SEPS = 5,
+    SXD = 6, SYD = 7, SZD = 8, SALPHAD = 9, SBETAD = 10, SEPSD = 11
+};
+
+/* Geometry at one state: tether frame (Eq. 4) and the position vectors of C from the two
+ * primaries, in units of l (MODEL.md Sec. 1). */
+typedef struct {
+    double sa, ca, sb, cb;
+    double u1[3], u2[3], u3[3];
+    double r1v[3], r2v[3]; /* r1 = (1+x, y, z) from Earth, r2 = (x, y, z) from the Moon */
+    double r1, r2;
+} plant_geom_t;
+
+/* ---------------------------------------------------------------------------------------- */
+
+static double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static int all_finite(const double *v, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Legendre P2 and the gravity-gradient shape function S2 (MODEL.md Sec. 1, Eq. 24). */
+static double legendre_p2(double c)
+{
+    return 0.5 * (3.0 * c * c - 1.0);
+}
+
+static double shape_s2(double c)
+{
+    return 1.5 * (5.0 * c * c - 1.0);
+}
+
+/* A parameter set is usable when every constant is finite and physical and the derived
+ * m, b agree with m1, m2 (a hand-built struct that forgot them is rejected, not used). */
+static ctf_sim_status_t plant_check_params(const ctf_plant_params_t *p)
+{
+    const double v[] = { p->nu, p->l, p->omega, p->omega_B, p->m1, p->m2, p->m, p->b,
+                         p->kc, p->debye, p->A1, p->A2, p->Cr, p->flux, p->c_light,
+                         p->gamma, p->delta, p->ws };
+    double m_sum;
+    double b_ref;
+
+    if (!all_finite(v, sizeof v / sizeof v[0])) {
+        return CTF_SIM_ENONFINITE;
+    }
+    if (!(p->nu > 0.0 && p->nu < 1.0) || !(p->l > 0.0) || !(p->omega > 0.0) ||
+        !(p->m1 > 0.0) || !(p->m2 > 0.0) || !(p->kc > 0.0) || !(p->debye > 0.0) ||
+        p->A1 < 0.0 || p->A2 < 0.0 || p->Cr < 0.0 || p->flux < 0.0 || !(p->c_light > 0.0)) {
+        return CTF_SIM_EARG;
+    }
+    m_sum = p->m1 + p->m2;
+    b_ref = p->m1 * p->m2 / (m_sum * m_sum);
+    if (fabs(p->m - m_sum) > PLANT_PARAM_REL_TOL * m_sum ||
+        fabs(p->b - b_ref) > PLANT_PARAM_REL_TOL * b_ref) {
+        return CTF_SIM_EARG;
+    }
+    return CTF_SIM_OK;
+}
+
+/* Tether frame (Eq. 4) and primary distances; rejects the singular states. */
+static ctf_sim_status_t plant_geometry(const double X[CTF_SIM_NX], plant_geom_t *g)
+{
+    const double x = X[SX];
+    const double y = X[SY];
+    const double z = X[SZ];
+
+    g->sa = sin(X[SALPHA]);
+    g->ca = cos(X[SALPHA]);
+    g->sb = sin(X[SBETA]);
+    g->cb = cos(X[SBETA]);
+    if (fabs(g->cb) < PLANT_COS_BETA_MIN) {
+        return CTF_SIM_EDOMAIN;
+    }
+    /* u1 along the tether from m2 towards m1; u2 = du1/dalpha / cos beta; u3 = du1/dbeta. */
+    g->u1[0] = g->cb * g->ca;
+    g->u1[1] = g->cb * g->sa;
+    g->u1[2] = g->sb;
+    g->u2[0] = -g->sa;
+    g->u2[1] = g->ca;
+    g->u2[2] = 0.0;
+    g->u3[0] = -g->sb * g->ca;
+    g->u3[1] = -g->sb * g->sa;
+    g->u3[2] = g->cb;
+
+    g->r1v[0] = 1.0 + x; /* Earth at x = -1 */
+    g->r1v[1] = y;
+    g->r1v[2] = z;
+    g->r2v[0] = x; /* Moon at the origin */
+    g->r2v[1] = y;
+    g->r2v[2] = z;
+    g->r1 = sqrt(dot3(g->r1v, g->r1v));
+    g->r2 = sqrt(dot3(g->r2v, g->r2v));
+    if (!(g->r1 >= PLANT_R_MIN) || !(g->r2 >= PLANT_R_MIN)) {
+        return CTF_SIM_EDOMAIN;
+    }
+    return CTF_SIM_OK;
+}
+
+/* Eq. 25: screened Coulomb force along the tether, > 0 repulsive (like charges).
+ * Eqs. 26-28 (turning a commanded T_L into charges) belong to the flight software: the
+ * plant only receives q1, q2 and computes the force they really produce with its own
+ * (true) Debye length p->debye (MODEL.md Sec. 4).
+ * It is -dV_c/dLd of the Debye-Hueckel potential of Eq. 14, V_c = kc q1 q2 exp(-Ld/lambda)/Ld:
+ *   dV_c/dLd = -kc q1 q2 exp(-Ld/lambda) (1/Ld^2 + 1/(lambda Ld))
+ *            = -kc q1 q2 exp(-Ld/lambda)/Ld^2 (1 + Ld/lambda) = -T_L.
+ * (tests/unit/test_plant.c checks this by a central difference.) */
+static double plant_coulomb_force(const ctf_plant_params_t *p, double Ld, double q1, double q2)
+{
+    const double ratio = Ld / p->debye;
+    return p->kc * q1 * q2 * exp(-ratio) / (Ld * Ld) * (1.0 + ratio);
+}
+
+/* Eq. 14: the Coulomb potential, per m omega^2 l^2. */
+static double plant_coulomb_potential(const ctf_plant_params_t *p, double Ld, double q1,
+                                      double q2)
+{
+    const double scale = p->m * p->omega * p->omega * p->l * p->l;
+    return p->kc * q1 * q2 * exp(-Ld / p->debye) / Ld / scale;
+}
+
+/* Eqs. 29-32 as corrected in MODEL.md Sec. 5 and 8.
+ * Eq. 29-30: at 1 AU, |Fs_i| = Cr A_i F / c; in the rotating frame the Sun line turns at
+ * ws = omega - omega_B, so with the fixed cone/clock angles (gamma, delta) of the satellite
+ * normal the force is Fs_i cos^2(gamma) [cos th, -sin th sin delta, sin th cos delta],
+ * th = ws t - gamma = (ws/omega) tau - gamma. Both satellites share gamma, delta; own areas.
+ * Eq. 31-32 (corrected): the forces act at r_1 = r_C + (m2/m) Ld u1, r_2 = r_C - (m1/m) Ld u1,
+ * so by virtual work Q_j = F_1 . dr_1/dq_j + F_2 . dr_2/dq_j:
+ *   Q_XYZ = F_1 + F_2,   Fd = (m2/m) F_1 - (m1/m) F_2,
+ *   Q_alpha = Ld cos(beta) Fd.u2 (dr_i/dalpha is along cos(beta) u2),
+ *   Q_beta = Ld Fd.u3,   Q_L = Fd.u1,
+ * and are scaled like the controls (Eq. 16-17: a generalised force Q_q enters q'' as
+ * Q_q / (generalised mass * m omega^2)):
+ *   d7..9 = Q_XYZ/(m w^2 l), d10 = Q_alpha/(b m w^2 Ld^2 cos^2 beta),
+ *   d11 = Q_beta/(b m w^2 Ld^2), d12 = Q_L/(b m w^2 l). */
+static void plant_srp_eval(const ctf_plant_params_t *p, double tau, const plant_geom_t *g,
+                           double Ld, double F1[3], double F2[3], double d[CTF_SIM_NQ])
+{
+    const double theta = (p->ws / p->omega) * tau - p->gamma;
+    const double cg = cos(p->gamma);
+    const double pressure = p->Cr * p->flux / p->c_light * cg * cg; /* N per m^2 of area */
+    const double dir[3] = { cos(theta), -sin(theta) * sin(p->delta),
+                            sin(theta) * cos(p->delta) };
+    const double w1 = p->m2 / p->m;
+    const double w2 = p->m1 / p->m;
+    const double mw2 = p->m * p->omega * p->omega;
+    const double bmw2 = p->b * mw2;
+    double Fd[3];
+    double q_alpha;
+    double q_beta;
+    double q_l;
+    int k;
+
+    for (k = 0; k < 3; ++k) {
+        F1[k] = pressure * p->A1 * dir[k];
+        F2[k] = pressure * p->A2 * dir[k];
+        Fd[k] = w1 * F1[k] - w2 * F2[k];
+        d[IN_X + k] = (F1[k] + F2[k]) / (mw2 * p->l);
+    }
+    q_alpha = Ld * g->cb * dot3(Fd, g->u2);
+    q_beta = Ld * dot3(Fd, g->u3);
+    q_l = dot3(Fd, g->u1);
+    d[IN_ALPHA] = q_alpha / (bmw2 * Ld * Ld * g->cb * g->cb);
+    d[IN_BETA] = q_beta / (bmw2 * Ld * Ld);
+    d[IN_L] = q_l / (bmw2 * p->l);
+}
+
+/* Eqs. 18-23 without inputs (MODEL.md Sec. 3): the Euler-Lagrange equations of the
+ * Lagrangian of MODEL.md Sec. 2, solved for the second derivatives. acc[k] is the second
+ * derivative of coordinate k (x, y, z, alpha, beta, eps).
+ * - x, y, z (Eqs. 18-20): CRTBP terms plus the gravity-gradient force of the dumbbell,
+ *   eps^2 b G_k = -d/dx_k of the P2 part of V. The printed paper carries eps*b; the
+ *   derivative of its own potential (Eq. 13, Is/(m l^2) = b eps^2) gives eps^2*b
+ *   (MODEL.md Sec. 8). G_k = sum_i mu_i/r_i^5 [3 (r_i.u1) u1_k - (r_i)_k S2(c_i)].
+ * - alpha (Eq. 21): d/dtau[b eps^2 cos^2(beta)(1+alpha')] = dL/dalpha; the -2 eps'/eps
+ *   (1+alpha') term is Is'/Is (a growing tether slows its rotation; the printed sign is
+ *   unreadable, MODEL.md Sec. 8); the gravity torque uses du1/dalpha = cos(beta) u2.
+ * - beta (Eq. 22): same with d/dbeta u1 = u3 and the centrifugal -(1+alpha')^2 sb cb.
+ * - eps (Eq. 23): centrifugal stretch plus the P2 gravity-gradient stretch. */
+static void plant_free_accel(const ctf_plant_params_t *p, const double X[CTF_SIM_NX],
+                             const plant_geom_t *g, double acc[CTF_SIM_NQ])
+{
+    const double nu = p->nu;
+    const double mu1 = 1.0 - nu; /* Earth's non-dimensional gravitational parameter */
+    const double x = X[SX];
+    const double y = X[SY];
+    const double z = X[SZ];
+    const double eps = X[SEPS];
+    const double xd = X[SXD];
+    const double yd = X[SYD];
+    const double alpha_d = X[SALPHAD];
+    const double beta_d = X[SBETAD];
+    const double eps_d = X[SEPSD];
+    const double r1_3 = g->r1 * g->r1 * g->r1;
+    const double r2_3 = g->r2 * g->r2 * g->r2;
+    const double r1_5 = r1_3 * g->r1 * g->r1;
+    const double r2_5 = r2_3 * g->r2 * g->r2;
+    const double p1 = dot3(g->r1v, g->u1); /* r1.u1 */
+    const double p2 = dot3(g->r2v, g->u1); /* r2.u1 */
+    const double c1 = p1 / g->r1;          /* cos chi1 */
+    const double c2 = p2 / g->r2;          /* cos chi2 */
+    const double s2_1 = shape_s2(c1);
+    const double s2_2 = shape_s2(c2);
+    const double be2 = p->b * eps * eps; /* Is / (m l^2) */
+    const double spin = 1.0 + alpha_d;   /* inertial in-plane rate of the tether, / omega */
+    const double tb = g->sb / g->cb;
+    const double eps_rate = eps_d / eps; /* Is'/(2 Is) */
+    double G[3];
+    int k;
+
+    for (k = 0; k < 3; ++k) {
+        G[k] = mu1 / r1_5 * (3.0 * p1 * g->u1[k] - g->r1v[k] * s2_1) +
+               nu / r2_5 * (3.0 * p2 * g->u1[k] - g->r2v[k] * s2_2);
+    }
+
+    /* Eqs. 18-20 */
+    acc[IN_X] = 2.0 * yd + (mu1 + x) - mu1 * (1.0 + x) / r1_3 - nu * x / r2_3 + be2 * G[0];
+    acc[IN_Y] = -2.0 * xd + y - mu1 * y / r1_3 - nu * y / r2_3 + be2 * G[1];
+    acc[IN_Z] = -mu1 * z / r1_3 - nu * z / r2_3 + be2 * G[2];
+
+    /* Eq. 21 */
+    acc[IN_ALPHA] = 2.0 * spin * beta_d * tb - 2.0 * eps_rate * spin +
+                    (3.0 / g->cb) * (mu1 * p1 * dot3(g->r1v, g->u2) / r1_5 +
+                                     nu * p2 * dot3(g->r2v, g->u2) / r2_5);
+    /* Eq. 22 */
+    acc[IN_BETA] = -2.0 * eps_rate * beta_d - spin * spin * g->sb * g->cb +
+                   3.0 * (mu1 * p1 * dot3(g->r1v, g->u3) / r1_5 +
+                          nu * p2 * dot3(g->r2v, g->u3) / r2_5);
+    /* Eq. 23 */
+    acc[IN_L] = eps * (beta_d * beta_d + spin * spin * g->cb * g->cb) +
+                2.0 * eps * (mu1 * legendre_p2(c1) / r1_3 + nu * legendre_p2(c2) / r2_3);
+}
+
+/* Common checks of a state: finite, eps > 0, geometry defined. */
+static ctf_sim_status_t plant_check_state(const double X[CTF_SIM_NX], plant_geom_t *g)
+{
+    if (!all_finite(X, CTF_SIM_NX)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    if (!(X[SEPS] > 0.0)) {
+        return CTF_SIM_EDOMAIN;
+    }
+    return plant_geometry(X, g);
+}
+
+/* Energy parts (see ctf_plant.h). The Lagrangian of MODEL.md Sec. 2 is L = T2 + T1 + T0 - V
+ * with T2 quadratic, T1 linear and T0 free of the rates:
+ *   T2 = 1/2 |v|^2 + 1/2 b eps^2 (beta'^2 + alpha'^2 cb^2) + 1/2 b eps'^2,
+ *   T1 = x y' - y x' + b eps^2 alpha' cb^2,
+ *   T0 = 1/2 ((x+1-nu)^2 + y^2) + 1/2 b eps^2 cb^2.
+ * L does not depend on tau, so h = sum q' dL/dq' - L = (2 T2 + T1) - L = T2 - T0 + V is a
+ * first integral (Jacobi-type). The Coulomb force is conservative for constant charges
+ * (T_L = -dV_c/dLd, see plant_coulomb_force), so L - V_c gives h + V_c. */
+static void plant_energy_split(const ctf_plant_params_t *p, const double X[CTF_SIM_NX],
+                               const plant_geom_t *g, double q1, double q2, double *h_orbit,
+                               double *h_tether)
+{
+    const double nu = p->nu;
+    const double mu1 = 1.0 - nu;
+    const double x = X[SX];
+    const double y = X[SY];
+    const double eps = X[SEPS];
+    const double be2 = p->b * eps * eps;
+    const double cb2 = g->cb * g->cb;
+    const double c1 = dot3(g->r1v, g->u1) / g->r1;
+    const double c2 = dot3(g->r2v, g->u1) / g->r2;
+    const double r1_3 = g->r1 * g->r1 * g->r1;
+    const double r2_3 = g->r2 * g->r2 * g->r2;
+    const double t2_orbit = 0.5 * (X[SXD] * X[SXD] + X[SYD] * X[SYD] + X[SZD] * X[SZD]);
+    const double t0_orbit = 0.5 * ((x + mu1) * (x + mu1) + y * y);
+    const double v_orbit = -mu1 / g->r1 - nu / g->r2;
+    const double t2_tether =
+        0.5 * be2 * (X[SBETAD] * X[SBETAD] + X[SALPHAD] * X[SALPHAD] * cb2) +
+        0.5 * p->b * X[SEPSD] * X[SEPSD];
+    const double t0_tether = 0.5 * be2 * cb2;
+    const double v_tether = -be2 * (mu1 * legendre_p2(c1) / r1_3 + nu * legendre_p2(c2) / r2_3);
+    const double v_coulomb = plant_coulomb_potential(p, eps * p->l, q1, q2);
+
+    *h_orbit = t2_orbit - t0_orbit + v_orbit;
+    *h_tether = t2_tether - t0_tether + v_tether + v_coulomb;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+
+ctf_sim_status_t ctf_plant_params_from_scenario(const ctf_scenario_t *s, ctf_plant_params_t *p)
+{
+    ctf_plant_params_t out;
+    ctf_sim_status_t st;
+
+    if (s == NULL || p == NULL) {
+        return CTF_SIM_EARG;
+    }
+    memset(&out, 0, sizeof out);
+    out.nu = s->nu;
+    out.l = s->l_m;
+    out.omega = s->omega;
+    out.omega_B = s->omega_B;
+    out.m1 = s->m1;
+    out.m2 = s->m2;
+    out.m = s->m1 + s->m2;
+    out.b = (out.m > 0.0) ? s->m1 * s->m2 / (out.m * out.m) : 0.0;
+    out.kc = s->kc;
+    out.debye = s->debye_m;
+    out.srp_enabled = s->srp.enabled ? 1 : 0;
+    out.A1 = s->srp.A1;
+    out.A2 = s->srp.A2;
+    out.Cr = s->Cr;
+    out.flux = s->solar_flux;
+    out.c_light = s->c_light;
+    out.gamma = s->srp.cone_deg * PLANT_DEG2RAD;
+    out.delta = s->srp.clock_deg * PLANT_DEG2RAD;
+    out.ws = s->omega - s->omega_B;
+
+    st = plant_check_params(&out);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    st = ctf_plant_x_l2(out.nu, &out.x_l2);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    *p = out;
+    return CTF_SIM_OK;
+}
+
+/* The collinear point beyond the Moon: the root x > 0 of the x equation (Eq. 18) at rest
+ * with y = z = 0 (and no tether terms),
+ *   f(x) = (1-nu+x) - (1-nu)(1+x)/|1+x|^3 - nu x/|x|^3 = (1-nu+x) - (1-nu)/(1+x)^2 - nu/x^2,
+ *   f'(x) = 1 + 2(1-nu)/(1+x)^3 + 2 nu/x^3 > 0,  f''(x) < 0 on x > 0.
+ * f is increasing and concave, so Newton started left of the root (Hill's estimate
+ * (nu/3)^(1/3) is) climbs monotonically to it; a step that would leave x > 0 is halved
+ * towards 0 instead (not reached from the Hill guess, kept as a guard). */
+ctf_sim_status_t ctf_plant_x_l2(double nu, double *x_l2)
+{
+    double x;
+    int it;
+
+    if (x_l2 == NULL) {
+        return CTF_SIM_EARG;
+    }
+    if (!isfinite(nu)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    if (!(nu > 0.0 && nu < 1.0)) {
+        return CTF_SIM_EDOMAIN;
+    }
+    x = cbrt(nu / 3.0);
+    for (it = 0; it < PLANT_L2_MAX_ITER; ++it) {
+        const double mu1 = 1.0 - nu;
+        const double x1 = 1.0 + x;
+        const double f = (mu1 + x) - mu1 / (x1 * x1) - nu / (x * x);
+        const double fp = 1.0 + 2.0 * mu1 / (x1 * x1 * x1) + 2.0 * nu / (x * x * x);
+        const double dx = -f / fp;
+        double x_new;
+
+        if (!isfinite(dx)) {
+            return CTF_SIM_ENONFINITE;
+        }
+        x_new = x + dx;
+        if (!(x_new > 0.0)) {
+            x_new = 0.5 * x;
+        }
+        if (fabs(x_new - x) <= PLANT_L2_REL_TOL * x_new) {
+            *x_l2 = x_new;
+            return CTF_SIM_OK;
+        }
+        x = x_new;
+    }
+    return CTF_SIM_ENOCONV;
+}
+
+ctf_sim_status_t ctf_plant_initial_state(const ctf_plant_params_t *p, const ctf_scenario_t *s,
+                                         double X0[CTF_SIM_NX])
+{
+    double X[CTF_SIM_NX];
+    plant_geom_t g;
+    ctf_sim_status_t st;
+    int k;
+
+    if (p == NULL || s == NULL || X0 == NULL) {
+        return CTF_SIM_EARG;
+    }
+    st = plant_check_params(p);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    if (!isfinite(p->x_l2)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    /* MODEL.md Sec. 7: C offset from L2 by dpos (km), angles in rad, eps = Ld/l (Eq. 17);
+     * the rates are already non-dimensional (d/dtau). */
+    X[SX] = p->x_l2 + s->initial.dpos_km[0] * 1e3 / p->l;
+    X[SY] = s->initial.dpos_km[1] * 1e3 / p->l;
+    X[SZ] = s->initial.dpos_km[2] * 1e3 / p->l;
+    X[SALPHA] = s->initial.alpha;
+    X[SBETA] = s->initial.beta;
+    X[SEPS] = s->initial.Ld_m / p->l;
+    for (k = 0; k < CTF_SIM_NQ; ++k) {
+        X[SXD + k] = s->initial.rates[k];
+    }
+    st = plant_check_state(X, &g);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    memcpy(X0, X, sizeof X);
+    return CTF_SIM_OK;
+}
+
+ctf_sim_status_t ctf_plant_coulomb(const ctf_plant_params_t *p, double Ld_m, double q1,
+                                   double q2, double *TL_N)
+{
+    ctf_sim_status_t st;
+    double tl;
+
+    if (p == NULL || TL_N == NULL) {
+        return CTF_SIM_EARG;
+    }
+    st = plant_check_params(p);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    if (!isfinite(Ld_m) || !isfinite(q1) || !isfinite(q2)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    if (!(Ld_m > 0.0)) {
+        return CTF_SIM_EDOMAIN;
+    }
+    tl = plant_coulomb_force(p, Ld_m, q1, q2);
+    if (!isfinite(tl)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    *TL_N = tl;
+    return CTF_SIM_OK;
+}
+
+ctf_sim_status_t ctf_plant_srp(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],
+                               double F1[3], double F2[3], double d[6])
+{
+    plant_geom_t g;
+    double f1[3] = { 0.0, 0.0, 0.0 };
+    double f2[3] = { 0.0, 0.0, 0.0 };
+    double dd[CTF_SIM_NQ] = { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };
+    ctf_sim_status_t st;
+
+    if (p == NULL || X == NULL || F1 == NULL || F2 == NULL || d == NULL) {
+        return CTF_SIM_EARG;
+    }
+    st = plant_check_params(p);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    if (!isfinite(tau)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    st = plant_check_state(X, &g);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    if (p->srp_enabled) {
+        plant_srp_eval(p, tau, &g, X[SEPS] * p->l, f1, f2, dd);
+        if (!all_finite(f1, 3) || !all_finite(f2, 3) || !all_finite(dd, CTF_SIM_NQ)) {
+            return CTF_SIM_ENONFINITE;
+        }
+    }
+    memcpy(F1, f1, sizeof f1);
+    memcpy(F2, f2, sizeof f2);
+    memcpy(d, dd, sizeof dd);
+    return CTF_SIM_OK;
+}
+
+ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],
+                                 const ctf_plant_input_t *in, double dX[CTF_SIM_NX],
+                                 ctf_plant_aux_t *aux)
+{
+    plant_geom_t g;
+    ctf_plant_aux_t a;
+    double acc[CTF_SIM_NQ];
+    double out[CTF_SIM_NX];
+    double Ld;
+    double mw2;
+    double bmw2;
+    ctf_sim_status_t st;
+    int k;
+
+    if (p == NULL || X == NULL || in == NULL || dX == NULL) {
+        return CTF_SIM_EARG;
+    }
+    st = plant_check_params(p);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    if (!isfinite(tau) || !all_finite(in->thrust_N, 3) || !all_finite(in->torque_Nm, 2) ||
+        !all_finite(in->q_C, 2)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    st = plant_check_state(X, &g);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+
+    memset(&a, 0, sizeof a);
+    Ld = X[SEPS] * p->l;
+    mw2 = p->m * p->omega * p->omega;
+    bmw2 = p->b * mw2;
+
+    /* Generalised controls (Eq. 33, MODEL.md Sec. 3). The plant gets charges, not T_L, and
+     * computes the force it really feels with its own Debye length (Sec. 4). */
+    a.coulomb_N = plant_coulomb_force(p, Ld, in->q_C[0], in->q_C[1]);
+    for (k = 0; k < 3; ++k) {
+        a.U[IN_X + k] = in->thrust_N[k] / (mw2 * p->l);
+    }
+    a.U[IN_ALPHA] = in->torque_Nm[0] / bmw2; /* [m^2]; divided by Ld^2 cos^2 beta below */
+    a.U[IN_BETA] = in->torque_Nm[1] / bmw2;  /* [m^2]; divided by Ld^2 below */
+    a.U[IN_L] = a.coulomb_N / (bmw2 * p->l);
+
+    if (p->srp_enabled) {
+        plant_srp_eval(p, tau, &g, Ld, a.srp1_N, a.srp2_N, a.d);
+    }
+
+    plant_free_accel(p, X, &g, acc);
+
+    for (k = 0; k < CTF_SIM_NQ; ++k) {
+        out[k] = X[SXD + k];
+    }
+    out[SXD] = acc[IN_X] + a.U[IN_X] + a.d[IN_X];
+    out[SYD] = acc[IN_Y] + a.U[IN_Y] + a.d[IN_Y];
+    out[SZD] = acc[IN_Z] + a.U[IN_Z] + a.d[IN_Z];
+    /* B(X) of Eq. 33: U4/(eps^2 l^2 cos^2 beta), U5/(eps^2 l^2); eps l = Ld. */
+    out[SALPHAD] = acc[IN_ALPHA] + a.U[IN_ALPHA] / (Ld * Ld * g.cb * g.cb) + a.d[IN_ALPHA];
+    out[SBETAD] = acc[IN_BETA] + a.U[IN_BETA] / (Ld * Ld) + a.d[IN_BETA];
+    out[SEPSD] = acc[IN_L] + a.U[IN_L] + a.d[IN_L];
+
+    if (!all_finite(out, CTF_SIM_NX) || !isfinite(a.coulomb_N)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    memcpy(dX, out, sizeof out);
+    if (aux != NULL) {
+        *aux = a;
+    }
+    return CTF_SIM_OK;
+}
+
+/* Classical 4-stage Runge-Kutta (global error O(h^4)), inputs held over the step (the
+ * zero-order hold of SIL.md), tau advanced in the stages because SRP depends on time. */
+ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h,
+                               const ctf_plant_input_t *in, double X[CTF_SIM_NX])
+{
+    double k1[CTF_SIM_NX];
+    double k2[CTF_SIM_NX];
+    double k3[CTF_SIM_NX];
+    double k4[CTF_SIM_NX];
+    double Xs[CTF_SIM_NX];
+    double Xn[CTF_SIM_NX];
+    const double half = 0.5 * h;
+    ctf_sim_status_t st;
+    int i;
+
+    if (p == NULL || in == NULL || X == NULL) {
+        return CTF_SIM_EARG;
+    }
+    if (!isfinite(h) || !isfinite(tau)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    if (!(h > 0.0)) {
+        return CTF_SIM_EARG;
+    }
+    st = ctf_plant_deriv(p, tau, X, in, k1, NULL);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    for (i = 0; i < CTF_SIM_NX; ++i) {
+        Xs[i] = X[i] + half * k1[i];
+    }
+    st = ctf_plant_deriv(p, tau + half, Xs, in, k2, NULL);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    for (i = 0; i < CTF_SIM_NX; ++i) {
+        Xs[i] = X[i] + half * k2[i];
+    }
+    st = ctf_plant_deriv(p, tau + half, Xs, in, k3, NULL);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    for (i = 0; i < CTF_SIM_NX; ++i) {
+        Xs[i] = X[i] + h * k3[i];
+    }
+    st = ctf_plant_deriv(p, tau + h, Xs, in, k4, NULL);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    for (i = 0; i < CTF_SIM_NX; ++i) {
+        Xn[i] = X[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+    if (!all_finite(Xn, CTF_SIM_NX)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    memcpy(X, Xn, sizeof Xn);
+    return CTF_SIM_OK;
+}
+
+ctf_sim_status_t ctf_plant_energy_parts(const ctf_plant_params_t *p, const double X[CTF_SIM_NX],
+                                        double q1, double q2, double *h_orbit,
+                                        double *h_tether)
+{
+    plant_geom_t g;
+    double ho;
+    double ht;
+    ctf_sim_status_t st;
+
+    if (p == NULL || X == NULL || h_orbit == NULL || h_tether == NULL) {
+        return CTF_SIM_EARG;
+    }
+    st = plant_check_params(p);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    if (!isfinite(q1) || !isfinite(q2)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    st = plant_check_state(X, &g);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    plant_energy_split(p, X, &g, q1, q2, &ho, &ht);
+    if (!isfinite(ho) || !isfinite(ht)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    *h_orbit = ho;
+    *h_tether = ht;
+    return CTF_SIM_OK;
+}
+
+ctf_sim_status_t ctf_plant_energy(const ctf_plant_params_t *p, const double X[CTF_SIM_NX],
+                                  double q1, double q2, double *h)
+{
+    double ho;
+    double ht;
+    ctf_sim_status_t st;
+
+    if (h == NULL) {
+        return CTF_SIM_EARG;
+    }
+    st = ctf_plant_energy_parts(p, X, q1, q2, &ho, &ht);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    *h = ho + ht;
+    return CTF_SIM_OK;
+}
