@@ -1,0 +1,117 @@
+"""Shared fixtures of the pytest suite.
+
+Environment: CTF_BUILD names the build folder (default "build", relative to the repository
+root unless absolute); the programs are CTF_BUILD/bin/*. Run as
+
+    PYTHONPATH=harness:BUILD/gen/py CTF_BUILD=BUILD .venv/bin/python -m pytest -q tests/py
+
+A missing program makes the tests that need it FAIL (not skip) with the command that builds it.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def _build_dir() -> Path:
+    b = Path(os.environ.get("CTF_BUILD", "build"))
+    return b if b.is_absolute() else REPO_ROOT / b
+
+
+@dataclass(frozen=True)
+class Program:
+    """A program of the build; `run` fails the calling test if it has not been built."""
+
+    path: Path
+
+    def require(self) -> Path:
+        if not (self.path.is_file() and os.access(self.path, os.X_OK)):
+            build = os.environ.get("CTF_BUILD", "build")
+            pytest.fail(f"program {self.path} is missing: build it with "
+                        f"`make BUILD={build} all` (CTF_BUILD={build})", pytrace=False)
+        return self.path
+
+    def run(self, args: Sequence[str], stdin: str | None = None,
+            timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+        exe = self.require()
+        return subprocess.run([str(exe), *map(str, args)], input=stdin, capture_output=True,
+                              text=True, timeout=timeout, cwd=REPO_ROOT)
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    return REPO_ROOT
+
+
+@pytest.fixture(scope="session")
+def build_dir() -> Path:
+    return _build_dir()
+
+
+@pytest.fixture(scope="session")
+def bin_dir(build_dir: Path) -> Path:
+    return build_dir / "bin"
+
+
+@pytest.fixture(scope="session")
+def ctf_sim(bin_dir: Path) -> Program:
+    return Program(bin_dir / "ctf-sim")
+
+
+@pytest.fixture(scope="session")
+def scenarios_dir() -> Path:
+    return REPO_ROOT / "harness" / "scenarios"
+
+
+@pytest.fixture(scope="session")
+def paper_scenario(scenarios_dir: Path) -> Path:
+    return scenarios_dir / "paper.json"
+
+
+@pytest.fixture(scope="session")
+def paper_dict(paper_scenario: Path) -> dict[str, Any]:
+    """The decoded paper.json (tests must copy before changing: use `scenario_dict`)."""
+    with open(paper_scenario, encoding="utf-8") as f:
+        return json.load(f)
+
+
+@pytest.fixture
+def scenario_dict(paper_dict: dict[str, Any]) -> dict[str, Any]:
+    """A fresh deep copy of paper.json to modify."""
+    return copy.deepcopy(paper_dict)
+
+
+ScenarioWriter = Callable[..., Path]
+
+
+@pytest.fixture
+def write_scenario(tmp_path: Path) -> ScenarioWriter:
+    """write_scenario(content, name="scenario.json") -> Path.
+
+    content: a dict (written as JSON, allow_nan so NaN/Infinity literals can be produced),
+    or a str / bytes written verbatim.
+    """
+    counter = [0]
+
+    def write(content: dict[str, Any] | str | bytes, name: str | None = None) -> Path:
+        counter[0] += 1
+        path = tmp_path / (name or f"scenario_{counter[0]}.json")
+        if isinstance(content, bytes):
+            path.write_bytes(content)
+        elif isinstance(content, str):
+            path.write_text(content, encoding="utf-8")
+        else:
+            path.write_text(json.dumps(content, indent=1, allow_nan=True), encoding="utf-8")
+        return path
+
+    return write
