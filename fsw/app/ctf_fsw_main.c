@@ -1,0 +1,232 @@
+/*
+ * ctf_fsw_main.c - ctf-fsw, the flight software program. Only this file does I/O; the
+ * flight core (fsw/core) is called with the one statically allocated workspace.
+ *
+ *   ctf-fsw eval --table TABLE
+ *       Stable contract (tests depend on it). Loads and validates TABLE (failure: a
+ *       message naming the file and what failed, exit 2), then reads lines of 13 numbers
+ *           tau x y z alpha beta eps x' y' z' alpha' beta' eps'
+ *       (tau: non-dimensional time since the maneuver start) from stdin and writes one line
+ *           u1 u2 u3 u4 u5 u6 TX TY TZ Talpha Tbeta TL q1 q2 flags
+ *       per input line: u = the controller's U (feedback + feed-forward if on) before
+ *       limits, non-dimensional; TX..TZ [N], Talpha, Tbeta [N m] after limits; TL [N] the
+ *       Coulomb force the limited charges give with the assumed Debye length; q1, q2 [C]
+ *       after limits; reals as %.17g, flags as an integer (command_t FLAG_* bits).
+ *       Blank lines are skipped. A malformed line: "ctf-fsw: stdin line N: ..." on stderr,
+ *       exit 2. A well-formed line the controller rejects (NaN, eps <= 0, ...) gives the
+ *       safe command and its flags.
+ *
+ * Sub-commands are dispatched from a table (k_commands); add new ones there (e.g. "run",
+ * the LCM node).
+ */
+#include <errno.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "ctf_fsw.h"
+#include "ctf_fsw_node.h"
+
+#define EVAL_NFIELDS 13
+#define LINE_MAX_CHARS 8192
+
+/* The flight software's one workspace (all mutable state of the core). */
+static ctf_fsw_t g_fsw;
+/* The table file's bytes (one more than a valid table, to detect an oversize file). */
+static uint8_t g_table_buf[CTF_TABLE_BYTES + 1u];
+
+typedef int (*cmd_fn_t)(int argc, char **argv);
+
+typedef struct {
+    const char *name;
+    cmd_fn_t fn;
+    const char *help;
+} cmd_t;
+
+static int cmd_eval(int argc, char **argv);
+static int cmd_help(int argc, char **argv);
+
+static const cmd_t k_commands[] = {
+    {"eval", cmd_eval, "eval --table TABLE   commands for states read from stdin"},
+    {"run", ctf_fsw_node_main, "run --table TABLE [--lcm-url URL] [--speed N] ...   the LCM node (docs/sil.md)"},
+    {"help", cmd_help, "help                 this list"},
+};
+
+#define NCOMMANDS (sizeof k_commands / sizeof k_commands[0])
+
+static void usage(FILE *f)
+{
+    size_t i;
+    fprintf(f, "usage: ctf-fsw COMMAND [ARGS]\ncommands:\n");
+    for (i = 0; i < NCOMMANDS; ++i) {
+        fprintf(f, "  %s\n", k_commands[i].help);
+    }
+}
+
+static int cmd_help(int argc, char **argv)
+{
+    (void)argc;
+    (void)argv;
+    usage(stdout);
+    return 0;
+}
+
+/* Reads the table file and initialises the workspace; prints the reason on failure. */
+static int load_table(const char *path)
+{
+    FILE *f;
+    size_t len;
+    ctf_status_t st;
+
+    f = fopen(path, "rb");
+    if (f == NULL) {
+        fprintf(stderr, "ctf-fsw: table %s: cannot open: %s\n", path, strerror(errno));
+        return 2;
+    }
+    len = fread(g_table_buf, 1, sizeof g_table_buf, f);
+    if (ferror(f)) {
+        fprintf(stderr, "ctf-fsw: table %s: read error\n", path);
+        (void)fclose(f);
+        return 2;
+    }
+    (void)fclose(f);
+    st = ctf_fsw_init(&g_fsw, g_table_buf, len);
+    if (st != CTF_OK) {
+        fprintf(stderr, "ctf-fsw: table %s: %s (status %d, %zu bytes read, %u expected)\n",
+                path, ctf_status_str(st), (int)st, len, (unsigned)CTF_TABLE_BYTES);
+        return 2;
+    }
+    return 0;
+}
+
+static int is_blank(const char *s)
+{
+    for (; *s != '\0'; ++s) {
+        if (*s != ' ' && *s != '\t' && *s != '\r' && *s != '\n' && *s != '\v' &&
+            *s != '\f') {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Parses exactly EVAL_NFIELDS numbers separated by white space. Returns 0, or -1 with a
+ * message in msg. NaN and Inf spellings are numbers (the controller rejects them). */
+static int parse_line(const char *line, double v[EVAL_NFIELDS], char *msg, size_t msglen)
+{
+    const char *p = line;
+    int k;
+    for (k = 0; k < EVAL_NFIELDS; ++k) {
+        char *end = NULL;
+        while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\v' || *p == '\f') {
+            ++p;
+        }
+        if (*p == '\0' || *p == '\n') {
+            snprintf(msg, msglen, "expected %d numbers, got %d", EVAL_NFIELDS, k);
+            return -1;
+        }
+        errno = 0;
+        v[k] = strtod(p, &end);
+        if (end == p || (*end != '\0' && *end != ' ' && *end != '\t' && *end != '\r' &&
+                         *end != '\n' && *end != '\v' && *end != '\f')) {
+            const char *q = p;
+            int n = 0;
+            while (q[n] != '\0' && q[n] != ' ' && q[n] != '\t' && q[n] != '\n' && n < 40) {
+                ++n;
+            }
+            snprintf(msg, msglen, "field %d: not a number: '%.*s'", k + 1, n, p);
+            return -1;
+        }
+        p = end;
+    }
+    if (!is_blank(p)) {
+        snprintf(msg, msglen, "expected %d numbers, got more", EVAL_NFIELDS);
+        return -1;
+    }
+    return 0;
+}
+
+static int cmd_eval(int argc, char **argv)
+{
+    static char line[LINE_MAX_CHARS];
+    const char *table = NULL;
+    long lineno = 0;
+    int i, rc;
+
+    for (i = 0; i < argc; ++i) {
+        if (strcmp(argv[i], "--table") == 0 && i + 1 < argc) {
+            table = argv[++i];
+        } else {
+            fprintf(stderr, "ctf-fsw eval: unknown or incomplete argument '%s'\n", argv[i]);
+            return 2;
+        }
+    }
+    if (table == NULL) {
+        fprintf(stderr, "ctf-fsw eval: --table TABLE is required\n");
+        return 2;
+    }
+    rc = load_table(table);
+    if (rc != 0) {
+        return rc;
+    }
+    while (fgets(line, sizeof line, stdin) != NULL) {
+        double v[EVAL_NFIELDS];
+        char msg[160];
+        ctf_fsw_input_t in;
+        ctf_fsw_output_t out;
+        size_t n = strlen(line);
+        int k;
+
+        ++lineno;
+        if (n + 1 == sizeof line && line[n - 1] != '\n' && !feof(stdin)) {
+            fprintf(stderr, "ctf-fsw: stdin line %ld: longer than %d characters\n", lineno,
+                    LINE_MAX_CHARS - 2);
+            return 2;
+        }
+        if (is_blank(line)) {
+            continue;
+        }
+        if (parse_line(line, v, msg, sizeof msg) != 0) {
+            fprintf(stderr, "ctf-fsw: stdin line %ld: %s\n", lineno, msg);
+            return 2;
+        }
+        in.tau = v[0];
+        for (k = 0; k < CTF_NX; ++k) {
+            in.X[k] = v[1 + k];
+        }
+        in.stale = 0;
+        (void)ctf_fsw_step(&g_fsw, &in, &out); /* status is in out.flags / out.status */
+        printf("%.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g "
+               "%.17g %.17g %ld\n",
+               out.u[0], out.u[1], out.u[2], out.u[3], out.u[4], out.u[5], out.thrust_N[0],
+               out.thrust_N[1], out.thrust_N[2], out.torque_Nm[0], out.torque_Nm[1],
+               out.coulomb_N, out.q_C[0], out.q_C[1], (long)out.flags);
+    }
+    if (ferror(stdin)) {
+        fprintf(stderr, "ctf-fsw: stdin line %ld: read error\n", lineno + 1);
+        return 2;
+    }
+    if (fflush(stdout) != 0 || ferror(stdout)) {
+        fprintf(stderr, "ctf-fsw: write error on stdout\n");
+        return 2;
+    }
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    size_t i;
+    if (argc < 2) {
+        usage(stderr);
+        return 2;
+    }
+    for (i = 0; i < NCOMMANDS; ++i) {
+        if (strcmp(argv[1], k_commands[i].name) == 0) {
+            return k_commands[i].fn(argc - 2, argv + 2);
+        }
+    }
+    fprintf(stderr, "ctf-fsw: unknown command '%s'\n", argv[1]);
+    usage(stderr);
+    return 2;
+}

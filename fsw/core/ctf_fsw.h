@@ -1,0 +1,79 @@
+/*
+ * ctf_fsw.h - the flight software step: validate the input, run the theta-D controller,
+ * add the optional feed-forward, convert to physical commands, apply the limits, compute
+ * the charges (CONTROL.md Sec. 4-7, MODEL.md Sec. 3-4).
+ *
+ * All mutable state lives in ONE workspace struct, ctf_fsw_t, that the application
+ * allocates statically (one instance) and passes to every call; the core has no statics
+ * and no heap. After ctf_fsw_init the table inside it is read-only; ctf_fsw_step uses the
+ * rest as scratch, so a step's output is a pure function of (table, input).
+ *
+ * Commands from U (CONTROL.md Sec. 6):
+ *   T_X,Y,Z = m omega^2 l U1..3 [N],  T_alpha = b m omega^2 U4,  T_beta = b m omega^2 U5
+ *   [N m],  T_L = b m omega^2 l U6 [N];  q1, q2 from T_L by the charge law with the assumed
+ *   Debye length and the measured Ld = eps l.
+ * Limits: each thrust axis to +-thrust_N, each torque to +-torque_Nm, each charge
+ * magnitude to charge_C (signs kept); coulomb_N is the force the limited charges give.
+ *
+ * Safe command: zero thrust, torque, charges and Coulomb force, u = 0, FLAG_SAFE; given
+ * for any rejected input (also FLAG_INPUT_ERROR) and any internal numeric failure. A
+ * step never returns a non-finite command.
+ */
+#ifndef CTF_FSW_H
+#define CTF_FSW_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "ctf_dims.h"
+#include "ctf_status.h"
+#include "ctf_table.h"
+#include "ctf_thetad.h"
+
+/* Flags word (lcm_types/command_t.lcm). */
+#define CTF_FLAG_LIMIT_THRUST 1
+#define CTF_FLAG_LIMIT_TORQUE 2
+#define CTF_FLAG_LIMIT_CHARGE 4
+#define CTF_FLAG_STALE_INPUT 8
+#define CTF_FLAG_SAFE 16
+#define CTF_FLAG_INPUT_ERROR 32
+
+typedef struct {
+    double tau;       /* non-dimensional time since the maneuver start (>= 0) */
+    double X[CTF_NX]; /* measured state */
+    int stale;        /* set by the application: the state is older than one period */
+} ctf_fsw_input_t;
+
+typedef struct {
+    double u[CTF_NU];      /* U before limits (feedback + feed-forward), non-dimensional */
+    double thrust_N[3];    /* after limits, rotating frame [N] */
+    double torque_Nm[2];   /* T_alpha, T_beta after limits [N m] */
+    double coulomb_cmd_N;  /* T_L from U6, before the charge limit [N] */
+    double coulomb_N;      /* T_L of the limited charges, assumed Debye length [N] */
+    double q_C[2];         /* q1, q2 after limits [C] */
+    int32_t flags;         /* CTF_FLAG_* */
+    ctf_status_t status;   /* status of the step (also returned) */
+} ctf_fsw_output_t;
+
+typedef struct {
+    ctf_table_t table;           /* read-only after init */
+    ctf_table_work_t table_work; /* scratch of the table validation */
+    ctf_thetad_work_t ctl;       /* scratch of the controller */
+    int initialized;             /* 1 after a successful ctf_fsw_init */
+    /* counters (health) */
+    uint64_t steps;
+    uint64_t input_errors;
+    uint64_t numeric_errors;
+    uint64_t limited;
+    ctf_status_t last_error;
+} ctf_fsw_t;
+
+/* Loads and validates the table (ctf_table_load) into ws and resets the counters. On
+ * failure ws is left uninitialised (every step gives the safe command). */
+ctf_status_t ctf_fsw_init(ctf_fsw_t *ws, const uint8_t *table, size_t len);
+
+/* One control step. Returns the status (also in out->status); out always holds a finite
+ * command: the nominal one on CTF_OK, the safe command otherwise. */
+ctf_status_t ctf_fsw_step(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_output_t *out);
+
+#endif /* CTF_FSW_H */

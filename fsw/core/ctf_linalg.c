@@ -1,0 +1,278 @@
+/*
+ * ctf_linalg.c - small fixed-size dense linear algebra (ctf_linalg.h).
+ */
+#include "ctf_linalg.h"
+
+#include <float.h>
+#include <math.h>
+
+int ctf_la_isfinite(double v)
+{
+    /* NaN fails every comparison, +-Inf exceeds DBL_MAX: no float equality needed. */
+    return (fabs(v) <= DBL_MAX) ? 1 : 0;
+}
+
+int ctf_la_vec_finite(const double *v, int n)
+{
+    int i;
+    if (v == 0 || n < 0) {
+        return 0;
+    }
+    for (i = 0; i < n; ++i) {
+        if (!ctf_la_isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+int ctf_la_mat_finite(const ctf_mat_t *A)
+{
+    int i;
+    if (A == 0) {
+        return 0;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        if (!ctf_la_vec_finite(A->m[i], CTF_NX)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+int ctf_la_matw_finite(const ctf_matw_t *A)
+{
+    int i;
+    if (A == 0) {
+        return 0;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        if (!ctf_la_vec_finite(A->m[i], CTF_NM)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+ctf_status_t ctf_la_zero(ctf_mat_t *C)
+{
+    int i, j;
+    if (C == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            C->m[i][j] = 0.0;
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_la_copy(const ctf_mat_t *A, ctf_mat_t *C)
+{
+    int i, j;
+    if (A == 0 || C == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            C->m[i][j] = A->m[i][j];
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_la_mul(const ctf_mat_t *A, const ctf_mat_t *B, ctf_mat_t *C)
+{
+    int i, j, k;
+    if (A == 0 || B == 0 || C == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            double s = 0.0;
+            for (k = 0; k < CTF_NX; ++k) {
+                s += A->m[i][k] * B->m[k][j];
+            }
+            C->m[i][j] = s;
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_la_mul_tn(const ctf_mat_t *A, const ctf_mat_t *B, ctf_mat_t *C)
+{
+    int i, j, k;
+    if (A == 0 || B == 0 || C == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            double s = 0.0;
+            for (k = 0; k < CTF_NX; ++k) {
+                s += A->m[k][i] * B->m[k][j];
+            }
+            C->m[i][j] = s;
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_la_mul_nt(const ctf_mat_t *A, const ctf_mat_t *B, ctf_mat_t *C)
+{
+    int i, j, k;
+    if (A == 0 || B == 0 || C == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            double s = 0.0;
+            for (k = 0; k < CTF_NX; ++k) {
+                s += A->m[i][k] * B->m[j][k];
+            }
+            C->m[i][j] = s;
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_la_wdwt(const ctf_matw_t *A, const double d[CTF_NM], const ctf_matw_t *B,
+                         ctf_mat_t *C)
+{
+    int i, j, k;
+    if (A == 0 || d == 0 || B == 0 || C == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            double s = 0.0;
+            for (k = 0; k < CTF_NM; ++k) {
+                s += A->m[i][k] * d[k] * B->m[j][k];
+            }
+            C->m[i][j] = s;
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_la_axpby(double alpha, const ctf_mat_t *A, double beta, const ctf_mat_t *B,
+                          ctf_mat_t *C)
+{
+    int i, j;
+    if (A == 0 || B == 0 || C == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            C->m[i][j] = alpha * A->m[i][j] + beta * B->m[i][j];
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_la_plus_transpose(const ctf_mat_t *A, ctf_mat_t *C)
+{
+    int i, j;
+    if (A == 0 || C == 0 || A == (const ctf_mat_t *)C) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            C->m[i][j] = A->m[i][j] + A->m[j][i];
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_la_symmetrize(ctf_mat_t *A)
+{
+    int i, j;
+    if (A == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = i + 1; j < CTF_NX; ++j) {
+            double s = 0.5 * (A->m[i][j] + A->m[j][i]);
+            A->m[i][j] = s;
+            A->m[j][i] = s;
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_la_matvec(const ctf_mat_t *A, const double x[CTF_NX], double y[CTF_NX])
+{
+    int i, k;
+    if (A == 0 || x == 0 || y == 0 || x == y) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        double s = 0.0;
+        for (k = 0; k < CTF_NX; ++k) {
+            s += A->m[i][k] * x[k];
+        }
+        y[i] = s;
+    }
+    return CTF_OK;
+}
+
+double ctf_la_norm_fro(const ctf_mat_t *A)
+{
+    /* Scaled sum of squares (as LAPACK dlassq) so that entries near 1e154 do not
+     * overflow; the table matrices span many orders of magnitude. */
+    double scale = ctf_la_maxabs(A);
+    double s = 0.0;
+    int i, j;
+    if (!(scale > 0.0) || !ctf_la_isfinite(scale)) {
+        return scale;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            double t = A->m[i][j] / scale;
+            s += t * t;
+        }
+    }
+    return scale * sqrt(s);
+}
+
+double ctf_la_maxabs(const ctf_mat_t *A)
+{
+    double m = 0.0;
+    int i, j;
+    if (A == 0) {
+        return 0.0;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            double a = fabs(A->m[i][j]);
+            if (!ctf_la_isfinite(a)) {
+                return a; /* Inf or NaN: report it, never hide it */
+            }
+            if (a > m) {
+                m = a;
+            }
+        }
+    }
+    return m;
+}
+
+double ctf_la_asym(const ctf_mat_t *A)
+{
+    double m = 0.0;
+    int i, j;
+    if (A == 0) {
+        return 0.0;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = i + 1; j < CTF_NX; ++j) {
+            double a = fabs(A->m[i][j] - A->m[j][i]);
+            if (!ctf_la_isfinite(a)) {
+                return a;
+            }
+            if (a > m) {
+                m = a;
+            }
+        }
+    }
+    return m;
+}

@@ -1,0 +1,264 @@
+/*
+ * ctf_sdc.c - SDC factorization F(X), B(X), Bm(X) of the design model (ctf_sdc.h).
+ *
+ * Equations: CONTROL.md Sec. 3 (paper Appendix A with the corrections of MODEL.md Sec. 8:
+ * eps^2 b in the gravity-gradient terms, -(2 eps'/eps)(1 + alpha') in the alpha row).
+ * Every entry is written as printed there; the grouping of each row's terms over the
+ * columns is the "from the Moon" factorization (x-terms divided by x).
+ */
+#include "ctf_sdc.h"
+
+#include <math.h>
+
+static int params_ok(const ctf_sdc_params_t *p)
+{
+    return p != 0 && ctf_la_isfinite(p->nu) && p->nu > 0.0 && p->nu < 1.0 &&
+           ctf_la_isfinite(p->l) && p->l > 0.0 && ctf_la_isfinite(p->b) && p->b > 0.0 &&
+           p->b <= 0.25;
+}
+
+ctf_status_t ctf_sdc_check_state(const double X[CTF_NX])
+{
+    double x1, r1;
+    if (X == 0) {
+        return CTF_E_ARG;
+    }
+    if (!ctf_la_vec_finite(X, CTF_NX)) {
+        return CTF_E_INPUT_NONFINITE;
+    }
+    if (!(X[CTF_IX_EPS] > 0.0)) {
+        return CTF_E_INPUT_DOMAIN;
+    }
+    if (!(fabs(cos(X[CTF_IX_BETA])) >= CTF_SDC_COSB_MIN)) {
+        return CTF_E_INPUT_DOMAIN;
+    }
+    if (!(fabs(X[CTF_IX_X]) >= CTF_SDC_X_MIN)) {
+        return CTF_E_INPUT_DOMAIN;
+    }
+    x1 = 1.0 + X[CTF_IX_X];
+    r1 = sqrt(x1 * x1 + X[CTF_IX_Y] * X[CTF_IX_Y] + X[CTF_IX_Z] * X[CTF_IX_Z]);
+    if (!(r1 >= CTF_SDC_R1_MIN)) {
+        return CTF_E_INPUT_DOMAIN;
+    }
+    return CTF_OK;
+}
+
+/* sin(beta)/beta without 0/0: the series 1 - b^2/6 + b^4/120 below CTF_SDC_SINC_SERIES
+ * (truncation b^6/5040 < 3e-28, far below rounding). */
+static double sinc(double beta)
+{
+    if (fabs(beta) < CTF_SDC_SINC_SERIES) {
+        double b2 = beta * beta;
+        return 1.0 - b2 / 6.0 * (1.0 - b2 / 20.0);
+    }
+    return sin(beta) / beta;
+}
+
+ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_mat_t *F)
+{
+    ctf_status_t st;
+    double x, y, z, al, be, eps, ald, bed, epsd;
+    double sa, ca, sb, cb, tb, X1, r1sq, r2sq, r1, r2, r13, r23, ux, uy, uz, c1, c2;
+    double S2c1, S2c2, P2c1, P2c2, nu, k1, k2, w1, w2, g, cb2, sb_cb, ca2msa2, cb2msb2;
+    int i;
+
+    if (F == 0) {
+        return CTF_E_ARG;
+    }
+    if (!params_ok(p)) {
+        return CTF_E_ARG;
+    }
+    st = ctf_sdc_check_state(X);
+    if (st != CTF_OK) {
+        return st;
+    }
+    (void)ctf_la_zero(F);
+
+    x = X[CTF_IX_X];
+    y = X[CTF_IX_Y];
+    z = X[CTF_IX_Z];
+    al = X[CTF_IX_ALPHA];
+    be = X[CTF_IX_BETA];
+    eps = X[CTF_IX_EPS];
+    ald = X[CTF_IX_ALPHAD];
+    bed = X[CTF_IX_BETAD];
+    epsd = X[CTF_IX_EPSD];
+    nu = p->nu;
+
+    sa = sin(al);
+    ca = cos(al);
+    sb = sin(be);
+    cb = cos(be);
+    tb = sb / cb;
+    X1 = 1.0 + x;
+    r1sq = X1 * X1 + y * y + z * z;
+    r2sq = x * x + y * y + z * z;
+    r1 = sqrt(r1sq);
+    r2 = sqrt(r2sq);
+    r13 = r1sq * r1;
+    r23 = r2sq * r2;
+    /* u1 = (cb ca, cb sa, sb): along the tether (MODEL.md Eq. 4) */
+    ux = cb * ca;
+    uy = cb * sa;
+    uz = sb;
+    c1 = (X1 * ux + y * uy + z * uz) / r1; /* cos chi1 */
+    c2 = (x * ux + y * uy + z * uz) / r2;  /* cos chi2 */
+    S2c1 = 1.5 * (5.0 * c1 * c1 - 1.0);
+    S2c2 = 1.5 * (5.0 * c2 * c2 - 1.0);
+    P2c1 = 0.5 * (3.0 * c1 * c1 - 1.0);
+    P2c2 = 0.5 * (3.0 * c2 * c2 - 1.0);
+    k1 = (1.0 - nu) / (r13 * r1sq); /* (1-nu)/r1^5 */
+    k2 = nu / (r23 * r2sq);         /* nu/r2^5 */
+    w1 = X1 * ca + y * sa;
+    w2 = x * ca + y * sa;
+    g = p->b * eps * eps; /* Is/(m l^2): eps^2 b (MODEL.md Sec. 8, not eps b) */
+    cb2 = cb * cb;
+    sb_cb = sb * cb;
+    ca2msa2 = ca * ca - sa * sa;
+    cb2msb2 = cb2 - sb * sb;
+
+    /* rows 0..5: kinematics q' = q' */
+    for (i = 0; i < 6; ++i) {
+        F->m[i][i + 6] = 1.0;
+    }
+
+    /* row 6: x'' (Eq. 18, Appendix A a11..a13) */
+    F->m[6][0] = (1.0 - nu) / x + 1.0 - (1.0 - nu) * X1 / (x * r13) - nu / r23 +
+              g * (k1 * X1 * (3.0 * ux * ux - S2c1) / x + k2 * (3.0 * ux * ux - S2c2));
+    F->m[6][1] = 3.0 * g * ux * uy * (k1 + k2);
+    F->m[6][2] = 3.0 * g * ux * uz * (k1 + k2);
+    F->m[6][7] = 2.0;
+
+    /* row 7: y'' (Eq. 19) */
+    F->m[7][0] = 3.0 * g * ux * uy * (k1 * X1 / x + k2);
+    F->m[7][1] = 1.0 - (1.0 - nu) / r13 - nu / r23 +
+              g * (k1 * (3.0 * uy * uy - S2c1) + k2 * (3.0 * uy * uy - S2c2));
+    F->m[7][2] = 3.0 * g * uy * uz * (k1 + k2);
+    F->m[7][6] = -2.0;
+
+    /* row 8: z'' (Eq. 20) */
+    F->m[8][0] = 3.0 * g * ux * uz * (k1 * X1 / x + k2);
+    F->m[8][1] = 3.0 * g * uy * uz * (k1 + k2);
+    F->m[8][2] = -(1.0 - nu) / r13 - nu / r23 +
+              g * (k1 * (3.0 * uz * uz - S2c1) + k2 * (3.0 * uz * uz - S2c2));
+
+    /* row 9: alpha'' (Eq. 21); the eps'/eps terms are -(2 eps'/eps)(1 + alpha') */
+    F->m[9][0] = -3.0 * sa * ca * (k1 * X1 * X1 / x + k2 * x);
+    F->m[9][1] = 3.0 * k1 * (X1 * ca2msa2 + y * sa * ca) + 3.0 * k2 * (x * ca2msa2 + y * sa * ca);
+    F->m[9][2] = 3.0 * tb * (k1 * (-X1 * sa + y * ca) + k2 * (-x * sa + y * ca));
+    F->m[9][9] = 2.0 * bed * tb - 2.0 * epsd / eps;
+    F->m[9][10] = 2.0 * tb;
+    F->m[9][11] = -2.0 / eps;
+
+    /* row 10: beta'' (Eq. 22); F->m[10][4] = -sb cb / beta = -cb sinc(beta) */
+    F->m[10][0] = -3.0 * sb_cb * ca * ca * (k1 * X1 * X1 / x + k2 * x);
+    F->m[10][1] = -3.0 * sb_cb * (k1 * (2.0 * X1 * sa * ca + y * sa * sa) +
+                               k2 * (2.0 * x * sa * ca + y * sa * sa));
+    F->m[10][2] = 3.0 * (k1 * (w1 * cb2msb2 + z * sb_cb) + k2 * (w2 * cb2msb2 + z * sb_cb));
+    F->m[10][4] = -cb * sinc(be);
+    F->m[10][9] = -(2.0 + ald) * sb_cb;
+    F->m[10][10] = -2.0 * epsd / eps;
+
+    /* row 11: eps'' (Eq. 23) */
+    F->m[11][5] = cb2 + 2.0 * (1.0 - nu) * P2c1 / r13 + 2.0 * nu * P2c2 / r23;
+    F->m[11][9] = (2.0 + ald) * eps * cb2;
+    F->m[11][10] = eps * bed;
+
+    if (!ctf_la_mat_finite(F)) {
+        return CTF_E_NUMERIC;
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_sdc_Bdiag(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                           double d[CTF_NU])
+{
+    ctf_status_t st;
+    double Ld, cb;
+    if (d == 0) {
+        return CTF_E_ARG;
+    }
+    if (!params_ok(p)) {
+        return CTF_E_ARG;
+    }
+    st = ctf_sdc_check_state(X);
+    if (st != CTF_OK) {
+        return st;
+    }
+    Ld = X[CTF_IX_EPS] * p->l; /* eps l = Ld [m]: U4, U5 are in m^2 (MODEL.md Sec. 3) */
+    cb = cos(X[CTF_IX_BETA]);
+    d[0] = 1.0;
+    d[1] = 1.0;
+    d[2] = 1.0;
+    d[3] = 1.0 / (Ld * Ld * cb * cb);
+    d[4] = 1.0 / (Ld * Ld);
+    d[5] = 1.0;
+    if (!ctf_la_vec_finite(d, CTF_NU)) {
+        return CTF_E_NUMERIC;
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_sdc_Bm(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_matw_t *Bm)
+{
+    double d[CTF_NU];
+    ctf_status_t st;
+    int i, j;
+    if (Bm == 0) {
+        return CTF_E_ARG;
+    }
+    st = ctf_sdc_Bdiag(p, X, d);
+    if (st != CTF_OK) {
+        return st;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NM; ++j) {
+            Bm->m[i][j] = 0.0;
+        }
+    }
+    for (i = 0; i < CTF_NU; ++i) {
+        Bm->m[CTF_NU + i][i] = d[i];     /* B: rows 6..11 */
+        Bm->m[i][CTF_NU + i] = 1.0;      /* I - B B^+ = diag(I6, 0): rows 0..5 of v */
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_sdc_f(const ctf_sdc_params_t *p, const double X[CTF_NX], double f[CTF_NX])
+{
+    ctf_mat_t F;
+    ctf_status_t st;
+    if (f == 0) {
+        return CTF_E_ARG;
+    }
+    st = ctf_sdc_F(p, X, &F);
+    if (st != CTF_OK) {
+        return st;
+    }
+    return ctf_la_matvec(&F, X, f);
+}
+
+ctf_status_t ctf_sdc_feedforward(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                                 double Uff[CTF_NU])
+{
+    double f[CTF_NX], d[CTF_NU];
+    ctf_status_t st;
+    int i;
+    if (Uff == 0) {
+        return CTF_E_ARG;
+    }
+    st = ctf_sdc_f(p, X, f);
+    if (st != CTF_OK) {
+        return st;
+    }
+    st = ctf_sdc_Bdiag(p, X, d);
+    if (st != CTF_OK) {
+        return st;
+    }
+    for (i = 0; i < CTF_NU; ++i) {
+        Uff[i] = -f[CTF_NU + i] / d[i];
+    }
+    if (!ctf_la_vec_finite(Uff, CTF_NU)) {
+        return CTF_E_NUMERIC;
+    }
+    return CTF_OK;
+}

@@ -1,0 +1,41 @@
+/*
+ * ctf_status.h - status codes of the flight software core (fsw/core).
+ *
+ * Every core function returns a ctf_status_t; the caller checks it. The plant (sim/) has
+ * its own ctf_sim_status_t: the two are never mixed (SIL.md: no shared code).
+ * 0 is success; the numeric values are part of the command message (command_t.status)
+ * and of the ground tool's messages, so they are fixed: append new codes at the end.
+ */
+#ifndef CTF_STATUS_H
+#define CTF_STATUS_H
+
+typedef enum {
+    CTF_OK = 0,
+    CTF_E_ARG = 1,             /* NULL pointer or invalid argument (programming error) */
+    CTF_E_NOT_INIT = 2,        /* step before a successful init */
+    CTF_E_INPUT_NONFINITE = 3, /* the state or tau contains NaN or Inf */
+    CTF_E_INPUT_DOMAIN = 4,    /* state outside the design model's domain: eps <= 0,
+                                  |cos beta| < margin, |x| < margin, r1 < margin, tau < 0 */
+    CTF_E_NUMERIC = 5,         /* internal numeric failure: non-finite intermediate or
+                                  result, singular Sylvester block */
+    CTF_E_TABLE_SIZE = 6,      /* buffer too short, or size field != buffer length */
+    CTF_E_TABLE_MAGIC = 7,     /* not a parameter table */
+    CTF_E_TABLE_VERSION = 8,   /* unknown format version */
+    CTF_E_TABLE_CRC = 9,       /* CRC-32 mismatch */
+    CTF_E_TABLE_DIMS = 10,     /* nx, nu, nv differ from the compiled sizes */
+    CTF_E_TABLE_VALUE = 11,    /* non-finite, non-positive or inconsistent constant */
+    CTF_E_TABLE_SYMMETRY = 12, /* T0 or G0 not symmetric within tolerance */
+    CTF_E_TABLE_SCHUR = 13,    /* Z not orthogonal, S not quasi-triangular or not stable,
+                                  or Z S Z^T != Acl */
+    CTF_E_TABLE_MODEL = 14,    /* A0 != F(X0), Bm0 != Bm(X0), G0, Acl or the Riccati
+                                  residual of T0 inconsistent */
+    CTF_E_UNSUPPORTED = 15     /* design or SDC variant the flight core does not fly */
+} ctf_status_t;
+
+#define CTF_STATUS_COUNT 16
+
+/* A short constant English description of s (never NULL; "unknown status" if out of
+ * range). No I/O: the caller prints it. */
+const char *ctf_status_str(ctf_status_t s);
+
+#endif /* CTF_STATUS_H */

@@ -1,0 +1,127 @@
+/*
+ * ctf_table.h - the flight parameter table: layout, CRC-32, encoding, load and validation
+ * (CONTROL.md Sec. 5).
+ *
+ * The ground tool (fsw/ground, ctf-gen) computes the table from a scenario; the flight
+ * software loads and validates it once at start-up and then only reads it.
+ *
+ * Binary format, version 1. Every integer is an unsigned 32-bit little-endian word; every
+ * real is an IEEE-754 binary64 stored little-endian (byte 0 = least significant byte of
+ * the 64-bit pattern). The bytes are assembled explicitly, so a table written on any host
+ * loads on a big- or little-endian target (whose double and uint64 byte orders agree).
+ *
+ *   offset  size  field
+ *   0       8     magic "CTF-PTBL" (ASCII, 43 54 46 2D 50 54 42 4C)
+ *   8       4     format version (CTF_TABLE_VERSION)
+ *   12      4     total size in bytes, including the CRC (CTF_TABLE_BYTES)
+ *   16      4     nx (12)
+ *   20      4     nu (6)
+ *   24      4     nv (12)
+ *   28      4     number of reals in the payload (CTF_TABLE_NREAL)
+ *   32      4     design (0 theta-D, 1 LQR)
+ *   36      4     sdc (0 moon)
+ *   40      4     feedforward (0 or 1)
+ *   44      4     reserved, 0
+ *   48      8*N   the reals, in the order of ctf_table_field() (see ctf_table.c: scalars,
+ *                 then vectors, then the matrices row-major)
+ *   48+8N   4     CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320, initial value and
+ *                 final XOR 0xFFFFFFFF) of bytes [0, 48 + 8N)
+ *
+ * Load order of checks: size >= header, magic, version, size field == buffer length, CRC,
+ * dimensions, then the values (ctf_table_validate).
+ */
+#ifndef CTF_TABLE_H
+#define CTF_TABLE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "ctf_charge.h"
+#include "ctf_dims.h"
+#include "ctf_linalg.h"
+#include "ctf_status.h"
+#include "ctf_thetad.h"
+
+#define CTF_TABLE_VERSION 1u
+#define CTF_TABLE_HEADER_BYTES 48u
+#define CTF_TABLE_NREAL 1160u /* 20 scalars + 60 vector entries + 1080 matrix entries */
+#define CTF_TABLE_BYTES (CTF_TABLE_HEADER_BYTES + 8u * CTF_TABLE_NREAL + 4u) /* 9332 */
+
+/* Validation tolerances (relative; see ctf_table_validate). */
+#define CTF_TABLE_TOL_SYM 1e-12     /* |T0 - T0^T|, |G0 - G0^T| vs max |entry| */
+#define CTF_TABLE_TOL_MODEL 1e-9    /* A0, Bm0, G0, Acl vs recomputed, per row */
+#define CTF_TABLE_TOL_ORTH 1e-12    /* |Z^T Z - I| */
+#define CTF_TABLE_TOL_SCHUR 1e-10   /* |Z S Z^T - Acl| vs max |Acl| */
+#define CTF_TABLE_TOL_RICCATI 1e-10 /* Riccati residual vs the size of its terms */
+#define CTF_TABLE_TOL_FF 1e-12      /* B(Xr) U_ff + (f(Xr))_6..11, absolute */
+
+/* Everything the flight software needs, decoded. Read-only after a successful load. */
+typedef struct {
+    uint32_t version;     /* format version the table was read with */
+    uint32_t sdc;         /* CTF_FSW_SDC_MOON */
+    uint32_t feedforward; /* 1: add U_ff to U (CONTROL.md Sec. 7) */
+    double omega;         /* rate of the primaries [rad/s] */
+    double m1, m2, m;     /* masses [kg], m = m1 + m2 */
+    double period_s;      /* control period [s] */
+    double thrust_N;      /* limit per thrust axis [N] */
+    double torque_Nm;     /* limit per libration torque [N m] */
+    double charge_C;      /* limit per charge magnitude [C] */
+    double x_l2;          /* CRTBP L2 of nu (non-dimensional, from the Moon) */
+    double riccati_residual; /* ground tool: ||T0 A0 + A0^T T0 - T0 G0 T0 + Q|| / ||Q|| */
+    double acl_max_real;  /* ground tool: largest real part of eig(Acl) */
+    double X0[CTF_NX];    /* the maneuver's initial state (where A0, Bm0 were taken) */
+    double Q[CTF_NX];     /* diagonal of the state weight (reference, diagnostics) */
+    double Uff[CTF_NU];   /* -B^+(Xr) f(Xr) (non-dimensional) */
+    ctf_charge_config_t charge; /* kc and the ASSUMED Debye length */
+    ctf_thetad_config_t ctl;    /* controller: model constants, design, T0, Schur, ... */
+} ctf_table_t;
+
+/* Scratch of the validation (part of the application's workspace; no statics). */
+typedef struct {
+    ctf_mat_t F, G, M1, M2;
+    ctf_matw_t Bm;
+} ctf_table_work_t;
+
+/* Description of one run of reals in the payload, in payload order. */
+typedef struct {
+    const char *name; /* e.g. "ctl.T0" */
+    size_t offset;    /* byte offset of the first real inside ctf_table_t */
+    uint32_t count;   /* number of reals (row-major for matrices) */
+    uint32_t rows;    /* 1 for scalars and vectors, else the matrix rows */
+} ctf_table_field_t;
+
+/* Number of fields, and field i (NULL if out of range). The payload is the fields' reals
+ * back to back; field i starts at CTF_TABLE_HEADER_BYTES + 8 * (sum of earlier counts). */
+uint32_t ctf_table_field_count(void);
+const ctf_table_field_t *ctf_table_field(uint32_t i);
+
+/* CRC-32 (IEEE 802.3) of n bytes; ctf_crc32_update continues a running CRC (start with
+ * 0, as ctf_crc32 does). */
+uint32_t ctf_crc32_update(uint32_t crc, const uint8_t *buf, size_t n);
+uint32_t ctf_crc32(const uint8_t *buf, size_t n);
+
+/* Encodes t (its version field is ignored: CTF_TABLE_VERSION is written) into buf, which
+ * must hold CTF_TABLE_BYTES; *len receives CTF_TABLE_BYTES. No validation of the values. */
+ctf_status_t ctf_table_encode(const ctf_table_t *t, uint8_t *buf, size_t cap, size_t *len);
+
+/* Checks the format (size, magic, version, CRC, dimensions) and decodes; no value checks. */
+ctf_status_t ctf_table_decode(const uint8_t *buf, size_t len, ctf_table_t *t);
+
+/* Value checks of a decoded table:
+ *  - design THETA_D or LQR, sdc MOON (else CTF_E_UNSUPPORTED); feedforward 0/1;
+ *  - every real finite; positive constants (l, omega, masses, kc, Debye length, period,
+ *    limits, R^-1), m = m1 + m2 and b = m1 m2 / m^2, 0 < nu < 1/2, Q >= 0, c_i >= 0,
+ *    X0 and Xr inside the model domain (CTF_E_TABLE_VALUE);
+ *  - T0, G0 symmetric (CTF_E_TABLE_SYMMETRY);
+ *  - S quasi-triangular with stable blocks, Z orthogonal, Z S Z^T = Acl
+ *    (CTF_E_TABLE_SCHUR);
+ *  - A0 = F(X0), Bm0 = Bm(X0), G0 = Bm0 R^-1 Bm0^T, Acl = A0 - G0 T0, T0 positive
+ *    definite, small Riccati residual, U_ff = -B^+(Xr) f(Xr) when used
+ *    (CTF_E_TABLE_MODEL). */
+ctf_status_t ctf_table_validate(const ctf_table_t *t, ctf_table_work_t *w);
+
+/* decode + validate. */
+ctf_status_t ctf_table_load(const uint8_t *buf, size_t len, ctf_table_t *t,
+                            ctf_table_work_t *w);
+
+#endif /* CTF_TABLE_H */
