@@ -1,0 +1,287 @@
+/*
+ * ctf_fsw_node.c - `ctf-fsw run`: the flight software as an LCM node (docs/sil.md).
+ *
+ * Data flows one way: state message -> ctf_fsw_step -> command message. This file does
+ * all the I/O (table file, LCM, clocks); the step itself is fsw/core/ctf_fsw.c.
+ * Everything is static: one workspace, one cached command, fixed buffers.
+ *
+ * Lockstep (default): one step per new state; a re-sent state (same seq) is answered with
+ * the cached command, bit for bit; an older seq is rejected.
+ * Paced (--speed N): steps at the fixed period dt / N on CLOCK_MONOTONIC with absolute
+ * deadlines, on the latest state; overruns, deadline slips and stale inputs are counted.
+ */
+#include "ctf_fsw_node.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "ctf_fsw.h"
+#include "ctf_lcmio.h"
+
+typedef struct {
+    const char *table;
+    const char *lcm_url;
+    double speed;        /* 0: lockstep */
+    double slow_us;      /* artificial extra compute time per step (tests) */
+    long health_every;   /* health message every N steps */
+    double idle_s;       /* exit if no state arrives for this long */
+} node_opts_t;
+
+typedef struct {
+    lcm_t *lc;
+    node_opts_t o;
+    volatile int end;        /* END_OF_RUN received */
+    int have_state;          /* paced: a state has arrived */
+    ctf_state_t latest;      /* paced: the latest state */
+    int64_t latest_rx_ns;
+    int64_t last_rx_ns;      /* any state: for the idle timeout */
+    long last_seq;           /* seq of the last state stepped on (-1: none) */
+    int64_t cmd_seq;         /* own sequence numbers */
+    int64_t health_seq;
+    ctf_command_t cached;    /* the command answering last_seq */
+    ctf_health_t health;
+    int error;               /* an LCM publish failed */
+} node_t;
+
+static ctf_fsw_t g_ws; /* the flight software's one workspace */
+static node_t g_node;
+static uint8_t g_table_buf[CTF_TABLE_BYTES + 1];
+
+static void usage(void)
+{
+    fprintf(stderr,
+            "usage: ctf-fsw run --table TABLE [--lcm-url URL] [--speed N] [--slow-us US]\n"
+            "                   [--health-every N] [--idle-timeout-s S]\n"
+            "  lockstep by default; --speed N runs the step at the table's period / N.\n");
+}
+
+static int parse_opts(int argc, char **argv, node_opts_t *o)
+{
+    memset(o, 0, sizeof *o);
+    o->health_every = 100;
+    o->idle_s = 60.0;
+    for (int i = 0; i < argc; ++i) {
+        const char *a = argv[i];
+        if (i + 1 >= argc) {
+            fprintf(stderr, "ctf-fsw run: option '%s' needs a value or is unknown\n", a);
+            return -1;
+        }
+        const char *val = argv[++i];
+        if (strcmp(a, "--table") == 0) {
+            o->table = val;
+            continue;
+        }
+        if (strcmp(a, "--lcm-url") == 0) {
+            o->lcm_url = val;
+            continue;
+        }
+        char *end = NULL;
+        double v = strtod(val, &end);
+        if (end == val || *end != '\0' || !isfinite(v) || v < 0.0) {
+            fprintf(stderr, "ctf-fsw run: %s: value '%s': expected a number >= 0\n", a, val);
+            return -1;
+        }
+        if (strcmp(a, "--speed") == 0) o->speed = v;
+        else if (strcmp(a, "--slow-us") == 0) o->slow_us = v;
+        else if (strcmp(a, "--health-every") == 0) o->health_every = v >= 1.0 ? (long)v : 1;
+        else if (strcmp(a, "--idle-timeout-s") == 0) o->idle_s = v;
+        else {
+            fprintf(stderr, "ctf-fsw run: unknown option '%s'\n", a);
+            return -1;
+        }
+    }
+    if (o->table == NULL) {
+        fprintf(stderr, "ctf-fsw run: --table TABLE is required\n");
+        return -1;
+    }
+    return 0;
+}
+
+/* Reads the table file into the static buffer and initialises the workspace. */
+static int load_table(const char *path)
+{
+    FILE *fp = fopen(path, "rb");
+    if (fp == NULL) {
+        fprintf(stderr, "ctf-fsw: table %s: cannot open\n", path);
+        return -1;
+    }
+    size_t n = fread(g_table_buf, 1, sizeof g_table_buf, fp);
+    (void)fclose(fp);
+    ctf_status_t st = ctf_fsw_init(&g_ws, g_table_buf, n);
+    if (st != CTF_OK) {
+        fprintf(stderr, "ctf-fsw: table %s: %s (status %d, %zu bytes)\n", path, ctf_status_str(st),
+                (int)st, n);
+        return -1;
+    }
+    return 0;
+}
+
+static void publish_health(int final)
+{
+    ctf_health_t *h = &g_node.health;
+    h->seq = g_node.health_seq++;
+    h->flags = final ? CTF_HEALTH_T_FLAG_FINAL : 0;
+    h->steps = (int64_t)g_ws.steps;
+    h->last_error = (int32_t)g_ws.last_error;
+    if (ctf_lcmio_publish_health(g_node.lc, CTF_CHAN_HEALTH, h) != 0) g_node.error = 1;
+}
+
+static void busy_wait_us(double us)
+{
+    int64_t until = ctf_lcmio_now_ns() + (int64_t)(us * 1e3);
+    while (ctf_lcmio_now_ns() < until) {
+    }
+}
+
+/* One controller step on state m; publishes the command and, every N steps, health. */
+static void step_and_publish(const ctf_state_t *m, int stale)
+{
+    ctf_fsw_input_t in;
+    ctf_fsw_output_t out;
+    in.tau = m->tau;
+    memcpy(in.X, m->x, sizeof in.X);
+    in.stale = stale;
+    int64_t t0 = ctf_lcmio_now_ns();
+    ctf_status_t st = ctf_fsw_step(&g_ws, &in, &out);
+    if (g_node.o.slow_us > 0.0) busy_wait_us(g_node.o.slow_us);
+    int64_t dt_ns = ctf_lcmio_now_ns() - t0;
+
+    ctf_command_t *c = &g_node.cached;
+    memset(c, 0, sizeof *c);
+    c->seq = g_node.cmd_seq++;
+    c->state_seq = m->seq;
+    c->tau = m->tau;
+    memcpy(c->u, out.u, sizeof c->u);
+    memcpy(c->thrust_N, out.thrust_N, sizeof c->thrust_N);
+    memcpy(c->torque_Nm, out.torque_Nm, sizeof c->torque_Nm);
+    c->coulomb_N = out.coulomb_N;
+    memcpy(c->q_C, out.q_C, sizeof c->q_C);
+    c->flags = out.flags | (stale ? CTF_FLAG_STALE_INPUT : 0);
+    c->mode = (out.flags & CTF_FLAG_SAFE) ? CTF_COMMAND_T_MODE_SAFE : CTF_COMMAND_T_MODE_NOMINAL;
+    c->status = (int32_t)st;
+    c->compute_ns = dt_ns;
+    g_node.last_seq = (long)m->seq;
+    g_node.health.mode = c->mode;
+    g_node.health.compute_ns = dt_ns;
+    if (g_node.o.speed > 0.0 && (double)dt_ns > g_ws.table.period_s / g_node.o.speed * 1e9) {
+        g_node.health.overruns++;
+    }
+    if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, c) != 0) g_node.error = 1;
+    if ((long)g_ws.steps % g_node.o.health_every == 0) publish_health(0);
+}
+
+static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
+{
+    (void)chan;
+    (void)user;
+    ctf_state_t m;
+    if (ctf_state_t_decode(rb->data, 0, (int)rb->data_size, &m) < 0) {
+        g_node.health.rejected++;
+        return;
+    }
+    g_node.last_rx_ns = ctf_lcmio_now_ns();
+    if (m.flags & CTF_STATE_T_FLAG_END_OF_RUN) {
+        g_node.end = 1;
+        return;
+    }
+    if (g_node.o.speed > 0.0) {
+        if (!g_node.have_state || m.seq > g_node.latest.seq) {
+            g_node.latest = m;
+            g_node.latest_rx_ns = g_node.last_rx_ns;
+            g_node.have_state = 1;
+        }
+        return;
+    }
+    if (m.seq == g_node.last_seq) { /* a re-send: answer idempotently */
+        g_node.health.duplicates++;
+        if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, &g_node.cached) != 0) g_node.error = 1;
+        return;
+    }
+    if (m.seq < g_node.last_seq) {
+        g_node.health.rejected++;
+        return;
+    }
+    step_and_publish(&m, 0);
+}
+
+static int run_lockstep(void)
+{
+    while (!g_node.end && !g_node.error) {
+        int64_t idle_deadline = g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9);
+        int r = ctf_lcmio_wait(g_node.lc, idle_deadline, &g_node.end);
+        if (r < 0) return CTF_FSW_EXIT_INTERNAL;
+        if (r == 0 && ctf_lcmio_now_ns() >= g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9)) {
+            fprintf(stderr, "ctf-fsw: no state for %.3g s after seq %ld; exiting\n", g_node.o.idle_s,
+                    g_node.last_seq);
+            return CTF_FSW_EXIT_IDLE;
+        }
+    }
+    return g_node.error ? CTF_FSW_EXIT_INTERNAL : CTF_FSW_EXIT_OK;
+}
+
+static int run_paced(void)
+{
+    const int64_t period = (int64_t)(g_ws.table.period_s / g_node.o.speed * 1e9);
+    /* wait for the first state, then step half a period after each state's arrival phase */
+    while (!g_node.have_state && !g_node.end) {
+        int r = ctf_lcmio_wait(g_node.lc, g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9), &g_node.end);
+        if (r < 0) return CTF_FSW_EXIT_INTERNAL;
+        if (r == 0 && !g_node.have_state) {
+            fprintf(stderr, "ctf-fsw: no state for %.3g s; exiting\n", g_node.o.idle_s);
+            return CTF_FSW_EXIT_IDLE;
+        }
+    }
+    int64_t deadline = g_node.latest_rx_ns + period / 2;
+    long stepped_seq = -1;
+    while (!g_node.end && !g_node.error) {
+        int r = ctf_lcmio_wait(g_node.lc, deadline, &g_node.end);
+        if (r < 0) return CTF_FSW_EXIT_INTERNAL;
+        if (g_node.end) break;
+        int64_t now = ctf_lcmio_now_ns();
+        while (now >= deadline + period) { /* a wake-up past the next deadline: skip it */
+            g_node.health.deadline_slips++;
+            deadline += period;
+        }
+        if (now - g_node.last_rx_ns > (int64_t)(g_node.o.idle_s * 1e9)) {
+            fprintf(stderr, "ctf-fsw: no state for %.3g s; exiting\n", g_node.o.idle_s);
+            return CTF_FSW_EXIT_IDLE;
+        }
+        int stale = (long)g_node.latest.seq == stepped_seq;
+        if (stale) g_node.health.stale_inputs++;
+        stepped_seq = (long)g_node.latest.seq;
+        step_and_publish(&g_node.latest, stale);
+        deadline += period;
+    }
+    return g_node.error ? CTF_FSW_EXIT_INTERNAL : CTF_FSW_EXIT_OK;
+}
+
+int ctf_fsw_node_main(int argc, char **argv)
+{
+    memset(&g_node, 0, sizeof g_node);
+    if (parse_opts(argc, argv, &g_node.o) != 0) {
+        usage();
+        return CTF_FSW_EXIT_USAGE;
+    }
+    if (load_table(g_node.o.table) != 0) return CTF_FSW_EXIT_USAGE;
+    g_node.last_seq = -1;
+    g_node.lc = lcm_create(g_node.o.lcm_url);
+    if (g_node.lc == NULL) {
+        fprintf(stderr, "ctf-fsw: cannot open LCM (url %s)\n", g_node.o.lcm_url ? g_node.o.lcm_url : "(default)");
+        return CTF_FSW_EXIT_INTERNAL;
+    }
+    (void)lcm_subscribe(g_node.lc, CTF_CHAN_STATE, on_state, NULL);
+    g_node.last_rx_ns = ctf_lcmio_now_ns();
+
+    int rc = g_node.o.speed > 0.0 ? run_paced() : run_lockstep();
+    if (rc == CTF_FSW_EXIT_OK) publish_health(1); /* answers END_OF_RUN: the plant may exit */
+    fprintf(stderr,
+            "ctf-fsw: %llu steps, %lld duplicates answered, %lld rejected, %lld overruns, "
+            "%lld deadline slips, %lld stale inputs\n",
+            (unsigned long long)g_ws.steps, (long long)g_node.health.duplicates,
+            (long long)g_node.health.rejected, (long long)g_node.health.overruns,
+            (long long)g_node.health.deadline_slips, (long long)g_node.health.stale_inputs);
+    lcm_destroy(g_node.lc);
+    return rc;
+}
