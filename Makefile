@@ -148,7 +148,7 @@ pytest: deps all
 	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m pytest -q tests/py; rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "pytest: no tests collected"; exit 1; fi; exit $$rc
 
-test: deps all unit fsw-gate pytest
+test: deps all lint unit fsw-gate pytest
 	@echo "make test: all passed"
 .PHONY: unit fsw-gate pytest test
 
