@@ -100,10 +100,19 @@ $(BUILD)/lib/libctflcm.a: $(patsubst $(BUILD)/gen/c/%.c,$(BUILD)/obj/gen/%.o,$(L
 $(BUILD)/san/lib/libctfsim.a: $(call san,$(SIM_SRC))
 $(BUILD)/san/lib/libctffsw.a: $(call san,$(FSW_SRC))
 $(BUILD)/san/lib/libctfground.a: $(call san,$(GROUND_SRC))
-$(BUILD)/lib/%.a $(BUILD)/san/lib/%.a:
+# (two separate pattern rules: one rule with two target patterns would mean one recipe
+# makes both archives)
+$(BUILD)/lib/%.a:
 	@mkdir -p $(@D)
 	@rm -f $@
 	ar rcs $@ $^
+$(BUILD)/san/lib/%.a:
+	@mkdir -p $(@D)
+	@rm -f $@
+	ar rcs $@ $^
+
+# keep objects made through pattern chains (they are not intermediate files to delete)
+.SECONDARY:
 
 LIBS     := $(BUILD)/lib/libctfground.a $(BUILD)/lib/libctffsw.a $(BUILD)/lib/libctfsim.a \
             $(BUILD)/lib/libctflcm.a
