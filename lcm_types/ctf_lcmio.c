@@ -5,6 +5,7 @@
 #include <time.h>
 
 #define CTF_LCMIO_BUF 1024 /* every ctf message is a few hundred bytes */
+#define CTF_LCMIO_DRAIN_MAX 256 /* messages handled at most by one late wait */
 
 /* One static buffer per message type: encode, then lcm_publish (no allocation). */
 #define CTF_LCMIO_PUBLISHER(type)                                                          \
@@ -32,7 +33,15 @@ int ctf_lcmio_wait(lcm_t *lc, int64_t deadline_ns, const volatile int *done)
 {
     while (!*done) {
         int64_t left_ns = deadline_ns - ctf_lcmio_now_ns();
-        if (left_ns <= 0) return 0;
+        if (left_ns <= 0) {
+            /* past the deadline (a late caller): still drain what is queued, never block */
+            for (int i = 0; i < CTF_LCMIO_DRAIN_MAX && !*done; ++i) {
+                int r = lcm_handle_timeout(lc, 0);
+                if (r < 0) return -1;
+                if (r == 0) break;
+            }
+            return *done ? 1 : 0;
+        }
         int left_ms = (int)((left_ns + 999999) / 1000000);
         if (lcm_handle_timeout(lc, left_ms) < 0) return -1;
     }

@@ -35,7 +35,8 @@ int ctf_lcmio_publish_health(lcm_t *lc, const char *chan, const ctf_health_t *m)
 int64_t ctf_lcmio_now_ns(void);
 
 /* Dispatches incoming messages until deadline_ns (CLOCK_MONOTONIC) or until *done becomes
- * non-zero (set by a handler). Returns 1 if *done, 0 at the deadline, -1 on an LCM error. */
+ * non-zero (set by a handler). Returns 1 if *done, 0 at the deadline, -1 on an LCM error.
+ * Called after its deadline it still handles the messages already queued, without blocking. */
 int ctf_lcmio_wait(lcm_t *lc, int64_t deadline_ns, const volatile int *done);
 
 /* Sleeps until the absolute CLOCK_MONOTONIC time deadline_ns (clock_nanosleep, TIMER_ABSTIME). */

@@ -33,6 +33,7 @@ typedef struct {
     lcm_t *lc;
     node_opts_t o;
     volatile int end;        /* END_OF_RUN received */
+    volatile int any_state;  /* any state (or END) received: ends the first wait */
     int have_state;          /* paced: a state has arrived */
     ctf_state_t latest;      /* paced: the latest state */
     int64_t latest_rx_ns;
@@ -182,6 +183,7 @@ static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
         return;
     }
     g_node.last_rx_ns = ctf_lcmio_now_ns();
+    g_node.any_state = 1;
     if (m.flags & CTF_STATE_T_FLAG_END_OF_RUN) {
         g_node.end = 1;
         return;
@@ -226,7 +228,8 @@ static int run_paced(void)
     const int64_t period = (int64_t)(g_ws.table.period_s / g_node.o.speed * 1e9);
     /* wait for the first state, then step half a period after each state's arrival phase */
     while (!g_node.have_state && !g_node.end) {
-        int r = ctf_lcmio_wait(g_node.lc, g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9), &g_node.end);
+        int r = ctf_lcmio_wait(g_node.lc, g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9),
+                               &g_node.any_state);
         if (r < 0) return CTF_FSW_EXIT_INTERNAL;
         if (r == 0 && !g_node.have_state) {
             fprintf(stderr, "ctf-fsw: no state for %.3g s; exiting\n", g_node.o.idle_s);
