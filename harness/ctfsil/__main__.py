@@ -115,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (help_text, add_arguments, _run) in COMMANDS.items():
         sp = sub.add_parser(name, help=help_text, description=help_text)
         add_arguments(sp)
+    from . import sil_cli  # run, reference, compare, report, run-default (set `handler`)
+
+    sil_cli.add_commands(sub)
     return ap
 
 
@@ -122,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     from .scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
-    _help, _add, run = COMMANDS[args.command]
+    run = getattr(args, "handler", None) or COMMANDS[args.command][2]
     try:
         return run(args)
     except ScenarioError as e:

@@ -1,0 +1,927 @@
+"""Figures and report of a SIL run (the paper's Figs. 4-12, its claims, timing, accuracy).
+
+    make_report("runs/paper-20250101T000000Z")     # -> runs/.../report.md (prints nothing)
+    python -m ctfsil report RUN_DIR [--reference ref.npz] [--window-days 2]
+
+Inputs in the run folder: run.json (ctfsil.sil.RunResult), run.npz (the log as arrays,
+ctfsil.logio; made from run.lcmlog when missing), the scenario named in run.json, and
+optionally reference.npz (a ctfsil.closedloop.ClosedLoopResult over a window).
+
+Outputs in the run folder: fig04_srp.png ... fig12_charge.png, summary.json, report.md:
+(a) the paper's claims (MODEL.md Sec. 7), each with a numerical criterion (`CRITERIA`), the
+    paper's value, ours, reproduced or not; a run stopped at a divergence guard reports every
+    claim as not reproduced, with the reason;
+(b) timing: controller compute time (command compute_ns), latency state -> command and plant
+    step command -> next state (logger receive times; the messages carry no receive time),
+    loop period (state wall_ns, plant CLOCK_MONOTONIC), real-time factor, re-sends and the
+    flight software's health counters;
+(c) accuracy: SIL against the reference closed loop over the window, per state component
+    relative to the component's scale (its largest excursion from the target);
+(d) for a diverged run: closed-loop eigenvalues at X0, the eps weight (Q66 e6^2 against the
+    other terms), the SRP torque against the gravity-gradient torque at X0, and
+    ||T1||/||T0||, ||T2||/||T0|| along the run (ctfsil.control).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+PERIOD_DAYS = 27.3186  # one orbital period (MODEL.md Sec. 7)
+NX = 12
+STATE_NAMES = ("x", "y", "z", "alpha", "beta", "eps", "x'", "y'", "z'", "alpha'", "beta'",
+               "eps'")
+
+# Numerical criteria of the paper's claims (MODEL.md Sec. 7). Each entry: key -> parameters.
+CRITERIA: dict[str, dict[str, float]] = {
+    "position": {"from_day": 30.0, "max_km": 1.0},
+    "attitude": {"from_day": PERIOD_DAYS, "max_rad": 0.01},
+    "length": {"from_day": PERIOD_DAYS, "tol_m": 0.1},
+    "thrust_max": {"max_mN": 1.5},
+    "thrust_late": {"from_day": 5.0, "max_mN": 0.1},
+    "micro_forces": {"from_day": 5.0, "max_uN": 100.0},
+    "charge": {"min_uC": 1.0, "max_uC": 5.0},
+}
+ACCURACY_TOL = 1e-6  # SIL vs reference, relative to each component's scale
+
+__all__ = [
+    "PERIOD_DAYS",
+    "CRITERIA",
+    "Claim",
+    "histories",
+    "evaluate_claims",
+    "timing",
+    "accuracy",
+    "divergence_diagnostics",
+    "figures",
+    "make_report",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# histories
+
+
+def _params(scenario: Any):
+    from . import model  # noqa: PLC0415
+
+    return model.PlantParams.from_scenario(scenario)
+
+
+def histories(src: Any, scenario: Any) -> dict[str, np.ndarray]:
+    """Time histories for figures and claims from the truth arrays of a SIL log
+    (logio.LogData) or a closedloop.ClosedLoopResult. Keys: t_days, X (K, 12), pos_km
+    (K, 3: C from L2), pos_err_km, alpha, beta, Ld_m, thrust_N (K, 3), torque_Nm (K, 2),
+    transverse_N (K, 2: T_alpha/(Ld/2) cos beta... see below), coulomb_N, q1_C, q2_C,
+    srp1_N, srp2_N, srp_diff_N (K, 3), and x_final/t_final_days (the END_OF_RUN state)."""
+    from .closedloop import trajectory  # noqa: PLC0415
+
+    p = _params(scenario)
+    tr = src.truth
+    t_s = np.asarray(tr["t_s"], dtype=float)
+    X = np.asarray(tr["x"], dtype=float).reshape(-1, NX)
+    h: dict[str, np.ndarray] = {}
+    h["t_days"] = t_s / 86400.0
+    h["X"] = X
+    pos = np.c_[X[:, 0] - p.x_l2, X[:, 1], X[:, 2]] * p.l / 1e3
+    h["pos_km"] = pos
+    h["pos_err_km"] = np.linalg.norm(pos, axis=1)
+    h["alpha"] = X[:, 3]
+    h["beta"] = X[:, 4]
+    Ld = X[:, 5] * p.l
+    h["Ld_m"] = Ld
+    h["thrust_N"] = np.asarray(tr["thrust_N"], dtype=float).reshape(-1, 3)
+    tq = np.asarray(tr["torque_Nm"], dtype=float).reshape(-1, 2)
+    h["torque_Nm"] = tq
+    # the libration torques as transverse forces at the arm Ld/2 (a pair of micro-thrusters)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h["transverse_N"] = tq / (Ld[:, None] / 2.0)
+    h["coulomb_N"] = np.asarray(tr["coulomb_N"], dtype=float).reshape(-1)
+    q = np.asarray(tr["q_C"], dtype=float).reshape(-1, 2)
+    h["q1_C"], h["q2_C"] = q[:, 0], q[:, 1]
+    F1 = np.asarray(tr["srp1_N"], dtype=float).reshape(-1, 3)
+    F2 = np.asarray(tr["srp2_N"], dtype=float).reshape(-1, 3)
+    h["srp1_N"], h["srp2_N"] = F1, F2
+    h["srp_diff_N"] = (p.m2 / p.m) * F1 - (p.m1 / p.m) * F2
+    seq, tau, Xs = trajectory(src)
+    if len(seq):
+        h["x_final"] = Xs[-1]
+        h["t_final_days"] = np.asarray(float(tau[-1] / p.omega / 86400.0))
+    return h
+
+
+# ---------------------------------------------------------------------------------------------
+# claims
+
+
+@dataclass
+class Claim:
+    key: str
+    claim: str  # the paper's statement
+    paper: str  # the paper's value
+    criterion: str  # our numerical criterion
+    ours: str  # our value
+    reproduced: bool | None  # None: not evaluable (run too short)
+    reason: str = ""
+
+    @property
+    def verdict(self) -> str:
+        if self.reproduced is None:
+            return "not evaluated"
+        return "reproduced" if self.reproduced else "NOT reproduced"
+
+
+def _after(t: np.ndarray, day: float) -> np.ndarray:
+    return t >= day - 1e-9
+
+
+def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
+                    stopped: str | None = None, planned_days: float | None = None
+                    ) -> list[Claim]:
+    """The claims of MODEL.md Sec. 7 on histories `h` (keys t_days, pos_err_km, alpha, beta,
+    Ld_m, thrust_N (N, 3), transverse_N (N, 2), coulomb_N, q1_C). `stopped`: why the run
+    stopped early (a divergence guard): then every claim is not reproduced, with that reason.
+    planned_days: the scenario's length (for the message of a run that ended early)."""
+    C = CRITERIA
+    t = np.asarray(h["t_days"], dtype=float)
+    t_end = float(t[-1]) if len(t) else 0.0
+    pe = np.asarray(h["pos_err_km"], dtype=float)
+    al = np.asarray(h["alpha"], dtype=float)
+    be = np.asarray(h["beta"], dtype=float)
+    Ld = np.asarray(h["Ld_m"], dtype=float)
+    T_mN = np.abs(np.asarray(h["thrust_N"], dtype=float).reshape(-1, 3)) * 1e3
+    tr_uN = np.abs(np.asarray(h["transverse_N"], dtype=float).reshape(-1, 2)) * 1e6
+    cf_uN = np.abs(np.asarray(h["coulomb_N"], dtype=float).reshape(-1)) * 1e6
+    q1_uC = np.abs(np.asarray(h["q1_C"], dtype=float).reshape(-1)) * 1e6
+
+    def mx(a: np.ndarray, m: np.ndarray | None = None) -> float:
+        a = a if m is None else a[m]
+        a = a[np.isfinite(a)] if a.size else a
+        return float(np.max(a)) if a.size else float("nan")  # nan: no data in the range
+
+    out: list[Claim] = []
+
+    def g(v: float, nd: int = 4) -> str:
+        return "n/a" if not math.isfinite(v) else f"{v:.{nd}g}"
+
+    def add(key, claim, paper, criterion, ours, ok, need_day=None):
+        reason = ""
+        if stopped:
+            ok, reason = False, f"run stopped early: {stopped}"
+        elif need_day is not None and t_end < need_day:
+            ok = None
+            reason = (f"run covers {t_end:.3g} days < {need_day:.4g} days needed"
+                      + (f" (scenario: {planned_days:.4g} days)" if planned_days else ""))
+        out.append(Claim(key, claim, paper, criterion, ours, ok, reason))
+
+    c = C["position"]
+    m = _after(t, c["from_day"])
+    v = mx(pe, m)
+    add("position", "position error goes to zero after about 30 days", "~0 after ~30 d",
+        f"|r - r_L2| < {c['max_km']:g} km from day {c['from_day']:g} on",
+        f"max {g(v)} km from day {c['from_day']:g} (max {g(mx(pe))} km overall)",
+        bool(v < c["max_km"]) if m.any() else None, c["from_day"])
+    c = C["attitude"]
+    m = _after(t, c["from_day"])
+    va, vb = mx(np.abs(al), m), mx(np.abs(be), m)
+    add("attitude", "alpha and beta converge in less than one period", "< 27.3186 d",
+        f"|alpha|, |beta| < {c['max_rad']:g} rad from day {c['from_day']:g} on",
+        f"max |alpha| {g(va, 3)}, |beta| {g(vb, 3)} rad from day {c['from_day']:.6g}",
+        bool(max(va, vb) < c["max_rad"]) if m.any() else None, c["from_day"])
+    c = C["length"]
+    m = _after(t, c["from_day"])
+    v = mx(np.abs(Ld - target_Ld_m), m)
+    add("length", f"Ld goes from 25 m to {target_Ld_m:g} m within one period",
+        f"25 -> {target_Ld_m:g} m in < 27.3186 d",
+        f"|Ld - {target_Ld_m:g} m| < {c['tol_m']:g} m from day {c['from_day']:.6g} on",
+        f"max |Ld - {target_Ld_m:g}| {g(v)} m from day {c['from_day']:.6g} "
+        f"(Ld {Ld[0]:.4g} -> {Ld[-1]:.6g} m)" if len(Ld) else "no data",
+        bool(v < c["tol_m"]) if m.any() else None, c["from_day"])
+    c = C["thrust_max"]
+    v = mx(T_mN)
+    add("thrust_max", "thrust on X/Y/Z below 1.5 mN", "< 1.5 mN",
+        f"max |T_axis| <= {c['max_mN']:g} mN over the run",
+        f"max |T_axis| {g(v)} mN", bool(v <= c["max_mN"]) if T_mN.size else None)
+    c = C["thrust_late"]
+    m = _after(t, c["from_day"])
+    v = mx(T_mN.max(axis=1) if T_mN.size else T_mN, m)
+    add("thrust_late", "thrust near zero after about 5 days", "~0 after ~5 d",
+        f"max |T_axis| <= {c['max_mN']:g} mN from day {c['from_day']:g} on",
+        f"max |T_axis| {g(v)} mN from day {c['from_day']:g}",
+        bool(v <= c["max_mN"]) if m.any() else None, c["from_day"])
+    c = C["micro_forces"]
+    m = _after(t, c["from_day"])
+    vt = mx(tr_uN.max(axis=1) if tr_uN.size else tr_uN, m)
+    vc = mx(cf_uN, m)
+    add("micro_forces", "Coulomb and transverse forces of the order of micronewtons", "~ uN",
+        f"transverse (T/(Ld/2)) and Coulomb forces < {c['max_uN']:g} uN from day "
+        f"{c['from_day']:g} on",
+        f"max transverse {g(vt)} uN, Coulomb {g(vc)} uN from day {c['from_day']:g} "
+        f"(overall {g(mx(tr_uN))}, {g(mx(cf_uN))} uN)",
+        bool(max(vt, vc) < c["max_uN"]) if m.any() else None, c["from_day"])
+    c = C["charge"]
+    v = mx(q1_uC)
+    add("charge", "peak charge about 2.3 uC", "~2.3 uC",
+        f"peak |q1| in [{c['min_uC']:g}, {c['max_uC']:g}] uC",
+        f"peak |q1| {g(v)} uC",
+        bool(c["min_uC"] <= v <= c["max_uC"]) if q1_uC.size else None)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# timing
+
+
+def _stats(a: np.ndarray, scale: float = 1.0) -> dict[str, float] | None:
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return None
+    a = a * scale
+    return {"n": int(a.size), "median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
+            "max": float(np.max(a)), "mean": float(np.mean(a))}
+
+
+def _first_by(key: np.ndarray, values: np.ndarray) -> dict[int, float]:
+    """key -> value of the first occurrence of each key (log order)."""
+    out: dict[int, float] = {}
+    for k, v in zip(key.tolist(), values.tolist()):
+        if k not in out:
+            out[k] = v
+    return out
+
+
+def timing(log: Any, run: Mapping[str, Any] | None, period_s: float) -> dict[str, Any]:
+    """Timing figures of a SIL log (logio.LogData) and its run.json."""
+    run = run or {}
+    st, cm, he = log.state, log.command, log.health
+    out: dict[str, Any] = {"mode": run.get("mode", "lockstep"), "speed": run.get("speed")}
+    out["compute_us"] = _stats(np.asarray(cm.get("compute_ns", [])), 1e-3)
+    seq = np.asarray(st.get("seq", []))
+    flags = np.asarray(st.get("flags", []))
+    resend = np.asarray(st.get("resend", []))
+    normal = (flags & 1) == 0 if flags.size else np.zeros(0, bool)
+    first = normal & (resend == 0) if resend.size else normal
+    out["states"] = int(normal.sum())
+    out["state_resends"] = int((normal & (resend > 0)).sum()) if resend.size else 0
+    out["end_of_run_messages"] = int((~normal).sum()) if flags.size else 0
+    out["commands"] = int(len(cm.get("seq", [])))
+    # latency measured by the logger's receive clock (us): state k -> command answering k
+    if len(seq) and len(cm.get("state_seq", [])) and "log_us" in st and "log_us" in cm:
+        s_t = _first_by(seq[first], np.asarray(st["log_us"])[first])
+        c_t = _first_by(np.asarray(cm["state_seq"]), np.asarray(cm["log_us"]))
+        ks = sorted(set(s_t) & set(c_t))
+        lat = np.array([c_t[k] - s_t[k] for k in ks], dtype=float)
+        out["latency_state_to_command_us"] = _stats(lat)
+        nxt = [(c_t[k], s_t[k + 1]) for k in ks if k + 1 in s_t]
+        if nxt:
+            plant = np.array([b - a for a, b in nxt], dtype=float)
+            out["plant_step_command_to_next_state_us"] = _stats(plant)
+        if run.get("mode", "lockstep") == "lockstep":
+            rt = [s_t[k + 1] - s_t[k] for k in ks if k + 1 in s_t]
+            out["round_trip_state_to_next_state_us"] = _stats(np.array(rt, dtype=float))
+        out["latency_note"] = ("measured with the logger's receive times (one clock, the same "
+                               "loopback path for both messages); the messages carry no receive "
+                               "time, so this includes the logger's own delivery jitter")
+    if len(seq) and "wall_ns" in st:
+        w = np.asarray(st["wall_ns"], dtype=float)[first]
+        if w.size > 1:
+            out["state_publish_interval_us"] = _stats(np.diff(w), 1e-3)
+    # real-time factor
+    steps = out["states"]
+    sim_s = steps * period_s
+    wall = None
+    summ = run.get("sim_summary") or {}
+    if summ.get("wall_s"):
+        wall = float(summ["wall_s"])
+    elif len(seq) and "wall_ns" in st and len(st["wall_ns"]) > 1:
+        wall = float((np.max(st["wall_ns"]) - np.min(st["wall_ns"])) * 1e-9)
+    out["simulated_s"] = sim_s
+    out["wall_s"] = wall
+    out["real_time_factor"] = (sim_s / wall) if wall else None
+    if summ:
+        out["plant_summary"] = summ
+    # paced: command period jitter
+    if run.get("mode") == "paced" and run.get("speed") and len(cm.get("log_us", [])) > 2:
+        dtw = period_s / float(run["speed"]) * 1e6
+        iv = np.diff(np.asarray(cm["log_us"], dtype=float))
+        out["command_interval_us"] = _stats(iv)
+        out["command_jitter_us"] = _stats(np.abs(iv - dtw))
+        out["nominal_period_us"] = dtw
+    # health counters: the last (final) health message
+    if len(he.get("seq", [])):
+        i = int(np.argmax(np.asarray(he["seq"])))
+        out["health"] = {k: int(np.asarray(he[k])[i]) for k in
+                         ("steps", "overruns", "deadline_slips", "stale_inputs", "rejected",
+                          "duplicates", "last_error", "mode") if k in he}
+        if "flags" in he:
+            out["health"]["final"] = bool(int(np.asarray(he["flags"])[i]) & 1)
+        out["health_messages"] = int(len(he["seq"]))
+    if len(cm.get("flags", [])):
+        f = np.asarray(cm["flags"])
+        out["command_flags"] = {"limit_thrust": int(((f & 1) > 0).sum()),
+                                "limit_torque": int(((f & 2) > 0).sum()),
+                                "limit_charge": int(((f & 4) > 0).sum()),
+                                "stale": int(((f & 8) > 0).sum()),
+                                "safe": int(((f & 16) > 0).sum()),
+                                "input_error": int(((f & 32) > 0).sum())}
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# accuracy
+
+
+def accuracy(sil: Any, ref: Any, scenario: Any, window_steps: int | None = None,
+             tol: float = ACCURACY_TOL) -> dict[str, Any]:
+    """Largest difference between the SIL trajectory and the reference closed loop over the
+    first `window_steps` steps (both truth/state arrays), per state component relative to
+    the component's scale = max(|X_i - Xr_i|) over the window (both runs; floored at 1e-12
+    |Xr_i| + 1e-300), and of the commands relative to their largest magnitude."""
+    from . import model  # noqa: PLC0415
+    from .closedloop import trajectory  # noqa: PLC0415
+
+    p = _params(scenario)
+    Xr = model.target_state(p, scenario)
+    s_seq, _, s_X = trajectory(sil)
+    r_seq, _, r_X = trajectory(ref)
+    n = min(len(s_X), len(r_X))
+    if window_steps is not None:
+        n = min(n, int(window_steps) + 1)
+    if n == 0:
+        return {"steps": 0, "note": "no common steps"}
+    if not (np.array_equal(s_seq[:n], np.arange(n)) and np.array_equal(r_seq[:n], np.arange(n))):
+        return {"steps": 0, "note": "the sequence numbers are not 0..n-1"}
+    A, B = s_X[:n], r_X[:n]
+    scale = np.maximum(np.max(np.abs(A - Xr), axis=0), np.max(np.abs(B - Xr), axis=0))
+    scale = np.maximum(scale, 1e-12 * np.abs(Xr) + 1e-300)
+    d = np.abs(A - B)
+    rel = d / scale
+    worst = np.max(rel, axis=0)
+    kw = np.argmax(rel, axis=0)
+    comp = {STATE_NAMES[i]: {"max_abs": float(np.max(d[:, i])), "scale": float(scale[i]),
+                             "max_rel": float(worst[i]), "at_step": int(kw[i])}
+            for i in range(NX)}
+    out: dict[str, Any] = {"steps": int(n - 1), "states_compared": int(n), "tol": tol,
+                           "components": comp, "max_rel": float(np.max(worst)),
+                           "within_tol": bool(np.max(worst) <= tol),
+                           "first_step_over_tol": (int(np.nonzero(np.max(rel, axis=1) > tol)[0][0])
+                                                   if np.any(rel > tol) else None)}
+    # commands
+    cs, cr = sil.command, ref.command
+    if len(cs.get("state_seq", [])) and len(cr.get("state_seq", [])):
+        si = _first_index(np.asarray(cs["state_seq"]))
+        ri = _first_index(np.asarray(cr["state_seq"]))
+        ks = [k for k in range(n - 1) if k in si and k in ri]
+        if ks:
+            cmp = {}
+            for f in ("thrust_N", "torque_Nm", "q_C", "u"):
+                a = np.asarray(cs[f])[[si[k] for k in ks]]
+                b = np.asarray(cr[f])[[ri[k] for k in ks]]
+                sc = max(float(np.max(np.abs(a))), float(np.max(np.abs(b))), 1e-300)
+                cmp[f] = {"max_abs": float(np.max(np.abs(a - b))),
+                          "max_rel": float(np.max(np.abs(a - b)) / sc), "scale": sc}
+            out["commands"] = cmp
+    return out
+
+
+def _first_index(keys: np.ndarray) -> dict[int, int]:
+    out: dict[int, int] = {}
+    for i, k in enumerate(keys.tolist()):
+        out.setdefault(k, i)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# diagnostics of a diverged run
+
+
+def divergence_diagnostics(scenario: Any, taus: np.ndarray | None = None,
+                           Xs: np.ndarray | None = None, max_points: int = 200
+                           ) -> dict[str, Any]:
+    """Why a run diverged (CONTROL.md Sec. 8), from the reference controller's design and the
+    logged states: closed-loop eigenvalues at X0, the eps weight, SRP vs gravity-gradient
+    torque at X0, and ||T1||/||T0||, ||T2||/||T0|| along the run."""
+    from . import control, model  # noqa: PLC0415
+
+    out: dict[str, Any] = {}
+    try:
+        ctrl = control.ReferenceController(scenario)
+    except Exception as e:  # noqa: BLE001
+        return {"error": f"reference controller unavailable: {type(e).__name__}: {e}"}
+    p = _params(scenario)
+    d = ctrl.d
+    try:
+        dg = control.diagnostics(ctrl, eps_rate_ratios=())
+        ev = np.asarray(dg["eig_Acl"])
+        out["eig_Acl"] = [[float(z.real), float(z.imag)] for z in sorted(ev, key=lambda z: z.real)]
+        out["hurwitz"] = bool(dg["hurwitz"])
+        out["tconst_fastest_s"] = float(dg["tconst_fastest_s"])
+        out["tconst_slowest_s"] = float(dg["tconst_slowest_s"])
+        out["care_residual"] = float(dg["care_residual"])
+    except Exception as e:  # noqa: BLE001
+        ev = np.linalg.eigvals(d.Acl)
+        out["eig_Acl"] = [[float(z.real), float(z.imag)] for z in sorted(ev, key=lambda z: z.real)]
+        out["diagnostics_error"] = str(e)
+    # the applied loop (U only, no auxiliary v) at X0
+    Bx = control.B(d.X0, ctrl.p)
+    K = (d.Rinv[:6, None] * Bx.T) @ d.T0
+    ev_u = np.linalg.eigvals(d.A0 - Bx @ K)
+    out["eig_applied_U_only"] = [[float(z.real), float(z.imag)]
+                                 for z in sorted(ev_u, key=lambda z: z.real)]
+    # the eps weight: e^T Q e term by term at X0
+    e = d.X0 - d.Xr
+    q = np.diag(d.Q)
+    terms = q * e * e
+    out["weights_at_X0"] = {
+        "e": e.tolist(), "Q_diag": q.tolist(), "Q_e2": terms.tolist(),
+        "eps_term": float(terms[5]), "others_sum": float(terms.sum() - terms[5]),
+        "eps_share": float(terms[5] / terms.sum()) if terms.sum() > 0 else None,
+        "eps": float(d.X0[5]),
+        "note": "Q66 e6^2 with eps ~ 1e-7: the length error costs next to nothing",
+    }
+    U0 = ctrl.control(0.0, d.X0)
+    M0 = ctrl.M(0.0, d.X0)
+    out["weights_at_X0"]["M_R_M"] = float(np.sum(M0 * M0 / d.Rinv))
+    out["weights_at_X0"]["U0"] = U0.tolist()
+    cmd0 = ctrl.step(0.0, d.X0)
+    out["command_at_X0"] = {"thrust_N": cmd0.thrust_N.tolist(),
+                            "torque_Nm": cmd0.torque_Nm.tolist(),
+                            "coulomb_N": float(cmd0.coulomb_N), "q_C": cmd0.q_C.tolist(),
+                            "flags": int(cmd0.flags)}
+    # SRP torque vs gravity-gradient torque at X0
+    X0 = d.X0
+    Ld = X0[5] * p.l
+    cb = math.cos(X0[4])
+    dsrp = model.srp_generalised(p, 0.0, X0)
+    bmw2 = p.b * p.m * p.omega**2
+    T_srp = np.array([dsrp[3] * bmw2 * Ld * Ld * cb * cb, dsrp[4] * bmw2 * Ld * Ld])
+
+    def gg(X):
+        rows = model.deriv_terms(p, 0.0, X, srp=False)
+        a = float(rows[9][2] + rows[9][3]) * bmw2 * (X[5] * p.l) ** 2 * math.cos(X[4]) ** 2
+        b = float(rows[10][2] + rows[10][3]) * bmw2 * (X[5] * p.l) ** 2
+        return np.array([a, b])
+
+    T_gg = gg(X0)
+    hstep = 1e-6
+    stiff = []
+    for i in (3, 4):
+        Xp, Xm = X0.copy(), X0.copy()
+        Xp[i] += hstep
+        Xm[i] -= hstep
+        stiff.append(float((gg(Xp)[i - 3] - gg(Xm)[i - 3]) / (2 * hstep)))
+    out["torques_at_X0"] = {
+        "srp_Nm": T_srp.tolist(), "gravity_gradient_Nm": T_gg.tolist(),
+        "gravity_gradient_per_rad_Nm": stiff,
+        "srp_over_gg_per_rad": [float(abs(T_srp[j]) / abs(stiff[j])) if stiff[j] else None
+                                for j in range(2)],
+    }
+    # theta-D series along the run
+    if Xs is not None and len(Xs):
+        n = len(Xs)
+        idx = np.unique(np.r_[np.linspace(0, n - 1, min(n, max_points)).astype(int),
+                              np.arange(max(0, n - 10), n)])
+        rows = []
+        for i in idx:
+            X = np.asarray(Xs[i], dtype=float)
+            tau = float(taus[i]) if taus is not None else math.inf
+            try:
+                r = control.series_ratios(ctrl, X, tau)
+                rows.append([float(tau / p.omega / 86400.0), r["T1/T0"], r["T2/T0"],
+                             float(X[11] / X[5])])
+            except Exception:  # noqa: BLE001 - a state outside the design model's domain
+                rows.append([float(tau / p.omega / 86400.0), float("nan"), float("nan"),
+                             float("nan")])
+        arr = np.array(rows)
+        out["series"] = {"t_days": arr[:, 0].tolist(), "T1/T0": arr[:, 1].tolist(),
+                         "T2/T0": arr[:, 2].tolist(), "eps_rate_ratio": arr[:, 3].tolist(),
+                         "max_T1/T0": float(np.nanmax(arr[:, 1])) if np.isfinite(arr[:, 1]).any() else None,
+                         "max_T2/T0": float(np.nanmax(arr[:, 2])) if np.isfinite(arr[:, 2]).any() else None}
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+
+
+def _plt():
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    return plt
+
+
+def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str = "",
+            ref: Mapping[str, np.ndarray] | None = None,
+            diag: Mapping[str, Any] | None = None) -> list[Path]:
+    """The paper's Figs. 4-12 as PNG files (and fig13_series.png for a diverged run)."""
+    plt = _plt()
+    out = Path(out_dir)
+    t = h["t_days"]
+    files: list[Path] = []
+
+    def save(fig, name):
+        fig.suptitle(f"{title}" if title else "", fontsize=9)
+        p = out / name
+        fig.savefig(p, dpi=100)
+        plt.close(fig)
+        files.append(p)
+
+    def refplot(ax, key, fn, label="reference"):
+        if ref is not None and key in ref and len(ref["t_days"]):
+            ax.plot(ref["t_days"], fn(ref[key]), "k--", lw=0.8, label=label)
+
+    # Fig 4: SRP forces
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True, constrained_layout=True)
+    for i, c in enumerate("XYZ"):
+        ax[0].plot(t, h["srp1_N"][:, i] * 1e6, label=f"F1 {c}")
+        ax[1].plot(t, h["srp2_N"][:, i] * 1e6, label=f"F2 {c}")
+        ax[2].plot(t, h["srp_diff_N"][:, i] * 1e6, label=f"Fd {c}")
+    ax[0].set_ylabel("SRP sat. 1 [uN]")
+    ax[1].set_ylabel("SRP sat. 2 [uN]")
+    ax[2].set_ylabel("differential (m2 F1 - m1 F2)/m [uN]")
+    ax[2].set_xlabel("t [days]")
+    for a in ax:
+        a.legend(fontsize=7)
+        a.grid(alpha=0.3)
+    save(fig, "fig04_srp.png")
+
+    # Fig 5: trajectory of C
+    P = h["pos_km"]
+    fig = plt.figure(figsize=(10, 8), constrained_layout=True)
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d")
+    ax3.plot(P[:, 0], P[:, 1], P[:, 2], lw=0.8)
+    ax3.scatter([0], [0], [0], c="k", marker="+")
+    ax3.set_xlabel("X-X_L2 [km]")
+    ax3.set_ylabel("Y [km]")
+    ax3.set_zlabel("Z [km]")
+    for k, (i, j, lab) in enumerate([(0, 1, "XY"), (0, 2, "XZ"), (1, 2, "YZ")]):
+        a = fig.add_subplot(2, 2, k + 2)
+        a.plot(P[:, i], P[:, j], lw=0.8)
+        a.plot(P[:1, i], P[:1, j], "go", ms=4, label="start")
+        a.plot([0], [0], "k+", ms=10, label="L2")
+        a.set_xlabel(f"{'XYZ'[i]}{'-X_L2' if i == 0 else ''} [km]")
+        a.set_ylabel(f"{'XYZ'[j]} [km]")
+        a.set_title(lab, fontsize=8)
+        a.grid(alpha=0.3)
+        if k == 0:
+            a.legend(fontsize=7)
+    save(fig, "fig05_trajectory.png")
+
+    # Fig 6: position error
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    ax.plot(t, h["pos_err_km"], label="SIL")
+    refplot(ax, "pos_err_km", lambda v: v)
+    ax.set(xlabel="t [days]", ylabel="|r_C - r_L2| [km]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    save(fig, "fig06_position_error.png")
+
+    # Fig 7: libration angles
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    ax.plot(t, h["alpha"], label="alpha")
+    ax.plot(t, h["beta"], label="beta")
+    refplot(ax, "alpha", lambda v: v, "reference alpha")
+    ax.set(xlabel="t [days]", ylabel="[rad]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    save(fig, "fig07_libration.png")
+
+    # Fig 8: separation
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    ax.plot(t, h["Ld_m"], label="SIL")
+    refplot(ax, "Ld_m", lambda v: v)
+    ax.set(xlabel="t [days]", ylabel="Ld [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    save(fig, "fig08_length.png")
+
+    # Fig 9: thrust
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    for i, c in enumerate("XYZ"):
+        ax.plot(t, h["thrust_N"][:, i] * 1e3, label=f"T_{c}")
+    ax.axhline(1.5, color="r", lw=0.6, ls=":")
+    ax.axhline(-1.5, color="r", lw=0.6, ls=":", label="+-1.5 mN (paper)")
+    ax.set(xlabel="t [days]", ylabel="thrust [mN]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    save(fig, "fig09_thrust.png")
+
+    # Fig 10: libration control
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    ax[0].plot(t, h["torque_Nm"][:, 0], label="T_alpha")
+    ax[0].plot(t, h["torque_Nm"][:, 1], label="T_beta")
+    ax[0].set_ylabel("torque [N m]")
+    ax[1].plot(t, h["transverse_N"][:, 0] * 1e6, label="T_alpha/(Ld/2)")
+    ax[1].plot(t, h["transverse_N"][:, 1] * 1e6, label="T_beta/(Ld/2)")
+    ax[1].set_ylabel("transverse force [uN]")
+    ax[1].set_xlabel("t [days]")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    save(fig, "fig10_libration_control.png")
+
+    # Fig 11: Coulomb force
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    ax.plot(t, h["coulomb_N"] * 1e6, label="applied (plant, true Debye length)")
+    ax.set(xlabel="t [days]", ylabel="Coulomb force T_L [uN]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    save(fig, "fig11_coulomb.png")
+
+    # Fig 12: charge
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    ax.plot(t, h["q1_C"] * 1e6, label="q1")
+    ax.set(xlabel="t [days]", ylabel="q1 [uC]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    save(fig, "fig12_charge.png")
+
+    if diag and diag.get("series"):
+        s = diag["series"]
+        fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+        ax.semilogy(s["t_days"], s["T1/T0"], ".-", label="||T1||/||T0||")
+        ax.semilogy(s["t_days"], s["T2/T0"], ".-", label="||T2||/||T0||")
+        ax.set(xlabel="t [days]", ylabel="ratio (spectral norm)")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+        save(fig, "fig13_series.png")
+    return files
+
+
+# ---------------------------------------------------------------------------------------------
+# the report
+
+
+def _fmt(v: Any, nd: int = 4) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return str(v)
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
+def _stat_row(name: str, s: Mapping[str, float] | None, unit: str) -> str:
+    if not s:
+        return f"| {name} | - | - | - | - |"
+    return (f"| {name} [{unit}] | {_fmt(s['median'])} | {_fmt(s['p99'])} | {_fmt(s['max'])} | "
+            f"{s['n']} |")
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, complex):
+        return [o.real, o.imag]
+    return str(o)
+
+
+def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | None = "auto",
+                window_days: float = 2.0, scenario: str | os.PathLike | None = None,
+                diagnostics: bool | None = None) -> Path:
+    """Figures, summary.json and report.md in `run_dir`; returns the path of report.md.
+
+    reference: a closedloop npz, "auto" (run_dir/reference.npz if present) or None.
+    diagnostics: the Sec. (d) diagnostics; default: when the run stopped at a guard."""
+    from . import logio  # noqa: PLC0415
+    from .closedloop import ClosedLoopResult  # noqa: PLC0415
+    from .scenario import load_scenario  # noqa: PLC0415
+
+    rd = Path(run_dir)
+    run: dict[str, Any] = {}
+    if (rd / "run.json").exists():
+        run = json.loads((rd / "run.json").read_text())
+    scn_path = scenario or run.get("scenario")
+    if scn_path is None:
+        raise FileNotFoundError(f"{rd}: no run.json naming the scenario; pass scenario=")
+    s = load_scenario(scn_path)
+    if (rd / "run.npz").exists():
+        log = logio.load_npz(rd / "run.npz")
+    elif (rd / "run.lcmlog").exists():
+        log = logio.read_log(rd / "run.lcmlog")
+        logio.save_npz(log, rd / "run.npz")
+    else:
+        raise FileNotFoundError(f"{rd}: neither run.npz nor run.lcmlog")
+    period_s = s.control.period_s
+    h = histories(log, s)
+    ref = None
+    ref_path = None
+    if reference == "auto":
+        ref_path = rd / "reference.npz" if (rd / "reference.npz").exists() else None
+    elif reference is not None:
+        ref_path = Path(reference)
+    if ref_path is not None:
+        ref = ClosedLoopResult.load(ref_path)
+    href = histories(ref, s) if ref is not None else None
+
+    status = run.get("status", "ok")
+    guard = run.get("guard")
+    stopped = None
+    if status == "guard":
+        stopped = (f"divergence guard at step {guard['step']} (t = {guard['t_days']:.6g} days): "
+                   f"{guard['reason']}" if guard else "divergence guard")
+    elif status not in ("ok",):
+        stopped = f"run status {status}: {run.get('message', '')}"
+    claims = evaluate_claims(h, target_Ld_m=s.target.Ld_m, stopped=stopped,
+                             planned_days=s.sim.duration_days)
+    tim = timing(log, run, period_s)
+    acc = None
+    window_steps = int(round(window_days * 86400.0 / period_s))
+    if ref is not None:
+        acc = accuracy(log, ref, s, window_steps=window_steps)
+        acc["reference"] = {"path": str(ref_path), "integrator": ref.integrator,
+                            "plant": ref.plant, "steps": ref.steps, "status": ref.status,
+                            "wall_s": ref.wall_s}
+    want_diag = (status == "guard") if diagnostics is None else diagnostics
+    diag = None
+    if want_diag:
+        from .closedloop import trajectory  # noqa: PLC0415
+
+        _, taus, Xs = trajectory(log)
+        diag = divergence_diagnostics(s, taus, Xs)
+    title = f"{Path(scn_path).name}: {run.get('mode', '?')} SIL, {status}"
+    figs = figures(h, rd, title=title, ref=href, diag=diag)
+
+    summary = {
+        "run_dir": str(rd), "scenario": str(scn_path), "status": status,
+        "message": run.get("message"), "guard": guard, "mode": run.get("mode"),
+        "steps": int(len(h["t_days"])), "planned_steps": int(round(
+            s.sim.duration_days * 86400.0 / period_s)),
+        "t_end_days": float(h["t_days"][-1]) if len(h["t_days"]) else 0.0,
+        "sim_rc": run.get("sim_rc"), "fsw_rc": run.get("fsw_rc"),
+        "isolated": run.get("isolated"), "links": run.get("links"),
+        "claims": [asdict(c) | {"verdict": c.verdict} for c in claims],
+        "criteria": CRITERIA, "timing": tim, "accuracy": acc, "diagnostics": diag,
+        "figures": [f.name for f in figs],
+    }
+    (rd / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
+    md = _markdown(summary, claims, s)
+    p = rd / "report.md"
+    p.write_text(md)
+    return p
+
+
+def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
+    L: list[str] = []
+    L.append(f"# SIL report: {Path(sm['scenario']).name}")
+    L.append("")
+    L.append(f"- run folder: `{sm['run_dir']}`")
+    L.append(f"- scenario: `{sm['scenario']}` (design {s.control.design}, sdc {s.control.sdc}, "
+             f"feed-forward {s.control.feedforward}, period {s.control.period_s:g} s, "
+             f"RK4 step {s.sim.rk4_step_s:g} s)")
+    L.append(f"- mode: {sm.get('mode')}; status: **{sm['status']}** ({sm.get('message')}); "
+             f"ctf-sim exit {sm.get('sim_rc')}, ctf-fsw exit {sm.get('fsw_rc')}")
+    L.append(f"- steps: {sm['steps']} of {sm['planned_steps']} planned "
+             f"({sm['t_end_days']:.6g} of {s.sim.duration_days:g} days)")
+    L.append(f"- network: {'private namespace, links ' + str(sm.get('links')) if sm.get('isolated') else 'current namespace (explicit LCM URL)'}")
+    L.append("")
+    L.append("## (a) The paper's claims (MODEL.md Sec. 7)")
+    L.append("")
+    L.append("| claim | paper | criterion | ours | verdict |")
+    L.append("|---|---|---|---|---|")
+    for c in claims:
+        v = c.verdict + (f" ({c.reason})" if c.reason else "")
+        L.append(f"| {c.claim} | {c.paper} | {c.criterion} | {c.ours} | {v} |")
+    L.append("")
+    t = sm["timing"]
+    L.append("## (b) Timing")
+    L.append("")
+    L.append("| quantity | median | p99 | max | n |")
+    L.append("|---|---|---|---|---|")
+    L.append(_stat_row("controller step compute_ns", t.get("compute_us"), "us"))
+    L.append(_stat_row("latency state -> command (logger clock)",
+                       t.get("latency_state_to_command_us"), "us"))
+    L.append(_stat_row("plant step: command k -> state k+1 (logger clock)",
+                       t.get("plant_step_command_to_next_state_us"), "us"))
+    if t.get("round_trip_state_to_next_state_us"):
+        L.append(_stat_row("round trip state k -> state k+1 (logger clock)",
+                           t.get("round_trip_state_to_next_state_us"), "us"))
+    L.append(_stat_row("state publish interval (plant wall_ns)",
+                       t.get("state_publish_interval_us"), "us"))
+    if t.get("command_interval_us"):
+        L.append(_stat_row("command interval (paced)", t.get("command_interval_us"), "us"))
+        L.append(_stat_row("command jitter |interval - dt/N| (paced)",
+                           t.get("command_jitter_us"), "us"))
+    L.append("")
+    rtf = t.get("real_time_factor")
+    L.append(f"- real-time factor: {_fmt(rtf)} simulated s per wall s "
+             f"({_fmt(t.get('simulated_s'))} s simulated in {_fmt(t.get('wall_s'))} s)")
+    L.append(f"- states {t.get('states')}, re-sent states {t.get('state_resends')}, commands "
+             f"{t.get('commands')}, END_OF_RUN messages {t.get('end_of_run_messages')}")
+    if t.get("plant_summary"):
+        ps = t["plant_summary"]
+        L.append(f"- plant: {ps.get('resends')} re-sends, {ps.get('commands')} commands received, "
+                 f"{ps.get('undecodable')} undecodable")
+    if t.get("health"):
+        hh = t["health"]
+        L.append("- flight software health (last message): " +
+                 ", ".join(f"{k} {v}" for k, v in hh.items()))
+    else:
+        L.append("- flight software health: no health message in the log")
+    if t.get("command_flags"):
+        L.append("- command flags (count of commands): " +
+                 ", ".join(f"{k} {v}" for k, v in t["command_flags"].items()))
+    if t.get("latency_note"):
+        L.append(f"- note: latencies are {t['latency_note']}.")
+    L.append("")
+    L.append("## (c) Accuracy: SIL against the reference closed loop")
+    L.append("")
+    a = sm.get("accuracy")
+    if not a:
+        L.append("No reference closed loop was given (python -m ctfsil reference ...).")
+    elif not a.get("steps"):
+        L.append(f"No comparison: {a.get('note')}")
+    else:
+        r = a.get("reference", {})
+        L.append(f"Reference: `{r.get('path')}` (integrator {r.get('integrator')}, plant "
+                 f"{r.get('plant')}, {r.get('steps')} steps, {r.get('status')}); window: "
+                 f"{a['steps']} steps. Scale of a component: its largest excursion from the "
+                 f"target over the window. Tolerance {a['tol']:g}: "
+                 f"**{'met' if a['within_tol'] else 'NOT met'}** (max {a['max_rel']:.3g}"
+                 + (f", first over at step {a['first_step_over_tol']}" if a.get('first_step_over_tol') is not None else "")
+                 + ").")
+        if sm.get("status") == "guard":
+            L.append("")
+            L.append("The run diverged: near its end both loops blow up and the differences "
+                     "measure the amplification of rounding differences by the unstable loop, not "
+                     "an implementation error; see the step where the tolerance was first "
+                     "exceeded.")
+        L.append("")
+        L.append("| component | max abs diff | scale | max rel | at step |")
+        L.append("|---|---|---|---|---|")
+        for k, v in a["components"].items():
+            L.append(f"| {k} | {v['max_abs']:.3g} | {v['scale']:.3g} | {v['max_rel']:.3g} | "
+                     f"{v['at_step']} |")
+        if a.get("commands"):
+            L.append("")
+            L.append("| command | max abs diff | scale | max rel |")
+            L.append("|---|---|---|---|")
+            for k, v in a["commands"].items():
+                L.append(f"| {k} | {v['max_abs']:.3g} | {v['scale']:.3g} | {v['max_rel']:.3g} |")
+    L.append("")
+    d = sm.get("diagnostics")
+    if d:
+        L.append("## (d) Why the run diverged (CONTROL.md Sec. 8)")
+        L.append("")
+        if d.get("error"):
+            L.append(d["error"])
+        else:
+            ev = d.get("eig_Acl", [])
+            if ev:
+                L.append(f"- design closed loop Acl = A0 - G0 T0 at X0 (with the auxiliary v): "
+                         f"Hurwitz {d.get('hurwitz')}, fastest time constant "
+                         f"{_fmt(d.get('tconst_fastest_s'))} s, slowest "
+                         f"{_fmt(d.get('tconst_slowest_s'))} s; eigenvalues (per unit tau): "
+                         + ", ".join(f"{z[0]:.3g}{z[1]:+.3g}j" for z in ev))
+            eu = d.get("eig_applied_U_only", [])
+            if eu:
+                L.append("- applied loop at X0 without v (A0 - B R_u^-1 B^T T0): max real part "
+                         f"{max(z[0] for z in eu):.3g}; eigenvalues: "
+                         + ", ".join(f"{z[0]:.3g}{z[1]:+.3g}j" for z in eu))
+            w = d.get("weights_at_X0", {})
+            if w:
+                L.append(f"- eps weight at X0: eps = {w['eps']:.3g}, Q66 e6^2 = "
+                         f"{w['eps_term']:.3g} against {w['others_sum']:.3g} for the other "
+                         f"eleven terms (share {_fmt(w.get('eps_share'))}); M^T R M at X0 = "
+                         f"{w['M_R_M']:.3g}")
+            c0 = d.get("command_at_X0")
+            if c0:
+                L.append(f"- command at X0: thrust {np.round(np.array(c0['thrust_N']), 6).tolist()} N, "
+                         f"torques {[f'{v:.3g}' for v in c0['torque_Nm']]} N m, T_L "
+                         f"{c0['coulomb_N']:.3g} N, q {[f'{v:.3g}' for v in c0['q_C']]} C, "
+                         f"flags {c0['flags']}")
+            tq = d.get("torques_at_X0")
+            if tq:
+                L.append(f"- torques at X0: SRP {[f'{v:.3g}' for v in tq['srp_Nm']]} N m, gravity "
+                         f"gradient {[f'{v:.3g}' for v in tq['gravity_gradient_Nm']]} N m, "
+                         f"gravity-gradient stiffness "
+                         f"{[f'{v:.3g}' for v in tq['gravity_gradient_per_rad_Nm']]} N m/rad; "
+                         f"SRP / (stiffness x 1 rad) = "
+                         f"{[_fmt(v, 3) for v in tq['srp_over_gg_per_rad']]}")
+            se = d.get("series")
+            if se:
+                L.append(f"- theta-D series along the run (spectral norms, zeta(tau) of the "
+                         f"step): max ||T1||/||T0|| = {_fmt(se.get('max_T1/T0'))}, max "
+                         f"||T2||/||T0|| = {_fmt(se.get('max_T2/T0'))} (fig13_series.png); "
+                         f"at the last state: {_fmt(se['T1/T0'][-1])}, {_fmt(se['T2/T0'][-1])}, "
+                         f"eps'/eps = {_fmt(se['eps_rate_ratio'][-1])}")
+        L.append("")
+    L.append("## Figures")
+    L.append("")
+    for f in sm.get("figures", []):
+        L.append(f"![{f}]({f})")
+        L.append("")
+    return "\n".join(L) + "\n"

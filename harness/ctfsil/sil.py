@@ -1,0 +1,309 @@
+"""One software-in-the-loop run: table, nodes in a private network namespace, log, arrays.
+
+    res = run("harness/scenarios/paper.json", "runs/x", steps=1000)     # lockstep
+    res = run(scn, out, speed=2000, steps=500)                          # paced
+    res.sim_rc, res.fsw_rc, res.status, res.npz, res.log ...
+
+Sequence (docs/sil.md):
+1. `$CTF_BUILD/bin/ctf-gen --scenario S --out OUT/table.bin` (the flight parameter table);
+2. inside a private network namespace (ctfsil.netns): a logger -> OUT/run.lcmlog (the
+   harness's udp-logger by default, or lcm-logger), then
+   `ctf-fsw run --table T --lcm-url URL [--speed N] [--slow-us N]`, a readiness wait, then
+   `ctf-sim run --scenario S --lcm-url URL --progress [--speed N] [--steps K]
+   [--timeout-ms M] [--retries R]`; the run ends when ctf-sim ends; ctf-fsw is waited for
+   (bounded), the logger stopped with SIGINT;
+3. OUT/run.npz from the log (ctfsil.logio), OUT/run.json with the outcome.
+
+Exit statuses: ctf-sim 0 normal end, 2 bad input, 3 lost commands after the re-sends, 4
+divergence guard, 5 internal; ctf-fsw 0 after END_OF_RUN.
+
+Binaries: $CTF_BUILD/bin (env CTF_BUILD, default "build"; a relative folder is looked up
+from the current directory, then from the repository root).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import logio
+from .netns import NetnsError, Proc, RunOutcome, run_processes
+
+SIM_EXIT = {0: "normal end", 2: "bad input", 3: "lost commands after the re-sends",
+            4: "divergence guard", 5: "internal error (LCM or model)"}
+
+REPO = Path(__file__).resolve().parents[2]
+
+__all__ = ["RunResult", "run", "build_dir", "binary", "make_table", "SIM_EXIT", "NetnsError",
+           "parse_sim_stderr", "check_log"]
+
+
+def build_dir() -> Path:
+    b = Path(os.environ.get("CTF_BUILD", "build"))
+    if b.is_absolute() or (Path.cwd() / b).exists():
+        return b.resolve()
+    return (REPO / b).resolve()
+
+
+def binary(name: str) -> Path:
+    p = build_dir() / "bin" / name
+    if not p.exists():
+        raise FileNotFoundError(f"{p} not found: build it first (make BUILD={build_dir().name} "
+                                f"all) or set CTF_BUILD")
+    return p
+
+
+def make_table(scenario: str | os.PathLike, out: str | os.PathLike) -> Path:
+    """Runs the ground tool; raises RuntimeError with its message on failure."""
+    argv = [str(binary("ctf-gen")), "--scenario", str(scenario), "--out", str(out)]
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    if r.returncode != 0:
+        raise RuntimeError(f"ctf-gen failed with status {r.returncode}: "
+                           f"{(r.stderr or r.stdout).strip()}")
+    return Path(out)
+
+
+@dataclass
+class RunResult:
+    out_dir: str
+    scenario: str
+    table: str
+    log: str
+    npz: str | None
+    mode: str  # "lockstep" or "paced"
+    speed: float | None
+    steps_requested: int | None
+    sim_rc: int | None
+    fsw_rc: int | None
+    status: str  # "ok", "guard", "lost", "bad-input", "internal", "timeout", "error"
+    message: str  # one line: what happened
+    wall_s: float
+    isolated: bool
+    lcm_url: str
+    links: list[str]
+    guard: dict | None = None  # {"step": k, "t_days": t, "reason": ...} when a guard tripped
+    lost: dict | None = None  # {"seq": k, "resends": n, "line": ...} when commands were lost
+    sim_summary: dict | None = None  # from the plant's last stderr line
+    sim_stderr_tail: list[str] = field(default_factory=list)
+    fsw_stderr_tail: list[str] = field(default_factory=list)
+    logger_stderr_tail: list[str] = field(default_factory=list)
+    killed: list[str] = field(default_factory=list)  # processes the supervisor had to end
+    sim_args: list[str] = field(default_factory=list)
+    fsw_args: list[str] = field(default_factory=list)
+    counts: dict | None = None  # messages per channel in the log
+    error: str | None = None
+    pids: dict = field(default_factory=dict)  # process name -> PID (all ended by now)
+    udp: dict = field(default_factory=dict)  # the namespace's UDP counters over the run
+    log_check: dict | None = None  # completeness of the log (check_log)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def save(self, path: str | os.PathLike | None = None) -> Path:
+        p = Path(path) if path is not None else Path(self.out_dir) / "run.json"
+        p.write_text(json.dumps(asdict(self), indent=1, default=str))
+        return p
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "RunResult":
+        p = Path(path)
+        if p.is_dir():
+            p = p / "run.json"
+        d = json.loads(p.read_text())
+        known = {f for f in cls.__dataclass_fields__}  # type: ignore[attr-defined]
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+
+_GUARD_RE = re.compile(r"ctf-sim: stopped at the divergence guard at step (\d+) "
+                       r"\(t = ([0-9.eE+-]+) days\): (.*)$")
+_LOST_RE = re.compile(r"ctf-sim: no command for state seq (\d+) after (\d+) re-sends(.*)$")
+_SUMMARY_RE = re.compile(r"ctf-sim: (\d+) steps, ([0-9.]+) s wall, (\d+) re-sends, (\d+) commands "
+                         r"received, (\d+) undecodable")
+
+
+def parse_sim_stderr(lines: Sequence[str]) -> dict:
+    """Guard, lost-command and summary information from the plant's stderr lines."""
+    out: dict = {"guard": None, "lost": None, "summary": None}
+    for line in lines:
+        line = line.strip()
+        m = _GUARD_RE.search(line)
+        if m:
+            out["guard"] = {"step": int(m.group(1)), "t_days": float(m.group(2)),
+                            "reason": m.group(3)}
+        m = _LOST_RE.search(line)
+        if m:
+            out["lost"] = {"seq": int(m.group(1)), "resends": int(m.group(2)), "line": line}
+        m = _SUMMARY_RE.search(line)
+        if m:
+            out["summary"] = {"steps": int(m.group(1)), "wall_s": float(m.group(2)),
+                              "resends": int(m.group(3)), "commands": int(m.group(4)),
+                              "undecodable": int(m.group(5))}
+    return out
+
+
+def _read_lines(path: str | None) -> list[str]:
+    if not path:
+        return []
+    try:
+        return Path(path).read_text(errors="replace").splitlines()
+    except OSError:
+        return []
+
+
+def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
+        speed: float | None = None,
+        lcm_url: str | None = None,
+        steps: int | None = None,
+        timeout_ms: int | None = None,
+        retries: int | None = None,
+        slow_us: int | None = None,
+        sim_args: Sequence[str] = (),
+        fsw_args: Sequence[str] = (),
+        progress: Callable[[int, int], None] | None = None,
+        timeout_s: float | None = None,
+        fsw_ready_s: float = 1.0,
+        kill_fsw_at_step: int | None = None,
+        echo_stderr: bool = False,
+        table: str | os.PathLike | None = None,
+        write_npz: bool = True,
+        logger: str = "udp") -> RunResult:
+    """One SIL run of `scenario` into `out_dir` (see the module docstring).
+
+    speed: None -> lockstep, N -> paced at N simulated seconds per wall second.
+    lcm_url: None -> private namespace with the isolated URL (NetnsError if impossible);
+      given -> used as is (in the namespace if possible, else in the current one).
+    steps: control steps (None: the scenario's). timeout_ms, retries: the plant's lockstep
+      re-send policy. slow_us: the flight software spends this much extra per step (tests).
+    sim_args, fsw_args: further options for the nodes.
+    progress: callback (k, n) from the plant's progress lines.
+    timeout_s: wall-clock bound on the plant (None: unbounded).
+    fsw_ready_s: how long to wait after starting ctf-fsw before starting ctf-sim (ended early
+      by the first CTF_HEALTH message of the flight software).
+    kill_fsw_at_step: fault injection: SIGKILL ctf-fsw when the plant reports progress >= k.
+    table: an existing parameter table (skip ctf-gen).
+    logger: "udp" (the harness's socket logger, default) or "lcm-logger" (ctfsil.netns).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = Path(scenario).resolve()
+    t0 = time.monotonic()
+    table_p = Path(table).resolve() if table is not None else make_table(scenario,
+                                                                         out / "table.bin")
+    log_p = out / "run.lcmlog"
+    sim_bin, fsw_bin = str(binary("ctf-sim")), str(binary("ctf-fsw"))
+    fsw_argv = [fsw_bin, "run", "--table", str(table_p), "--lcm-url", "{LCM_URL}"]
+    sim_argv = [sim_bin, "run", "--scenario", str(scenario), "--lcm-url", "{LCM_URL}",
+                "--progress"]
+    if speed is not None:
+        fsw_argv += ["--speed", f"{speed:.17g}"]
+        sim_argv += ["--speed", f"{speed:.17g}"]
+    if slow_us is not None:
+        fsw_argv += ["--slow-us", str(int(slow_us))]
+    if steps is not None:
+        sim_argv += ["--steps", str(int(steps))]
+    if timeout_ms is not None:
+        sim_argv += ["--timeout-ms", str(int(timeout_ms))]
+    if retries is not None:
+        sim_argv += ["--retries", str(int(retries))]
+    fsw_argv += list(fsw_args)
+    sim_argv += list(sim_args)
+    fsw = Proc("fsw", fsw_argv, ready={"channel": "CTF_HEALTH", "timeout_s": fsw_ready_s},
+               grace_s=15.0)
+    if kill_fsw_at_step is not None:
+        fsw.kill_at_progress = int(kill_fsw_at_step)
+    sim = Proc("sim", sim_argv, main=True)
+    outcome: RunOutcome = run_processes([fsw, sim], out, log_path=log_p, lcm_url=lcm_url,
+                                        timeout_s=timeout_s, progress=progress,
+                                        echo_stderr=echo_stderr, logger=logger)
+    res = _result(outcome, out, scenario, table_p, log_p, speed, steps, sim_argv, fsw_argv,
+                  time.monotonic() - t0)
+    if write_npz and log_p.exists():
+        try:
+            log = logio.read_log(log_p)
+            logio.save_npz(log, out / "run.npz")
+            res.npz = str(out / "run.npz")
+            res.counts = log.counts()
+            res.log_check = check_log(log, res)
+        except Exception as e:  # noqa: BLE001 - a broken log is reported, not fatal
+            res.error = (res.error + "; " if res.error else "") + f"log not readable: {e}"
+    res.save()
+    return res
+
+
+def check_log(log: logio.LogData, res: "RunResult | None" = None) -> dict:
+    """Whether the log holds every step: truth seqs 0..K-1, the first transmission of every
+    state 0..K (K = the plant's step count, or the largest truth seq + 1) and, in lockstep
+    mode, a command for each state 0..K-1. The logger listens on UDP like the nodes; a
+    dropped datagram there (a busy logger) loses a message from the log but not from the run.
+    """
+    tr = np.asarray(log.truth.get("seq", []))
+    st = np.asarray(log.state.get("seq", []))
+    cm = np.asarray(log.command.get("state_seq", []))
+    K = None
+    if res is not None and res.sim_summary:
+        K = int(res.sim_summary["steps"])
+    if K is None:
+        K = int(tr.max()) + 1 if tr.size else 0
+    miss_truth = int(K - np.unique(tr[(tr >= 0) & (tr < K)]).size)
+    miss_state = int(K + 1 - np.unique(st[(st >= 0) & (st <= K)]).size) if st.size else K + 1
+    lockstep = res is None or res.mode == "lockstep"
+    miss_cmd = int(K - np.unique(cm[(cm >= 0) & (cm < K)]).size) if lockstep else None
+    complete = miss_truth == 0 and miss_state == 0 and (not lockstep or miss_cmd == 0)
+    return {"steps": K, "missing_truth": miss_truth, "missing_states": miss_state,
+            "missing_commands": miss_cmd, "complete": bool(complete)}
+
+
+def _result(o: RunOutcome, out: Path, scenario: Path, table: Path, log: Path,
+            speed: float | None, steps: int | None, sim_argv: list[str], fsw_argv: list[str],
+            wall: float) -> RunResult:
+    sim = o.procs.get("sim")
+    fsw = o.procs.get("fsw")
+    sim_lines = _read_lines(sim.stderr_path if sim else None)
+    info = parse_sim_stderr(sim_lines)
+    sim_rc = sim.rc if sim else None
+    fsw_rc = fsw.rc if fsw else None
+    if o.timed_out:
+        status, msg = "timeout", o.error or "timeout"
+    elif not o.ok and sim_rc is None:
+        status, msg = "error", o.error or "the run did not complete"
+    elif sim_rc == 0:
+        status, msg = "ok", "normal end"
+    elif sim_rc == 4:
+        g = info["guard"]
+        status = "guard"
+        msg = (f"divergence guard at step {g['step']} (t = {g['t_days']:.6g} days): {g['reason']}"
+               if g else "divergence guard (no guard line on the plant's stderr)")
+    elif sim_rc == 3:
+        status = "lost"
+        msg = info["lost"]["line"] if info["lost"] else "lost commands (exit 3)"
+    elif sim_rc == 2:
+        status, msg = "bad-input", (sim_lines[0] if sim_lines else "bad input")
+    else:
+        status = "internal"
+        msg = f"ctf-sim exit status {sim_rc}: " + (sim_lines[-1] if sim_lines else "")
+    if status == "ok" and fsw_rc not in (0, None):
+        msg += f"; but ctf-fsw exited with status {fsw_rc}"
+    killed = [p.name for p in o.procs.values() if p.killed]
+    logger_tail = o.logger.stderr_tail if o.logger else []
+    return RunResult(
+        out_dir=str(out), scenario=str(scenario), table=str(table), log=str(log), npz=None,
+        mode="lockstep" if speed is None else "paced", speed=speed, steps_requested=steps,
+        sim_rc=sim_rc, fsw_rc=fsw_rc, status=status, message=msg, wall_s=wall,
+        isolated=o.isolated, lcm_url=o.lcm_url, links=o.links, guard=info["guard"],
+        lost=info["lost"], sim_summary=info["summary"],
+        sim_stderr_tail=sim.stderr_tail if sim else [],
+        fsw_stderr_tail=fsw.stderr_tail if fsw else [], killed=killed,
+        logger_stderr_tail=logger_tail,
+        sim_args=sim_argv, fsw_args=fsw_argv, error=o.error,
+        pids={**{p.name: p.pid for p in o.procs.values()},
+              **({"lcm-logger": o.logger.pid} if o.logger else {})},
+        udp=o.udp)

@@ -1,0 +1,408 @@
+"""Command line of the SIL runs: `python -m ctfsil run|reference|compare|report|run-default`.
+
+`add_commands(sub)` adds the five sub-commands to an argparse sub-parser set; each parser
+gets `handler` (and `func`) = a function(args) -> exit status. Standalone:
+`python -m ctfsil.sil_cli COMMAND ...`.
+
+    run          one SIL run (lockstep, or paced with --speed N) of a scenario in a private
+                 network namespace: OUT/run.lcmlog, run.npz, run.json (+ report with --report).
+                 Exit status: 0 normal end, else the plant's (3 lost commands, 4 divergence
+                 guard, 2 bad input) or 1.
+    reference    the Python reference closed loop (ctfsil.closedloop) of a scenario over
+                 --steps/--days (default 2 days): an npz with the same arrays as a SIL log.
+    compare      two LCM logs: identical message contents ignoring wall_ns/compute_ns? (exit 0
+                 identical, 1 different); or a SIL run (folder, log or npz) against a reference
+                 npz: the largest per-component difference (exit 0 within --tol, else 1).
+    report       figures (the paper's Figs. 4-12), summary.json and report.md of a run folder;
+                 prints the path of report.md.
+    run-default  what `make run` calls: runs/<scenario>-<UTC time>/ with the full lockstep SIL
+                 run, the reference closed loop over the window (default the first 2 days, or
+                 the whole run if shorter) and the report; prints the path of report.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import shutil
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+Handler = Callable[[argparse.Namespace], int]
+
+__all__ = ["add_commands", "main"]
+
+
+def _err(msg: str) -> None:
+    print(msg, file=sys.stderr)
+
+
+def _bar(label: str, quiet: bool):
+    from .netns import ProgressBar  # noqa: PLC0415
+
+    return None if quiet else ProgressBar(label)
+
+
+# --- run ----------------------------------------------------------------------------------------
+
+
+def _add_node_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--speed", type=float, default=None,
+                   help="paced mode: N simulated seconds per wall second (default: lockstep)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="control steps to run (default: the scenario's duration)")
+    p.add_argument("--lcm-url", default=None,
+                   help="LCM URL; given explicitly, the run may use the current network "
+                        "namespace when a private one cannot be made (your responsibility)")
+    p.add_argument("--timeout-ms", type=int, default=None,
+                   help="plant: wait this long for a command before re-sending the state")
+    p.add_argument("--retries", type=int, default=None,
+                   help="plant: re-sends of a state before it stops with status 3")
+    p.add_argument("--slow-us", type=int, default=None,
+                   help="flight software: extra busy time per step [us] (overrun tests)")
+    p.add_argument("--timeout-s", type=float, default=None,
+                   help="wall-clock bound on the whole run (then everything is stopped)")
+    p.add_argument("--sim-arg", action="append", default=[], metavar="ARG",
+                   help="extra argument for ctf-sim run (repeatable)")
+    p.add_argument("--fsw-arg", action="append", default=[], metavar="ARG",
+                   help="extra argument for ctf-fsw run (repeatable)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--echo", action="store_true", help="copy the nodes' stderr to ours")
+    p.add_argument("--logger", choices=("udp", "lcm-logger"), default="udp",
+                   help="udp: the harness's socket logger (default); lcm-logger: the LCM tool")
+
+
+def _sil_run(a: argparse.Namespace, out: Path):
+    from . import sil  # noqa: PLC0415
+
+    bar = _bar("SIL", a.quiet)
+    try:
+        res = sil.run(a.scenario, out, speed=a.speed, lcm_url=a.lcm_url, steps=a.steps,
+                      timeout_ms=a.timeout_ms, retries=a.retries, slow_us=a.slow_us,
+                      sim_args=a.sim_arg, fsw_args=a.fsw_arg, progress=bar,
+                      timeout_s=a.timeout_s, echo_stderr=a.echo,
+                      logger=getattr(a, "logger", "udp"))
+    finally:
+        if bar is not None:
+            bar.close()
+    return res
+
+
+def _print_run(res) -> None:
+    print(f"SIL run {res.out_dir}: {res.status} ({res.message}); ctf-sim exit {res.sim_rc}, "
+          f"ctf-fsw exit {res.fsw_rc}; {res.wall_s:.1f} s wall; messages {res.counts}")
+    if res.status not in ("ok",):
+        for line in res.sim_stderr_tail[-5:]:
+            print(f"  ctf-sim: {line}")
+        for line in res.fsw_stderr_tail[-5:]:
+            print(f"  ctf-fsw: {line}")
+    if res.error:
+        print(f"  error: {res.error}")
+
+
+def _rc(res) -> int:
+    if res.status == "ok":
+        return 0
+    return res.sim_rc if isinstance(res.sim_rc, int) and res.sim_rc > 0 else 1
+
+
+def _default_out(scenario: str, runs_dir: str = "runs") -> Path:
+    ts = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    return Path(runs_dir) / f"{Path(scenario).stem}-{ts}"
+
+
+def cmd_run(a: argparse.Namespace) -> int:
+    """`run`: one SIL run; prints the outcome; --report also makes the report."""
+    from .scenario import load_scenario  # noqa: PLC0415
+
+    load_scenario(a.scenario)  # a usage error (exit 2) before anything starts
+    out = Path(a.out) if a.out else _default_out(a.scenario)
+    res = _sil_run(a, out)
+    _print_run(res)
+    if a.report:
+        from . import report  # noqa: PLC0415
+
+        print(report.make_report(out))
+    return _rc(res)
+
+
+def _args_run(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", required=True, help="scenario JSON file")
+    p.add_argument("--out", default=None, help="run folder (default runs/<scenario>-<UTC time>)")
+    p.add_argument("--report", action="store_true", help="make the report afterwards")
+    _add_node_args(p)
+
+
+# --- reference ----------------------------------------------------------------------------------
+
+
+def _reference(scenario: str, out: Path, steps: int, integrator: str, plant: str, rtol: float,
+               quiet: bool):
+    from . import closedloop  # noqa: PLC0415
+
+    bar = _bar("reference", quiet)
+    try:
+        r = closedloop.run_closed_loop(scenario, steps=steps, integrator=integrator,
+                                       plant=plant, rtol=rtol, progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    r.save(out)
+    return r
+
+
+def cmd_reference(a: argparse.Namespace) -> int:
+    """`reference`: the Python reference closed loop into an npz."""
+    from .scenario import load_scenario  # noqa: PLC0415
+
+    s = load_scenario(a.scenario)
+    if a.steps is not None:
+        steps = a.steps
+    else:
+        days = a.days if a.days is not None else min(2.0, s.sim.duration_days)
+        steps = int(round(days * 86400.0 / s.control.period_s))
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    r = _reference(a.scenario, out, steps, a.integrator, a.plant, a.rtol, a.quiet)
+    print(f"reference closed loop {out}: {r.status} after {r.steps} steps"
+          + (f" ({r.guard})" if r.guard else "") + f", {r.wall_s:.1f} s wall "
+          f"({1e3 * r.wall_s / max(1, r.steps):.2f} ms per step), integrator {r.integrator}, "
+          f"plant {r.plant}")
+    return 0
+
+
+def _args_reference(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", required=True, help="scenario JSON file")
+    p.add_argument("--out", required=True, help="output .npz")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--steps", type=int, default=None, help="control steps")
+    g.add_argument("--days", type=float, default=None,
+                   help="simulated days (default 2, or the scenario's length if shorter)")
+    p.add_argument("--integrator", choices=("rk4", "dop853"), default="rk4",
+                   help="rk4: the plant's fixed step (default); dop853: adaptive at --rtol")
+    p.add_argument("--plant", choices=("fast", "model"), default="fast",
+                   help="fast: scalar transcription checked against model.deriv (default); "
+                        "model: ctfsil.model.deriv itself (slow)")
+    p.add_argument("--rtol", type=float, default=1e-12, help="DOP853 relative tolerance")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+# --- compare ------------------------------------------------------------------------------------
+
+
+def _is_log(p: Path) -> bool:
+    return p.is_file() and p.suffix not in (".npz", ".json")
+
+
+def _load_sil(p: Path):
+    from . import logio  # noqa: PLC0415
+
+    if p.is_dir():
+        if (p / "run.npz").exists():
+            return logio.load_npz(p / "run.npz"), p
+        return logio.read_log(p / "run.lcmlog"), p
+    if p.suffix == ".npz":
+        return logio.load_npz(p), p.parent
+    return logio.read_log(p), p.parent
+
+
+def cmd_compare(a: argparse.Namespace) -> int:
+    """`compare`: two logs (contents) or a SIL run against a reference closed loop."""
+    from . import logio  # noqa: PLC0415
+
+    A, B = Path(a.a), Path(a.b)
+    if A.is_dir() and (A / "run.lcmlog").exists() and (B.is_dir() or _is_log(B)):
+        A = A / "run.lcmlog"
+    if B.is_dir() and (B / "run.lcmlog").exists():
+        B = B / "run.lcmlog"
+    if _is_log(A) and _is_log(B):
+        d = logio.compare_logs(A, B)
+        print(d)
+        return 0 if d.identical else 1
+    # SIL vs reference
+    from . import report  # noqa: PLC0415
+    from .closedloop import ClosedLoopResult  # noqa: PLC0415
+    from .scenario import load_scenario  # noqa: PLC0415
+
+    sil_log, folder = _load_sil(A)
+    ref = ClosedLoopResult.load(B)
+    scn = a.scenario
+    if scn is None and (folder / "run.json").exists():
+        scn = json.loads((folder / "run.json").read_text()).get("scenario")
+    if scn is None:
+        _err("compare: --scenario is needed (no run.json beside the SIL data)")
+        return 2
+    s = load_scenario(scn)
+    win = None if a.window_days is None else int(round(a.window_days * 86400 / s.control.period_s))
+    acc = report.accuracy(sil_log, ref, s, window_steps=win, tol=a.tol)
+    if not acc.get("steps"):
+        print(f"no comparison: {acc.get('note')}")
+        return 1
+    print(f"SIL vs reference over {acc['steps']} steps: max relative difference "
+          f"{acc['max_rel']:.3g} (tolerance {a.tol:g}: {'met' if acc['within_tol'] else 'NOT met'})")
+    for k, v in acc["components"].items():
+        print(f"  {k:7s} max |diff| {v['max_abs']:.3g}  scale {v['scale']:.3g}  "
+              f"rel {v['max_rel']:.3g} at step {v['at_step']}")
+    for k, v in (acc.get("commands") or {}).items():
+        print(f"  command {k:9s} max |diff| {v['max_abs']:.3g}  rel {v['max_rel']:.3g}")
+    return 0 if acc["within_tol"] else 1
+
+
+def _args_compare(p: argparse.ArgumentParser) -> None:
+    p.add_argument("a", help="LCM log, or SIL run folder / run.npz")
+    p.add_argument("b", help="LCM log (contents compared), or a reference .npz")
+    p.add_argument("--scenario", default=None, help="scenario (default: from run.json)")
+    p.add_argument("--tol", type=float, default=1e-6,
+                   help="relative tolerance of SIL vs reference (default 1e-6)")
+    p.add_argument("--window-days", type=float, default=None,
+                   help="compare only the first D days (default: all common steps)")
+
+
+# --- report -------------------------------------------------------------------------------------
+
+
+def cmd_report(a: argparse.Namespace) -> int:
+    """`report`: figures, summary.json and report.md of a run folder."""
+    from . import report  # noqa: PLC0415
+
+    ref = None if a.reference == "none" else a.reference
+    diag = True if a.diagnostics else (False if a.no_diagnostics else None)
+    p = report.make_report(a.run_dir, reference=ref, window_days=a.window_days,
+                           scenario=a.scenario, diagnostics=diag)
+    print(p)
+    return 0
+
+
+def _args_report(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dir", help="run folder (run.json, run.npz or run.lcmlog)")
+    p.add_argument("--reference", default="auto",
+                   help="reference npz; 'auto' = RUN_DIR/reference.npz if present; 'none'")
+    p.add_argument("--window-days", type=float, default=2.0,
+                   help="window of the accuracy comparison (default 2 days)")
+    p.add_argument("--scenario", default=None, help="scenario (default: from run.json)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--diagnostics", action="store_true",
+                   help="divergence diagnostics even for a run that did not diverge")
+    g.add_argument("--no-diagnostics", action="store_true", help="no divergence diagnostics")
+
+
+# --- run-default --------------------------------------------------------------------------------
+
+
+def cmd_run_default(a: argparse.Namespace) -> int:
+    """`run-default`: full lockstep SIL run, reference over the window, report."""
+    from . import report  # noqa: PLC0415
+    from .scenario import load_scenario  # noqa: PLC0415
+
+    s = load_scenario(a.scenario)
+    out = Path(a.out) if a.out else _default_out(a.scenario, a.runs_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(a.scenario, out / "scenario.json")
+    print(f"run folder: {out}")
+    a.speed = None  # lockstep
+    for k in ("timeout_ms", "retries", "slow_us", "lcm_url", "timeout_s"):
+        setattr(a, k, getattr(a, k, None))
+    a.sim_arg, a.fsw_arg = [], []
+    res = _sil_run(a, out)
+    _print_run(res)
+    done = res.sim_summary["steps"] if res.sim_summary else None
+    if not a.no_reference:
+        win = int(round(a.window_days * 86400.0 / s.control.period_s))
+        planned = a.steps if a.steps is not None else int(round(
+            s.sim.duration_days * 86400.0 / s.control.period_s))
+        n = min(win, planned)
+        if done is not None and done < n:
+            n = done  # the SIL run ended early (guard): the reference over the same steps
+        try:
+            r = _reference(a.scenario, out / "reference.npz", n, "rk4", "fast", 1e-12, a.quiet)
+            print(f"reference closed loop: {r.status} after {r.steps} steps, {r.wall_s:.1f} s")
+        except Exception as e:  # noqa: BLE001 - the report says there is no reference
+            print(f"reference closed loop not available: {type(e).__name__}: {e}")
+            (out / "reference-error.txt").write_text(f"{type(e).__name__}: {e}\n")
+    p = report.make_report(out, reference="auto", window_days=a.window_days)
+    print(p)
+    return 0 if res.status in ("ok", "guard") else _rc(res)
+
+
+def _args_run_default(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", required=True, help="scenario JSON file")
+    p.add_argument("--runs-dir", default="runs", help="parent of the run folder (default runs)")
+    p.add_argument("--out", default=None, help="run folder (default RUNS_DIR/<name>-<UTC time>)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="control steps (default: the whole scenario)")
+    p.add_argument("--window-days", type=float, default=2.0,
+                   help="reference closed loop and accuracy window (default 2 days)")
+    p.add_argument("--no-reference", action="store_true", help="skip the reference closed loop")
+    p.add_argument("--timeout-ms", type=int, default=None, help="plant re-send timeout [ms]")
+    p.add_argument("--retries", type=int, default=None, help="plant re-sends before exit 3")
+    p.add_argument("--lcm-url", default=None, help="explicit LCM URL (see `run --help`)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--echo", action="store_true", help="copy the nodes' stderr to ours")
+    p.add_argument("--logger", choices=("udp", "lcm-logger"), default="udp",
+                   help="udp: the harness's socket logger (default); lcm-logger: the LCM tool")
+
+
+# --- registration -------------------------------------------------------------------------------
+
+SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Handler]] = {
+    "run": ("one SIL run of a scenario (lockstep or paced) in a private network namespace",
+            _args_run, cmd_run),
+    "reference": ("the Python reference closed loop of a scenario (npz)", _args_reference,
+                  cmd_reference),
+    "compare": ("compare two logs' contents, or a SIL run with a reference closed loop",
+                _args_compare, cmd_compare),
+    "report": ("figures, summary.json and report.md of a run folder", _args_report, cmd_report),
+    "run-default": ("full SIL run + reference window + report into runs/<name>-<UTC time>/ "
+                    "(make run)", _args_run_default, cmd_run_default),
+}
+
+
+def _guarded(fn: Handler) -> Handler:
+    """The handler with the harness's own errors turned into one line and an exit status:
+    no network namespace or a missing program (2), Ctrl-C (130). Scenario errors are left
+    to the caller (ctfsil.__main__ prints them and returns 2)."""
+    def run(a: argparse.Namespace) -> int:
+        from .netns import NetnsError  # noqa: PLC0415
+
+        try:
+            return fn(a)
+        except (NetnsError, FileNotFoundError) as e:
+            _err(f"ctfsil {a.command}: {e}")
+            return 2
+        except KeyboardInterrupt:
+            _err(f"ctfsil {a.command}: interrupted; the run's processes were stopped")
+            return 130
+
+    run.__doc__ = fn.__doc__
+    run.__name__ = fn.__name__
+    return run
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Adds run, reference, compare, report and run-default to `sub`; each parser gets
+    `handler` and `func` (args -> exit status)."""
+    for name, (help_text, add_args, fn) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=(fn.__doc__ or help_text))
+        add_args(p)
+        h = _guarded(fn)
+        p.set_defaults(handler=h, func=h)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from .scenario import ScenarioError  # noqa: PLC0415
+
+    ap = argparse.ArgumentParser(prog="python -m ctfsil.sil_cli", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    add_commands(sub)
+    a = ap.parse_args(argv)
+    try:
+        return a.handler(a)
+    except ScenarioError as e:
+        _err(str(e))
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,442 @@
+"""Software-in-the-loop tests (docs/sil.md): every run in a private network namespace.
+
+- the namespace runner (ctfsil.netns) with a pair of dummy LCM processes: isolation (only
+  `lo` inside), progress forwarding, fault injection, timeout, no process left behind;
+- the log reader and comparator (ctfsil.logio) on synthetic logs;
+- (i) a 2-day lockstep run of a stable scenario equals the Python reference closed loop to
+  1e-6 (relative to each state component's scale) at every step, and the reference itself
+  matches the oracle model.deriv step by step;
+- (ii) two identical lockstep runs give identical logs (ignoring wall_ns, compute_ns);
+- (iii) a paced run at 1000x has no overruns and no stale inputs; at 2000x with --slow-us
+  above the period the overruns show in the health messages and in the report;
+- (iv) killing the flight software mid-run: the plant re-sends, then exits 3 naming the
+  state seq it got no answer for.
+
+Every test checks, through the fixture `no_leftovers`, that no process it started (found by
+its run folder on the command line, and by the PIDs the supervisor reports) is still alive.
+The C programs come from $CTF_BUILD/bin (make BUILD=... all).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ctfsil import logio, netns, report, sil
+from ctfsil.closedloop import run_closed_loop, trajectory, verify_steps
+from ctfsil.netns import Proc, run_processes
+
+REPO = Path(__file__).resolve().parents[2]
+PAPER = REPO / "harness" / "scenarios" / "paper.json"
+PY = sys.executable
+NODE_NAMES = ("ctf-sim", "ctf-fsw", "lcm-logger", "ctfsil.netns")
+
+# --- helpers ----------------------------------------------------------------------------------
+
+
+def _procs_mentioning(text: str) -> list[tuple[int, str]]:
+    """Live processes whose command line contains `text` (zombies excluded)."""
+    out = []
+    me = os.getpid()
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == me:
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        if text in cmd and ") Z " not in stat:
+            out.append((int(d.name), cmd.strip()))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return ") Z " not in stat
+
+
+@pytest.fixture
+def no_leftovers(tmp_path):
+    """Yields a list to which a test appends its RunOutcome/RunResult objects; afterwards
+    asserts that no process started by the test (run folder = tmp_path on its command
+    line, or a PID the supervisor reported) is alive, and kills any it finds."""
+    outcomes: list = []
+    yield outcomes
+    pids = set()
+    for o in outcomes:
+        procs = getattr(o, "procs", None)
+        if procs:
+            pids.update(p.pid for p in list(procs.values()) + [o.logger] if p and p.pid)
+        pids.update(v for v in (getattr(o, "pids", None) or {}).values() if v)
+    deadline = time.monotonic() + 5.0
+    left: list = []
+    while time.monotonic() < deadline:
+        left = [p for p in _procs_mentioning(str(tmp_path))
+                if any(n in p[1] for n in NODE_NAMES)]
+        left += [(pid, "(reported pid)") for pid in pids if _alive(pid)
+                 and pid not in [q[0] for q in left]]
+        if not left:
+            break
+        time.sleep(0.1)
+    for pid, _ in left:  # clean up whatever a failing test left, then fail it
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert not left, f"processes left behind: {left}"
+
+
+def stable_scenario(path: Path, days: float = 2.0) -> Path:
+    """A stable variant of paper.json: small initial offset, zero rates, Bryson-like weights.
+
+    Bryson's rule on physical scales (CONTROL.md Sec. 8: 20 km, 0.06 m/s, 0.0065 rad,
+    1.2e-6 rad/s, 0.075 m, 5e-5 m/s, 1 mN), converted to the non-dimensional state and
+    controls, except the torque and Coulomb-force scales (9e-6 N m, 1.2e-4 N instead of
+    9e-5 N m, 3e-6 N): with the published ones R spans 20 decades, which scipy's Riccati
+    solver (the reference controller's) rejects as singular; rho = 1800 is the largest that
+    keeps R within 15 decades. SRP on with the paper's true areas; feed-forward on. The
+    closed loop is bounded over 2 days (|Ld - 35| < 1 m, |beta| < 0.02 rad, thrust < 0.1 mN).
+    """
+    d = json.loads(PAPER.read_text())
+    l, w = d["l_m"], d["omega"]
+    m = d["m1"] + d["m2"]
+    b = d["m1"] * d["m2"] / m**2
+    mw2 = m * w * w
+    pos, vel = 20e3 / l, 0.06 / (w * l)
+    ang, angr = 0.0065, 1.2e-6 / w
+    eps, epsr = 0.075 / l, 5e-5 / (w * l)
+    thr, tq, cf = 1e-3 / (mw2 * l), 9e-6 / (b * mw2), 1.2e-4 / (b * mw2 * l)
+    d["initial"] = {"dpos_km": [-5.0, 3.0, -3.0], "alpha": 0.01, "beta": 0.01, "Ld_m": 34.5,
+                    "rates": [0.0] * 6}
+    d["control"].update(
+        Q=[pos**-2] * 3 + [ang**-2] * 2 + [eps**-2] + [vel**-2] * 3 + [angr**-2] * 2
+        + [epsr**-2],
+        R_u=[thr**-2] * 3 + [tq**-2] * 2 + [cf**-2], rho=1.8e3, feedforward=True)
+    d["sim"]["duration_days"] = days
+    path.write_text(json.dumps(d, indent=1))
+    return path
+
+
+# --- the namespace runner with dummy processes ------------------------------------------------
+
+
+def dummy_pair(n: int, *, kill_echo_at: int | None = None, sleep_ms: float = 0.0,
+               timeout_ms: int = 100, retries: int = 3) -> list[Proc]:
+    echo = Proc("echo", [PY, "-m", "ctfsil.netns", "dummy-echo", "--lcm-url", "{LCM_URL}"],
+                ready={"channel": "DUMMY_READY", "timeout_s": 10.0},
+                kill_at_progress=kill_echo_at, grace_s=5.0)
+    drv = Proc("driver", [PY, "-m", "ctfsil.netns", "dummy-driver", "--lcm-url", "{LCM_URL}",
+                          "--n", str(n), "--timeout-ms", str(timeout_ms), "--retries",
+                          str(retries), "--sleep-ms", str(sleep_ms)], main=True)
+    return [echo, drv]
+
+
+def test_netns_dummy_exchange_is_isolated_and_logged(tmp_path, no_leftovers):
+    seen: list[tuple[int, int]] = []
+    out = run_processes(dummy_pair(300), tmp_path, log_path=tmp_path / "d.lcmlog",
+                        timeout_s=60, progress=lambda k, n: seen.append((k, n)))
+    no_leftovers.append(out)
+    assert out.ok, out.error
+    assert out.isolated and out.links == ["lo"], out.links
+    assert out.rc("driver") == 0 and out.rc("echo") == 0
+    assert out.logger is not None and out.logger.rc == 0  # stopped by SIGINT, flushed
+    assert seen and seen[-1] == (300, 300) and all(n == 300 for _, n in seen)
+    raw = logio.read_raw(tmp_path / "d.lcmlog")
+    assert len(raw["DUMMY_PONG"][0]) == 300
+    assert len(raw["DUMMY_PING"][0]) == 300 + 5  # 300 pings and 5 END messages
+    # the namespace's traffic never reached ours: a listener here hears nothing of it
+    assert out.lcm_url == netns.NETNS_LCM_URL
+
+
+def test_netns_with_lcm_logger(tmp_path, no_leftovers):
+    """The alternative logger (the LCM tool) records the same exchange."""
+    out = run_processes(dummy_pair(100), tmp_path, log_path=tmp_path / "d.lcmlog",
+                        timeout_s=60, logger="lcm-logger")
+    no_leftovers.append(out)
+    assert out.ok and out.rc("driver") == 0, out.error
+    raw = logio.read_raw(tmp_path / "d.lcmlog")
+    assert len(raw["DUMMY_PONG"][0]) == 100
+    assert "SIL_PROBE" in raw  # the supervisor's readiness probes
+
+
+def test_netns_inside_sees_only_loopback(tmp_path, no_leftovers):
+    out = run_processes([Proc("links", [PY, "-m", "ctfsil.netns", "links"], main=True)],
+                        tmp_path, log_path=None, timeout_s=30)
+    no_leftovers.append(out)
+    links = json.loads(Path(out.procs["links"].stdout_path).read_text())
+    assert links == ["lo"]
+    assert out.links == ["lo"]
+
+
+def test_netns_fault_injection_and_resend_exhaustion(tmp_path, no_leftovers):
+    out = run_processes(dummy_pair(400, kill_echo_at=100), tmp_path,
+                        log_path=tmp_path / "d.lcmlog", timeout_s=60)
+    no_leftovers.append(out)
+    assert out.procs["echo"].fault_injected and out.procs["echo"].rc == -signal.SIGKILL
+    assert out.rc("driver") == 3
+    tail = " ".join(out.procs["driver"].stderr_tail)
+    assert "no answer for seq" in tail
+
+
+def test_netns_timeout_kills_everything(tmp_path, no_leftovers):
+    t0 = time.monotonic()
+    out = run_processes(dummy_pair(100000, sleep_ms=10.0), tmp_path,
+                        log_path=tmp_path / "d.lcmlog", timeout_s=2.0)
+    no_leftovers.append(out)
+    assert out.timed_out and not out.ok
+    assert out.procs["driver"].killed
+    assert time.monotonic() - t0 < 30.0
+
+
+def test_netns_outer_interrupt_leaves_nothing(tmp_path, no_leftovers):
+    """An exception in the progress callback path is swallowed; a KeyboardInterrupt in the
+    caller (simulated by a SIGALRM handler raising it) ends the supervisor and its children."""
+    def raise_interrupt(signum, frame):  # noqa: ARG001
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, raise_interrupt)
+    signal.setitimer(signal.ITIMER_REAL, 2.0)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_processes(dummy_pair(100000, sleep_ms=10.0), tmp_path,
+                          log_path=tmp_path / "d.lcmlog", timeout_s=60.0)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+
+
+# --- logio on synthetic logs ------------------------------------------------------------------
+
+
+def _write_log(path: Path, n: int, wall: int, tweak: int | None = None) -> None:
+    import ctf
+    import lcm
+
+    log = lcm.EventLog(str(path), "w", overwrite=True)
+    for k in range(n):
+        s = ctf.state_t()
+        s.seq, s.tau, s.x, s.wall_ns = k, 0.1 * k, [k + 0.25 * i for i in range(12)], wall + k
+        log.write_event(1000 * k, "CTF_STATE", s.encode())
+        c = ctf.command_t()
+        c.state_seq, c.thrust_N, c.compute_ns = k, [1e-3, -2e-3, 1e-4 * k], wall * 7 + k
+        if tweak is not None and k == tweak:
+            c.thrust_N = [1e-3, -2e-3, float(np.nextafter(1e-4 * k, 1.0))]  # one ulp
+        log.write_event(1000 * k + 5, "CTF_COMMAND", c.encode())
+    log.close()
+
+
+def test_logio_reads_and_compares(tmp_path):
+    _write_log(tmp_path / "a.lcmlog", 50, wall=1)
+    _write_log(tmp_path / "b.lcmlog", 50, wall=999)  # only wall-clock fields differ
+    _write_log(tmp_path / "c.lcmlog", 50, wall=1, tweak=17)
+    _write_log(tmp_path / "d.lcmlog", 49, wall=1)
+    L = logio.read_log(tmp_path / "a.lcmlog")
+    assert L.state["x"].shape == (50, 12) and L.state["x"][3, 2] == 3.5
+    assert np.array_equal(L.command["state_seq"], np.arange(50))
+    assert L.command["thrust_N"][10, 2] == pytest.approx(1e-3)
+    assert np.array_equal(L.state["log_us"], 1000 * np.arange(50))
+    assert logio.compare_logs(tmp_path / "a.lcmlog", tmp_path / "b.lcmlog").identical
+    d = logio.compare_logs(tmp_path / "a.lcmlog", tmp_path / "c.lcmlog")
+    assert not d.identical and (d.channel, d.index, d.field) == ("CTF_COMMAND", 17, "thrust_N")
+    d = logio.compare_logs(tmp_path / "a.lcmlog", tmp_path / "d.lcmlog")
+    assert not d.identical and d.field == "(count)"
+    logio.save_npz(L, tmp_path / "a.npz")
+    L2 = logio.load_npz(tmp_path / "a.npz")
+    assert np.array_equal(L2.state["x"], L.state["x"]) and L2.counts() == L.counts()
+
+
+def test_logio_dtype_matches_generated_decoder():
+    import ctf
+
+    c = ctf.command_t()
+    c.seq, c.state_seq, c.tau, c.u = 5, 4, 0.125, [1.5, -2, 3, 4, 5, 6]
+    c.q_C, c.mode, c.flags, c.status, c.compute_ns = [1e-6, -1e-6], 2, 36, -3, 123456789
+    d = logio.decode_messages("command_t", [c.encode()])
+    assert d["seq"][0] == 5 and d["state_seq"][0] == 4 and d["tau"][0] == 0.125
+    assert d["u"][0].tolist() == [1.5, -2, 3, 4, 5, 6]
+    assert d["mode"][0] == 2 and d["flags"][0] == 36 and d["status"][0] == -3
+    assert d["compute_ns"][0] == 123456789
+
+
+# --- SIL runs ----------------------------------------------------------------------------------
+
+STEPS_2_DAYS = 17280
+
+
+@pytest.fixture(scope="module")
+def lockstep_2days(tmp_path_factory):
+    """One lockstep SIL run of the stable scenario over 2 simulated days, and the reference
+    closed loop over the same steps (about 25 s of Python)."""
+    d = tmp_path_factory.mktemp("lockstep")
+    scn = stable_scenario(d / "stable.json", days=2.0)
+    res = sil.run(scn, d / "run", timeout_s=300)
+    ref = run_closed_loop(scn, steps=STEPS_2_DAYS)
+    return scn, res, ref, d
+
+
+def test_i_lockstep_equals_reference_closed_loop(lockstep_2days, no_leftovers):
+    scn, res, ref, d = lockstep_2days
+    no_leftovers.append(res)
+    assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
+    assert res.sim_rc == 0 and res.fsw_rc == 0
+    assert res.isolated and res.links == ["lo"]
+    assert res.log_check["complete"], (res.log_check, res.logger_stderr_tail)
+    assert ref.status == "ok" and ref.steps == STEPS_2_DAYS
+    log = logio.load_npz(res.npz)
+    seq, _, X = trajectory(log)
+    assert np.array_equal(seq, np.arange(STEPS_2_DAYS + 1))
+    from ctfsil.scenario import load_scenario
+
+    s = load_scenario(scn)
+    acc = report.accuracy(log, ref, s)
+    assert acc["states_compared"] == STEPS_2_DAYS + 1
+    worst = {k: v["max_rel"] for k, v in acc["components"].items()}
+    assert acc["max_rel"] <= 1e-6, worst
+    for k in ("thrust_N", "torque_Nm", "q_C"):
+        assert acc["commands"][k]["max_rel"] <= 1e-6, acc["commands"]
+    # the scenario really moves: the comparison is not between two constant histories
+    assert np.ptp(X[:, 5]) * s.l_m > 0.1 and np.ptp(X[:, 4]) > 1e-3
+    # the reference's fast plant against the oracle model.deriv, one period at a time (RK4)
+    cmd = ref.command
+    pred = verify_steps(s, ref.tau[:-1], ref.X[:-1], cmd["thrust_N"], cmd["torque_Nm"],
+                        cmd["q_C"])
+    scale = np.max(np.abs(ref.X - ref.X[-1]), axis=0) + 1e-300
+    one_step = np.max(np.abs(pred - ref.X[1:]) / scale)
+    assert one_step < 1e-10, one_step
+    # and the report of the run says so
+    ref.save(Path(res.out_dir) / "reference.npz")
+    md = report.make_report(res.out_dir).read_text()
+    assert "Tolerance 1e-06: **met**" in md
+
+
+def test_ii_two_identical_runs_give_identical_logs(lockstep_2days, tmp_path, no_leftovers):
+    scn, res1, _ref, _d = lockstep_2days
+    res2 = sil.run(scn, tmp_path / "run2", timeout_s=300)
+    no_leftovers.append(res2)
+    assert res1.status == "ok" and res2.status == "ok", (res2.message, res2.sim_stderr_tail)
+    assert res1.log_check["complete"] and res2.log_check["complete"], (res1.log_check,
+                                                                       res2.log_check)
+    diff = logio.compare_logs(res1.log, res2.log)
+    assert diff.identical, str(diff)
+    assert diff.counts["CTF_STATE"][0] == STEPS_2_DAYS + 1
+    assert diff.counts["CTF_TRUTH"][0] == STEPS_2_DAYS
+    # the wall-clock fields do differ (so the comparison really ignored something)
+    a, b = logio.load_npz(res1.npz), logio.load_npz(res2.npz)
+    assert not np.array_equal(a.state["wall_ns"], b.state["wall_ns"])
+
+
+def _health(res) -> dict:
+    log = logio.load_npz(res.npz)
+    h = log.health
+    assert len(h["seq"]), "no health message"
+    i = int(np.argmax(h["seq"]))
+    return {k: int(h[k][i]) for k in ("steps", "overruns", "deadline_slips", "stale_inputs",
+                                      "rejected", "duplicates", "flags")}
+
+
+def test_iii_paced_run_has_no_overruns(tmp_path, no_leftovers):
+    scn = stable_scenario(tmp_path / "stable.json")
+    # 1000x: a 10 ms period, the flight software steps 5 ms after each state's arrival
+    # phase; at 2000x (2.5 ms margin) a loaded 2-core machine showed a few stale inputs
+    res = sil.run(scn, tmp_path / "paced", speed=1000.0, steps=400, timeout_s=120)
+    no_leftovers.append(res)
+    assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
+    assert res.fsw_rc == 0, res.fsw_stderr_tail
+    h = _health(res)
+    assert h["flags"] & 1, h  # the final health message
+    assert h["overruns"] == 0 and h["stale_inputs"] == 0, h
+    assert h["steps"] >= 390, h
+    sm_path = report.make_report(res.out_dir, reference=None)
+    sm = json.loads((Path(res.out_dir) / "summary.json").read_text())
+    assert sm["timing"]["health"]["overruns"] == 0
+    assert sm["timing"]["mode"] == "paced"
+    assert sm_path.exists()
+
+
+def test_iii_slow_flight_software_shows_overruns(tmp_path, no_leftovers):
+    scn = stable_scenario(tmp_path / "stable.json")
+    # period 10 s / 2000 = 5 ms; the step is made to take 8 ms
+    res = sil.run(scn, tmp_path / "slow", speed=2000.0, steps=200, slow_us=8000, timeout_s=120)
+    no_leftovers.append(res)
+    assert res.sim_rc == 0, (res.message, res.sim_stderr_tail)
+    # an overrunning flight software still sees the END_OF_RUN and answers it
+    assert res.fsw_rc == 0 and "fsw" not in res.killed, (res.fsw_rc, res.killed,
+                                                         res.sim_stderr_tail[-3:])
+    h = _health(res)
+    assert h["flags"] & 1, h  # the final health message
+    assert h["overruns"] > 0, h
+    report.make_report(res.out_dir, reference=None)
+    sm = json.loads((Path(res.out_dir) / "summary.json").read_text())
+    assert sm["timing"]["health"]["overruns"] == h["overruns"]
+    assert sm["timing"]["compute_us"]["median"] >= 8000.0
+    md = (Path(res.out_dir) / "report.md").read_text()
+    assert f"overruns {h['overruns']}" in md
+
+
+def test_iv_killed_flight_software_stops_the_plant(tmp_path, no_leftovers):
+    scn = stable_scenario(tmp_path / "stable.json")
+    res = sil.run(scn, tmp_path / "kill", steps=5000, timeout_ms=100, retries=3,
+                  kill_fsw_at_step=1000, timeout_s=120)
+    no_leftovers.append(res)
+    assert res.sim_rc == 3, (res.message, res.sim_stderr_tail)
+    assert res.status == "lost"
+    assert "fsw" in res.killed
+    log = logio.load_npz(res.npz)
+    last_truth = int(np.max(log.truth["seq"]))
+    lost_seq = last_truth + 1
+    assert lost_seq >= 1000
+    assert res.lost is not None and res.lost["seq"] == lost_seq, res.lost
+    assert f"no command for state seq {lost_seq} after 3 re-sends" in res.message
+    st = log.state
+    resends = sorted(int(r) for s_, r in zip(st["seq"], st["resend"]) if s_ == lost_seq)
+    assert resends == [0, 1, 2, 3], resends
+
+
+# --- the reference closed loop's own options ---------------------------------------------------
+
+
+def test_reference_fast_plant_equals_model_plant(tmp_path):
+    """The closed loop with the scalar fast_deriv and with the oracle model.deriv agree to
+    rounding; DOP853 at rtol 1e-12 differs from the fixed-step RK4 by its truncation error
+    only (far below the 1e-6 comparison tolerance)."""
+    scn = stable_scenario(tmp_path / "stable.json")
+    a = run_closed_loop(scn, steps=6, plant="fast")
+    b = run_closed_loop(scn, steps=6, plant="model")
+    c = run_closed_loop(scn, steps=6, integrator="dop853")
+    from ctfsil.scenario import load_scenario
+
+    sc = load_scenario(scn)
+    assert report.accuracy(a, b, sc)["max_rel"] < 1e-12
+    assert report.accuracy(a, c, sc)["max_rel"] < 1e-8
+    assert np.array_equal(a.command["thrust_N"][0], b.command["thrust_N"][0])
+
+
+def test_no_namespace_is_a_clear_error(tmp_path, monkeypatch):
+    """Without a namespace and without an explicit URL the run refuses to start (nothing
+    runs in the current namespace); an explicit URL is used inside the namespace when one
+    can be made."""
+    monkeypatch.setattr(netns, "netns_available", lambda: (False, "unshare -n: not permitted"))
+    with pytest.raises(netns.NetnsError, match="--lcm-url"):
+        run_processes(dummy_pair(10), tmp_path, log_path=None, timeout_s=10)
+    assert not (tmp_path / "netns-spec.json").exists()
+
+
+def test_explicit_url_still_runs_in_the_namespace(tmp_path, no_leftovers):
+    url = "udpm://239.255.76.99:7699?ttl=0"
+    out = run_processes(dummy_pair(50), tmp_path, log_path=tmp_path / "d.lcmlog",
+                        lcm_url=url, timeout_s=60)
+    no_leftovers.append(out)
+    assert out.ok and out.isolated and out.links == ["lo"] and out.lcm_url == url
+    assert out.rc("driver") == 0
+    assert len(logio.read_raw(tmp_path / "d.lcmlog")["DUMMY_PONG"][0]) == 50
