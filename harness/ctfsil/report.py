@@ -577,33 +577,23 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
             a.legend(fontsize=7)
     save(fig, "fig05_trajectory.png")
 
-    # Fig 6: position error
-    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
-    ax.plot(t, h["pos_err_km"], label="SIL")
-    refplot(ax, "pos_err_km", lambda v: v)
-    ax.set(xlabel="t [days]", ylabel="|r_C - r_L2| [km]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    save(fig, "fig06_position_error.png")
+    def history_fig(name, series, ylabel, ref_key, ref_label="reference"):
+        """One panel: SIL histories against days, with the reference's ref_key dashed."""
+        fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+        for label, y in series:
+            ax.plot(t, y, label=label)
+        refplot(ax, ref_key, lambda v: v, ref_label)
+        ax.set(xlabel="t [days]", ylabel=ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        save(fig, name)
 
-    # Fig 7: libration angles
-    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
-    ax.plot(t, h["alpha"], label="alpha")
-    ax.plot(t, h["beta"], label="beta")
-    refplot(ax, "alpha", lambda v: v, "reference alpha")
-    ax.set(xlabel="t [days]", ylabel="[rad]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    save(fig, "fig07_libration.png")
-
-    # Fig 8: separation
-    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
-    ax.plot(t, h["Ld_m"], label="SIL")
-    refplot(ax, "Ld_m", lambda v: v)
-    ax.set(xlabel="t [days]", ylabel="Ld [m]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    save(fig, "fig08_length.png")
+    # Figs 6-8: position error, libration angles, separation
+    history_fig("fig06_position_error.png", [("SIL", h["pos_err_km"])], "|r_C - r_L2| [km]",
+                "pos_err_km")
+    history_fig("fig07_libration.png", [("alpha", h["alpha"]), ("beta", h["beta"])], "[rad]",
+                "alpha", "reference alpha")
+    history_fig("fig08_length.png", [("SIL", h["Ld_m"])], "Ld [m]", "Ld_m")
 
     # Fig 9: thrust
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)

@@ -141,6 +141,21 @@ void ctf_tf_to_mat(const double *a, ctf_mat_t *M)
     }
 }
 
+double ctf_tf_table_riccati(const ctf_table_t *t, double *A, double *G, double *Q, double *T)
+{
+    int i;
+    ctf_tf_from_mat(&t->ctl.A0, A);
+    ctf_tf_from_mat(&t->ctl.G0, G);
+    ctf_tf_from_mat(&t->ctl.T0, T);
+    for (i = 0; i < CTF_NX * CTF_NX; ++i) {
+        Q[i] = 0.0;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        Q[i * CTF_NX + i] = t->Q[i];
+    }
+    return ctf_tf_riccati_residual(CTF_NX, A, G, Q, T);
+}
+
 double ctf_tf_riccati_residual(int n, const double *A, const double *G, const double *Q,
                                const double *T)
 {

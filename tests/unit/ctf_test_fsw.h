@@ -45,6 +45,9 @@ void ctf_tf_to_mat(const double *a, ctf_mat_t *M);
 /* ||T A + A^T T - T G T + Q||_F / ||Q||_F. */
 double ctf_tf_riccati_residual(int n, const double *A, const double *G, const double *Q,
                                const double *T);
+/* A table's A0, G0, diag(Q), T0 as flat 12 x 12 arrays (Q zero off the diagonal), and the
+ * Riccati residual of T0 recomputed from them (ctf_tf_riccati_residual). */
+double ctf_tf_table_riccati(const ctf_table_t *t, double *A, double *G, double *Q, double *T);
 /* ||A^T T + T A - C||_F / ||C||_F. */
 double ctf_tf_lyap_residual(int n, const double *A, const double *T, const double *C);
 

@@ -58,16 +58,9 @@ static void state_at(const ctf_table_t *t, double delta, double X[N])
 
 static void test_riccati_residual_T0(void **state)
 {
-    double A[NN], G[NN], Q[NN] = {0}, T[NN], res;
-    int i;
+    double A[NN], G[NN], Q[NN], T[NN], res;
     (void)state;
-    ctf_tf_from_mat(&g_table.ctl.A0, A);
-    ctf_tf_from_mat(&g_table.ctl.G0, G);
-    ctf_tf_from_mat(&g_table.ctl.T0, T);
-    for (i = 0; i < N; ++i) {
-        Q[i * N + i] = g_table.Q[i];
-    }
-    res = ctf_tf_riccati_residual(N, A, G, Q, T);
+    res = ctf_tf_table_riccati(&g_table, A, G, Q, T);
     print_message("[ figure ] paper.json: Riccati residual of T0 %.3e (relative to ||Q||_F)\n", res);
     assert_true(res < 1e-10);
 }

@@ -151,19 +151,13 @@ static void test_care_not_stabilisable(void **state)
 
 static void test_paper_table_checks(void **state)
 {
-    double A[NN], G[NN], Q[NN] = {0}, T[NN], Acl[NN], wr[N], wi[N], vl[1], vr[1];
+    double A[NN], G[NN], Q[NN], T[NN], Acl[NN], wr[N], wi[N], vl[1], vr[1];
     double res, xl2p, fast = 0.0, slow = -HUGE_VAL;
     int i, ifast = 0, islow = 0;
     ctf_plant_params_t pp;
     static ctf_scenario_t s;
     (void)state;
-    ctf_tf_from_mat(&g_table.ctl.A0, A);
-    ctf_tf_from_mat(&g_table.ctl.G0, G);
-    ctf_tf_from_mat(&g_table.ctl.T0, T);
-    for (i = 0; i < N; ++i) {
-        Q[i * N + i] = g_table.Q[i];
-    }
-    res = ctf_tf_riccati_residual(N, A, G, Q, T);
+    res = ctf_tf_table_riccati(&g_table, A, G, Q, T);
     assert_true(res < 1e-10);
     /* Acl = A0 - G0 T0 (recomputed), Hurwitz by dgeev */
     ctf_tf_mul(N, G, T, Acl);
