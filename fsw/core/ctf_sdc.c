@@ -262,3 +262,182 @@ ctf_status_t ctf_sdc_feedforward(const ctf_sdc_params_t *p, const double X[CTF_N
     }
     return CTF_OK;
 }
+
+ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                           double a[CTF_NU])
+{
+    ctf_status_t st;
+    double x, y, z, al, be, eps, xd, yd, ald, bed, epsd, nu, mu1;
+    double sa, ca, sb, cb, tb, u1x, u1y, u1z, u2x, u2y, u3x, u3y, u3z, X1, r1s, r2s, r1, r2;
+    double r13, r23, r15, r25, d11, d21, d12, d22, d13, d23, c1, c2, S1, S2, P1, P2, k1, k2;
+    double Gx, Gy, Gz, g, w, er;
+
+    if (a == 0) {
+        return CTF_E_ARG;
+    }
+    if (!params_ok(p)) {
+        return CTF_E_ARG;
+    }
+    st = ctf_sdc_check_state(X);
+    if (st != CTF_OK) {
+        return st;
+    }
+    x = X[CTF_IX_X];
+    y = X[CTF_IX_Y];
+    z = X[CTF_IX_Z];
+    al = X[CTF_IX_ALPHA];
+    be = X[CTF_IX_BETA];
+    eps = X[CTF_IX_EPS];
+    xd = X[CTF_IX_XD];
+    yd = X[CTF_IX_YD];
+    ald = X[CTF_IX_ALPHAD];
+    bed = X[CTF_IX_BETAD];
+    epsd = X[CTF_IX_EPSD];
+    nu = p->nu;
+    mu1 = 1.0 - nu;
+
+    sa = sin(al);
+    ca = cos(al);
+    sb = sin(be);
+    cb = cos(be);
+    tb = sb / cb;
+    /* tether frame u1, u2, u3 (MODEL.md Eq. 4) */
+    u1x = cb * ca;
+    u1y = cb * sa;
+    u1z = sb;
+    u2x = -sa;
+    u2y = ca;
+    u3x = -sb * ca;
+    u3y = -sb * sa;
+    u3z = cb;
+    /* r1 from the Earth (at -1), r2 from the Moon (at 0) */
+    X1 = 1.0 + x;
+    r1s = X1 * X1 + y * y + z * z;
+    r2s = x * x + y * y + z * z;
+    r1 = sqrt(r1s);
+    r2 = sqrt(r2s);
+    r13 = r1s * r1;
+    r23 = r2s * r2;
+    r15 = r13 * r1s;
+    r25 = r23 * r2s;
+    d11 = X1 * u1x + y * u1y + z * u1z;
+    d21 = x * u1x + y * u1y + z * u1z;
+    d12 = X1 * u2x + y * u2y;
+    d22 = x * u2x + y * u2y;
+    d13 = X1 * u3x + y * u3y + z * u3z;
+    d23 = x * u3x + y * u3y + z * u3z;
+    c1 = d11 / r1;
+    c2 = d21 / r2;
+    S1 = 1.5 * (5.0 * c1 * c1 - 1.0);
+    S2 = 1.5 * (5.0 * c2 * c2 - 1.0);
+    P1 = 0.5 * (3.0 * c1 * c1 - 1.0);
+    P2 = 0.5 * (3.0 * c2 * c2 - 1.0);
+    k1 = mu1 / r15;
+    k2 = nu / r25;
+    /* gravity-gradient force on C, with the mass factor b eps^2 (MODEL.md Sec. 8) */
+    Gx = k1 * (3.0 * d11 * u1x - X1 * S1) + k2 * (3.0 * d21 * u1x - x * S2);
+    Gy = k1 * (3.0 * d11 * u1y - y * S1) + k2 * (3.0 * d21 * u1y - y * S2);
+    Gz = k1 * (3.0 * d11 * u1z - z * S1) + k2 * (3.0 * d21 * u1z - z * S2);
+    g = p->b * eps * eps;
+    w = 1.0 + ald;
+    er = 2.0 * epsd / eps; /* Is'/Is */
+
+    a[0] = 2.0 * yd + (1.0 - nu + x) - mu1 * X1 / r13 - nu * x / r23 + g * Gx; /* Eq. 18 */
+    a[1] = -2.0 * xd + y - mu1 * y / r13 - nu * y / r23 + g * Gy;             /* Eq. 19 */
+    a[2] = -mu1 * z / r13 - nu * z / r23 + g * Gz;                              /* Eq. 20 */
+    a[3] = 2.0 * w * bed * tb - er * w +                                        /* Eq. 21 */
+           (3.0 / cb) * (mu1 * d11 * d12 / r15 + nu * d21 * d22 / r25);
+    a[4] = -er * bed - w * w * sb * cb + 3.0 * (mu1 * d11 * d13 / r15 + nu * d21 * d23 / r25);
+    a[5] = eps * (bed * bed + w * w * cb * cb) + 2.0 * eps * (mu1 * P1 / r13 + nu * P2 / r23);
+    if (!ctf_la_vec_finite(a, CTF_NU)) {
+        return CTF_E_NUMERIC;
+    }
+    return CTF_OK;
+}
+
+/* h_j of ctf_sdc_Fe (ctf_sdc.h) */
+static double fe_step(int j, const double Xr[CTF_NX])
+{
+    int q = j % CTF_NU; /* the coordinate of a state or of its rate */
+    double s = CTF_SDC_FE_SPOS;
+    if (q == CTF_IX_ALPHA || q == CTF_IX_BETA) {
+        s = CTF_SDC_FE_SANG;
+    } else if (q == CTF_IX_EPS) {
+        s = Xr[CTF_IX_EPS];
+    }
+    return CTF_SDC_FE_HREL * s;
+}
+
+ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                        const double Xr[CTF_NX], ctf_mat_t *F)
+{
+    double Z[CTF_NX], a0[CTF_NU], a1[CTF_NU], ap[CTF_NU], am[CTF_NU];
+    ctf_status_t st;
+    int i, j;
+
+    if (F == 0 || X == 0 || Xr == 0) {
+        return CTF_E_ARG;
+    }
+    st = ctf_sdc_check_state(X);
+    if (st == CTF_OK) {
+        st = ctf_sdc_check_state(Xr);
+    }
+    if (st != CTF_OK) {
+        return st;
+    }
+    (void)ctf_la_zero(F);
+    for (i = 0; i < CTF_NU; ++i) {
+        F->m[i][CTF_NU + i] = 1.0;
+        Z[i] = Xr[i];
+        Z[CTF_NU + i] = Xr[CTF_NU + i];
+    }
+    st = ctf_sdc_accel(p, Z, a0); /* a(Z_0) = a(Xr) */
+    for (j = 0; j < CTF_NX && st == CTF_OK; ++j) {
+        double dj = X[j] - Xr[j];
+        double h = fe_step(j, Xr);
+        Z[j] = X[j];
+        st = ctf_sdc_accel(p, Z, a1); /* a(Z_{j+1}) */
+        if (st != CTF_OK) {
+            break;
+        }
+        if (fabs(dj) > h) {
+            for (i = 0; i < CTF_NU; ++i) {
+                F->m[CTF_NU + i][j] = (a1[i] - a0[i]) / dj;
+            }
+        } else {
+            double mid = Xr[j] + 0.5 * dj;
+            Z[j] = mid + 0.5 * h;
+            st = ctf_sdc_accel(p, Z, ap);
+            if (st == CTF_OK) {
+                Z[j] = mid - 0.5 * h;
+                st = ctf_sdc_accel(p, Z, am);
+            }
+            Z[j] = X[j];
+            for (i = 0; i < CTF_NU; ++i) {
+                F->m[CTF_NU + i][j] = (ap[i] - am[i]) / h;
+            }
+        }
+        for (i = 0; i < CTF_NU; ++i) {
+            a0[i] = a1[i];
+        }
+    }
+    if (st != CTF_OK) {
+        return st;
+    }
+    if (!ctf_la_mat_finite(F)) {
+        return CTF_E_NUMERIC;
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_sdc_design(const ctf_sdc_params_t *p, uint32_t sdc, const double X[CTF_NX],
+                            const double Xr[CTF_NX], ctf_mat_t *F)
+{
+    if (sdc == CTF_FSW_SDC_MOON) {
+        return ctf_sdc_F(p, X, F);
+    }
+    if (sdc == CTF_FSW_SDC_TARGET) {
+        return ctf_sdc_Fe(p, X, Xr, F);
+    }
+    return CTF_E_UNSUPPORTED;
+}

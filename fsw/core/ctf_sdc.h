@@ -12,6 +12,8 @@
 #ifndef CTF_SDC_H
 #define CTF_SDC_H
 
+#include <stdint.h>
+
 #include "ctf_dims.h"
 #include "ctf_linalg.h"
 #include "ctf_status.h"
@@ -25,8 +27,19 @@
 #define CTF_SDC_SINC_SERIES 1e-4
 
 /* SDC variants (numeric values match the scenario's ctf_sdc_t). */
-#define CTF_FSW_SDC_MOON 0u   /* Appendix A (the only one the flight core implements) */
-#define CTF_FSW_SDC_TARGET 1u /* error dynamics about the target: not implemented here */
+#define CTF_FSW_SDC_MOON 0u   /* Appendix A: f(X) = F(X) X */
+#define CTF_FSW_SDC_TARGET 1u /* error dynamics about the target: f(X) - f(Xr) = F_e(X) e */
+
+/* F_e's divided-difference step (ctf_sdc_Fe): a column j whose offset |X_j - Xr_j| is at most
+ * h_j = CTF_SDC_FE_HREL * s_j is a central difference of step h_j instead, with the state
+ * scales s_j = CTF_SDC_FE_SPOS for x, y, z and their rates, CTF_SDC_FE_SANG for the angles
+ * and their rates, and Xr's eps for eps and eps'. The step balances rounding (eps_mach |a| / h,
+ * 2e-10 of the largest term for h = 1e-6 in position) against truncation (h^2 |a"'|/24, of
+ * the same order); a is linear in eps and in the position rates and quadratic in the angle
+ * rates, where the central difference is exact. */
+#define CTF_SDC_FE_HREL 1e-2
+#define CTF_SDC_FE_SPOS 1e-4 /* h = 1e-6: 389 m, 1 mm/s */
+#define CTF_SDC_FE_SANG 1e-2 /* h = 1e-4 rad, 2.7e-10 rad/s */
 
 /* Constants of the design model (SI, l in metres). */
 typedef struct {
@@ -55,6 +68,36 @@ ctf_status_t ctf_sdc_Bm(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_m
 
 /* f(X) = F(X) X. */
 ctf_status_t ctf_sdc_f(const ctf_sdc_params_t *p, const double X[CTF_NX], double f[CTF_NX]);
+
+/* The accelerations a(X) = f(X)[6..11] written directly from MODEL.md Sec. 3 (Eqs. 18-23
+ * without U and d); no F(X). Domain errors as ctf_sdc_check_state. */
+ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                           double a[CTF_NU]);
+
+/* F_e(X) for the error dynamics about the target Xr (CONTROL.md Sec. 8, sdc "target"):
+ *
+ *     f(X) - f(Xr) = F_e(X) (X - Xr)        exactly (to rounding) by construction.
+ *
+ * Rows 0..5: F_e[i][i+6] = 1 (f's rows 0..5 are the rates). Rows 6..11, column j: the divided
+ * difference of a() along the path that changes one component at a time, in the order 0..11:
+ * with Z_0 = Xr and Z_{j+1} = Z_j with component j set to X_j,
+ *
+ *     F_e[6..11][j] = (a(Z_{j+1}) - a(Z_j)) / (X_j - Xr_j),
+ *
+ * so that the columns telescope to a(X) - a(Xr). If |X_j - Xr_j| <= h_j (CTF_SDC_FE_HREL) the
+ * column is the central difference of step h_j at the midpoint of Z_j and Z_{j+1} (the same
+ * limit, without 0/0). At X = Xr, F_e is the Jacobian of f there (the linearization about the
+ * target). The order puts the rates last, so eps'/eps never appears as a coefficient: the
+ * products like (eps'/eps)(1 + alpha') land in the eps' column as (1 + alpha')/eps. Both X
+ * and Xr must be inside the domain (ctf_sdc_check_state); CTF_E_NUMERIC if an entry is not
+ * finite. */
+ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                        const double Xr[CTF_NX], ctf_mat_t *F);
+
+/* The design matrix of the chosen factorization: F(X) for CTF_FSW_SDC_MOON, F_e(X) about Xr
+ * for CTF_FSW_SDC_TARGET; CTF_E_UNSUPPORTED for another value. */
+ctf_status_t ctf_sdc_design(const ctf_sdc_params_t *p, uint32_t sdc, const double X[CTF_NX],
+                            const double Xr[CTF_NX], ctf_mat_t *F);
 
 /* Equilibrium feed-forward U_ff = -B^+(X) f(X) (CONTROL.md Sec. 7); B^+ = (B^T B)^-1 B^T is
  * the diagonal inverse on rows 6..11: U_ff[i] = -f[6+i] / d[i]. */

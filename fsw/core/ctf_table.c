@@ -241,7 +241,7 @@ ctf_status_t ctf_table_encode(const ctf_table_t *t, uint8_t *buf, size_t cap, si
     put_u32(buf + 24, (uint32_t)CTF_NV);
     put_u32(buf + 28, CTF_TABLE_NREAL);
     put_u32(buf + 32, t->ctl.design);
-    put_u32(buf + 36, t->sdc);
+    put_u32(buf + 36, t->ctl.sdc);
     put_u32(buf + 40, t->feedforward);
     put_u32(buf + 44, 0u);
     pos = CTF_TABLE_HEADER_BYTES;
@@ -289,7 +289,7 @@ ctf_status_t ctf_table_decode(const uint8_t *buf, size_t len, ctf_table_t *t)
     }
     t->version = CTF_TABLE_VERSION;
     t->ctl.design = get_u32(buf + 32);
-    t->sdc = get_u32(buf + 36);
+    t->ctl.sdc = get_u32(buf + 36);
     t->feedforward = get_u32(buf + 40);
     base = (unsigned char *)t;
     pos = CTF_TABLE_HEADER_BYTES;
@@ -400,7 +400,7 @@ static ctf_status_t validate_values(const ctf_table_t *t)
     if (c->design != CTF_FSW_DESIGN_THETA_D && c->design != CTF_FSW_DESIGN_LQR) {
         return CTF_E_UNSUPPORTED;
     }
-    if (t->sdc != CTF_FSW_SDC_MOON) {
+    if (c->sdc != CTF_FSW_SDC_MOON && c->sdc != CTF_FSW_SDC_TARGET) {
         return CTF_E_UNSUPPORTED;
     }
     if (t->feedforward > 1u) {
@@ -504,7 +504,7 @@ static ctf_status_t validate_model(const ctf_table_t *t, ctf_table_work_t *w)
     int i, j;
 
     /* A0 = F(X0), Bm0 = Bm(X0) (the table belongs to this design model and X0) */
-    if (ctf_sdc_F(&c->model, t->X0, &w->F) != CTF_OK ||
+    if (ctf_sdc_design(&c->model, c->sdc, t->X0, c->Xr, &w->F) != CTF_OK ||
         ctf_sdc_Bm(&c->model, t->X0, &w->Bm) != CTF_OK) {
         return CTF_E_TABLE_MODEL;
     }

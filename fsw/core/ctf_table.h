@@ -19,7 +19,7 @@
  *   24      4     nv (12)
  *   28      4     number of reals in the payload (CTF_TABLE_NREAL)
  *   32      4     design (0 theta-D, 1 LQR)
- *   36      4     sdc (0 moon)
+ *   36      4     sdc (0 moon, 1 target) = ctl.sdc
  *   40      4     feedforward (0 or 1)
  *   44      4     reserved, 0
  *   48      8*N   the reals, in the order of ctf_table_field() (see ctf_table.c: scalars,
@@ -58,7 +58,6 @@
 /* Everything the flight software needs, decoded. Read-only after a successful load. */
 typedef struct {
     uint32_t version;     /* format version the table was read with */
-    uint32_t sdc;         /* CTF_FSW_SDC_MOON */
     uint32_t feedforward; /* 1: add U_ff to U (CONTROL.md Sec. 7) */
     double omega;         /* rate of the primaries [rad/s] */
     double m1, m2, m;     /* masses [kg], m = m1 + m2 */
@@ -108,7 +107,7 @@ ctf_status_t ctf_table_encode(const ctf_table_t *t, uint8_t *buf, size_t cap, si
 ctf_status_t ctf_table_decode(const uint8_t *buf, size_t len, ctf_table_t *t);
 
 /* Value checks of a decoded table:
- *  - design THETA_D or LQR, sdc MOON (else CTF_E_UNSUPPORTED); feedforward 0/1;
+ *  - design THETA_D or LQR, sdc MOON or TARGET (else CTF_E_UNSUPPORTED); feedforward 0/1;
  *  - every real finite; positive constants (l, omega, masses, kc, Debye length, period,
  *    limits, R^-1), m = m1 + m2 and b = m1 m2 / m^2, 0 < nu < 1/2, Q >= 0, c_i >= 0,
  *    X0 and Xr inside the model domain (CTF_E_TABLE_VALUE);

@@ -132,7 +132,7 @@ static ctf_status_t step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, d
     if (st != CTF_OK) {
         return st;
     }
-    st = ctf_sdc_F(&cfg->model, X, &w->F);
+    st = ctf_sdc_design(&cfg->model, cfg->sdc, X, cfg->Xr, &w->F);
     if (st == CTF_OK) {
         st = ctf_sdc_Bm(&cfg->model, X, &w->Bm);
     }

@@ -3,7 +3,8 @@
  * Sec. 3.2-3.3, Eqs. 53-54 and Appendix B, Eqs. B.9-B.12).
  *
  * Constant part (ground tool, at the maneuver's initial state X0):
- *     A0 = F(X0), Bm0 = Bm(X0), G0 = Bm0 R^-1 Bm0^T,
+ *     A0 = F(X0), Bm0 = Bm(X0), G0 = Bm0 R^-1 Bm0^T,      (F: the design matrix of the
+ *                                                          chosen SDC, ctf_sdc_design)
  *     T0 A0 + A0^T T0 - T0 G0 T0 + Q = 0,   Acl = A0 - G0 T0 = Z S Z^T.
  * Online, every step, at the measured X and time tau since the maneuver start:
  *     Ad = F(X) - A0,  Bd = Bm(X) - Bm0,
@@ -40,6 +41,7 @@
 typedef struct {
     ctf_sdc_params_t model; /* design-model constants (nu, l, b) */
     uint32_t design;        /* CTF_FSW_DESIGN_THETA_D or CTF_FSW_DESIGN_LQR */
+    uint32_t sdc;           /* CTF_FSW_SDC_MOON (F(X)) or CTF_FSW_SDC_TARGET (F_e(X) about Xr) */
     double k[2], c[2];      /* zeta_i = 1 - k_i exp(-c_i tau) */
     double Rinv[CTF_NM];    /* diagonal of R^-1: 1/R_u[i] for U, 1/rho^2 for v */
     double Xr[CTF_NX];      /* target state */
@@ -54,7 +56,7 @@ typedef struct {
 
 /* Scratch and last intermediate results of one step. */
 typedef struct {
-    ctf_mat_t F;   /* F(X) */
+    ctf_mat_t F;   /* F(X) or F_e(X) (ctf_sdc_design) */
     ctf_matw_t Bm; /* Bm(X) */
     ctf_mat_t Ad;  /* F(X) - A0 */
     ctf_matw_t Bd; /* Bm(X) - Bm0 */

@@ -267,7 +267,7 @@ ctf_gen_status_t ctf_gen_sdre(const ctf_table_t *t, const double X[CTF_NX], ctf_
     if (t == NULL || X == NULL || P == NULL || info == NULL || err == NULL) {
         return CTF_GEN_EINPUT;
     }
-    st = ctf_sdc_F(&t->ctl.model, X, &F);
+    st = ctf_sdc_design(&t->ctl.model, t->ctl.sdc, X, t->ctl.Xr, &F);
     if (st == CTF_OK) {
         st = ctf_sdc_Bm(&t->ctl.model, X, &Bm);
     }

@@ -185,16 +185,8 @@ ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_
                  s->path);
         return fail(err, errlen, CTF_GEN_EINPUT, msg);
     }
-    if (s->control.sdc != CTF_SDC_MOON) {
-        snprintf(msg, sizeof msg,
-                 "scenario %s: key control.sdc: value \"target\": expected \"moon\" (the "
-                 "flight core implements the Appendix A factorization only)",
-                 s->path);
-        return fail(err, errlen, CTF_GEN_EINPUT, msg);
-    }
-
     t->version = CTF_TABLE_VERSION;
-    t->sdc = CTF_FSW_SDC_MOON;
+    c->sdc = (s->control.sdc == CTF_SDC_TARGET) ? CTF_FSW_SDC_TARGET : CTF_FSW_SDC_MOON;
     t->feedforward = s->control.feedforward ? 1u : 0u;
     c->design = (s->control.design == CTF_DESIGN_LQR) ? CTF_FSW_DESIGN_LQR
                                                       : CTF_FSW_DESIGN_THETA_D;
@@ -249,7 +241,7 @@ ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_
     }
 
     /* design model at X0, with the flight core's own F and Bm */
-    st = ctf_sdc_F(&c->model, t->X0, &c->A0);
+    st = ctf_sdc_design(&c->model, c->sdc, t->X0, c->Xr, &c->A0);
     if (st == CTF_OK) {
         st = ctf_sdc_Bm(&c->model, t->X0, &c->Bm0);
     }
@@ -420,7 +412,7 @@ void ctf_gen_dump(FILE *f, const ctf_table_t *t, int full)
     fprintf(f, "# ctf parameter table, format version %u, %u bytes, %u reals\n",
             (unsigned)t->version, (unsigned)CTF_TABLE_BYTES, (unsigned)CTF_TABLE_NREAL);
     fprintf(f, "design            %s\n", design_name(c->design));
-    fprintf(f, "sdc               %s\n", (t->sdc == CTF_FSW_SDC_MOON) ? "moon" : "unknown");
+    fprintf(f, "sdc               %s\n", (c->sdc == CTF_FSW_SDC_MOON) ? "moon" : "target");
     fprintf(f, "feedforward       %u\n", (unsigned)t->feedforward);
     fprintf(f, "nu                %.17g\n", c->model.nu);
     fprintf(f, "l_m               %.17g\n", c->model.l);

@@ -82,7 +82,7 @@ typedef struct {
 /* Builds the table from a loaded scenario and runs the checks (Riccati residual below
  * CTF_GEN_RICCATI_TOL, T0 SPD by LAPACKE_dpotrf, Acl Hurwitz, and the flight core's own
  * ctf_table_validate of the encoded table). CTF_GEN_EINPUT for a scenario the flight
- * core cannot fly (design sdre, sdc target), CTF_GEN_ECHECK for a failed check; err says
+ * core cannot fly (design sdre), CTF_GEN_ECHECK for a failed check; err says
  * which and by how much. */
 ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_report_t *rep,
                                char *err, size_t errlen);

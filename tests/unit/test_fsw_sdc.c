@@ -316,6 +316,169 @@ static void test_domain_checks(void **state)
     assert_int_equal(ctf_sdc_check_state(Y), CTF_E_INPUT_DOMAIN);
 }
 
+/* ctf_sdc_accel (written without F) against the plant's right-hand side, 1000 states. */
+static void test_accel_equals_plant_f(void **state)
+{
+    ctf_plant_params_t p = plant_params();
+    ctf_sdc_params_t m = {p.nu, p.l, p.b};
+    ctf_plant_input_t in;
+    ctf_tf_rng_t rng;
+    double worst = 0.0;
+    int n, i;
+    (void)state;
+    memset(&in, 0, sizeof in);
+    ctf_tf_rng_seed(&rng, 777u);
+    for (n = 0; n < 1000; ++n) {
+        double X[CTF_NX], dX[CTF_NX], a[CTF_NU], sc[CTF_NX];
+        random_state(&rng, p.x_l2, X);
+        assert_int_equal(ctf_plant_deriv(&p, 0.0, X, &in, dX, NULL), CTF_SIM_OK);
+        assert_int_equal(ctf_sdc_accel(&m, X, a), CTF_OK);
+        term_scales(&p, X, sc);
+        for (i = 0; i < CTF_NU; ++i) {
+            double e = fabs(a[i] - dX[CTF_NU + i]) / sc[CTF_NU + i];
+            worst = fmax(worst, e);
+            if (!(e <= 1e-13)) {
+                print_error("state %d row %d: accel %.17g plant %.17g\n", n, CTF_NU + i, a[i],
+                            dX[CTF_NU + i]);
+                fail();
+            }
+        }
+    }
+    print_message("[ figure ] accel(X) vs plant f(X), 1000 states: worst %.3e\n", worst);
+}
+
+/* The defining identity f(X) - f(Xr) = F_e(X)(X - Xr), with f from the plant (another code
+ * path than ctf_sdc_accel), at random states around the target, some components equal to
+ * the target's (the central-difference branch). */
+static void test_Fe_identity(void **state)
+{
+    ctf_plant_params_t p = plant_params();
+    ctf_sdc_params_t m = {p.nu, p.l, p.b};
+    ctf_plant_input_t in;
+    ctf_tf_rng_t rng;
+    double Xr[CTF_NX] = {0}, fr[CTF_NX], worst = 0.0;
+    int n, i, j;
+    (void)state;
+    memset(&in, 0, sizeof in);
+    Xr[CTF_IX_X] = p.x_l2;
+    Xr[CTF_IX_EPS] = 35.0 / L_EM;
+    assert_int_equal(ctf_plant_deriv(&p, 0.0, Xr, &in, fr, NULL), CTF_SIM_OK);
+    ctf_tf_rng_seed(&rng, 4242u);
+    for (n = 0; n < 500; ++n) {
+        double X[CTF_NX], fx[CTF_NX], sc[CTF_NX], scr[CTF_NX];
+        ctf_mat_t Fe;
+        random_state(&rng, p.x_l2, X);
+        for (j = 0; j < CTF_NX; ++j) {
+            if ((n + j) % 5 == 0) {
+                X[j] = Xr[j]; /* an exact zero offset */
+            } else if ((n + j) % 7 == 0) {
+                X[j] = Xr[j] + 1e-12 * (j == CTF_IX_EPS || j == CTF_IX_EPSD ? Xr[5] : 1e-4);
+            }
+        }
+        assert_int_equal(ctf_plant_deriv(&p, 0.0, X, &in, fx, NULL), CTF_SIM_OK);
+        assert_int_equal(ctf_sdc_Fe(&m, X, Xr, &Fe), CTF_OK);
+        term_scales(&p, X, sc);
+        term_scales(&p, Xr, scr);
+        for (i = 0; i < CTF_NX; ++i) {
+            long double s = 0.0L;
+            double e, mag = 0.0;
+            for (j = 0; j < CTF_NX; ++j) {
+                s += (long double)Fe.m[i][j] * (X[j] - Xr[j]);
+                mag += fabs(Fe.m[i][j] * (X[j] - Xr[j]));
+            }
+            /* rounding of the terms, plus the central-difference columns' truncation
+             * (h^2 ~ 1e-8 relative for the angles, of their product with a tiny offset) */
+            e = fabs((double)s - (fx[i] - fr[i])) / (sc[i] + scr[i] + 1e4 * mag);
+            worst = fmax(worst, e);
+            if (!(e <= 1e-12)) {
+                print_error("state %d row %d: F_e e = %.17g, f(X) - f(Xr) = %.17g\n", n, i,
+                            (double)s, fx[i] - fr[i]);
+                fail();
+            }
+        }
+    }
+    print_message("[ figure ] F_e(X)(X - Xr) vs f(X) - f(Xr), 500 states: worst %.3e of the "
+                  "rows' term scale\n", worst);
+}
+
+/* At the target F_e is the Jacobian there. Closed forms at L2 (y = z = 0, tether along X,
+ * at rest; CRTBP linearization, e.g. Szebehely): d x''/dx = 1 + 2 s, d y''/dy = 1 - s,
+ * d z''/dz = -s with s = (1 - nu)/r1^3 + nu/r2^3 (plus the b eps^2 gravity-gradient part,
+ * ~1e-15), the Coriolis terms +-2, the libration stiffnesses -3 s - ... are checked
+ * against a central difference of the plant instead. */
+static void test_Fe_at_target_is_jacobian(void **state)
+{
+    ctf_plant_params_t p = plant_params();
+    ctf_sdc_params_t m = {p.nu, p.l, p.b};
+    ctf_plant_input_t in;
+    double Xr[CTF_NX] = {0}, s, r1, r2;
+    ctf_mat_t Fe;
+    int i, j;
+    (void)state;
+    memset(&in, 0, sizeof in);
+    Xr[CTF_IX_X] = p.x_l2;
+    Xr[CTF_IX_EPS] = 35.0 / L_EM;
+    assert_int_equal(ctf_sdc_Fe(&m, Xr, Xr, &Fe), CTF_OK);
+    r1 = 1.0 + p.x_l2;
+    r2 = p.x_l2;
+    s = (1.0 - p.nu) / (r1 * r1 * r1) + p.nu / (r2 * r2 * r2);
+    assert_true(fabs(Fe.m[6][0] - (1.0 + 2.0 * s)) <= 1e-7 * (1.0 + 2.0 * s));
+    assert_true(fabs(Fe.m[7][1] - (1.0 - s)) <= 1e-7 * s);
+    assert_true(fabs(Fe.m[8][2] + s) <= 1e-7 * s);
+    assert_true(fabs(Fe.m[6][7] - 2.0) <= 1e-7);
+    assert_true(fabs(Fe.m[7][6] + 2.0) <= 1e-7);
+    print_message("[ figure ] F_e(Xr)[6][0] = %.10f (closed form 1 + 2 s = %.10f)\n",
+                  Fe.m[6][0], 1.0 + 2.0 * s);
+    /* every column against a central difference of the plant with a larger step (1e3 x) */
+    for (j = 0; j < CTF_NX; ++j) {
+        double Xp[CTF_NX], Xm[CTF_NX], fp[CTF_NX], fm[CTF_NX], h;
+        int q = j % 6;
+        h = 1e-4 * ((q == 3 || q == 4) ? 1e-2 : (q == 5 ? Xr[5] : 1e-4));
+        memcpy(Xp, Xr, sizeof Xp);
+        memcpy(Xm, Xr, sizeof Xm);
+        Xp[j] += h;
+        Xm[j] -= h;
+        assert_int_equal(ctf_plant_deriv(&p, 0.0, Xp, &in, fp, NULL), CTF_SIM_OK);
+        assert_int_equal(ctf_plant_deriv(&p, 0.0, Xm, &in, fm, NULL), CTF_SIM_OK);
+        for (i = 0; i < CTF_NX; ++i) {
+            double J = (fp[i] - fm[i]) / (2.0 * h);
+            double tol = 1e-6 * (fabs(J) + 1.0) + 1e-9 / (j == 5 || j == 11 ? Xr[5] : 1.0);
+            if (!(fabs(Fe.m[i][j] - J) <= tol)) {
+                print_error("F_e(Xr)[%d][%d] = %.17g, central difference %.17g\n", i, j,
+                            Fe.m[i][j], J);
+                fail();
+            }
+        }
+    }
+}
+
+/* ctf_sdc_design dispatches, and rejects unknown variants and states outside the domain. */
+static void test_design_dispatch(void **state)
+{
+    ctf_plant_params_t p = plant_params();
+    ctf_sdc_params_t m = {p.nu, p.l, p.b};
+    double X[CTF_NX] = {0}, Xr[CTF_NX] = {0};
+    ctf_mat_t A, B;
+    (void)state;
+    Xr[0] = X[0] = p.x_l2;
+    Xr[5] = 35.0 / L_EM;
+    X[5] = 25.0 / L_EM;
+    X[3] = 0.1;
+    assert_int_equal(ctf_sdc_design(&m, CTF_FSW_SDC_MOON, X, Xr, &A), CTF_OK);
+    assert_int_equal(ctf_sdc_F(&m, X, &B), CTF_OK);
+    assert_memory_equal(&A, &B, sizeof A);
+    assert_int_equal(ctf_sdc_design(&m, CTF_FSW_SDC_TARGET, X, Xr, &A), CTF_OK);
+    assert_int_equal(ctf_sdc_Fe(&m, X, Xr, &B), CTF_OK);
+    assert_memory_equal(&A, &B, sizeof A);
+    assert_int_equal(ctf_sdc_design(&m, 7u, X, Xr, &A), CTF_E_UNSUPPORTED);
+    Xr[5] = 0.0;
+    assert_int_equal(ctf_sdc_Fe(&m, X, Xr, &A), CTF_E_INPUT_DOMAIN);
+    Xr[5] = 35.0 / L_EM;
+    X[5] = NAN;
+    assert_int_equal(ctf_sdc_Fe(&m, X, Xr, &A), CTF_E_INPUT_NONFINITE);
+    assert_int_equal(ctf_sdc_Fe(&m, X, Xr, NULL), CTF_E_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -325,6 +488,10 @@ int main(void)
         cmocka_unit_test(test_B_Bm_structure),
         cmocka_unit_test(test_feedforward_against_plant),
         cmocka_unit_test(test_domain_checks),
+        cmocka_unit_test(test_accel_equals_plant_f),
+        cmocka_unit_test(test_Fe_identity),
+        cmocka_unit_test(test_Fe_at_target_is_jacobian),
+        cmocka_unit_test(test_design_dispatch),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

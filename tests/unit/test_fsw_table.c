@@ -90,7 +90,7 @@ static void test_layout_and_round_trip(void **state)
     }
     assert_int_equal(off + 4, CTF_TABLE_BYTES);
     assert_int_equal(back.ctl.design, g_table.ctl.design);
-    assert_int_equal(back.sdc, g_table.sdc);
+    assert_int_equal(back.ctl.sdc, g_table.ctl.sdc);
     assert_int_equal(back.feedforward, g_table.feedforward);
     /* header words */
     assert_memory_equal(g_buf, "CTF-PTBL", 8);
@@ -204,7 +204,7 @@ static void test_semantic_errors(void **state)
     } while (0)
     MUT((void)0, CTF_OK);
     MUT(t.ctl.design = 2u, CTF_E_UNSUPPORTED);
-    MUT(t.sdc = 1u, CTF_E_UNSUPPORTED);
+    MUT(t.ctl.sdc = 2u, CTF_E_UNSUPPORTED);
     MUT(t.feedforward = 2u, CTF_E_TABLE_VALUE);
     MUT(t.Q[3] = NAN, CTF_E_TABLE_VALUE);
     MUT(t.ctl.S.m[0][0] = INFINITY, CTF_E_TABLE_VALUE);

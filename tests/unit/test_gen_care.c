@@ -259,8 +259,8 @@ static void test_variants(void **state)
     (void)state;
     assert_int_equal(build_variant("\"theta_d\"", "\"sdre\"", &t, err, sizeof err), CTF_GEN_EINPUT);
     assert_non_null(strstr(err, "control.design"));
-    assert_int_equal(build_variant("\"moon\"", "\"target\"", &t, err, sizeof err), CTF_GEN_EINPUT);
-    assert_non_null(strstr(err, "control.sdc"));
+    assert_int_equal(build_variant("\"moon\"", "\"target\"", &t, err, sizeof err), CTF_GEN_OK);
+    assert_int_equal(t.ctl.sdc, CTF_FSW_SDC_TARGET);
     assert_int_equal(build_variant("\"theta_d\"", "\"lqr\"", &t, err, sizeof err), CTF_GEN_OK);
     assert_int_equal(t.ctl.design, CTF_FSW_DESIGN_LQR);
     assert_int_equal(build_variant("\"feedforward\": false", "\"feedforward\": true", &t, err,
