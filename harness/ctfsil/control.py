@@ -53,6 +53,8 @@ X_ABS_MIN = 1e-9  # |x| below this: F(X) divides by x (C at the Moon's centre pl
 __all__ = [
     "DesignConstants",
     "sdc_matrix",
+    "sdc_target_matrix",
+    "fe_steps",
     "F",
     "drift",
     "f",
@@ -184,6 +186,56 @@ def sdc_matrix(X: np.ndarray, p: Any) -> np.ndarray:
 
 F = sdc_matrix
 
+# F_e's divided-difference steps (CONTROL.md Sec. 8, sdc "target"; same rule as the flight
+# core's ctf_sdc_Fe): h_j = FE_HREL * s_j, s_j = FE_SPOS for x, y, z and their rates, FE_SANG
+# for the angles and their rates, Xr's eps for eps and eps'.
+FE_HREL = 1e-2
+FE_SPOS = 1e-4
+FE_SANG = 1e-2
+
+
+def fe_steps(Xr: np.ndarray) -> np.ndarray:
+    """The 12 steps h_j of `sdc_target_matrix`."""
+    s = np.array([FE_SPOS] * 3 + [FE_SANG] * 2 + [float(Xr[5])]) * FE_HREL
+    return np.concatenate([s, s])
+
+
+def sdc_target_matrix(X: np.ndarray, Xr: np.ndarray, p: Any) -> np.ndarray:
+    """F_e(X) of the error dynamics about the target, f(X) - f(Xr) = F_e(X) (X - Xr).
+
+    Rows 0..5: F_e[i, i+6] = 1. Rows 6..11, column j: the divided difference of the drift
+    (`drift`, written from the equations of motion, not from F) along the path from Xr to X
+    that sets one component at a time, in the order 0..11; a column whose offset is at most
+    h_j (`fe_steps`) is the central difference of step h_j at the midpoint instead. At X = Xr
+    this is the Jacobian of f there. X, Xr: (12,).
+    """
+    X = np.asarray(X, dtype=float).reshape(NX)
+    Xr = np.asarray(Xr, dtype=float).reshape(NX)
+    h = fe_steps(Xr)
+    A = np.zeros((NX, NX))
+    A[np.arange(6), np.arange(6) + 6] = 1.0
+    # the path Z_0 = Xr, ..., Z_12 = X, and the midpoint pairs, in one vectorised call
+    Z = np.tile(Xr, (NX + 1, 1))
+    for j in range(NX):
+        Z[j + 1:, j] = X[j]
+    mids = np.empty((2 * NX, NX))
+    for j in range(NX):
+        m = Z[j].copy()
+        m[j] = Xr[j] + 0.5 * (X[j] - Xr[j])
+        mids[2 * j] = m
+        mids[2 * j + 1] = m
+        mids[2 * j, j] += 0.5 * h[j]
+        mids[2 * j + 1, j] -= 0.5 * h[j]
+    a = drift(Z, p)[:, 6:]
+    am = drift(mids, p)[:, 6:]
+    for j in range(NX):
+        dj = X[j] - Xr[j]
+        if abs(dj) > h[j]:
+            A[6:, j] = (a[j + 1] - a[j]) / dj
+        else:
+            A[6:, j] = (am[2 * j] - am[2 * j + 1]) / h[j]
+    return A
+
 
 def drift(X: np.ndarray, p: Any) -> np.ndarray:
     """f(X): the right-hand side of MODEL.md Sec. 3 without U and d, written independently
@@ -314,16 +366,35 @@ def care_residual(A: np.ndarray, G: np.ndarray, Q: np.ndarray, P: np.ndarray) ->
     return float(np.linalg.norm(r) / np.linalg.norm(Q))
 
 
+def _care_scaled(A: np.ndarray, Bmat: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """scipy's CARE on the problem rescaled to unit weights where Q and R are diagonal with
+    positive entries: x = D xt with D = diag(Q)^-1/2, u = S ut with S = diag(R)^-1/2, so that
+    Qt = I and Rt = I, then P = D^-1 Pt D^-1. Weights that span 20 or more decades (Bryson's
+    rule on the physical scales, CONTROL.md Sec. 8) make the unscaled Hamiltonian look
+    singular to scipy; the scaled one is well conditioned. Other weights: unscaled."""
+    q, r = np.diag(Q), np.diag(R)
+    diagonal = (np.count_nonzero(Q - np.diag(q)) == 0 and np.count_nonzero(R - np.diag(r)) == 0)
+    if not diagonal or np.any(q <= 0.0) or np.any(r <= 0.0):
+        return sla.solve_continuous_are(A, Bmat, Q, R)
+    d = 1.0 / np.sqrt(q)
+    s = 1.0 / np.sqrt(r)
+    At = A * d[None, :] / d[:, None]
+    Bt = Bmat * s[None, :] / d[:, None]
+    Pt = sla.solve_continuous_are(At, Bt, np.eye(len(q)), np.eye(len(r)))
+    return Pt / d[:, None] / d[None, :]
+
+
 def _solve_care(A: np.ndarray, Bmat: np.ndarray, Q: np.ndarray, R: np.ndarray,
                 newton_steps: int = 2) -> np.ndarray:
     """Stabilizing solution of P A + A^T P - P B R^-1 B^T P + Q = 0.
 
-    scipy's solve_continuous_are (Schur method on the balanced Hamiltonian pencil), then
+    scipy's solve_continuous_are (Schur method on the balanced Hamiltonian pencil) on the
+    problem scaled to unit diagonal weights (`_care_scaled`), then
     `newton_steps` Newton-Kleinman refinements (each a Lyapunov solve with the current closed
     loop): they do not change a well-conditioned solution beyond rounding but remove the
     residual left by the eigenvector method when the weights span many decades.
     """
-    P = sla.solve_continuous_are(A, Bmat, Q, R)
+    P = _care_scaled(A, Bmat, Q, R)
     G = Bmat @ np.linalg.solve(R, Bmat.T)
     for _ in range(newton_steps):
         Acl = A - G @ P
@@ -443,11 +514,9 @@ class ReferenceController:
         self.design = (design or _enum_name(_get(s, "control.design"), "theta_d")).lower()
         if self.design not in ("theta_d", "lqr", "sdre"):
             raise ValueError(f"unknown design {self.design!r}")
-        sdc = _enum_name(_get(s, "control.sdc"), "moon")
-        if sdc != "moon":
-            raise NotImplementedError(
-                f"control.sdc = {sdc!r}: only the Appendix A factorization ('moon') is "
-                "specified precisely enough (CONTROL.md Sec. 3) for a reference implementation")
+        self.sdc = _enum_name(_get(s, "control.sdc"), "moon")
+        if self.sdc not in ("moon", "target"):
+            raise ValueError(f"unknown control.sdc {self.sdc!r}: expected 'moon' or 'target'")
         ff = _get(s, "control.feedforward", False) if feedforward is None else feedforward
         self.feedforward = bool(ff)
         self.thrust_max = float(_get(s, "limits.thrust_N"))
@@ -469,7 +538,9 @@ class ReferenceController:
         xl2 = x_l2(self.nu)
         self.x_L2 = xl2
         dpos = np.asarray(_get(s, "initial.dpos_km"), dtype=float).reshape(3) * 1e3 / self.l
-        rates = np.asarray(_get(s, "initial.rates"), dtype=float).reshape(6)
+        rates = np.asarray(_get(s, "initial.rates"), dtype=float).reshape(6).copy()
+        vel = np.asarray(_get(s, "initial.vel_mps", (0.0, 0.0, 0.0)), dtype=float).reshape(3)
+        rates[:3] += vel / (self.l * self.omega)  # m/s -> d/dtau
         X0 = np.zeros(NX)
         X0[0:3] = dpos + np.array([xl2, 0.0, 0.0])
         X0[3] = float(_get(s, "initial.alpha"))
@@ -491,16 +562,24 @@ class ReferenceController:
         Q = np.diag(q)
         R = np.diag(rdiag)
         Rinv = 1.0 / rdiag
-        A0 = F(X0, self.p)
+        self._Xr_design = Xr
+        A0 = self.design_matrix(X0)
         Bm0 = Bm(X0, self.p)
         G0 = (Bm0 * Rinv) @ Bm0.T
-        T0_scipy = sla.solve_continuous_are(A0, Bm0, Q, R)
+        T0_scipy = _care_scaled(A0, Bm0, Q, R)
         res_scipy = care_residual(A0, G0, Q, T0_scipy)
         T0 = _solve_care(A0, Bm0, Q, R, newton_steps=newton_steps)
         res = care_residual(A0, G0, Q, T0)
         Acl = A0 - G0 @ T0
         return _Design(X0=X0, Xr=Xr, Q=Q, R=R, Rinv=Rinv, A0=A0, Bm0=Bm0, G0=G0, T0=T0,
                        Acl=Acl, care_residual=res, care_residual_scipy=res_scipy)
+
+    def design_matrix(self, X: np.ndarray) -> np.ndarray:
+        """The SDC matrix of the scenario's control.sdc: F(X) ("moon", f(X) = F(X) X) or F_e(X)
+        about the target ("target", f(X) - f(Xr) = F_e(X)(X - Xr))."""
+        if self.sdc == "target":
+            return sdc_target_matrix(X, self._Xr_design, self.p)
+        return F(X, self.p)
 
     def _feedforward(self) -> np.ndarray:
         Xr = self.d.Xr
@@ -525,7 +604,7 @@ class ReferenceController:
         """T1, T2 of the theta-D series at (tau, X) (CONTROL.md Sec. 4)."""
         d = self.d
         z1, z2 = self.zeta(tau) if zeta is None else zeta
-        Ad = F(X, self.p) - d.A0
+        Ad = self.design_matrix(X) - d.A0
         Bd = Bm(X, self.p) - d.Bm0
         BdRi = Bd * d.Rinv
         G1 = (d.Bm0 * d.Rinv) @ Bd.T + BdRi @ d.Bm0.T
@@ -540,7 +619,8 @@ class ReferenceController:
 
     def sdre_P(self, X: np.ndarray) -> np.ndarray:
         """P(X) from the Riccati equation of (F(X), Bm(X)) (SDRE)."""
-        return _solve_care(F(X, self.p), Bm(X, self.p), self.d.Q, self.d.R, newton_steps=1)
+        return _solve_care(self.design_matrix(X), Bm(X, self.p), self.d.Q, self.d.R,
+                           newton_steps=1)
 
     def gain_matrix(self, tau: float, X: np.ndarray) -> np.ndarray:
         """P(tau, X) of the chosen design."""
