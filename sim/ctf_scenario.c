@@ -49,6 +49,7 @@ typedef struct field {
 #define BOOL(n, m) {n, K_BOOL, OFF(m), 0, R_NONE, NULL, NULL, 0}
 #define OBJ(n, ch) {n, K_OBJ, 0, 0, R_NONE, ch, NULL, 0}
 #define ENUM(n, m, e) {n, K_ENUM, OFF(m), 0, R_NONE, NULL, e, 1}
+#define OPT_ARR(n, m, c, r) {n, K_NUM, OFF(m), c, r, NULL, NULL, 1}
 #define END {NULL, K_NUM, 0, 0, R_NONE, NULL, NULL, 0}
 
 static const char *const kDesigns[] = {"theta_d", "lqr", "sdre", NULL};
@@ -68,6 +69,7 @@ static const field_t kInitial[] = {
     NUM("beta", initial.beta, RANGE(-1.5707963, 1.5707963, 1, 1, "an angle in (-pi/2, pi/2) rad")),
     NUM("Ld_m", initial.Ld_m, R_POS),
     ARR("rates", initial.rates, CTF_SCN_NU, R_ANY),
+    OPT_ARR("vel_mps", initial.vel_mps, 3, RANGE(-1e3, 1e3, 0, 0, "a number in [-1e3, 1e3] m/s")),
     END};
 
 static const field_t kTarget[] = {NUM("Ld_m", target.Ld_m, R_POS), END};
@@ -320,6 +322,15 @@ static ctf_scn_status_t cross_check(const ctx_t *c, const ctf_scenario_t *s)
         return fail(c, CTF_SCN_ERANGE, "sim.rk4_step_s", val,
                     "a step that divides control.period_s a whole number of times");
     }
+    for (int i = 0; i < 3; ++i) {
+        if (fabs(s->initial.vel_mps[i]) > 0.0 && fabs(s->initial.rates[i]) > 0.0) {
+            char path[48];
+            (void)snprintf(path, sizeof path, "initial.vel_mps[%d]", i);
+            (void)snprintf(val, sizeof val, "%.17g", s->initial.vel_mps[i]);
+            return fail(c, CTF_SCN_ERANGE, path, val,
+                        "0 where initial.rates gives the same rate (one of the two, not both)");
+        }
+    }
     double steps = s->sim.duration_days * 86400.0 / s->control.period_s;
     if (steps < 1.0 || steps > 1e9) {
         (void)snprintf(val, sizeof val, "%.17g", s->sim.duration_days);
@@ -371,7 +382,11 @@ ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scen
     }
     cJSON_Delete(root);
     if (st == CTF_SCN_OK) st = cross_check(&c, &s);
-    if (st == CTF_SCN_OK) *out = s;
+    if (st == CTF_SCN_OK) {
+        /* x' y' z' given in m/s: non-dimensional d/dtau = v / (l omega) */
+        for (int i = 0; i < 3; ++i) s.initial.rates[i] += s.initial.vel_mps[i] / (s.l_m * s.omega);
+        *out = s;
+    }
     return st;
 }
 

@@ -71,7 +71,9 @@ typedef struct {
         double dpos_km[3];          /* C's offset from L2 [km] */
         double alpha, beta;         /* libration angles [rad] */
         double Ld_m;                /* separation [m] */
-        double rates[CTF_SCN_NU];   /* x' y' z' alpha' beta' eps' (non-dimensional) */
+        double rates[CTF_SCN_NU];   /* x' y' z' alpha' beta' eps' (non-dimensional); the
+                                     * loader adds vel_mps / (l omega) to x' y' z' */
+        double vel_mps[3];          /* optional: x' y' z' in m/s instead (default 0) */
     } initial;
 
     struct {

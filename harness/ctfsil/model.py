@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from .scenario import Scenario
+from .scenario import Scenario, initial_rates
 
 __all__ = [
     "NX",
@@ -141,7 +141,7 @@ def initial_state(p: PlantParams, s: Scenario) -> Array:
     X[3] = s.initial.alpha
     X[4] = s.initial.beta
     X[5] = s.initial.Ld_m / p.l
-    X[6:] = s.initial.rates
+    X[6:] = initial_rates(s)
     return X
 
 

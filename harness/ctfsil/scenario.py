@@ -137,6 +137,8 @@ RULES: tuple[Rule, ...] = (
     _num("initial.beta", lambda v: abs(v) < ANGLE_BOUND, "a number with |v| < 1.5707963 (pi/2)"),
     _num("initial.Ld_m", _gt0, "a number > 0"),
     _arr("initial.rates", NU, _any, "a finite number"),
+    Rule("initial.vel_mps", "array", "a number with |v| <= 1e3 (m/s)", lambda v: abs(v) <= 1e3,
+         length=3, optional=True, default=(0.0, 0.0, 0.0)),
     Rule("target", "object", "an object"),
     _num("target.Ld_m", _gt0, "a number > 0"),
     Rule("control", "object", "an object"),
@@ -194,6 +196,7 @@ class Initial:
     beta: float
     Ld_m: float
     rates: tuple[float, ...]  # x' y' z' alpha' beta' eps' (non-dimensional)
+    vel_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # x' y' z' in m/s instead
 
 
 @dataclass(frozen=True)
@@ -445,6 +448,12 @@ def validate_scenario(doc: Any, name: str = "(memory)") -> Scenario:
                             f"a whole fraction of control.period_s ({_show(period)}): "
                             f"period_s/rk4_step_s = {ratio:.12g} is not an integer")
 
+    for i, (vm, r) in enumerate(zip(v["initial.vel_mps"], v["initial.rates"])):
+        if vm != 0.0 and r != 0.0:
+            raise ScenarioError(name, f"initial.vel_mps[{i}]", _show(vm),
+                                "0 where initial.rates gives the same rate (one of the two, "
+                                "not both)")
+
     def f(p: str) -> Any:
         x = v[p]
         return float(x) if isinstance(x, float) else x
@@ -459,7 +468,7 @@ def validate_scenario(doc: Any, name: str = "(memory)") -> Scenario:
         debye_m=f("debye_m"),
         initial=Initial(dpos_km=v["initial.dpos_km"], alpha=f("initial.alpha"),
                         beta=f("initial.beta"), Ld_m=f("initial.Ld_m"),
-                        rates=v["initial.rates"]),
+                        rates=v["initial.rates"], vel_mps=tuple(v["initial.vel_mps"])),
         target=Target(Ld_m=f("target.Ld_m")),
         control=Control(Q=v["control.Q"], R_u=v["control.R_u"], rho=f("control.rho"),
                         k=v["control.k"], c=v["control.c"], period_s=f("control.period_s"),
@@ -470,6 +479,15 @@ def validate_scenario(doc: Any, name: str = "(memory)") -> Scenario:
         sim=SimSettings(rk4_step_s=f("sim.rk4_step_s"),
                         duration_days=f("sim.duration_days")),
     )
+
+
+def initial_rates(s: Scenario) -> tuple[float, ...]:
+    """The six non-dimensional initial rates: initial.rates with initial.vel_mps (m/s)
+    converted (d/dtau = v / (l omega)) and added to x' y' z'."""
+    r = list(s.initial.rates)
+    for i in range(3):
+        r[i] += s.initial.vel_mps[i] / (s.l_m * s.omega)
+    return tuple(r)
 
 
 def substeps(s: Scenario) -> int:
