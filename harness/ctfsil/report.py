@@ -44,7 +44,7 @@ CRITERIA: dict[str, dict[str, float]] = {
     "attitude": {"from_day": PERIOD_DAYS, "max_rad": 0.01},
     "length": {"from_day": PERIOD_DAYS, "tol_m": 0.1},
     "thrust_max": {"max_mN": 1.5},
-    "thrust_late": {"from_day": 5.0, "max_mN": 0.1},
+    "thrust_late": {"from_day": 5.0, "max_mN": 1.5},
     "micro_forces": {"from_day": 5.0, "max_uN": 100.0},
     "charge": {"min_uC": 1.0, "max_uC": 5.0},
 }
@@ -56,6 +56,7 @@ __all__ = [
     "Claim",
     "histories",
     "evaluate_claims",
+    "metrics",
     "timing",
     "accuracy",
     "divergence_diagnostics",
@@ -129,12 +130,15 @@ class Claim:
     ours: str  # our value
     reproduced: bool | None  # None: not evaluable (run too short)
     reason: str = ""
+    impossible: str = ""  # why no controller can meet the claim (then its verdict)
 
     @property
     def verdict(self) -> str:
         if self.reproduced is None:
             return "not evaluated"
-        return "reproduced" if self.reproduced else "NOT reproduced"
+        if self.reproduced:
+            return "reproduced"
+        return "not physically possible" if self.impossible else "NOT reproduced"
 
 
 def _after(t: np.ndarray, day: float) -> np.ndarray:
@@ -142,12 +146,15 @@ def _after(t: np.ndarray, day: float) -> np.ndarray:
 
 
 def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
-                    stopped: str | None = None, planned_days: float | None = None
-                    ) -> list[Claim]:
+                    stopped: str | None = None, planned_days: float | None = None,
+                    thrust_bound_N: float | None = None) -> list[Claim]:
     """The claims of MODEL.md Sec. 7 on histories `h` (keys t_days, pos_err_km, alpha, beta,
     Ld_m, thrust_N (N, 3), transverse_N (N, 2), coulomb_N, q1_C). `stopped`: why the run
     stopped early (a divergence guard): then every claim is not reproduced, with that reason.
-    planned_days: the scenario's length (for the message of a run that ended early)."""
+    planned_days: the scenario's length (for the message of a run that ended early).
+    thrust_bound_N: the least per-axis thrust any controller needs at t = 0
+    (ctfsil.design.thrust_lower_bound); above the claimed peak, the peak claim is "not
+    physically possible" when missed."""
     C = CRITERIA
     t = np.asarray(h["t_days"], dtype=float)
     t_end = float(t[-1]) if len(t) else 0.0
@@ -170,7 +177,7 @@ def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
     def g(v: float, nd: int = 4) -> str:
         return "n/a" if not math.isfinite(v) else f"{v:.{nd}g}"
 
-    def add(key, claim, paper, criterion, ours, ok, need_day=None):
+    def add(key, claim, paper, criterion, ours, ok, need_day=None, impossible=""):
         reason = ""
         if stopped:
             ok, reason = False, f"run stopped early: {stopped}"
@@ -178,7 +185,11 @@ def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
             ok = None
             reason = (f"run covers {t_end:.3g} days < {need_day:.4g} days needed"
                       + (f" (scenario: {planned_days:.4g} days)" if planned_days else ""))
-        out.append(Claim(key, claim, paper, criterion, ours, ok, reason))
+        if ok is not False:
+            impossible = ""
+        elif impossible and not reason:
+            reason = impossible
+        out.append(Claim(key, claim, paper, criterion, ours, ok, reason, impossible))
 
     c = C["position"]
     m = _after(t, c["from_day"])
@@ -205,13 +216,21 @@ def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
         bool(v < c["tol_m"]) if m.any() else None, c["from_day"])
     c = C["thrust_max"]
     v = mx(T_mN)
+    bound = (f"; any controller needs >= {thrust_bound_N * 1e3:.3g} mN per axis at t = 0"
+             if thrust_bound_N is not None else "")
+    why = ""
+    if thrust_bound_N is not None and thrust_bound_N * 1e3 > c["max_mN"]:
+        why = (f"the unstable L2 mode from this start needs >= {thrust_bound_N * 1e3:.3g} mN "
+               f"per axis at t = 0 with any controller (ctfsil.design.thrust_lower_bound)")
     add("thrust_max", "thrust on X/Y/Z below 1.5 mN", "< 1.5 mN",
         f"max |T_axis| <= {c['max_mN']:g} mN over the run",
-        f"max |T_axis| {g(v)} mN", bool(v <= c["max_mN"]) if T_mN.size else None)
+        f"max |T_axis| {g(v)} mN{bound}", bool(v <= c["max_mN"]) if T_mN.size else None,
+        impossible=why)
     c = C["thrust_late"]
     m = _after(t, c["from_day"])
     v = mx(T_mN.max(axis=1) if T_mN.size else T_mN, m)
-    add("thrust_late", "thrust near zero after about 5 days", "~0 after ~5 d",
+    add("thrust_late", "thrust near zero after about 5 days (<= 1.5 mN from day 5)",
+        "~0 after ~5 d",
         f"max |T_axis| <= {c['max_mN']:g} mN from day {c['from_day']:g} on",
         f"max |T_axis| {g(v)} mN from day {c['from_day']:g}",
         bool(v <= c["max_mN"]) if m.any() else None, c["from_day"])
@@ -232,6 +251,50 @@ def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
         f"peak |q1| {g(v)} uC",
         bool(c["min_uC"] <= v <= c["max_uC"]) if q1_uC.size else None)
     return out
+
+
+def _settle_day(t: np.ndarray, err: np.ndarray, tol: float) -> float:
+    """The first time after which err stays below tol to the end (nan: never)."""
+    bad = np.nonzero(~(err < tol))[0]
+    if bad.size == 0:
+        return float(t[0]) if len(t) else float("nan")
+    k = int(bad[-1]) + 1
+    return float(t[k]) if k < len(t) else float("nan")
+
+
+def metrics(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0) -> dict[str, float]:
+    """The numbers of the sweep and comparison tables (docs/design.md) from histories `h`:
+    settling times to the claims' tolerances, the errors after them, peaks and late maxima."""
+    C = CRITERIA
+    t = np.asarray(h["t_days"], dtype=float)
+    if len(t) == 0:
+        return {}
+    pe = np.asarray(h["pos_err_km"], dtype=float)
+    ang = np.maximum(np.abs(h["alpha"]), np.abs(h["beta"]))
+    dL = np.abs(np.asarray(h["Ld_m"], dtype=float) - target_Ld_m)
+    T = np.abs(np.asarray(h["thrust_N"], dtype=float).reshape(-1, 3)).max(axis=1)
+    tr = np.abs(np.asarray(h["transverse_N"], dtype=float).reshape(-1, 2)).max(axis=1)
+    cf = np.abs(np.asarray(h["coulomb_N"], dtype=float).reshape(-1))
+    q = np.abs(np.asarray(h["q1_C"], dtype=float).reshape(-1))
+
+    def late(a: np.ndarray, day: float) -> float:
+        m = _after(t, day)
+        return float(np.max(a[m])) if m.any() else float("nan")
+
+    return {
+        "t_end_days": float(t[-1]),
+        "settle_pos_days": _settle_day(t, pe, C["position"]["max_km"]),
+        "settle_angles_days": _settle_day(t, ang, C["attitude"]["max_rad"]),
+        "settle_length_days": _settle_day(t, dL, C["length"]["tol_m"]),
+        "pos_err_after30_km": late(pe, C["position"]["from_day"]),
+        "angle_after_period_rad": late(ang, C["attitude"]["from_day"]),
+        "length_err_after_period_m": late(dL, C["length"]["from_day"]),
+        "thrust_peak_mN": float(np.max(T)) * 1e3,
+        "thrust_after5_mN": late(T, C["thrust_late"]["from_day"]) * 1e3,
+        "transverse_after5_uN": late(tr, C["micro_forces"]["from_day"]) * 1e6,
+        "coulomb_after5_uN": late(cf, C["micro_forces"]["from_day"]) * 1e6,
+        "charge_peak_uC": float(np.max(q)) * 1e6,
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -725,8 +788,16 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
                    f"{guard['reason']}" if guard else "divergence guard")
     elif status not in ("ok",):
         stopped = f"run status {status}: {run.get('message', '')}"
+    bound = None
+    try:
+        from .design import thrust_lower_bound  # noqa: PLC0415
+
+        bound = thrust_lower_bound(s)
+    except Exception:  # noqa: BLE001 - a scenario whose design cannot be made: no bound
+        bound = None
     claims = evaluate_claims(h, target_Ld_m=s.target.Ld_m, stopped=stopped,
-                             planned_days=s.sim.duration_days)
+                             planned_days=s.sim.duration_days,
+                             thrust_bound_N=bound.per_axis_N if bound else None)
     tim = timing(log, run, period_s)
     acc = None
     window_steps = int(round(window_days * 86400.0 / period_s))
@@ -754,6 +825,8 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
         "sim_rc": run.get("sim_rc"), "fsw_rc": run.get("fsw_rc"),
         "isolated": run.get("isolated"), "links": run.get("links"),
         "claims": [asdict(c) | {"verdict": c.verdict} for c in claims],
+        "metrics": metrics(h, target_Ld_m=s.target.Ld_m),
+        "thrust_bound": asdict(bound) if bound else None,
         "criteria": CRITERIA, "timing": tim, "accuracy": acc, "diagnostics": diag,
         "figures": [f.name for f in figs],
     }

@@ -1,0 +1,151 @@
+"""The sound default design (CONTROL.md Sec. 8; docs/design.md): Bryson weights from physical
+scales, and the physical lower bound on the thrust that any controller needs at the start.
+
+Bryson's rule: Q_ii = 1 / s_i^2 and R_jj = 1 / s_j^2, with s the largest acceptable excursion
+of each state and control, here chosen on physical scales and converted to the
+non-dimensional state and controls of MODEL.md (lengths in l, time in 1/omega, thrust in
+m omega^2 l, torques in b m omega^2, the Coulomb force in b m omega^2 l). The numbers of
+harness/scenarios/paper-tuned.json are `bryson_weights(BRYSON_SCALES, scenario)` rounded to
+six digits (checked by tests/py/test_design.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import control
+from .scenario import Scenario
+
+NX, NU = 12, 6
+
+# The physical scales of the default design (CONTROL.md Sec. 8 gives the ranges) and why:
+BRYSON_SCALES: dict[str, float] = {
+    "position_m": 22e3,  # the periodic SRP response at L2 is ~0.6 km; 22 km keeps thrust low
+    "velocity_mps": 0.075,  # the initial 0.1 m/s must be removed within hours, not minutes
+    "angle_rad": 0.0065,  # the SRP libration response is 0.004 / 0.007 rad
+    "angle_rate_radps": 1.2e-6,  # angle / (a few 1e3 s)
+    "length_m": 0.075,  # the SRP length response; the claim needs Ld within 0.1 m
+    "length_rate_mps": 5e-5,  # length / (~1500 s)
+    "thrust_N": 1.3e-3,  # the paper's thrust level (1-1.6 mN)
+    "torque_Nm": 9e-5,  # the differential SRP torque (up to ~9e-5 N m)
+    "coulomb_N": 3e-6,  # the differential SRP force along the tether (~3e-6 N)
+}
+
+
+def _params(s: Any) -> tuple[float, float, float, float]:
+    l, w = float(s.l_m), float(s.omega)
+    m = float(s.m1) + float(s.m2)
+    b = float(s.m1) * float(s.m2) / (m * m)
+    return l, w, m, b
+
+
+def state_scales(scales: Mapping[str, float], s: Scenario) -> np.ndarray:
+    """The 12 non-dimensional state scales of `scales` (MODEL.md Eq. 33 order)."""
+    l, w, _m, _b = _params(s)
+    pos, ang, eps = scales["position_m"] / l, scales["angle_rad"], scales["length_m"] / l
+    vel, angr = scales["velocity_mps"] / (l * w), scales["angle_rate_radps"] / w
+    epsr = scales["length_rate_mps"] / (l * w)
+    return np.array([pos, pos, pos, ang, ang, eps, vel, vel, vel, angr, angr, epsr])
+
+
+def control_scales(scales: Mapping[str, float], s: Scenario) -> np.ndarray:
+    """The 6 non-dimensional control scales (CONTROL.md Sec. 6 conversions inverted)."""
+    l, w, m, b = _params(s)
+    mw2 = m * w * w
+    th = scales["thrust_N"] / (mw2 * l)
+    tq = scales["torque_Nm"] / (b * mw2)
+    cf = scales["coulomb_N"] / (b * mw2 * l)
+    return np.array([th, th, th, tq, tq, cf])
+
+
+def bryson_weights(scales: Mapping[str, float], s: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """(Q diagonal (12), R_u diagonal (6)) of Bryson's rule on `scales`."""
+    return 1.0 / state_scales(scales, s) ** 2, 1.0 / control_scales(scales, s) ** 2
+
+
+@dataclass(frozen=True)
+class ThrustBound:
+    """The least per-axis thrust that keeps the unstable L2 mode from growing at t = 0."""
+
+    lam: float  # the unstable eigenvalue (per unit tau)
+    mode0: float  # w^T (X0 - Xr) on the translational states, w the left eigenvector
+    per_axis_N: float  # the bound [N]
+    doubling_days: float  # ln 2 / (lam omega), the growth time of the mode without control
+
+
+def thrust_lower_bound(s: Scenario) -> ThrustBound:
+    """Physical lower bound on the thrust (any controller), from the unstable eigenvector.
+
+    Linearise the translational motion of C about L2 (the x, y, z rows of F_e(Xr), which is
+    the Jacobian there): z' = A z + B a with B = [0; I3]. The unstable eigenvalue lam > 0 with
+    left eigenvector w gives the mode m = w^T z with m' = lam m + w^T B a. With |a_i| <= a_max
+    on each axis, |w^T B a| <= a_max ||B^T w||_1, so unless a_max >= lam |m(0)| / ||B^T w||_1
+    the mode grows from t = 0 on, and then faster: that a_max (times m omega^2 l) is the least
+    per-axis thrust with which any controller can catch the formation from X0.
+    """
+    ctl = control.ReferenceController(s, design="lqr")
+    A = control.sdc_target_matrix(ctl.Xr, ctl.Xr, ctl.p)
+    idx = [0, 1, 2, 6, 7, 8]
+    At = A[np.ix_(idx, idx)]
+    ev, W = np.linalg.eig(At.T)
+    k = int(np.argmax(ev.real))
+    lam = float(ev[k].real)
+    w = np.real(W[:, k])
+    z0 = (ctl.X0 - ctl.Xr)[idx]
+    Bt = np.zeros((6, 3))
+    Bt[3:, :] = np.eye(3)
+    mode0 = float(w @ z0)
+    a_min = lam * abs(mode0) / float(np.sum(np.abs(Bt.T @ w)))
+    return ThrustBound(lam=lam, mode0=mode0, per_axis_N=a_min * ctl.scale_thrust,
+                       doubling_days=math.log(2.0) / (lam * ctl.omega) / 86400.0)
+
+
+# The sweep of issue 5 (docs/design.md): the default design's weights over nearby plants.
+# Each entry: name -> overrides of the scenario (dotted key paths; "scale:" multiplies).
+# The Debye length is the plant's (true) one; the flight software keeps assuming
+# control.debye_m = 20 m, so the sweep also tests the charge law's model error.
+SWEEP: dict[str, dict[str, Any]] = {
+    "nominal (Debye 20 m)": {},
+    "Debye 30 m": {"debye_m": 30.0},
+    "Debye 10 m": {"debye_m": 10.0},
+    "Debye 40 m": {"debye_m": 40.0},
+    "offset x2": {"initial.dpos_km": "scale:2"},
+    "SRP areas -50 %": {"srp.A1": "scale:0.5", "srp.A2": "scale:0.5"},
+    "SRP areas +50 %": {"srp.A1": "scale:1.5", "srp.A2": "scale:1.5"},
+}
+
+# The controllers compared on the default scenario (issue 5, item 4).
+COMPARE: dict[str, dict[str, Any]] = {
+    "theta-D (T0 + T1 + T2)": {},
+    "LQR part only (T0)": {"control.design": "lqr"},
+    "SDRE (Riccati every step)": {"control.design": "sdre"},
+}
+
+
+def apply_overrides(doc: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """A deep copy of a scenario document with dotted-path overrides; a value "scale:K"
+    multiplies the present number (or every number of an array) by K."""
+    import copy
+
+    out = copy.deepcopy(dict(doc))
+    for path, val in overrides.items():
+        keys = path.split(".")
+        cur = out
+        for k in keys[:-1]:
+            if k not in cur or not isinstance(cur[k], dict):
+                raise KeyError(f"override {path!r}: no object {k!r} in the scenario")
+            cur = cur[k]
+        leaf = keys[-1]
+        if isinstance(val, str) and val.startswith("scale:"):
+            f = float(val[len("scale:"):])
+            if leaf not in cur:
+                raise KeyError(f"override {path!r}: no key {leaf!r} to scale")
+            old = cur[leaf]
+            cur[leaf] = [float(v) * f for v in old] if isinstance(old, list) else float(old) * f
+        else:
+            cur[leaf] = val
+    return out
