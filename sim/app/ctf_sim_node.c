@@ -18,6 +18,7 @@
 
 #include "ctf_lcmio.h"
 #include "ctf_plant.h"
+#include "ctf_run.h"
 #include "ctf_scenario.h"
 
 typedef struct {
@@ -28,11 +29,7 @@ typedef struct {
     double speed;        /* 0: lockstep */
     long steps;          /* 0: the scenario's */
     int progress;        /* print "progress k K" lines on stderr */
-    double guard_thrust; /* N; 0: 10 x limits.thrust_N */
-    double guard_charge; /* C; 0: 10 x limits.charge_C */
-    double guard_ld_min, guard_ld_max; /* m */
-    double guard_beta;   /* rad */
-    double guard_pos_km; /* distance of C from L2 */
+    ctf_guard_t guard;   /* thrust_N, charge_C <= 0: the defaults (ctf_run.h) */
 } node_opts_t;
 
 /* What the LCM handlers see: the seq awaited and the last command/health received. */
@@ -100,10 +97,10 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
     memset(o, 0, sizeof *o);
     o->timeout_ms = 1000;
     o->retries = 10;
-    o->guard_ld_min = 1.0;
-    o->guard_ld_max = 1000.0;
-    o->guard_beta = 1.5;
-    o->guard_pos_km = 1e5;
+    o->guard.ld_min_m = CTF_GUARD_LD_MIN_M;
+    o->guard.ld_max_m = CTF_GUARD_LD_MAX_M;
+    o->guard.beta_rad = CTF_GUARD_BETA_RAD;
+    o->guard.pos_km = CTF_GUARD_POS_KM;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
         int more = i + 1 < argc;
@@ -115,8 +112,8 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
         } else if (strcmp(a, "--progress") == 0) {
             o->progress = 1;
         } else if (strcmp(a, "--guard-ld-m") == 0 && i + 2 < argc) {
-            if (parse_double(argv[i + 1], &o->guard_ld_min) != 0 ||
-                parse_double(argv[i + 2], &o->guard_ld_max) != 0) {
+            if (parse_double(argv[i + 1], &o->guard.ld_min_m) != 0 ||
+                parse_double(argv[i + 2], &o->guard.ld_max_m) != 0) {
                 fprintf(stderr, "ctf-sim run: --guard-ld-m: expected two numbers\n");
                 return -1;
             }
@@ -135,10 +132,10 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
             else if (strcmp(a, "--retries") == 0) o->retries = (int)v;
             else if (strcmp(a, "--speed") == 0) o->speed = v;
             else if (strcmp(a, "--steps") == 0) o->steps = (long)v;
-            else if (strcmp(a, "--guard-thrust-n") == 0) o->guard_thrust = v;
-            else if (strcmp(a, "--guard-charge-c") == 0) o->guard_charge = v;
-            else if (strcmp(a, "--guard-beta-rad") == 0) o->guard_beta = v;
-            else o->guard_pos_km = v;
+            else if (strcmp(a, "--guard-thrust-n") == 0) o->guard.thrust_N = v;
+            else if (strcmp(a, "--guard-charge-c") == 0) o->guard.charge_C = v;
+            else if (strcmp(a, "--guard-beta-rad") == 0) o->guard.beta_rad = v;
+            else o->guard.pos_km = v;
         } else {
             fprintf(stderr, "ctf-sim run: unknown or incomplete option '%s'\n", a);
             return -1;
@@ -150,34 +147,6 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
     }
     if (o->timeout_ms < 1) o->timeout_ms = 1;
     return 0;
-}
-
-/* The divergence guard on the state reached; returns a reason or NULL. */
-static const char *guard_state(const node_opts_t *o, const ctf_plant_params_t *p,
-                               const double X[CTF_SIM_NX])
-{
-    for (int i = 0; i < CTF_SIM_NX; ++i) {
-        if (!isfinite(X[i])) return "non-finite state";
-    }
-    double ld = X[5] * p->l;
-    if (ld < o->guard_ld_min || ld > o->guard_ld_max) return "separation Ld outside the guard range";
-    if (fabs(X[4]) > o->guard_beta) return "|beta| beyond the guard";
-    double dx = (X[0] - p->x_l2) * p->l, dy = X[1] * p->l, dz = X[2] * p->l;
-    if (sqrt(dx * dx + dy * dy + dz * dz) > o->guard_pos_km * 1e3) return "position error beyond the guard";
-    return NULL;
-}
-
-/* The divergence guard on a command; returns a reason or NULL. */
-static const char *guard_command(const node_opts_t *o, const ctf_plant_input_t *in)
-{
-    for (int i = 0; i < 3; ++i) {
-        if (!isfinite(in->thrust_N[i]) || fabs(in->thrust_N[i]) > o->guard_thrust) return "thrust beyond the guard";
-    }
-    for (int i = 0; i < 2; ++i) {
-        if (!isfinite(in->torque_Nm[i])) return "non-finite torque";
-        if (!isfinite(in->q_C[i]) || fabs(in->q_C[i]) > o->guard_charge) return "charge beyond the guard";
-    }
-    return NULL;
 }
 
 static void input_from_command(const ctf_command_t *c, ctf_plant_input_t *in)
@@ -219,20 +188,6 @@ static int publish_truth(lcm_t *lc, long k, const ctf_plant_params_t *p, double 
     memcpy(t.torque_Nm, in->torque_Nm, sizeof t.torque_Nm);
     t.wall_ns = ctf_lcmio_now_ns();
     return ctf_lcmio_publish_truth(lc, CTF_CHAN_TRUTH, &t);
-}
-
-/* Integrates one control period [tau_k, tau_k + dt] with the held input. */
-static ctf_sim_status_t integrate_period(const ctf_plant_params_t *p, long k, double period_s,
-                                         long substeps, const ctf_plant_input_t *in,
-                                         double X[CTF_SIM_NX])
-{
-    double tau_k = (double)k * period_s * p->omega;
-    double h = period_s * p->omega / (double)substeps;
-    for (long j = 0; j < substeps; ++j) {
-        ctf_sim_status_t st = ctf_plant_rk4(p, tau_k + (double)j * h, h, in, X);
-        if (st != CTF_SIM_OK) return st;
-    }
-    return CTF_SIM_OK;
 }
 
 /* End of run: publish END_OF_RUN until the flight software's final health arrives. */
@@ -277,8 +232,10 @@ int ctf_sim_node_main(int argc, char **argv)
         fprintf(stderr, "ctf-sim: %s\n", err);
         return CTF_SIM_EXIT_USAGE;
     }
-    if (o.guard_thrust <= 0.0) o.guard_thrust = 10.0 * s.limits.thrust_N;
-    if (o.guard_charge <= 0.0) o.guard_charge = 10.0 * s.limits.charge_C;
+    ctf_guard_t gdef;
+    ctf_guard_defaults(&s, &gdef);
+    if (o.guard.thrust_N <= 0.0) o.guard.thrust_N = gdef.thrust_N;
+    if (o.guard.charge_C <= 0.0) o.guard.charge_C = gdef.charge_C;
 
     ctf_plant_params_t p;
     double X[CTF_SIM_NX];
@@ -350,7 +307,7 @@ int ctf_sim_node_main(int argc, char **argv)
             }
             input_from_command(&g_io.cmd, &in);
         }
-        why = guard_command(&o, &in);
+        why = ctf_guard_command(&o.guard, &in);
         if (why != NULL) {
             status = CTF_SIM_EXIT_GUARD;
             break;
@@ -360,14 +317,14 @@ int ctf_sim_node_main(int argc, char **argv)
             why = "truth message failed (model or LCM)";
             break;
         }
-        ctf_sim_status_t st = integrate_period(&p, k, period_s, substeps, &in, X);
+        ctf_sim_status_t st = ctf_run_period(&p, k, period_s, substeps, &in, X);
         if (st != CTF_SIM_OK) {
             why = st == CTF_SIM_EDOMAIN ? "state left the model's domain" : "non-finite state";
             status = CTF_SIM_EXIT_GUARD;
             ++k;
             break;
         }
-        why = guard_state(&o, &p, X);
+        why = ctf_guard_state(&o.guard, &p, X);
         if (why != NULL) {
             status = CTF_SIM_EXIT_GUARD;
             ++k;
