@@ -329,8 +329,82 @@ static ctf_scn_status_t cross_check(const ctx_t *c, const ctf_scenario_t *s)
     return CTF_SCN_OK;
 }
 
-ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scenario_t *out,
-                                    char *err, size_t errlen)
+/* Finds (or, for the last segment, creates) the item that one override "a.b[i].c=value"
+ * names and replaces it by the value: JSON if it parses as JSON, else a JSON string (so
+ * control.design=lqr works). An intermediate key must exist and be an object; an index
+ * must exist. A new last key is added as given and the walker then rejects or accepts it
+ * like a key of the file. */
+static ctf_scn_status_t apply_override(const ctx_t *c, cJSON *root, const char *set)
+{
+    const char *eq = strchr(set, '=');
+    char path[CTF_SCN_PATHLEN];
+    if (eq == NULL || eq == set || (size_t)(eq - set) >= sizeof path) {
+        char val[96];
+        (void)snprintf(val, sizeof val, "\"%.80s\"", set);
+        return fail(c, CTF_SCN_EARG, "(--set)", val, "key.path=value");
+    }
+    char key[CTF_SCN_PATHLEN];
+    memcpy(path, set, (size_t)(eq - set));
+    path[eq - set] = '\0';
+    memcpy(key, path, sizeof key);
+    const char *text = eq + 1;
+    cJSON *value = cJSON_Parse(text);
+    if (value == NULL) value = cJSON_CreateString(text);
+    if (value == NULL) return fail(c, CTF_SCN_EARG, path, text, "memory for the value");
+
+    cJSON *obj = root;
+    char *seg = path;
+    for (int depth = 0; depth < CTF_SCN_PATHLEN; ++depth) {
+        char *dot = strchr(seg, '.');
+        if (dot != NULL) *dot = '\0';
+        char *br = strchr(seg, '[');
+        long idx = -1;
+        if (br != NULL) {
+            char *end = NULL;
+            idx = strtol(br + 1, &end, 10);
+            if (end == br + 1 || *end != ']' || end[1] != '\0' || idx < 0) {
+                cJSON_Delete(value);
+                return fail(c, CTF_SCN_EKEY, key, text, "a key, or key[index] with index >= 0");
+            }
+            *br = '\0';
+        }
+        if (!cJSON_IsObject(obj) || seg[0] == '\0') {
+            cJSON_Delete(value);
+            return fail(c, CTF_SCN_EKEY, key, text, "a key path into objects of the scenario");
+        }
+        cJSON *item = cJSON_GetObjectItemCaseSensitive(obj, seg);
+        if (dot == NULL && idx < 0) { /* last segment: replace or add */
+            if (item != NULL) {
+                (void)cJSON_ReplaceItemInObjectCaseSensitive(obj, seg, value);
+            } else {
+                (void)cJSON_AddItemToObject(obj, seg, value);
+            }
+            return CTF_SCN_OK;
+        }
+        if (item == NULL) {
+            cJSON_Delete(value);
+            return fail(c, CTF_SCN_EKEY, key, text, "an existing key for every segment but the last");
+        }
+        if (idx >= 0) {
+            if (!cJSON_IsArray(item) || idx >= cJSON_GetArraySize(item)) {
+                cJSON_Delete(value);
+                return fail(c, CTF_SCN_EKEY, key, text, "an index inside an existing array");
+            }
+            if (dot == NULL) {
+                (void)cJSON_ReplaceItemInArray(item, (int)idx, value);
+                return CTF_SCN_OK;
+            }
+            item = cJSON_GetArrayItem(item, (int)idx);
+        }
+        obj = item;
+        seg = dot + 1;
+    }
+    cJSON_Delete(value);
+    return fail(c, CTF_SCN_EKEY, key, text, "a shorter key path");
+}
+
+static ctf_scn_status_t parse_text(const char *json, const char *name, const char *const *sets,
+                                   int nsets, ctf_scenario_t *out, char *err, size_t errlen)
 {
     ctx_t c = {name != NULL ? name : "(memory)", err, errlen};
     if (err != NULL && errlen > 0) err[0] = '\0';
@@ -367,7 +441,11 @@ ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scen
         describe(root, val, sizeof val);
         st = fail(&c, CTF_SCN_ETYPE, "(document)", val, "a JSON object at the top level");
     } else {
-        st = walk(&c, root, kSchema, "", &s);
+        st = CTF_SCN_OK;
+        for (int i = 0; i < nsets && st == CTF_SCN_OK; ++i) {
+            st = apply_override(&c, root, sets[i]);
+        }
+        if (st == CTF_SCN_OK) st = walk(&c, root, kSchema, "", &s);
     }
     cJSON_Delete(root);
     if (st == CTF_SCN_OK) st = cross_check(&c, &s);
@@ -375,8 +453,21 @@ ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scen
     return st;
 }
 
+ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scenario_t *out,
+                                    char *err, size_t errlen)
+{
+    return parse_text(json, name, NULL, 0, out, err, errlen);
+}
+
 ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *err,
                                    size_t errlen)
+{
+    return ctf_scenario_load_overrides(path, NULL, 0, out, err, errlen);
+}
+
+ctf_scn_status_t ctf_scenario_load_overrides(const char *path, const char *const *sets,
+                                             int nsets, ctf_scenario_t *out, char *err,
+                                             size_t errlen)
 {
     ctx_t c = {path != NULL ? path : "(null)", err, errlen};
     if (path == NULL || out == NULL) return fail(&c, CTF_SCN_EARG, "(none)", "(null)", "arguments");
@@ -404,7 +495,7 @@ ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *
         st = fail(&c, CTF_SCN_ESYNTAX, "(document)", "a NUL byte", "a JSON text");
     } else {
         buf[n] = '\0';
-        st = ctf_scenario_parse(buf, path, out, err, errlen);
+        st = parse_text(buf, path, sets, nsets, out, err, errlen);
     }
     free(buf);
     return st;

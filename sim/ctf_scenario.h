@@ -108,6 +108,17 @@ typedef struct {
 ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *err,
                                    size_t errlen);
 
+/* ctf_scenario_load with overrides: each sets[i] is "key.path=value" (a dotted key path,
+ * array entries as key[i], e.g. "control.Q[5]=1e8", "sim.duration_days=2",
+ * "control.design=lqr"); the value is JSON if it parses as JSON, else a string. The
+ * overrides replace (or add) keys of the file's JSON before the one validation, so an
+ * overridden value is checked and reported exactly like a value of the file (the message
+ * names the file, the key, the value and what was expected). A malformed override, or a
+ * path through a missing key or index, is CTF_SCN_EKEY (CTF_SCN_EARG without '='). */
+ctf_scn_status_t ctf_scenario_load_overrides(const char *path, const char *const *sets,
+                                             int nsets, ctf_scenario_t *out, char *err,
+                                             size_t errlen);
+
 /* The same from a JSON text in memory; name is used in messages in place of a path. */
 ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scenario_t *out,
                                     char *err, size_t errlen);
