@@ -336,6 +336,65 @@ def test_ii_two_identical_runs_give_identical_logs(lockstep_2days, tmp_path, no_
     assert not np.array_equal(a.state["wall_ns"], b.state["wall_ns"])
 
 
+def test_batch_equals_lockstep_sil_bit_for_bit(lockstep_2days, tmp_path):
+    """ctf-batch (plant and flight software in one process, the same library code) gives
+    the lockstep SIL run's states and commands exactly, and the reference closed loop to
+    1e-6 (through the SIL comparison above)."""
+    from ctfsil import batch
+
+    scn, res, ref, _d = lockstep_2days
+    assert res.status == "ok", res.message
+    hist = tmp_path / "batch.hist"
+    out = batch.run(scn, history=hist, metrics_json=tmp_path / "m.json")
+    assert out["returncode"] == 0 and out["exit"] == "ok", out
+    assert out["steps"] == STEPS_2_DAYS
+    h = batch.read_history(hist)
+    assert h["records"] == STEPS_2_DAYS and h["every"] == 1
+    log = logio.load_npz(res.npz)
+    seq, tau, X = trajectory(log)
+    assert np.array_equal(h["X"], X[:-1])           # states 0..K-1, bit for bit
+    assert np.array_equal(np.asarray(out["X"]), X[-1])  # the final state too
+    assert np.array_equal(h["tau"], tau[:-1])
+    cmd = log.command
+    order = np.argsort(cmd["state_seq"], kind="stable")
+    first = order[np.r_[True, np.diff(cmd["state_seq"][order]) != 0]]
+    for k in ("thrust_N", "torque_Nm", "q_C"):
+        assert np.array_equal(h[k], cmd[k][first]), k
+    # and against the Python reference closed loop (independent code), as the SIL test does
+    scale = np.max(np.abs(ref.X - ref.X[-1]), axis=0) + 1e-300
+    assert np.max(np.abs(h["X"] - ref.X[:-1]) / scale) <= 1e-6
+    # decimated history: every 100th record of the full one
+    h2p = tmp_path / "every.hist"
+    out2 = batch.run(scn, history=h2p, every=100, steps=1000)
+    h2 = batch.read_history(h2p)
+    assert out2["steps"] == 1000 and h2["records"] == 10
+    assert np.array_equal(h2["X"], h["X"][:1000:100])
+    m = json.loads((tmp_path / "m.json").read_text())
+    assert m["steps"] == STEPS_2_DAYS and m["safe_steps"] == 0
+
+
+def test_batch_overrides_and_guard(tmp_path):
+    """--set goes through the scenario validation (same message format); the paper-literal
+    scenario stops at the shared divergence guard."""
+    from ctfsil import batch
+
+    bad = batch.run(PAPER, sets=["control.period_s=-1"])
+    assert bad["returncode"] == 2 and bad["exit"] == "usage"
+    assert (f"scenario {PAPER}: key control.period_s: value -1: expected a finite number > 0"
+            in bad["stderr"])
+    unknown = batch.run(PAPER, sets=["control.nope=1"])
+    assert unknown["returncode"] == 2 and "key control.nope" in unknown["stderr"]
+    idx = batch.run(PAPER, sets=["control.Q[12]=1"])
+    assert idx["returncode"] == 2 and "key control.Q[12]" in idx["stderr"]
+    short = batch.run(PAPER, sets=["sim.duration_days=0.01"])
+    assert short["returncode"] == 0 and short["steps"] == round(0.01 * 86400 / 10)
+    lqr = batch.run(PAPER, sets=["control.design=lqr", "sim.duration_days=0.01"])
+    assert lqr["returncode"] == 0 and lqr["X"] != short["X"]
+    paper = batch.run(PAPER)
+    assert paper["returncode"] == 4 and paper["exit"] == "guard", paper
+    assert 0 < paper["steps"] < paper["steps_requested"]
+
+
 def _health(res) -> dict:
     log = logio.load_npz(res.npz)
     h = log.health

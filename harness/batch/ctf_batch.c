@@ -1,0 +1,455 @@
+/*
+ * ctf_batch.c - batch closed loop (ctf_batch.h).
+ */
+#include "ctf_batch.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "ctf_fsw.h"
+#include "ctf_ground.h"
+#include "ctf_plant.h"
+#include "ctf_scenario.h"
+#include "ctf_table.h"
+
+#define MODE_NOMINAL 0.0 /* lcm_types/command_t.lcm MODE_NOMINAL */
+#define MODE_SAFE 2.0    /* MODE_SAFE */
+
+static double now_s(void)
+{
+    struct timespec ts;
+    (void)clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int parse_num(const char *s, double *out)
+{
+    char *end = NULL;
+    double v = strtod(s, &end);
+    if (end == s || *end != '\0' || !isfinite(v)) return -1;
+    *out = v;
+    return 0;
+}
+
+int ctf_batch_parse(int argc, char **argv, ctf_batch_opts_t *o, char *err, size_t errlen)
+{
+    memset(o, 0, sizeof *o);
+    o->every = 1;
+    for (int i = 0; i < argc; ++i) {
+        const char *a = argv[i];
+        const char *val = i + 1 < argc ? argv[i + 1] : NULL;
+        double v = 0.0;
+        if (val == NULL) {
+            (void)snprintf(err, errlen, "option '%s': missing value or unknown option", a);
+            return -1;
+        }
+        ++i;
+        if (strcmp(a, "--scenario") == 0) {
+            o->scenario = val;
+        } else if (strcmp(a, "--table") == 0) {
+            o->table = val;
+        } else if (strcmp(a, "--history") == 0) {
+            o->history = val;
+        } else if (strcmp(a, "--metrics-json") == 0) {
+            o->metrics_json = val;
+        } else if (strcmp(a, "--set") == 0) {
+            if (o->nsets >= CTF_BATCH_MAX_SETS) {
+                (void)snprintf(err, errlen, "--set: at most %d overrides", CTF_BATCH_MAX_SETS);
+                return -1;
+            }
+            o->sets[o->nsets++] = val;
+        } else if (strcmp(a, "--guard-ld-m") == 0) {
+            if (i + 1 >= argc || parse_num(val, &o->guard.ld_min_m) != 0 ||
+                parse_num(argv[i + 1], &o->guard.ld_max_m) != 0) {
+                (void)snprintf(err, errlen, "--guard-ld-m: expected two numbers MIN MAX");
+                return -1;
+            }
+            ++i;
+        } else if (parse_num(val, &v) == 0 && v >= 0.0 &&
+                   (strcmp(a, "--every") == 0 || strcmp(a, "--steps") == 0 ||
+                    strcmp(a, "--guard-thrust-n") == 0 || strcmp(a, "--guard-charge-c") == 0 ||
+                    strcmp(a, "--guard-beta-rad") == 0 || strcmp(a, "--guard-pos-km") == 0)) {
+            if (strcmp(a, "--every") == 0) {
+                if (v < 1.0 || v > 1e12 || floor(v) < v) {
+                    (void)snprintf(err, errlen, "--every: value %s: expected an integer >= 1", val);
+                    return -1;
+                }
+                o->every = (long)v;
+            } else if (strcmp(a, "--steps") == 0) {
+                if (v > 1e12 || floor(v) < v) {
+                    (void)snprintf(err, errlen, "--steps: value %s: expected an integer >= 0", val);
+                    return -1;
+                }
+                o->steps = (long)v;
+            } else if (strcmp(a, "--guard-thrust-n") == 0) {
+                o->guard.thrust_N = v;
+            } else if (strcmp(a, "--guard-charge-c") == 0) {
+                o->guard.charge_C = v;
+            } else if (strcmp(a, "--guard-beta-rad") == 0) {
+                o->guard.beta_rad = v;
+            } else {
+                o->guard.pos_km = v;
+            }
+        } else {
+            (void)snprintf(err, errlen, "option '%s' (value '%s'): unknown option or not a number >= 0",
+                           a, val);
+            return -1;
+        }
+    }
+    if (o->scenario == NULL) {
+        (void)snprintf(err, errlen, "--scenario FILE is required");
+        return -1;
+    }
+    return 0;
+}
+
+/* --- history file ----------------------------------------------------------------------- */
+
+static void put_u32(uint8_t *b, uint32_t v)
+{
+    for (int i = 0; i < 4; ++i) b[i] = (uint8_t)(v >> (8 * i));
+}
+
+static void put_u64(uint8_t *b, uint64_t v)
+{
+    for (int i = 0; i < 8; ++i) b[i] = (uint8_t)(v >> (8 * i));
+}
+
+static void put_f64(uint8_t *b, double d)
+{
+    uint64_t v;
+    memcpy(&v, &d, sizeof v);
+    put_u64(b, v);
+}
+
+static void hist_header(uint8_t h[CTF_BATCH_HIST_HEADER], long every, uint64_t nrec,
+                        double period_s, double omega, double l)
+{
+    memset(h, 0, CTF_BATCH_HIST_HEADER);
+    static const uint8_t magic[8] = {'C', 'T', 'F', 'H', 'I', 'S', 'T', '1'};
+    memcpy(h, magic, sizeof magic);
+    put_u32(h + 8, CTF_BATCH_HIST_VERSION);
+    put_u32(h + 12, CTF_BATCH_HIST_HEADER);
+    put_u32(h + 16, CTF_BATCH_HIST_FIELDS);
+    put_u32(h + 20, (uint32_t)every);
+    put_u64(h + 24, nrec);
+    put_f64(h + 32, period_s);
+    put_f64(h + 40, omega);
+    put_f64(h + 48, l);
+}
+
+static int hist_record(FILE *f, double tau, double t_s, const double X[CTF_SIM_NX],
+                       const ctf_plant_input_t *in, double coulomb_N, double mode, double flags)
+{
+    double v[CTF_BATCH_HIST_FIELDS];
+    uint8_t b[8u * CTF_BATCH_HIST_FIELDS] = {0};
+    size_t n = 0;
+    v[n++] = tau;
+    v[n++] = t_s;
+    for (int i = 0; i < CTF_SIM_NX; ++i) v[n++] = X[i];
+    for (int i = 0; i < 3; ++i) v[n++] = in->thrust_N[i];
+    v[n++] = in->torque_Nm[0];
+    v[n++] = in->torque_Nm[1];
+    v[n++] = coulomb_N;
+    v[n++] = in->q_C[0];
+    v[n++] = in->q_C[1];
+    v[n++] = mode;
+    v[n++] = flags;
+    for (size_t i = 0; i < n; ++i) put_f64(b + 8u * i, v[i]);
+    return fwrite(b, 8u, n, f) == n ? 0 : -1;
+}
+
+/* --- the run ------------------------------------------------------------------------------ */
+
+static int finish_err(ctf_batch_result_t *r, int status, const char *exit, const char *msg)
+{
+    r->exit_status = status;
+    r->exit = exit;
+    (void)snprintf(r->reason, sizeof r->reason, "%.*s", (int)sizeof r->reason - 1, msg);
+    return status;
+}
+
+/* Reads a table file into buf (at most cap bytes); returns the length or -1. */
+static long read_table(const char *path, uint8_t *buf, size_t cap, char *err, size_t errlen)
+{
+    FILE *fp = fopen(path, "rb");
+    if (fp == NULL) {
+        (void)snprintf(err, errlen, "table %s: cannot open", path);
+        return -1;
+    }
+    size_t n = fread(buf, 1, cap, fp);
+    int bad = ferror(fp);
+    (void)fclose(fp);
+    if (bad) {
+        (void)snprintf(err, errlen, "table %s: read error", path);
+        return -1;
+    }
+    return (long)n;
+}
+
+/* Scenario, plant, table and flight software set up; returns 0 or an exit status. */
+static int setup(const ctf_batch_opts_t *o, ctf_scenario_t *s, ctf_plant_params_t *p,
+                 double X[CTF_SIM_NX], ctf_fsw_t *fsw, ctf_batch_result_t *r)
+{
+    static ctf_table_t table;
+    static ctf_gen_report_t rep;
+    static uint8_t buf[CTF_TABLE_BYTES + 1];
+    char err[CTF_BATCH_ERRLEN];
+    size_t len = 0;
+
+    if (ctf_scenario_load_overrides(o->scenario, o->sets, o->nsets, s, err, sizeof err) != CTF_SCN_OK) {
+        return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
+    }
+    if (ctf_plant_params_from_scenario(s, p) != CTF_SIM_OK || ctf_plant_initial_state(p, s, X) != CTF_SIM_OK) {
+        (void)snprintf(err, sizeof err, "scenario %s: the plant cannot be set up from it", o->scenario);
+        return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
+    }
+    if (o->table != NULL) {
+        long n = read_table(o->table, buf, sizeof buf, err, sizeof err);
+        if (n < 0) return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
+        len = (size_t)n;
+    } else {
+        ctf_gen_status_t gs = ctf_gen_build(s, &table, &rep, err, sizeof err);
+        if (gs != CTF_GEN_OK) {
+            char msg[CTF_BATCH_ERRLEN + 64];
+            (void)snprintf(msg, sizeof msg, "table from %s: %s", o->scenario, err);
+            return finish_err(r, gs == CTF_GEN_EINPUT ? CTF_BATCH_EXIT_USAGE : CTF_BATCH_EXIT_INTERNAL,
+                              gs == CTF_GEN_EINPUT ? "usage" : "internal", msg);
+        }
+        if (ctf_table_encode(&table, buf, sizeof buf, &len) != CTF_OK) {
+            return finish_err(r, CTF_BATCH_EXIT_INTERNAL, "internal", "table encoding failed");
+        }
+    }
+    ctf_status_t st = ctf_fsw_init(fsw, buf, len);
+    if (st != CTF_OK) {
+        (void)snprintf(err, sizeof err, "table %s: %s (status %d, %zu bytes)",
+                       o->table != NULL ? o->table : "(built in process)", ctf_status_str(st), (int)st, len);
+        return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
+    }
+    return 0;
+}
+
+static void final_metrics(const ctf_scenario_t *s, const ctf_plant_params_t *p, ctf_batch_result_t *r)
+{
+    double dx = (r->X[0] - p->x_l2) * p->l, dy = r->X[1] * p->l, dz = r->X[2] * p->l;
+    r->final_pos_err_m = sqrt(dx * dx + dy * dy + dz * dz);
+    r->final_ld_err_m = r->X[5] * p->l - s->target.Ld_m;
+    r->final_alpha = r->X[3];
+    r->final_beta = r->X[4];
+}
+
+int ctf_batch_run(const ctf_batch_opts_t *o, ctf_batch_result_t *r)
+{
+    static ctf_scenario_t s;
+    static ctf_fsw_t fsw;
+    ctf_plant_params_t p;
+    ctf_guard_t g;
+    double X[CTF_SIM_NX];
+    FILE *hist = NULL;
+    uint64_t nrec = 0;
+    uint8_t hdr[CTF_BATCH_HIST_HEADER];
+
+    memset(r, 0, sizeof *r);
+    r->exit = "ok";
+    double t_setup = now_s();
+    int rc = setup(o, &s, &p, X, &fsw, r);
+    if (rc != 0) return rc;
+    r->setup_s = now_s() - t_setup;
+
+    ctf_guard_defaults(&s, &g);
+    if (o->guard.thrust_N > 0.0) g.thrust_N = o->guard.thrust_N;
+    if (o->guard.charge_C > 0.0) g.charge_C = o->guard.charge_C;
+    if (o->guard.ld_min_m > 0.0 || o->guard.ld_max_m > 0.0) {
+        g.ld_min_m = o->guard.ld_min_m;
+        g.ld_max_m = o->guard.ld_max_m;
+    }
+    if (o->guard.beta_rad > 0.0) g.beta_rad = o->guard.beta_rad;
+    if (o->guard.pos_km > 0.0) g.pos_km = o->guard.pos_km;
+
+    const double period_s = s.control.period_s;
+    const long substeps = ctf_scenario_substeps(&s);
+    const long n = o->steps > 0 ? o->steps : ctf_scenario_steps(&s);
+    const long every = o->every >= 1 ? o->every : 1;
+    r->steps_requested = n;
+
+    if (o->history != NULL) {
+        hist = fopen(o->history, "wb");
+        if (hist == NULL) {
+            char msg[CTF_BATCH_ERRLEN];
+            (void)snprintf(msg, sizeof msg, "history %s: cannot open for writing", o->history);
+            return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", msg);
+        }
+        hist_header(hdr, every, 0u, period_s, p.omega, p.l);
+        if (fwrite(hdr, 1, sizeof hdr, hist) != sizeof hdr) rc = -1;
+    }
+
+    const char *why = NULL;
+    int status = CTF_BATCH_EXIT_OK;
+    long k = 0;
+    const double t0 = now_s();
+    for (k = 0; k < n && rc == 0; ++k) {
+        ctf_fsw_input_t in;
+        ctf_fsw_output_t out;
+        ctf_plant_input_t pin;
+        const double t_s = (double)k * period_s;
+        in.tau = t_s * p.omega; /* as the plant's state message: tau = t_s omega */
+        memcpy(in.X, X, sizeof in.X);
+        in.stale = 0;
+        (void)ctf_fsw_step(&fsw, &in, &out); /* status is in out.flags (safe command) */
+        memcpy(pin.thrust_N, out.thrust_N, sizeof pin.thrust_N);
+        memcpy(pin.torque_Nm, out.torque_Nm, sizeof pin.torque_Nm);
+        memcpy(pin.q_C, out.q_C, sizeof pin.q_C);
+        why = ctf_guard_command(&g, &pin);
+        if (why != NULL) {
+            status = CTF_BATCH_EXIT_GUARD;
+            break;
+        }
+        if ((out.flags & CTF_FLAG_SAFE) != 0) r->safe_steps++;
+        if ((out.flags & (CTF_FLAG_LIMIT_THRUST | CTF_FLAG_LIMIT_TORQUE | CTF_FLAG_LIMIT_CHARGE)) != 0) {
+            r->limited_steps++;
+        }
+        for (int i = 0; i < 3; ++i) {
+            double a = fabs(pin.thrust_N[i]);
+            r->impulse_Ns += a * period_s;
+            if (a > r->max_thrust_N) r->max_thrust_N = a;
+        }
+        for (int i = 0; i < 2; ++i) {
+            if (fabs(pin.torque_Nm[i]) > r->max_torque_Nm) r->max_torque_Nm = fabs(pin.torque_Nm[i]);
+            if (fabs(pin.q_C[i]) > r->max_charge_C) r->max_charge_C = fabs(pin.q_C[i]);
+        }
+        if (hist != NULL && k % every == 0) {
+            double tl = 0.0;
+            if (ctf_plant_coulomb(&p, X[5] * p.l, pin.q_C[0], pin.q_C[1], &tl) != CTF_SIM_OK) tl = NAN;
+            if (hist_record(hist, in.tau, t_s, X, &pin, tl,
+                            (out.flags & CTF_FLAG_SAFE) ? MODE_SAFE : MODE_NOMINAL,
+                            (double)out.flags) != 0) {
+                rc = -1;
+                break;
+            }
+            nrec++;
+        }
+        ctf_sim_status_t st = ctf_run_period(&p, k, period_s, substeps, &pin, X);
+        if (st != CTF_SIM_OK) {
+            why = st == CTF_SIM_EDOMAIN ? "state left the model's domain" : "non-finite state";
+            status = CTF_BATCH_EXIT_GUARD;
+            ++k;
+            break;
+        }
+        why = ctf_guard_state(&g, &p, X);
+        if (why != NULL) {
+            status = CTF_BATCH_EXIT_GUARD;
+            ++k;
+            break;
+        }
+    }
+    r->wall_s = now_s() - t0;
+    r->steps = k;
+    r->steps_per_s = r->wall_s > 0.0 ? (double)k / r->wall_s : 0.0;
+    r->t_s = (double)k * period_s;
+    r->tau = r->t_s * p.omega;
+    memcpy(r->X, X, sizeof r->X);
+    final_metrics(&s, &p, r);
+    if (hist != NULL) {
+        hist_header(hdr, every, nrec, period_s, p.omega, p.l);
+        if (rc == 0 && (fseek(hist, 0L, SEEK_SET) != 0 || fwrite(hdr, 1, sizeof hdr, hist) != sizeof hdr)) rc = -1;
+        if (fclose(hist) != 0) rc = -1;
+    }
+    if (rc != 0) {
+        char msg[CTF_BATCH_ERRLEN];
+        (void)snprintf(msg, sizeof msg, "history %s: write error", o->history);
+        return finish_err(r, CTF_BATCH_EXIT_INTERNAL, "internal", msg);
+    }
+    if (status == CTF_BATCH_EXIT_GUARD) {
+        char msg[CTF_BATCH_ERRLEN];
+        (void)snprintf(msg, sizeof msg, "divergence guard at step %ld (t = %.6g days): %s", k,
+                       r->t_s / 86400.0, why);
+        return finish_err(r, status, "guard", msg);
+    }
+    r->exit_status = CTF_BATCH_EXIT_OK;
+    return CTF_BATCH_EXIT_OK;
+}
+
+/* A JSON string of s (printable ASCII; quotes, backslashes and control bytes escaped). */
+static void json_str(FILE *f, const char *s)
+{
+    fputc('"', f);
+    for (; *s != '\0'; ++s) {
+        unsigned char ch = (unsigned char)*s;
+        if (ch == '"' || ch == '\\') {
+            fprintf(f, "\\%c", ch);
+        } else if (ch < 0x20u) {
+            fprintf(f, "\\u%04x", ch);
+        } else {
+            fputc(ch, f);
+        }
+    }
+    fputc('"', f);
+}
+
+static void json_num(FILE *f, double v)
+{
+    if (isfinite(v)) {
+        fprintf(f, "%.17g", v);
+    } else {
+        fputs("null", f);
+    }
+}
+
+void ctf_batch_print_summary(FILE *f, const ctf_batch_result_t *r)
+{
+    fprintf(f, "{\"steps\": %ld, \"steps_requested\": %ld, \"wall_s\": ", r->steps, r->steps_requested);
+    json_num(f, r->wall_s);
+    fputs(", \"setup_s\": ", f);
+    json_num(f, r->setup_s);
+    fputs(", \"steps_per_s\": ", f);
+    json_num(f, r->steps_per_s);
+    fputs(", \"t_s\": ", f);
+    json_num(f, r->t_s);
+    fputs(", \"tau\": ", f);
+    json_num(f, r->tau);
+    fputs(", \"X\": [", f);
+    for (int i = 0; i < CTF_SIM_NX; ++i) {
+        if (i) fputs(", ", f);
+        json_num(f, r->X[i]);
+    }
+    fprintf(f, "], \"exit\": \"%s\", \"exit_status\": %d, \"reason\": ", r->exit, r->exit_status);
+    json_str(f, r->reason);
+    fputs("}\n", f);
+}
+
+void ctf_batch_print_metrics(FILE *f, const ctf_batch_opts_t *o, const ctf_batch_result_t *r)
+{
+    fputs("{\"scenario\": ", f);
+    json_str(f, o->scenario);
+    fputs(", \"overrides\": [", f);
+    for (int i = 0; i < o->nsets; ++i) {
+        if (i) fputs(", ", f);
+        json_str(f, o->sets[i]);
+    }
+    fprintf(f, "], \"exit\": \"%s\", \"steps\": %ld, \"t_s\": ", r->exit, r->steps);
+    json_num(f, r->t_s);
+    fputs(", \"final_pos_err_m\": ", f);
+    json_num(f, r->final_pos_err_m);
+    fputs(", \"final_ld_err_m\": ", f);
+    json_num(f, r->final_ld_err_m);
+    fputs(", \"final_alpha_rad\": ", f);
+    json_num(f, r->final_alpha);
+    fputs(", \"final_beta_rad\": ", f);
+    json_num(f, r->final_beta);
+    fputs(", \"max_thrust_N\": ", f);
+    json_num(f, r->max_thrust_N);
+    fputs(", \"max_torque_Nm\": ", f);
+    json_num(f, r->max_torque_Nm);
+    fputs(", \"max_charge_C\": ", f);
+    json_num(f, r->max_charge_C);
+    fputs(", \"impulse_Ns\": ", f);
+    json_num(f, r->impulse_Ns);
+    fprintf(f, ", \"limited_steps\": %ld, \"safe_steps\": %ld, \"wall_s\": ", r->limited_steps, r->safe_steps);
+    json_num(f, r->wall_s);
+    fputs(", \"reason\": ", f);
+    json_str(f, r->reason);
+    fputs("}\n", f);
+}

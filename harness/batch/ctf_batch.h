@@ -1,0 +1,95 @@
+/*
+ * ctf_batch.h - the batch closed loop: plant and flight software linked in one process,
+ * no LCM (docs/performance.md, docs/sil.md). `ctf-batch run` (ctf_batch_main.c) is a thin
+ * command line around it; a campaign runner may call the library directly.
+ *
+ * The same library code as the SIL nodes: the scenario loader (sim/ctf_scenario.c, with
+ * overrides), the plant (sim/ctf_plant.c) and its guards and period integration
+ * (sim/ctf_run.c, shared with `ctf-sim run`), the ground tool's table builder
+ * (fsw/ground/ctf_gen.c) or a table file, and the flight core (ctf_fsw_init /
+ * ctf_fsw_step). Step k: state X_k at t_k = k period_s, tau_k = t_k omega; the flight
+ * software's command for (tau_k, X_k), not stale; the command guard; RK4 over the period
+ * with the command held; the state guard. This is the lockstep SIL loop without the
+ * messages, so a batch run reproduces a lockstep run's states bit for bit.
+ *
+ * History file (--history), little-endian throughout:
+ *   offset size  field
+ *   0      8     magic "CTFHIST1"
+ *   8      4     uint32 format version (CTF_BATCH_HIST_VERSION = 1)
+ *   12     4     uint32 header size in bytes (CTF_BATCH_HIST_HEADER = 64)
+ *   16     4     uint32 float64 fields per record (CTF_BATCH_HIST_FIELDS = 24)
+ *   20     4     uint32 every: a record every N-th control step
+ *   24     8     uint64 number of records (written at the end of the run)
+ *   32     8     float64 control period [s]
+ *   40     8     float64 omega [rad/s]
+ *   48     8     float64 l [m]
+ *   56     8     reserved, 0
+ *   64     ...   records of 24 float64 each, for steps k = 0, N, 2N, ... that were run:
+ *                tau, t_s, X[12] (the state at the step's start), U[6] = thrust_N[3],
+ *                torque_Nm[2], coulomb_N (the physical commands held over the step; the
+ *                Coulomb force the plant applies at the step's start, true Debye length),
+ *                q1, q2 [C], mode (0 nominal, 2 safe: lcm_types/command_t.lcm), flags
+ *                (CTF_FLAG_* of fsw/core/ctf_fsw.h).
+ */
+#ifndef CTF_BATCH_H
+#define CTF_BATCH_H
+
+#include <stddef.h>
+#include <stdio.h>
+
+#include "ctf_run.h"
+#include "ctf_sim.h"
+
+#define CTF_BATCH_MAX_SETS 64
+#define CTF_BATCH_ERRLEN 768
+#define CTF_BATCH_HIST_VERSION 1u
+#define CTF_BATCH_HIST_HEADER 64u
+#define CTF_BATCH_HIST_FIELDS 24u
+
+/* Exit statuses (the same meaning as `ctf-sim run`'s). */
+#define CTF_BATCH_EXIT_OK 0       /* the scenario's end (or --steps) was reached */
+#define CTF_BATCH_EXIT_USAGE 2    /* bad arguments, scenario or table */
+#define CTF_BATCH_EXIT_GUARD 4    /* stopped at a divergence guard */
+#define CTF_BATCH_EXIT_INTERNAL 5 /* ground tool, model or I/O failure */
+
+typedef struct {
+    const char *scenario;                 /* required */
+    const char *table;                    /* NULL: built in process by ctf_gen_build */
+    const char *sets[CTF_BATCH_MAX_SETS]; /* "key.path=value" scenario overrides */
+    int nsets;
+    const char *history;      /* NULL: none */
+    long every;               /* history decimation, >= 1 */
+    const char *metrics_json; /* NULL: none */
+    long steps;               /* 0: the scenario's */
+    ctf_guard_t guard;        /* <= 0 entries: the defaults (ctf_guard_defaults) */
+} ctf_batch_opts_t;
+
+typedef struct {
+    int exit_status;      /* CTF_BATCH_EXIT_* */
+    const char *exit;     /* "ok", "guard", "usage", "internal" */
+    char reason[CTF_BATCH_ERRLEN]; /* guard reason or error message ("" when ok) */
+    long steps;           /* control steps run (commands applied) */
+    long steps_requested;
+    double wall_s;        /* wall time of the loop (table build and load excluded) */
+    double setup_s;       /* scenario, table build/load, fsw init */
+    double steps_per_s;
+    double t_s, tau;      /* time of the final state */
+    double X[CTF_SIM_NX]; /* final state */
+    /* metrics over the steps run */
+    double max_thrust_N, max_torque_Nm, max_charge_C;
+    double impulse_Ns;    /* sum over steps of |thrust|_1 * period [N s] */
+    double final_pos_err_m, final_ld_err_m, final_alpha, final_beta;
+    long limited_steps, safe_steps;
+} ctf_batch_result_t;
+
+/* Parses the options after "run" (argv[0] is the first option). 0, or -1 with a message. */
+int ctf_batch_parse(int argc, char **argv, ctf_batch_opts_t *o, char *err, size_t errlen);
+
+/* One run; fills r (always) and returns r->exit_status. */
+int ctf_batch_run(const ctf_batch_opts_t *o, ctf_batch_result_t *r);
+
+/* The one-line JSON summary (and the metrics object of --metrics-json). */
+void ctf_batch_print_summary(FILE *f, const ctf_batch_result_t *r);
+void ctf_batch_print_metrics(FILE *f, const ctf_batch_opts_t *o, const ctf_batch_result_t *r);
+
+#endif /* CTF_BATCH_H */

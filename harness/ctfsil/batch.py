@@ -1,0 +1,75 @@
+"""The batch closed loop `ctf-batch` (harness/batch, docs/performance.md) from Python.
+
+`run(...)` runs `ctf-batch run` and returns its one-line JSON summary (plus the exit
+status); `read_history(path)` reads the binary time history of --history (the format is
+documented in harness/batch/ctf_batch.h and `ctf-batch --help`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import subprocess
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .sil import binary
+
+HIST_MAGIC = b"CTFHIST1"
+HIST_HEADER = 64
+HIST_FIELDS = 24
+# record layout: name -> (first column, width)
+HIST_COLUMNS = {"tau": (0, 1), "t_s": (1, 1), "X": (2, 12), "thrust_N": (14, 3),
+                "torque_Nm": (17, 2), "coulomb_N": (19, 1), "q_C": (20, 2), "mode": (22, 1),
+                "flags": (23, 1)}
+
+
+def read_history(path: str | os.PathLike) -> dict:
+    """The history as a dict: header fields (version, every, records, period_s, omega,
+    l_m) and one array per column of HIST_COLUMNS (width-1 columns as 1-D arrays)."""
+    raw = Path(path).read_bytes()
+    if len(raw) < HIST_HEADER or raw[:8] != HIST_MAGIC:
+        raise ValueError(f"{path}: not a ctf-batch history (magic {raw[:8]!r})")
+    version, hsize, nfields, every = struct.unpack_from("<4I", raw, 8)
+    (nrec,) = struct.unpack_from("<Q", raw, 24)
+    period_s, omega, l_m = struct.unpack_from("<3d", raw, 32)
+    if version != 1 or hsize != HIST_HEADER or nfields != HIST_FIELDS:
+        raise ValueError(f"{path}: unsupported history (version {version}, header {hsize}, "
+                         f"fields {nfields})")
+    body = np.frombuffer(raw, dtype="<f8", offset=HIST_HEADER)
+    if body.size != nrec * HIST_FIELDS:
+        raise ValueError(f"{path}: {body.size} reals for {nrec} records of {HIST_FIELDS}")
+    rec = body.reshape(nrec, HIST_FIELDS)
+    out: dict = {"version": version, "every": every, "records": nrec, "period_s": period_s,
+                 "omega": omega, "l_m": l_m}
+    for name, (c, w) in HIST_COLUMNS.items():
+        out[name] = rec[:, c] if w == 1 else rec[:, c:c + w]
+    return out
+
+
+def run(scenario: str | os.PathLike, *, table: str | os.PathLike | None = None,
+        sets: Sequence[str] = (), history: str | os.PathLike | None = None, every: int = 1,
+        metrics_json: str | os.PathLike | None = None, steps: int | None = None,
+        extra: Sequence[str] = (), timeout_s: float | None = 600.0) -> dict:
+    """Runs `ctf-batch run` and returns its JSON summary with "returncode" and "stderr"."""
+    argv = [str(binary("ctf-batch")), "run", "--scenario", str(scenario)]
+    if table is not None:
+        argv += ["--table", str(table)]
+    for s in sets:
+        argv += ["--set", s]
+    if history is not None:
+        argv += ["--history", str(history), "--every", str(int(every))]
+    if metrics_json is not None:
+        argv += ["--metrics-json", str(metrics_json)]
+    if steps is not None:
+        argv += ["--steps", str(int(steps))]
+    argv += list(extra)
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s)
+    lines = [ln for ln in r.stdout.splitlines() if ln.strip()]
+    summary = json.loads(lines[-1]) if lines else {}
+    summary["returncode"] = r.returncode
+    summary["stderr"] = r.stderr
+    return summary
