@@ -6,6 +6,7 @@
 
 #include <float.h>
 #include <math.h>
+#include <string.h>
 
 #include "ctf_sdc.h"
 
@@ -300,6 +301,8 @@ ctf_status_t ctf_table_decode(const uint8_t *buf, size_t len, ctf_table_t *t)
             pos += 8u;
         }
     }
+    /* the derived state scaling of the online Lyapunov solves (not stored) */
+    (void)ctf_thetad_scaling(t->Q, t->ctl.D);
     return CTF_OK;
 }
 
@@ -449,6 +452,7 @@ static ctf_status_t validate_values(const ctf_table_t *t)
 
 static ctf_status_t validate_schur(const ctf_table_t *t, ctf_table_work_t *w)
 {
+    double D[CTF_NX];
     const ctf_thetad_config_t *c = &t->ctl;
     ctf_lyap_blocks_t blk;
     ctf_status_t st;
@@ -483,13 +487,27 @@ static ctf_status_t validate_schur(const ctf_table_t *t, ctf_table_work_t *w)
             }
         }
     }
-    /* Z S Z^T = Acl */
+    /* Z S Z^T = D^-1 Acl D (the scaled closed loop, ctf_thetad_scaling); D from Q, and
+     * the step's copy of it must be that */
+    if (ctf_thetad_scaling(t->Q, D) != CTF_OK) {
+        return CTF_E_TABLE_SCHUR;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        if (memcmp(&D[i], &c->D[i], sizeof D[i]) != 0) {
+            return CTF_E_TABLE_SCHUR;
+        }
+    }
     (void)ctf_la_mul(&c->Z, &c->S, &w->M1);
     (void)ctf_la_mul_nt(&w->M1, &c->Z, &w->M2);
-    amax = ctf_la_maxabs(&c->Acl);
     for (i = 0; i < CTF_NX; ++i) {
         for (j = 0; j < CTF_NX; ++j) {
-            if (!(fabs(w->M2.m[i][j] - c->Acl.m[i][j]) <= CTF_TABLE_TOL_SCHUR * amax)) {
+            w->M1.m[i][j] = c->Acl.m[i][j] * D[j] / D[i];
+        }
+    }
+    amax = ctf_la_maxabs(&w->M1);
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            if (!(fabs(w->M2.m[i][j] - w->M1.m[i][j]) <= CTF_TABLE_TOL_SCHUR * amax)) {
                 return CTF_E_TABLE_SCHUR;
             }
         }

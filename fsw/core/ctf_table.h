@@ -42,7 +42,7 @@
 #include "ctf_status.h"
 #include "ctf_thetad.h"
 
-#define CTF_TABLE_VERSION 1u
+#define CTF_TABLE_VERSION 2u /* 2: Z, S are the Schur factors of D^-1 Acl D */
 #define CTF_TABLE_HEADER_BYTES 48u
 #define CTF_TABLE_NREAL 1160u /* 20 scalars + 60 vector entries + 1080 matrix entries */
 #define CTF_TABLE_BYTES (CTF_TABLE_HEADER_BYTES + 8u * CTF_TABLE_NREAL + 4u) /* 9332 */

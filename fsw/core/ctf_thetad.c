@@ -105,6 +105,42 @@ static ctf_status_t rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
     return CTF_OK;
 }
 
+ctf_status_t ctf_thetad_scaling(const double Q[CTF_NX], double D[CTF_NX])
+{
+    int i;
+    if (Q == 0 || D == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        D[i] = (Q[i] > 0.0 && ctf_la_isfinite(Q[i])) ? 1.0 / sqrt(Q[i]) : 1.0;
+    }
+    return CTF_OK;
+}
+
+/* T of Acl^T T + T Acl = C through the scaled Schur factors (ctf_thetad_scaling):
+ * Ct = D C D (in w->t1), Tt from Z, S, T = D^-1 Tt D^-1. */
+static ctf_status_t lyap_scaled(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w,
+                                const ctf_mat_t *C, ctf_mat_t *T)
+{
+    ctf_status_t st;
+    int i, j;
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            w->t1.m[i][j] = C->m[i][j] * (cfg->D[i] * cfg->D[j]);
+        }
+    }
+    st = ctf_lyap_solve(&cfg->S, &cfg->Z, &w->t1, T, &w->lyap);
+    if (st != CTF_OK) {
+        return st;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            T->m[i][j] /= cfg->D[i] * cfg->D[j];
+        }
+    }
+    return CTF_OK;
+}
+
 static void zero_u(double U[CTF_NU])
 {
     int i;
@@ -163,7 +199,7 @@ static ctf_status_t step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, d
             st = rhs1(cfg, w);
         }
         if (st == CTF_OK) {
-            st = ctf_lyap_solve(&cfg->S, &cfg->Z, &w->C1, &w->T1, &w->lyap);
+            st = lyap_scaled(cfg, w, &w->C1, &w->T1);
         }
         /* The right-hand sides are symmetric, so are T1 and T2 (the solution is unique);
          * remove the rounding asymmetry before T1 enters the second-order terms. */
@@ -174,7 +210,7 @@ static ctf_status_t step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, d
             st = rhs2(cfg, w);
         }
         if (st == CTF_OK) {
-            st = ctf_lyap_solve(&cfg->S, &cfg->Z, &w->C2, &w->T2, &w->lyap);
+            st = lyap_scaled(cfg, w, &w->C2, &w->T2);
         }
         if (st == CTF_OK) {
             st = ctf_la_symmetrize(&w->T2);

@@ -50,8 +50,10 @@ typedef struct {
     ctf_mat_t G0;           /* Bm0 R^-1 Bm0^T */
     ctf_mat_t T0;           /* stabilising solution of the algebraic Riccati equation */
     ctf_mat_t Acl;          /* A0 - G0 T0 (Hurwitz) */
-    ctf_mat_t Z;            /* orthogonal Schur vectors: Acl = Z S Z^T */
-    ctf_mat_t S;            /* quasi-upper-triangular real Schur form of Acl */
+    ctf_mat_t Z;            /* orthogonal Schur vectors: D^-1 Acl D = Z S Z^T */
+    ctf_mat_t S;            /* quasi-upper-triangular real Schur form of D^-1 Acl D */
+    double D[CTF_NX];       /* state scaling D = diag(Q)^-1/2 (1 where Q_ii = 0); derived from
+                             * the table's Q (ctf_thetad_scaling), not stored */
 } ctf_thetad_config_t;
 
 /* Scratch and last intermediate results of one step. */
@@ -71,6 +73,14 @@ typedef struct {
     double M[CTF_NM];  /* [U; v] */
     ctf_lyap_work_t lyap;
 } ctf_thetad_work_t;
+
+/* D = diag(Q)^-1/2 (1 where Q_ii <= 0): the state scaling in which the online Lyapunov
+ * equations are solved. Acl^T T + T Acl = C is the same equation as
+ * At^T Tt + Tt At = Ct with At = D^-1 Acl D, Ct = D C D, T = D^-1 Tt D^-1; with weights over
+ * many decades (Bryson's rule, CONTROL.md Sec. 8) the Schur form of Acl itself reproduces
+ * Acl only to rounding of its largest entries, and the entries of T1, T2 that the small
+ * controls see lose up to 6 digits; in the scaled state every entry keeps its own accuracy. */
+ctf_status_t ctf_thetad_scaling(const double Q[CTF_NX], double D[CTF_NX]);
 
 /* One controller evaluation: U (CTF_NU, non-dimensional, feedback only) at time tau >= 0
  * and state X. Errors: CTF_E_INPUT_NONFINITE / CTF_E_INPUT_DOMAIN for a rejected input

@@ -131,8 +131,14 @@ ctf_gen_status_t ctf_gen_check(const ctf_table_t *t, ctf_gen_report_t *rep, char
     /* 4. the Schur factors */
     (void)ctf_la_mul(&c->Z, &c->S, &tmp);
     (void)ctf_la_mul_nt(&tmp, &c->Z, &M);
-    (void)ctf_la_axpby(1.0, &M, -1.0, &c->Acl, &M);
-    amax = ctf_la_norm_fro(&c->Acl);
+    for (i = 0; i < N; ++i) {
+        int jj;
+        for (jj = 0; jj < N; ++jj) {
+            tmp.m[i][jj] = c->Acl.m[i][jj] * c->D[jj] / c->D[i]; /* D^-1 Acl D */
+        }
+    }
+    (void)ctf_la_axpby(1.0, &M, -1.0, &tmp, &M);
+    amax = ctf_la_norm_fro(&tmp);
     rep->schur_residual = ctf_la_norm_fro(&M) / amax;
     (void)ctf_la_mul_tn(&c->Z, &c->Z, &M);
     for (i = 0; i < N; ++i) {
@@ -272,10 +278,18 @@ ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_
     }
     t->riccati_residual = rep->care.residual;
 
-    /* Acl and its real Schur form */
+    /* Acl and the real Schur form of D^-1 Acl D (ctf_thetad_scaling: the online Lyapunov
+     * equations are solved in the scaled state) */
     (void)ctf_la_mul(&c->G0, &c->T0, &GT);
     (void)ctf_la_axpby(1.0, &c->A0, -1.0, &GT, &c->Acl);
-    if (ctf_gen_schur(&c->Acl, &c->Z, &c->S, wr, wi) != CTF_GEN_OK) {
+    (void)ctf_thetad_scaling(t->Q, c->D);
+    for (i = 0; i < N; ++i) {
+        int j;
+        for (j = 0; j < N; ++j) {
+            GT.m[i][j] = c->Acl.m[i][j] * c->D[j] / c->D[i];
+        }
+    }
+    if (ctf_gen_schur(&GT, &c->Z, &c->S, wr, wi) != CTF_GEN_OK) {
         return fail(err, errlen, CTF_GEN_ECHECK, "check failed: dgees of Acl failed");
     }
     t->acl_max_real = wr[0];
@@ -446,7 +460,7 @@ void ctf_gen_dump(FILE *f, const ctf_table_t *t, int full)
             ctf_care_residual(&c->A0, &c->G0, &Q, &c->T0));
     fprintf(f, "||T0||_F          %.9e   max|T0| %.9e   min Cholesky pivot^2 %.9e\n",
             ctf_la_norm_fro(&c->T0), ctf_la_maxabs(&c->T0), rep.t0_min_eig_bound);
-    fprintf(f, "||Z S Z^T - Acl||/||Acl|| %.3e   ||Z^T Z - I|| %.3e\n", rep.schur_residual,
+    fprintf(f, "||Z S Z^T - D^-1 Acl D||/||D^-1 Acl D|| %.3e   ||Z^T Z - I|| %.3e\n", rep.schur_residual,
             rep.orth_residual);
     fprintf(f, "eig(Acl), fastest first (non-dimensional; time constant = 1/(|Re| omega)):\n");
     for (k = 0; k < CTF_NX; ++k) {

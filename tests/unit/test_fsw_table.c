@@ -94,7 +94,7 @@ static void test_layout_and_round_trip(void **state)
     assert_int_equal(back.feedforward, g_table.feedforward);
     /* header words */
     assert_memory_equal(g_buf, "CTF-PTBL", 8);
-    assert_int_equal(g_buf[8], 1);
+    assert_int_equal(g_buf[8], CTF_TABLE_VERSION);
     assert_int_equal(g_buf[9] | g_buf[10] | g_buf[11], 0);
     assert_int_equal(g_buf[12] | (g_buf[13] << 8), 9332);
     assert_int_equal(g_buf[16], 12);
@@ -162,7 +162,7 @@ static void test_header_and_size_errors(void **state)
     assert_int_equal(ctf_table_load(b, g_len + 1, &t, &g_work), CTF_E_TABLE_SIZE);
     assert_int_equal(ctf_table_load(b, 10, &t, &g_work), CTF_E_TABLE_SIZE);
     assert_int_equal(ctf_table_load(b, 0, &t, &g_work), CTF_E_TABLE_SIZE);
-    put_le32(b + 8, 2); /* version 2, CRC valid */
+    put_le32(b + 8, CTF_TABLE_VERSION + 1u); /* a later version, CRC valid */
     fix_crc(b, g_len);
     assert_int_equal(ctf_table_load(b, g_len, &t, &g_work), CTF_E_TABLE_VERSION);
     memcpy(b, g_buf, g_len);
@@ -220,7 +220,7 @@ static void test_semantic_errors(void **state)
     MUT(t.ctl.S.m[5][2] = 1e-3, CTF_E_TABLE_SCHUR);
     MUT(for (i = 0; i < CTF_NX; ++i) t.ctl.Z.m[i][3] *= 1.0 + 1e-9, CTF_E_TABLE_SCHUR);
     MUT(t.ctl.Acl.m[9][11] *= 1.0 + 1e-6, CTF_E_TABLE_SCHUR);
-    MUT(t.ctl.Acl.m[2][9] += 1e-6, CTF_E_TABLE_MODEL); /* below the Schur tolerance */
+    MUT(t.ctl.Acl.m[6][1] *= 1.0 + 1e-6, CTF_E_TABLE_MODEL); /* below the (scaled) Schur tolerance */
     MUT(t.ctl.A0.m[9][11] *= 1.0 + 1e-6, CTF_E_TABLE_MODEL);
     MUT(t.ctl.Bm0.m[9][3] *= 1.0 + 1e-6, CTF_E_TABLE_MODEL);
     MUT(t.X0[CTF_IX_X] += 1e-6, CTF_E_TABLE_MODEL);
