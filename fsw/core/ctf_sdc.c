@@ -263,8 +263,31 @@ ctf_status_t ctf_sdc_feedforward(const ctf_sdc_params_t *p, const double X[CTF_N
     return CTF_OK;
 }
 
+/* a(X) with the gravity-gradient part of the x, y, z rows apart: a[0..2] without it,
+ * gg[0..2] = b eps^2 G. The divided differences of F_e take the two parts apart: G is
+ * ~1e-15 of the CRTBP terms, so a difference of their sum along alpha, beta or eps (on which
+ * the CRTBP terms do not depend) would be rounding noise of the large terms. */
+static ctf_status_t accel_split(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                                double a[CTF_NU], double gg[3]);
+
 ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX],
                            double a[CTF_NU])
+{
+    double gg[3];
+    ctf_status_t st;
+    int i;
+    if (a == 0) {
+        return CTF_E_ARG;
+    }
+    st = accel_split(p, X, a, gg);
+    for (i = 0; i < 3; ++i) {
+        a[i] += gg[i];
+    }
+    return st;
+}
+
+static ctf_status_t accel_split(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                                double a[CTF_NU], double gg[3])
 {
     ctf_status_t st;
     double x, y, z, al, be, eps, xd, yd, ald, bed, epsd, nu, mu1;
@@ -342,14 +365,17 @@ ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX],
     w = 1.0 + ald;
     er = 2.0 * epsd / eps; /* Is'/Is */
 
-    a[0] = 2.0 * yd + (1.0 - nu + x) - mu1 * X1 / r13 - nu * x / r23 + g * Gx; /* Eq. 18 */
-    a[1] = -2.0 * xd + y - mu1 * y / r13 - nu * y / r23 + g * Gy;             /* Eq. 19 */
-    a[2] = -mu1 * z / r13 - nu * z / r23 + g * Gz;                              /* Eq. 20 */
+    a[0] = 2.0 * yd + (1.0 - nu + x) - mu1 * X1 / r13 - nu * x / r23; /* Eq. 18 */
+    a[1] = -2.0 * xd + y - mu1 * y / r13 - nu * y / r23;              /* Eq. 19 */
+    a[2] = -mu1 * z / r13 - nu * z / r23;                               /* Eq. 20 */
+    gg[0] = g * Gx;
+    gg[1] = g * Gy;
+    gg[2] = g * Gz;
     a[3] = 2.0 * w * bed * tb - er * w +                                        /* Eq. 21 */
            (3.0 / cb) * (mu1 * d11 * d12 / r15 + nu * d21 * d22 / r25);
     a[4] = -er * bed - w * w * sb * cb + 3.0 * (mu1 * d11 * d13 / r15 + nu * d21 * d23 / r25);
     a[5] = eps * (bed * bed + w * w * cb * cb) + 2.0 * eps * (mu1 * P1 / r13 + nu * P2 / r23);
-    if (!ctf_la_vec_finite(a, CTF_NU)) {
+    if (!ctf_la_vec_finite(a, CTF_NU) || !ctf_la_vec_finite(gg, 3)) {
         return CTF_E_NUMERIC;
     }
     return CTF_OK;
@@ -372,6 +398,7 @@ ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
                         const double Xr[CTF_NX], ctf_mat_t *F)
 {
     double Z[CTF_NX], a0[CTF_NU], a1[CTF_NU], ap[CTF_NU], am[CTF_NU];
+    double g0[3], g1[3], gp[3], gm[3];
     ctf_status_t st;
     int i, j;
 
@@ -391,34 +418,45 @@ ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
         Z[i] = Xr[i];
         Z[CTF_NU + i] = Xr[CTF_NU + i];
     }
-    st = ctf_sdc_accel(p, Z, a0); /* a(Z_0) = a(Xr) */
+    st = accel_split(p, Z, a0, g0); /* a(Z_0) = a(Xr) */
     for (j = 0; j < CTF_NX && st == CTF_OK; ++j) {
         double dj = X[j] - Xr[j];
         double h = fe_step(j, Xr);
         Z[j] = X[j];
-        st = ctf_sdc_accel(p, Z, a1); /* a(Z_{j+1}) */
+        st = accel_split(p, Z, a1, g1); /* a(Z_{j+1}) */
         if (st != CTF_OK) {
             break;
         }
         if (fabs(dj) > h) {
             for (i = 0; i < CTF_NU; ++i) {
-                F->m[CTF_NU + i][j] = (a1[i] - a0[i]) / dj;
+                double da = a1[i] - a0[i];
+                if (i < 3) {
+                    da += g1[i] - g0[i];
+                }
+                F->m[CTF_NU + i][j] = da / dj;
             }
         } else {
             double mid = Xr[j] + 0.5 * dj;
             Z[j] = mid + 0.5 * h;
-            st = ctf_sdc_accel(p, Z, ap);
+            st = accel_split(p, Z, ap, gp);
             if (st == CTF_OK) {
                 Z[j] = mid - 0.5 * h;
-                st = ctf_sdc_accel(p, Z, am);
+                st = accel_split(p, Z, am, gm);
             }
             Z[j] = X[j];
             for (i = 0; i < CTF_NU; ++i) {
-                F->m[CTF_NU + i][j] = (ap[i] - am[i]) / h;
+                double da = ap[i] - am[i];
+                if (i < 3) {
+                    da += gp[i] - gm[i];
+                }
+                F->m[CTF_NU + i][j] = da / h;
             }
         }
         for (i = 0; i < CTF_NU; ++i) {
             a0[i] = a1[i];
+        }
+        for (i = 0; i < 3; ++i) {
+            g0[i] = g1[i];
         }
     }
     if (st != CTF_OK) {

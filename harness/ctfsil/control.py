@@ -226,20 +226,35 @@ def sdc_target_matrix(X: np.ndarray, Xr: np.ndarray, p: Any) -> np.ndarray:
         mids[2 * j + 1] = m
         mids[2 * j, j] += 0.5 * h[j]
         mids[2 * j + 1, j] -= 0.5 * h[j]
-    a = drift(Z, p)[:, 6:]
-    am = drift(mids, p)[:, 6:]
+    a, ga = drift_parts(Z, p)
+    am, gm = drift_parts(mids, p)
+    a, am = a[:, 6:], am[:, 6:]
     for j in range(NX):
         dj = X[j] - Xr[j]
         if abs(dj) > h[j]:
-            A[6:, j] = (a[j + 1] - a[j]) / dj
+            d = a[j + 1] - a[j]
+            d[:3] += ga[j + 1] - ga[j]
+            A[6:, j] = d / dj
         else:
-            A[6:, j] = (am[2 * j] - am[2 * j + 1]) / h[j]
+            d = am[2 * j] - am[2 * j + 1]
+            d[:3] += gm[2 * j] - gm[2 * j + 1]
+            A[6:, j] = d / h[j]
     return A
 
 
 def drift(X: np.ndarray, p: Any) -> np.ndarray:
     """f(X): the right-hand side of MODEL.md Sec. 3 without U and d, written independently
     of F(X) (vector form: r1, r2, u1, u2, u3 and their dot products). X: (..., 12)."""
+    out, gg = drift_parts(X, p)
+    out[..., 6:9] += gg
+    return out
+
+
+def drift_parts(X: np.ndarray, p: Any) -> tuple[np.ndarray, np.ndarray]:
+    """f(X) with the gravity-gradient force on C (b eps^2 G, ~1e-15 of the rest) of the
+    x, y, z rows apart: (f without it (..., 12), it (..., 3)). The divided differences of
+    `sdc_target_matrix` take the parts apart so that a difference along alpha, beta or eps
+    (on which the rest of those rows does not depend) is not rounding noise of the rest."""
     c = _const(p)
     nu, b = c.nu, c.b
     X = np.asarray(X, dtype=float)
@@ -268,7 +283,8 @@ def drift(X: np.ndarray, p: Any) -> np.ndarray:
     G = (mu1 / r1[..., None] ** 5 * (3.0 * d11[..., None] * u1 - rv1 * S2(cc1)[..., None])
          + mu2 / r2[..., None] ** 5 * (3.0 * d21[..., None] * u1 - rv2 * S2(cc2)[..., None]))
     grav = -(mu1 * rv1 / r1[..., None] ** 3 + mu2 * rv2 / r2[..., None] ** 3)
-    acc = grav + b * ep[..., None] ** 2 * G
+    acc = grav
+    gg = b * ep[..., None] ** 2 * G
     acc[..., 0] += 2.0 * yd + (1.0 - nu + x)
     acc[..., 1] += -2.0 * xd + y
     w = 1.0 + ald
@@ -284,7 +300,7 @@ def drift(X: np.ndarray, p: Any) -> np.ndarray:
     out[..., 9] = al_dd
     out[..., 10] = be_dd
     out[..., 11] = ep_dd
-    return out
+    return out, gg
 
 
 f = drift
@@ -611,11 +627,25 @@ class ReferenceController:
         G2 = BdRi @ Bd.T
         T0 = d.T0
         C1 = z1 * (-T0 @ Ad - Ad.T @ T0 + T0 @ G1 @ T0)
-        T1 = lyapunov(d.Acl, C1)
+        T1 = self._lyap(C1)
         C2 = z2 * (-T1 @ Ad - Ad.T @ T1 + T1 @ d.G0 @ T1 + T1 @ G1 @ T0 + T0 @ G1 @ T1
                    + T0 @ G2 @ T0)
-        T2 = lyapunov(d.Acl, C2)
+        T2 = self._lyap(C2)
         return T1, T2
+
+    def _lyap(self, C: np.ndarray) -> np.ndarray:
+        """T of Acl^T T + T Acl = C, solved in the state scaled by D = diag(Q)^-1/2 (the
+        scaling of the Riccati solve, `_care_scaled`): At = D^-1 Acl D, Ct = D C D,
+        T = D^-1 Tt D^-1. The same equation; with weights over many decades the entries of
+        T that the small controls (the torques) see are then accurate to their own size,
+        not to the largest entry's."""
+        q = np.diag(self.d.Q)
+        if np.any(q <= 0.0):
+            return lyapunov(self.d.Acl, C)
+        dd = 1.0 / np.sqrt(q)
+        At = self.d.Acl * dd[None, :] / dd[:, None]
+        Tt = lyapunov(At, C * dd[:, None] * dd[None, :])
+        return Tt / dd[:, None] / dd[None, :]
 
     def sdre_P(self, X: np.ndarray) -> np.ndarray:
         """P(X) from the Riccati equation of (F(X), Bm(X)) (SDRE)."""
