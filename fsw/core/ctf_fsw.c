@@ -68,7 +68,19 @@ ctf_status_t ctf_fsw_init(ctf_fsw_t *ws, const uint8_t *table, size_t len)
 /* The nominal step; any non-OK status makes the caller give the safe command. */
 static ctf_status_t nominal(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_output_t *out)
 {
-    const ctf_table_t *t = &ws->table;
+    double U[CTF_NU];
+    ctf_status_t st;
+
+    st = ctf_thetad_step(&ws->table.ctl, &ws->ctl, in->tau, in->X, U);
+    if (st != CTF_OK) {
+        return st;
+    }
+    return ctf_fsw_command(&ws->table, in->X, U, out);
+}
+
+ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX],
+                             const double Ufb[CTF_NU], ctf_fsw_output_t *out)
+{
     const double l = t->ctl.model.l;
     const double mw2 = t->m * t->omega * t->omega; /* m omega^2 [kg/s^2] */
     const double bmw2 = t->ctl.model.b * mw2;      /* b m omega^2 */
@@ -77,9 +89,8 @@ static ctf_status_t nominal(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_ou
     ctf_status_t st;
     int i, lim;
 
-    st = ctf_thetad_step(&t->ctl, &ws->ctl, in->tau, in->X, U);
-    if (st != CTF_OK) {
-        return st;
+    for (i = 0; i < CTF_NU; ++i) {
+        U[i] = Ufb[i];
     }
     if (t->feedforward != 0u) { /* CONTROL.md Sec. 7: U_ff = -B^+(Xr) f(Xr) */
         for (i = 0; i < CTF_NU; ++i) {
@@ -115,7 +126,7 @@ static ctf_status_t nominal(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_ou
 
     /* charges (MODEL.md Sec. 4) with the assumed Debye length and Ld = eps l */
     qcfg = t->charge;
-    Ld = in->X[CTF_IX_EPS] * l;
+    Ld = X[CTF_IX_EPS] * l;
     st = ctf_charge_from_force(&qcfg, tl, Ld, &out->q_C[0], &out->q_C[1]);
     if (st != CTF_OK) {
         return (st == CTF_E_INPUT_DOMAIN || st == CTF_E_INPUT_NONFINITE) ? CTF_E_NUMERIC : st;

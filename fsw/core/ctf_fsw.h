@@ -76,4 +76,13 @@ ctf_status_t ctf_fsw_init(ctf_fsw_t *ws, const uint8_t *table, size_t len);
  * command: the nominal one on CTF_OK, the safe command otherwise. */
 ctf_status_t ctf_fsw_step(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_output_t *out);
 
+/* The command of one feedback U (CTF_NU, non-dimensional) at state X: U + U_ff when the table
+ * says, the physical thrust and torques with their limits, the charges from the Coulomb
+ * force by the charge law (assumed Debye length, Ld = eps l) with their limit, and the
+ * flags of the limits (out->flags is OR-ed, out->status not touched). The second half of
+ * ctf_fsw_step, public so that a host-only baseline (the SDRE of fsw/ground) commands the
+ * plant exactly as the flight software does. CTF_E_NUMERIC for a non-finite result. */
+ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX],
+                             const double Ufb[CTF_NU], ctf_fsw_output_t *out);
+
 #endif /* CTF_FSW_H */

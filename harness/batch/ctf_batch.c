@@ -2,6 +2,7 @@
  * ctf_batch.c - batch closed loop (ctf_batch.h).
  */
 #include "ctf_batch.h"
+#include "ctf_sdre.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -17,6 +18,11 @@
 
 #define MODE_NOMINAL 0.0 /* lcm_types/command_t.lcm MODE_NOMINAL */
 #define MODE_SAFE 2.0    /* MODE_SAFE */
+
+/* The in-process table and the SDRE baseline's state (design sdre). */
+static ctf_table_t g_table;
+static int g_sdre;
+static ctf_sdre_work_t g_sdre_work;
 
 static double now_s(void)
 {
@@ -194,7 +200,7 @@ static long read_table(const char *path, uint8_t *buf, size_t cap, char *err, si
 static int setup(const ctf_batch_opts_t *o, ctf_scenario_t *s, ctf_plant_params_t *p,
                  double X[CTF_SIM_NX], ctf_fsw_t *fsw, ctf_batch_result_t *r)
 {
-    static ctf_table_t table;
+    ctf_table_t *tp = &g_table;
     static ctf_gen_report_t rep;
     static uint8_t buf[CTF_TABLE_BYTES + 1];
     char err[CTF_BATCH_ERRLEN];
@@ -207,19 +213,30 @@ static int setup(const ctf_batch_opts_t *o, ctf_scenario_t *s, ctf_plant_params_
         (void)snprintf(err, sizeof err, "scenario %s: the plant cannot be set up from it", o->scenario);
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
+    if (o->table != NULL && s->control.design == CTF_DESIGN_SDRE) {
+        (void)snprintf(err, sizeof err, "scenario %s: key control.design: value \"sdre\": expected "
+                       "no --table (the SDRE baseline builds its table in process)", o->scenario);
+        return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
+    }
     if (o->table != NULL) {
         long n = read_table(o->table, buf, sizeof buf, err, sizeof err);
         if (n < 0) return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
         len = (size_t)n;
     } else {
-        ctf_gen_status_t gs = ctf_gen_build(s, &table, &rep, err, sizeof err);
+        /* design sdre: the table of the same scenario with theta_d (its Q, R, Xr, limits,
+         * charge law), and the SDRE baseline (fsw/ground/ctf_sdre.h) in place of the step */
+        static ctf_scenario_t s2;
+        s2 = *s;
+        g_sdre = (s->control.design == CTF_DESIGN_SDRE);
+        if (g_sdre) s2.control.design = CTF_DESIGN_THETA_D;
+        ctf_gen_status_t gs = ctf_gen_build(&s2, tp, &rep, err, sizeof err);
         if (gs != CTF_GEN_OK) {
             char msg[CTF_BATCH_ERRLEN + 64];
             (void)snprintf(msg, sizeof msg, "table from %s: %s", o->scenario, err);
             return finish_err(r, gs == CTF_GEN_EINPUT ? CTF_BATCH_EXIT_USAGE : CTF_BATCH_EXIT_INTERNAL,
                               gs == CTF_GEN_EINPUT ? "usage" : "internal", msg);
         }
-        if (ctf_table_encode(&table, buf, sizeof buf, &len) != CTF_OK) {
+        if (ctf_table_encode(tp, buf, sizeof buf, &len) != CTF_OK) {
             return finish_err(r, CTF_BATCH_EXIT_INTERNAL, "internal", "table encoding failed");
         }
     }
@@ -298,7 +315,12 @@ int ctf_batch_run(const ctf_batch_opts_t *o, ctf_batch_result_t *r)
         in.tau = t_s * p.omega; /* as the plant's state message: tau = t_s omega */
         memcpy(in.X, X, sizeof in.X);
         in.stale = 0;
-        (void)ctf_fsw_step(&fsw, &in, &out); /* status is in out.flags (safe command) */
+        if (g_sdre) {
+            char serr[CTF_BATCH_ERRLEN];
+            (void)ctf_sdre_step(&g_table, &g_sdre_work, in.X, &out, serr, sizeof serr);
+        } else {
+            (void)ctf_fsw_step(&fsw, &in, &out); /* status is in out.flags (safe command) */
+        }
         memcpy(pin.thrust_N, out.thrust_N, sizeof pin.thrust_N);
         memcpy(pin.torque_Nm, out.torque_Nm, sizeof pin.torque_Nm);
         memcpy(pin.q_C, out.q_C, sizeof pin.q_C);
