@@ -1,7 +1,9 @@
 # Coulomb tether formation: flight software, plant, SIL harness.
 #
 #   make            build everything into build/ (installs missing dependencies first)
-#   make run        the default scenario end to end, with its report (SCENARIO=... for another)
+#   make run        the paper study: paper-tuned.json and paper.json end to end over LCM with
+#                   their reports, the sweep and the controller comparison (SCENARIO=... for
+#                   one scenario alone)
 #   make test       every test: C unit tests under ASan+UBSan, the allocation gate, pytest
 #   make lint       cppcheck and clang-tidy on fsw/ and sim/
 #   make clean      remove build/ (the venv in .venv stays; `make distclean` removes it too)
@@ -16,7 +18,7 @@ SHELL := /bin/bash
 BUILD := build
 VENV  := .venv
 PY    := $(VENV)/bin/python
-SCENARIO ?= harness/scenarios/paper.json
+SCENARIO ?=
 
 CC := gcc
 WARN := -std=c99 -Wall -Wextra -Wpedantic -Werror -Wconversion -Wshadow -Wdouble-promotion \
@@ -162,9 +164,14 @@ test: deps all lint unit fsw-gate pytest
 .PHONY: unit fsw-gate pytest test
 
 # --- main job -------------------------------------------------------------------------------
+# make run: the paper study (docs/design.md); make run SCENARIO=file.json: that scenario alone
 run: deps all
-	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil run-default \
-	  --scenario $(SCENARIO)
+	@if [ -n "$(SCENARIO)" ]; then \
+	  PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil run-default \
+	    --scenario $(SCENARIO); \
+	else \
+	  PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil study; \
+	fi
 .PHONY: run
 
 # --- lint -----------------------------------------------------------------------------------

@@ -73,3 +73,20 @@ def run(scenario: str | os.PathLike, *, table: str | os.PathLike | None = None,
     summary["returncode"] = r.returncode
     summary["stderr"] = r.stderr
     return summary
+
+
+class HistoryLog:
+    """A history (read_history) as a log-like object with `truth` and `state` dicts of
+    arrays, as ctfsil.logio.LogData, so that ctfsil.report.histories, claims and metrics read
+    a batch run as they read a SIL log. SRP forces are not in the history (zeros here)."""
+
+    def __init__(self, h: dict) -> None:
+        k = int(h["records"])
+        self.every = int(h["every"])
+        self.truth = {"t_s": h["t_s"], "tau": h["tau"], "x": h["X"], "thrust_N": h["thrust_N"],
+                      "torque_Nm": h["torque_Nm"], "coulomb_N": h["coulomb_N"],
+                      "q_C": h["q_C"], "srp1_N": np.zeros((k, 3)), "srp2_N": np.zeros((k, 3))}
+        self.state = {"seq": np.arange(k) * self.every, "tau": h["tau"], "x": h["X"],
+                      "resend": np.zeros(k, dtype=int)}
+        self.mode = h["mode"]
+        self.flags = h["flags"].astype(int)

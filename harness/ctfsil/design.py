@@ -106,16 +106,22 @@ def thrust_lower_bound(s: Scenario) -> ThrustBound:
 
 # The sweep of issue 5 (docs/design.md): the default design's weights over nearby plants.
 # Each entry: name -> overrides of the scenario (dotted key paths; "scale:" multiplies).
-# The Debye length is the plant's (true) one; the flight software keeps assuming
-# control.debye_m = 20 m, so the sweep also tests the charge law's model error.
+# The Debye length is an environment parameter the flight software is configured with
+# (control.debye_m, its charge law): the sweep sets both. MISMATCH adds the cases where
+# the plant's Debye length differs from the assumed 20 m (a model error of the charge law),
+# reported for information.
 SWEEP: dict[str, dict[str, Any]] = {
     "nominal (Debye 20 m)": {},
-    "Debye 30 m": {"debye_m": 30.0},
-    "Debye 10 m": {"debye_m": 10.0},
-    "Debye 40 m": {"debye_m": 40.0},
+    "Debye 10 m": {"debye_m": 10.0, "control.debye_m": 10.0},
+    "Debye 30 m": {"debye_m": 30.0, "control.debye_m": 30.0},
+    "Debye 40 m": {"debye_m": 40.0, "control.debye_m": 40.0},
     "offset x2": {"initial.dpos_km": "scale:2"},
     "SRP areas -50 %": {"srp.A1": "scale:0.5", "srp.A2": "scale:0.5"},
     "SRP areas +50 %": {"srp.A1": "scale:1.5", "srp.A2": "scale:1.5"},
+}
+MISMATCH: dict[str, dict[str, Any]] = {
+    "plant Debye 10 m, assumed 20 m": {"debye_m": 10.0},
+    "plant Debye 30 m, assumed 20 m": {"debye_m": 30.0},
 }
 
 # The controllers compared on the default scenario (issue 5, item 4).

@@ -354,9 +354,18 @@ SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Han
     "compare": ("compare two logs' contents, or a SIL run with a reference closed loop",
                 _args_compare, cmd_compare),
     "report": ("figures, summary.json and report.md of a run folder", _args_report, cmd_report),
-    "run-default": ("full SIL run + reference window + report into runs/<name>-<UTC time>/ "
-                    "(make run)", _args_run_default, cmd_run_default),
+    "run-default": ("full SIL run + reference window + report into runs/<name>-<UTC time>/",
+                    _args_run_default, cmd_run_default),
+    "study": ("the paper study of make run: paper.json and paper-tuned.json over LCM, the "
+              "sweep and the controller comparison (docs/design.md)",
+              lambda p: _study().args_study(p), lambda a: _study().cmd_study(a)),
 }
+
+
+def _study():
+    from . import study  # noqa: PLC0415
+
+    return study
 
 
 def _guarded(fn: Handler) -> Handler:

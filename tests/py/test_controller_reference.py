@@ -400,6 +400,9 @@ VARIANTS = {
     "feedforward": {"control": {"feedforward": True}},
     "lqr": {"control": {"design": "lqr"}},
     "tight_limits": {"limits": {"thrust_N": 0.5, "torque_Nm": 2e-12, "charge_C": 1.5e-4}},
+    "sdc_target": {"control": {"sdc": "target", "feedforward": True}},
+    # the default design (paper-tuned.json): Bryson weights, sdc target, feed-forward, limits
+    "paper_tuned": {"_file": "paper-tuned.json"},
 }
 
 
@@ -407,7 +410,9 @@ VARIANTS = {
 def test_c_flight_software_matches_reference(variant: str, scn: S.Scenario,
                                              tmp_path: Path) -> None:
     gen, fsw = _binaries()
-    s = _with(scn, **VARIANTS[variant])
+    v = dict(VARIANTS[variant])
+    base = S.load_scenario(PAPER.parent / v.pop("_file")) if "_file" in v else scn
+    s = _with(base, **v)
     scn_file = tmp_path / f"{variant}.json"
     scn_file.write_text(json.dumps(S.as_mapping(s), indent=1))
     table = tmp_path / "table.bin"
