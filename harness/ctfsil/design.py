@@ -26,9 +26,9 @@ NX, NU = 12, 6
 BRYSON_SCALES: dict[str, float] = {
     "position_m": 22e3,  # the periodic SRP response at L2 is ~0.6 km; 22 km keeps thrust low
     "velocity_mps": 0.075,  # the initial 0.1 m/s must be removed within hours, not minutes
-    "angle_rad": 0.0065,  # the SRP libration response is 0.004 / 0.007 rad
+    "angle_rad": 0.004,  # the SRP libration response stays < 0.01 rad with SRP areas +50 %
     "angle_rate_radps": 1.2e-6,  # angle / (a few 1e3 s)
-    "length_m": 0.075,  # the SRP length response; the claim needs Ld within 0.1 m
+    "length_m": 0.05,  # the SRP length response stays < 0.1 m (the claim) at SRP areas +50 %
     "length_rate_mps": 5e-5,  # length / (~1500 s)
     "thrust_N": 1.3e-3,  # the paper's thrust level (1-1.6 mN)
     "torque_Nm": 9e-5,  # the differential SRP torque (up to ~9e-5 N m)
@@ -155,3 +155,24 @@ def apply_overrides(doc: Mapping[str, Any], overrides: Mapping[str, Any]) -> dic
         else:
             cur[leaf] = val
     return out
+
+
+def bryson_table(s: Scenario, scales: Mapping[str, float] = BRYSON_SCALES) -> str:
+    """Markdown table: each physical scale, its non-dimensional value and the weight."""
+    sx, su = state_scales(scales, s), control_scales(scales, s)
+    Q, R = bryson_weights(scales, s)
+    names_x = ["x", "y", "z", "alpha", "beta", "eps", "x'", "y'", "z'", "alpha'", "beta'",
+               "eps'"]
+    keys_x = ["position_m"] * 3 + ["angle_rad"] * 2 + ["length_m"] + ["velocity_mps"] * 3 \
+        + ["angle_rate_radps"] * 2 + ["length_rate_mps"]
+    names_u = ["U1 (T_X)", "U2 (T_Y)", "U3 (T_Z)", "U4 (T_alpha)", "U5 (T_beta)", "U6 (T_L)"]
+    keys_u = ["thrust_N"] * 3 + ["torque_Nm"] * 2 + ["coulomb_N"]
+    L = ["| weight | physical scale | non-dimensional scale | weight = 1/scale^2 |",
+         "|---|---|---|---|"]
+    for i in range(NX):
+        L.append(f"| Q[{i}] ({names_x[i]}) | {keys_x[i]} = {scales[keys_x[i]]:g} | "
+                 f"{sx[i]:.6g} | {Q[i]:.6g} |")
+    for j in range(NU):
+        L.append(f"| R_u[{j}] ({names_u[j]}) | {keys_u[j]} = {scales[keys_u[j]]:g} | "
+                 f"{su[j]:.6g} | {R[j]:.6g} |")
+    return "\n".join(L)

@@ -356,10 +356,33 @@ SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Han
     "report": ("figures, summary.json and report.md of a run folder", _args_report, cmd_report),
     "run-default": ("full SIL run + reference window + report into runs/<name>-<UTC time>/",
                     _args_run_default, cmd_run_default),
+    "bryson": ("the Bryson weights of the default design from their physical scales, and the "
+               "thrust bound (docs/design.md)", lambda p: _args_bryson(p),
+               lambda a: cmd_bryson(a)),
     "study": ("the paper study of make run: paper.json and paper-tuned.json over LCM, the "
               "sweep and the controller comparison (docs/design.md)",
               lambda p: _study().args_study(p), lambda a: _study().cmd_study(a)),
 }
+
+
+def cmd_bryson(a: argparse.Namespace) -> int:
+    """`bryson`: the weights of ctfsil.design.BRYSON_SCALES for a scenario's constants, and
+    the physical lower bound on the thrust from its start."""
+    from . import design  # noqa: PLC0415
+    from .scenario import load_scenario  # noqa: PLC0415
+
+    s = load_scenario(a.scenario)
+    print(design.bryson_table(s))
+    b = design.thrust_lower_bound(s)
+    print(f"\nunstable L2 eigenvalue {b.lam:.6f} (doubling {b.doubling_days:.3f} days); "
+          f"mode at X0 {b.mode0:.6e}; least thrust per axis at t = 0: "
+          f"{b.per_axis_N * 1e3:.4f} mN")
+    return 0
+
+
+def _args_bryson(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="harness/scenarios/paper-tuned.json",
+                   help="scenario for the constants and the start (default paper-tuned.json)")
 
 
 def _study():

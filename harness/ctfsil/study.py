@@ -74,7 +74,8 @@ def _sil_default(scenario: Path, out: Path, window_days: float, quiet: bool) -> 
 def _batch_case(scn_doc: Mapping[str, Any], name: str, overrides: Mapping[str, Any],
                 folder: Path) -> dict[str, Any]:
     """One batch closed loop of a scenario document with overrides: metrics and claims."""
-    slug = "".join(ch if ch.isalnum() else "-" for ch in name.lower()).strip("-")
+    slug = "".join(ch if ch.isalnum() else "-" for ch in
+                   name.lower().replace("+", "plus").replace("-", "minus")).strip("-")
     folder.mkdir(parents=True, exist_ok=True)
     doc = design.apply_overrides(scn_doc, overrides)
     sp = folder / f"{slug}.json"
