@@ -180,3 +180,4 @@ clean:
 distclean: clean
 	rm -rf $(VENV)
 .PHONY: clean distclean
+include mk/robust.mk mk/fuzz.mk

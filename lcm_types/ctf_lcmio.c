@@ -4,6 +4,8 @@
 #include <errno.h>
 #include <time.h>
 
+#include "ctf_msgcheck.h"
+
 #define CTF_LCMIO_BUF 1024 /* every ctf message is a few hundred bytes */
 #define CTF_LCMIO_DRAIN_MAX 256 /* messages handled at most by one late wait */
 
@@ -13,7 +15,7 @@
     {                                                                                      \
         static uint8_t buf[CTF_LCMIO_BUF];                                                 \
         int n = ctf_##type##_t_encode(buf, 0, (int)sizeof buf, m);                         \
-        if (n < 0) return -1;                                                              \
+        if (n < 0 || ctf_msg_seal(buf, (size_t)n) != 0) return -1;                         \
         return lcm_publish(lc, chan, buf, (unsigned int)n) == 0 ? 0 : -1;                  \
     }
 

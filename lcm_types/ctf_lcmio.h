@@ -4,6 +4,7 @@
  * lcm-gen's ctf_<type>_publish() allocates a buffer on every call; these encode into a
  * static buffer of the message's fixed size and call lcm_publish(), so a node allocates
  * nothing per message. Messages have fixed-size fields only, so decoding allocates nothing.
+ * Each message is sealed with its CRC (ctf_msgcheck.h) before it is sent.
  * Not reentrant (one static buffer per type): call from one thread.
  */
 #ifndef CTF_LCMIO_H

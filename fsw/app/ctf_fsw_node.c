@@ -9,6 +9,12 @@
  * the cached command, bit for bit; an older seq is rejected.
  * Paced (--speed N): steps at the fixed period dt / N on CLOCK_MONOTONIC with absolute
  * deadlines, on the latest state; overruns, deadline slips and stale inputs are counted.
+ * Every step goes through the mode logic (fsw/core/ctf_mode.h): a step without a new valid
+ * state holds the last command (HOLD), then gives the safe command (SAFE).
+ * Every received message passes the integrity check (lcm_types/ctf_msgcheck.h) first.
+ * Restart: the node keeps no state across processes; a restarted node re-synchronises on
+ * the next state it receives (its own command seq starts at that state's seq), and a state
+ * flagged RESYNC (the plant resumed from its log) is accepted whatever its seq.
  */
 #include "ctf_fsw_node.h"
 
@@ -19,6 +25,8 @@
 
 #include "ctf_fsw.h"
 #include "ctf_lcmio.h"
+#include "ctf_mode.h"
+#include "ctf_msgcheck.h"
 
 typedef struct {
     const char *table;
@@ -27,6 +35,8 @@ typedef struct {
     double slow_us;      /* artificial extra compute time per step (tests) */
     long health_every;   /* health message every N steps */
     double idle_s;       /* exit if no state arrives for this long */
+    const char *state_chan; /* channel the states arrive on (default CTF_STATE) */
+    ctf_mode_config_t mode; /* --hold-steps, --recover-steps */
 } node_opts_t;
 
 typedef struct {
@@ -40,13 +50,17 @@ typedef struct {
     int64_t last_rx_ns;      /* any state: for the idle timeout */
     long last_seq;           /* seq of the last state stepped on (-1: none) */
     int64_t cmd_seq;         /* own sequence numbers */
+    int synced;              /* cmd_seq has been set from the first state */
     int64_t health_seq;
     ctf_command_t cached;    /* the command answering last_seq */
     ctf_health_t health;
     int error;               /* an LCM publish failed */
+    int64_t old_seqs;        /* lockstep: states older than the last answered */
+    int64_t corrupt;         /* messages failing the integrity check */
 } node_t;
 
 static ctf_fsw_t g_ws; /* the flight software's one workspace */
+static ctf_mode_t g_mode; /* and its mode logic */
 static node_t g_node;
 static uint8_t g_table_buf[CTF_TABLE_BYTES + 1];
 
@@ -54,7 +68,8 @@ static void usage(void)
 {
     fprintf(stderr,
             "usage: ctf-fsw run --table TABLE [--lcm-url URL] [--speed N] [--slow-us US]\n"
-            "                   [--health-every N] [--idle-timeout-s S]\n"
+            "                   [--health-every N] [--idle-timeout-s S] [--state-chan C]\n"
+            "                   [--hold-steps N] [--recover-steps N]\n"
             "  lockstep by default; --speed N runs the step at the table's period / N.\n");
 }
 
@@ -63,6 +78,8 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
     memset(o, 0, sizeof *o);
     o->health_every = 100;
     o->idle_s = 60.0;
+    o->state_chan = CTF_CHAN_STATE;
+    (void)ctf_mode_config_default(&o->mode);
     for (int i = 0; i < argc; ++i) {
         const char *a = argv[i];
         if (i + 1 >= argc) {
@@ -78,6 +95,10 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
             o->lcm_url = val;
             continue;
         }
+        if (strcmp(a, "--state-chan") == 0) {
+            o->state_chan = val;
+            continue;
+        }
         char *end = NULL;
         double v = strtod(val, &end);
         if (end == val || *end != '\0' || !isfinite(v) || v < 0.0) {
@@ -88,6 +109,9 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
         else if (strcmp(a, "--slow-us") == 0) o->slow_us = v;
         else if (strcmp(a, "--health-every") == 0) o->health_every = v >= 1.0 ? (long)v : 1;
         else if (strcmp(a, "--idle-timeout-s") == 0) o->idle_s = v;
+        else if (strcmp(a, "--hold-steps") == 0 && v <= (double)CTF_MODE_STEPS_MAX) o->mode.hold_steps = (uint32_t)v;
+        else if (strcmp(a, "--recover-steps") == 0 && v >= 1.0 && v <= (double)CTF_MODE_STEPS_MAX)
+            o->mode.recover_steps = (uint32_t)v;
         else {
             fprintf(stderr, "ctf-fsw run: unknown option '%s'\n", a);
             return -1;
@@ -124,8 +148,20 @@ static void publish_health(int final)
     ctf_health_t *h = &g_node.health;
     h->seq = g_node.health_seq++;
     h->flags = final ? CTF_HEALTH_T_FLAG_FINAL : 0;
-    h->steps = (int64_t)g_ws.steps;
+    h->steps = (int64_t)g_mode.steps;
     h->last_error = (int32_t)g_ws.last_error;
+    h->mode = (int8_t)g_mode.mode;
+    h->reason = (int32_t)g_mode.reason;
+    h->hold_steps = (int64_t)g_mode.hold_steps;
+    h->safe_steps = (int64_t)g_mode.safe_steps;
+    h->transitions = (int64_t)g_mode.transitions;
+    h->rejected_time = (int64_t)g_mode.rejected_time;
+    h->rejected_state = (int64_t)g_mode.rejected_state;
+    h->numeric_errors = (int64_t)g_mode.numeric_errors;
+    /* in lockstep the node itself drops old seqs before the core sees them */
+    h->rejected_sequence = g_node.old_seqs + (int64_t)g_mode.rejected_sequence;
+    h->rejected_corrupt = g_node.corrupt;
+    h->rejected = h->rejected_sequence + h->rejected_time + h->rejected_state + h->rejected_corrupt;
     if (ctf_lcmio_publish_health(g_node.lc, CTF_CHAN_HEALTH, h) != 0) g_node.error = 1;
 }
 
@@ -136,41 +172,45 @@ static void busy_wait_us(double us)
     }
 }
 
-/* One controller step on state m; publishes the command and, every N steps, health. */
-static void step_and_publish(const ctf_state_t *m, int stale)
+/* One controller step through the mode logic on state m (NULL: no new state this step);
+ * publishes the command and, every N steps, health. */
+static void step_and_publish(const ctf_state_t *m)
 {
-    ctf_fsw_input_t in;
+    static ctf_mode_input_t in;
     ctf_fsw_output_t out;
-    in.tau = m->tau;
-    memcpy(in.X, m->x, sizeof in.X);
-    in.stale = stale;
+    in.has_state = m != NULL;
+    if (m != NULL) {
+        in.seq = m->seq;
+        in.tau = m->tau;
+        memcpy(in.X, m->x, sizeof in.X);
+    }
     int64_t t0 = ctf_lcmio_now_ns();
-    ctf_status_t st = ctf_fsw_step(&g_ws, &in, &out);
+    ctf_status_t st = ctf_mode_step(&g_mode, &g_ws, &in, &out);
     if (g_node.o.slow_us > 0.0) busy_wait_us(g_node.o.slow_us);
     int64_t dt_ns = ctf_lcmio_now_ns() - t0;
 
     ctf_command_t *c = &g_node.cached;
     memset(c, 0, sizeof *c);
     c->seq = g_node.cmd_seq++;
-    c->state_seq = m->seq;
-    c->tau = m->tau;
+    c->state_seq = in.seq; /* no new state: the last one received */
+    c->tau = in.tau;
     memcpy(c->u, out.u, sizeof c->u);
     memcpy(c->thrust_N, out.thrust_N, sizeof c->thrust_N);
     memcpy(c->torque_Nm, out.torque_Nm, sizeof c->torque_Nm);
     c->coulomb_N = out.coulomb_N;
     memcpy(c->q_C, out.q_C, sizeof c->q_C);
-    c->flags = out.flags | (stale ? CTF_FLAG_STALE_INPUT : 0);
-    c->mode = (out.flags & CTF_FLAG_SAFE) ? CTF_COMMAND_T_MODE_SAFE : CTF_COMMAND_T_MODE_NOMINAL;
+    c->flags = out.flags;
+    c->mode = (int8_t)g_mode.mode;
+    c->reason = (int32_t)g_mode.reason;
     c->status = (int32_t)st;
     c->compute_ns = dt_ns;
-    g_node.last_seq = (long)m->seq;
-    g_node.health.mode = c->mode;
+    if (m != NULL) g_node.last_seq = (long)m->seq;
     g_node.health.compute_ns = dt_ns;
     if (g_node.o.speed > 0.0 && (double)dt_ns > g_ws.table.period_s / g_node.o.speed * 1e9) {
         g_node.health.overruns++;
     }
     if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, c) != 0) g_node.error = 1;
-    if ((long)g_ws.steps % g_node.o.health_every == 0) publish_health(0);
+    if ((long)g_mode.steps % g_node.o.health_every == 0) publish_health(0);
 }
 
 static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
@@ -178,8 +218,8 @@ static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
     (void)chan;
     (void)user;
     ctf_state_t m;
-    if (ctf_state_t_decode(rb->data, 0, (int)rb->data_size, &m) < 0) {
-        g_node.health.rejected++;
+    if (ctf_msg_check_state(rb->data, rb->data_size, &m) != CTF_MSG_OK) {
+        g_node.corrupt++;
         return;
     }
     g_node.last_rx_ns = ctf_lcmio_now_ns();
@@ -187,6 +227,15 @@ static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
     if (m.flags & CTF_STATE_T_FLAG_END_OF_RUN) {
         g_node.end = 1;
         return;
+    }
+    if (!g_node.synced) { /* a (re)started node: own seqs follow the plant's */
+        g_node.cmd_seq = m.seq;
+        g_node.synced = 1;
+    }
+    if (m.flags & CTF_STATE_T_FLAG_RESYNC) { /* the plant resumed from its log */
+        (void)ctf_mode_resync(&g_mode);
+        if (m.seq != g_node.last_seq) g_node.last_seq = (long)m.seq - 1;
+        if (g_node.o.speed > 0.0) g_node.have_state = 0;
     }
     if (g_node.o.speed > 0.0) {
         if (!g_node.have_state || m.seq > g_node.latest.seq) {
@@ -202,10 +251,10 @@ static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
         return;
     }
     if (m.seq < g_node.last_seq) {
-        g_node.health.rejected++;
+        g_node.old_seqs++;
         return;
     }
-    step_and_publish(&m, 0);
+    step_and_publish(&m);
 }
 
 static int run_lockstep(void)
@@ -254,7 +303,7 @@ static int run_paced(void)
         int stale = (long)g_node.latest.seq == stepped_seq;
         if (stale) g_node.health.stale_inputs++;
         stepped_seq = (long)g_node.latest.seq;
-        step_and_publish(&g_node.latest, stale);
+        step_and_publish(stale ? NULL : &g_node.latest);
         deadline += period;
     }
     return g_node.error ? CTF_FSW_EXIT_INTERNAL : CTF_FSW_EXIT_OK;
@@ -268,23 +317,29 @@ int ctf_fsw_node_main(int argc, char **argv)
         return CTF_FSW_EXIT_USAGE;
     }
     if (load_table(g_node.o.table) != 0) return CTF_FSW_EXIT_USAGE;
+    if (ctf_mode_init(&g_mode, &g_node.o.mode) != CTF_OK) {
+        fprintf(stderr, "ctf-fsw: invalid mode configuration\n");
+        return CTF_FSW_EXIT_USAGE;
+    }
     g_node.last_seq = -1;
     g_node.lc = lcm_create(g_node.o.lcm_url);
     if (g_node.lc == NULL) {
         fprintf(stderr, "ctf-fsw: cannot open LCM (url %s)\n", g_node.o.lcm_url ? g_node.o.lcm_url : "(default)");
         return CTF_FSW_EXIT_INTERNAL;
     }
-    (void)lcm_subscribe(g_node.lc, CTF_CHAN_STATE, on_state, NULL);
+    (void)lcm_subscribe(g_node.lc, g_node.o.state_chan, on_state, NULL);
     g_node.last_rx_ns = ctf_lcmio_now_ns();
 
     int rc = g_node.o.speed > 0.0 ? run_paced() : run_lockstep();
     if (rc == CTF_FSW_EXIT_OK) publish_health(1); /* answers END_OF_RUN: the plant may exit */
     fprintf(stderr,
             "ctf-fsw: %llu steps, %lld duplicates answered, %lld rejected, %lld overruns, "
-            "%lld deadline slips, %lld stale inputs\n",
-            (unsigned long long)g_ws.steps, (long long)g_node.health.duplicates,
+            "%lld deadline slips, %lld stale inputs, %llu hold, %llu safe, %lld corrupt\n",
+            (unsigned long long)g_mode.steps, (long long)g_node.health.duplicates,
             (long long)g_node.health.rejected, (long long)g_node.health.overruns,
-            (long long)g_node.health.deadline_slips, (long long)g_node.health.stale_inputs);
+            (long long)g_node.health.deadline_slips, (long long)g_node.health.stale_inputs,
+            (unsigned long long)g_mode.hold_steps, (unsigned long long)g_mode.safe_steps,
+            (long long)g_node.corrupt);
     lcm_destroy(g_node.lc);
     return rc;
 }

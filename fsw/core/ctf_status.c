@@ -22,6 +22,12 @@ const char *ctf_status_str(ctf_status_t s)
         "table Schur factors invalid",
         "table model data inconsistent",
         "variant not supported by the flight core",
+        "stale input: last command held",
+        "input timeout: safe mode",
+        "state sequence number not newer",
+        "state time not increasing",
+        "message integrity check failed",
+        "Lyapunov residual check failed",
     };
     int i = (int)s;
     if (i < 0 || i >= CTF_STATUS_COUNT) {

@@ -29,10 +29,16 @@ typedef enum {
                                   or Z S Z^T != Acl */
     CTF_E_TABLE_MODEL = 14,    /* A0 != F(X0), Bm0 != Bm(X0), G0, Acl or the Riccati
                                   residual of T0 inconsistent */
-    CTF_E_UNSUPPORTED = 15     /* design or SDC variant the flight core does not fly */
+    CTF_E_UNSUPPORTED = 15,    /* design or SDC variant the flight core does not fly */
+    CTF_E_INPUT_STALE = 16,    /* no new valid state this step: last command held (HOLD) */
+    CTF_E_INPUT_TIMEOUT = 17,  /* no new valid state for more than hold_steps (SAFE) */
+    CTF_E_INPUT_SEQUENCE = 18, /* state sequence number not newer than the last accepted */
+    CTF_E_INPUT_TIME = 19,     /* state time not increasing with its sequence number */
+    CTF_E_INPUT_CORRUPT = 20,  /* message failed the integrity check (size, CRC, decode) */
+    CTF_E_RESIDUAL = 21        /* Lyapunov residual of T1 or T2 above its tolerance */
 } ctf_status_t;
 
-#define CTF_STATUS_COUNT 16
+#define CTF_STATUS_COUNT 22
 
 /* A short constant English description of s (never NULL; "unknown status" if out of
  * range). No I/O: the caller prints it. */

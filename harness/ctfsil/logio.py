@@ -40,6 +40,9 @@ CHANNELS: dict[str, str] = {
 ATTR = {"CTF_STATE": "state", "CTF_COMMAND": "command", "CTF_TRUTH": "truth",
         "CTF_HEALTH": "health"}
 WALL_CLOCK_FIELDS = ("wall_ns", "compute_ns")
+# fields ignored by the log comparison: the wall-clock ones, and the message CRC (it covers
+# them; lcm_types/ctf_msgcheck.h)
+IGNORED_FIELDS = WALL_CLOCK_FIELDS + ("crc",)
 
 _LCM_PRIM = {
     "int8_t": "i1", "byte": "u1", "boolean": "i1", "int16_t": "i2", "int32_t": "i4",
@@ -49,6 +52,9 @@ _LCM_PRIM = {
 __all__ = [
     "CHANNELS",
     "WALL_CLOCK_FIELDS",
+    "IGNORED_FIELDS",
+    "crc32c",
+    "seal",
     "LogData",
     "LogDiff",
     "message_dtype",
@@ -274,7 +280,7 @@ class LogDiff:
 
     def __str__(self) -> str:
         if self.identical:
-            return ("identical message contents (ignoring " + ", ".join(WALL_CLOCK_FIELDS) +
+            return ("identical message contents (ignoring " + ", ".join(IGNORED_FIELDS) +
                     "): " + ", ".join(f"{c} {n[0]}" for c, n in self.counts.items()))
         return (f"first difference: channel {self.channel}, message {self.index}, field "
                 f"{self.field}: {self.a!r} vs {self.b!r}")
@@ -291,7 +297,7 @@ def _zeroed(type_name: str, msgs: list[bytes], ignore: Iterable[str]) -> np.ndar
 def compare_raw(ra: Mapping[str, tuple[list[bytes], np.ndarray]],
                 rb: Mapping[str, tuple[list[bytes], np.ndarray]],
                 channels: Iterable[str] | None = None,
-                ignore: Iterable[str] = WALL_CLOCK_FIELDS) -> LogDiff:
+                ignore: Iterable[str] = IGNORED_FIELDS) -> LogDiff:
     chans = list(channels) if channels is not None else list(CHANNELS)
     ignore = tuple(ignore)
     counts = {ch: (len(ra.get(ch, ([], None))[0]), len(rb.get(ch, ([], None))[0]))
@@ -324,8 +330,30 @@ def _py(v: Any) -> Any:
 
 def compare_logs(path_a: str | os.PathLike, path_b: str | os.PathLike,
                  channels: Iterable[str] | None = None,
-                 ignore: Iterable[str] = WALL_CLOCK_FIELDS) -> LogDiff:
+                 ignore: Iterable[str] = IGNORED_FIELDS) -> LogDiff:
     """Whether two logs carry the same messages (contents, in order per channel) on the
     CTF_* channels, ignoring the wall-clock fields; else the first difference."""
     chans = list(channels) if channels is not None else list(CHANNELS)
     return compare_raw(read_raw(path_a, chans), read_raw(path_b, chans), chans, ignore)
+
+
+_CRC32C_TABLE: list[int] = []
+
+
+def crc32c(data: bytes) -> int:
+    """CRC-32C (Castagnoli) as lcm_types/ctf_msgcheck.c computes it."""
+    if not _CRC32C_TABLE:
+        for i in range(256):
+            c = i
+            for _ in range(8):
+                c = (c >> 1) ^ (0x82F63B78 if c & 1 else 0)
+            _CRC32C_TABLE.append(c)
+    c = 0xFFFFFFFF
+    for b in data:
+        c = (c >> 8) ^ _CRC32C_TABLE[(c ^ b) & 0xFF]
+    return c ^ 0xFFFFFFFF
+
+
+def seal(encoded: bytes) -> bytes:
+    """An encoded ctf message with its trailing `crc` field set (what the C nodes send)."""
+    return encoded[:-4] + crc32c(encoded[:-4]).to_bytes(4, "big")

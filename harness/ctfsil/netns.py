@@ -97,7 +97,9 @@ class Proc:
     the processes is main; by default the last one); grace_s: after the main process ended,
     how long to wait for this one before SIGTERM. kill_at_progress: fault injection: the
     supervisor sends SIGKILL to this process (its group) as soon as the main process reports
-    `progress K N` with K >= kill_at_progress.
+    `progress K N` with K >= kill_at_progress. restart_argv: restart test: after that kill
+    the supervisor starts this command line in its place (named NAME.2) once restart_delay_s
+    has passed; a restarted main process is then the one the run waits for.
     """
 
     name: str
@@ -107,6 +109,8 @@ class Proc:
     main: bool = False
     grace_s: float = 10.0
     kill_at_progress: int | None = None  # fault injection: SIGKILL when main reports >= K
+    restart_argv: list[str] | None = None  # restart after the kill with this command line
+    restart_delay_s: float = 0.5
 
 
 @dataclass
@@ -329,6 +333,8 @@ def run_processes(procs: Sequence[Proc], run_dir: str | os.PathLike, *,
     }
     for p in spec["procs"]:
         p["argv"] = [a.replace("{LCM_URL}", url) for a in p["argv"]]
+        if p.get("restart_argv"):
+            p["restart_argv"] = [a.replace("{LCM_URL}", url) for a in p["restart_argv"]]
     spec_path = run_dir / "netns-spec.json"
     spec_path.write_text(json.dumps(spec, indent=1))
     argv = [sys.executable, "-m", "ctfsil.netns", "supervise", str(spec_path)]
@@ -724,12 +730,18 @@ def supervise(spec: dict) -> dict:
         main_spec = None
         victims: list[tuple[_Child, int]] = []
 
+        restarts: list[tuple[_Child, dict, float]] = []  # (killed child, spec, when)
+        rlock = threading.Lock()
+
         def inject(k: int, n: int) -> None:  # noqa: ARG001 - fault injection
-            for vch, at in victims:
+            for vch, at, vspec in victims:
                 if k >= at and not vch.fault_injected and vch.popen.poll() is None:
                     vch.fault_injected = True
                     vch.killed = True
                     vch.signal_group(signal.SIGKILL)
+                    if vspec.get("restart_argv"):
+                        with rlock:
+                            restarts.append((vch, vspec, time.monotonic()))
 
         for p in spec["procs"]:
             env = dict(p.get("env") or {})
@@ -740,7 +752,7 @@ def supervise(spec: dict) -> dict:
                         on_progress=inject if p.get("main") else None)
             children.append(ch)
             if p.get("kill_at_progress") is not None:
-                victims.append((ch, int(p["kill_at_progress"])))
+                victims.append((ch, int(p["kill_at_progress"]), p))
             if p.get("main"):
                 main, main_spec = ch, p
             if cw is not None:
@@ -754,7 +766,33 @@ def supervise(spec: dict) -> dict:
         assert main is not None and main_spec is not None
         lc = None  # the supervisor's own LCM socket is not needed any more
         tmo = spec.get("timeout_s")
-        rc = main.wait(None if tmo is None else max(0.0, tmo - (time.monotonic() - t0)))
+        rc = None
+        while True:  # the main process, and the restarts the fault injection asks for
+            left = None if tmo is None else tmo - (time.monotonic() - t0)
+            if left is not None and left <= 0:
+                rc = None
+                break
+            rc = main.wait(0.05 if left is None else min(0.05, left))
+            with rlock:
+                due = [r for r in restarts if time.monotonic() - r[2] >= float(
+                    r[1].get("restart_delay_s", 0.5))]
+                for r in due:
+                    restarts.remove(r)
+            for old, rspec, _ in due:
+                old.wait(5.0)
+                env = dict(rspec.get("env") or {})
+                env.setdefault("LCM_DEFAULT_URL", url)
+                nch = _Child(rspec["name"] + ".2", list(rspec["restart_argv"]), env, run_dir,
+                             t0, old is main, echo, on_progress=inject if old is main else None)
+                children.append(nch)
+                spec["procs"].append({**rspec, "name": nch.name, "kill_at_progress": None})
+                if old is main:
+                    main = nch
+                    rc = None
+            with rlock:
+                pending = bool(restarts)
+            if rc is not None and not pending:
+                break
         if rc is None:
             report["timed_out"] = True
             report["error"] = f"{main.name} still running after the timeout of {tmo:g} s"

@@ -14,6 +14,16 @@ Sequence (docs/sil.md):
    (bounded), the logger stopped with SIGINT;
 3. OUT/run.npz from the log (ctfsil.logio), OUT/run.json with the outcome.
 
+Robustness options (docs/robustness.md):
+- faults={...}: a fault-injection proxy (`ctf-faultproxy`) between the nodes: the plant
+  publishes CTF_STATE, the proxy delivers CTF_STATE_FI to the flight software; the flight
+  software publishes CTF_COMMAND, the proxy delivers CTF_COMMAND_FI to the plant. Keys:
+  "seed", "reorder_max_ms", and per link "state" / "command" a dict of fractions "drop",
+  "dup", "reorder", "corrupt", a "delay_ms" and a "cut" [first, last) message-index range.
+- restart_fsw_at_step / restart_sim_at_step: SIGKILL the node when the plant reports that
+  progress, restart it `restart_delay_s` later (the plant with --resume-log on the run log).
+- valgrind=True: both nodes under valgrind memcheck (logs OUT/valgrind-{sim,fsw}.log).
+
 Exit statuses: ctf-sim 0 normal end, 2 bad input, 3 lost commands after the re-sends, 4
 divergence guard, 5 internal; ctf-fsw 0 after END_OF_RUN.
 
@@ -103,6 +113,8 @@ class RunResult:
     pids: dict = field(default_factory=dict)  # process name -> PID (all ended by now)
     udp: dict = field(default_factory=dict)  # the namespace's UDP counters over the run
     log_check: dict | None = None  # completeness of the log (check_log)
+    faults: dict | None = None  # the proxy's counts per channel (parse_proxy_stderr)
+    restarted: list[str] = field(default_factory=list)  # processes restarted mid-run
 
     @property
     def ok(self) -> bool:
@@ -175,7 +187,13 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         echo_stderr: bool = False,
         table: str | os.PathLike | None = None,
         write_npz: bool = True,
-        logger: str = "udp") -> RunResult:
+        logger: str = "udp",
+        faults: dict | None = None,
+        restart_fsw_at_step: int | None = None,
+        restart_sim_at_step: int | None = None,
+        restart_delay_s: float = 0.5,
+        valgrind: bool = False,
+        env: dict | None = None) -> RunResult:
     """One SIL run of `scenario` into `out_dir` (see the module docstring).
 
     speed: None -> lockstep, N -> paced at N simulated seconds per wall second.
@@ -191,6 +209,8 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     kill_fsw_at_step: fault injection: SIGKILL ctf-fsw when the plant reports progress >= k.
     table: an existing parameter table (skip ctf-gen).
     logger: "udp" (the harness's socket logger, default) or "lcm-logger" (ctfsil.netns).
+    faults, restart_*, valgrind: see the module docstring. env: extra environment of the
+    flight software (e.g. LD_PRELOAD of a test build).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -216,12 +236,32 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         sim_argv += ["--retries", str(int(retries))]
     fsw_argv += list(fsw_args)
     sim_argv += list(sim_args)
+    procs: list[Proc] = []
+    if faults is not None:
+        procs.append(Proc("faultproxy", fault_proxy_argv(faults), ready={"delay_s": 0.3},
+                          grace_s=0.5))
+        fsw_argv += ["--state-chan", "CTF_STATE_FI"]
+        sim_argv += ["--command-chan", "CTF_COMMAND_FI"]
+    if valgrind:
+        vg = ["valgrind", "--tool=memcheck", "--leak-check=full", "--show-leak-kinds=definite",
+              "--errors-for-leak-kinds=definite", "--error-exitcode=99", "--track-origins=yes"]
+        fsw_argv = vg + [f"--log-file={out / 'valgrind-fsw.log'}"] + fsw_argv
+        sim_argv = vg + [f"--log-file={out / 'valgrind-sim.log'}"] + sim_argv
     fsw = Proc("fsw", fsw_argv, ready={"channel": "CTF_HEALTH", "timeout_s": fsw_ready_s},
-               grace_s=15.0)
+               grace_s=15.0, env=dict(env or {}))
     if kill_fsw_at_step is not None:
         fsw.kill_at_progress = int(kill_fsw_at_step)
+    if restart_fsw_at_step is not None:
+        fsw.kill_at_progress = int(restart_fsw_at_step)
+        fsw.restart_argv = list(fsw_argv)
+        fsw.restart_delay_s = restart_delay_s
     sim = Proc("sim", sim_argv, main=True)
-    outcome: RunOutcome = run_processes([fsw, sim], out, log_path=log_p, lcm_url=lcm_url,
+    if restart_sim_at_step is not None:
+        sim.kill_at_progress = int(restart_sim_at_step)
+        sim.restart_argv = list(sim_argv) + ["--resume-log", str(log_p.resolve())]
+        sim.restart_delay_s = restart_delay_s
+    procs += [fsw, sim]
+    outcome: RunOutcome = run_processes(procs, out, log_path=log_p, lcm_url=lcm_url,
                                         timeout_s=timeout_s, progress=progress,
                                         echo_stderr=echo_stderr, logger=logger)
     res = _result(outcome, out, scenario, table_p, log_p, speed, steps, sim_argv, fsw_argv,
@@ -237,6 +277,45 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
             res.error = (res.error + "; " if res.error else "") + f"log not readable: {e}"
     res.save()
     return res
+
+
+FI_CHANNELS = {"state": ("CTF_STATE", "CTF_STATE_FI"),
+               "command": ("CTF_COMMAND", "CTF_COMMAND_FI")}
+
+
+def fault_proxy_argv(faults: dict) -> list[str]:
+    """The ctf-faultproxy command line for a faults dict (see the module docstring)."""
+    unknown = set(faults) - {"seed", "reorder_max_ms", *FI_CHANNELS}
+    if unknown:
+        raise ValueError(f"faults: unknown keys {sorted(unknown)}")
+    argv = [str(binary("ctf-faultproxy")), "--lcm-url", "{LCM_URL}",
+            "--seed", str(int(faults.get("seed", 1)))]
+    if "reorder_max_ms" in faults:
+        argv += ["--reorder-max-ms", f"{float(faults['reorder_max_ms']):g}"]
+    for link, (cin, cout) in FI_CHANNELS.items():
+        f = dict(faults.get(link) or {})
+        bad = set(f) - {"drop", "dup", "reorder", "corrupt", "delay_ms", "cut"}
+        if bad:
+            raise ValueError(f"faults[{link!r}]: unknown keys {sorted(bad)}")
+        cut = f.get("cut") or (-1, -1)
+        argv += ["--chan", cin, cout] + [f"{float(f.get(k, 0.0)):.17g}" for k in
+                                         ("drop", "dup", "reorder", "delay_ms", "corrupt")]
+        argv += [str(int(cut[0])), str(int(cut[1]))]
+    return argv
+
+
+_PROXY_RE = re.compile(r"ctf-faultproxy: (\w+)->(\w+) (.*)$")
+
+
+def parse_proxy_stderr(lines: Sequence[str]) -> dict:
+    """{input channel: {"in": n, "out": n, "cut": n, "dropped": n, ...}} from the proxy."""
+    out: dict = {}
+    for line in lines:
+        m = _PROXY_RE.search(line.strip())
+        if m:
+            toks = m.group(3).split()
+            out[m.group(1)] = {toks[i]: int(toks[i + 1]) for i in range(0, len(toks) - 1, 2)}
+    return out
 
 
 def check_log(log: logio.LogData, res: "RunResult | None" = None) -> dict:
@@ -265,9 +344,12 @@ def check_log(log: logio.LogData, res: "RunResult | None" = None) -> dict:
 def _result(o: RunOutcome, out: Path, scenario: Path, table: Path, log: Path,
             speed: float | None, steps: int | None, sim_argv: list[str], fsw_argv: list[str],
             wall: float) -> RunResult:
-    sim = o.procs.get("sim")
-    fsw = o.procs.get("fsw")
+    restarted = [n[:-2] for n in o.procs if n.endswith(".2")]
+    sim = o.procs.get("sim.2") or o.procs.get("sim")  # after a restart: the new process
+    fsw = o.procs.get("fsw.2") or o.procs.get("fsw")
     sim_lines = _read_lines(sim.stderr_path if sim else None)
+    px = o.procs.get("faultproxy")
+    faults = parse_proxy_stderr(_read_lines(px.stderr_path)) if px else None
     info = parse_sim_stderr(sim_lines)
     sim_rc = sim.rc if sim else None
     fsw_rc = fsw.rc if fsw else None
@@ -306,4 +388,4 @@ def _result(o: RunOutcome, out: Path, scenario: Path, table: Path, log: Path,
         sim_args=sim_argv, fsw_args=fsw_argv, error=o.error,
         pids={**{p.name: p.pid for p in o.procs.values()},
               **({"lcm-logger": o.logger.pid} if o.logger else {})},
-        udp=o.udp)
+        udp=o.udp, faults=faults, restarted=restarted)

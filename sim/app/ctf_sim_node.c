@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "ctf_lcmio.h"
+#include "ctf_msgcheck.h"
 #include "ctf_plant.h"
 #include "ctf_scenario.h"
 
@@ -33,6 +34,8 @@ typedef struct {
     double guard_ld_min, guard_ld_max; /* m */
     double guard_beta;   /* rad */
     double guard_pos_km; /* distance of C from L2 */
+    const char *command_chan; /* channel the commands arrive on (default CTF_COMMAND) */
+    const char *resume_log;   /* restart: resume from the last state in this LCM log */
 } node_opts_t;
 
 /* What the LCM handlers see: the seq awaited and the last command/health received. */
@@ -52,7 +55,7 @@ static void on_command(const lcm_recv_buf_t *rb, const char *chan, void *user)
     (void)chan;
     (void)user;
     ctf_command_t m;
-    if (ctf_command_t_decode(rb->data, 0, (int)rb->data_size, &m) < 0) {
+    if (ctf_msg_check_command(rb->data, rb->data_size, &m) != CTF_MSG_OK) {
         g_io.bad_decodes++;
         return;
     }
@@ -72,7 +75,7 @@ static void on_health(const lcm_recv_buf_t *rb, const char *chan, void *user)
     (void)chan;
     (void)user;
     ctf_health_t m;
-    if (ctf_health_t_decode(rb->data, 0, (int)rb->data_size, &m) < 0) return;
+    if (ctf_msg_check_health(rb->data, rb->data_size, &m) != CTF_MSG_OK) return;
     if (m.flags & CTF_HEALTH_T_FLAG_FINAL) g_io.got_health = 1;
 }
 
@@ -82,7 +85,8 @@ static void usage(void)
             "usage: ctf-sim run --scenario FILE [--lcm-url URL] [--timeout-ms MS] [--retries N]\n"
             "                   [--speed N] [--steps K] [--progress]\n"
             "                   [--guard-thrust-n F] [--guard-charge-c Q] [--guard-ld-m MIN MAX]\n"
-            "                   [--guard-beta-rad B] [--guard-pos-km D]\n"
+            "                   [--guard-beta-rad B] [--guard-pos-km D] [--command-chan C]\n"
+            "                   [--resume-log LOG]\n"
             "  lockstep by default; --speed N paces the plant at N simulated s per wall s.\n");
 }
 
@@ -104,6 +108,7 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
     o->guard_ld_max = 1000.0;
     o->guard_beta = 1.5;
     o->guard_pos_km = 1e5;
+    o->command_chan = CTF_CHAN_COMMAND;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
         int more = i + 1 < argc;
@@ -112,6 +117,10 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
             o->scenario = argv[++i];
         } else if (strcmp(a, "--lcm-url") == 0 && more) {
             o->lcm_url = argv[++i];
+        } else if (strcmp(a, "--command-chan") == 0 && more) {
+            o->command_chan = argv[++i];
+        } else if (strcmp(a, "--resume-log") == 0 && more) {
+            o->resume_log = argv[++i];
         } else if (strcmp(a, "--progress") == 0) {
             o->progress = 1;
         } else if (strcmp(a, "--guard-ld-m") == 0 && i + 2 < argc) {
@@ -255,6 +264,39 @@ static void finish(lcm_t *lc, const node_opts_t *o, long k, const ctf_plant_para
     }
 }
 
+/* Restart: the state of the last (highest seq, not END_OF_RUN) state message in an LCM
+ * event log (the run's own log, written by the harness's logger). The plant resumes there:
+ * X at tau_k is exactly the state it published for step k, so the continued run is the
+ * same as an uninterrupted one. Returns k >= 0, or -1 if the log holds no usable state.
+ * LCM event-log record: int32 sync 0xEDA1DA01, int64 event number, int64 timestamp, int32
+ * channel length, int32 data length, channel, data (all big-endian). */
+static long resume_from_log(const char *path, double X[CTF_SIM_NX])
+{
+    static uint8_t data[4096];
+    char chan[256];
+    uint8_t hdr[28];
+    long best = -1;
+    FILE *fp = fopen(path, "rb");
+    if (fp == NULL) return -1;
+    for (long rec = 0; rec < 100000000L && fread(hdr, 1, sizeof hdr, fp) == sizeof hdr; ++rec) {
+        uint32_t sync = ((uint32_t)hdr[0] << 24) | ((uint32_t)hdr[1] << 16) | ((uint32_t)hdr[2] << 8) | hdr[3];
+        uint32_t clen = ((uint32_t)hdr[20] << 24) | ((uint32_t)hdr[21] << 16) | ((uint32_t)hdr[22] << 8) | hdr[23];
+        uint32_t dlen = ((uint32_t)hdr[24] << 24) | ((uint32_t)hdr[25] << 16) | ((uint32_t)hdr[26] << 8) | hdr[27];
+        if (sync != 0xEDA1DA01u || clen >= sizeof chan || dlen > sizeof data) break;
+        if (fread(chan, 1, clen, fp) != clen || fread(data, 1, dlen, fp) != dlen) break;
+        chan[clen] = '\0';
+        ctf_state_t m;
+        if (strcmp(chan, CTF_CHAN_STATE) != 0 || ctf_msg_check_state(data, dlen, &m) != CTF_MSG_OK ||
+            (m.flags & CTF_STATE_T_FLAG_END_OF_RUN) || (long)m.seq <= best) {
+            continue;
+        }
+        best = (long)m.seq;
+        memcpy(X, m.x, sizeof m.x);
+    }
+    (void)fclose(fp);
+    return best;
+}
+
 static void progress(const node_opts_t *o, long k, long n)
 {
     long every = n / 100 > 0 ? n / 100 : 1;
@@ -297,7 +339,7 @@ int ctf_sim_node_main(int argc, char **argv)
         return CTF_SIM_EXIT_INTERNAL;
     }
     memset(&g_io, 0, sizeof g_io);
-    (void)lcm_subscribe(lc, CTF_CHAN_COMMAND, on_command, NULL);
+    (void)lcm_subscribe(lc, o.command_chan, on_command, NULL);
     (void)lcm_subscribe(lc, CTF_CHAN_HEALTH, on_health, NULL);
 
     int status = CTF_SIM_EXIT_OK;
@@ -305,19 +347,30 @@ int ctf_sim_node_main(int argc, char **argv)
     ctf_plant_input_t in;
     memset(&in, 0, sizeof in);
     long k = 0;
+    long k0 = 0;
     long resends = 0;
+    if (o.resume_log != NULL) {
+        k0 = resume_from_log(o.resume_log, X);
+        if (k0 < 0) {
+            fprintf(stderr, "ctf-sim: --resume-log %s: no state message to resume from\n", o.resume_log);
+            lcm_destroy(lc);
+            return CTF_SIM_EXIT_USAGE;
+        }
+        fprintf(stderr, "ctf-sim: resuming at step %ld from %s\n", k0, o.resume_log);
+    }
     const int64_t wall_period = o.speed > 0.0 ? (int64_t)(period_s / o.speed * 1e9) : 0;
     const int64_t t0 = ctf_lcmio_now_ns();
 
-    for (k = 0; k < n; ++k) {
+    for (k = k0; k < n; ++k) {
         progress(&o, k, n);
         ctf_state_t m;
         fill_state(&m, k, &p, period_s, X);
+        if (o.resume_log != NULL && k == k0) m.flags = CTF_STATE_T_FLAG_RESYNC;
         g_io.expect_seq = k;
         g_io.got = 0;
         if (o.speed > 0.0) {
             /* paced: publish at the period's start, integrate at its end with the latest command */
-            ctf_lcmio_sleep_until(t0 + (int64_t)k * wall_period);
+            ctf_lcmio_sleep_until(t0 + (int64_t)(k - k0) * wall_period);
             m.wall_ns = ctf_lcmio_now_ns();
             if (ctf_lcmio_publish_state(lc, CTF_CHAN_STATE, &m) != 0) {
                 status = CTF_SIM_EXIT_INTERNAL;
@@ -325,7 +378,7 @@ int ctf_sim_node_main(int argc, char **argv)
                 break;
             }
             static const int never = 0;
-            if (ctf_lcmio_wait(lc, t0 + (int64_t)(k + 1) * wall_period, &never) < 0) {
+            if (ctf_lcmio_wait(lc, t0 + (int64_t)(k - k0 + 1) * wall_period, &never) < 0) {
                 status = CTF_SIM_EXIT_INTERNAL;
                 why = "LCM receive failed";
                 break;
