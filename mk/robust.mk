@@ -10,3 +10,13 @@ $(BUILD)/bin/ctf-faultproxy: $(call obj,$(FAULTS_SRC)) $(BUILD)/lib/libctflcm.a
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LCM) -lm
 
 all: $(BUILD)/bin/ctf-faultproxy
+
+# The allocation counter (LD_PRELOAD) and its self-test, used by tests/py/test_robust.py.
+ALLOC_TOOLS := $(BUILD)/tests/ctf_alloc_count.so $(BUILD)/tests/ctf_alloc_selftest
+$(BUILD)/tests/ctf_alloc_count.so: tests/alloc/ctf_alloc_count.c
+	@mkdir -p $(@D)
+	$(CC) -O1 -g -Wall -Wextra -Werror -shared -fPIC -o $@ $< -ldl
+$(BUILD)/tests/ctf_alloc_selftest: tests/alloc/ctf_alloc_selftest.c
+	@mkdir -p $(@D)
+	$(CC) $(WARN) -O1 -g -o $@ $< $(LDLIBS_LCM)
+pytest: $(ALLOC_TOOLS)

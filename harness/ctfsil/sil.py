@@ -22,7 +22,9 @@ Robustness options (docs/robustness.md):
   "dup", "reorder", "corrupt", a "delay_ms" and a "cut" [first, last) message-index range.
 - restart_fsw_at_step / restart_sim_at_step: SIGKILL the node when the plant reports that
   progress, restart it `restart_delay_s` later (the plant with --resume-log on the run log).
-- valgrind=True: both nodes under valgrind memcheck (logs OUT/valgrind-{sim,fsw}.log).
+- valgrind=True: both nodes under valgrind memcheck (logs OUT/valgrind-{sim,fsw}.log; exit
+  status 99 on an error or a definite leak; tests/valgrind/lcm.supp suppresses one leak
+  inside LCM/GLib).
 
 Exit statuses: ctf-sim 0 normal end, 2 bad input, 3 lost commands after the re-sends, 4
 divergence guard, 5 internal; ctf-fsw 0 after END_OF_RUN.
@@ -244,7 +246,8 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         sim_argv += ["--command-chan", "CTF_COMMAND_FI"]
     if valgrind:
         vg = ["valgrind", "--tool=memcheck", "--leak-check=full", "--show-leak-kinds=definite",
-              "--errors-for-leak-kinds=definite", "--error-exitcode=99", "--track-origins=yes"]
+              "--errors-for-leak-kinds=definite", "--error-exitcode=99", "--track-origins=yes",
+              f"--suppressions={REPO / 'tests' / 'valgrind' / 'lcm.supp'}"]
         fsw_argv = vg + [f"--log-file={out / 'valgrind-fsw.log'}"] + fsw_argv
         sim_argv = vg + [f"--log-file={out / 'valgrind-sim.log'}"] + sim_argv
     fsw = Proc("fsw", fsw_argv, ready={"channel": "CTF_HEALTH", "timeout_s": fsw_ready_s},

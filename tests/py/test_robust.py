@@ -1,0 +1,266 @@
+"""Robustness of the SIL loop (docs/robustness.md): faults on the links, link outage, node
+restarts, memory checks. Every run is in a private network namespace (ctfsil.sil).
+
+- lockstep with 10 % drop + 5 % duplicate + 5 % reorder + 20 ms delay on both links ends in
+  the same state as the clean run, bit for bit (the lockstep re-sends make it exact), with
+  the re-sends counted by the plant and visible in the log;
+- 5 % single-bit corruption on both links: every corrupted message is rejected by its
+  receiver's CRC check (the counts equal the proxy's), and the run is still exact;
+- paced at 1000x with the state link cut for 50 periods (hold_steps = 5): HOLD for exactly
+  hold_steps steps, then SAFE (reason timeout, zero commands), then after the restore SAFE
+  until recover_steps valid inputs, then NOMINAL; all in the command log;
+- the flight software, then the plant, killed mid-run and restarted: the run completes, the
+  truth log has every step once in content, identical to the clean run's;
+- valgrind memcheck of a short run of both nodes: no error, no definite leak (one LCM/GLib
+  leak suppressed, tests/valgrind/lcm.supp);
+- the flight node under an allocation counter (LD_PRELOAD): no allocation by the node's
+  thread after start-up; the counter itself is shown to see one (self-test).
+
+The "clean" reference of each comparison is an independent run without faults; the
+equality asserted is the deterministic-lockstep property (SIL.md), not a recorded output.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ctfsil import logio, sil
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_sil import no_leftovers, stable_scenario  # noqa: E402,F401 - shared fixture
+
+MODE_NOMINAL, MODE_HOLD, MODE_SAFE = 0, 1, 2
+E_INPUT_STALE, E_INPUT_TIMEOUT = 16, 17
+CLEAN_STEPS = 1500
+FAULT_STEPS = 150
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory):
+    d = tmp_path_factory.mktemp("clean")
+    scn = stable_scenario(d / "stable.json", days=2.0)
+    res = sil.run(scn, d / "run", steps=CLEAN_STEPS, timeout_s=300)
+    assert res.status == "ok", (res.message, res.sim_stderr_tail)
+    assert res.log_check["complete"], res.log_check
+    return scn, res, logio.load_npz(res.npz)
+
+
+def _truth_by_seq(log) -> dict[int, bytes]:
+    """seq -> the truth message's deterministic content (wall_ns, crc zeroed); asserts that
+    repeated seqs (a restarted plant re-publishing one step) carry the same content."""
+    raw = logio.read_raw(log, ["CTF_TRUTH"])["CTF_TRUTH"][0]
+    arr = logio._zeroed("truth_t", list(raw), logio.IGNORED_FIELDS)
+    out: dict[int, bytes] = {}
+    for row in arr:
+        k, b = int(row["seq"]), row.tobytes()
+        assert out.get(k, b) == b, f"two different truth messages for step {k}"
+        out[k] = b
+    return out
+
+
+def _final_state(log) -> tuple[int, np.ndarray]:
+    st = log.state
+    i = np.nonzero(st["flags"] & 1)[0]
+    assert i.size, "no END_OF_RUN state"
+    return int(st["seq"][i[-1]]), st["x"][i[-1]]
+
+
+def _clean_state_at(clean_log, k: int) -> np.ndarray:
+    tr = clean_log.truth
+    i = np.nonzero(tr["seq"] == k)[0]
+    assert i.size == 1
+    return tr["x"][i[0]]
+
+
+def _assert_commands_finite(log) -> None:
+    c = log.command
+    for f in ("u", "thrust_N", "torque_Nm", "q_C", "coulomb_N"):
+        assert np.all(np.isfinite(c[f])), f
+
+
+def test_lockstep_with_lossy_links_is_exact(clean, tmp_path, no_leftovers):
+    scn, cres, clog = clean
+    link = {"drop": 0.10, "dup": 0.05, "reorder": 0.05, "delay_ms": 20.0}
+    res = sil.run(scn, tmp_path / "lossy", steps=FAULT_STEPS, timeout_ms=100, retries=30,
+                  timeout_s=300, faults={"seed": 11, "state": link, "command": link})
+    no_leftovers.append(res)
+    assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
+    assert res.log_check["complete"], res.log_check
+    log = logio.load_npz(res.npz)
+    # same final state as the clean run, bit for bit
+    k, x = _final_state(log)
+    assert k == FAULT_STEPS
+    assert np.array_equal(x, _clean_state_at(clog, FAULT_STEPS))
+    # every step's truth (state and forces applied) equals the clean run's
+    a, b = _truth_by_seq(res.log), _truth_by_seq(cres.log)
+    assert sorted(a) == list(range(FAULT_STEPS))
+    assert all(a[i] == b[i] for i in range(FAULT_STEPS))
+    # the faults really happened, on both links
+    for ch in ("CTF_STATE", "CTF_COMMAND"):
+        f = res.faults[ch]
+        assert f["dropped"] > 0 and f["duplicated"] > 0 and f["reordered"] > 0, res.faults
+    # re-sends: counted by the plant, and each one is in the log (resend > 0)
+    resends = res.sim_summary["resends"]
+    assert resends > 0
+    assert int(np.sum(log.state["resend"][(log.state["flags"] & 1) == 0] > 0)) == resends
+    # the flight software answered re-sent states from its cache (same command bytes)
+    h = log.health
+    assert int(h["duplicates"][-1]) > 0
+    assert int(np.max(h["mode"])) == MODE_NOMINAL and int(h["safe_steps"][-1]) == 0
+    _assert_commands_finite(log)
+
+
+def test_lockstep_corruption_is_detected_and_exact(clean, tmp_path, no_leftovers):
+    scn, _cres, clog = clean
+    link = {"corrupt": 0.05}
+    res = sil.run(scn, tmp_path / "corrupt", steps=FAULT_STEPS, timeout_ms=50, retries=30,
+                  timeout_s=300, faults={"seed": 5, "state": link, "command": link})
+    no_leftovers.append(res)
+    assert res.status == "ok", (res.message, res.sim_stderr_tail)
+    log = logio.load_npz(res.npz)
+    k, x = _final_state(log)
+    assert k == FAULT_STEPS and np.array_equal(x, _clean_state_at(clog, FAULT_STEPS))
+    n_state, n_cmd = res.faults["CTF_STATE"]["corrupted"], res.faults["CTF_COMMAND"]["corrupted"]
+    assert n_state > 0 and n_cmd > 0, res.faults
+    # a CRC-32C detects every single-bit error: each corrupted message is rejected
+    assert int(log.health["rejected_corrupt"][-1]) == n_state
+    assert res.sim_summary["undecodable"] == n_cmd
+    assert int(np.max(log.command["mode"])) == MODE_NOMINAL
+    _assert_commands_finite(log)
+
+
+def _runs(a: np.ndarray) -> list[tuple[int, int, int]]:
+    """(value, first index, length) of each run of equal values."""
+    out: list[tuple[int, int, int]] = []
+    for i, v in enumerate(a.tolist()):
+        if out and out[-1][0] == v:
+            out[-1] = (v, out[-1][1], out[-1][2] + 1)
+        else:
+            out.append((v, i, 1))
+    return out
+
+
+def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
+    scn = stable_scenario(tmp_path / "stable.json")
+    hold, recover, cut = 5, 10, (100, 150)
+    res = sil.run(scn, tmp_path / "cut", speed=1000.0, steps=300, timeout_s=120,
+                  faults={"seed": 3, "state": {"cut": list(cut)}},
+                  fsw_args=["--hold-steps", str(hold), "--recover-steps", str(recover)])
+    no_leftovers.append(res)
+    assert res.status == "ok" and res.fsw_rc == 0, (res.message, res.fsw_stderr_tail)
+    assert res.faults["CTF_STATE"]["cut"] == cut[1] - cut[0]
+    log = logio.load_npz(res.npz)
+    c = log.command
+    _assert_commands_finite(log)
+    runs = _runs(c["mode"].astype(int))
+    # exactly one SAFE period, preceded by a HOLD period and followed by NOMINAL; elsewhere
+    # only NOMINAL, or a short HOLD when a state arrived late (paced-mode jitter)
+    safe = [j for j, r in enumerate(runs) if r[0] == MODE_SAFE]
+    assert len(safe) == 1 and 0 < safe[0] < len(runs) - 1, runs
+    j = safe[0]
+    assert runs[j - 1][0] == MODE_HOLD and runs[j + 1][0] == MODE_NOMINAL, runs
+    for r in runs[:j - 1] + runs[j + 2:]:
+        assert r[0] == MODE_NOMINAL or (r[0] == MODE_HOLD and r[2] < hold), runs
+    (_, i_hold, n_hold), (_, i_safe, n_safe), (_, i_nom, _) = runs[j - 1], runs[j], runs[j + 1]
+    # HOLD: exactly hold_steps steps, holding the last command computed (state cut[0] - 1)
+    assert n_hold == hold
+    assert np.all(c["state_seq"][i_hold:i_safe] == cut[0] - 1)
+    assert np.all(c["reason"][i_hold:i_safe] == E_INPUT_STALE)
+    last = i_hold - 1
+    for f in ("thrust_N", "torque_Nm", "q_C"):
+        assert np.array_equal(c[f][i_hold:i_safe], np.repeat(c[f][last:last + 1], hold, 0)), f
+    # SAFE: zero commands, reason timeout, through the outage and the recovery
+    assert np.all(c["reason"][i_safe:i_nom] == E_INPUT_TIMEOUT)
+    for f in ("thrust_N", "torque_Nm", "q_C", "u"):
+        assert not np.any(c[f][i_safe:i_nom]), f
+    # back to NOMINAL on the recover_steps-th valid state after the restore
+    first_nominal_seq = int(c["state_seq"][i_nom])
+    assert first_nominal_seq >= cut[1] + recover - 1
+    assert first_nominal_seq <= cut[1] + recover + 2  # a late state may restart the count
+    # health: the same story in the counters
+    h = log.health
+    jitter_holds = sum(r[2] for r in runs if r[0] == MODE_HOLD) - hold
+    assert int(h["hold_steps"][-1]) == hold + jitter_holds
+    assert int(h["transitions"][-1]) == len(runs) - 1
+    assert int(h["safe_steps"][-1]) == n_safe and int(h["mode"][-1]) == MODE_NOMINAL
+
+
+@pytest.mark.parametrize("node", ["fsw", "sim"])
+def test_restart_mid_run_loses_nothing(clean, tmp_path, no_leftovers, node):
+    scn, cres, clog = clean
+    kw = {f"restart_{node}_at_step": 500}
+    res = sil.run(scn, tmp_path / node, steps=CLEAN_STEPS, timeout_ms=200, retries=30,
+                  timeout_s=300, **kw)
+    no_leftovers.append(res)
+    assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
+    assert res.restarted == [node] and node in res.killed
+    assert res.log_check["complete"], res.log_check
+    log = logio.load_npz(res.npz)
+    a, b = _truth_by_seq(res.log), _truth_by_seq(cres.log)
+    assert sorted(a) == list(range(CLEAN_STEPS))  # no gap
+    assert all(a[i] == b[i] for i in range(CLEAN_STEPS))  # and the same run
+    k, x = _final_state(log)
+    assert k == CLEAN_STEPS and np.array_equal(x, _final_state(clog)[1])
+    # the restarted flight software numbers its commands from the state it re-synced on
+    c = log.command
+    assert np.array_equal(c["seq"], c["state_seq"])
+    if node == "sim":
+        err = Path(res.out_dir, "sim.2.stderr").read_text()
+        assert re.search(r"resuming at step (\d+)", err), err
+
+
+def test_valgrind_memcheck_short_run(tmp_path, no_leftovers):
+    if shutil.which("valgrind") is None:
+        pytest.fail("valgrind is not installed (make deps installs it)")
+    scn = stable_scenario(tmp_path / "stable.json")
+    res = sil.run(scn, tmp_path / "vg", steps=40, timeout_ms=3000, timeout_s=300,
+                  fsw_ready_s=30.0, valgrind=True)
+    no_leftovers.append(res)
+    for node in ("sim", "fsw"):
+        text = Path(res.out_dir, f"valgrind-{node}.log").read_text()
+        assert "ERROR SUMMARY: 0 errors" in text, text[-3000:]
+        m = re.search(r"definitely lost: ([\d,]+) bytes", text)
+        assert m is None or m.group(1) == "0", text[-3000:]
+    assert res.sim_rc == 0 and res.fsw_rc == 0, (res.sim_stderr_tail, res.fsw_stderr_tail)
+    assert res.log_check["complete"]
+
+
+def _alloc_report(path: Path) -> dict[str, int]:
+    return {k: int(v) for k, v in (ln.split() for ln in path.read_text().splitlines())}
+
+
+def test_flight_node_allocates_nothing_after_startup(tmp_path, no_leftovers):
+    shim = sil.build_dir() / "tests" / "ctf_alloc_count.so"
+    selftest = sil.build_dir() / "tests" / "ctf_alloc_selftest"
+    assert shim.exists() and selftest.exists(), "make BUILD=... pytest builds them"
+    # the counter sees allocations in the window (and none when there are none)
+    for n in (0, 3):
+        rep = tmp_path / f"self{n}.txt"
+        r = subprocess.run([str(selftest), str(n)], env={**os.environ, "LD_PRELOAD": str(shim),
+                                                         "CTF_ALLOC_REPORT": str(rep)},
+                           capture_output=True, timeout=30)
+        assert r.returncode == 0, r.stderr
+        assert _alloc_report(rep)["main_steady"] == n
+    scn = stable_scenario(tmp_path / "stable.json")
+    steps = 600
+    rep = tmp_path / "fsw-alloc.txt"
+    res = sil.run(scn, tmp_path / "alloc", steps=steps, timeout_s=120,
+                  env={"LD_PRELOAD": str(shim), "CTF_ALLOC_REPORT": str(rep)})
+    no_leftovers.append(res)
+    assert res.status == "ok" and res.fsw_rc == 0, res.fsw_stderr_tail
+    a = _alloc_report(rep)
+    assert a["handle_calls"] > steps and a["startup_allocs"] > 0
+    assert a["main_steady"] == 0, a
+    # LCM's receive thread allocates once per new channel name, not per message
+    assert a["other_steady"] < 64, a
+    print(f"[ figure ] ctf-fsw allocations: start-up {a['startup_allocs']}, after start-up "
+          f"{a['main_steady']} by the node's thread and {a['other_steady']} by LCM's receive "
+          f"thread over {steps} steps")
