@@ -1,0 +1,112 @@
+# Fuzzing (docs/robustness.md). Included by the Makefile.
+#
+#   make fuzz [FUZZ_RUNS=N]   each libFuzzer target (clang, ASan+UBSan) for N executions
+#                             (default 1e6), from tests/fuzz/seeds/TARGET; prints executions
+#                             and coverage; a crash input is copied to
+#                             tests/fuzz/regress/TARGET/ and the target fails
+#   make fuzz-regress         (part of make test) replays tests/fuzz/seeds and
+#                             tests/fuzz/regress through each target built with gcc and
+#                             ASan+UBSan, without libFuzzer
+#
+# Targets: state, command, truth, health (lcm_types/ctf_msgcheck.c, the state also through
+# fsw/core/ctf_mode.c with the paper table), scenario (sim/ctf_scenario.c), table
+# (fsw/core/ctf_table.c through ctf_fsw_init).
+
+FUZZ_CC ?= clang-14
+FUZZ_RUNS ?= 1000000
+FUZZ_DIR := $(BUILD)/fuzz
+FUZZ_MSG_TARGETS := state command truth health
+FUZZ_TARGETS := $(FUZZ_MSG_TARGETS) scenario table
+FUZZ_FLAGS := -std=c99 -g -O1 -w -D_DEFAULT_SOURCE -fsanitize=fuzzer,address,undefined \
+              -fno-sanitize-recover=all -Itests/fuzz
+FUZZ_MSG_SRC := tests/fuzz/fuzz_msg.c lcm_types/ctf_msgcheck.c $(FSW_SRC)
+FUZZ_MAXLEN_state := 512
+FUZZ_MAXLEN_command := 512
+FUZZ_MAXLEN_truth := 512
+FUZZ_MAXLEN_health := 512
+FUZZ_MAXLEN_scenario := 8192
+FUZZ_MAXLEN_table := 9400
+fuzz_is_state = $(if $(filter state,$(1)),1,0)
+
+# libFuzzer's runtime comes with clang (Debian: libclang-rt-14-dev)
+$(FUZZ_DIR)/.stamp-deps:
+	@mkdir -p $(@D)
+	@for p in clang-14 libclang-rt-14-dev; do \
+	  dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then echo "deps: installing$$missing"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq \
+	    --no-install-recommends $$missing; fi
+	@touch $@
+
+$(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_MSG_TARGETS)): $(FUZZ_DIR)/fuzz_%: $(FUZZ_MSG_SRC) $(HDRS) \
+    tests/fuzz/fuzz_common.h $(BUILD)/gen/.stamp $(FUZZ_DIR)/.stamp-deps
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -DFUZZ_TYPE=$* -DFUZZ_IS_STATE=$(call fuzz_is_state,$*) \
+	  -o $@ $(FUZZ_MSG_SRC) $(LCM_GEN_C) $(LDLIBS_LCM) -lm
+$(FUZZ_DIR)/fuzz_scenario: tests/fuzz/fuzz_scenario.c sim/ctf_scenario.c $(HDRS) $(FUZZ_DIR)/.stamp-deps
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -o $@ tests/fuzz/fuzz_scenario.c sim/ctf_scenario.c \
+	  $(LDLIBS_HOST)
+$(FUZZ_DIR)/fuzz_table: tests/fuzz/fuzz_table.c $(FSW_SRC) $(HDRS) $(FUZZ_DIR)/.stamp-deps
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -o $@ tests/fuzz/fuzz_table.c $(FSW_SRC) -lm
+
+# the paper table: the state target's flight software, and the table target's seed
+# (flag byte 0 = as is, 1 = CRC recomputed)
+$(FUZZ_DIR)/table.bin: $(BUILD)/bin/ctf-gen harness/scenarios/paper.json
+	@mkdir -p $(@D)
+	$(BUILD)/bin/ctf-gen --scenario harness/scenarios/paper.json --out $@ > /dev/null
+$(FUZZ_DIR)/seeds/table/.stamp: $(FUZZ_DIR)/table.bin
+	@mkdir -p $(@D)
+	@{ printf '\000'; cat $<; } > $(@D)/paper-asis
+	@{ printf '\001'; cat $<; } > $(@D)/paper-recrc
+	@touch $@
+fuzz_seed_dir = $(if $(filter table,$(1)),$(FUZZ_DIR)/seeds/table,tests/fuzz/seeds/$(1))
+
+fuzz: $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/seeds/table/.stamp
+	@set -e; for t in $(FUZZ_TARGETS); do \
+	  case $$t in state|command|truth|health) ml=512;; scenario) ml=8192;; table) ml=9400;; esac; \
+	  seeds=tests/fuzz/seeds/$$t; [ $$t = table ] && seeds=$(FUZZ_DIR)/seeds/table; \
+	  rm -rf $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/artifacts/$$t; \
+	  mkdir -p $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/artifacts/$$t; \
+	  t0=$$(date +%s); \
+	  if ! CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin $(FUZZ_DIR)/fuzz_$$t -runs=$(FUZZ_RUNS) -seed=1 \
+	      -max_len=$$ml -print_final_stats=1 -artifact_prefix=$(FUZZ_DIR)/artifacts/$$t/ \
+	      $(FUZZ_DIR)/corpus/$$t $$seeds > $(FUZZ_DIR)/$$t.log 2>&1; then \
+	    mkdir -p tests/fuzz/regress/$$t; cp $(FUZZ_DIR)/artifacts/$$t/* tests/fuzz/regress/$$t/; \
+	    tail -30 $(FUZZ_DIR)/$$t.log; \
+	    echo "fuzz $$t: CRASH, input copied to tests/fuzz/regress/$$t/ (commit it)"; exit 1; \
+	  fi; \
+	  execs=$$(sed -n 's/^stat::number_of_executed_units: *//p' $(FUZZ_DIR)/$$t.log); \
+	  cov=$$(grep -o 'cov: [0-9]* ft: [0-9]*' $(FUZZ_DIR)/$$t.log | tail -1); \
+	  corp=$$(ls $(FUZZ_DIR)/corpus/$$t | wc -l); \
+	  echo "fuzz $$t: $$execs executions, $$cov (edges, features), corpus $$corp, no crash, $$(( $$(date +%s) - t0 )) s"; \
+	done
+
+# --- replay (make test) ---------------------------------------------------------------------
+FUZZ_REPLAY_CFLAGS := $(CFLAGS) -O1 $(SANFLAGS) -Itests/fuzz
+$(addprefix $(FUZZ_DIR)/replay_,$(FUZZ_MSG_TARGETS)): $(FUZZ_DIR)/replay_%: tests/fuzz/fuzz_msg.c \
+    tests/fuzz/fuzz_replay_main.c tests/fuzz/fuzz_common.h $(BUILD)/san/lib/libctffsw.a $(BUILD)/lib/libctflcm.a
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(FUZZ_REPLAY_CFLAGS) -DFUZZ_TYPE=$* -DFUZZ_IS_STATE=$(call fuzz_is_state,$*) -o $@ \
+	  tests/fuzz/fuzz_replay_main.c tests/fuzz/fuzz_msg.c $(BUILD)/san/lib/libctffsw.a \
+	  $(BUILD)/lib/libctflcm.a $(LDLIBS_LCM) -lm
+$(FUZZ_DIR)/replay_scenario: tests/fuzz/fuzz_scenario.c tests/fuzz/fuzz_replay_main.c \
+    $(BUILD)/san/lib/libctfsim.a
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(FUZZ_REPLAY_CFLAGS) -o $@ tests/fuzz/fuzz_replay_main.c \
+	  tests/fuzz/fuzz_scenario.c $(BUILD)/san/lib/libctfsim.a $(LDLIBS_HOST)
+$(FUZZ_DIR)/replay_table: tests/fuzz/fuzz_table.c tests/fuzz/fuzz_replay_main.c \
+    $(BUILD)/san/lib/libctffsw.a
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(FUZZ_REPLAY_CFLAGS) -o $@ tests/fuzz/fuzz_replay_main.c \
+	  tests/fuzz/fuzz_table.c $(BUILD)/san/lib/libctffsw.a -lm
+
+fuzz-regress: $(addprefix $(FUZZ_DIR)/replay_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/seeds/table/.stamp
+	@set -e; for t in $(FUZZ_TARGETS); do \
+	  seeds=tests/fuzz/seeds/$$t; [ $$t = table ] && seeds=$(FUZZ_DIR)/seeds/table; \
+	  files=$$(find $$seeds tests/fuzz/regress/$$t -type f ! -name '.*' 2>/dev/null | sort); \
+	  printf 'fuzz-regress %s: ' $$t; \
+	  CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin ASAN_OPTIONS=detect_leaks=1 $(FUZZ_DIR)/replay_$$t $$files; \
+	done
+
+test: fuzz-regress
+.PHONY: fuzz fuzz-regress

@@ -72,6 +72,25 @@ def _add_node_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--echo", action="store_true", help="copy the nodes' stderr to ours")
     p.add_argument("--logger", choices=("udp", "lcm-logger"), default="udp",
                    help="udp: the harness's socket logger (default); lcm-logger: the LCM tool")
+    p.add_argument("--faults", default=None, metavar="JSON",
+                   help="fault injection (docs/robustness.md): a JSON object or a file holding "
+                        "one, e.g. '{\"seed\": 1, \"state\": {\"drop\": 0.1, \"delay_ms\": 20}}'")
+    p.add_argument("--restart-fsw-at", type=int, default=None, metavar="K",
+                   help="kill the flight software at step K and restart it")
+    p.add_argument("--restart-sim-at", type=int, default=None, metavar="K",
+                   help="kill the plant at step K and restart it from the run log")
+    p.add_argument("--valgrind", action="store_true",
+                   help="run both nodes under valgrind memcheck (slow; short runs)")
+
+
+def _faults_arg(text: str | None) -> dict | None:
+    if text is None:
+        return None
+    p = Path(text)
+    doc = json.loads(p.read_text() if not text.lstrip().startswith("{") and p.exists() else text)
+    if not isinstance(doc, dict):
+        raise ValueError("--faults: expected a JSON object")
+    return doc
 
 
 def _sil_run(a: argparse.Namespace, out: Path):
@@ -83,7 +102,11 @@ def _sil_run(a: argparse.Namespace, out: Path):
                       timeout_ms=a.timeout_ms, retries=a.retries, slow_us=a.slow_us,
                       sim_args=a.sim_arg, fsw_args=a.fsw_arg, progress=bar,
                       timeout_s=a.timeout_s, echo_stderr=a.echo,
-                      logger=getattr(a, "logger", "udp"))
+                      logger=getattr(a, "logger", "udp"),
+                      faults=_faults_arg(getattr(a, "faults", None)),
+                      restart_fsw_at_step=getattr(a, "restart_fsw_at", None),
+                      restart_sim_at_step=getattr(a, "restart_sim_at", None),
+                      valgrind=getattr(a, "valgrind", False))
     finally:
         if bar is not None:
             bar.close()
@@ -93,6 +116,11 @@ def _sil_run(a: argparse.Namespace, out: Path):
 def _print_run(res) -> None:
     print(f"SIL run {res.out_dir}: {res.status} ({res.message}); ctf-sim exit {res.sim_rc}, "
           f"ctf-fsw exit {res.fsw_rc}; {res.wall_s:.1f} s wall; messages {res.counts}")
+    if res.faults:
+        for ch, f in res.faults.items():
+            print(f"  faults {ch}: " + ", ".join(f"{k} {v}" for k, v in f.items()))
+    if res.restarted:
+        print(f"  restarted: {', '.join(res.restarted)}")
     if res.status not in ("ok",):
         for line in res.sim_stderr_tail[-5:]:
             print(f"  ctf-sim: {line}")

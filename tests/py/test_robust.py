@@ -116,6 +116,13 @@ def test_lockstep_with_lossy_links_is_exact(clean, tmp_path, no_leftovers):
     assert int(h["duplicates"][-1]) > 0
     assert int(np.max(h["mode"])) == MODE_NOMINAL and int(h["safe_steps"][-1]) == 0
     _assert_commands_finite(log)
+    fs, fc = res.faults["CTF_STATE"], res.faults["CTF_COMMAND"]
+    print(f"[ figure ] lossy lockstep, {FAULT_STEPS} steps: state link in {fs['in']} dropped "
+          f"{fs['dropped']} duplicated {fs['duplicated']} reordered {fs['reordered']}; command "
+          f"link in {fc['in']} dropped {fc['dropped']} duplicated {fc['duplicated']} reordered "
+          f"{fc['reordered']}; plant re-sends {resends}; fsw duplicates answered "
+          f"{int(h['duplicates'][-1])}; final state equal to the clean run bit for bit; "
+          f"{res.wall_s:.1f} s wall")
 
 
 def test_lockstep_corruption_is_detected_and_exact(clean, tmp_path, no_leftovers):
@@ -135,6 +142,10 @@ def test_lockstep_corruption_is_detected_and_exact(clean, tmp_path, no_leftovers
     assert res.sim_summary["undecodable"] == n_cmd
     assert int(np.max(log.command["mode"])) == MODE_NOMINAL
     _assert_commands_finite(log)
+    print(f"[ figure ] corrupting lockstep, {FAULT_STEPS} steps: {n_state} states and {n_cmd} "
+          f"commands corrupted, {int(log.health['rejected_corrupt'][-1])} and "
+          f"{res.sim_summary['undecodable']} rejected by CRC; plant re-sends "
+          f"{res.sim_summary['resends']}; final state equal to the clean run bit for bit")
 
 
 def _runs(a: np.ndarray) -> list[tuple[int, int, int]]:
@@ -191,6 +202,10 @@ def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
     assert int(h["hold_steps"][-1]) == hold + jitter_holds
     assert int(h["transitions"][-1]) == len(runs) - 1
     assert int(h["safe_steps"][-1]) == n_safe and int(h["mode"][-1]) == MODE_NOMINAL
+    print(f"[ figure ] paced 1000x, states {cut[0]}..{cut[1] - 1} cut: HOLD {n_hold} steps "
+          f"(from command {i_hold}), SAFE {n_safe} steps (from command {i_safe}), NOMINAL again "
+          f"on state {first_nominal_seq} (= cut end + {first_nominal_seq - cut[1]}); other "
+          f"short HOLDs (late states) {jitter_holds} steps")
 
 
 @pytest.mark.parametrize("node", ["fsw", "sim"])
@@ -212,9 +227,15 @@ def test_restart_mid_run_loses_nothing(clean, tmp_path, no_leftovers, node):
     # the restarted flight software numbers its commands from the state it re-synced on
     c = log.command
     assert np.array_equal(c["seq"], c["state_seq"])
+    at = ""
     if node == "sim":
         err = Path(res.out_dir, "sim.2.stderr").read_text()
-        assert re.search(r"resuming at step (\d+)", err), err
+        m = re.search(r"resuming at step (\d+)", err)
+        assert m, err
+        at = f", resumed at step {m.group(1)}"
+    print(f"[ figure ] {node} killed at progress 500 and restarted{at}: {CLEAN_STEPS} steps, "
+          f"truth identical to the clean run, log complete, plant re-sends "
+          f"{res.sim_summary['resends']}, {res.wall_s:.1f} s wall")
 
 
 def test_valgrind_memcheck_short_run(tmp_path, no_leftovers):
@@ -229,6 +250,10 @@ def test_valgrind_memcheck_short_run(tmp_path, no_leftovers):
         assert "ERROR SUMMARY: 0 errors" in text, text[-3000:]
         m = re.search(r"definitely lost: ([\d,]+) bytes", text)
         assert m is None or m.group(1) == "0", text[-3000:]
+        heap = re.search(r"total heap usage: (.*)", text)
+        print(f"[ figure ] valgrind {node}: ERROR SUMMARY: 0 errors; definitely lost "
+              f"{m.group(1) if m else '0'} bytes (after tests/valgrind/lcm.supp); "
+              f"{heap.group(1) if heap else ''}")
     assert res.sim_rc == 0 and res.fsw_rc == 0, (res.sim_stderr_tail, res.fsw_stderr_tail)
     assert res.log_check["complete"]
 

@@ -1,0 +1,93 @@
+/*
+ * fuzz_msg.c - libFuzzer target of one message type's integrity check (ctf_msgcheck.h),
+ * compiled once per type with -DFUZZ_TYPE=state|command|truth|health. Properties: never a
+ * crash or sanitizer report; an accepted message re-encodes to the same bytes (the decoder
+ * read exactly what was sent) and satisfies the documented field checks.
+ * For states, an accepted message also goes through the flight software's mode logic with
+ * the table named by $CTF_FUZZ_TABLE (if set): the command must be finite.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "ctf_mode.h"
+#include "ctf_msgcheck.h"
+#include "fuzz_common.h"
+
+#define CAT2(a, b) a##b
+#define CAT(a, b) CAT2(a, b)
+#define MSG_T CAT(CAT(ctf_, FUZZ_TYPE), _t)
+#define CHECK CAT(ctf_msg_check_, FUZZ_TYPE)
+#define ENCODE CAT(MSG_T, _encode)
+
+#if FUZZ_IS_STATE
+static ctf_fsw_t g_fsw;
+static ctf_mode_t g_mode;
+static uint8_t g_table[CTF_TABLE_BYTES + 1];
+#endif
+
+static void init_once(void)
+{
+#if FUZZ_IS_STATE
+    static int done;
+    ctf_mode_config_t cfg;
+    if (done) return;
+    done = 1;
+    const char *path = getenv("CTF_FUZZ_TABLE");
+    size_t n = 0;
+    if (path != NULL) {
+        FILE *fp = fopen(path, "rb");
+        if (fp != NULL) {
+            n = fread(g_table, 1, sizeof g_table, fp);
+            (void)fclose(fp);
+        }
+    }
+    (void)ctf_fsw_init(&g_fsw, g_table, n); /* without a table: every step is SAFE */
+    (void)ctf_mode_config_default(&cfg);
+    (void)ctf_mode_init(&g_mode, &cfg);
+#endif
+}
+
+#if FUZZ_IS_STATE
+static void state_through_modes(const ctf_state_t *m)
+{
+    ctf_mode_input_t in;
+    ctf_fsw_output_t o;
+    in.has_state = 1;
+    in.seq = m->seq;
+    in.tau = m->tau;
+    memcpy(in.X, m->x, sizeof in.X);
+    (void)ctf_mode_step(&g_mode, &g_fsw, &in, &o);
+    for (int i = 0; i < CTF_NU; ++i) FUZZ_REQUIRE(isfinite(o.u[i]));
+    for (int i = 0; i < 3; ++i) FUZZ_REQUIRE(isfinite(o.thrust_N[i]));
+    for (int i = 0; i < 2; ++i) FUZZ_REQUIRE(isfinite(o.torque_Nm[i]) && isfinite(o.q_C[i]));
+    FUZZ_REQUIRE(isfinite(o.coulomb_N));
+    FUZZ_REQUIRE(g_mode.mode >= CTF_MODE_NOMINAL && g_mode.mode <= CTF_MODE_SAFE);
+    if (g_mode.mode == CTF_MODE_SAFE) FUZZ_REQUIRE((o.flags & CTF_FLAG_SAFE) != 0);
+    /* start the history again now and then, so that later inputs are not all "old" */
+    if ((m->seq & 7) == 0) (void)ctf_mode_resync(&g_mode);
+}
+#endif
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    static uint8_t buf[FUZZ_MSG_MAX];
+    static uint8_t again[FUZZ_MSG_MAX];
+    MSG_T m;
+    init_once();
+    if (size < 1 || size - 1 > sizeof buf) return 0;
+    size_t n = size - 1;
+    memcpy(buf, data + 1, n);
+    if ((data[0] & 1u) != 0 && n >= 12) (void)ctf_msg_seal(buf, n);
+    ctf_msg_status_t st = CHECK(buf, n, &m);
+    FUZZ_REQUIRE(st >= CTF_MSG_OK && st <= CTF_MSG_EFIELD);
+    FUZZ_REQUIRE(ctf_msg_status_str(st) != NULL);
+    if (st != CTF_MSG_OK) return 0;
+    int k = ENCODE(again, 0, (int)sizeof again, &m);
+    FUZZ_REQUIRE(k == (int)n);
+    FUZZ_REQUIRE(memcmp(again, buf, n) == 0);
+    FUZZ_REQUIRE(m.seq >= 0);
+#if FUZZ_IS_STATE
+    state_through_modes(&m);
+#endif
+    return 0;
+}

@@ -1,0 +1,33 @@
+/*
+ * fuzz_scenario.c - libFuzzer target of the scenario parser and validator
+ * (sim/ctf_scenario.c: ctf_scenario_parse). Properties: never a crash or sanitizer
+ * report; the status is one of the documented ones; a failure writes a NUL-terminated
+ * one-line message; an accepted scenario has the validated ranges (finite positive
+ * period and step, a whole number of sub-steps, Ld > 0).
+ */
+#include <math.h>
+#include <string.h>
+
+#include "ctf_scenario.h"
+#include "fuzz_common.h"
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    static char text[1 << 16];
+    static ctf_scenario_t s;
+    char err[CTF_SCN_ERRLEN];
+    if (size >= sizeof text) return 0;
+    memcpy(text, data, size);
+    text[size] = '\0';
+    memset(err, 'x', sizeof err);
+    ctf_scn_status_t st = ctf_scenario_parse(text, "fuzz", &s, err, sizeof err);
+    FUZZ_REQUIRE(st >= CTF_SCN_OK && st <= CTF_SCN_EARG);
+    FUZZ_REQUIRE(memchr(err, '\0', sizeof err) != NULL || st == CTF_SCN_OK);
+    if (st != CTF_SCN_OK) return 0;
+    FUZZ_REQUIRE(isfinite(s.control.period_s) && s.control.period_s > 0.0);
+    FUZZ_REQUIRE(isfinite(s.sim.rk4_step_s) && s.sim.rk4_step_s > 0.0);
+    FUZZ_REQUIRE(ctf_scenario_substeps(&s) >= 1);
+    FUZZ_REQUIRE(ctf_scenario_steps(&s) >= 0);
+    FUZZ_REQUIRE(s.initial.Ld_m > 0.0 && s.target.Ld_m > 0.0);
+    return 0;
+}
