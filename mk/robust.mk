@@ -20,3 +20,6 @@ $(BUILD)/tests/ctf_alloc_selftest: tests/alloc/ctf_alloc_selftest.c
 	@mkdir -p $(@D)
 	$(CC) $(WARN) -O1 -g -o $@ $< $(LDLIBS_LCM)
 pytest: $(ALLOC_TOOLS)
+
+# the valgrind memcheck test (tests/py/test_robust.py) needs valgrind
+APT_PKGS += valgrind
