@@ -22,6 +22,8 @@ equality asserted is the deterministic-lockstep property (SIL.md), not a recorde
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import re
 import shutil
@@ -289,3 +291,80 @@ def test_flight_node_allocates_nothing_after_startup(tmp_path, no_leftovers):
     print(f"[ figure ] ctf-fsw allocations: start-up {a['startup_allocs']}, after start-up "
           f"{a['main_steady']} by the node's thread and {a['other_steady']} by LCM's receive "
           f"thread over {steps} steps")
+
+
+def test_flight_node_bad_states_over_lcm(tmp_path, no_leftovers):
+    """The real ctf-fsw node (lockstep) fed good and bad states by a stand-in plant
+    (robust_driver.py): bad physics gives SAFE with its reason, old or repeated seqs and a
+    time going back give no new command (lockstep drops an older seq; a repeated one is
+    answered from the cache), malformed messages are dropped and counted; every command
+    finite; the node answers END_OF_RUN and exits 0."""
+    from ctfsil.model import PlantParams, initial_state
+    from ctfsil.netns import Proc, run_processes
+    from ctfsil.scenario import load_scenario
+
+    scn = stable_scenario(tmp_path / "stable.json")
+    s = load_scenario(scn)
+    x0 = [float(v) for v in initial_state(PlantParams.from_scenario(s), s)]
+    table = sil.make_table(scn, tmp_path / "table.bin")
+
+    def X(**kw):
+        x = list(x0)
+        for k, v in kw.items():
+            x[{"x": 0, "beta": 4, "eps": 5, "xd": 6, "epsd": 11}[k]] = v
+        return x
+
+    E_NONFINITE, E_DOMAIN = 3, 4
+    cases = [  # name, seq, tau, x, raw, expected (answered, mode, reason)
+        ("good0", 0, 0.001, X(), None, (True, MODE_NOMINAL, 0)),
+        ("good1", 1, 0.002, X(), None, (True, MODE_NOMINAL, 0)),
+        ("truncated", 2, 0.003, X(), "truncate", (False,)),
+        ("one byte more", 2, 0.003, X(), "extra", (False,)),
+        ("bit flip", 2, 0.003, X(), "flip", (False,)),
+        ("no crc", 2, 0.003, X(), "nocrc", (False,)),
+        ("foreign fingerprint", 2, 0.003, X(), "fingerprint", (False,)),
+        ("old seq", 0, 0.004, X(), None, (False,)),
+        ("good2", 2, 0.003, X(), None, (True, MODE_NOMINAL, 0)),
+        ("time back", 3, 0.001, X(), None, (True, MODE_HOLD, 19)),
+        ("negative tau", 4, -1.0, X(), None, (True, MODE_HOLD, 19)),
+        ("nan eps", 5, 0.005, X(eps="nan"), None, (True, MODE_SAFE, E_NONFINITE)),
+        ("inf xdot", 6, 0.006, X(xd="inf"), None, (True, MODE_SAFE, E_NONFINITE)),
+        ("eps zero", 7, 0.007, X(eps=0.0), None, (True, MODE_SAFE, E_DOMAIN)),
+        ("eps negative", 8, 0.008, X(eps=-1e-9), None, (True, MODE_SAFE, E_DOMAIN)),
+        ("beta pi/2", 9, 0.009, X(beta=math.pi / 2), None, (True, MODE_SAFE, E_DOMAIN)),
+        ("x zero", 10, 0.010, X(x=0.0), None, (True, MODE_SAFE, E_DOMAIN)),
+    ]
+    # then valid states: SAFE (reason kept) until recover_steps = 3 in a row, then NOMINAL
+    for i in range(3):
+        exp = (True, MODE_SAFE, E_DOMAIN) if i < 2 else (True, MODE_NOMINAL, 0)
+        cases.append((f"recover{i}", 11 + i, 0.011 + 0.001 * i, X(), None, exp))
+    spec = [{"name": n, "seq": q, "tau": t, "x": x, "raw": r} for n, q, t, x, r, _ in cases]
+    (tmp_path / "cases.json").write_text(json.dumps(spec))
+    out = tmp_path / "result.json"
+    fsw = Proc("fsw", [str(sil.binary("ctf-fsw")), "run", "--table", str(table), "--lcm-url",
+                       "{LCM_URL}", "--recover-steps", "3"],
+               ready={"channel": "CTF_HEALTH", "timeout_s": 2.0}, grace_s=10.0)
+    drv = Proc("driver", [sys.executable, str(Path(__file__).with_name("robust_driver.py")),
+                          "--lcm-url", "{LCM_URL}", "--cases", str(tmp_path / "cases.json"),
+                          "--out", str(out)], main=True)
+    o = run_processes([fsw, drv], tmp_path, log_path=tmp_path / "bad.lcmlog", timeout_s=120)
+    no_leftovers.append(o)
+    assert o.ok and o.rc("driver") == 0, (o.error, o.procs["driver"].stderr_tail)
+    assert o.rc("fsw") == 0, o.procs["fsw"].stderr_tail  # no crash, END answered
+    doc = json.loads(out.read_text())
+    for (name, *_rest, exp), got in zip(cases, doc["cases"]):
+        assert got["name"] == name
+        assert got["answered"] == exp[0], got
+        if exp[0]:
+            assert (got["mode"], got["reason"]) == exp[1:], got
+            assert got["finite"], got
+            if got["mode"] == MODE_SAFE:
+                assert not any(got["thrust"]) and not any(got["q"]), got
+    h = doc["health"]
+    assert h is not None, "no final health"
+    assert h["rejected_corrupt"] == 5 and h["rejected_sequence"] == 1, h
+    assert h["rejected_time"] == 2 and h["rejected_state"] == 6, h
+    print(f"[ figure ] ctf-fsw node, {len(cases)} crafted states: every expectation met; "
+          f"health rejected {h['rejected']} (corrupt {h['rejected_corrupt']}, sequence "
+          f"{h['rejected_sequence']}, time {h['rejected_time']}, state {h['rejected_state']}), "
+          f"hold {h['hold_steps']}, safe {h['safe_steps']}, exit 0")
