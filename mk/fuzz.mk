@@ -103,7 +103,7 @@ $(FUZZ_DIR)/replay_table: tests/fuzz/fuzz_table.c tests/fuzz/fuzz_replay_main.c 
 fuzz-regress: $(addprefix $(FUZZ_DIR)/replay_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/seeds/table/.stamp
 	@set -e; for t in $(FUZZ_TARGETS); do \
 	  seeds=tests/fuzz/seeds/$$t; [ $$t = table ] && seeds=$(FUZZ_DIR)/seeds/table; \
-	  files=$$(find $$seeds tests/fuzz/regress/$$t -type f ! -name '.*' 2>/dev/null | sort); \
+	  files=$$(find $$seeds tests/fuzz/regress/$$t -type f ! -name '.*' ! -name '*.md' 2>/dev/null | sort); \
 	  printf 'fuzz-regress %s: ' $$t; \
 	  CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin ASAN_OPTIONS=detect_leaks=1 $(FUZZ_DIR)/replay_$$t $$files; \
 	done

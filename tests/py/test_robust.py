@@ -195,9 +195,13 @@ def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
     for f in ("thrust_N", "torque_Nm", "q_C", "u"):
         assert not np.any(c[f][i_safe:i_nom]), f
     # back to NOMINAL on the recover_steps-th valid state after the restore
+    # (recover_steps consecutive new states: the last recover - 1 SAFE commands answer
+    # consecutive seqs up to the first NOMINAL one; a late state would restart the count)
     first_nominal_seq = int(c["state_seq"][i_nom])
     assert first_nominal_seq >= cut[1] + recover - 1
-    assert first_nominal_seq <= cut[1] + recover + 2  # a late state may restart the count
+    tail = c["state_seq"][i_nom - (recover - 1):i_nom + 1].astype(int)
+    assert np.array_equal(tail, np.arange(first_nominal_seq - recover + 1,
+                                          first_nominal_seq + 1)), tail
     # health: the same story in the counters
     h = log.health
     jitter_holds = sum(r[2] for r in runs if r[0] == MODE_HOLD) - hold
