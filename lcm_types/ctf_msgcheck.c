@@ -40,65 +40,51 @@ static int all_finite(const double *v, int n)
     return 1;
 }
 
-/* size, CRC and decode, the same for every type */
-#define CTF_MSG_FRAME(type, buf, len, m)                                                   \
-    do {                                                                                   \
-        type tmp_;                                                                         \
-        memset(&tmp_, 0, sizeof tmp_);                                                     \
-        if ((buf) == NULL || (m) == NULL) return CTF_MSG_ESIZE;                            \
-        if ((len) != (size_t)type##_encoded_size(&tmp_)) return CTF_MSG_ESIZE;             \
-        if (!ctf_msg_crc_ok((const uint8_t *)(buf), (len))) return CTF_MSG_ECRC;           \
-        if (type##_decode((buf), 0, (int)(len), &tmp_) != (int)(len)) return CTF_MSG_EDECODE; \
-        probe = tmp_;                                                                      \
-    } while (0)
-
-ctf_msg_status_t ctf_msg_check_state(const void *buf, size_t len, ctf_state_t *m)
+/* structural checks per type (ctf_msgcheck.h) */
+static int state_fields_ok(const ctf_state_t *m)
 {
-    ctf_state_t probe;
-    CTF_MSG_FRAME(ctf_state_t, buf, len, m);
-    if (probe.seq < 0 || probe.resend < 0 ||
-        (probe.flags & ~(CTF_STATE_T_FLAG_END_OF_RUN | CTF_STATE_T_FLAG_RESYNC)) != 0) {
-        return CTF_MSG_EFIELD;
+    return m->seq >= 0 && m->resend >= 0 &&
+           (m->flags & ~(CTF_STATE_T_FLAG_END_OF_RUN | CTF_STATE_T_FLAG_RESYNC)) == 0;
+}
+
+static int command_fields_ok(const ctf_command_t *m)
+{
+    return m->seq >= 0 && m->state_seq >= 0 && m->mode >= CTF_COMMAND_T_MODE_NOMINAL &&
+           m->mode <= CTF_COMMAND_T_MODE_SAFE && isfinite(m->tau) && all_finite(m->u, 6) &&
+           all_finite(m->thrust_N, 3) && all_finite(m->torque_Nm, 2) &&
+           isfinite(m->coulomb_N) && all_finite(m->q_C, 2);
+}
+
+static int truth_fields_ok(const ctf_truth_t *m)
+{
+    return m->seq >= 0;
+}
+
+static int health_fields_ok(const ctf_health_t *m)
+{
+    return m->seq >= 0 && (m->flags & ~CTF_HEALTH_T_FLAG_FINAL) == 0 &&
+           m->mode >= CTF_COMMAND_T_MODE_NOMINAL && m->mode <= CTF_COMMAND_T_MODE_SAFE;
+}
+
+/* size, CRC, decode, fields: the same sequence for every type; *m only on success */
+#define CTF_MSG_CHECKER(type)                                                              \
+    ctf_msg_status_t ctf_msg_check_##type(const void *buf, size_t len, ctf_##type##_t *m)  \
+    {                                                                                      \
+        ctf_##type##_t tmp;                                                                \
+        memset(&tmp, 0, sizeof tmp);                                                       \
+        if (buf == NULL || m == NULL) return CTF_MSG_ESIZE;                                \
+        if (len != (size_t)ctf_##type##_t_encoded_size(&tmp)) return CTF_MSG_ESIZE;       \
+        if (!ctf_msg_crc_ok((const uint8_t *)buf, len)) return CTF_MSG_ECRC;               \
+        if (ctf_##type##_t_decode(buf, 0, (int)len, &tmp) != (int)len) return CTF_MSG_EDECODE; \
+        if (!type##_fields_ok(&tmp)) return CTF_MSG_EFIELD;                                \
+        *m = tmp;                                                                          \
+        return CTF_MSG_OK;                                                                 \
     }
-    *m = probe;
-    return CTF_MSG_OK;
-}
 
-ctf_msg_status_t ctf_msg_check_command(const void *buf, size_t len, ctf_command_t *m)
-{
-    ctf_command_t probe;
-    CTF_MSG_FRAME(ctf_command_t, buf, len, m);
-    if (probe.seq < 0 || probe.state_seq < 0 || probe.mode < CTF_COMMAND_T_MODE_NOMINAL ||
-        probe.mode > CTF_COMMAND_T_MODE_SAFE || !isfinite(probe.tau) ||
-        !all_finite(probe.u, 6) || !all_finite(probe.thrust_N, 3) ||
-        !all_finite(probe.torque_Nm, 2) || !isfinite(probe.coulomb_N) ||
-        !all_finite(probe.q_C, 2)) {
-        return CTF_MSG_EFIELD;
-    }
-    *m = probe;
-    return CTF_MSG_OK;
-}
-
-ctf_msg_status_t ctf_msg_check_truth(const void *buf, size_t len, ctf_truth_t *m)
-{
-    ctf_truth_t probe;
-    CTF_MSG_FRAME(ctf_truth_t, buf, len, m);
-    if (probe.seq < 0) return CTF_MSG_EFIELD;
-    *m = probe;
-    return CTF_MSG_OK;
-}
-
-ctf_msg_status_t ctf_msg_check_health(const void *buf, size_t len, ctf_health_t *m)
-{
-    ctf_health_t probe;
-    CTF_MSG_FRAME(ctf_health_t, buf, len, m);
-    if (probe.seq < 0 || (probe.flags & ~CTF_HEALTH_T_FLAG_FINAL) != 0 ||
-        probe.mode < CTF_COMMAND_T_MODE_NOMINAL || probe.mode > CTF_COMMAND_T_MODE_SAFE) {
-        return CTF_MSG_EFIELD;
-    }
-    *m = probe;
-    return CTF_MSG_OK;
-}
+CTF_MSG_CHECKER(state)
+CTF_MSG_CHECKER(command)
+CTF_MSG_CHECKER(truth)
+CTF_MSG_CHECKER(health)
 
 const char *ctf_msg_status_str(ctf_msg_status_t s)
 {
