@@ -174,10 +174,10 @@ lint: $(BUILD)/.stamp-apt $(BUILD)/gen/.stamp
 	  --std=c99 --inline-suppr -Ilcm_types -Isim -Isim/app -Ifsw/core -Ifsw/ground -Ifsw/app $(LINT_SRC)
 	clang-tidy --quiet $(LINT_SRC) -- $(CPPFLAGS) -std=c99
 .PHONY: lint
+include mk/robust.mk mk/fuzz.mk
 
 clean:
 	rm -rf $(BUILD)
 distclean: clean
 	rm -rf $(VENV)
 .PHONY: clean distclean
-include mk/robust.mk mk/fuzz.mk

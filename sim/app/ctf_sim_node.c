@@ -22,6 +22,8 @@
 #include "ctf_scenario.h"
 
 typedef struct {
+    const char *command_chan; /* channel the commands arrive on (default CTF_COMMAND) */
+    const char *resume_log;   /* restart: resume from the last state in this LCM log */
     const char *scenario;
     const char *lcm_url;
     int timeout_ms;
@@ -34,8 +36,6 @@ typedef struct {
     double guard_ld_min, guard_ld_max; /* m */
     double guard_beta;   /* rad */
     double guard_pos_km; /* distance of C from L2 */
-    const char *command_chan; /* channel the commands arrive on (default CTF_COMMAND) */
-    const char *resume_log;   /* restart: resume from the last state in this LCM log */
 } node_opts_t;
 
 /* What the LCM handlers see: the seq awaited and the last command/health received. */
@@ -102,13 +102,14 @@ static int parse_double(const char *s, double *out)
 static int parse_opts(int argc, char **argv, node_opts_t *o)
 {
     memset(o, 0, sizeof *o);
+    o->command_chan = CTF_CHAN_COMMAND;
+
     o->timeout_ms = 1000;
     o->retries = 10;
     o->guard_ld_min = 1.0;
     o->guard_ld_max = 1000.0;
     o->guard_beta = 1.5;
     o->guard_pos_km = 1e5;
-    o->command_chan = CTF_CHAN_COMMAND;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
         int more = i + 1 < argc;
