@@ -103,7 +103,6 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
 {
     memset(o, 0, sizeof *o);
     o->command_chan = CTF_CHAN_COMMAND;
-
     o->timeout_ms = 1000;
     o->retries = 10;
     o->guard_ld_min = 1.0;
