@@ -44,6 +44,7 @@ typedef struct {
     volatile int got;         /* lockstep: the command answering expect_seq arrived */
     volatile int got_health;  /* end of run: the final health arrived */
     int have_cmd;             /* paced: at least one command arrived */
+    int paced;                /* paced: hold the newest command (by its own seq) */
     ctf_command_t cmd;
     long commands, bad_decodes;
 } node_io_t;
@@ -60,12 +61,18 @@ static void on_command(const lcm_recv_buf_t *rb, const char *chan, void *user)
         return;
     }
     g_io.commands++;
+    if (g_io.paced) {
+        /* the latest command received, whatever state it answers: a flight software in
+         * HOLD or SAFE answers the last state it had (docs/robustness.md) */
+        if (!g_io.have_cmd || m.seq > g_io.cmd.seq) {
+            g_io.cmd = m;
+            g_io.have_cmd = 1;
+        }
+        return;
+    }
     if (m.state_seq == g_io.expect_seq) {
         g_io.cmd = m;
         g_io.got = 1;
-        g_io.have_cmd = 1;
-    } else if (m.state_seq < g_io.expect_seq && !g_io.have_cmd) {
-        g_io.cmd = m; /* paced: an older answer is still the latest command */
         g_io.have_cmd = 1;
     }
 }
@@ -339,6 +346,7 @@ int ctf_sim_node_main(int argc, char **argv)
         return CTF_SIM_EXIT_INTERNAL;
     }
     memset(&g_io, 0, sizeof g_io);
+    g_io.paced = o.speed > 0.0;
     (void)lcm_subscribe(lc, o.command_chan, on_command, NULL);
     (void)lcm_subscribe(lc, CTF_CHAN_HEALTH, on_health, NULL);
 

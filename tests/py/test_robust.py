@@ -202,6 +202,13 @@ def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
     tail = c["state_seq"][i_nom - (recover - 1):i_nom + 1].astype(int)
     assert np.array_equal(tail, np.arange(first_nominal_seq - recover + 1,
                                           first_nominal_seq + 1)), tail
+    # the plant applied the SAFE commands: zero thrust, torque and charges held over about
+    # as many periods as the flight software was in SAFE (one period of lag at each end)
+    tr = log.truth
+    zero = ~np.any(tr["thrust_N"], axis=1) & ~np.any(tr["torque_Nm"], axis=1) & \
+        ~np.any(tr["q_C"], axis=1)
+    zruns = [r for r in _runs(zero.astype(int)) if r[0] == 1]
+    assert len(zruns) == 1 and abs(zruns[0][2] - n_safe) <= 2, (zruns, n_safe)
     # health: the same story in the counters
     h = log.health
     jitter_holds = sum(r[2] for r in runs if r[0] == MODE_HOLD) - hold
@@ -210,7 +217,8 @@ def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
     assert int(h["safe_steps"][-1]) == n_safe and int(h["mode"][-1]) == MODE_NOMINAL
     print(f"[ figure ] paced 1000x, states {cut[0]}..{cut[1] - 1} cut: HOLD {n_hold} steps "
           f"(from command {i_hold}), SAFE {n_safe} steps (from command {i_safe}), NOMINAL again "
-          f"on state {first_nominal_seq} (= cut end + {first_nominal_seq - cut[1]}); other "
+          f"on state {first_nominal_seq} (= cut end + {first_nominal_seq - cut[1]}); plant "
+          f"held zero commands for {zruns[0][2]} periods (truth {zruns[0][1]}..); other "
           f"short HOLDs (late states) {jitter_holds} steps")
 
 
