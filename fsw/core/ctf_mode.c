@@ -87,7 +87,9 @@ ctf_status_t ctf_mode_check(const ctf_mode_t *m, const ctf_mode_input_t *in)
     return CTF_OK;
 }
 
-/* ||A^T T + T A - C||_F against tol (2 ||A|| ||T|| + ||C||) (CONTROL.md Eqs. B.8-B.9). */
+/* ||A^T T + T A - C||_F against tol (2 ||A|| ||T|| + ||C||): the Lyapunov equations of T1,
+ * T2 (CONTROL.md Sec. 4; paper Eqs. B.9-B.12). A wrong Ti would bend P = T0 + T1 + T2, and
+ * so the command, silently: the solver has no other check of its own result. */
 static ctf_status_t lyap_residual(const ctf_mat_t *A, const ctf_mat_t *T, const ctf_mat_t *C,
                                   ctf_mat_t *wa, ctf_mat_t *wb)
 {

@@ -103,8 +103,8 @@ ctf_status_t ctf_mode_check(const ctf_mode_t *m, const ctf_mode_input_t *in);
 
 /* The Lyapunov residual check of the controller step just run in fsw (theta-D design):
  * ||Acl^T Ti + Ti Acl - Ci||_F <= CTF_MODE_TOL_RESIDUAL (2 ||Acl||_F ||Ti||_F + ||Ci||_F)
- * for i = 1, 2 (CONTROL.md Sec. 4, Eqs. B.8-B.9). CTF_OK, CTF_E_RESIDUAL, or CTF_E_NUMERIC
- * for non-finite terms. m gives the scratch only. */
+ * for i = 1, 2 (CONTROL.md Sec. 4; paper Appendix B, Eqs. B.9-B.12). CTF_OK,
+ * CTF_E_RESIDUAL, or CTF_E_NUMERIC for non-finite terms. m gives the scratch only. */
 ctf_status_t ctf_mode_residual(ctf_mode_t *m, const ctf_fsw_t *fsw);
 
 /* One control step: checks, controller, mode transition. out always holds a finite
