@@ -280,10 +280,13 @@ ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX],
         return CTF_E_ARG;
     }
     st = accel_split(p, X, a, gg);
+    if (st != CTF_OK) {
+        return st;
+    }
     for (i = 0; i < 3; ++i) {
         a[i] += gg[i];
     }
-    return st;
+    return CTF_OK;
 }
 
 static ctf_status_t accel_split(const ctf_sdc_params_t *p, const double X[CTF_NX],

@@ -6,7 +6,6 @@
 
 #include <float.h>
 #include <math.h>
-#include <string.h>
 
 #include "ctf_sdc.h"
 
@@ -493,7 +492,7 @@ static ctf_status_t validate_schur(const ctf_table_t *t, ctf_table_work_t *w)
         return CTF_E_TABLE_SCHUR;
     }
     for (i = 0; i < CTF_NX; ++i) {
-        if (memcmp(&D[i], &c->D[i], sizeof D[i]) != 0) {
+        if (D[i] < c->D[i] || D[i] > c->D[i] || !ctf_la_isfinite(c->D[i])) {
             return CTF_E_TABLE_SCHUR;
         }
     }

@@ -54,7 +54,7 @@ def test_good_history_reproduces_every_claim():
     ("attitude", lambda h: h["alpha"].__setitem__(h["t_days"] > 50.0, -0.011)),
     ("length", lambda h: h["Ld_m"].__setitem__(h["t_days"] > 28.0, 34.8)),
     ("thrust_max", lambda h: h["thrust_N"].__setitem__((0, 1), 1.6e-3)),
-    ("thrust_late", lambda h: h["thrust_N"].__setitem__((h["t_days"] > 10.0, 2), 0.2e-3)),
+    ("thrust_late", lambda h: h["thrust_N"].__setitem__((h["t_days"] > 10.0, 2), 1.6e-3)),
     ("micro_forces", lambda h: h["coulomb_N"].__setitem__(h["t_days"] > 20.0, 150e-6)),
     ("micro_forces", lambda h: h["transverse_N"].__setitem__((h["t_days"] > 6.0, 0), -120e-6)),
     ("charge", lambda h: h["q1_C"].__setitem__(slice(None), h["q1_C"] * 100.0)),
@@ -65,7 +65,9 @@ def test_a_history_that_misses_one_criterion(key, spoil):
     spoil(h)
     v = verdicts(evaluate_claims(h))
     assert v[key] is False, v
-    assert all(ok for k, ok in v.items() if k != key), v
+    # both thrust criteria are 1.5 mN: a late excess is also an excess over the run
+    also = {"thrust_max"} if key == "thrust_late" else set()
+    assert all(ok for k, ok in v.items() if k != key and k not in also), v
 
 
 def test_thresholds_are_the_documented_numbers():
