@@ -57,7 +57,7 @@ ctf_status_t ctf_fsw_init(ctf_fsw_t *ws, const uint8_t *table, size_t len)
         ws->last_error = CTF_E_ARG;
         return CTF_E_ARG;
     }
-    st = ctf_table_load(table, len, &ws->table, &ws->table_work);
+    st = ctf_table_load(table, len, &ws->table, &ws->scratch.table);
     if (st == CTF_OK) {
         ws->initialized = 1;
     }
@@ -77,7 +77,7 @@ static ctf_status_t nominal(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_ou
     ctf_status_t st;
     int i, lim;
 
-    st = ctf_thetad_step(&t->ctl, &ws->ctl, in->tau, in->X, U);
+    st = ctf_thetad_step(&t->ctl, &ws->scratch.ctl, in->tau, in->X, U);
     if (st != CTF_OK) {
         return st;
     }

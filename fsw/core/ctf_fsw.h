@@ -57,8 +57,10 @@ typedef struct {
 
 typedef struct {
     ctf_table_t table;           /* read-only after init */
-    ctf_table_work_t table_work; /* scratch of the table validation */
-    ctf_thetad_work_t ctl;       /* scratch of the controller */
+    union { /* never in use at the same time: the RAM of a flight target is small */
+        ctf_table_work_t table;  /* scratch of the table validation (init only) */
+        ctf_thetad_work_t ctl;   /* scratch of the controller (steps only) */
+    } scratch;
     int initialized;             /* 1 after a successful ctf_fsw_init */
     /* counters (health) */
     uint64_t steps;

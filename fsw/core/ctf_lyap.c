@@ -48,17 +48,30 @@ ctf_status_t ctf_lyap_blocks(const ctf_mat_t *S, ctf_lyap_blocks_t *blk)
     return CTF_OK;
 }
 
-/* Solves the n x n system M y = r (n <= SMALL_MAX) in place by Gaussian elimination with
- * complete pivoting. CTF_E_NUMERIC if a pivot is below eps * max|M| (or zero). */
-static ctf_status_t small_solve(int n, double M[SMALL_MAX][SMALL_MAX], double r[SMALL_MAX],
-                                double y[SMALL_MAX])
+/* 2 x 2 system by Cramer's rule (forward stable for n = 2); CTF_E_NUMERIC if the
+ * determinant is below eps times the size of its terms (numerically singular). */
+static ctf_status_t solve2(double M[SMALL_MAX][SMALL_MAX], const double r[SMALL_MAX],
+                           double y[SMALL_MAX])
 {
-    int perm[SMALL_MAX]; /* column permutation: unknown perm[k] sits in column k */
+    const double a = M[0][0] * M[1][1], b = M[0][1] * M[1][0];
+    const double det = a - b;
+    if (!(fabs(det) > DBL_EPSILON * (fabs(a) + fabs(b))) || !ctf_la_isfinite(det)) {
+        return CTF_E_NUMERIC;
+    }
+    y[0] = (r[0] * M[1][1] - M[0][1] * r[1]) / det;
+    y[1] = (M[0][0] * r[1] - M[1][0] * r[0]) / det;
+    return CTF_OK;
+}
+
+/* 4 x 4 system by Gaussian elimination with partial (row) pivoting, fully unrollable;
+ * CTF_E_NUMERIC if a pivot is below eps * max|M|. */
+static ctf_status_t solve4(double M[SMALL_MAX][SMALL_MAX], double r[SMALL_MAX],
+                           double y[SMALL_MAX])
+{
     double mmax = 0.0, tol;
     int i, j, k;
-    for (i = 0; i < n; ++i) {
-        perm[i] = i;
-        for (j = 0; j < n; ++j) {
+    for (i = 0; i < SMALL_MAX; ++i) {
+        for (j = 0; j < SMALL_MAX; ++j) {
             if (fabs(M[i][j]) > mmax) {
                 mmax = fabs(M[i][j]);
             }
@@ -68,24 +81,19 @@ static ctf_status_t small_solve(int n, double M[SMALL_MAX][SMALL_MAX], double r[
         return CTF_E_NUMERIC;
     }
     tol = DBL_EPSILON * mmax;
-    for (k = 0; k < n; ++k) {
-        int pr = k, pc = k;
-        double best = -1.0, piv;
-        for (i = k; i < n; ++i) {
-            for (j = k; j < n; ++j) {
-                if (fabs(M[i][j]) > best) {
-                    best = fabs(M[i][j]);
-                    pr = i;
-                    pc = j;
-                }
+    for (k = 0; k < SMALL_MAX; ++k) {
+        int pr = k;
+        for (i = k + 1; i < SMALL_MAX; ++i) {
+            if (fabs(M[i][k]) > fabs(M[pr][k])) {
+                pr = i;
             }
         }
-        if (!(best > tol)) {
+        if (!(fabs(M[pr][k]) > tol)) {
             return CTF_E_NUMERIC; /* lambda_i + lambda_j ~ 0: Acl not Hurwitz */
         }
         if (pr != k) {
             double t;
-            for (j = 0; j < n; ++j) {
+            for (j = 0; j < SMALL_MAX; ++j) {
                 t = M[k][j];
                 M[k][j] = M[pr][j];
                 M[pr][j] = t;
@@ -94,36 +102,86 @@ static ctf_status_t small_solve(int n, double M[SMALL_MAX][SMALL_MAX], double r[
             r[k] = r[pr];
             r[pr] = t;
         }
-        if (pc != k) {
-            int ti;
-            for (i = 0; i < n; ++i) {
-                double t = M[i][k];
-                M[i][k] = M[i][pc];
-                M[i][pc] = t;
-            }
-            ti = perm[k];
-            perm[k] = perm[pc];
-            perm[pc] = ti;
-        }
-        piv = M[k][k];
-        for (i = k + 1; i < n; ++i) {
-            double f = M[i][k] / piv;
-            M[i][k] = 0.0;
-            for (j = k + 1; j < n; ++j) {
+        for (i = k + 1; i < SMALL_MAX; ++i) {
+            const double f = M[i][k] / M[k][k];
+            for (j = k + 1; j < SMALL_MAX; ++j) {
                 M[i][j] -= f * M[k][j];
             }
             r[i] -= f * r[k];
         }
     }
-    for (k = n - 1; k >= 0; --k) {
-        double s = r[k];
-        for (j = k + 1; j < n; ++j) {
-            s -= M[k][j] * r[j];
+    for (k = SMALL_MAX - 1; k >= 0; --k) {
+        double sum = r[k];
+        for (j = k + 1; j < SMALL_MAX; ++j) {
+            sum -= M[k][j] * y[j];
         }
-        r[k] = s / M[k][k];
+        y[k] = sum / M[k][k];
     }
-    for (k = 0; k < n; ++k) {
-        y[perm[k]] = r[k];
+    return CTF_OK;
+}
+
+/* Solves the p x q block equation S_II^T Y_IJ + Y_IJ S_JJ = r of the blocks at rows i0
+ * (size p) and j0 (size q), r its right-hand side (row-major p x q, destroyed), into yv. */
+static ctf_status_t block_solve(const ctf_mat_t *S, int i0, int p, int j0, int q,
+                                double r[SMALL_MAX], double yv[SMALL_MAX])
+{
+    double M[SMALL_MAX][SMALL_MAX];
+    int a, c;
+    if (p == 1 && q == 1) { /* (s_ii + s_jj) y = r: no system to build */
+        const double den = S->m[i0][i0] + S->m[j0][j0];
+        if (!(fabs(den) > 0.0) || !ctf_la_isfinite(den)) {
+            return CTF_E_NUMERIC;
+        }
+        yv[0] = r[0] / den;
+        return CTF_OK;
+    }
+    if (p == 1 && q == 2) { /* s_ii I + S_JJ^T (the Kronecker form below, written out) */
+        M[0][0] = S->m[i0][i0] + S->m[j0][j0];
+        M[0][1] = S->m[j0 + 1][j0];
+        M[1][0] = S->m[j0][j0 + 1];
+        M[1][1] = S->m[i0][i0] + S->m[j0 + 1][j0 + 1];
+        return solve2(M, r, yv);
+    }
+    if (p == 2 && q == 1) { /* S_II^T + s_jj I */
+        M[0][0] = S->m[i0][i0] + S->m[j0][j0];
+        M[0][1] = S->m[i0 + 1][i0];
+        M[1][0] = S->m[i0][i0 + 1];
+        M[1][1] = S->m[i0 + 1][i0 + 1] + S->m[j0][j0];
+        return solve2(M, r, yv);
+    }
+    /* Kronecker form of S_II^T Y_IJ + Y_IJ S_JJ: unknown (a, c) at a*q + c.
+     * Equation (a, c): sum_a' S->m[i0+a'][i0+a] Y->m[a'][c] + sum_c' Y->m[a][c'] S->m[j0+c'][j0+c] */
+    for (a = 0; a < SMALL_MAX; ++a) {
+        for (c = 0; c < SMALL_MAX; ++c) {
+            M[a][c] = 0.0;
+        }
+    }
+    for (a = 0; a < p; ++a) {
+        for (c = 0; c < q; ++c) {
+            int row = a * q + c, t;
+            for (t = 0; t < p; ++t) {
+                M[row][t * q + c] += S->m[i0 + t][i0 + a];
+            }
+            for (t = 0; t < q; ++t) {
+                M[row][a * q + t] += S->m[j0 + t][j0 + c];
+            }
+        }
+    }
+    return solve4(M, r, yv);
+}
+
+/* CTF_E_ARG unless blk describes at most CTF_NX blocks of size 1 or 2 inside the matrix. */
+static ctf_status_t check_blocks(const ctf_lyap_blocks_t *blk)
+{
+    int b;
+    if (blk->nblk < 1 || blk->nblk > CTF_NX) {
+        return CTF_E_ARG;
+    }
+    for (b = 0; b < blk->nblk; ++b) {
+        const int i0 = blk->start[b], p = blk->size[b];
+        if (p < 1 || p > 2 || i0 < 0 || i0 + p > CTF_NX) {
+            return CTF_E_ARG;
+        }
     }
     return CTF_OK;
 }
@@ -132,24 +190,19 @@ ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
                                const ctf_mat_t *C, ctf_mat_t *Y)
 {
     int bi, bj, a, c, k;
+    ctf_status_t st;
     if (S == 0 || blk == 0 || C == 0 || Y == 0 || C == (const ctf_mat_t *)Y) {
         return CTF_E_ARG;
     }
-    if (blk->nblk < 1 || blk->nblk > CTF_NX) {
-        return CTF_E_ARG;
+    st = check_blocks(blk);
+    if (st != CTF_OK) {
+        return st;
     }
     for (bi = 0; bi < blk->nblk; ++bi) {
         const int i0 = blk->start[bi], p = blk->size[bi];
-        if (p < 1 || p > 2 || i0 < 0 || i0 + p > CTF_NX) {
-            return CTF_E_ARG;
-        }
         for (bj = 0; bj < blk->nblk; ++bj) {
             const int j0 = blk->start[bj], q = blk->size[bj];
-            double M[SMALL_MAX][SMALL_MAX], r[SMALL_MAX], yv[SMALL_MAX];
-            ctf_status_t st;
-            if (q < 1 || q > 2 || j0 < 0 || j0 + q > CTF_NX) {
-                return CTF_E_ARG;
-            }
+            double r[SMALL_MAX], yv[SMALL_MAX];
             /* right-hand side: C'_IJ minus the already known blocks */
             for (a = 0; a < p; ++a) {
                 for (c = 0; c < q; ++c) {
@@ -163,25 +216,7 @@ ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
                     r[a * q + c] = s;
                 }
             }
-            /* Kronecker form of S_II^T Y_IJ + Y_IJ S_JJ: unknown (a, c) at a*q + c.
-             * Equation (a, c): sum_a' S->m[i0+a'][i0+a] Y->m[a'][c] + sum_c' Y->m[a][c'] S->m[j0+c'][j0+c] */
-            for (a = 0; a < SMALL_MAX; ++a) {
-                for (c = 0; c < SMALL_MAX; ++c) {
-                    M[a][c] = 0.0;
-                }
-            }
-            for (a = 0; a < p; ++a) {
-                for (c = 0; c < q; ++c) {
-                    int row = a * q + c, t;
-                    for (t = 0; t < p; ++t) {
-                        M[row][t * q + c] += S->m[i0 + t][i0 + a];
-                    }
-                    for (t = 0; t < q; ++t) {
-                        M[row][a * q + t] += S->m[j0 + t][j0 + c];
-                    }
-                }
-            }
-            st = small_solve(p * q, M, r, yv);
+            st = block_solve(S, i0, p, j0, q, r, yv);
             if (st != CTF_OK) {
                 return st;
             }
@@ -193,6 +228,63 @@ ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
         }
     }
     if (!ctf_la_mat_finite(Y)) {
+        return CTF_E_NUMERIC;
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
+                                   const ctf_lyap_blocks_t *blk, ctf_mat_t *CY)
+{
+    int bi, bj, a, c, k;
+    ctf_status_t st;
+    if (S == 0 || ST == 0 || blk == 0 || CY == 0) {
+        return CTF_E_ARG;
+    }
+    st = check_blocks(blk);
+    if (st != CTF_OK) {
+        return st;
+    }
+    /* Blocks (I, J) with J >= I in increasing I, then J; Y_JI = Y_IJ^T is written at once.
+     * Every Y entry the recurrence reads is then known: Y_KJ (K < I) and Y_IK (K < J) lie
+     * in earlier block rows (directly or mirrored) or earlier in this row. C is read only
+     * at (min(i, j), max(i, j)) before that place is overwritten: mirrored writes go to
+     * the strict lower triangle, which is never read as C. */
+    for (bi = 0; bi < blk->nblk; ++bi) {
+        const int i0 = blk->start[bi], p = blk->size[bi];
+        for (bj = bi; bj < blk->nblk; ++bj) {
+            const int j0 = blk->start[bj], q = blk->size[bj];
+            double r[SMALL_MAX], yv[SMALL_MAX];
+            for (a = 0; a < p; ++a) {
+                for (c = 0; c < q; ++c) {
+                    const int ii = i0 + a, jj = j0 + c;
+                    const double *sti = ST->m[ii], *stj = ST->m[jj];
+                    const double *yi = CY->m[ii], *yj = CY->m[jj];
+                    double s = (ii <= jj) ? CY->m[ii][jj] : CY->m[jj][ii];
+                    /* S[k][ii] Y[k][jj] = S^T[ii][k] Y[jj][k] (k < i0 <= jj: a row of Y
+                     * that is complete, mirrored); all four rows are contiguous */
+                    for (k = 0; k < i0; ++k) {
+                        s -= sti[k] * yj[k];
+                    }
+                    for (k = 0; k < j0; ++k) {
+                        s -= yi[k] * stj[k];
+                    }
+                    r[a * q + c] = s;
+                }
+            }
+            st = block_solve(S, i0, p, j0, q, r, yv);
+            if (st != CTF_OK) {
+                return st;
+            }
+            for (a = 0; a < p; ++a) {
+                for (c = 0; c < q; ++c) {
+                    CY->m[i0 + a][j0 + c] = yv[a * q + c];
+                    CY->m[j0 + c][i0 + a] = yv[a * q + c];
+                }
+            }
+        }
+    }
+    if (!ctf_la_mat_finite(CY)) {
         return CTF_E_NUMERIC;
     }
     return CTF_OK;

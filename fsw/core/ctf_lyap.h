@@ -15,7 +15,8 @@
  * block-upper triangular, block (I, J) of S^T Y + Y S = C' reads
  *     S_II^T Y_IJ + Y_IJ S_JJ = C'_IJ - sum_{K<I} S_KI^T Y_KJ - sum_{K<J} Y_IK S_KJ,
  * so the blocks are found in increasing I, then increasing J; each is a 1x1 .. 4x4 linear
- * system (Kronecker form), solved by Gaussian elimination with complete pivoting. It is
+ * system (Kronecker form): 1x1 by a division, 2x2 by Cramer's rule (forward stable for
+ * n = 2), 4x4 by Gaussian elimination with partial pivoting. It is
  * non-singular when lambda_i + lambda_j != 0 for all eigenvalue pairs, true for a Hurwitz
  * Acl (every sum has a negative real part).
  *
@@ -52,6 +53,16 @@ ctf_status_t ctf_lyap_blocks(const ctf_mat_t *S, ctf_lyap_blocks_t *blk);
  * (numerically) singular or the result is not finite. Y must not alias C. */
 ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
                                const ctf_mat_t *C, ctf_mat_t *Y);
+
+/* Solves S^T Y + Y S = C for a SYMMETRIC C in place (CY holds C on entry, Y on return):
+ * only the upper triangle of C is read, only the blocks on and above the block diagonal
+ * are solved and Y_JI = Y_IJ^T is copied (the solution of a symmetric right-hand side is
+ * symmetric: it is unique, and its transpose solves the same equation). About half the
+ * work of ctf_lyap_solve_qt and no second matrix (the theta-D fast path, ctf_thetad.c).
+ * ST = S^T (the caller's copy: the recurrence then reads rows only).
+ * CTF_E_NUMERIC as ctf_lyap_solve_qt. */
+ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
+                                   const ctf_lyap_blocks_t *blk, ctf_mat_t *CY);
 
 /* Solves Acl^T T + T Acl = C from the Schur factors (Z, S) of Acl. T must not alias C. */
 ctf_status_t ctf_lyap_solve(const ctf_mat_t *S, const ctf_mat_t *Z, const ctf_mat_t *C,

@@ -602,7 +602,11 @@ ctf_status_t ctf_table_validate(const ctf_table_t *t, ctf_table_work_t *w)
     if (st != CTF_OK) {
         return st;
     }
-    return validate_model(t, w);
+    st = validate_model(t, w);
+    if (st != CTF_OK) {
+        return st;
+    }
+    return ctf_thetad_check_structure(c); /* the exact zeros the fast step relies on */
 }
 
 ctf_status_t ctf_table_load(const uint8_t *buf, size_t len, ctf_table_t *t,

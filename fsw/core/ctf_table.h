@@ -117,7 +117,9 @@ ctf_status_t ctf_table_decode(const uint8_t *buf, size_t len, ctf_table_t *t);
  *    (CTF_E_TABLE_SCHUR);
  *  - A0 = F(X0), Bm0 = Bm(X0), G0 = Bm0 R^-1 Bm0^T, Acl = A0 - G0 T0, T0 positive
  *    definite, small Riccati residual, U_ff = -B^+(Xr) f(Xr) when used
- *    (CTF_E_TABLE_MODEL). */
+ *    (CTF_E_TABLE_MODEL);
+ *  - Bm0 with exactly the pattern of Bm(X), G0 exactly diagonal (ctf_thetad_check_structure,
+ *    CTF_E_TABLE_MODEL). */
 ctf_status_t ctf_table_validate(const ctf_table_t *t, ctf_table_work_t *w);
 
 /* decode + validate. */

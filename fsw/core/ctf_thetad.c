@@ -1,109 +1,25 @@
 /*
  * ctf_thetad.c - theta-D controller step (ctf_thetad.h; CONTROL.md Sec. 4, Appendix B).
+ *
+ * The fast path (issue 7): the whole T1/T2 computation runs in the Schur coordinates of
+ * Acl, where both Lyapunov equations are S^T Y + Y S = Z^T C Z with S quasi-triangular;
+ * the right-hand sides are formed there directly from the structure of the perturbation:
+ *  - Ad = F(X) - A0 is zero in rows 0..5 (the kinematic rows), so Ad Z and Z^T T0 Ad Z
+ *    cost 6/12 of a dense product and Z^T Ad Z is never formed;
+ *  - Bd = Bm(X) - Bm0 lives on B's diagonal, so G1, G2 (and G0) are diagonal and the
+ *    terms T0 G1 T0, T0 G2 T0, T1 G1 T0 are sums of rank-one matrices;
+ *  - the right-hand sides are symmetric, so only the upper triangle is formed and solved
+ *    (ctf_lyap_solve_qt_sym, in place);
+ *  - only P e is needed: P e = T0 e + Z (Y1 + Y2) Z^T e, no back-transformation.
+ * Equal to the dense formulas to rounding (test_fsw_fastpath.c against the dense
+ * reference tests/unit/ctf_test_thetad_ref.c).
  */
 #include "ctf_thetad.h"
 
 #include <math.h>
 
-/* C = zeta * C (in place). */
-static void scale_mat(ctf_mat_t *C, double zeta)
-{
-    int i, j;
-    for (i = 0; i < CTF_NX; ++i) {
-        for (j = 0; j < CTF_NX; ++j) {
-            C->m[i][j] *= zeta;
-        }
-    }
-}
-
-/* w->G1 = Bm0 R^-1 Bd^T + Bd R^-1 Bm0^T, w->G2 = Bd R^-1 Bd^T. */
-static ctf_status_t perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
-{
-    ctf_status_t st = ctf_la_wdwt(&cfg->Bm0, cfg->Rinv, &w->Bd, &w->t1);
-    if (st == CTF_OK) {
-        st = ctf_la_plus_transpose(&w->t1, &w->G1);
-    }
-    if (st == CTF_OK) {
-        st = ctf_la_wdwt(&w->Bd, cfg->Rinv, &w->Bd, &w->G2);
-    }
-    return st;
-}
-
-/* w->C1 = zeta1 (-T0 Ad - Ad^T T0 + T0 G1 T0)   (Eq. B.9-B.10, first order) */
-static ctf_status_t rhs1(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
-{
-    int i, j;
-    ctf_status_t st = ctf_la_mul(&cfg->T0, &w->Ad, &w->t1); /* T0 Ad */
-    if (st == CTF_OK) {
-        st = ctf_la_mul(&cfg->T0, &w->G1, &w->t2); /* T0 G1 */
-    }
-    if (st == CTF_OK) {
-        st = ctf_la_mul(&w->t2, &cfg->T0, &w->C1); /* T0 G1 T0 */
-    }
-    if (st != CTF_OK) {
-        return st;
-    }
-    for (i = 0; i < CTF_NX; ++i) {
-        for (j = 0; j < CTF_NX; ++j) {
-            w->C1.m[i][j] -= w->t1.m[i][j] + w->t1.m[j][i];
-        }
-    }
-    scale_mat(&w->C1, w->zeta[0]);
-    return CTF_OK;
-}
-
-/* w->C2 = zeta2 (-T1 Ad - Ad^T T1 + T1 G0 T1 + T1 G1 T0 + T0 G1 T1 + T0 G2 T0)
- * (Eq. B.11-B.12, second order). */
-static ctf_status_t rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
-{
-    int i, j;
-    ctf_status_t st;
-    /* T0 G2 T0 -> C2 */
-    st = ctf_la_mul(&cfg->T0, &w->G2, &w->t1);
-    if (st == CTF_OK) {
-        st = ctf_la_mul(&w->t1, &cfg->T0, &w->C2);
-    }
-    /* T1 G0 T1 added */
-    if (st == CTF_OK) {
-        st = ctf_la_mul(&w->T1, &cfg->G0, &w->t1);
-    }
-    if (st == CTF_OK) {
-        st = ctf_la_mul(&w->t1, &w->T1, &w->t2);
-    }
-    if (st != CTF_OK) {
-        return st;
-    }
-    for (i = 0; i < CTF_NX; ++i) {
-        for (j = 0; j < CTF_NX; ++j) {
-            w->C2.m[i][j] += w->t2.m[i][j];
-        }
-    }
-    /* T1 G1 T0 + (T1 G1 T0)^T = T1 G1 T0 + T0 G1 T1 (G1 symmetric) */
-    st = ctf_la_mul(&w->T1, &w->G1, &w->t1);
-    if (st == CTF_OK) {
-        st = ctf_la_mul(&w->t1, &cfg->T0, &w->t2);
-    }
-    if (st != CTF_OK) {
-        return st;
-    }
-    for (i = 0; i < CTF_NX; ++i) {
-        for (j = 0; j < CTF_NX; ++j) {
-            w->C2.m[i][j] += w->t2.m[i][j] + w->t2.m[j][i];
-        }
-    }
-    /* -(T1 Ad) - (T1 Ad)^T */
-    st = ctf_la_mul(&w->T1, &w->Ad, &w->t1);
-    if (st != CTF_OK) {
-        return st;
-    }
-    for (i = 0; i < CTF_NX; ++i) {
-        for (j = 0; j < CTF_NX; ++j) {
-            w->C2.m[i][j] -= w->t1.m[i][j] + w->t1.m[j][i];
-        }
-    }
-    scale_mat(&w->C2, w->zeta[1]);
-    return CTF_OK;
-}
+#define R0 CTF_THETAD_AD_ROW0
+#define NR CTF_THETAD_AD_ROWS
 
 static void zero_u(double U[CTF_NU])
 {
@@ -113,11 +29,203 @@ static void zero_u(double U[CTF_NU])
     }
 }
 
+/* w->AZ = rows 6..11 of (F - A0) Z, after checking that rows 0..5 of F - A0 are zero. */
+static ctf_status_t perturbation_ad(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
+{
+    int r, j, k;
+    for (r = 0; r < R0; ++r) {
+        for (j = 0; j < CTF_NX; ++j) {
+            if (fabs(w->FY2.m[r][j] - cfg->A0.m[r][j]) > 0.0) {
+                return CTF_E_UNSUPPORTED; /* a design model the fast path does not cover */
+            }
+        }
+    }
+    for (r = 0; r < NR; ++r) {
+        double ad[CTF_NX];
+        for (k = 0; k < CTF_NX; ++k) {
+            ad[k] = w->FY2.m[R0 + r][k] - cfg->A0.m[R0 + r][k];
+        }
+        double acc[CTF_NX] = {0.0};
+        for (k = 0; k < CTF_NX; ++k) { /* row times matrix, innermost loop along the row */
+            for (j = 0; j < CTF_NX; ++j) {
+                acc[j] += ad[k] * cfg->Z.m[k][j];
+            }
+        }
+        for (j = 0; j < CTF_NX; ++j) {
+            w->AZ[r][j] = acc[j];
+        }
+    }
+    return CTF_OK;
+}
+
+/* w->W = columns 6..11 of Z^T T0; w->g1, w->g2 = diagonals of G1, G2 (rows 6..11):
+ * Bd = Bm(X) - Bm0 is non-zero only at (6+i, i), so
+ *   G1 = Bm0 R^-1 Bd^T + Bd R^-1 Bm0^T = diag(2 Bm0[6+i][i] R^-1_i dB_i),
+ *   G2 = Bd R^-1 Bd^T = diag(R^-1_i dB_i^2),   dB_i = B(X)_ii - Bm0[6+i][i]. */
+static void perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
+{
+    int i, r, k;
+    for (i = 0; i < CTF_NX; ++i) {
+        double acc[NR] = {0.0};
+        for (k = 0; k < CTF_NX; ++k) {
+            const double z = cfg->Z.m[k][i];
+            for (r = 0; r < NR; ++r) {
+                acc[r] += z * cfg->T0.m[k][R0 + r];
+            }
+        }
+        for (r = 0; r < NR; ++r) {
+            w->W[i][r] = acc[r];
+        }
+    }
+    for (i = 0; i < CTF_NU; ++i) {
+        const double b0 = cfg->Bm0.m[R0 + i][i];
+        const double db = w->bdiag[i] - b0;
+        w->g1[i] = 2.0 * b0 * cfg->Rinv[i] * db;
+        w->g2[i] = cfg->Rinv[i] * db * db;
+    }
+}
+
+/* Y1 := Z^T C1 Z = zeta1 (-(K + K^T) + sum_k g1_k w_k w_k^T), K = Z^T T0 Ad Z = W6 (Ad Z)6
+ * (Eq. B.9-B.10, first order), symmetric, both triangles written. */
+static void rhs1(ctf_thetad_work_t *w)
+{
+    int i, j, r;
+    ctf_mat_t *K = &w->Y1;
+    for (i = 0; i < CTF_NX; ++i) {
+        double acc[CTF_NX] = {0.0};
+        for (r = 0; r < NR; ++r) {
+            const double wr = w->W[i][r];
+            for (j = 0; j < CTF_NX; ++j) {
+                acc[j] += wr * w->AZ[r][j];
+            }
+        }
+        for (j = 0; j < CTF_NX; ++j) {
+            K->m[i][j] = acc[j];
+        }
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = i; j < CTF_NX; ++j) {
+            double s = -(K->m[i][j] + K->m[j][i]);
+            for (r = 0; r < NR; ++r) {
+                s += w->g1[r] * w->W[i][r] * w->W[j][r];
+            }
+            s *= w->zeta[0];
+            K->m[i][j] = s;
+            K->m[j][i] = s;
+        }
+    }
+}
+
+/* FY2 := Z^T C2 Z (Eq. B.11-B.12, second order) in Schur coordinates:
+ *   zeta2 (-(Y1 Adz + Adz^T Y1) + V^T G0 V + sum_k g1_k (y_k w_k^T + w_k y_k^T)
+ *          + sum_k g2_k w_k w_k^T),
+ * V = Z Y1 (Z^T T1 G0 T1 Z = V^T G0 V, G0 diagonal), Adz = Z^T Ad Z = Z6^T (Ad Z)6 so
+ * Y1 Adz = (Z6 Y1)^T (Ad Z)6 = V6^T (Ad Z)6 (Y1 symmetric), w_k = W e_k and
+ * y_k = Y1 Z^T e_k = (row k of V)^T. */
+static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
+{
+    int i, j, k, r;
+    ctf_mat_t *C = &w->FY2; /* F is no longer needed */
+    const ctf_mat_t *Y = &w->Y1;
+    ctf_mat_t *V = &w->V;
+    for (r = 0; r < CTF_NX; ++r) { /* V = Z Y1 */
+        double acc[CTF_NX] = {0.0};
+        for (k = 0; k < CTF_NX; ++k) {
+            const double z = cfg->Z.m[r][k];
+            for (j = 0; j < CTF_NX; ++j) {
+                acc[j] += z * Y->m[k][j];
+            }
+        }
+        for (j = 0; j < CTF_NX; ++j) {
+            V->m[r][j] = acc[j];
+        }
+    }
+    for (i = 0; i < CTF_NX; ++i) { /* R = Y1 Adz = V6^T (Ad Z)6 */
+        double acc[CTF_NX] = {0.0};
+        for (r = 0; r < NR; ++r) {
+            const double v = V->m[R0 + r][i];
+            for (j = 0; j < CTF_NX; ++j) {
+                acc[j] += v * w->AZ[r][j];
+            }
+        }
+        for (j = 0; j < CTF_NX; ++j) {
+            C->m[i][j] = acc[j];
+        }
+    }
+    for (i = 0; i < CTF_NX; ++i) { /* upper triangle: -(R + R^T) */
+        for (j = i; j < CTF_NX; ++j) {
+            C->m[i][j] = -(C->m[i][j] + C->m[j][i]);
+        }
+    }
+    for (r = 0; r < CTF_NX; ++r) { /* + V^T G0 V */
+        const double g0 = cfg->G0.m[r][r];
+        for (i = 0; i < CTF_NX; ++i) {
+            const double gv = g0 * V->m[r][i];
+            for (j = i; j < CTF_NX; ++j) {
+                C->m[i][j] += gv * V->m[r][j];
+            }
+        }
+    }
+    /* + rank-one terms of G1 (with T1 and T0) and G2 (with T0) */
+    for (r = 0; r < NR; ++r) {
+        const double g1 = w->g1[r], g2 = w->g2[r];
+        const double *y = V->m[R0 + r];
+        if (!(fabs(g1) > 0.0) && !(fabs(g2) > 0.0)) {
+            continue; /* B's diagonal entry r does not depend on X */
+        }
+        for (i = 0; i < CTF_NX; ++i) {
+            for (j = i; j < CTF_NX; ++j) {
+                C->m[i][j] += g1 * (y[i] * w->W[j][r] + w->W[i][r] * y[j]) +
+                              g2 * w->W[i][r] * w->W[j][r];
+            }
+        }
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = i; j < CTF_NX; ++j) {
+            const double s = w->zeta[1] * C->m[i][j];
+            C->m[i][j] = s;
+            C->m[j][i] = s;
+        }
+    }
+}
+
+/* Pe = sym(T0) e + Z (Y1 + Y2) Z^T e   (P = T0 + T1 + T2, T_i = Z Y_i Z^T). */
+static void p_times_e(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, int with_y)
+{
+    int i, k;
+    double y[CTF_NX];
+    for (i = 0; i < CTF_NX; ++i) {
+        w->ez[i] = 0.0;
+        y[i] = 0.0;
+    }
+    for (k = 0; k < CTF_NX; ++k) { /* ez = Z^T e */
+        for (i = 0; i < CTF_NX; ++i) {
+            w->ez[i] += w->e[k] * cfg->Z.m[k][i];
+        }
+    }
+    if (with_y) { /* y = (Y1 + Y2) ez, both symmetric: row k times ez_k */
+        for (k = 0; k < CTF_NX; ++k) {
+            for (i = 0; i < CTF_NX; ++i) {
+                y[i] += (w->Y1.m[k][i] + w->FY2.m[k][i]) * w->ez[k];
+            }
+        }
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        double s0 = 0.0, s = 0.0;
+        for (k = 0; k < CTF_NX; ++k) {
+            s0 += 0.5 * (cfg->T0.m[i][k] + cfg->T0.m[k][i]) * w->e[k];
+            s += cfg->Z.m[i][k] * y[k];
+        }
+        w->Pe[i] = s0 + s;
+    }
+}
+
 static ctf_status_t step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, double tau,
                          const double X[CTF_NX], double U[CTF_NU])
 {
+    ctf_lyap_blocks_t blk;
     ctf_status_t st;
-    int i, j;
+    int i, theta_d;
 
     if (!ctf_la_isfinite(tau)) {
         return CTF_E_INPUT_NONFINITE;
@@ -128,85 +236,66 @@ static ctf_status_t step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, d
     if (cfg->design != CTF_FSW_DESIGN_THETA_D && cfg->design != CTF_FSW_DESIGN_LQR) {
         return CTF_E_UNSUPPORTED;
     }
+    theta_d = (cfg->design == CTF_FSW_DESIGN_THETA_D);
     st = ctf_sdc_check_state(X);
     if (st != CTF_OK) {
         return st;
     }
-    st = ctf_sdc_F(&cfg->model, X, &w->F);
+    /* the design matrix F(X): the one place it is evaluated */
+    st = ctf_sdc_F(&cfg->model, X, &w->FY2);
     if (st == CTF_OK) {
-        st = ctf_sdc_Bm(&cfg->model, X, &w->Bm);
+        st = ctf_sdc_Bdiag(&cfg->model, X, w->bdiag);
     }
     if (st != CTF_OK) {
         return st;
     }
 
-    if (cfg->design == CTF_FSW_DESIGN_LQR) {
-        (void)ctf_la_copy(&cfg->T0, &w->P);
+    if (!theta_d) { /* LQR: P = T0 */
         w->zeta[0] = 0.0;
         w->zeta[1] = 0.0;
-        (void)ctf_la_zero(&w->T1);
-        (void)ctf_la_zero(&w->T2);
+        (void)ctf_la_zero(&w->Y1);
+        (void)ctf_la_zero(&w->FY2);
+        (void)ctf_la_zero(&w->V);
     } else {
         for (i = 0; i < 2; ++i) {
             w->zeta[i] = 1.0 - cfg->k[i] * exp(-cfg->c[i] * tau);
         }
+        st = ctf_lyap_blocks(&cfg->S, &blk);
         for (i = 0; i < CTF_NX; ++i) {
+            int j;
             for (j = 0; j < CTF_NX; ++j) {
-                w->Ad.m[i][j] = w->F.m[i][j] - cfg->A0.m[i][j];
-            }
-            for (j = 0; j < CTF_NM; ++j) {
-                w->Bd.m[i][j] = w->Bm.m[i][j] - cfg->Bm0.m[i][j];
+                w->ST.m[i][j] = cfg->S.m[j][i];
             }
         }
-        st = perturbation_gains(cfg, w);
         if (st == CTF_OK) {
-            st = rhs1(cfg, w);
+            st = perturbation_ad(cfg, w);
         }
         if (st == CTF_OK) {
-            st = ctf_lyap_solve(&cfg->S, &cfg->Z, &w->C1, &w->T1, &w->lyap);
-        }
-        /* The right-hand sides are symmetric, so are T1 and T2 (the solution is unique);
-         * remove the rounding asymmetry before T1 enters the second-order terms. */
-        if (st == CTF_OK) {
-            st = ctf_la_symmetrize(&w->T1);
+            perturbation_gains(cfg, w);
+            rhs1(w);
+            st = ctf_lyap_solve_qt_sym(&cfg->S, &w->ST, &blk, &w->Y1);
         }
         if (st == CTF_OK) {
-            st = rhs2(cfg, w);
-        }
-        if (st == CTF_OK) {
-            st = ctf_lyap_solve(&cfg->S, &cfg->Z, &w->C2, &w->T2, &w->lyap);
-        }
-        if (st == CTF_OK) {
-            st = ctf_la_symmetrize(&w->T2);
+            rhs2(cfg, w);
+            st = ctf_lyap_solve_qt_sym(&cfg->S, &w->ST, &blk, &w->FY2);
         }
         if (st != CTF_OK) {
             return (st == CTF_E_TABLE_SCHUR) ? CTF_E_NUMERIC : st;
         }
-        for (i = 0; i < CTF_NX; ++i) {
-            for (j = 0; j < CTF_NX; ++j) {
-                w->P.m[i][j] = cfg->T0.m[i][j] + w->T1.m[i][j] + w->T2.m[i][j];
-            }
-        }
-        (void)ctf_la_symmetrize(&w->P); /* T0 is symmetric within the table tolerance */
-    }
-    if (!ctf_la_mat_finite(&w->P)) {
-        return CTF_E_NUMERIC;
     }
 
-    /* M = -R^-1 Bm(X)^T P e,  U = M[0..5]   (Eq. 54 and B.13) */
+    /* M = -R^-1 Bm(X)^T P e,  U = M[0..5]   (Eq. 54 and B.13); Bm = [B, diag(I6, 0)] */
     for (i = 0; i < CTF_NX; ++i) {
         w->e[i] = X[i] - cfg->Xr[i];
     }
-    st = ctf_la_matvec(&w->P, w->e, w->Pe);
-    if (st != CTF_OK) {
-        return st;
+    p_times_e(cfg, w, theta_d);
+    if (!ctf_la_vec_finite(w->Pe, CTF_NX)) {
+        return CTF_E_NUMERIC;
     }
-    for (j = 0; j < CTF_NM; ++j) {
-        double s = 0.0;
-        for (i = 0; i < CTF_NX; ++i) {
-            s += w->Bm.m[i][j] * w->Pe[i];
-        }
-        w->M[j] = -cfg->Rinv[j] * s;
+    for (i = 0; i < CTF_NU; ++i) {
+        w->M[i] = -cfg->Rinv[i] * (w->bdiag[i] * w->Pe[R0 + i]);
+        w->M[CTF_NU + i] = -cfg->Rinv[CTF_NU + i] * w->Pe[i];
+        w->M[2 * CTF_NU + i] = 0.0;
     }
     if (!ctf_la_vec_finite(w->M, CTF_NM)) {
         return CTF_E_NUMERIC;
@@ -233,4 +322,63 @@ ctf_status_t ctf_thetad_step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *
         zero_u(U);
     }
     return st;
+}
+
+ctf_status_t ctf_thetad_check_structure(const ctf_thetad_config_t *cfg)
+{
+    int i, j;
+    if (cfg == 0) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NM; ++j) {
+            const double v = cfg->Bm0.m[i][j];
+            if (j < CTF_NU && i == R0 + j) {
+                continue; /* B's diagonal: any value */
+            }
+            if (j >= CTF_NU && i < CTF_NU && j == CTF_NU + i) {
+                if (fabs(v - 1.0) > 0.0) {
+                    return CTF_E_TABLE_MODEL; /* I - B B^+ = diag(I6, 0) exactly */
+                }
+            } else if (fabs(v) > 0.0) {
+                return CTF_E_TABLE_MODEL;
+            }
+        }
+        for (j = 0; j < CTF_NX; ++j) {
+            if (j != i && fabs(cfg->G0.m[i][j]) > 0.0) {
+                return CTF_E_TABLE_MODEL;
+            }
+        }
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_thetad_diag(const ctf_thetad_config_t *cfg, const ctf_thetad_work_t *w,
+                             ctf_thetad_diag_t *d)
+{
+    ctf_mat_t tmp;
+    ctf_status_t st;
+    int i, j;
+    if (cfg == 0 || w == 0 || d == 0) {
+        return CTF_E_ARG;
+    }
+    st = ctf_la_mul(&cfg->Z, &w->Y1, &tmp);
+    if (st == CTF_OK) {
+        st = ctf_la_mul_nt(&tmp, &cfg->Z, &d->T1);
+    }
+    if (st == CTF_OK) {
+        st = ctf_la_mul(&cfg->Z, &w->FY2, &tmp);
+    }
+    if (st == CTF_OK) {
+        st = ctf_la_mul_nt(&tmp, &cfg->Z, &d->T2);
+    }
+    if (st != CTF_OK) {
+        return st;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            d->P.m[i][j] = cfg->T0.m[i][j] + d->T1.m[i][j] + d->T2.m[i][j];
+        }
+    }
+    return ctf_la_symmetrize(&d->P);
 }

@@ -52,30 +52,66 @@ typedef struct {
     ctf_mat_t S;            /* quasi-upper-triangular real Schur form of Acl */
 } ctf_thetad_config_t;
 
-/* Scratch and last intermediate results of one step. */
+/* Rows of F(X) - A0 that may be non-zero: 6..11 (rows 0..5 of every SDC factorization
+ * are the kinematics x' = x', constant; checked at every step). */
+#define CTF_THETAD_AD_ROW0 6
+#define CTF_THETAD_AD_ROWS (CTF_NX - CTF_THETAD_AD_ROW0)
+
+/* Scratch and last intermediate results of one step, in the Schur coordinates of Acl
+ * (Acl = Z S Z^T; a matrix M there is Z^T M Z). 5.9 kB, less than the table
+ * validation's scratch it shares memory with (ctf_fsw.h): the fast path needs no 12 x 18
+ * matrix and no second Lyapunov workspace (issue 7, docs/performance.md). */
 typedef struct {
-    ctf_mat_t F;   /* F(X) */
-    ctf_matw_t Bm; /* Bm(X) */
-    ctf_mat_t Ad;  /* F(X) - A0 */
-    ctf_matw_t Bd; /* Bm(X) - Bm0 */
-    ctf_mat_t G1, G2;
-    ctf_mat_t C1, C2; /* the two Lyapunov right-hand sides (with zeta) */
-    ctf_mat_t T1, T2;
-    ctf_mat_t P;      /* T0 + T1 + T2 (symmetrised) */
-    ctf_mat_t t1, t2; /* temporaries */
+    /* F(X), the design matrix (its ONE call site is in ctf_thetad.c); after (F - A0) Z is
+     * formed, the second-order right-hand side Z^T C2 Z, solved in place into
+     * Y2 = Z^T T2 Z (ctf_lyap_solve_qt_sym) */
+    ctf_mat_t FY2;
+    ctf_mat_t Y1;                               /* Z^T C1 Z, solved in place: Z^T T1 Z */
+    ctf_mat_t V;                                /* Z Y1 = T1 Z */
+    ctf_mat_t ST;                               /* S^T (rows for the solver) */
+    double AZ[CTF_THETAD_AD_ROWS][CTF_NX];      /* rows 6..11 of (F(X) - A0) Z */
+    double W[CTF_NX][CTF_THETAD_AD_ROWS];       /* columns 6..11 of Z^T T0 */
+    double bdiag[CTF_NU];  /* diagonal of B(X) (rows 6..11) */
+    double g1[CTF_NU];     /* G1 = diag(0, g1) (rows 6..11) */
+    double g2[CTF_NU];     /* G2 = diag(0, g2) */
     double zeta[2];
     double e[CTF_NX];  /* X - Xr */
-    double Pe[CTF_NX]; /* P e */
+    double ez[CTF_NX]; /* Z^T e */
+    double Pe[CTF_NX]; /* P e, P = T0 + T1 + T2 */
     double M[CTF_NM];  /* [U; v] */
-    ctf_lyap_work_t lyap;
 } ctf_thetad_work_t;
 
 /* One controller evaluation: U (CTF_NU, non-dimensional, feedback only) at time tau >= 0
  * and state X. Errors: CTF_E_INPUT_NONFINITE / CTF_E_INPUT_DOMAIN for a rejected input
  * (ctf_sdc_check_state, tau non-finite or < 0), CTF_E_UNSUPPORTED for a design other than
- * THETA_D or LQR, CTF_E_NUMERIC if any intermediate (P, U) is not finite. On error U is
- * set to zero. */
+ * THETA_D or LQR (or a design model whose rows 0..5 of F(X) - A0 are not zero),
+ * CTF_E_NUMERIC if any intermediate (Y1, Y2, P e, U) is not finite. On error U is set to
+ * zero.
+ *
+ * The computation (equal to the dense formulas of this header's top to rounding; the
+ * dense reference is tests/unit/ctf_test_thetad_ref.c, compared by test_fsw_fastpath.c):
+ * with Ad = F(X) - A0 zero in rows 0..5 and Bd = Bm(X) - Bm0 non-zero only on B's
+ * diagonal (ctf_thetad_check_structure), G0, G1, G2 are diagonal and
+ *   Z^T C1 Z = zeta1 (-(K + K^T) + sum_k g1_k w_k w_k^T),  K = W6 (Ad Z)6, W = Z^T T0,
+ *   Z^T C2 Z = zeta2 (-(Y1 Adz + Adz^T Y1) + V^T G0 V + sum_k g1_k (Y1 z_k w_k^T + w_k z_k^T Y1)
+ *              + sum_k g2_k w_k w_k^T),   Adz = Z^T Ad Z, V = Z Y1, w_k = W e_k, z_k = Z^T e_k,
+ * two symmetric quasi-triangular solves S^T Y + Y S = Z^T C Z, and
+ *   P e = T0 e + Z (Y1 + Y2) Z^T e   (T1, T2, P are never formed). */
 ctf_status_t ctf_thetad_step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, double tau,
                              const double X[CTF_NX], double U[CTF_NU]);
+
+/* The structure the fast path relies on, checked once on a table (ctf_table_validate):
+ * Bm0 has exactly the pattern of Bm(X) (non-zeros only on B's diagonal, rows 6..11, and
+ * the identity block I - B B^+ = diag(I6, 0) exactly 1) and G0 is exactly diagonal.
+ * CTF_E_TABLE_MODEL otherwise. */
+ctf_status_t ctf_thetad_check_structure(const ctf_thetad_config_t *cfg);
+
+/* T1, T2 and P = T0 + T1 + T2 of the last successful step, in the original coordinates
+ * (diagnostics and tests; not used by the flight step). */
+typedef struct {
+    ctf_mat_t T1, T2, P;
+} ctf_thetad_diag_t;
+ctf_status_t ctf_thetad_diag(const ctf_thetad_config_t *cfg, const ctf_thetad_work_t *w,
+                             ctf_thetad_diag_t *d);
 
 #endif /* CTF_THETAD_H */

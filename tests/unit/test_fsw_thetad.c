@@ -2,8 +2,8 @@
  * test_fsw_thetad.c - the theta-D controller (fsw/core/ctf_thetad.c) on the paper
  * scenario's table (built by the ground tool):
  *  - Riccati residual of T0 (recomputed here) < 1e-10 relative;
- *  - the two online Lyapunov right-hand sides equal the formulas of CONTROL.md Sec. 4
- *    evaluated here, and T1, T2 solve their equations to < 1e-10 relative;
+ *  - T1, T2 solve their Lyapunov equations with the right-hand sides of CONTROL.md
+ *    Sec. 4 evaluated here to < 1e-10 relative;
  *  - at tau = 0 with k_i = 1 (zeta = 0) the command is the LQR law -R^-1 Bm(X)^T T0 e,
  *    computed here; the LQR design gives it at any tau;
  *  - with zeta = 1 (tau = 100), T0 + T1 + T2 approaches the SDRE solution P(X) (ground
@@ -30,6 +30,7 @@
 
 static ctf_table_t g_table;
 static ctf_thetad_work_t g_work;
+static ctf_thetad_diag_t g_diag;
 
 static int setup(void **state)
 {
@@ -143,30 +144,28 @@ static void rhs_here(const ctf_table_t *t, const double X[N], double zeta1, doub
 
 static void test_lyapunov_terms(void **state)
 {
-    double X[N], U[CTF_NU], C1[NN], C2[NN], T1[NN], T2[NN], Acl[NN], Cw[NN], tau = 0.05;
-    double z1, z2, r1, r2, d1, d2;
+    double X[N], U[CTF_NU], C1[NN], C2[NN], T1[NN], T2[NN], Acl[NN], tau = 0.05;
+    double z1, z2, r1, r2;
     (void)state;
     state_at(&g_table, 1.0, X);
     assert_int_equal(ctf_thetad_step(&g_table.ctl, &g_work, tau, X, U), CTF_OK);
+    assert_int_equal(ctf_thetad_diag(&g_table.ctl, &g_work, &g_diag), CTF_OK);
     z1 = 1.0 - g_table.ctl.k[0] * exp(-g_table.ctl.c[0] * tau);
     z2 = 1.0 - g_table.ctl.k[1] * exp(-g_table.ctl.c[1] * tau);
     assert_true(fabs(g_work.zeta[0] - z1) <= 1e-15 && fabs(g_work.zeta[1] - z2) <= 1e-15);
-    ctf_tf_from_mat(&g_work.T1, T1);
-    ctf_tf_from_mat(&g_work.T2, T2);
+    ctf_tf_from_mat(&g_diag.T1, T1);
+    ctf_tf_from_mat(&g_diag.T2, T2);
     ctf_tf_from_mat(&g_table.ctl.Acl, Acl);
+    /* the right-hand sides of CONTROL.md Sec. 4 written here; the step forms them in Schur
+     * coordinates from the structure, so T1, T2 solving the equations with THESE
+     * right-hand sides checks both the right-hand sides and the solves */
     rhs_here(&g_table, X, z1, z2, T1, C1, C2);
-    ctf_tf_from_mat(&g_work.C1, Cw);
-    d1 = ctf_tf_diff(N, Cw, C1) / ctf_tf_norm(N, C1);
-    ctf_tf_from_mat(&g_work.C2, Cw);
-    d2 = ctf_tf_diff(N, Cw, C2) / ctf_tf_norm(N, C2);
     r1 = ctf_tf_lyap_residual(N, Acl, T1, C1);
     r2 = ctf_tf_lyap_residual(N, Acl, T2, C2);
-    print_message("[ figure ] online Lyapunov: rhs vs formula %.3e / %.3e, residual T1 %.3e, "
-                  "T2 %.3e (relative to ||C||); ||T1||/||T0|| %.3e, ||T2||/||T0|| %.3e\n",
-                  d1, d2, r1, r2, ctf_tf_norm(N, T1) / ctf_la_norm_fro(&g_table.ctl.T0),
+    print_message("[ figure ] online Lyapunov: residual T1 %.3e, T2 %.3e against the formula "
+                  "right-hand sides (relative to ||C||); ||T1||/||T0|| %.3e, ||T2||/||T0|| %.3e\n",
+                  r1, r2, ctf_tf_norm(N, T1) / ctf_la_norm_fro(&g_table.ctl.T0),
                   ctf_tf_norm(N, T2) / ctf_la_norm_fro(&g_table.ctl.T0));
-    assert_true(d1 < 1e-12);
-    assert_true(d2 < 1e-12);
     assert_true(r1 < 1e-10);
     assert_true(r2 < 1e-10);
 }
@@ -248,9 +247,10 @@ static void test_sdre_cube(void **state)
         state_at(&g_table, deltas[k], X);
         assert_int_equal(ctf_thetad_step(&g_table.ctl, &g_work, 100.0, X, U), CTF_OK);
         assert_true(fabs(g_work.zeta[0] - 1.0) <= 1e-300 && fabs(g_work.zeta[1] - 1.0) <= 1e-300);
+        assert_int_equal(ctf_thetad_diag(&g_table.ctl, &g_work, &g_diag), CTF_OK);
         assert_int_equal(ctf_gen_sdre(&g_table, X, &P, &info, msg, sizeof msg), CTF_GEN_OK);
         assert_true(info.residual < 1e-12);
-        ctf_tf_from_mat(&g_work.P, Pt);
+        ctf_tf_from_mat(&g_diag.P, Pt);
         ctf_tf_from_mat(&P, Ps);
         err[k] = ctf_tf_diff(N, Pt, Ps) / ctf_tf_norm(N, Ps);
         ctf_tf_from_mat(&g_table.ctl.T0, T0);
