@@ -13,3 +13,61 @@ $(BUILD)/bin/ctf-batch: $(call obj,$(BATCH_SRC)) $(BUILD)/lib/libctfground.a \
 
 all: $(BUILD)/bin/ctf-batch
 LINT_SRC += $(BATCH_SRC)
+
+# --- make bench (not part of make test) ---------------------------------------------------
+$(BUILD)/bin/ctf-bench: $(call obj,bench/ctf_bench.c) $(BUILD)/lib/libctfground.a \
+                        $(BUILD)/lib/libctffsw.a $(BUILD)/lib/libctfsim.a
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LAPACK) $(LDLIBS_HOST)
+
+$(BUILD)/bin/ctf-lcm-pingpong: $(call obj,bench/ctf_lcm_pingpong.c)
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LCM)
+
+BENCH_ARGS ?=
+bench: deps all $(BUILD)/bin/ctf-bench $(BUILD)/bin/ctf-lcm-pingpong
+	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) bench/bench.py $(BENCH_ARGS)
+.PHONY: bench
+
+# --- make fsw-arm: the flight core for a Cortex-M7 with double-precision FPU ---------------
+ARM_PREFIX := arm-none-eabi-
+ARM_APT := gcc-arm-none-eabi libnewlib-arm-none-eabi
+ARM_DIR := $(BUILD)/arm
+ARM_FLAGS := -mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb
+ARM_CFLAGS := $(WARN) $(ARM_FLAGS) -O2 -g -ffunction-sections -fdata-sections \
+              -fno-common -fstack-usage -fcallgraph-info=su -Ifsw/core
+ARM_SRC := $(FSW_SRC) bench/arm/ctf_arm_main.c bench/arm/ctf_arm_startup.c
+ARM_OBJ := $(patsubst %.c,$(ARM_DIR)/%.o,$(notdir $(ARM_SRC))) $(ARM_DIR)/ctf_arm_table.o
+
+$(ARM_DIR)/.stamp-apt:
+	@mkdir -p $(@D)
+	@missing=""; for p in $(ARM_APT); do \
+	  dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "deps: installing Debian packages:$$missing"; \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+	@touch $@
+
+$(ARM_DIR)/%.o: fsw/core/%.c $(wildcard fsw/core/*.h) | $(ARM_DIR)/.stamp-apt
+	$(ARM_PREFIX)gcc $(ARM_CFLAGS) -c $< -o $@
+$(ARM_DIR)/%.o: bench/arm/%.c $(wildcard fsw/core/*.h) | $(ARM_DIR)/.stamp-apt
+	$(ARM_PREFIX)gcc $(ARM_CFLAGS) -c $< -o $@
+$(ARM_DIR)/table.bin: $(BUILD)/bin/ctf-gen harness/scenarios/paper.json
+	@mkdir -p $(@D)
+	$(BUILD)/bin/ctf-gen --scenario harness/scenarios/paper.json --out $@ --quiet
+$(ARM_DIR)/ctf_arm_table.c: $(ARM_DIR)/table.bin bench/arm/mktable.py
+	python3 bench/arm/mktable.py $< $@
+$(ARM_DIR)/ctf_arm_table.o: $(ARM_DIR)/ctf_arm_table.c | $(ARM_DIR)/.stamp-apt
+	$(ARM_PREFIX)gcc $(ARM_CFLAGS) -c $< -o $@
+
+$(ARM_DIR)/ctf-fsw-cm7.elf: $(ARM_OBJ) bench/arm/cm7.ld
+	$(ARM_PREFIX)gcc $(ARM_FLAGS) -nostartfiles -T bench/arm/cm7.ld -Wl,--gc-sections \
+	  -Wl,-Map=$(ARM_DIR)/ctf-fsw-cm7.map --specs=nano.specs --specs=nosys.specs \
+	  -o $@ $(ARM_OBJ) -lm
+
+fsw-arm: $(ARM_DIR)/ctf-fsw-cm7.elf
+	@python3 bench/arm/footprint.py $< $(ARM_DIR) --json $(ARM_DIR)/footprint.json
+.PHONY: fsw-arm

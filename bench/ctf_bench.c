@@ -1,0 +1,229 @@
+/*
+ * ctf_bench.c - `ctf-bench`: controller and plant step timings for `make bench`
+ * (bench/bench.py, docs/performance.md). Not part of `make test`.
+ *
+ *   ctf-bench steps --scenario FILE --history HIST [--n N] [--sdre-n M] [--plant-n K]
+ *       Replays the states (tau, X) of a ctf-batch history (a closed-loop path) through
+ *       the flight-software step (ctf_fsw_step: theta-D, limits, charges), an SDRE step
+ *       (ctf_gen_sdre: the Riccati equation of F(X), Bm(X) solved with LAPACKE, then
+ *       U = -R^-1 Bm(X)^T P e) on M states spread evenly over the path, and the plant RK4
+ *       step (ctf_plant_rk4 with the recorded command) on K states. Each call is timed
+ *       alone with CLOCK_MONOTONIC; prints one JSON object with median/p99/max/mean [us].
+ *   ctf-bench callgrind --scenario FILE --history HIST --what fsw|sdre --n N
+ *       Runs N calls of one step only (for valgrind --tool=callgrind --toggle-collect).
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "ctf_fsw.h"
+#include "ctf_ground.h"
+#include "ctf_plant.h"
+#include "ctf_scenario.h"
+#include "ctf_table.h"
+
+#define NF 24 /* float64 fields per history record (harness/batch/ctf_batch.h) */
+
+static double now_us(void)
+{
+    struct timespec ts;
+    (void)clock_gettime(CLOCK_MONOTONIC, &ts);
+    return 1e6 * (double)ts.tv_sec + 1e-3 * (double)ts.tv_nsec;
+}
+
+static int cmp_dbl(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static void stats(FILE *f, const char *name, double *t, long n, int last)
+{
+    double sum = 0.0;
+    for (long i = 0; i < n; ++i) sum += t[i];
+    qsort(t, (size_t)n, sizeof *t, cmp_dbl);
+    long p99 = (long)ceil(0.99 * (double)n) - 1;
+    if (p99 < 0) p99 = 0;
+    fprintf(f, "  \"%s\": {\"n\": %ld, \"median_us\": %.6g, \"p99_us\": %.6g, \"max_us\": %.6g, \"mean_us\": %.6g}%s\n",
+            name, n, n % 2 ? t[n / 2] : 0.5 * (t[n / 2 - 1] + t[n / 2]), t[p99], t[n - 1],
+            sum / (double)n, last ? "" : ",");
+}
+
+/* Reads the records of a ctf-batch history; returns the count (records in *rec, malloc'd). */
+static long read_history(const char *path, double **rec)
+{
+    FILE *fp = fopen(path, "rb");
+    unsigned char h[64];
+    if (fp == NULL || fread(h, 1, sizeof h, fp) != sizeof h || memcmp(h, "CTFHIST1", 8) != 0) {
+        fprintf(stderr, "ctf-bench: %s: not a ctf-batch history\n", path);
+        if (fp) (void)fclose(fp);
+        return -1;
+    }
+    unsigned long long n = 0;
+    for (int i = 7; i >= 0; --i) n = (n << 8) | h[24 + i];
+    *rec = malloc((size_t)n * NF * sizeof(double));
+    if (*rec == NULL || fread(*rec, sizeof(double) * NF, (size_t)n, fp) != (size_t)n) {
+        fprintf(stderr, "ctf-bench: %s: short history\n", path);
+        (void)fclose(fp);
+        return -1;
+    }
+    (void)fclose(fp); /* little-endian host assumed (x86-64) */
+    return (long)n;
+}
+
+static ctf_table_t g_table;
+static ctf_fsw_t g_fsw;
+static uint8_t g_buf[CTF_TABLE_BYTES];
+
+static int setup(const char *scn_path, ctf_scenario_t *s, ctf_plant_params_t *p)
+{
+    static ctf_gen_report_t rep;
+    char err[1024];
+    size_t len = 0;
+    if (ctf_scenario_load(scn_path, s, err, sizeof err) != CTF_SCN_OK ||
+        ctf_gen_build(s, &g_table, &rep, err, sizeof err) != CTF_GEN_OK) {
+        fprintf(stderr, "ctf-bench: %s\n", err);
+        return -1;
+    }
+    if (ctf_table_encode(&g_table, g_buf, sizeof g_buf, &len) != CTF_OK ||
+        ctf_fsw_init(&g_fsw, g_buf, len) != CTF_OK ||
+        ctf_plant_params_from_scenario(s, p) != CTF_SIM_OK) {
+        fprintf(stderr, "ctf-bench: setup failed\n");
+        return -1;
+    }
+    return 0;
+}
+
+/* One SDRE step: P(X) by the ground tool's Riccati solver, U = -R^-1 Bm(X)^T P e. */
+static int sdre_step(const double X[CTF_NX], double U[CTF_NU], int *newton)
+{
+    ctf_mat_t P;
+    ctf_matw_t Bm;
+    ctf_care_info_t info;
+    char err[256];
+    double e[CTF_NX], Pe[CTF_NX];
+    if (ctf_gen_sdre(&g_table, X, &P, &info, err, sizeof err) != CTF_GEN_OK) return -1;
+    if (ctf_sdc_Bm(&g_table.ctl.model, X, &Bm) != CTF_OK) return -1;
+    for (int i = 0; i < CTF_NX; ++i) e[i] = X[i] - g_table.ctl.Xr[i];
+    (void)ctf_la_matvec(&P, e, Pe);
+    for (int j = 0; j < CTF_NU; ++j) {
+        double s = 0.0;
+        for (int i = 0; i < CTF_NX; ++i) s += Bm.m[i][j] * Pe[i];
+        U[j] = -g_table.ctl.Rinv[j] * s;
+    }
+    *newton += info.newton_steps;
+    return 0;
+}
+
+static long arg_long(int argc, char **argv, const char *name, long def)
+{
+    for (int i = 0; i + 1 < argc; ++i) {
+        if (strcmp(argv[i], name) == 0) return strtol(argv[i + 1], NULL, 10);
+    }
+    return def;
+}
+
+static const char *arg_str(int argc, char **argv, const char *name)
+{
+    for (int i = 0; i + 1 < argc; ++i) {
+        if (strcmp(argv[i], name) == 0) return argv[i + 1];
+    }
+    return NULL;
+}
+
+int main(int argc, char **argv)
+{
+    static ctf_scenario_t s;
+    ctf_plant_params_t p;
+    double *rec = NULL;
+    const char *scn = arg_str(argc, argv, "--scenario"), *hist = arg_str(argc, argv, "--history");
+    if (argc < 2 || scn == NULL || hist == NULL) {
+        fprintf(stderr, "usage: ctf-bench steps|callgrind --scenario FILE --history HIST [--n N] ...\n");
+        return 2;
+    }
+    if (setup(scn, &s, &p) != 0) return 2;
+    long nrec = read_history(hist, &rec);
+    if (nrec <= 0) return 2;
+    long n = arg_long(argc, argv, "--n", nrec);
+    if (n > nrec) n = nrec;
+    volatile double sink = 0.0;
+
+    if (strcmp(argv[1], "callgrind") == 0) {
+        const char *what = arg_str(argc, argv, "--what");
+        int newton = 0;
+        for (long k = 0; k < n; ++k) {
+            const double *r = rec + (size_t)(k * nrec / n) * NF;
+            ctf_fsw_input_t in;
+            ctf_fsw_output_t out;
+            double U[CTF_NU];
+            in.tau = r[0];
+            memcpy(in.X, r + 2, sizeof in.X);
+            in.stale = 0;
+            if (what != NULL && strcmp(what, "sdre") == 0) {
+                if (sdre_step(in.X, U, &newton) != 0) return 5;
+                sink += U[0];
+            } else {
+                (void)ctf_fsw_step(&g_fsw, &in, &out);
+                sink += out.u[0];
+            }
+        }
+        printf("{\"calls\": %ld}\n", n);
+        return 0;
+    }
+
+    long nsdre = arg_long(argc, argv, "--sdre-n", 2000), nplant = arg_long(argc, argv, "--plant-n", 100000);
+    if (nsdre > nrec) nsdre = nrec;
+    if (nplant > nrec) nplant = nrec;
+    double *t = malloc((size_t)(n > nplant ? n : nplant) * sizeof *t);
+    if (t == NULL) return 5;
+    long bad = 0;
+    printf("{\n  \"states\": %ld,\n", nrec);
+    for (long k = 0; k < n; ++k) { /* the flight-software step */
+        const double *r = rec + (size_t)k * NF;
+        ctf_fsw_input_t in;
+        ctf_fsw_output_t out;
+        in.tau = r[0];
+        memcpy(in.X, r + 2, sizeof in.X);
+        in.stale = 0;
+        double t0 = now_us();
+        ctf_status_t st = ctf_fsw_step(&g_fsw, &in, &out);
+        t[k] = now_us() - t0;
+        bad += st != CTF_OK;
+        sink += out.u[0];
+    }
+    stats(stdout, "fsw_step", t, n, 0);
+    int newton = 0;
+    for (long k = 0; k < nsdre; ++k) { /* SDRE, evenly spread over the path */
+        const double *r = rec + (size_t)(k * nrec / nsdre) * NF;
+        double U[CTF_NU];
+        double t0 = now_us();
+        int rc = sdre_step(r + 2, U, &newton);
+        t[k] = now_us() - t0;
+        bad += rc != 0;
+        sink += U[0];
+    }
+    stats(stdout, "sdre_step", t, nsdre, 0);
+    for (long k = 0; k < nplant; ++k) { /* plant RK4 step with the recorded command */
+        const double *r = rec + (size_t)(k * nrec / nplant) * NF;
+        ctf_plant_input_t in;
+        double X[CTF_SIM_NX];
+        memcpy(X, r + 2, sizeof X);
+        memcpy(in.thrust_N, r + 14, sizeof in.thrust_N);
+        memcpy(in.torque_Nm, r + 17, sizeof in.torque_Nm);
+        memcpy(in.q_C, r + 20, sizeof in.q_C);
+        double h = s.sim.rk4_step_s * p.omega;
+        double t0 = now_us();
+        ctf_sim_status_t st = ctf_plant_rk4(&p, r[0], h, &in, X);
+        t[k] = now_us() - t0;
+        bad += st != CTF_SIM_OK;
+        sink += X[0];
+    }
+    stats(stdout, "plant_rk4", t, nplant, 0);
+    printf("  \"sdre_newton_steps_mean\": %.4g,\n  \"failures\": %ld\n}\n",
+           nsdre > 0 ? (double)newton / (double)nsdre : 0.0, bad);
+    free(t);
+    free(rec);
+    return bad == 0 ? 0 : 5;
+}
