@@ -18,12 +18,15 @@ int ctf_la_vec_finite(const double *v, int n)
     if (v == 0 || n < 0) {
         return 0;
     }
-    for (i = 0; i < n; ++i) {
-        if (!ctf_la_isfinite(v[i])) {
-            return 0;
+    /* v * 0 is 0 for a finite v and NaN for +-Inf or NaN, and a NaN survives the sum:
+     * one multiply-add per entry, no branch (the step checks several matrices). */
+    {
+        double acc = 0.0;
+        for (i = 0; i < n; ++i) {
+            acc += v[i] * 0.0;
         }
+        return ctf_la_isfinite(acc);
     }
-    return 1;
 }
 
 int ctf_la_mat_finite(const ctf_mat_t *A)

@@ -63,60 +63,47 @@ static ctf_status_t solve2(double M[SMALL_MAX][SMALL_MAX], const double r[SMALL_
     return CTF_OK;
 }
 
-/* 4 x 4 system by Gaussian elimination with partial (row) pivoting, fully unrollable;
- * CTF_E_NUMERIC if a pivot is below eps * max|M|. */
-static ctf_status_t solve4(double M[SMALL_MAX][SMALL_MAX], double r[SMALL_MAX],
-                           double y[SMALL_MAX])
+/* The 2 x 2 by 2 x 2 block, A Y + Y B = R with A = S_II^T, B = S_JJ, by eliminating one
+ * column of Y: with P0 = A + b00 I, P1 = A + b11 I (polynomials in A, so they commute),
+ *   P0 y0 + b10 y1 = r0,  b01 y0 + P1 y1 = r1
+ *   => (P0 P1 - b01 b10 I) y1 = P0 r1 - b01 r0,   P0 y0 = r0 - b10 y1,
+ * two 2 x 2 solves (solve2) instead of a 4 x 4 elimination. r, yv row-major 2 x 2. */
+static ctf_status_t solve22(const ctf_mat_t *S, int i0, int j0, const double r[SMALL_MAX],
+                            double yv[SMALL_MAX])
 {
-    double mmax = 0.0, tol;
-    int i, j, k;
-    for (i = 0; i < SMALL_MAX; ++i) {
-        for (j = 0; j < SMALL_MAX; ++j) {
-            if (fabs(M[i][j]) > mmax) {
-                mmax = fabs(M[i][j]);
-            }
-        }
+    double P0[SMALL_MAX][SMALL_MAX], M2[SMALL_MAX][SMALL_MAX];
+    double rhs[SMALL_MAX], y0[SMALL_MAX], y1[SMALL_MAX];
+    const double a00 = S->m[i0][i0], a01 = S->m[i0 + 1][i0];
+    const double a10 = S->m[i0][i0 + 1], a11 = S->m[i0 + 1][i0 + 1];
+    const double b00 = S->m[j0][j0], b01 = S->m[j0][j0 + 1];
+    const double b10 = S->m[j0 + 1][j0], b11 = S->m[j0 + 1][j0 + 1];
+    const double r0[2] = {r[0], r[2]}, r1[2] = {r[1], r[3]};
+    ctf_status_t st;
+    P0[0][0] = a00 + b00;
+    P0[0][1] = a01;
+    P0[1][0] = a10;
+    P0[1][1] = a11 + b00;
+    /* M2 = P0 P1 - b01 b10 I with P1 = P0 + (b11 - b00) I */
+    M2[0][0] = P0[0][0] * (a00 + b11) + P0[0][1] * a10 - b01 * b10;
+    M2[0][1] = P0[0][0] * a01 + P0[0][1] * (a11 + b11);
+    M2[1][0] = P0[1][0] * (a00 + b11) + P0[1][1] * a10;
+    M2[1][1] = P0[1][0] * a01 + P0[1][1] * (a11 + b11) - b01 * b10;
+    rhs[0] = P0[0][0] * r1[0] + P0[0][1] * r1[1] - b01 * r0[0];
+    rhs[1] = P0[1][0] * r1[0] + P0[1][1] * r1[1] - b01 * r0[1];
+    st = solve2(M2, rhs, y1);
+    if (st != CTF_OK) {
+        return st;
     }
-    if (!(mmax > 0.0) || !ctf_la_isfinite(mmax)) {
-        return CTF_E_NUMERIC;
+    rhs[0] = r0[0] - b10 * y1[0];
+    rhs[1] = r0[1] - b10 * y1[1];
+    st = solve2(P0, rhs, y0);
+    if (st != CTF_OK) {
+        return st;
     }
-    tol = DBL_EPSILON * mmax;
-    for (k = 0; k < SMALL_MAX; ++k) {
-        int pr = k;
-        for (i = k + 1; i < SMALL_MAX; ++i) {
-            if (fabs(M[i][k]) > fabs(M[pr][k])) {
-                pr = i;
-            }
-        }
-        if (!(fabs(M[pr][k]) > tol)) {
-            return CTF_E_NUMERIC; /* lambda_i + lambda_j ~ 0: Acl not Hurwitz */
-        }
-        if (pr != k) {
-            double t;
-            for (j = 0; j < SMALL_MAX; ++j) {
-                t = M[k][j];
-                M[k][j] = M[pr][j];
-                M[pr][j] = t;
-            }
-            t = r[k];
-            r[k] = r[pr];
-            r[pr] = t;
-        }
-        for (i = k + 1; i < SMALL_MAX; ++i) {
-            const double f = M[i][k] / M[k][k];
-            for (j = k + 1; j < SMALL_MAX; ++j) {
-                M[i][j] -= f * M[k][j];
-            }
-            r[i] -= f * r[k];
-        }
-    }
-    for (k = SMALL_MAX - 1; k >= 0; --k) {
-        double sum = r[k];
-        for (j = k + 1; j < SMALL_MAX; ++j) {
-            sum -= M[k][j] * y[j];
-        }
-        y[k] = sum / M[k][k];
-    }
+    yv[0] = y0[0]; /* (a, c) at a*2 + c: column c of Y is y_c */
+    yv[1] = y1[0];
+    yv[2] = y0[1];
+    yv[3] = y1[1];
     return CTF_OK;
 }
 
@@ -126,7 +113,6 @@ static ctf_status_t block_solve(const ctf_mat_t *S, int i0, int p, int j0, int q
                                 double r[SMALL_MAX], double yv[SMALL_MAX])
 {
     double M[SMALL_MAX][SMALL_MAX];
-    int a, c;
     if (p == 1 && q == 1) { /* (s_ii + s_jj) y = r: no system to build */
         const double den = S->m[i0][i0] + S->m[j0][j0];
         if (!(fabs(den) > 0.0) || !ctf_la_isfinite(den)) {
@@ -135,7 +121,7 @@ static ctf_status_t block_solve(const ctf_mat_t *S, int i0, int p, int j0, int q
         yv[0] = r[0] / den;
         return CTF_OK;
     }
-    if (p == 1 && q == 2) { /* s_ii I + S_JJ^T (the Kronecker form below, written out) */
+    if (p == 1 && q == 2) { /* Kronecker form: s_ii I + S_JJ^T */
         M[0][0] = S->m[i0][i0] + S->m[j0][j0];
         M[0][1] = S->m[j0 + 1][j0];
         M[1][0] = S->m[j0][j0 + 1];
@@ -149,25 +135,7 @@ static ctf_status_t block_solve(const ctf_mat_t *S, int i0, int p, int j0, int q
         M[1][1] = S->m[i0 + 1][i0 + 1] + S->m[j0][j0];
         return solve2(M, r, yv);
     }
-    /* Kronecker form of S_II^T Y_IJ + Y_IJ S_JJ: unknown (a, c) at a*q + c.
-     * Equation (a, c): sum_a' S->m[i0+a'][i0+a] Y->m[a'][c] + sum_c' Y->m[a][c'] S->m[j0+c'][j0+c] */
-    for (a = 0; a < SMALL_MAX; ++a) {
-        for (c = 0; c < SMALL_MAX; ++c) {
-            M[a][c] = 0.0;
-        }
-    }
-    for (a = 0; a < p; ++a) {
-        for (c = 0; c < q; ++c) {
-            int row = a * q + c, t;
-            for (t = 0; t < p; ++t) {
-                M[row][t * q + c] += S->m[i0 + t][i0 + a];
-            }
-            for (t = 0; t < q; ++t) {
-                M[row][a * q + t] += S->m[j0 + t][j0 + c];
-            }
-        }
-    }
-    return solve4(M, r, yv);
+    return solve22(S, i0, j0, r, yv);
 }
 
 /* CTF_E_ARG unless blk describes at most CTF_NX blocks of size 1 or 2 inside the matrix. */
@@ -202,7 +170,7 @@ ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
         const int i0 = blk->start[bi], p = blk->size[bi];
         for (bj = 0; bj < blk->nblk; ++bj) {
             const int j0 = blk->start[bj], q = blk->size[bj];
-            double r[SMALL_MAX], yv[SMALL_MAX];
+            double r[SMALL_MAX] = {0.0, 0.0, 0.0, 0.0}, yv[SMALL_MAX];
             /* right-hand side: C'_IJ minus the already known blocks */
             for (a = 0; a < p; ++a) {
                 for (c = 0; c < q; ++c) {
@@ -254,7 +222,7 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
         const int i0 = blk->start[bi], p = blk->size[bi];
         for (bj = bi; bj < blk->nblk; ++bj) {
             const int j0 = blk->start[bj], q = blk->size[bj];
-            double r[SMALL_MAX], yv[SMALL_MAX];
+            double r[SMALL_MAX] = {0.0, 0.0, 0.0, 0.0}, yv[SMALL_MAX];
             for (a = 0; a < p; ++a) {
                 for (c = 0; c < q; ++c) {
                     const int ii = i0 + a, jj = j0 + c;

@@ -16,7 +16,8 @@
  *     S_II^T Y_IJ + Y_IJ S_JJ = C'_IJ - sum_{K<I} S_KI^T Y_KJ - sum_{K<J} Y_IK S_KJ,
  * so the blocks are found in increasing I, then increasing J; each is a 1x1 .. 4x4 linear
  * system (Kronecker form): 1x1 by a division, 2x2 by Cramer's rule (forward stable for
- * n = 2), 4x4 by Gaussian elimination with partial pivoting. It is
+ * n = 2), 4x4 (two 2x2 blocks) by eliminating one column of Y_IJ, which leaves two 2x2
+ * systems (ctf_lyap.c, solve22). It is
  * non-singular when lambda_i + lambda_j != 0 for all eigenvalue pairs, true for a Hurwitz
  * Acl (every sum has a negative real part).
  *

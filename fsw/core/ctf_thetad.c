@@ -105,11 +105,24 @@ static void rhs1(ctf_thetad_work_t *w)
     }
     for (i = 0; i < CTF_NX; ++i) {
         for (j = i; j < CTF_NX; ++j) {
-            double s = -(K->m[i][j] + K->m[j][i]);
-            for (r = 0; r < NR; ++r) {
-                s += w->g1[r] * w->W[i][r] * w->W[j][r];
+            K->m[i][j] = -(K->m[i][j] + K->m[j][i]);
+        }
+    }
+    for (r = 0; r < NR; ++r) { /* + T0 G1 T0: only B's X-dependent diagonal entries */
+        const double g1 = w->g1[r];
+        if (!(fabs(g1) > 0.0)) {
+            continue;
+        }
+        for (i = 0; i < CTF_NX; ++i) {
+            const double gw = g1 * w->W[i][r];
+            for (j = i; j < CTF_NX; ++j) {
+                K->m[i][j] += gw * w->W[j][r];
             }
-            s *= w->zeta[0];
+        }
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = i; j < CTF_NX; ++j) {
+            const double s = w->zeta[0] * K->m[i][j];
             K->m[i][j] = s;
             K->m[j][i] = s;
         }
