@@ -191,14 +191,37 @@ static double plant_coulomb_potential(const ctf_plant_params_t *p, double Ld, do
  * Q_q / (generalised mass * m omega^2)):
  *   d7..9 = Q_XYZ/(m w^2 l), d10 = Q_alpha/(b m w^2 Ld^2 cos^2 beta),
  *   d11 = Q_beta/(b m w^2 Ld^2), d12 = Q_L/(b m w^2 l). */
-static void plant_srp_eval(const ctf_plant_params_t *p, double tau, const plant_geom_t *g,
-                           double Ld, double F1[3], double F2[3], double d[CTF_SIM_NQ])
+/* The factors of the SRP model that do not depend on the state: computed once per RK4
+ * step (pressure, delta) and once per stage time (the Sun direction; stages 2 and 3 share
+ * theirs), so the trigonometry is not repeated for every stage. */
+typedef struct {
+    double pressure; /* N per m^2 of area */
+    double sd, cd;   /* sin, cos of the clock angle delta */
+    double dir[3];   /* Sun direction at the time set by plant_srp_time */
+} plant_srp_k_t;
+
+static void plant_srp_consts(const ctf_plant_params_t *p, plant_srp_k_t *k)
+{
+    const double cg = cos(p->gamma);
+    k->pressure = p->Cr * p->flux / p->c_light * cg * cg;
+    k->sd = sin(p->delta);
+    k->cd = cos(p->delta);
+}
+
+static void plant_srp_time(const ctf_plant_params_t *p, double tau, plant_srp_k_t *k)
 {
     const double theta = (p->ws / p->omega) * tau - p->gamma;
-    const double cg = cos(p->gamma);
-    const double pressure = p->Cr * p->flux / p->c_light * cg * cg; /* N per m^2 of area */
-    const double dir[3] = { cos(theta), -sin(theta) * sin(p->delta),
-                            sin(theta) * cos(p->delta) };
+    k->dir[0] = cos(theta);
+    k->dir[1] = -sin(theta) * k->sd;
+    k->dir[2] = sin(theta) * k->cd;
+}
+
+static void plant_srp_eval(const ctf_plant_params_t *p, const plant_srp_k_t *sk,
+                           const plant_geom_t *g, double Ld, double F1[3], double F2[3],
+                           double d[CTF_SIM_NQ])
+{
+    const double pressure = sk->pressure;
+    const double *dir = sk->dir;
     const double w1 = p->m2 / p->m;
     const double w2 = p->m1 / p->m;
     const double mw2 = p->m * p->omega * p->omega;
@@ -515,7 +538,10 @@ ctf_sim_status_t ctf_plant_srp(const ctf_plant_params_t *p, double tau, const do
         return st;
     }
     if (p->srp_enabled) {
-        plant_srp_eval(p, tau, &g, X[SEPS] * p->l, f1, f2, dd);
+        plant_srp_k_t sk;
+        plant_srp_consts(p, &sk);
+        plant_srp_time(p, tau, &sk);
+        plant_srp_eval(p, &sk, &g, X[SEPS] * p->l, f1, f2, dd);
         if (!all_finite(f1, 3) || !all_finite(f2, 3) || !all_finite(dd, CTF_SIM_NQ)) {
             return CTF_SIM_ENONFINITE;
         }
@@ -526,9 +552,29 @@ ctf_sim_status_t ctf_plant_srp(const ctf_plant_params_t *p, double tau, const do
     return CTF_SIM_OK;
 }
 
-ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],
-                                 const ctf_plant_input_t *in, double dX[CTF_SIM_NX],
-                                 ctf_plant_aux_t *aux)
+/* Checks of the parameters and the held input, done once per ctf_plant_deriv call and
+ * once per RK4 step (not per stage: neither changes within a step). */
+static ctf_sim_status_t plant_check_call(const ctf_plant_params_t *p, double tau,
+                                         const ctf_plant_input_t *in)
+{
+    ctf_sim_status_t st = plant_check_params(p);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    if (!isfinite(tau) || !all_finite(in->thrust_N, 3) || !all_finite(in->torque_Nm, 2) ||
+        !all_finite(in->q_C, 2)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    return CTF_SIM_OK;
+}
+
+/* dX/dtau once plant_check_call passed (the state is checked here), at the time whose Sun
+ * direction sk holds (plant_srp_time). */
+static ctf_sim_status_t plant_deriv_checked(const ctf_plant_params_t *p,
+                                            const plant_srp_k_t *sk,
+                                            const double X[CTF_SIM_NX],
+                                            const ctf_plant_input_t *in, double dX[CTF_SIM_NX],
+                                            ctf_plant_aux_t *aux)
 {
     plant_geom_t g;
     ctf_plant_aux_t a;
@@ -540,17 +586,6 @@ ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau, const 
     ctf_sim_status_t st;
     int k;
 
-    if (p == NULL || X == NULL || in == NULL || dX == NULL) {
-        return CTF_SIM_EARG;
-    }
-    st = plant_check_params(p);
-    if (st != CTF_SIM_OK) {
-        return st;
-    }
-    if (!isfinite(tau) || !all_finite(in->thrust_N, 3) || !all_finite(in->torque_Nm, 2) ||
-        !all_finite(in->q_C, 2)) {
-        return CTF_SIM_ENONFINITE;
-    }
     st = plant_check_state(X, &g);
     if (st != CTF_SIM_OK) {
         return st;
@@ -572,7 +607,7 @@ ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau, const 
     a.U[IN_L] = a.coulomb_N / (bmw2 * p->l);
 
     if (p->srp_enabled) {
-        plant_srp_eval(p, tau, &g, Ld, a.srp1_N, a.srp2_N, a.d);
+        plant_srp_eval(p, sk, &g, Ld, a.srp1_N, a.srp2_N, a.d);
     }
 
     plant_free_accel(p, X, &g, acc);
@@ -598,6 +633,24 @@ ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau, const 
     return CTF_SIM_OK;
 }
 
+ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],
+                                 const ctf_plant_input_t *in, double dX[CTF_SIM_NX],
+                                 ctf_plant_aux_t *aux)
+{
+    plant_srp_k_t sk;
+    ctf_sim_status_t st;
+    if (p == NULL || X == NULL || in == NULL || dX == NULL) {
+        return CTF_SIM_EARG;
+    }
+    st = plant_check_call(p, tau, in);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    plant_srp_consts(p, &sk);
+    plant_srp_time(p, tau, &sk);
+    return plant_deriv_checked(p, &sk, X, in, dX, aux);
+}
+
 /* Classical 4-stage Runge-Kutta (global error O(h^4)), inputs held over the step (the
  * zero-order hold of SIL.md), tau advanced in the stages because SRP depends on time. */
 ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h,
@@ -610,6 +663,7 @@ ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h
     double Xs[CTF_SIM_NX];
     double Xn[CTF_SIM_NX];
     const double half = 0.5 * h;
+    plant_srp_k_t sk;
     ctf_sim_status_t st;
     int i;
 
@@ -622,28 +676,36 @@ ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h
     if (!(h > 0.0)) {
         return CTF_SIM_EARG;
     }
-    st = ctf_plant_deriv(p, tau, X, in, k1, NULL);
+    st = plant_check_call(p, tau, in);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    plant_srp_consts(p, &sk);
+    plant_srp_time(p, tau, &sk);
+    st = plant_deriv_checked(p, &sk, X, in, k1, NULL);
     if (st != CTF_SIM_OK) {
         return st;
     }
     for (i = 0; i < CTF_SIM_NX; ++i) {
         Xs[i] = X[i] + half * k1[i];
     }
-    st = ctf_plant_deriv(p, tau + half, Xs, in, k2, NULL);
+    plant_srp_time(p, tau + half, &sk); /* also stage 3's */
+    st = plant_deriv_checked(p, &sk, Xs, in, k2, NULL);
     if (st != CTF_SIM_OK) {
         return st;
     }
     for (i = 0; i < CTF_SIM_NX; ++i) {
         Xs[i] = X[i] + half * k2[i];
     }
-    st = ctf_plant_deriv(p, tau + half, Xs, in, k3, NULL);
+    st = plant_deriv_checked(p, &sk, Xs, in, k3, NULL);
     if (st != CTF_SIM_OK) {
         return st;
     }
     for (i = 0; i < CTF_SIM_NX; ++i) {
         Xs[i] = X[i] + h * k3[i];
     }
-    st = ctf_plant_deriv(p, tau + h, Xs, in, k4, NULL);
+    plant_srp_time(p, tau + h, &sk);
+    st = plant_deriv_checked(p, &sk, Xs, in, k4, NULL);
     if (st != CTF_SIM_OK) {
         return st;
     }
