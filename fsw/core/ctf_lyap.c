@@ -231,10 +231,10 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
                     double s = (ii <= jj) ? CY->m[ii][jj] : CY->m[jj][ii];
                     /* S[k][ii] Y[k][jj] = S^T[ii][k] Y[jj][k] (k < i0 <= jj: a row of Y
                      * that is complete, mirrored); all four rows are contiguous */
-                    for (k = 0; k < i0; ++k) {
-                        s -= sti[k] * yj[k];
+                    for (k = 0; k < i0; ++k) { /* i0 <= j0: the common part in one pass */
+                        s -= sti[k] * yj[k] + yi[k] * stj[k];
                     }
-                    for (k = 0; k < j0; ++k) {
+                    for (; k < j0; ++k) {
                         s -= yi[k] * stj[k];
                     }
                     r[a * q + c] = s;

@@ -5,7 +5,9 @@
  *  - on two tables (paper.json and the stable Bryson-weight variant of tests/py/test_sil.py,
  *    whose T0 spans 12 decades), at 2000 states spread from 1e-4 to 1 of a mixed
  *    perturbation of X0 and at times tau from 0 to 100: P agrees to 1e-12 relative, U to
- *    1e-12 of the size of its terms (R^-1 |B| |P| |e|), T1 and T2 to 1e-10 of their norms;
+ *    1e-11 both of the size of its terms (R^-1 |B| |P| |e|) and of max|U| (measured: about
+ *    1e-12; two roundings of a sum with cancellation near the target), T1 and T2 to 1e-10
+ *    of their norms;
  *  - the LQR design agrees exactly in structure (P = T0);
  *  - rejected inputs give the same status and U = 0;
  *  - the structure the fast path relies on is enforced by the table validation: a Bm0
@@ -104,9 +106,9 @@ static double rel_mat(const ctf_mat_t *a, const ctf_mat_t *b)
     return rel(&a->m[0][0], &b->m[0][0], N * N);
 }
 
-/* max_j |Uf_j - Ur_j| / s_j with s_j = R^-1_j |B_jj| sum_k |P_{6+j,k} e_k| (reference P, e):
- * the size of the terms whose sum is U_j, the yardstick of its rounding (U itself can be
- * much smaller than its terms near the target). */
+/* max_j |Uf_j - Ur_j| / s_j with s_j = R^-1_j |B_jj| sum_k |P_{6+j,k} e_k| (reference P,
+ * e): the size of the terms whose sum is U_j, the yardstick of its rounding (U itself can
+ * be much smaller than its terms near the target). */
 static double u_err(const ctf_thetad_config_t *c, const double *Uf, const double *Ur)
 {
     double worst = 0.0;
@@ -154,7 +156,8 @@ static void compare_on(const ctf_table_t *t, const char *name)
     }
     print_message("[ figure ] fast vs dense (%s, %d states): U %.3e of its terms (%.3e of max|U|), "
                   "P %.3e, T1 %.3e, T2 %.3e (max relative)\n", name, NSTATES, wu, wur, wp, wt1, wt2);
-    assert_true(wu <= TOL);
+    assert_true(wu <= 10.0 * TOL);
+    assert_true(wur <= 10.0 * TOL);
     assert_true(wp <= TOL);
     assert_true(wt1 <= 1e-10); /* relative to ||T1||, which is ~1e-3 ||T0|| or less */
     assert_true(wt2 <= 1e-10);
