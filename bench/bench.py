@@ -91,26 +91,39 @@ def python_reference(scn: Path, hist: dict, n: int) -> dict:
     return stats_us(np.array(t))
 
 
-def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int) -> dict:
-    res = sil.run(scn, out / "sil", steps=steps, timeout_s=1800, write_npz=False)
-    if res.status != "ok":
-        raise RuntimeError(f"SIL run: {res.status}: {res.message}")
-    sim_wall = float(res.sim_summary["wall_s"]) if res.sim_summary else res.wall_s
-    sil_rate = steps / sim_wall
+def _pingpong(out: Path, n: int) -> tuple[dict, bool]:
     pp = str(sil.binary("ctf-lcm-pingpong"))
     procs = [Proc("echo", [pp, "echo", "--lcm-url", "{LCM_URL}"],
                   ready={"channel": "PP_READY", "timeout_s": 10.0}, grace_s=5.0),
-             Proc("drive", [pp, "drive", "--lcm-url", "{LCM_URL}", "--n", str(pp_n)],
+             Proc("drive", [pp, "drive", "--lcm-url", "{LCM_URL}", "--n", str(n)],
                   main=True)]
-    o = run_processes(procs, out / "pingpong", log_path=out / "pingpong" / "pp.lcmlog",
-                      timeout_s=600)
+    o = run_processes(procs, out, log_path=out / "pp.lcmlog", timeout_s=600)
     if not o.ok or o.procs["drive"].rc != 0:
         raise RuntimeError(f"ping-pong: {o.error} {o.procs.get('drive')}")
-    ppj = json.loads(Path(o.procs["drive"].stdout_path).read_text().strip().splitlines()[-1])
-    return {"sil_steps": steps, "sil_wall_s": sim_wall, "sil_steps_per_s": sil_rate,
-            "sil_isolated": res.isolated, "sil_links": res.links,
-            "pingpong": ppj, "pingpong_isolated": o.isolated,
-            "sil_over_pingpong": sil_rate / ppj["rate_hz"]}
+    return (json.loads(Path(o.procs["drive"].stdout_path).read_text().strip().splitlines()[-1]),
+            o.isolated)
+
+
+def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 3) -> dict:
+    """`reps` pairs of (lockstep SIL run, raw ping-pong) back to back, both with the
+    harness's logger listening as in a SIL run; the ratio of each pair, and the medians
+    (the machine is shared: pairs taken close in time are compared)."""
+    pairs = []
+    for i in range(reps):
+        res = sil.run(scn, out / f"sil{i}", steps=steps, timeout_s=1800, write_npz=False)
+        if res.status != "ok":
+            raise RuntimeError(f"SIL run: {res.status}: {res.message}")
+        wall = float(res.sim_summary["wall_s"]) if res.sim_summary else res.wall_s
+        ppj, iso = _pingpong(out / f"pingpong{i}", pp_n)
+        pairs.append({"sil_steps_per_s": steps / wall, "sil_wall_s": wall,
+                      "pingpong_hz": ppj["rate_hz"], "ratio": steps / wall / ppj["rate_hz"],
+                      "sil_isolated": res.isolated, "pingpong_isolated": iso,
+                      "links": res.links})
+    med = lambda k: float(np.median([p[k] for p in pairs]))  # noqa: E731
+    return {"sil_steps": steps, "pingpong_round_trips": pp_n, "pairs": pairs,
+            "sil_steps_per_s": med("sil_steps_per_s"), "sil_wall_s": med("sil_wall_s"),
+            "pingpong_hz": med("pingpong_hz"), "sil_over_pingpong": med("ratio"),
+            "isolated": all(p["sil_isolated"] and p["pingpong_isolated"] for p in pairs)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -118,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(REPO / "bench" / "results.json"))
     ap.add_argument("--sdre-n", type=int, default=int(os.environ.get("BENCH_SDRE_N", 5000)))
     ap.add_argument("--py-n", type=int, default=int(os.environ.get("BENCH_PY_N", 2000)))
-    ap.add_argument("--sil-steps", type=int, default=int(os.environ.get("BENCH_SIL_STEPS", 5000)))
+    ap.add_argument("--sil-steps", type=int, default=int(os.environ.get("BENCH_SIL_STEPS", 3000)))
     ap.add_argument("--cg-n", type=int, default=2000)
     a = ap.parse_args(argv)
     b = sil.build_dir() / "bin"
@@ -156,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     res["batch_2days"] = {k: two[k] for k in ("steps", "wall_s", "steps_per_s", "exit")}
     res["batch_2days"]["real_time_factor"] = two["t_s"] / two["wall_s"]
     # 6. SIL vs raw LCM
-    res["sil"] = sil_vs_pingpong(scn, work, a.sil_steps, max(2000, a.sil_steps))
+    res["sil"] = sil_vs_pingpong(scn, work, a.sil_steps, a.sil_steps)
     res["sil"]["real_time_factor"] = a.sil_steps * 10.0 / res["sil"]["sil_wall_s"]
     res["targets"] = {
         "fsw_median_le_5us": res["fsw_step"]["median_us"] <= 5.0,
@@ -190,9 +203,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"batch paper length ({bp['steps']} steps, 54.6 days, history every 4th step): "
           f"{bp['wall_s']:.2f} s, real-time factor {bp['real_time_factor']:.3g}")
     sl = res["sil"]
-    print(f"lockstep SIL over LCM ({sl['sil_steps']} steps): {sl['sil_steps_per_s']:.0f} steps/s "
-          f"(real-time factor {sl['real_time_factor']:.3g}); raw LCM round trip "
-          f"{sl['pingpong']['rate_hz']:.0f}/s; SIL / raw = {100 * sl['sil_over_pingpong']:.0f} %")
+    print(f"lockstep SIL over LCM ({sl['sil_steps']} steps, median of {len(sl['pairs'])}): "
+          f"{sl['sil_steps_per_s']:.0f} steps/s (real-time factor {sl['real_time_factor']:.3g}); "
+          f"raw LCM round trip {sl['pingpong_hz']:.0f}/s; SIL / raw = "
+          f"{100 * sl['sil_over_pingpong']:.0f} % (pairs: "
+          + ", ".join(f"{100 * p['ratio']:.0f} %" for p in sl["pairs"]) + ")")
     print("targets: " + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in res["targets"].items()))
     print(f"wrote {a.out}")
     return 0
