@@ -39,16 +39,9 @@ ARM_CFLAGS := $(WARN) $(ARM_FLAGS) -O2 -g -ffunction-sections -fdata-sections \
 ARM_SRC := $(FSW_SRC) bench/arm/ctf_arm_main.c bench/arm/ctf_arm_startup.c
 ARM_OBJ := $(patsubst %.c,$(ARM_DIR)/%.o,$(notdir $(ARM_SRC))) $(ARM_DIR)/ctf_arm_table.o
 
+# the Makefile's own install rule, run for the cross-compiler's packages
 $(ARM_DIR)/.stamp-apt:
-	@mkdir -p $(@D)
-	@missing=""; for p in $(ARM_APT); do \
-	  dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; \
-	done; \
-	if [ -n "$$missing" ]; then \
-	  echo "deps: installing Debian packages:$$missing"; \
-	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
-	fi
+	@$(MAKE) --no-print-directory BUILD=$(ARM_DIR)/apt APT_PKGS="$(ARM_APT)" $(ARM_DIR)/apt/.stamp-apt
 	@touch $@
 
 $(ARM_DIR)/%.o: fsw/core/%.c $(wildcard fsw/core/*.h) | $(ARM_DIR)/.stamp-apt

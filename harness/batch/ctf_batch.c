@@ -398,18 +398,27 @@ static void json_num(FILE *f, double v)
     }
 }
 
+/* ", \"name\": value" for each of n named reals (JSON null for a non-finite one). */
+typedef struct {
+    const char *name;
+    double v;
+} json_real_t;
+
+static void json_reals(FILE *f, const json_real_t *kv, int n)
+{
+    for (int i = 0; i < n; ++i) {
+        fprintf(f, ", \"%s\": ", kv[i].name);
+        json_num(f, kv[i].v);
+    }
+}
+
 void ctf_batch_print_summary(FILE *f, const ctf_batch_result_t *r)
 {
-    fprintf(f, "{\"steps\": %ld, \"steps_requested\": %ld, \"wall_s\": ", r->steps, r->steps_requested);
-    json_num(f, r->wall_s);
-    fputs(", \"setup_s\": ", f);
-    json_num(f, r->setup_s);
-    fputs(", \"steps_per_s\": ", f);
-    json_num(f, r->steps_per_s);
-    fputs(", \"t_s\": ", f);
-    json_num(f, r->t_s);
-    fputs(", \"tau\": ", f);
-    json_num(f, r->tau);
+    const json_real_t kv[] = {{"wall_s", r->wall_s}, {"setup_s", r->setup_s},
+                              {"steps_per_s", r->steps_per_s}, {"t_s", r->t_s},
+                              {"tau", r->tau}};
+    fprintf(f, "{\"steps\": %ld, \"steps_requested\": %ld", r->steps, r->steps_requested);
+    json_reals(f, kv, (int)(sizeof kv / sizeof kv[0]));
     fputs(", \"X\": [", f);
     for (int i = 0; i < CTF_SIM_NX; ++i) {
         if (i) fputs(", ", f);
@@ -422,6 +431,18 @@ void ctf_batch_print_summary(FILE *f, const ctf_batch_result_t *r)
 
 void ctf_batch_print_metrics(FILE *f, const ctf_batch_opts_t *o, const ctf_batch_result_t *r)
 {
+    const json_real_t kv[] = {
+        {"t_s", r->t_s},
+        {"final_pos_err_m", r->final_pos_err_m},
+        {"final_ld_err_m", r->final_ld_err_m},
+        {"final_alpha_rad", r->final_alpha},
+        {"final_beta_rad", r->final_beta},
+        {"max_thrust_N", r->max_thrust_N},
+        {"max_torque_Nm", r->max_torque_Nm},
+        {"max_charge_C", r->max_charge_C},
+        {"impulse_Ns", r->impulse_Ns},
+        {"wall_s", r->wall_s},
+    };
     fputs("{\"scenario\": ", f);
     json_str(f, o->scenario);
     fputs(", \"overrides\": [", f);
@@ -429,26 +450,9 @@ void ctf_batch_print_metrics(FILE *f, const ctf_batch_opts_t *o, const ctf_batch
         if (i) fputs(", ", f);
         json_str(f, o->sets[i]);
     }
-    fprintf(f, "], \"exit\": \"%s\", \"steps\": %ld, \"t_s\": ", r->exit, r->steps);
-    json_num(f, r->t_s);
-    fputs(", \"final_pos_err_m\": ", f);
-    json_num(f, r->final_pos_err_m);
-    fputs(", \"final_ld_err_m\": ", f);
-    json_num(f, r->final_ld_err_m);
-    fputs(", \"final_alpha_rad\": ", f);
-    json_num(f, r->final_alpha);
-    fputs(", \"final_beta_rad\": ", f);
-    json_num(f, r->final_beta);
-    fputs(", \"max_thrust_N\": ", f);
-    json_num(f, r->max_thrust_N);
-    fputs(", \"max_torque_Nm\": ", f);
-    json_num(f, r->max_torque_Nm);
-    fputs(", \"max_charge_C\": ", f);
-    json_num(f, r->max_charge_C);
-    fputs(", \"impulse_Ns\": ", f);
-    json_num(f, r->impulse_Ns);
-    fprintf(f, ", \"limited_steps\": %ld, \"safe_steps\": %ld, \"wall_s\": ", r->limited_steps, r->safe_steps);
-    json_num(f, r->wall_s);
+    fprintf(f, "], \"exit\": \"%s\", \"steps\": %ld, \"limited_steps\": %ld, \"safe_steps\": %ld",
+            r->exit, r->steps, r->limited_steps, r->safe_steps);
+    json_reals(f, kv, (int)(sizeof kv / sizeof kv[0]));
     fputs(", \"reason\": ", f);
     json_str(f, r->reason);
     fputs("}\n", f);
