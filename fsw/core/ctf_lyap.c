@@ -223,6 +223,24 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
         for (bj = bi; bj < blk->nblk; ++bj) {
             const int j0 = blk->start[bj], q = blk->size[bj];
             double r[SMALL_MAX] = {0.0, 0.0, 0.0, 0.0}, yv[SMALL_MAX];
+            if (p == 1 && q == 1) { /* the common 1x1 case without the block machinery */
+                const double *sti = ST->m[i0], *stj = ST->m[j0];
+                const double *yi = CY->m[i0], *yj = CY->m[j0];
+                const double den = S->m[i0][i0] + S->m[j0][j0];
+                double s = CY->m[i0][j0];
+                for (k = 0; k < i0; ++k) {
+                    s -= sti[k] * yj[k] + yi[k] * stj[k];
+                }
+                for (; k < j0; ++k) {
+                    s -= yi[k] * stj[k];
+                }
+                if (!(fabs(den) > 0.0)) {
+                    return CTF_E_NUMERIC;
+                }
+                CY->m[i0][j0] = s / den;
+                CY->m[j0][i0] = s / den;
+                continue;
+            }
             for (a = 0; a < p; ++a) {
                 for (c = 0; c < q; ++c) {
                     const int ii = i0 + a, jj = j0 + c;
