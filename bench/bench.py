@@ -7,8 +7,10 @@ from this one run (ratios from the same run). Steps:
    stable_scenario: paper.json with Bryson-rule weights; the paper-literal weights diverge
    after ~135 steps) over the paper's length, 54.6372 days = 472065 control steps, with the
    history of every 4th step (118017 states) - this is also the "paper-length batch run";
-2. `ctf-bench steps` on that path: the flight-software step (every state), the SDRE step
-   (BENCH_SDRE_N states evenly spread), the plant RK4 step (1e5 states);
+2. `ctf-bench steps` on that path: the flight-software step (every state), two SDRE steps
+   (BENCH_SDRE_N states evenly spread): the project's SDRE baseline ctf_gen_sdre (residual
+   ~1e-12: Schur solves and Newton refinement) and a stripped one (a single scaled
+   Hamiltonian Schur solve, residual up to ~1e-6); the plant RK4 step (1e5 states);
 3. the Python reference controller (harness/ctfsil/control.py, ReferenceController.control)
    on BENCH_PY_N states evenly spread;
 4. callgrind instructions per call of ctf_fsw_step and of the SDRE step;
@@ -154,16 +156,21 @@ def main(argv: list[str] | None = None) -> int:
     # 2. C step timings
     c = run_json([str(b / "ctf-bench"), "steps", "--scenario", str(scn), "--history",
                   str(hist_p), "--sdre-n", str(a.sdre_n), "--plant-n", "100000"])
-    res["fsw_step"], res["sdre_step"], res["plant_rk4"] = c["fsw_step"], c["sdre_step"], c["plant_rk4"]
-    res["sdre_newton_steps_mean"] = c["sdre_newton_steps_mean"]
+    for k in ("fsw_step", "sdre_step", "sdre_min_step", "plant_rk4", "sdre_newton_steps_mean",
+              "sdre_min_residual_max", "sdre_min_residual_mean", "sdre_min_vs_refined_U_rel_max"):
+        res[k] = c[k]
     # 3. Python reference
     res["python_step"] = python_reference(scn, hist, a.py_n)
-    res["ratios"] = {"sdre_over_fsw_median": res["sdre_step"]["median_us"] / res["fsw_step"]["median_us"],
-                     "python_over_fsw_median": res["python_step"]["median_us"] / res["fsw_step"]["median_us"]}
+    fm = res["fsw_step"]["median_us"]
+    res["ratios"] = {"sdre_min_over_fsw_median": res["sdre_min_step"]["median_us"] / fm,
+                     "sdre_refined_over_fsw_median": res["sdre_step"]["median_us"] / fm,
+                     "python_over_fsw_median": res["python_step"]["median_us"] / fm}
     # 4. callgrind
     res["callgrind_fsw"] = callgrind(b / "ctf-bench", "fsw", scn, hist_p, a.cg_n, "ctf_fsw_step", work)
     res["callgrind_sdre"] = callgrind(b / "ctf-bench", "sdre", scn, hist_p, max(50, a.cg_n // 20),
                                       "ctf_gen_sdre", work)
+    res["callgrind_sdre_min"] = callgrind(b / "ctf-bench", "sdre_min", scn, hist_p,
+                                          max(50, a.cg_n // 20), "sdre_min_step", work)
     # 5. batch 2 days
     two = batch.run(scn)
     res["batch_2days"] = {k: two[k] for k in ("steps", "wall_s", "steps_per_s", "exit")}
@@ -173,7 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     res["sil"]["real_time_factor"] = a.sil_steps * 10.0 / res["sil"]["sil_wall_s"]
     res["targets"] = {
         "fsw_median_le_5us": res["fsw_step"]["median_us"] <= 5.0,
-        "sdre_ratio_ge_20": res["ratios"]["sdre_over_fsw_median"] >= 20.0,
+        "sdre_ratio_ge_20": res["ratios"]["sdre_refined_over_fsw_median"] >= 20.0,
+        "sdre_one_schur_ratio_ge_20": res["ratios"]["sdre_min_over_fsw_median"] >= 20.0,
         "python_ratio_ge_1000": res["ratios"]["python_over_fsw_median"] >= 1000.0,
         "batch_ge_1e5_steps_per_s": res["batch_2days"]["steps_per_s"] >= 1e5,
         "paper_length_le_10s": res["batch_paper_length"]["wall_s"] <= 10.0,
@@ -184,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
     f, s, p, pl = res["fsw_step"], res["sdre_step"], res["python_step"], res["plant_rk4"]
     rows = [
         ("theta-D flight step (ctf_fsw_step)", f),
-        ("SDRE step (LAPACKE Riccati + law)", s),
+        ("SDRE step, one scaled Schur solve", res["sdre_min_step"]),
+        ("SDRE step, ground tool (+ Newton)", s),
         ("Python reference controller", p),
         ("plant RK4 step (one 1 s sub-step)", pl),
     ]
@@ -192,10 +201,14 @@ def main(argv: list[str] | None = None) -> int:
     for name, d in rows:
         print(f"{name:40s} {d['n']:7d} {d['median_us']:10.3f} {d['p99_us']:10.3f} {d['max_us']:10.1f}")
     r = res["ratios"]
-    print(f"ratios (median): SDRE / theta-D {r['sdre_over_fsw_median']:.1f}x, "
+    print(f"ratios (median): SDRE (one Schur solve) / theta-D {r['sdre_min_over_fsw_median']:.1f}x, "
+          f"SDRE (ground tool) / theta-D {r['sdre_refined_over_fsw_median']:.1f}x, "
           f"Python / theta-D {r['python_over_fsw_median']:.0f}x")
+    print(f"  (one-Schur SDRE: Riccati residual max {res['sdre_min_residual_max']:.1e}, U within "
+          f"{res['sdre_min_vs_refined_U_rel_max']:.1e} of the refined one)")
     print(f"callgrind: ctf_fsw_step {res['callgrind_fsw']['instructions_per_call']:.0f} instr/step, "
-          f"SDRE {res['callgrind_sdre']['instructions_per_call']:.0f} instr/step "
+          f"SDRE one Schur {res['callgrind_sdre_min']['instructions_per_call']:.0f} instr/step, "
+          f"SDRE ground tool {res['callgrind_sdre']['instructions_per_call']:.0f} instr/step "
           f"(mean Newton steps {res['sdre_newton_steps_mean']:.2f})")
     bp, b2 = res["batch_paper_length"], res["batch_2days"]
     print(f"batch closed loop (2 days, {b2['steps']} steps): {b2['steps_per_s']:.0f} steps/s, "

@@ -5,11 +5,13 @@
  *   ctf-bench steps --scenario FILE --history HIST [--n N] [--sdre-n M] [--plant-n K]
  *       Replays the states (tau, X) of a ctf-batch history (a closed-loop path) through
  *       the flight-software step (ctf_fsw_step: theta-D, limits, charges), an SDRE step
- *       (ctf_gen_sdre: the Riccati equation of F(X), Bm(X) solved with LAPACKE, then
- *       U = -R^-1 Bm(X)^T P e) on M states spread evenly over the path, and the plant RK4
+ *       (ctf_gen_sdre: the Riccati equation of F(X), Bm(X) solved with LAPACKE, Newton
+ *       refinement, then U = -R^-1 Bm(X)^T P e) and a minimal SDRE step (one scaled
+ *       Hamiltonian Schur solve, ctf_care_schur_scaled) on M states spread evenly over the
+ *       path, and the plant RK4
  *       step (ctf_plant_rk4 with the recorded command) on K states. Each call is timed
  *       alone with CLOCK_MONOTONIC; prints one JSON object with median/p99/max/mean [us].
- *   ctf-bench callgrind --scenario FILE --history HIST --what fsw|sdre --n N
+ *   ctf-bench callgrind --scenario FILE --history HIST --what fsw|sdre|sdre_min --n N
  *       Runs N calls of one step only (for valgrind --tool=callgrind --toggle-collect).
  */
 #include <math.h>
@@ -96,23 +98,51 @@ static int setup(const char *scn_path, ctf_scenario_t *s, ctf_plant_params_t *p)
     return 0;
 }
 
-/* One SDRE step: P(X) by the ground tool's Riccati solver, U = -R^-1 Bm(X)^T P e. */
+/* U = -R^-1 Bm^T P e. */
+static void sdre_law(const ctf_mat_t *P, const ctf_matw_t *Bm, const double X[CTF_NX],
+                     double U[CTF_NU])
+{
+    double e[CTF_NX], Pe[CTF_NX];
+    for (int i = 0; i < CTF_NX; ++i) e[i] = X[i] - g_table.ctl.Xr[i];
+    (void)ctf_la_matvec(P, e, Pe);
+    for (int j = 0; j < CTF_NU; ++j) {
+        double s = 0.0;
+        for (int i = 0; i < CTF_NX; ++i) s += Bm->m[i][j] * Pe[i];
+        U[j] = -g_table.ctl.Rinv[j] * s;
+    }
+}
+
+int sdre_min_step(const double X[CTF_NX], double U[CTF_NU], double *res);
+
+/* The minimal SDRE step: F(X), Bm(X), G(X) = Bm R^-1 Bm^T, ONE scaled Hamiltonian Schur
+ * solve (LAPACKE dgees + dgesv), the law. *res: the Riccati residual reached. */
+int sdre_min_step(const double X[CTF_NX], double U[CTF_NU], double *res)
+{
+    static ctf_mat_t F, G, Q, P;
+    ctf_matw_t Bm;
+    char err[256];
+    if (ctf_sdc_F(&g_table.ctl.model, X, &F) != CTF_OK ||
+        ctf_sdc_Bm(&g_table.ctl.model, X, &Bm) != CTF_OK ||
+        ctf_la_wdwt(&Bm, g_table.ctl.Rinv, &Bm, &G) != CTF_OK) return -1;
+    (void)ctf_la_zero(&Q);
+    for (int i = 0; i < CTF_NX; ++i) Q.m[i][i] = g_table.Q[i];
+    if (ctf_care_schur_scaled(&F, &G, &Q, &P, err, sizeof err) != CTF_GEN_OK) return -1;
+    sdre_law(&P, &Bm, X, U);
+    if (res != NULL) *res = ctf_care_residual(&F, &G, &Q, &P);
+    return 0;
+}
+
+/* The ground tool's SDRE (ctf_gen_sdre: unscaled and scaled Schur solves, Newton
+ * refinement while the residual drops), then the law. */
 static int sdre_step(const double X[CTF_NX], double U[CTF_NU], int *newton)
 {
     ctf_mat_t P;
     ctf_matw_t Bm;
     ctf_care_info_t info;
     char err[256];
-    double e[CTF_NX], Pe[CTF_NX];
     if (ctf_gen_sdre(&g_table, X, &P, &info, err, sizeof err) != CTF_GEN_OK) return -1;
     if (ctf_sdc_Bm(&g_table.ctl.model, X, &Bm) != CTF_OK) return -1;
-    for (int i = 0; i < CTF_NX; ++i) e[i] = X[i] - g_table.ctl.Xr[i];
-    (void)ctf_la_matvec(&P, e, Pe);
-    for (int j = 0; j < CTF_NU; ++j) {
-        double s = 0.0;
-        for (int i = 0; i < CTF_NX; ++i) s += Bm.m[i][j] * Pe[i];
-        U[j] = -g_table.ctl.Rinv[j] * s;
-    }
+    sdre_law(&P, &Bm, X, U);
     *newton += info.newton_steps;
     return 0;
 }
@@ -164,6 +194,9 @@ int main(int argc, char **argv)
             if (what != NULL && strcmp(what, "sdre") == 0) {
                 if (sdre_step(in.X, U, &newton) != 0) return 5;
                 sink += U[0];
+            } else if (what != NULL && strcmp(what, "sdre_min") == 0) {
+                if (sdre_min_step(in.X, U, NULL) != 0) return 5;
+                sink += U[0];
             } else {
                 (void)ctf_fsw_step(&g_fsw, &in, &out);
                 sink += out.u[0];
@@ -205,6 +238,30 @@ int main(int argc, char **argv)
         sink += U[0];
     }
     stats(stdout, "sdre_step", t, nsdre, 0);
+    double res_max = 0.0, res_sum = 0.0, Udiff = 0.0;
+    for (long k = 0; k < nsdre; ++k) { /* the minimal SDRE on the same states */
+        const double *r = rec + (size_t)(k * nrec / nsdre) * NF;
+        double U[CTF_NU], U2[CTF_NU], res = 0.0;
+        double t0 = now_us();
+        int rc = sdre_min_step(r + 2, U, &res);
+        t[k] = now_us() - t0;
+        bad += rc != 0;
+        res_max = res > res_max ? res : res_max;
+        res_sum += res;
+        if (k % 50 == 0 && sdre_step(r + 2, U2, &newton) == 0) { /* vs the refined one */
+            double um = 0.0, du = 0.0;
+            for (int j = 0; j < CTF_NU; ++j) {
+                um = fabs(U2[j]) > um ? fabs(U2[j]) : um;
+                du = fabs(U[j] - U2[j]) > du ? fabs(U[j] - U2[j]) : du;
+            }
+            if (um > 0.0 && du / um > Udiff) Udiff = du / um;
+        }
+        sink += U[0];
+    }
+    stats(stdout, "sdre_min_step", t, nsdre, 0);
+    printf("  \"sdre_min_residual_max\": %.3e,\n  \"sdre_min_residual_mean\": %.3e,\n"
+           "  \"sdre_min_vs_refined_U_rel_max\": %.3e,\n",
+           res_max, nsdre > 0 ? res_sum / (double)nsdre : 0.0, Udiff);
     for (long k = 0; k < nplant; ++k) { /* plant RK4 step with the recorded command */
         const double *r = rec + (size_t)(k * nrec / nplant) * NF;
         ctf_plant_input_t in;
@@ -222,7 +279,7 @@ int main(int argc, char **argv)
     }
     stats(stdout, "plant_rk4", t, nplant, 0);
     printf("  \"sdre_newton_steps_mean\": %.4g,\n  \"failures\": %ld\n}\n",
-           nsdre > 0 ? (double)newton / (double)nsdre : 0.0, bad);
+           nsdre > 0 ? (double)newton / (double)(nsdre + (nsdre + 49) / 50) : 0.0, bad);
     free(t);
     free(rec);
     return bad == 0 ? 0 : 5;

@@ -190,6 +190,21 @@ static ctf_gen_status_t newton_step(const ctf_mat_t *A, const ctf_mat_t *G, cons
     return ctf_la_mat_finite(Tn) ? CTF_GEN_OK : CTF_GEN_ECHECK;
 }
 
+ctf_gen_status_t ctf_care_schur_scaled(const ctf_mat_t *A, const ctf_mat_t *G,
+                                       const ctf_mat_t *Q, ctf_mat_t *T, char *err,
+                                       size_t errlen)
+{
+    double D[N], rc = 0.0;
+    int i;
+    if (A == NULL || G == NULL || Q == NULL || T == NULL || err == NULL) {
+        return CTF_GEN_EINPUT;
+    }
+    for (i = 0; i < N; ++i) {
+        D[i] = (Q->m[i][i] > 0.0) ? 1.0 / sqrt(Q->m[i][i]) : 1.0;
+    }
+    return care_schur(A, G, Q, D, T, &rc, err, errlen);
+}
+
 ctf_gen_status_t ctf_care_solve(const ctf_mat_t *A, const ctf_mat_t *G, const ctf_mat_t *Q,
                                 ctf_mat_t *T, ctf_care_info_t *info, char *err,
                                 size_t errlen)

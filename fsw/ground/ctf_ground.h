@@ -61,6 +61,14 @@ ctf_gen_status_t ctf_care_solve(const ctf_mat_t *A, const ctf_mat_t *G, const ct
                                 ctf_mat_t *T, ctf_care_info_t *info, char *err,
                                 size_t errlen);
 
+/* One ordered Schur solve of the Hamiltonian in the state scaled by D = diag(Q)^-1/2
+ * (entries with Q_ii = 0 unscaled), T = U21 U11^-1 symmetrised: the core of
+ * ctf_care_solve without its unscaled alternative and Newton refinement (the minimal
+ * SDRE step of `make bench`). */
+ctf_gen_status_t ctf_care_schur_scaled(const ctf_mat_t *A, const ctf_mat_t *G,
+                                       const ctf_mat_t *Q, ctf_mat_t *T, char *err,
+                                       size_t errlen);
+
 /* SDRE solution P(X): the same Riccati equation with F(X), G(X) = Bm(X) R^-1 Bm(X)^T of the
  * table's design model and weights (the SDRE baseline, CONTROL.md Sec. 7). */
 ctf_gen_status_t ctf_gen_sdre(const ctf_table_t *t, const double X[CTF_NX], ctf_mat_t *P,

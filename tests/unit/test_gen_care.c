@@ -211,6 +211,30 @@ static void test_sdre_at_x0_is_t0(void **state)
     assert_true(ctf_tf_diff(N, a, b) / ctf_tf_norm(N, b) < 1e-12);
 }
 
+/* The single scaled Schur solve (the minimal SDRE of make bench) at X0: the table's
+ * Riccati equation, residual recomputed here (independent loops) below 1e-8 and T0 to
+ * 1e-8; on a badly scaled problem a wrong scaling would show as a large residual. */
+static void test_schur_scaled_at_x0(void **state)
+{
+    ctf_mat_t T, Q;
+    char err[256];
+    double A[NN], G[NN], Qf[NN], T0[NN], Tf[NN];
+    int i;
+    (void)state;
+    (void)ctf_la_zero(&Q);
+    for (i = 0; i < N; ++i) {
+        Q.m[i][i] = g_table.Q[i];
+    }
+    assert_int_equal(ctf_care_schur_scaled(&g_table.ctl.A0, &g_table.ctl.G0, &Q, &T, err,
+                                           sizeof err), CTF_GEN_OK);
+    (void)ctf_tf_table_riccati(&g_table, A, G, Qf, T0);
+    ctf_tf_from_mat(&T, Tf);
+    print_message("[ figure ] one scaled Schur solve at X0: residual %.3e, vs T0 %.3e\n",
+                  ctf_tf_riccati_residual(N, A, G, Qf, Tf), ctf_tf_diff(N, Tf, T0) / ctf_tf_norm(N, T0));
+    assert_true(ctf_tf_riccati_residual(N, A, G, Qf, Tf) < 1e-8);
+    assert_true(ctf_tf_diff(N, Tf, T0) / ctf_tf_norm(N, T0) < 1e-8);
+}
+
 static char *read_text(const char *path)
 {
     FILE *f = fopen(path, "rb");
@@ -325,6 +349,7 @@ int main(void)
         cmocka_unit_test(test_care_not_stabilisable),
         cmocka_unit_test(test_paper_table_checks),
         cmocka_unit_test(test_sdre_at_x0_is_t0),
+        cmocka_unit_test(test_schur_scaled_at_x0),
         cmocka_unit_test(test_variants),
         cmocka_unit_test(test_check_failures),
         cmocka_unit_test(test_table_files),
