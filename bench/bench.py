@@ -7,14 +7,17 @@ from this one run (ratios from the same run). Steps:
    stable_scenario: paper.json with Bryson-rule weights; the paper-literal weights diverge
    after ~135 steps) over the paper's length, 54.6372 days = 472065 control steps, with the
    history of every 4th step (118017 states) - this is also the "paper-length batch run";
-2. `ctf-bench steps` on that path: the flight-software step (every state), two SDRE steps
+2. `ctf-bench steps` on that path: the flight-software step, the controller alone and the
+   dense pre-issue-7 controller (every state, three passes: the first pass and the fastest
+   of the three per state), two SDRE steps
    (BENCH_SDRE_N states evenly spread): the project's SDRE baseline ctf_gen_sdre (residual
    ~1e-12: Schur solves and Newton refinement) and a stripped one (a single scaled
    Hamiltonian Schur solve, residual up to ~1e-6); the plant RK4 step (1e5 states);
 3. the Python reference controller (harness/ctfsil/control.py, ReferenceController.control)
    on BENCH_PY_N states evenly spread;
 4. callgrind instructions per call of ctf_fsw_step and of the SDRE step;
-5. batch closed loop of 2 days (17280 steps): steps/s and real-time factor;
+5. batch closed loop of 2 days (17280 steps), three runs: the median and the best steps/s,
+   real-time factor;
 6. lockstep SIL over LCM (ctf-sim + ctf-fsw in the private network namespace of
    ctfsil.netns) for BENCH_SIL_STEPS steps, and the raw LCM round trip (ctf-lcm-pingpong,
    same namespace set-up, same message size order) right after it.
@@ -142,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
 
     scn = stable_scenario(work / "stable.json", days=2.0)
     res: dict = {"machine": {"cpu": platform.processor() or platform.machine(),
-                             "nproc": os.cpu_count(), "python": platform.python_version()},
+                             "nproc": os.cpu_count(), "python": platform.python_version(),
+                             "loadavg_1_5_15_start": list(os.getloadavg())},
                  "scenario": "tests/py/test_sil.py stable_scenario (paper.json, Bryson weights)"}
     # 1. the paper-length path (also the full-length batch figure)
     hist_p = work / "path.hist"
@@ -156,7 +160,8 @@ def main(argv: list[str] | None = None) -> int:
     # 2. C step timings
     c = run_json([str(b / "ctf-bench"), "steps", "--scenario", str(scn), "--history",
                   str(hist_p), "--sdre-n", str(a.sdre_n), "--plant-n", "100000"])
-    for k in ("fsw_step", "sdre_step", "sdre_min_step", "plant_rk4", "sdre_newton_steps_mean",
+    for k in ("fsw_step", "thetad_step", "dense_thetad_step", "fsw_step_min_of_reps",
+              "thetad_step_min_of_reps", "dense_thetad_step_min_of_reps", "sdre_step", "sdre_min_step", "plant_rk4", "sdre_newton_steps_mean",
               "sdre_min_residual_max", "sdre_min_residual_mean", "sdre_min_vs_refined_U_rel_max"):
         res[k] = c[k]
     # 3. Python reference
@@ -167,19 +172,25 @@ def main(argv: list[str] | None = None) -> int:
                      "python_over_fsw_median": res["python_step"]["median_us"] / fm}
     # 4. callgrind
     res["callgrind_fsw"] = callgrind(b / "ctf-bench", "fsw", scn, hist_p, a.cg_n, "ctf_fsw_step", work)
+    res["callgrind_dense"] = callgrind(b / "ctf-bench", "dense", scn, hist_p, a.cg_n,
+                                       "ctf_tref_thetad_step", work)
     res["callgrind_sdre"] = callgrind(b / "ctf-bench", "sdre", scn, hist_p, max(50, a.cg_n // 20),
                                       "ctf_gen_sdre", work)
     res["callgrind_sdre_min"] = callgrind(b / "ctf-bench", "sdre_min", scn, hist_p,
                                           max(50, a.cg_n // 20), "sdre_min_step", work)
     # 5. batch 2 days
-    two = batch.run(scn)
+    runs = [batch.run(scn) for _ in range(3)]
+    two = sorted(runs, key=lambda r: r["wall_s"])[1]  # the median of three runs
     res["batch_2days"] = {k: two[k] for k in ("steps", "wall_s", "steps_per_s", "exit")}
     res["batch_2days"]["real_time_factor"] = two["t_s"] / two["wall_s"]
+    res["batch_2days"]["steps_per_s_runs"] = [r["steps_per_s"] for r in runs]
+    res["batch_2days"]["steps_per_s_best"] = max(r["steps_per_s"] for r in runs)
     # 6. SIL vs raw LCM
     res["sil"] = sil_vs_pingpong(scn, work, a.sil_steps, a.sil_steps)
     res["sil"]["real_time_factor"] = a.sil_steps * 10.0 / res["sil"]["sil_wall_s"]
     res["targets"] = {
         "fsw_median_le_5us": res["fsw_step"]["median_us"] <= 5.0,
+        "fsw_median_fastest_of_3_le_5us": res["fsw_step_min_of_reps"]["median_us"] <= 5.0,
         "sdre_ratio_ge_20": res["ratios"]["sdre_refined_over_fsw_median"] >= 20.0,
         "sdre_one_schur_ratio_ge_20": res["ratios"]["sdre_min_over_fsw_median"] >= 20.0,
         "python_ratio_ge_1000": res["ratios"]["python_over_fsw_median"] >= 1000.0,
@@ -188,10 +199,15 @@ def main(argv: list[str] | None = None) -> int:
         "sil_ge_80pct_pingpong": res["sil"]["sil_over_pingpong"] >= 0.8,
     }
     res["work_dir"] = str(work)
+    res["machine"]["loadavg_1_5_15_end"] = list(os.getloadavg())
     Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
     f, s, p, pl = res["fsw_step"], res["sdre_step"], res["python_step"], res["plant_rk4"]
     rows = [
         ("theta-D flight step (ctf_fsw_step)", f),
+        ("  the same, fastest of 3 passes per state", res["fsw_step_min_of_reps"]),
+        ("theta-D controller (ctf_thetad_step)", res["thetad_step"]),
+        ("dense theta-D (pre-issue-7 reference)", res["dense_thetad_step"]),
+        ("  the same, fastest of 3 passes per state", res["dense_thetad_step_min_of_reps"]),
         ("SDRE step, one scaled Schur solve", res["sdre_min_step"]),
         ("SDRE step, ground tool (+ Newton)", s),
         ("Python reference controller", p),
@@ -207,11 +223,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  (one-Schur SDRE: Riccati residual max {res['sdre_min_residual_max']:.1e}, U within "
           f"{res['sdre_min_vs_refined_U_rel_max']:.1e} of the refined one)")
     print(f"callgrind: ctf_fsw_step {res['callgrind_fsw']['instructions_per_call']:.0f} instr/step, "
+          f"dense theta-D {res['callgrind_dense']['instructions_per_call']:.0f} instr/step, "
           f"SDRE one Schur {res['callgrind_sdre_min']['instructions_per_call']:.0f} instr/step, "
           f"SDRE ground tool {res['callgrind_sdre']['instructions_per_call']:.0f} instr/step "
           f"(mean Newton steps {res['sdre_newton_steps_mean']:.2f})")
     bp, b2 = res["batch_paper_length"], res["batch_2days"]
-    print(f"batch closed loop (2 days, {b2['steps']} steps): {b2['steps_per_s']:.0f} steps/s, "
+    print(f"batch closed loop (2 days, {b2['steps']} steps, median of 3 runs): "
+          f"{b2['steps_per_s']:.0f} steps/s (best {b2['steps_per_s_best']:.0f}), "
           f"real-time factor {b2['real_time_factor']:.3g}")
     print(f"batch paper length ({bp['steps']} steps, 54.6 days, history every 4th step): "
           f"{bp['wall_s']:.2f} s, real-time factor {bp['real_time_factor']:.3g}")
@@ -222,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{100 * sl['sil_over_pingpong']:.0f} % (pairs: "
           + ", ".join(f"{100 * p['ratio']:.0f} %" for p in sl["pairs"]) + ")")
     print("targets: " + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in res["targets"].items()))
+    print(f"load average (1, 5, 15 min) at start {res['machine']['loadavg_1_5_15_start']}, "
+          f"at end {res['machine']['loadavg_1_5_15_end']} on {res['machine']['nproc']} cores")
     print(f"wrote {a.out}")
     return 0
 

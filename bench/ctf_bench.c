@@ -4,14 +4,16 @@
  *
  *   ctf-bench steps --scenario FILE --history HIST [--n N] [--sdre-n M] [--plant-n K]
  *       Replays the states (tau, X) of a ctf-batch history (a closed-loop path) through
- *       the flight-software step (ctf_fsw_step: theta-D, limits, charges), an SDRE step
+ *       the flight-software step (ctf_fsw_step: theta-D, limits, charges), the controller
+ *       alone (ctf_thetad_step) and the dense pre-issue-7 controller kept as the test
+ *       reference (tests/unit/ctf_test_thetad_ref.c), an SDRE step
  *       (ctf_gen_sdre: the Riccati equation of F(X), Bm(X) solved with LAPACKE, Newton
  *       refinement, then U = -R^-1 Bm(X)^T P e) and a minimal SDRE step (one scaled
  *       Hamiltonian Schur solve, ctf_care_schur_scaled) on M states spread evenly over the
  *       path, and the plant RK4
  *       step (ctf_plant_rk4 with the recorded command) on K states. Each call is timed
  *       alone with CLOCK_MONOTONIC; prints one JSON object with median/p99/max/mean [us].
- *   ctf-bench callgrind --scenario FILE --history HIST --what fsw|sdre|sdre_min --n N
+ *   ctf-bench callgrind --scenario FILE --history HIST --what fsw|thetad|dense|sdre|sdre_min --n N
  *       Runs N calls of one step only (for valgrind --tool=callgrind --toggle-collect).
  */
 #include <math.h>
@@ -25,6 +27,7 @@
 #include "ctf_plant.h"
 #include "ctf_scenario.h"
 #include "ctf_table.h"
+#include "ctf_test_thetad_ref.h"
 
 #define NF 24 /* float64 fields per history record (harness/batch/ctf_batch.h) */
 
@@ -77,6 +80,8 @@ static long read_history(const char *path, double **rec)
 
 static ctf_table_t g_table;
 static ctf_fsw_t g_fsw;
+static ctf_thetad_work_t g_tw;
+static ctf_tref_work_t g_dense;
 static uint8_t g_buf[CTF_TABLE_BYTES];
 
 static int setup(const char *scn_path, ctf_scenario_t *s, ctf_plant_params_t *p)
@@ -197,6 +202,12 @@ int main(int argc, char **argv)
             } else if (what != NULL && strcmp(what, "sdre_min") == 0) {
                 if (sdre_min_step(in.X, U, NULL) != 0) return 5;
                 sink += U[0];
+            } else if (what != NULL && strcmp(what, "thetad") == 0) {
+                (void)ctf_thetad_step(&g_table.ctl, &g_tw, in.tau, in.X, U);
+                sink += U[0];
+            } else if (what != NULL && strcmp(what, "dense") == 0) {
+                (void)ctf_tref_thetad_step(&g_table.ctl, &g_dense, in.tau, in.X, U);
+                sink += U[0];
             } else {
                 (void)ctf_fsw_step(&g_fsw, &in, &out);
                 sink += out.u[0];
@@ -209,24 +220,54 @@ int main(int argc, char **argv)
     long nsdre = arg_long(argc, argv, "--sdre-n", 2000), nplant = arg_long(argc, argv, "--plant-n", 100000);
     if (nsdre > nrec) nsdre = nrec;
     if (nplant > nrec) nplant = nrec;
-    double *t = malloc((size_t)(n > nplant ? n : nplant) * sizeof *t);
+    double *t = malloc((size_t)(n > nplant ? (n > nsdre ? n : nsdre) : nplant) * sizeof *t);
     if (t == NULL) return 5;
     long bad = 0;
     printf("{\n  \"states\": %ld,\n", nrec);
-    for (long k = 0; k < n; ++k) { /* the flight-software step */
-        const double *r = rec + (size_t)k * NF;
-        ctf_fsw_input_t in;
-        ctf_fsw_output_t out;
-        in.tau = r[0];
-        memcpy(in.X, r + 2, sizeof in.X);
-        in.stale = 0;
-        double t0 = now_us();
-        ctf_status_t st = ctf_fsw_step(&g_fsw, &in, &out);
-        t[k] = now_us() - t0;
-        bad += st != CTF_OK;
-        sink += out.u[0];
+    /* the flight-software step, the controller alone, the dense reference: each timed in
+     * `reps` passes over the path; reported are the first pass and, per state, the fastest
+     * of the passes (what a step costs without preemption by other processes) */
+    long reps = arg_long(argc, argv, "--reps", 3);
+    double *tmin = malloc((size_t)n * sizeof *tmin);
+    if (tmin == NULL || reps < 1) return 5;
+    static const char *const names[3][2] = {{"fsw_step", "fsw_step_min_of_reps"},
+                                            {"thetad_step", "thetad_step_min_of_reps"},
+                                            {"dense_thetad_step", "dense_thetad_step_min_of_reps"}};
+    for (int which = 0; which < 3; ++which) {
+        for (long pass = 0; pass < reps; ++pass) {
+            for (long k = 0; k < n; ++k) {
+                const double *r = rec + (size_t)k * NF;
+                ctf_fsw_input_t in;
+                ctf_fsw_output_t out;
+                double U[CTF_NU];
+                ctf_status_t st;
+                in.tau = r[0];
+                memcpy(in.X, r + 2, sizeof in.X);
+                in.stale = 0;
+                double t0 = now_us();
+                if (which == 0) {
+                    st = ctf_fsw_step(&g_fsw, &in, &out);
+                    U[0] = out.u[0];
+                } else if (which == 1) {
+                    st = ctf_thetad_step(&g_table.ctl, &g_tw, in.tau, in.X, U);
+                } else {
+                    st = ctf_tref_thetad_step(&g_table.ctl, &g_dense, in.tau, in.X, U);
+                }
+                double dt = now_us() - t0;
+                bad += st != CTF_OK;
+                sink += U[0];
+                if (pass == 0) {
+                    t[k] = dt;
+                    tmin[k] = dt;
+                } else if (dt < tmin[k]) {
+                    tmin[k] = dt;
+                }
+            }
+        }
+        stats(stdout, names[which][0], t, n, 0);
+        stats(stdout, names[which][1], tmin, n, 0);
     }
-    stats(stdout, "fsw_step", t, n, 0);
+    free(tmin);
     int newton = 0;
     for (long k = 0; k < nsdre; ++k) { /* SDRE, evenly spread over the path */
         const double *r = rec + (size_t)(k * nrec / nsdre) * NF;

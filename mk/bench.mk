@@ -15,7 +15,8 @@ all: $(BUILD)/bin/ctf-batch
 LINT_SRC += $(BATCH_SRC)
 
 # --- make bench (not part of make test) ---------------------------------------------------
-$(BUILD)/bin/ctf-bench: $(call obj,bench/ctf_bench.c) $(BUILD)/lib/libctfground.a \
+$(call obj,bench/ctf_bench.c): CPPFLAGS += -Itests/unit
+$(BUILD)/bin/ctf-bench: $(call obj,bench/ctf_bench.c tests/unit/ctf_test_thetad_ref.c) $(BUILD)/lib/libctfground.a \
                         $(BUILD)/lib/libctffsw.a $(BUILD)/lib/libctfsim.a
 	@mkdir -p $(@D)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LAPACK) $(LDLIBS_HOST)
