@@ -58,9 +58,10 @@ typedef struct {
 #define CTF_THETAD_AD_ROWS (CTF_NX - CTF_THETAD_AD_ROW0)
 
 /* Scratch and last intermediate results of one step, in the Schur coordinates of Acl
- * (Acl = Z S Z^T; a matrix M there is Z^T M Z). 5.9 kB, less than the table
- * validation's scratch it shares memory with (ctf_fsw.h): the fast path needs no 12 x 18
- * matrix and no second Lyapunov workspace (issue 7, docs/performance.md). */
+ * (Acl = Z S Z^T; a matrix M there is Z^T M Z). 6352 bytes (the dense step's was 19936),
+ * about the size of the table validation's scratch it shares memory with (ctf_fsw.h):
+ * the fast path needs no 12 x 18 matrix and no second Lyapunov workspace (issue 7,
+ * docs/performance.md). */
 typedef struct {
     /* F(X), the design matrix (its ONE call site is in ctf_thetad.c); after (F - A0) Z is
      * formed, the second-order right-hand side Z^T C2 Z, solved in place into
