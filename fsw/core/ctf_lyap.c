@@ -201,10 +201,29 @@ ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
     return CTF_OK;
 }
 
+/* Right-hand side of entry (ii, jj) of block (I, J) starting at (i0, j0), i0 <= j0:
+ * C_ii,jj - sum_{k<i0} S[k][ii] Y[k][jj] - sum_{k<j0} Y[ii][k] S[k][jj], with
+ * S[k][ii] Y[k][jj] = S^T[ii][k] Y[jj][k] (k < i0 <= jj: a complete, mirrored row of Y):
+ * all four rows contiguous; C read at (min, max) (the upper triangle). */
+static inline double sym_rhs(const ctf_mat_t *ST, const ctf_mat_t *CY, int ii, int jj, int i0, int j0)
+{
+    const double *sti = ST->m[ii], *stj = ST->m[jj];
+    const double *yi = CY->m[ii], *yj = CY->m[jj];
+    double s = (ii <= jj) ? CY->m[ii][jj] : CY->m[jj][ii];
+    int k;
+    for (k = 0; k < i0; ++k) { /* i0 <= j0: the common part in one pass */
+        s -= sti[k] * yj[k] + yi[k] * stj[k];
+    }
+    for (; k < j0; ++k) {
+        s -= yi[k] * stj[k];
+    }
+    return s;
+}
+
 ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
                                    const ctf_lyap_blocks_t *blk, ctf_mat_t *CY)
 {
-    int bi, bj, a, c, k;
+    int bi, bj, a, c;
     ctf_status_t st;
     if (S == 0 || ST == 0 || blk == 0 || CY == 0) {
         return CTF_E_ARG;
@@ -224,16 +243,8 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
             const int j0 = blk->start[bj], q = blk->size[bj];
             double r[SMALL_MAX] = {0.0, 0.0, 0.0, 0.0}, yv[SMALL_MAX];
             if (p == 1 && q == 1) { /* the common 1x1 case without the block machinery */
-                const double *sti = ST->m[i0], *stj = ST->m[j0];
-                const double *yi = CY->m[i0], *yj = CY->m[j0];
                 const double den = S->m[i0][i0] + S->m[j0][j0];
-                double s = CY->m[i0][j0];
-                for (k = 0; k < i0; ++k) {
-                    s -= sti[k] * yj[k] + yi[k] * stj[k];
-                }
-                for (; k < j0; ++k) {
-                    s -= yi[k] * stj[k];
-                }
+                const double s = sym_rhs(ST, CY, i0, j0, i0, j0);
                 if (!(fabs(den) > 0.0)) {
                     return CTF_E_NUMERIC;
                 }
@@ -243,19 +254,7 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
             }
             for (a = 0; a < p; ++a) {
                 for (c = 0; c < q; ++c) {
-                    const int ii = i0 + a, jj = j0 + c;
-                    const double *sti = ST->m[ii], *stj = ST->m[jj];
-                    const double *yi = CY->m[ii], *yj = CY->m[jj];
-                    double s = (ii <= jj) ? CY->m[ii][jj] : CY->m[jj][ii];
-                    /* S[k][ii] Y[k][jj] = S^T[ii][k] Y[jj][k] (k < i0 <= jj: a row of Y
-                     * that is complete, mirrored); all four rows are contiguous */
-                    for (k = 0; k < i0; ++k) { /* i0 <= j0: the common part in one pass */
-                        s -= sti[k] * yj[k] + yi[k] * stj[k];
-                    }
-                    for (; k < j0; ++k) {
-                        s -= yi[k] * stj[k];
-                    }
-                    r[a * q + c] = s;
+                    r[a * q + c] = sym_rhs(ST, CY, i0 + a, j0 + c, i0, j0);
                 }
             }
             st = block_solve(S, i0, p, j0, q, r, yv);

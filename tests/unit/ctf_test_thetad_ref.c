@@ -218,17 +218,15 @@ static ctf_status_t ref_step(const ctf_thetad_config_t *cfg, ctf_tref_work_t *w,
 }
 
 ctf_status_t ctf_tref_thetad_step(const ctf_thetad_config_t *cfg, ctf_tref_work_t *w, double tau,
-                             const double X[CTF_NX], double U[CTF_NU])
+                                  const double X[CTF_NX], double U[CTF_NU])
 {
-    ctf_status_t st;
+    ctf_status_t st = CTF_E_ARG;
     if (U == 0) {
         return CTF_E_ARG;
     }
-    if (cfg == 0 || w == 0 || X == 0) {
-        ref_zero_u(U);
-        return CTF_E_ARG;
+    if (cfg != 0 && w != 0 && X != 0) {
+        st = ref_step(cfg, w, tau, X, U);
     }
-    st = ref_step(cfg, w, tau, X, U);
     if (st != CTF_OK) {
         ref_zero_u(U);
     }
