@@ -21,6 +21,10 @@
 #define R0 CTF_THETAD_AD_ROW0
 #define NR CTF_THETAD_AD_ROWS
 
+/* The products below handle two rows per pass (one load of the shared row feeds two
+ * accumulations): CTF_NX and NR must be even. */
+typedef char ctf_thetad_rows_even[(CTF_NX % 2 == 0 && NR % 2 == 0) ? 1 : -1];
+
 static void zero_u(double U[CTF_NU])
 {
     int i;
@@ -40,19 +44,21 @@ static ctf_status_t perturbation_ad(const ctf_thetad_config_t *cfg, ctf_thetad_w
             }
         }
     }
-    for (r = 0; r < NR; ++r) {
-        double ad[CTF_NX];
+    for (r = 0; r < NR; r += 2) { /* two rows per pass over Z, innermost along the rows */
+        double ad0[CTF_NX], ad1[CTF_NX], acc0[CTF_NX] = {0.0}, acc1[CTF_NX] = {0.0};
         for (k = 0; k < CTF_NX; ++k) {
-            ad[k] = w->FY2.m[R0 + r][k] - cfg->A0.m[R0 + r][k];
+            ad0[k] = w->FY2.m[R0 + r][k] - cfg->A0.m[R0 + r][k];
+            ad1[k] = w->FY2.m[R0 + r + 1][k] - cfg->A0.m[R0 + r + 1][k];
         }
-        double acc[CTF_NX] = {0.0};
-        for (k = 0; k < CTF_NX; ++k) { /* row times matrix, innermost loop along the row */
+        for (k = 0; k < CTF_NX; ++k) {
             for (j = 0; j < CTF_NX; ++j) {
-                acc[j] += ad[k] * cfg->Z.m[k][j];
+                acc0[j] += ad0[k] * cfg->Z.m[k][j];
+                acc1[j] += ad1[k] * cfg->Z.m[k][j];
             }
         }
         for (j = 0; j < CTF_NX; ++j) {
-            w->AZ[r][j] = acc[j];
+            w->AZ[r][j] = acc0[j];
+            w->AZ[r + 1][j] = acc1[j];
         }
     }
     return CTF_OK;
@@ -65,16 +71,18 @@ static ctf_status_t perturbation_ad(const ctf_thetad_config_t *cfg, ctf_thetad_w
 static void perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
 {
     int i, r, k;
-    for (i = 0; i < CTF_NX; ++i) {
-        double acc[NR] = {0.0};
+    for (i = 0; i < CTF_NX; i += 2) { /* two rows of W per pass over T0 */
+        double acc0[NR] = {0.0}, acc1[NR] = {0.0};
         for (k = 0; k < CTF_NX; ++k) {
-            const double z = cfg->Z.m[k][i];
+            const double z0 = cfg->Z.m[k][i], z1 = cfg->Z.m[k][i + 1];
             for (r = 0; r < NR; ++r) {
-                acc[r] += z * cfg->T0.m[k][R0 + r];
+                acc0[r] += z0 * cfg->T0.m[k][R0 + r];
+                acc1[r] += z1 * cfg->T0.m[k][R0 + r];
             }
         }
         for (r = 0; r < NR; ++r) {
-            w->W[i][r] = acc[r];
+            w->W[i][r] = acc0[r];
+            w->W[i + 1][r] = acc1[r];
         }
     }
     for (i = 0; i < CTF_NU; ++i) {
@@ -91,16 +99,18 @@ static void rhs1(ctf_thetad_work_t *w)
 {
     int i, j, r;
     ctf_mat_t *K = &w->Y1;
-    for (i = 0; i < CTF_NX; ++i) {
-        double acc[CTF_NX] = {0.0};
+    for (i = 0; i < CTF_NX; i += 2) { /* two rows of K per pass over (Ad Z)6 */
+        double acc0[CTF_NX] = {0.0}, acc1[CTF_NX] = {0.0};
         for (r = 0; r < NR; ++r) {
-            const double wr = w->W[i][r];
+            const double w0 = w->W[i][r], w1 = w->W[i + 1][r];
             for (j = 0; j < CTF_NX; ++j) {
-                acc[j] += wr * w->AZ[r][j];
+                acc0[j] += w0 * w->AZ[r][j];
+                acc1[j] += w1 * w->AZ[r][j];
             }
         }
         for (j = 0; j < CTF_NX; ++j) {
-            K->m[i][j] = acc[j];
+            K->m[i][j] = acc0[j];
+            K->m[i + 1][j] = acc1[j];
         }
     }
     for (i = 0; i < CTF_NX; ++i) {
@@ -141,28 +151,32 @@ static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
     ctf_mat_t *C = &w->FY2; /* F is no longer needed */
     const ctf_mat_t *Y = &w->Y1;
     ctf_mat_t *V = &w->V;
-    for (r = 0; r < CTF_NX; ++r) { /* V = Z Y1 */
-        double acc[CTF_NX] = {0.0};
+    for (r = 0; r < CTF_NX; r += 2) { /* V = Z Y1, two rows per pass over Y1 */
+        double acc0[CTF_NX] = {0.0}, acc1[CTF_NX] = {0.0};
         for (k = 0; k < CTF_NX; ++k) {
-            const double z = cfg->Z.m[r][k];
+            const double z0 = cfg->Z.m[r][k], z1 = cfg->Z.m[r + 1][k];
             for (j = 0; j < CTF_NX; ++j) {
-                acc[j] += z * Y->m[k][j];
+                acc0[j] += z0 * Y->m[k][j];
+                acc1[j] += z1 * Y->m[k][j];
             }
         }
         for (j = 0; j < CTF_NX; ++j) {
-            V->m[r][j] = acc[j];
+            V->m[r][j] = acc0[j];
+            V->m[r + 1][j] = acc1[j];
         }
     }
-    for (i = 0; i < CTF_NX; ++i) { /* R = Y1 Adz = V6^T (Ad Z)6 */
-        double acc[CTF_NX] = {0.0};
+    for (i = 0; i < CTF_NX; i += 2) { /* R = Y1 Adz = V6^T (Ad Z)6, two rows per pass */
+        double acc0[CTF_NX] = {0.0}, acc1[CTF_NX] = {0.0};
         for (r = 0; r < NR; ++r) {
-            const double v = V->m[R0 + r][i];
+            const double v0 = V->m[R0 + r][i], v1 = V->m[R0 + r][i + 1];
             for (j = 0; j < CTF_NX; ++j) {
-                acc[j] += v * w->AZ[r][j];
+                acc0[j] += v0 * w->AZ[r][j];
+                acc1[j] += v1 * w->AZ[r][j];
             }
         }
         for (j = 0; j < CTF_NX; ++j) {
-            C->m[i][j] = acc[j];
+            C->m[i][j] = acc0[j];
+            C->m[i + 1][j] = acc1[j];
         }
     }
     for (i = 0; i < CTF_NX; ++i) { /* upper triangle: -(R + R^T) */
@@ -170,12 +184,12 @@ static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
             C->m[i][j] = -(C->m[i][j] + C->m[j][i]);
         }
     }
-    for (r = 0; r < CTF_NX; ++r) { /* + V^T G0 V */
-        const double g0 = cfg->G0.m[r][r];
+    for (r = 0; r < CTF_NX; r += 2) { /* + V^T G0 V, two rows of V per pass over C */
+        const double g0 = cfg->G0.m[r][r], g1r = cfg->G0.m[r + 1][r + 1];
         for (i = 0; i < CTF_NX; ++i) {
-            const double gv = g0 * V->m[r][i];
+            const double gv0 = g0 * V->m[r][i], gv1 = g1r * V->m[r + 1][i];
             for (j = i; j < CTF_NX; ++j) {
-                C->m[i][j] += gv * V->m[r][j];
+                C->m[i][j] += gv0 * V->m[r][j] + gv1 * V->m[r + 1][j];
             }
         }
     }
