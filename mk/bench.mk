@@ -26,7 +26,9 @@ $(BUILD)/bin/ctf-lcm-pingpong: $(call obj,bench/ctf_lcm_pingpong.c)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LCM)
 
 BENCH_ARGS ?=
-bench: deps all $(BUILD)/bin/ctf-bench $(BUILD)/bin/ctf-lcm-pingpong
+$(BUILD)/bench-apt/.stamp-apt:
+	@$(MAKE) --no-print-directory BUILD=$(BUILD)/bench-apt APT_PKGS="valgrind" $@
+bench: deps all $(BUILD)/bench-apt/.stamp-apt $(BUILD)/bin/ctf-bench $(BUILD)/bin/ctf-lcm-pingpong
 	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) bench/bench.py $(BENCH_ARGS)
 .PHONY: bench
 
