@@ -67,15 +67,16 @@ static double dot3(const double a[3], const double b[3])
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
+/* v[i] * 0 is 0 for a finite entry and NaN for +-Inf or NaN, and a NaN survives the
+ * sum: no branch per entry (this check runs on every stage's state and derivative). */
 static int all_finite(const double *v, size_t n)
 {
+    double acc = 0.0;
     size_t i;
     for (i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
+        acc += v[i] * 0.0;
     }
-    return 1;
+    return isfinite(acc) ? 1 : 0;
 }
 
 /* Legendre P2 and the gravity-gradient shape function S2 (MODEL.md Sec. 1, Eq. 24). */
