@@ -87,48 +87,25 @@ ctf_status_t ctf_mode_check(const ctf_mode_t *m, const ctf_mode_input_t *in)
     return CTF_OK;
 }
 
-/* ||A^T T + T A - C||_F against tol (2 ||A|| ||T|| + ||C||): the Lyapunov equations of T1,
- * T2 (CONTROL.md Sec. 4; paper Eqs. B.9-B.12). A wrong Ti would bend P = T0 + T1 + T2, and
- * so the command, silently: the solver has no other check of its own result. */
-static ctf_status_t lyap_residual(const ctf_mat_t *A, const ctf_mat_t *T, const ctf_mat_t *C,
-                                  ctf_mat_t *wa, ctf_mat_t *wb)
-{
-    double r, scale;
-    int i, j;
-    ctf_status_t st = ctf_la_mul_tn(A, T, wa);
-    if (st == CTF_OK) {
-        st = ctf_la_mul(T, A, wb);
-    }
-    if (st != CTF_OK) {
-        return st;
-    }
-    for (i = 0; i < CTF_NX; ++i) {
-        for (j = 0; j < CTF_NX; ++j) {
-            wa->m[i][j] += wb->m[i][j] - C->m[i][j];
-        }
-    }
-    r = ctf_la_norm_fro(wa);
-    scale = 2.0 * ctf_la_norm_fro(A) * ctf_la_norm_fro(T) + ctf_la_norm_fro(C);
-    if (!ctf_la_isfinite(r) || !ctf_la_isfinite(scale)) {
-        return CTF_E_NUMERIC;
-    }
-    return (r <= CTF_MODE_TOL_RESIDUAL * scale) ? CTF_OK : CTF_E_RESIDUAL;
-}
-
 ctf_status_t ctf_mode_residual(ctf_mode_t *m, const ctf_fsw_t *fsw)
 {
-    ctf_status_t st;
+    int i;
     if (m == 0 || fsw == 0) {
         return CTF_E_ARG;
     }
     if (fsw->table.ctl.design != CTF_FSW_DESIGN_THETA_D) {
         return CTF_OK; /* LQR: T1 = T2 = 0, nothing solved online */
     }
-    st = lyap_residual(&fsw->table.ctl.Acl, &fsw->ctl.T1, &fsw->ctl.C1, &m->wa, &m->wb);
-    if (st == CTF_OK) {
-        st = lyap_residual(&fsw->table.ctl.Acl, &fsw->ctl.T2, &fsw->ctl.C2, &m->wa, &m->wb);
+    for (i = 0; i < 2; ++i) {
+        const double r = fsw->scratch.ctl.lyap_res[i];
+        if (!ctf_la_isfinite(r)) {
+            return CTF_E_NUMERIC;
+        }
+        if (!(r <= CTF_MODE_TOL_RESIDUAL)) {
+            return CTF_E_RESIDUAL;
+        }
     }
-    return st;
+    return CTF_OK;
 }
 
 static void safe_output(ctf_fsw_output_t *out, int32_t flags, ctf_status_t st)

@@ -84,7 +84,6 @@ typedef struct {
     uint64_t hold_steps;      /* steps in HOLD */
     uint64_t safe_steps;      /* steps in SAFE */
     uint64_t transitions;     /* mode changes */
-    ctf_mat_t wa, wb;         /* scratch of the residual check */
 } ctf_mode_t;
 
 /* The default configuration. */
@@ -101,10 +100,14 @@ ctf_status_t ctf_mode_resync(ctf_mode_t *m);
  * if it would be accepted. Does not change m. */
 ctf_status_t ctf_mode_check(const ctf_mode_t *m, const ctf_mode_input_t *in);
 
-/* The Lyapunov residual check of the controller step just run in fsw (theta-D design):
- * ||Acl^T Ti + Ti Acl - Ci||_F <= CTF_MODE_TOL_RESIDUAL (2 ||Acl||_F ||Ti||_F + ||Ci||_F)
- * for i = 1, 2 (CONTROL.md Sec. 4; paper Appendix B, Eqs. B.9-B.12). CTF_OK,
- * CTF_E_RESIDUAL, or CTF_E_NUMERIC for non-finite terms. m gives the scratch only. */
+/* The Lyapunov residual check of the controller step just run in fsw (theta-D design): the
+ * step measures the residual of each of its two solves S^T Yi + Yi S = Ci (Schur coordinates
+ * of the scaled closed loop) along a fixed probe vector v,
+ * ||(S^T Yi + Yi S - Ci) v|| against the size of its terms (ctf_thetad_probe_residual,
+ * ctf_thetad_work_t
+ * lyap_res, O(n^2) each), and this compares them with CTF_MODE_TOL_RESIDUAL (CONTROL.md
+ * Sec. 4; paper Appendix B, Eqs. B.9-B.12). CTF_OK, CTF_E_RESIDUAL, or CTF_E_NUMERIC for a
+ * non-finite residual. m is not used beyond the check of its pointer. */
 ctf_status_t ctf_mode_residual(ctf_mode_t *m, const ctf_fsw_t *fsw);
 
 /* One control step: checks, controller, mode transition. out always holds a finite

@@ -263,13 +263,38 @@ static void test_residual_check(void **s)
     in.tau = 1.0; /* zeta well away from 0: T1, T2 not negligible */
     assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_OK);
     assert_int_equal(ctf_mode_residual(&g_mode, &g_ws), CTF_OK);
-    d = 1e-3 * ctf_la_norm_fro(&g_ws.ctl.T1) + 1e-6 * ctf_la_norm_fro(&g_table.ctl.T0);
-    g_ws.ctl.T1.m[5][5] += d;
+    assert_true(g_ws.scratch.ctl.lyap_res[0] < 1e-12 && g_ws.scratch.ctl.lyap_res[1] < 1e-12);
+    g_ws.scratch.ctl.lyap_res[1] = 1e-6;
     assert_int_equal(ctf_mode_residual(&g_mode, &g_ws), CTF_E_RESIDUAL);
-    g_ws.ctl.T1.m[5][5] -= d;
-    assert_int_equal(ctf_mode_residual(&g_mode, &g_ws), CTF_OK);
-    g_ws.ctl.T2.m[0][0] = NAN;
+    g_ws.scratch.ctl.lyap_res[1] = NAN;
     assert_int_equal(ctf_mode_residual(&g_mode, &g_ws), CTF_E_NUMERIC);
+    /* the probe catches a wrong solution: Y and C = S^T Y + Y S formed here */
+    {
+        static ctf_mat_t Y, C;
+        double cv[CTF_NX];
+        int i, j, k;
+        const ctf_mat_t *S = &g_table.ctl.S;
+        for (i = 0; i < CTF_NX; ++i) {
+            for (j = 0; j < CTF_NX; ++j) {
+                Y.m[i][j] = 1.0 / (1.0 + (double)(i + j)); /* a symmetric Hilbert-like Y */
+            }
+        }
+        for (i = 0; i < CTF_NX; ++i) {
+            for (j = 0; j < CTF_NX; ++j) {
+                double acc = 0.0;
+                for (k = 0; k < CTF_NX; ++k) {
+                    acc += S->m[k][i] * Y.m[k][j] + Y.m[i][k] * S->m[k][j];
+                }
+                C.m[i][j] = acc;
+            }
+        }
+        ctf_thetad_probe_rhs(&C, cv);
+        d = ctf_thetad_probe_residual(S, &Y, cv);
+        assert_true(d < 1e-14);
+        Y.m[5][5] += 1e-4; /* 5e-5 of ||Y||: a backward error far above rounding */
+        print_message("[ figure ] probe residual: exact Y %.3e, perturbed %.3e\n", d, ctf_thetad_probe_residual(S, &Y, cv));
+        assert_true(ctf_thetad_probe_residual(S, &Y, cv) > 1e-8);
+    }
 }
 
 static void test_bad_mode_config(void **s)
