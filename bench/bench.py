@@ -3,9 +3,10 @@
 Not part of `make test`. Prints a table and writes bench/results.json. Every figure comes
 from this one run (ratios from the same run). Steps:
 
-1. the state path: `ctf-batch run` of the stable scenario (tests/py/test_sil.py
-   stable_scenario: paper.json with Bryson-rule weights; the paper-literal weights diverge
-   after ~135 steps) over the paper's length, 54.6372 days = 472065 control steps, with the
+1. the state path: `ctf-batch run` of the default design, harness/scenarios/paper-tuned.json
+   (--scenario for another; the paper-literal weights diverge after ~135 steps; the
+   default design evaluates F_e about the target, docs/design.md) over the paper's length,
+   54.6372 days = 472065 control steps, with the
    history of every 4th step (118017 states) - this is also the "paper-length batch run";
 2. `ctf-bench steps` on that path: the flight-software step, the controller alone and the
    dense pre-issue-7 controller (every state, three passes: the first pass and the fastest
@@ -138,16 +139,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--py-n", type=int, default=int(os.environ.get("BENCH_PY_N", 2000)))
     ap.add_argument("--sil-steps", type=int, default=int(os.environ.get("BENCH_SIL_STEPS", 3000)))
     ap.add_argument("--cg-n", type=int, default=2000)
+    ap.add_argument("--scenario", default=str(REPO / "harness" / "scenarios" / "paper-tuned.json"),
+                    help="the scenario whose closed-loop path the steps are timed along "
+                         "(default: the default design, paper-tuned.json)")
     a = ap.parse_args(argv)
     b = sil.build_dir() / "bin"
     work = Path(tempfile.mkdtemp(prefix="ctf-bench-"))
-    from test_sil import stable_scenario  # noqa: PLC0415
-
-    scn = stable_scenario(work / "stable.json", days=2.0)
+    scn = Path(a.scenario)
     res: dict = {"machine": {"cpu": platform.processor() or platform.machine(),
                              "nproc": os.cpu_count(), "python": platform.python_version(),
                              "loadavg_1_5_15_start": list(os.getloadavg())},
-                 "scenario": "tests/py/test_sil.py stable_scenario (paper.json, Bryson weights)"}
+                 "scenario": str(scn.relative_to(REPO) if scn.is_absolute() and
+                                 REPO in scn.parents else scn)}
     # 1. the paper-length path (also the full-length batch figure)
     hist_p = work / "path.hist"
     full = batch.run(scn, sets=[f"sim.duration_days={PAPER_DAYS}"], history=hist_p, every=4,
@@ -179,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     res["callgrind_sdre_min"] = callgrind(b / "ctf-bench", "sdre_min", scn, hist_p,
                                           max(50, a.cg_n // 20), "sdre_min_step", work)
     # 5. batch 2 days
-    runs = [batch.run(scn) for _ in range(3)]
+    runs = [batch.run(scn, sets=["sim.duration_days=2"]) for _ in range(3)]
     two = sorted(runs, key=lambda r: r["wall_s"])[1]  # the median of three runs
     res["batch_2days"] = {k: two[k] for k in ("steps", "wall_s", "steps_per_s", "exit")}
     res["batch_2days"]["real_time_factor"] = two["t_s"] / two["wall_s"]
