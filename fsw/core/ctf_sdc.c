@@ -267,118 +267,119 @@ ctf_status_t ctf_sdc_feedforward(const ctf_sdc_params_t *p, const double X[CTF_N
  * gg[0..2] = b eps^2 G. The divided differences of F_e take the two parts apart: G is
  * ~1e-15 of the CRTBP terms, so a difference of their sum along alpha, beta or eps (on which
  * the CRTBP terms do not depend) would be rounding noise of the large terms. */
-static ctf_status_t accel_split(const ctf_sdc_params_t *p, const double X[CTF_NX],
-                                double a[CTF_NU], double gg[3]);
+/* The trigonometry of the tether frame (MODEL.md Eq. 4) and the geometry of C against the
+ * primaries, apart from the rest of a(X) so that F_e's path, which changes one component at
+ * a time, computes each only when an angle or a position changes. */
+typedef struct {
+    double sa, ca, sb, cb, tb;
+    double u1x, u1y, u1z, u2x, u2y, u3x, u3y, u3z;
+} trig_t;
+
+typedef struct {
+    double X1, r1, r2, r13, r23, r15, r25;
+} geom_t;
+
+static void trig_of(double al, double be, trig_t *t)
+{
+    t->sa = sin(al);
+    t->ca = cos(al);
+    t->sb = sin(be);
+    t->cb = cos(be);
+    t->tb = t->sb / t->cb;
+    t->u1x = t->cb * t->ca;
+    t->u1y = t->cb * t->sa;
+    t->u1z = t->sb;
+    t->u2x = -t->sa;
+    t->u2y = t->ca;
+    t->u3x = -t->sb * t->ca;
+    t->u3y = -t->sb * t->sa;
+    t->u3z = t->cb;
+}
+
+/* r1 from the Earth (at -1), r2 from the Moon (at 0) */
+static void geom_of(const double X[CTF_NX], geom_t *g)
+{
+    const double x = X[CTF_IX_X], y = X[CTF_IX_Y], z = X[CTF_IX_Z];
+    double r1s, r2s;
+    g->X1 = 1.0 + x;
+    r1s = g->X1 * g->X1 + y * y + z * z;
+    r2s = x * x + y * y + z * z;
+    g->r1 = sqrt(r1s);
+    g->r2 = sqrt(r2s);
+    g->r13 = r1s * g->r1;
+    g->r23 = r2s * g->r2;
+    g->r15 = g->r13 * r1s;
+    g->r25 = g->r23 * r2s;
+}
+
+/* a(X) from the trigonometry and geometry of X, with the gravity-gradient part of the x, y, z
+ * rows apart: a[0..2] without it, gg[0..2] = b eps^2 G. The divided differences of F_e take
+ * the two parts apart: G is ~1e-15 of the CRTBP terms, so a difference of their sum along
+ * alpha, beta or eps (on which the CRTBP terms do not depend) would be rounding noise of the
+ * large terms. No checks (the callers check X). */
+static void accel_core(const ctf_sdc_params_t *p, const double X[CTF_NX], const trig_t *t,
+                       const geom_t *gm, double a[CTF_NU], double gg[3])
+{
+    const double x = X[CTF_IX_X], y = X[CTF_IX_Y], z = X[CTF_IX_Z];
+    const double eps = X[CTF_IX_EPS], xd = X[CTF_IX_XD], yd = X[CTF_IX_YD];
+    const double ald = X[CTF_IX_ALPHAD], bed = X[CTF_IX_BETAD], epsd = X[CTF_IX_EPSD];
+    const double nu = p->nu, mu1 = 1.0 - nu, X1 = gm->X1;
+    double d11, d21, d12, d22, d13, d23, c1, c2, S1, S2, P1, P2, k1, k2, g, w, er;
+
+    d11 = X1 * t->u1x + y * t->u1y + z * t->u1z;
+    d21 = x * t->u1x + y * t->u1y + z * t->u1z;
+    d12 = X1 * t->u2x + y * t->u2y;
+    d22 = x * t->u2x + y * t->u2y;
+    d13 = X1 * t->u3x + y * t->u3y + z * t->u3z;
+    d23 = x * t->u3x + y * t->u3y + z * t->u3z;
+    c1 = d11 / gm->r1;
+    c2 = d21 / gm->r2;
+    S1 = 1.5 * (5.0 * c1 * c1 - 1.0);
+    S2 = 1.5 * (5.0 * c2 * c2 - 1.0);
+    P1 = 0.5 * (3.0 * c1 * c1 - 1.0);
+    P2 = 0.5 * (3.0 * c2 * c2 - 1.0);
+    k1 = mu1 / gm->r15;
+    k2 = nu / gm->r25;
+    g = p->b * eps * eps; /* gravity gradient with the mass factor b eps^2 (MODEL.md Sec. 8) */
+    w = 1.0 + ald;
+    er = 2.0 * epsd / eps; /* Is'/Is */
+
+    a[0] = 2.0 * yd + (1.0 - nu + x) - mu1 * X1 / gm->r13 - nu * x / gm->r23; /* Eq. 18 */
+    a[1] = -2.0 * xd + y - mu1 * y / gm->r13 - nu * y / gm->r23;              /* Eq. 19 */
+    a[2] = -mu1 * z / gm->r13 - nu * z / gm->r23;                               /* Eq. 20 */
+    gg[0] = g * (k1 * (3.0 * d11 * t->u1x - X1 * S1) + k2 * (3.0 * d21 * t->u1x - x * S2));
+    gg[1] = g * (k1 * (3.0 * d11 * t->u1y - y * S1) + k2 * (3.0 * d21 * t->u1y - y * S2));
+    gg[2] = g * (k1 * (3.0 * d11 * t->u1z - z * S1) + k2 * (3.0 * d21 * t->u1z - z * S2));
+    a[3] = 2.0 * w * bed * t->tb - er * w + /* Eq. 21 */
+           (3.0 / t->cb) * (mu1 * d11 * d12 / gm->r15 + nu * d21 * d22 / gm->r25);
+    a[4] = -er * bed - w * w * t->sb * t->cb + /* Eq. 22 */
+           3.0 * (mu1 * d11 * d13 / gm->r15 + nu * d21 * d23 / gm->r25);
+    a[5] = eps * (bed * bed + w * w * t->cb * t->cb) + /* Eq. 23 */
+           2.0 * eps * (mu1 * P1 / gm->r13 + nu * P2 / gm->r23);
+}
 
 ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX],
                            double a[CTF_NU])
 {
+    trig_t t;
+    geom_t gm;
     double gg[3];
     ctf_status_t st;
     int i;
-    if (a == 0) {
-        return CTF_E_ARG;
-    }
-    st = accel_split(p, X, a, gg);
-    if (st != CTF_OK) {
-        return st;
-    }
-    for (i = 0; i < 3; ++i) {
-        a[i] += gg[i];
-    }
-    return CTF_OK;
-}
-
-static ctf_status_t accel_split(const ctf_sdc_params_t *p, const double X[CTF_NX],
-                                double a[CTF_NU], double gg[3])
-{
-    ctf_status_t st;
-    double x, y, z, al, be, eps, xd, yd, ald, bed, epsd, nu, mu1;
-    double sa, ca, sb, cb, tb, u1x, u1y, u1z, u2x, u2y, u3x, u3y, u3z, X1, r1s, r2s, r1, r2;
-    double r13, r23, r15, r25, d11, d21, d12, d22, d13, d23, c1, c2, S1, S2, P1, P2, k1, k2;
-    double Gx, Gy, Gz, g, w, er;
-
-    if (a == 0) {
-        return CTF_E_ARG;
-    }
-    if (!params_ok(p)) {
+    if (a == 0 || !params_ok(p)) {
         return CTF_E_ARG;
     }
     st = ctf_sdc_check_state(X);
     if (st != CTF_OK) {
         return st;
     }
-    x = X[CTF_IX_X];
-    y = X[CTF_IX_Y];
-    z = X[CTF_IX_Z];
-    al = X[CTF_IX_ALPHA];
-    be = X[CTF_IX_BETA];
-    eps = X[CTF_IX_EPS];
-    xd = X[CTF_IX_XD];
-    yd = X[CTF_IX_YD];
-    ald = X[CTF_IX_ALPHAD];
-    bed = X[CTF_IX_BETAD];
-    epsd = X[CTF_IX_EPSD];
-    nu = p->nu;
-    mu1 = 1.0 - nu;
-
-    sa = sin(al);
-    ca = cos(al);
-    sb = sin(be);
-    cb = cos(be);
-    tb = sb / cb;
-    /* tether frame u1, u2, u3 (MODEL.md Eq. 4) */
-    u1x = cb * ca;
-    u1y = cb * sa;
-    u1z = sb;
-    u2x = -sa;
-    u2y = ca;
-    u3x = -sb * ca;
-    u3y = -sb * sa;
-    u3z = cb;
-    /* r1 from the Earth (at -1), r2 from the Moon (at 0) */
-    X1 = 1.0 + x;
-    r1s = X1 * X1 + y * y + z * z;
-    r2s = x * x + y * y + z * z;
-    r1 = sqrt(r1s);
-    r2 = sqrt(r2s);
-    r13 = r1s * r1;
-    r23 = r2s * r2;
-    r15 = r13 * r1s;
-    r25 = r23 * r2s;
-    d11 = X1 * u1x + y * u1y + z * u1z;
-    d21 = x * u1x + y * u1y + z * u1z;
-    d12 = X1 * u2x + y * u2y;
-    d22 = x * u2x + y * u2y;
-    d13 = X1 * u3x + y * u3y + z * u3z;
-    d23 = x * u3x + y * u3y + z * u3z;
-    c1 = d11 / r1;
-    c2 = d21 / r2;
-    S1 = 1.5 * (5.0 * c1 * c1 - 1.0);
-    S2 = 1.5 * (5.0 * c2 * c2 - 1.0);
-    P1 = 0.5 * (3.0 * c1 * c1 - 1.0);
-    P2 = 0.5 * (3.0 * c2 * c2 - 1.0);
-    k1 = mu1 / r15;
-    k2 = nu / r25;
-    /* gravity-gradient force on C, with the mass factor b eps^2 (MODEL.md Sec. 8) */
-    Gx = k1 * (3.0 * d11 * u1x - X1 * S1) + k2 * (3.0 * d21 * u1x - x * S2);
-    Gy = k1 * (3.0 * d11 * u1y - y * S1) + k2 * (3.0 * d21 * u1y - y * S2);
-    Gz = k1 * (3.0 * d11 * u1z - z * S1) + k2 * (3.0 * d21 * u1z - z * S2);
-    g = p->b * eps * eps;
-    w = 1.0 + ald;
-    er = 2.0 * epsd / eps; /* Is'/Is */
-
-    a[0] = 2.0 * yd + (1.0 - nu + x) - mu1 * X1 / r13 - nu * x / r23; /* Eq. 18 */
-    a[1] = -2.0 * xd + y - mu1 * y / r13 - nu * y / r23;              /* Eq. 19 */
-    a[2] = -mu1 * z / r13 - nu * z / r23;                               /* Eq. 20 */
-    gg[0] = g * Gx;
-    gg[1] = g * Gy;
-    gg[2] = g * Gz;
-    a[3] = 2.0 * w * bed * tb - er * w +                                        /* Eq. 21 */
-           (3.0 / cb) * (mu1 * d11 * d12 / r15 + nu * d21 * d22 / r25);
-    a[4] = -er * bed - w * w * sb * cb + 3.0 * (mu1 * d11 * d13 / r15 + nu * d21 * d23 / r25);
-    a[5] = eps * (bed * bed + w * w * cb * cb) + 2.0 * eps * (mu1 * P1 / r13 + nu * P2 / r23);
-    if (!ctf_la_vec_finite(a, CTF_NU) || !ctf_la_vec_finite(gg, 3)) {
+    trig_of(X[CTF_IX_ALPHA], X[CTF_IX_BETA], &t);
+    geom_of(X, &gm);
+    accel_core(p, X, &t, &gm, a, gg);
+    for (i = 0; i < 3; ++i) {
+        a[i] += gg[i];
+    }
+    if (!ctf_la_vec_finite(a, CTF_NU)) {
         return CTF_E_NUMERIC;
     }
     return CTF_OK;
@@ -397,15 +398,27 @@ static double fe_step(int j, const double Xr[CTF_NX])
     return CTF_SDC_FE_HREL * s;
 }
 
+/* The trigonometry / geometry of Z after its component j changed (F_e's path). */
+static void refresh(int j, const double Z[CTF_NX], trig_t *t, geom_t *gm)
+{
+    if (j == CTF_IX_ALPHA || j == CTF_IX_BETA) {
+        trig_of(Z[CTF_IX_ALPHA], Z[CTF_IX_BETA], t);
+    } else if (j <= CTF_IX_Z) {
+        geom_of(Z, gm);
+    }
+}
+
 ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
                         const double Xr[CTF_NX], ctf_mat_t *F)
 {
     double Z[CTF_NX], a0[CTF_NU], a1[CTF_NU], ap[CTF_NU], am[CTF_NU];
-    double g0[3], g1[3], gp[3], gm[3];
+    double g0[3], g1[3], gp[3], gm3[3];
+    trig_t t, tk;
+    geom_t gm, gk;
     ctf_status_t st;
     int i, j;
 
-    if (F == 0 || X == 0 || Xr == 0) {
+    if (F == 0 || X == 0 || Xr == 0 || !params_ok(p)) {
         return CTF_E_ARG;
     }
     st = ctf_sdc_check_state(X);
@@ -421,15 +434,17 @@ ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
         Z[i] = Xr[i];
         Z[CTF_NU + i] = Xr[CTF_NU + i];
     }
-    st = accel_split(p, Z, a0, g0); /* a(Z_0) = a(Xr) */
-    for (j = 0; j < CTF_NX && st == CTF_OK; ++j) {
+    /* every point of the path mixes components of X and Xr, both checked: x, eps, beta are
+     * X's or Xr's, so the model's divisions stay defined; a NaN would reach F (checked) */
+    trig_of(Z[CTF_IX_ALPHA], Z[CTF_IX_BETA], &t);
+    geom_of(Z, &gm);
+    accel_core(p, Z, &t, &gm, a0, g0); /* a(Z_0) = a(Xr) */
+    for (j = 0; j < CTF_NX; ++j) {
         double dj = X[j] - Xr[j];
         double h = fe_step(j, Xr);
         Z[j] = X[j];
-        st = accel_split(p, Z, a1, g1); /* a(Z_{j+1}) */
-        if (st != CTF_OK) {
-            break;
-        }
+        refresh(j, Z, &t, &gm);
+        accel_core(p, Z, &t, &gm, a1, g1); /* a(Z_{j+1}) */
         if (fabs(dj) > h) {
             for (i = 0; i < CTF_NU; ++i) {
                 double da = a1[i] - a0[i];
@@ -440,17 +455,19 @@ ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
             }
         } else {
             double mid = Xr[j] + 0.5 * dj;
+            tk = t;
+            gk = gm;
             Z[j] = mid + 0.5 * h;
-            st = accel_split(p, Z, ap, gp);
-            if (st == CTF_OK) {
-                Z[j] = mid - 0.5 * h;
-                st = accel_split(p, Z, am, gm);
-            }
+            refresh(j, Z, &tk, &gk);
+            accel_core(p, Z, &tk, &gk, ap, gp);
+            Z[j] = mid - 0.5 * h;
+            refresh(j, Z, &tk, &gk);
+            accel_core(p, Z, &tk, &gk, am, gm3);
             Z[j] = X[j];
             for (i = 0; i < CTF_NU; ++i) {
                 double da = ap[i] - am[i];
                 if (i < 3) {
-                    da += gp[i] - gm[i];
+                    da += gp[i] - gm3[i];
                 }
                 F->m[CTF_NU + i][j] = da / h;
             }
@@ -461,9 +478,6 @@ ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
         for (i = 0; i < 3; ++i) {
             g0[i] = g1[i];
         }
-    }
-    if (st != CTF_OK) {
-        return st;
     }
     if (!ctf_la_mat_finite(F)) {
         return CTF_E_NUMERIC;

@@ -257,11 +257,9 @@ static void p_times_e(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, int 
     }
 }
 
-/* The probe vector of the residual checks: fixed, all entries non-zero and distinct. */
-static double probe(int i)
-{
-    return 1.0 + 0.1 * (double)i;
-}
+/* The probe vector of the residual checks: fixed, all entries positive and distinct. */
+static const double k_probe[CTF_NX] = {1.0, 1.1, 1.2, 1.3, 1.4, 1.5,
+                                       1.6, 1.7, 1.8, 1.9, 2.0, 2.1};
 
 void ctf_thetad_probe_rhs(const ctf_mat_t *C, double cv[CTF_NX])
 {
@@ -269,7 +267,7 @@ void ctf_thetad_probe_rhs(const ctf_mat_t *C, double cv[CTF_NX])
     for (i = 0; i < CTF_NX; ++i) {
         double s = 0.0;
         for (j = 0; j < CTF_NX; ++j) {
-            s += C->m[i][j] * probe(j);
+            s += C->m[i][j] * k_probe[j];
         }
         cv[i] = s;
     }
@@ -283,10 +281,11 @@ double ctf_thetad_probe_residual(const ctf_mat_t *S, const ctf_mat_t *Y,
     for (i = 0; i < CTF_NX; ++i) { /* S v, Y v and |S| v, |Y| v (v > 0) */
         double a = 0.0, b = 0.0, aa = 0.0, ba = 0.0;
         for (j = 0; j < CTF_NX; ++j) {
-            a += S->m[i][j] * probe(j);
-            b += Y->m[i][j] * probe(j);
-            aa += fabs(S->m[i][j]) * probe(j);
-            ba += fabs(Y->m[i][j]) * probe(j);
+            const double s = S->m[i][j] * k_probe[j], y = Y->m[i][j] * k_probe[j];
+            a += s;
+            b += y;
+            aa += fabs(s);
+            ba += fabs(y);
         }
         sv[i] = a;
         yv[i] = b;
@@ -297,8 +296,9 @@ double ctf_thetad_probe_residual(const ctf_mat_t *S, const ctf_mat_t *Y,
                                      * size of the terms it sums: max_i |r_i| / d_i */
         double s = -cv[i], d = fabs(cv[i]);
         for (j = 0; j < CTF_NX; ++j) {
-            s += S->m[j][i] * yv[j] + Y->m[i][j] * sv[j];
-            d += fabs(S->m[j][i]) * ya[j] + fabs(Y->m[i][j]) * sa[j];
+            const double p1 = S->m[j][i], p2 = Y->m[i][j];
+            s += p1 * yv[j] + p2 * sv[j];
+            d += fabs(p1) * ya[j] + fabs(p2) * sa[j];
         }
         s = fabs(s) / (d + DBL_MIN);
         if (!(s <= worst)) {
