@@ -126,7 +126,7 @@ int sdre_min_step(const double X[CTF_NX], double U[CTF_NU], double *res)
     static ctf_mat_t F, G, Q, P;
     ctf_matw_t Bm;
     char err[256];
-    if (ctf_sdc_F(&g_table.ctl.model, X, &F) != CTF_OK ||
+    if (ctf_sdc_design(&g_table.ctl.model, g_table.ctl.sdc, X, g_table.ctl.Xr, &F) != CTF_OK ||
         ctf_sdc_Bm(&g_table.ctl.model, X, &Bm) != CTF_OK ||
         ctf_la_wdwt(&Bm, g_table.ctl.Rinv, &Bm, &G) != CTF_OK) return -1;
     (void)ctf_la_zero(&Q);

@@ -62,7 +62,7 @@ typedef struct {
 #define CTF_THETAD_AD_ROWS (CTF_NX - CTF_THETAD_AD_ROW0)
 
 /* Scratch and last intermediate results of one step, in the Schur coordinates of Acl
- * (Acl = Z S Z^T; a matrix M there is Z^T M Z). 6352 bytes (the dense step's was 19936),
+ * (D^-1 Acl D = Z S Z^T; a matrix M there is Z^T M Z). 6464 bytes (the dense step's was 19936),
  * about the size of the table validation's scratch it shares memory with (ctf_fsw.h):
  * the fast path needs no 12 x 18 matrix and no second Lyapunov workspace (issue 7,
  * docs/performance.md). */

@@ -157,7 +157,7 @@ static ctf_status_t ref_step(const ctf_thetad_config_t *cfg, ctf_tref_work_t *w,
     if (st != CTF_OK) {
         return st;
     }
-    st = ctf_sdc_F(&cfg->model, X, &w->F);
+    st = ctf_sdc_design(&cfg->model, cfg->sdc, X, cfg->Xr, &w->F);
     if (st == CTF_OK) {
         st = ctf_sdc_Bm(&cfg->model, X, &w->Bm);
     }

@@ -32,7 +32,7 @@
 #define TOL 1e-12
 #define NSTATES 2000
 
-static ctf_table_t g_paper, g_stable;
+static ctf_table_t g_paper, g_stable, g_tuned;
 static ctf_thetad_work_t g_fast;
 static ctf_thetad_diag_t g_diag;
 static ctf_tref_work_t g_ref;
@@ -81,10 +81,25 @@ static int stable_table(ctf_table_t *t)
     return 0;
 }
 
+/* The default design, harness/scenarios/paper-tuned.json: Bryson weights over 40 decades,
+ * the design matrix F_e about the target (docs/design.md). */
+static int tuned_table(ctf_table_t *t)
+{
+    static ctf_scenario_t s;
+    static ctf_gen_report_t rep;
+    char err[1024];
+    if (ctf_scenario_load("harness/scenarios/paper-tuned.json", &s, err, sizeof err) != CTF_SCN_OK ||
+        ctf_gen_build(&s, t, &rep, err, sizeof err) != CTF_GEN_OK) {
+        fprintf(stderr, "tuned_table: %s\n", err);
+        return -1;
+    }
+    return 0;
+}
+
 static int setup(void **state)
 {
     (void)state;
-    if (ctf_tf_paper_table(&g_paper) != 0) {
+    if (ctf_tf_paper_table(&g_paper) != 0 || tuned_table(&g_tuned) != 0) {
         return -1;
     }
     return stable_table(&g_stable);
@@ -169,6 +184,13 @@ static void test_paper_table(void **state)
     compare_on(&g_paper, "paper.json");
 }
 
+static void test_tuned_table(void **state)
+{
+    (void)state;
+    assert_int_equal((int)g_tuned.ctl.sdc, (int)CTF_FSW_SDC_TARGET);
+    compare_on(&g_tuned, "paper-tuned.json (F_e)");
+}
+
 static void test_stable_table(void **state)
 {
     (void)state;
@@ -240,6 +262,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_paper_table),
         cmocka_unit_test(test_stable_table),
+        cmocka_unit_test(test_tuned_table),
         cmocka_unit_test(test_lqr_design),
         cmocka_unit_test(test_rejections_match),
         cmocka_unit_test(test_structure_is_validated),
