@@ -189,3 +189,4 @@ distclean: clean
 	rm -rf $(VENV)
 .PHONY: clean distclean
 include mk/bench.mk
+include mk/campaign.mk
