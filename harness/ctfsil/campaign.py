@@ -327,7 +327,7 @@ def scenario_of(spec: Spec, applied: Mapping[str, Any]):
         raise
 
 
-# --- draws -----------------------------------------------------------------------------------------
+# --- draws ------------------------------------------------------------------------------------
 
 
 def draw(spec: Spec) -> list[dict[str, Any]]:
@@ -372,7 +372,7 @@ def set_args(spec: Spec, applied: Mapping[str, Any]) -> list[str]:
     return [f"{k}={json.dumps(v)}" for k, v in {**spec.overrides, **applied}.items()]
 
 
-# --- one run (on a worker) -------------------------------------------------------------------------
+# --- one run (on a worker) --------------------------------------------------------------------
 
 
 def metric_names() -> list[str]:
@@ -397,7 +397,8 @@ def mode_counts(mode: np.ndarray, flags: np.ndarray) -> dict[str, int]:
     flags = np.asarray(flags).astype(np.int64)
     safe = mode == MODE_SAFE
     return {"mode_changes": int(np.count_nonzero(mode[1:] != mode[:-1])) if mode.size else 0,
-            "safe_entries": int(np.count_nonzero(safe[1:] & ~safe[:-1]) + (1 if safe.size and safe[0] else 0)),
+            "safe_entries": int(np.count_nonzero(safe[1:] & ~safe[:-1])
+                                + (1 if safe.size and safe[0] else 0)),
             "safe_steps_hist": int(np.count_nonzero(safe)),
             "stale_steps": int(np.count_nonzero(flags & FLAG_STALE_INPUT)),
             "input_error_steps": int(np.count_nonzero(flags & FLAG_INPUT_ERROR))}
@@ -480,7 +481,7 @@ def run_one(task: Mapping[str, Any]) -> dict[str, Any]:
     return rec
 
 
-# --- the campaign ----------------------------------------------------------------------------------
+# --- the campaign -----------------------------------------------------------------------------
 
 
 def _tasks(spec: Spec, binary: Path, applied: Sequence[Mapping[str, Any]],
@@ -719,7 +720,7 @@ def write_histories(path: Path, hists: Mapping[int, Mapping[str, np.ndarray]], n
     np.savez_compressed(path, **arrs)
 
 
-# --- statistics ------------------------------------------------------------------------------------
+# --- statistics -------------------------------------------------------------------------------
 
 PCTS = (1, 5, 50, 95, 99)
 
@@ -765,7 +766,7 @@ def summarize(recs: Sequence[Mapping[str, Any]], spec: Spec) -> dict[str, Any]:
             "metrics": stats}
 
 
-# --- plots -----------------------------------------------------------------------------------------
+# --- plots ------------------------------------------------------------------------------------
 
 HIST_PLOT = ("final_pos_err_m", "final_ld_err_m", "final_angle_rad", "max_thrust_N",
              "impulse_Ns", "max_torque_Nm", "settle_angles_days", "settle_length_days",
@@ -914,7 +915,7 @@ def summary_markdown(info: Mapping[str, Any], summ: Mapping[str, Any], spec: Spe
     return "\n".join(L) + "\n"
 
 
-# --- re-run alone ----------------------------------------------------------------------------------
+# --- re-run alone -----------------------------------------------------------------------------
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -955,7 +956,7 @@ def rerun(folder: str | os.PathLike, run_id: int, *,
     return rec, diff
 
 
-# --- scaling ---------------------------------------------------------------------------------------
+# --- scaling ----------------------------------------------------------------------------------
 
 
 def scaling(spec: Spec, out: str | os.PathLike, workers_list: Sequence[int], runs: int,
@@ -980,7 +981,7 @@ def scaling(spec: Spec, out: str | os.PathLike, workers_list: Sequence[int], run
     return doc
 
 
-# --- command line ----------------------------------------------------------------------------------
+# --- command line -----------------------------------------------------------------------------
 
 
 def args_campaign(p: argparse.ArgumentParser) -> None:

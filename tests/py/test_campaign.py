@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -233,6 +234,19 @@ def test_dispersed_campaign_outputs_and_rerun(tmp_path, tuned, exe, scheduler,
     assert len((out / "results.jsonl").read_text().splitlines()) == 50
     h = np.load(out / "histories.npz")
     assert h["pos_err_km"].shape == (50, math.ceil(1728 / 30))
+    # without pyarrow the same rows go to results.csv and read back exactly
+    recs = [json.loads(ln) for ln in (out / "results.jsonl").read_text().splitlines()]
+    recs.sort(key=lambda r: r["run_id"])
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    (tmp_path / "csv").mkdir()
+    assert campaign.write_results(tmp_path / "csv", recs, spec).name == "results.csv"
+    monkeypatch.delitem(sys.modules, "pyarrow")
+    csv_rows = sorted(campaign.read_results(tmp_path / "csv"), key=lambda r: r["run_id"])
+    assert len(csv_rows) == 50
+    for a, b in zip(csv_rows, rows):
+        for k, v in b.items():
+            same = (isinstance(v, float) and math.isnan(v) and math.isnan(a[k])) or a[k] == v
+            assert same, (k, a[k], v)
     # re-run alone from the recorded values: identical metrics, bit for bit
     for i in (5, 44):
         rec, diff = campaign.rerun(out, i, binary=exe)
@@ -276,7 +290,7 @@ def test_cli_campaign_and_rerun(tmp_path, tuned, exe, repo_root, build_dir):
     """The command line end to end on its own LocalCluster (1 worker)."""
     import os  # noqa: PLC0415
     import subprocess  # noqa: PLC0415
-    import sys  # noqa: PLC0415
+
 
     p = tmp_path / "cli.json"
     p.write_text(json.dumps({"scenario": str(tuned), "runs": 4, "seed": 2,
