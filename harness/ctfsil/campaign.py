@@ -37,7 +37,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -538,9 +538,13 @@ def _versions() -> dict[str, str]:
 def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
                  scheduler: str | None = None, max_runs: int | None = None,
                  binary: str | os.PathLike | None = None, progress: bool = True,
-                 plots: bool = True) -> dict[str, Any]:
+                 plots: bool = True, task_fn: Callable[[Mapping[str, Any]], dict] | None = None
+                 ) -> dict[str, Any]:
     """Runs the campaign (the first `max_runs` runs of it when given: the same draws) on Dask
-    and writes the outputs into `out`; returns campaign.json's content."""
+    and writes the outputs into `out`; returns campaign.json's content. task_fn: the
+    function run per task (default run_one; the tests give one that fails)."""
+    import uuid  # noqa: PLC0415
+
     from distributed import as_completed  # noqa: PLC0415
 
     from .sil import binary as _binary  # noqa: PLC0415
@@ -565,17 +569,22 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
             bar = ProgressBar(f"campaign {spec.name}")
         nworkers = len(client.scheduler_info()["workers"]) if scheduler else workers
         t0 = time.perf_counter()
-        futs = {client.submit(run_one, t, pure=False, key=f"run-{t['run_id']}"): t["run_id"]
-                for t in tasks}
+        # task keys unique to this campaign (a shared scheduler may hold other campaigns')
+        tag = f"{spec.name}-{uuid.uuid4().hex[:12]}-run-"
+        fn = task_fn if task_fn is not None else run_one
+        ac = as_completed([client.submit(fn, t, pure=False, key=f"{tag}{t['run_id']}")
+                           for t in tasks])
         with jl.open("a") as f:
-            for k, fut in enumerate(as_completed(futs), 1):
-                rid = futs[fut]
+            for k, fut in enumerate(ac, 1):
+                rid = int(str(fut.key)[len(tag):])
                 try:
                     rec = fut.result()
                 except Exception as e:  # noqa: BLE001 - a lost task (worker died) is a result
                     rec = {"run_id": rid, "status": "lost", "exit_status": None,
                            "reason": f"{type(e).__name__}: {e}", "applied": tasks[rid]["applied"],
                            "sets": tasks[rid]["sets"], **_nan_metrics()}
+                fut.release()  # the result leaves the worker's memory
+                del fut
                 h = rec.pop("_history", None)
                 if h is not None:
                     hists[rid] = h

@@ -312,3 +312,23 @@ def test_cli_campaign_and_rerun(tmp_path, tuned, exe, repo_root, build_dir):
                        cwd=repo_root)
     assert r.returncode == 2 and "key dispersions.srp.A2.sigma" in r.stderr, r.stderr
     shutil.rmtree(tmp_path / "o")
+
+
+def test_lost_task_is_a_result(tmp_path, tuned, exe, scheduler):
+    """A task that raises on the worker (as when a worker dies) is a `lost` result; the other
+    runs of the campaign are still computed and recorded."""
+    spec = _spec(tmp_path, tuned, {"runs": 4, "seed": 5, "overrides": {
+        "sim.duration_days": 0.05}})
+
+    def flaky(task):
+        if task["run_id"] == 2:
+            raise RuntimeError("worker lost (test)")
+        return campaign.run_one(task)
+
+    out = tmp_path / "lost"
+    campaign.run_campaign(spec, out, scheduler=scheduler, binary=exe, progress=False,
+                          plots=False, task_fn=flaky)
+    st = {r["run_id"]: r for r in campaign.read_results(out)}
+    assert [st[i]["status"] for i in range(4)] == ["ok", "ok", "lost", "ok"]
+    assert "worker lost (test)" in st[2]["reason"]
+    assert len((out / "results.jsonl").read_text().splitlines()) == 4
