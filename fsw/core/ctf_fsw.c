@@ -8,7 +8,7 @@
 #include "ctf_charge.h"
 #include "ctf_linalg.h"
 
-static void safe_command(ctf_fsw_output_t *out, int32_t flags, ctf_status_t st)
+void ctf_fsw_safe_command(ctf_fsw_output_t *out, int32_t flags, ctf_status_t st)
 {
     int i;
     for (i = 0; i < CTF_NU; ++i) {
@@ -156,13 +156,13 @@ ctf_status_t ctf_fsw_step(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_outp
         return CTF_E_ARG;
     }
     if (ws == 0 || in == 0) {
-        safe_command(out, 0, CTF_E_ARG);
+        ctf_fsw_safe_command(out, 0, CTF_E_ARG);
         return CTF_E_ARG;
     }
     stale = in->stale ? CTF_FLAG_STALE_INPUT : 0;
     ws->steps++;
     if (!ws->initialized) {
-        safe_command(out, stale, CTF_E_NOT_INIT);
+        ctf_fsw_safe_command(out, stale, CTF_E_NOT_INIT);
         ws->last_error = CTF_E_NOT_INIT;
         return CTF_E_NOT_INIT;
     }
@@ -178,10 +178,10 @@ ctf_status_t ctf_fsw_step(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_outp
     }
     if (st == CTF_E_INPUT_NONFINITE || st == CTF_E_INPUT_DOMAIN) {
         ws->input_errors++;
-        safe_command(out, stale | CTF_FLAG_INPUT_ERROR, st);
+        ctf_fsw_safe_command(out, stale | CTF_FLAG_INPUT_ERROR, st);
     } else {
         ws->numeric_errors++;
-        safe_command(out, stale, st);
+        ctf_fsw_safe_command(out, stale, st);
     }
     ws->last_error = st;
     return st;

@@ -78,6 +78,10 @@ ctf_status_t ctf_fsw_init(ctf_fsw_t *ws, const uint8_t *table, size_t len);
  * command: the nominal one on CTF_OK, the safe command otherwise. */
 ctf_status_t ctf_fsw_step(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_output_t *out);
 
+/* The safe command: zero U, thrust, torques, Coulomb force and charges; flags | SAFE and
+ * the status st (used by the step on an error and by the modes, ctf_mode.h). */
+void ctf_fsw_safe_command(ctf_fsw_output_t *out, int32_t flags, ctf_status_t st);
+
 /* The command of one feedback U (CTF_NU, non-dimensional) at state X: U + U_ff when the table
  * says, the physical thrust and torques with their limits, the charges from the Coulomb
  * force by the charge law (assumed Debye length, Ld = eps l) with their limit, and the

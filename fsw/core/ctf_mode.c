@@ -108,25 +108,6 @@ ctf_status_t ctf_mode_residual(ctf_mode_t *m, const ctf_fsw_t *fsw)
     return CTF_OK;
 }
 
-static void safe_output(ctf_fsw_output_t *out, int32_t flags, ctf_status_t st)
-{
-    int i;
-    for (i = 0; i < CTF_NU; ++i) {
-        out->u[i] = 0.0;
-    }
-    for (i = 0; i < 3; ++i) {
-        out->thrust_N[i] = 0.0;
-    }
-    for (i = 0; i < 2; ++i) {
-        out->torque_Nm[i] = 0.0;
-        out->q_C[i] = 0.0;
-    }
-    out->coulomb_cmd_N = 0.0;
-    out->coulomb_N = 0.0;
-    out->flags = flags | CTF_FLAG_SAFE;
-    out->status = st;
-}
-
 static void set_mode(ctf_mode_t *m, int mode, ctf_status_t reason)
 {
     if (mode != m->mode) {
@@ -154,7 +135,7 @@ static ctf_status_t no_state(ctf_mode_t *m, ctf_status_t why, ctf_fsw_output_t *
     if (m->mode != CTF_MODE_SAFE || m->reason == CTF_OK) {
         set_mode(m, CTF_MODE_SAFE, CTF_E_INPUT_TIMEOUT);
     }
-    safe_output(out, CTF_FLAG_STALE_INPUT, CTF_E_INPUT_TIMEOUT);
+    ctf_fsw_safe_command(out, CTF_FLAG_STALE_INPUT, CTF_E_INPUT_TIMEOUT);
     m->safe_steps++;
     return CTF_E_INPUT_TIMEOUT;
 }
@@ -169,7 +150,7 @@ ctf_status_t ctf_mode_step(ctf_mode_t *m, ctf_fsw_t *fsw, const ctf_mode_input_t
         return CTF_E_ARG;
     }
     if (m == 0 || fsw == 0 || in == 0) {
-        safe_output(out, 0, CTF_E_ARG);
+        ctf_fsw_safe_command(out, 0, CTF_E_ARG);
         return CTF_E_ARG;
     }
     m->steps++;
@@ -190,7 +171,7 @@ ctf_status_t ctf_mode_step(ctf_mode_t *m, ctf_fsw_t *fsw, const ctf_mode_input_t
         m->rejected_state++;
         m->good = 0u;
         set_mode(m, CTF_MODE_SAFE, st);
-        safe_output(out, CTF_FLAG_INPUT_ERROR, st);
+        ctf_fsw_safe_command(out, CTF_FLAG_INPUT_ERROR, st);
         m->safe_steps++;
         return st;
     }
@@ -214,7 +195,7 @@ ctf_status_t ctf_mode_step(ctf_mode_t *m, ctf_fsw_t *fsw, const ctf_mode_input_t
         }
         m->good = 0u;
         set_mode(m, CTF_MODE_SAFE, st);
-        safe_output(out, (st == CTF_E_INPUT_DOMAIN || st == CTF_E_INPUT_NONFINITE)
+        ctf_fsw_safe_command(out, (st == CTF_E_INPUT_DOMAIN || st == CTF_E_INPUT_NONFINITE)
                              ? CTF_FLAG_INPUT_ERROR : 0, st);
         m->safe_steps++;
         return st;
@@ -225,7 +206,7 @@ ctf_status_t ctf_mode_step(ctf_mode_t *m, ctf_fsw_t *fsw, const ctf_mode_input_t
         m->good++;
     }
     if (m->mode == CTF_MODE_SAFE && m->good < m->cfg.recover_steps) {
-        safe_output(out, 0, m->reason); /* recovering: valid inputs, still SAFE */
+        ctf_fsw_safe_command(out, 0, m->reason); /* recovering: valid inputs, still SAFE */
         m->safe_steps++;
         return m->reason;
     }
