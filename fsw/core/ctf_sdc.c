@@ -54,12 +54,59 @@ static double sinc(double beta)
     return sin(beta) / beta;
 }
 
+/* The trigonometry of the tether frame (MODEL.md Eq. 4) and the geometry of C against the
+ * primaries, apart from the rest of a(X) so that F_e's path, which changes one component at
+ * a time, computes each only when an angle or a position changes. */
+typedef struct {
+    double sa, ca, sb, cb, tb;
+    double u1x, u1y, u1z, u2x, u2y, u3x, u3y, u3z;
+} trig_t;
+
+typedef struct {
+    double X1, r1, r2, r13, r23, r15, r25;
+} geom_t;
+
+static void trig_of(double al, double be, trig_t *t)
+{
+    t->sa = sin(al);
+    t->ca = cos(al);
+    t->sb = sin(be);
+    t->cb = cos(be);
+    t->tb = t->sb / t->cb;
+    t->u1x = t->cb * t->ca;
+    t->u1y = t->cb * t->sa;
+    t->u1z = t->sb;
+    t->u2x = -t->sa;
+    t->u2y = t->ca;
+    t->u3x = -t->sb * t->ca;
+    t->u3y = -t->sb * t->sa;
+    t->u3z = t->cb;
+}
+
+/* r1 from the Earth (at -1), r2 from the Moon (at 0) */
+static void geom_of(const double X[CTF_NX], geom_t *g)
+{
+    const double x = X[CTF_IX_X], y = X[CTF_IX_Y], z = X[CTF_IX_Z];
+    double r1s, r2s;
+    g->X1 = 1.0 + x;
+    r1s = g->X1 * g->X1 + y * y + z * z;
+    r2s = x * x + y * y + z * z;
+    g->r1 = sqrt(r1s);
+    g->r2 = sqrt(r2s);
+    g->r13 = r1s * g->r1;
+    g->r23 = r2s * g->r2;
+    g->r15 = g->r13 * r1s;
+    g->r25 = g->r23 * r2s;
+}
+
 ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_mat_t *F)
 {
     ctf_status_t st;
     double x, y, z, al, be, eps, ald, bed, epsd;
-    double sa, ca, sb, cb, tb, X1, r1sq, r2sq, r1, r2, r13, r23, ux, uy, uz, c1, c2;
+    double sa, ca, sb, cb, tb, X1, r1, r2, r13, r23, ux, uy, uz, c1, c2;
     double S2c1, S2c2, P2c1, P2c2, nu, k1, k2, w1, w2, g, cb2, sb_cb, ca2msa2, cb2msb2;
+    trig_t t;
+    geom_t gm;
     int i;
 
     if (F == 0) {
@@ -85,30 +132,30 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
     epsd = X[CTF_IX_EPSD];
     nu = p->nu;
 
-    sa = sin(al);
-    ca = cos(al);
-    sb = sin(be);
-    cb = cos(be);
-    tb = sb / cb;
-    X1 = 1.0 + x;
-    r1sq = X1 * X1 + y * y + z * z;
-    r2sq = x * x + y * y + z * z;
-    r1 = sqrt(r1sq);
-    r2 = sqrt(r2sq);
-    r13 = r1sq * r1;
-    r23 = r2sq * r2;
+    trig_of(al, be, &t);
+    geom_of(X, &gm);
+    sa = t.sa;
+    ca = t.ca;
+    sb = t.sb;
+    cb = t.cb;
+    tb = t.tb;
+    X1 = gm.X1;
+    r1 = gm.r1;
+    r2 = gm.r2;
+    r13 = gm.r13;
+    r23 = gm.r23;
     /* u1 = (cb ca, cb sa, sb): along the tether (MODEL.md Eq. 4) */
-    ux = cb * ca;
-    uy = cb * sa;
-    uz = sb;
+    ux = t.u1x;
+    uy = t.u1y;
+    uz = t.u1z;
     c1 = (X1 * ux + y * uy + z * uz) / r1; /* cos chi1 */
     c2 = (x * ux + y * uy + z * uz) / r2;  /* cos chi2 */
     S2c1 = 1.5 * (5.0 * c1 * c1 - 1.0);
     S2c2 = 1.5 * (5.0 * c2 * c2 - 1.0);
     P2c1 = 0.5 * (3.0 * c1 * c1 - 1.0);
     P2c2 = 0.5 * (3.0 * c2 * c2 - 1.0);
-    k1 = (1.0 - nu) / (r13 * r1sq); /* (1-nu)/r1^5 */
-    k2 = nu / (r23 * r2sq);         /* nu/r2^5 */
+    k1 = (1.0 - nu) / gm.r15; /* (1-nu)/r1^5 */
+    k2 = nu / gm.r25;         /* nu/r2^5 */
     w1 = X1 * ca + y * sa;
     w2 = x * ca + y * sa;
     g = p->b * eps * eps; /* Is/(m l^2): eps^2 b (MODEL.md Sec. 8, not eps b) */
@@ -267,51 +314,6 @@ ctf_status_t ctf_sdc_feedforward(const ctf_sdc_params_t *p, const double X[CTF_N
  * gg[0..2] = b eps^2 G. The divided differences of F_e take the two parts apart: G is
  * ~1e-15 of the CRTBP terms, so a difference of their sum along alpha, beta or eps (on which
  * the CRTBP terms do not depend) would be rounding noise of the large terms. */
-/* The trigonometry of the tether frame (MODEL.md Eq. 4) and the geometry of C against the
- * primaries, apart from the rest of a(X) so that F_e's path, which changes one component at
- * a time, computes each only when an angle or a position changes. */
-typedef struct {
-    double sa, ca, sb, cb, tb;
-    double u1x, u1y, u1z, u2x, u2y, u3x, u3y, u3z;
-} trig_t;
-
-typedef struct {
-    double X1, r1, r2, r13, r23, r15, r25;
-} geom_t;
-
-static void trig_of(double al, double be, trig_t *t)
-{
-    t->sa = sin(al);
-    t->ca = cos(al);
-    t->sb = sin(be);
-    t->cb = cos(be);
-    t->tb = t->sb / t->cb;
-    t->u1x = t->cb * t->ca;
-    t->u1y = t->cb * t->sa;
-    t->u1z = t->sb;
-    t->u2x = -t->sa;
-    t->u2y = t->ca;
-    t->u3x = -t->sb * t->ca;
-    t->u3y = -t->sb * t->sa;
-    t->u3z = t->cb;
-}
-
-/* r1 from the Earth (at -1), r2 from the Moon (at 0) */
-static void geom_of(const double X[CTF_NX], geom_t *g)
-{
-    const double x = X[CTF_IX_X], y = X[CTF_IX_Y], z = X[CTF_IX_Z];
-    double r1s, r2s;
-    g->X1 = 1.0 + x;
-    r1s = g->X1 * g->X1 + y * y + z * z;
-    r2s = x * x + y * y + z * z;
-    g->r1 = sqrt(r1s);
-    g->r2 = sqrt(r2s);
-    g->r13 = r1s * g->r1;
-    g->r23 = r2s * g->r2;
-    g->r15 = g->r13 * r1s;
-    g->r25 = g->r23 * r2s;
-}
-
 /* a(X) from the trigonometry and geometry of X, with the gravity-gradient part of the x, y, z
  * rows apart: a[0..2] without it, gg[0..2] = b eps^2 G. The divided differences of F_e take
  * the two parts apart: G is ~1e-15 of the CRTBP terms, so a difference of their sum along
