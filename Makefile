@@ -23,7 +23,32 @@ SCENARIO ?=
 CC := gcc
 WARN := -std=c99 -Wall -Wextra -Wpedantic -Werror -Wconversion -Wshadow -Wdouble-promotion \
         -Wfloat-equal -Wundef -Wmissing-prototypes
-CPPFLAGS := -D_POSIX_C_SOURCE=200809L -Ilcm_types -Isim -Isim/app -Ifsw/core -Ifsw/ground -Ifsw/app -I$(BUILD)/gen/c
+CPPDEFS := -D_POSIX_C_SOURCE=200809L
+GEN_INC := -I$(BUILD)/gen/c
+
+# --- module boundaries ----------------------------------------------------------------------
+# Each folder sees only the headers of the modules it may use (docs/architecture.md): a
+# wrong-way include does not compile. Data flows plant -> state message -> flight software
+# -> command message -> plant; the flight core depends on nothing, the plant library on
+# nothing, the scenario loader (config/) on nothing of the project.
+INC_fsw/core     := -Ifsw/core
+INC_sim          := -Isim
+INC_config       := -Iconfig
+INC_sim/run      := -Isim/run -Isim -Iconfig -Iconfig/sil
+INC_fsw/ground   := -Ifsw/ground -Ifsw/core -Iconfig
+INC_lcm_types    := -Ilcm_types $(GEN_INC)
+INC_fsw/app      := -Ifsw/app -Ifsw/core -Ilcm_types -Iconfig/sil $(GEN_INC)
+INC_sim/app      := -Isim/app -Isim/run -Isim -Iconfig -Iconfig/sil -Ilcm_types $(GEN_INC)
+INC_batch        := -Ibatch -Isim/run -Isim -Iconfig -Iconfig/sil -Ifsw/ground -Ifsw/core
+INC_faults       := -Ifaults -Ilcm_types $(GEN_INC)
+INC_tests/oracle := -Itests/oracle -Ifsw/core
+MODULES := fsw/core sim config sim/run fsw/ground lcm_types fsw/app sim/app batch faults tests/oracle
+# tests, tools and benchmarks see every module
+INC_ALL := -Ilcm_types -Isim -Isim/run -Isim/app -Iconfig -Iconfig/sil -Ifsw/core -Ifsw/ground -Ifsw/app \
+           -Ibatch -Itests/unit -Itests/oracle $(GEN_INC)
+module_inc = $(if $(filter $(1),$(MODULES)),$(INC_$(1)),$(INC_ALL))
+src_inc = $(call module_inc,$(patsubst %/,%,$(dir $(1))))
+CPPFLAGS := $(CPPDEFS) $(INC_ALL)
 CFLAGS := $(WARN) -O2 -g
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 GENFLAGS := -std=c99 -O2 -g -w -D_DEFAULT_SOURCE
@@ -75,7 +100,10 @@ $(BUILD)/obj/gen/%.o: $(BUILD)/gen/c/%.c $(BUILD)/gen/.stamp
 
 # --- sources --------------------------------------------------------------------------------
 # A *_main.c file holds a program's main(); every other .c of a folder goes into its library.
-SIM_SRC    := $(filter-out %_main.c,$(wildcard sim/*.c))
+SIM_SRC    := $(wildcard sim/*.c)
+RUN_SRC    := $(wildcard sim/run/*.c)
+CONFIG_SRC := $(wildcard config/*.c)
+ORACLE_SRC := $(wildcard tests/oracle/*.c)
 FSW_SRC    := $(wildcard fsw/core/*.c)
 GROUND_SRC := $(filter-out %_main.c,$(wildcard fsw/ground/*.c))
 UNIT_SRC   := $(wildcard tests/unit/test_*.c)
@@ -84,24 +112,36 @@ TEST_SUPPORT_SRC := $(filter-out tests/unit/test_%.c,$(wildcard tests/unit/*.c))
 obj = $(patsubst %.c,$(BUILD)/obj/%.o,$(1))
 san = $(patsubst %.c,$(BUILD)/san/%.o,$(1))
 
-HDRS := $(wildcard lcm_types/*.h sim/*.h sim/app/*.h fsw/core/*.h fsw/ground/*.h fsw/app/*.h tests/unit/*.h)
+HDRS := $(wildcard lcm_types/*.h sim/*.h sim/run/*.h sim/app/*.h config/*.h config/sil/*.h fsw/core/*.h \
+          fsw/ground/*.h fsw/app/*.h batch/*.h tests/unit/*.h tests/oracle/*.h)
 
 $(BUILD)/obj/%.o: %.c $(HDRS) $(BUILD)/gen/.stamp
 	@mkdir -p $(@D)
-	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
+	$(CC) $(CPPDEFS) $(call src_inc,$<) $(CFLAGS) -c $< -o $@
 
 $(BUILD)/san/%.o: %.c $(HDRS) $(BUILD)/gen/.stamp
 	@mkdir -p $(@D)
-	$(CC) $(CPPFLAGS) $(CFLAGS) -O1 $(SANFLAGS) -c $< -o $@
+	$(CC) $(CPPDEFS) $(call src_inc,$<) $(CFLAGS) -O1 $(SANFLAGS) -c $< -o $@
+
+# the include flags of a module's sources (tests/py/test_gates.py compiles probes with them)
+print-module-inc:
+	@echo $(CPPDEFS) $(call module_inc,$(MODULE))
+.PHONY: print-module-inc
 
 $(BUILD)/lib/libctfsim.a: $(call obj,$(SIM_SRC))
+$(BUILD)/lib/libctfrun.a: $(call obj,$(RUN_SRC))
+$(BUILD)/lib/libctfconfig.a: $(call obj,$(CONFIG_SRC))
 $(BUILD)/lib/libctffsw.a: $(call obj,$(FSW_SRC))
 $(BUILD)/lib/libctfground.a: $(call obj,$(GROUND_SRC))
+$(BUILD)/lib/libctforacle.a: $(call obj,$(ORACLE_SRC))
 $(BUILD)/lib/libctflcm.a: $(patsubst $(BUILD)/gen/c/%.c,$(BUILD)/obj/gen/%.o,$(LCM_GEN_C)) \
                           $(call obj,$(wildcard lcm_types/*.c))
 $(BUILD)/san/lib/libctfsim.a: $(call san,$(SIM_SRC))
+$(BUILD)/san/lib/libctfrun.a: $(call san,$(RUN_SRC))
+$(BUILD)/san/lib/libctfconfig.a: $(call san,$(CONFIG_SRC))
 $(BUILD)/san/lib/libctffsw.a: $(call san,$(FSW_SRC))
 $(BUILD)/san/lib/libctfground.a: $(call san,$(GROUND_SRC))
+$(BUILD)/san/lib/libctforacle.a: $(call san,$(ORACLE_SRC))
 # (two separate pattern rules: one rule with two target patterns would mean one recipe
 # makes both archives)
 $(BUILD)/lib/%.a:
@@ -116,15 +156,15 @@ $(BUILD)/san/lib/%.a:
 # keep objects made through pattern chains (they are not intermediate files to delete)
 .SECONDARY:
 
-LIBS     := $(BUILD)/lib/libctfground.a $(BUILD)/lib/libctffsw.a $(BUILD)/lib/libctfsim.a \
-            $(BUILD)/lib/libctflcm.a
-SAN_LIBS := $(BUILD)/san/lib/libctfground.a $(BUILD)/san/lib/libctffsw.a \
-            $(BUILD)/san/lib/libctfsim.a $(BUILD)/lib/libctflcm.a
+SAN_LIBS := $(BUILD)/san/lib/libctforacle.a $(BUILD)/san/lib/libctfground.a \
+            $(BUILD)/san/lib/libctfrun.a $(BUILD)/san/lib/libctfconfig.a \
+            $(BUILD)/san/lib/libctffsw.a $(BUILD)/san/lib/libctfsim.a $(BUILD)/lib/libctflcm.a
 
 # --- programs -------------------------------------------------------------------------------
 BINS := $(BUILD)/bin/ctf-sim $(BUILD)/bin/ctf-fsw $(BUILD)/bin/ctf-gen
 
-$(BUILD)/bin/ctf-sim: $(call obj,$(wildcard sim/app/*.c)) $(BUILD)/lib/libctfsim.a $(BUILD)/lib/libctflcm.a
+$(BUILD)/bin/ctf-sim: $(call obj,$(wildcard sim/app/*.c)) $(BUILD)/lib/libctfrun.a \
+                      $(BUILD)/lib/libctfconfig.a $(BUILD)/lib/libctfsim.a $(BUILD)/lib/libctflcm.a
 	@mkdir -p $(@D)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LCM) $(LDLIBS_HOST)
 
@@ -133,7 +173,7 @@ $(BUILD)/bin/ctf-fsw: $(call obj,$(wildcard fsw/app/*.c)) $(BUILD)/lib/libctffsw
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LCM) -lm
 
 $(BUILD)/bin/ctf-gen: $(call obj,fsw/ground/ctf_gen_main.c) $(BUILD)/lib/libctfground.a \
-                      $(BUILD)/lib/libctffsw.a $(BUILD)/lib/libctfsim.a
+                      $(BUILD)/lib/libctfconfig.a $(BUILD)/lib/libctffsw.a
 	@mkdir -p $(@D)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LAPACK) $(LDLIBS_HOST)
 
@@ -175,10 +215,11 @@ run: deps all
 .PHONY: run
 
 # --- lint -----------------------------------------------------------------------------------
-LINT_SRC := $(SIM_SRC) $(FSW_SRC) $(GROUND_SRC) $(wildcard sim/app/*.c fsw/app/*.c fsw/ground/*_main.c lcm_types/*.c)
+LINT_SRC := $(SIM_SRC) $(RUN_SRC) $(CONFIG_SRC) $(FSW_SRC) $(GROUND_SRC) \
+            $(wildcard sim/app/*.c fsw/app/*.c fsw/ground/*_main.c lcm_types/*.c)
 lint: $(BUILD)/.stamp-apt $(BUILD)/gen/.stamp
 	cppcheck --quiet --error-exitcode=1 --enable=warning,performance,portability \
-	  --std=c99 --inline-suppr -Ilcm_types -Isim -Isim/app -Ifsw/core -Ifsw/ground -Ifsw/app $(LINT_SRC)
+	  --std=c99 --inline-suppr $(INC_ALL) $(LINT_SRC)
 	clang-tidy --quiet $(LINT_SRC) -- $(CPPFLAGS) -std=c99
 .PHONY: lint
 include mk/robust.mk mk/fuzz.mk

@@ -16,7 +16,8 @@ from this one run (ratios from the same run). Steps:
    Hamiltonian Schur solve, residual up to ~1e-6); the plant RK4 step (1e5 states);
 3. the Python reference controller (harness/ctfsil/control.py, ReferenceController.control)
    on BENCH_PY_N states evenly spread;
-4. callgrind instructions per call of ctf_fsw_step and of the SDRE step;
+4. callgrind instructions per call of the flight entry point ctf_app_update and of the
+   SDRE step;
 5. batch closed loop of 2 days (17280 steps), three runs: the median and the best steps/s,
    real-time factor;
 6. lockstep SIL over LCM (ctf-sim + ctf-fsw in the private network namespace of
@@ -174,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
                      "sdre_refined_over_fsw_median": res["sdre_step"]["median_us"] / fm,
                      "python_over_fsw_median": res["python_step"]["median_us"] / fm}
     # 4. callgrind
-    res["callgrind_fsw"] = callgrind(b / "ctf-bench", "fsw", scn, hist_p, a.cg_n, "ctf_fsw_step", work)
+    res["callgrind_fsw"] = callgrind(b / "ctf-bench", "fsw", scn, hist_p, a.cg_n, "ctf_app_update", work)
     res["callgrind_dense"] = callgrind(b / "ctf-bench", "dense", scn, hist_p, a.cg_n,
                                        "ctf_tref_thetad_step", work)
     res["callgrind_sdre"] = callgrind(b / "ctf-bench", "sdre", scn, hist_p, max(50, a.cg_n // 20),
@@ -206,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
     f, s, p, pl = res["fsw_step"], res["sdre_step"], res["python_step"], res["plant_rk4"]
     rows = [
-        ("theta-D flight step (ctf_fsw_step)", f),
+        ("theta-D flight step (ctf_app_update)", f),
         ("  the same, fastest of 3 passes per state", res["fsw_step_min_of_reps"]),
         ("theta-D controller (ctf_thetad_step)", res["thetad_step"]),
         ("dense theta-D (pre-issue-7 reference)", res["dense_thetad_step"]),
@@ -225,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
           f"Python / theta-D {r['python_over_fsw_median']:.0f}x")
     print(f"  (one-Schur SDRE: Riccati residual max {res['sdre_min_residual_max']:.1e}, U within "
           f"{res['sdre_min_vs_refined_U_rel_max']:.1e} of the refined one)")
-    print(f"callgrind: ctf_fsw_step {res['callgrind_fsw']['instructions_per_call']:.0f} instr/step, "
+    print(f"callgrind: ctf_app_update {res['callgrind_fsw']['instructions_per_call']:.0f} instr/step, "
           f"dense theta-D {res['callgrind_dense']['instructions_per_call']:.0f} instr/step, "
           f"SDRE one Schur {res['callgrind_sdre_min']['instructions_per_call']:.0f} instr/step, "
           f"SDRE ground tool {res['callgrind_sdre']['instructions_per_call']:.0f} instr/step "

@@ -4,9 +4,10 @@
  *
  *   ctf-bench steps --scenario FILE --history HIST [--n N] [--sdre-n M] [--plant-n K]
  *       Replays the states (tau, X) of a ctf-batch history (a closed-loop path) through
- *       the flight-software step (ctf_fsw_step: theta-D, limits, charges), the controller
- *       alone (ctf_thetad_step) and the dense pre-issue-7 controller kept as the test
- *       reference (tests/unit/ctf_test_thetad_ref.c), an SDRE step
+ *       the flight-software step through its one entry point (ctf_app_update: checks,
+ *       modes, theta-D, residual check, limits, charges, health), the controller
+ *       alone (ctf_thetad_step) and the dense controller kept as the test reference
+ *       (tests/oracle/ctf_oracle_thetad.c), an SDRE step
  *       (ctf_gen_sdre: the Riccati equation of F(X), Bm(X) solved with LAPACKE, Newton
  *       refinement, then U = -R^-1 Bm(X)^T P e) and a minimal SDRE step (one scaled
  *       Hamiltonian Schur solve, ctf_care_schur_scaled) on M states spread evenly over the
@@ -22,14 +23,16 @@
 #include <string.h>
 #include <time.h>
 
-#include "ctf_fsw.h"
+#include "ctf_app.h"
+#include "ctf_batch.h"
 #include "ctf_ground.h"
 #include "ctf_plant.h"
+#include "ctf_run.h"
 #include "ctf_scenario.h"
 #include "ctf_table.h"
-#include "ctf_test_thetad_ref.h"
+#include "ctf_oracle_thetad.h"
 
-#define NF 24 /* float64 fields per history record (harness/batch/ctf_batch.h) */
+#define NF ((size_t)CTF_BATCH_HIST_FIELDS) /* float64 fields per history record */
 
 static double now_us(void)
 {
@@ -66,6 +69,14 @@ static long read_history(const char *path, double **rec)
         if (fp) (void)fclose(fp);
         return -1;
     }
+    unsigned long fields = (unsigned long)h[16] | ((unsigned long)h[17] << 8) |
+                           ((unsigned long)h[18] << 16) | ((unsigned long)h[19] << 24);
+    if (fields != NF) {
+        fprintf(stderr, "ctf-bench: %s: %lu fields per record, expected %zu (history version %u)\n",
+                path, fields, NF, (unsigned)CTF_BATCH_HIST_VERSION);
+        (void)fclose(fp);
+        return -1;
+    }
     unsigned long long n = 0;
     for (int i = 7; i >= 0; --i) n = (n << 8) | h[24 + i];
     *rec = malloc((size_t)n * NF * sizeof(double));
@@ -79,7 +90,7 @@ static long read_history(const char *path, double **rec)
 }
 
 static ctf_table_t g_table;
-static ctf_fsw_t g_fsw;
+static ctf_app_t g_app; /* the flight application, as the nodes fly it */
 static ctf_thetad_work_t g_tw;
 static ctf_tref_work_t g_dense;
 static uint8_t g_buf[CTF_TABLE_BYTES];
@@ -89,14 +100,16 @@ static int setup(const char *scn_path, ctf_scenario_t *s, ctf_plant_params_t *p)
     static ctf_gen_report_t rep;
     char err[1024];
     size_t len = 0;
+    ctf_app_config_t cfg;
+    (void)ctf_app_config_default(&cfg);
     if (ctf_scenario_load(scn_path, s, err, sizeof err) != CTF_SCN_OK ||
         ctf_gen_build(s, &g_table, &rep, err, sizeof err) != CTF_GEN_OK) {
         fprintf(stderr, "ctf-bench: %s\n", err);
         return -1;
     }
     if (ctf_table_encode(&g_table, g_buf, sizeof g_buf, &len) != CTF_OK ||
-        ctf_fsw_init(&g_fsw, g_buf, len) != CTF_OK ||
-        ctf_plant_params_from_scenario(s, p) != CTF_SIM_OK) {
+        ctf_app_init(&g_app, &cfg, g_buf, len) != CTF_OK ||
+        ctf_run_plant_params(s, p) != CTF_SIM_OK) {
         fprintf(stderr, "ctf-bench: setup failed\n");
         return -1;
     }
@@ -190,12 +203,14 @@ int main(int argc, char **argv)
         int newton = 0;
         for (long k = 0; k < n; ++k) {
             const double *r = rec + (size_t)(k * nrec / n) * NF;
-            ctf_fsw_input_t in;
-            ctf_fsw_output_t out;
+            ctf_app_input_t in;
+            ctf_app_output_t out;
             double U[CTF_NU];
+            in.has_state = 1;
+            in.resync = 0;
+            in.seq = k;
             in.tau = r[0];
             memcpy(in.X, r + 2, sizeof in.X);
-            in.stale = 0;
             if (what != NULL && strcmp(what, "sdre") == 0) {
                 if (sdre_step(in.X, U, &newton) != 0) return 5;
                 sink += U[0];
@@ -209,8 +224,8 @@ int main(int argc, char **argv)
                 (void)ctf_tref_thetad_step(&g_table.ctl, &g_dense, in.tau, in.X, U);
                 sink += U[0];
             } else {
-                (void)ctf_fsw_step(&g_fsw, &in, &out);
-                sink += out.u[0];
+                (void)ctf_app_update(&g_app, &in, &out);
+                sink += out.cmd.u[0];
             }
         }
         printf("{\"calls\": %ld}\n", n);
@@ -237,17 +252,19 @@ int main(int argc, char **argv)
         for (long pass = 0; pass < reps; ++pass) {
             for (long k = 0; k < n; ++k) {
                 const double *r = rec + (size_t)k * NF;
-                ctf_fsw_input_t in;
-                ctf_fsw_output_t out;
+                ctf_app_input_t in;
+                ctf_app_output_t out;
                 double U[CTF_NU];
                 ctf_status_t st;
+                in.has_state = 1;
+                in.resync = k == 0; /* each pass is a new stream of states */
+                in.seq = k;
                 in.tau = r[0];
                 memcpy(in.X, r + 2, sizeof in.X);
-                in.stale = 0;
                 double t0 = now_us();
                 if (which == 0) {
-                    st = ctf_fsw_step(&g_fsw, &in, &out);
-                    U[0] = out.u[0];
+                    st = ctf_app_update(&g_app, &in, &out);
+                    U[0] = out.cmd.u[0];
                 } else if (which == 1) {
                     st = ctf_thetad_step(&g_table.ctl, &g_tw, in.tau, in.X, U);
                 } else {

@@ -1,12 +1,13 @@
 # mk/bench.mk - issue 7: the batch closed loop, `make bench`, `make fsw-arm`
 # (docs/performance.md). Included at the end of the Makefile.
 
-# --- ctf-batch: plant + flight software in one process (harness/batch) ------------------
-BATCH_SRC := $(wildcard harness/batch/*.c)
-BATCH_HDRS := $(wildcard harness/batch/*.h)
+# --- ctf-batch: plant + flight software in one process (batch/) ------------------
+BATCH_SRC := $(wildcard batch/*.c)
+BATCH_HDRS := $(wildcard batch/*.h)
 $(call obj,$(BATCH_SRC)): $(BATCH_HDRS)
 
 $(BUILD)/bin/ctf-batch: $(call obj,$(BATCH_SRC)) $(BUILD)/lib/libctfground.a \
+                        $(BUILD)/lib/libctfrun.a $(BUILD)/lib/libctfconfig.a \
                         $(BUILD)/lib/libctffsw.a $(BUILD)/lib/libctfsim.a
 	@mkdir -p $(@D)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LAPACK) $(LDLIBS_HOST)
@@ -15,9 +16,9 @@ all: $(BUILD)/bin/ctf-batch
 LINT_SRC += $(BATCH_SRC)
 
 # --- make bench (not part of make test) ---------------------------------------------------
-$(call obj,bench/ctf_bench.c): CPPFLAGS += -Itests/unit
-$(BUILD)/bin/ctf-bench: $(call obj,bench/ctf_bench.c tests/unit/ctf_test_thetad_ref.c) $(BUILD)/lib/libctfground.a \
-                        $(BUILD)/lib/libctffsw.a $(BUILD)/lib/libctfsim.a
+$(BUILD)/bin/ctf-bench: $(call obj,bench/ctf_bench.c) $(BUILD)/lib/libctforacle.a \
+                        $(BUILD)/lib/libctfground.a $(BUILD)/lib/libctfrun.a \
+                        $(BUILD)/lib/libctfconfig.a $(BUILD)/lib/libctffsw.a $(BUILD)/lib/libctfsim.a
 	@mkdir -p $(@D)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS_LAPACK) $(LDLIBS_HOST)
 

@@ -9,7 +9,7 @@
 #                             ASan+UBSan, without libFuzzer
 #
 # Targets: state, command, truth, health (lcm_types/ctf_msgcheck.c, the state also through
-# fsw/core/ctf_mode.c with the paper table), scenario (sim/ctf_scenario.c), table
+# fsw/core/ctf_mode.c with the paper table), scenario (config/ctf_scenario.c), table
 # (fsw/core/ctf_table.c through ctf_fsw_init).
 
 FUZZ_CC ?= clang-14
@@ -43,8 +43,8 @@ $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_MSG_TARGETS)): $(FUZZ_DIR)/fuzz_%: $(FUZZ_M
     tests/fuzz/fuzz_common.h $(BUILD)/gen/.stamp $(FUZZ_DIR)/.stamp-deps
 	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -DFUZZ_TYPE=$* -DFUZZ_IS_STATE=$(call fuzz_is_state,$*) \
 	  -o $@ $(FUZZ_MSG_SRC) $(LCM_GEN_C) $(LDLIBS_LCM) -lm
-$(FUZZ_DIR)/fuzz_scenario: tests/fuzz/fuzz_scenario.c sim/ctf_scenario.c $(HDRS) $(FUZZ_DIR)/.stamp-deps
-	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -o $@ tests/fuzz/fuzz_scenario.c sim/ctf_scenario.c \
+$(FUZZ_DIR)/fuzz_scenario: tests/fuzz/fuzz_scenario.c config/ctf_scenario.c $(HDRS) $(FUZZ_DIR)/.stamp-deps
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -o $@ tests/fuzz/fuzz_scenario.c config/ctf_scenario.c \
 	  $(LDLIBS_HOST)
 $(FUZZ_DIR)/fuzz_table: tests/fuzz/fuzz_table.c $(FSW_SRC) $(HDRS) $(FUZZ_DIR)/.stamp-deps
 	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -o $@ tests/fuzz/fuzz_table.c $(FSW_SRC) -lm
@@ -90,10 +90,10 @@ $(addprefix $(FUZZ_DIR)/replay_,$(FUZZ_MSG_TARGETS)): $(FUZZ_DIR)/replay_%: test
 	  tests/fuzz/fuzz_replay_main.c tests/fuzz/fuzz_msg.c $(BUILD)/san/lib/libctffsw.a \
 	  $(BUILD)/lib/libctflcm.a $(LDLIBS_LCM) -lm
 $(FUZZ_DIR)/replay_scenario: tests/fuzz/fuzz_scenario.c tests/fuzz/fuzz_replay_main.c \
-    $(BUILD)/san/lib/libctfsim.a
+    $(BUILD)/san/lib/libctfconfig.a
 	@mkdir -p $(@D)
 	$(CC) $(CPPFLAGS) $(FUZZ_REPLAY_CFLAGS) -o $@ tests/fuzz/fuzz_replay_main.c \
-	  tests/fuzz/fuzz_scenario.c $(BUILD)/san/lib/libctfsim.a $(LDLIBS_HOST)
+	  tests/fuzz/fuzz_scenario.c $(BUILD)/san/lib/libctfconfig.a $(LDLIBS_HOST)
 $(FUZZ_DIR)/replay_table: tests/fuzz/fuzz_table.c tests/fuzz/fuzz_replay_main.c \
     $(BUILD)/san/lib/libctffsw.a
 	@mkdir -p $(@D)

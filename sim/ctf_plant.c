@@ -25,19 +25,11 @@
 #include <stddef.h>
 #include <string.h>
 
-#define PLANT_PI 3.14159265358979323846
-#define PLANT_DEG2RAD (PLANT_PI / 180.0)
-
 /* Domain limits. cos beta = 0 is the singularity of the (alpha, beta) parametrisation
  * (alpha'' divides by cos beta); r = 0 is a primary's centre. Below these the model is not
  * evaluated. The limits are far from any physical state (r2 >= Moon radius ~ 4.5e-3). */
 #define PLANT_COS_BETA_MIN 1e-12
 #define PLANT_R_MIN 1e-12
-
-/* Newton iteration for x_L2: monotone from the Hill guess (see ctf_plant_x_l2); it
- * converges in about 5 iterations, the bound only stops a broken input. */
-#define PLANT_L2_MAX_ITER 60
-#define PLANT_L2_REL_TOL (4.0 * DBL_EPSILON)
 
 /* Tolerance of the consistency check m = m1 + m2, b = m1 m2 / m^2 of a parameter set. */
 #define PLANT_PARAM_REL_TOL 1e-12
@@ -364,128 +356,21 @@ static void plant_energy_split(const ctf_plant_params_t *p, const double X[CTF_S
 
 /* ---------------------------------------------------------------------------------------- */
 
-ctf_sim_status_t ctf_plant_params_from_scenario(const ctf_scenario_t *s, ctf_plant_params_t *p)
+ctf_sim_status_t ctf_plant_params_check(const ctf_plant_params_t *p)
 {
-    ctf_plant_params_t out;
-    ctf_sim_status_t st;
-
-    if (s == NULL || p == NULL) {
+    if (p == NULL) {
         return CTF_SIM_EARG;
     }
-    memset(&out, 0, sizeof out);
-    out.nu = s->nu;
-    out.l = s->l_m;
-    out.omega = s->omega;
-    out.omega_B = s->omega_B;
-    out.m1 = s->m1;
-    out.m2 = s->m2;
-    out.m = s->m1 + s->m2;
-    out.b = (out.m > 0.0) ? s->m1 * s->m2 / (out.m * out.m) : 0.0;
-    out.kc = s->kc;
-    out.debye = s->debye_m;
-    out.srp_enabled = s->srp.enabled ? 1 : 0;
-    out.A1 = s->srp.A1;
-    out.A2 = s->srp.A2;
-    out.Cr = s->Cr;
-    out.flux = s->solar_flux;
-    out.c_light = s->c_light;
-    out.gamma = s->srp.cone_deg * PLANT_DEG2RAD;
-    out.delta = s->srp.clock_deg * PLANT_DEG2RAD;
-    out.ws = s->omega - s->omega_B;
-
-    st = plant_check_params(&out);
-    if (st != CTF_SIM_OK) {
-        return st;
-    }
-    st = ctf_plant_x_l2(out.nu, &out.x_l2);
-    if (st != CTF_SIM_OK) {
-        return st;
-    }
-    *p = out;
-    return CTF_SIM_OK;
+    return plant_check_params(p);
 }
 
-/* The collinear point beyond the Moon: the root x > 0 of the x equation (Eq. 18) at rest
- * with y = z = 0 (and no tether terms),
- *   f(x) = (1-nu+x) - (1-nu)(1+x)/|1+x|^3 - nu x/|x|^3 = (1-nu+x) - (1-nu)/(1+x)^2 - nu/x^2,
- *   f'(x) = 1 + 2(1-nu)/(1+x)^3 + 2 nu/x^3 > 0,  f''(x) < 0 on x > 0.
- * f is increasing and concave, so Newton started left of the root (Hill's estimate
- * (nu/3)^(1/3) is) climbs monotonically to it; a step that would leave x > 0 is halved
- * towards 0 instead (not reached from the Hill guess, kept as a guard). */
-ctf_sim_status_t ctf_plant_x_l2(double nu, double *x_l2)
+ctf_sim_status_t ctf_plant_state_check(const double X[CTF_SIM_NX])
 {
-    double x;
-    int it;
-
-    if (x_l2 == NULL) {
-        return CTF_SIM_EARG;
-    }
-    if (!isfinite(nu)) {
-        return CTF_SIM_ENONFINITE;
-    }
-    if (!(nu > 0.0 && nu < 1.0)) {
-        return CTF_SIM_EDOMAIN;
-    }
-    x = cbrt(nu / 3.0);
-    for (it = 0; it < PLANT_L2_MAX_ITER; ++it) {
-        const double mu1 = 1.0 - nu;
-        const double x1 = 1.0 + x;
-        const double f = (mu1 + x) - mu1 / (x1 * x1) - nu / (x * x);
-        const double fp = 1.0 + 2.0 * mu1 / (x1 * x1 * x1) + 2.0 * nu / (x * x * x);
-        const double dx = -f / fp;
-        double x_new;
-
-        if (!isfinite(dx)) {
-            return CTF_SIM_ENONFINITE;
-        }
-        x_new = x + dx;
-        if (!(x_new > 0.0)) {
-            x_new = 0.5 * x;
-        }
-        if (fabs(x_new - x) <= PLANT_L2_REL_TOL * x_new) {
-            *x_l2 = x_new;
-            return CTF_SIM_OK;
-        }
-        x = x_new;
-    }
-    return CTF_SIM_ENOCONV;
-}
-
-ctf_sim_status_t ctf_plant_initial_state(const ctf_plant_params_t *p, const ctf_scenario_t *s,
-                                         double X0[CTF_SIM_NX])
-{
-    double X[CTF_SIM_NX];
     plant_geom_t g;
-    ctf_sim_status_t st;
-    int k;
-
-    if (p == NULL || s == NULL || X0 == NULL) {
+    if (X == NULL) {
         return CTF_SIM_EARG;
     }
-    st = plant_check_params(p);
-    if (st != CTF_SIM_OK) {
-        return st;
-    }
-    if (!isfinite(p->x_l2)) {
-        return CTF_SIM_ENONFINITE;
-    }
-    /* MODEL.md Sec. 7: C offset from L2 by dpos (km), angles in rad, eps = Ld/l (Eq. 17);
-     * the rates are already non-dimensional (d/dtau). */
-    X[SX] = p->x_l2 + s->initial.dpos_km[0] * 1e3 / p->l;
-    X[SY] = s->initial.dpos_km[1] * 1e3 / p->l;
-    X[SZ] = s->initial.dpos_km[2] * 1e3 / p->l;
-    X[SALPHA] = s->initial.alpha;
-    X[SBETA] = s->initial.beta;
-    X[SEPS] = s->initial.Ld_m / p->l;
-    for (k = 0; k < CTF_SIM_NQ; ++k) {
-        X[SXD + k] = s->initial.rates[k];
-    }
-    st = plant_check_state(X, &g);
-    if (st != CTF_SIM_OK) {
-        return st;
-    }
-    memcpy(X0, X, sizeof X);
-    return CTF_SIM_OK;
+    return plant_check_state(X, &g);
 }
 
 ctf_sim_status_t ctf_plant_coulomb(const ctf_plant_params_t *p, double Ld_m, double q1,

@@ -10,7 +10,6 @@
 #define CTF_PLANT_H
 
 #include "ctf_sim.h"
-#include "ctf_scenario.h"
 
 /* Plant parameters, in SI units, with the derived constants. */
 typedef struct {
@@ -46,9 +45,10 @@ typedef struct {
  *   input -> CTF_SIM_ENONFINITE; a state outside the model's domain (eps <= 0,
  *   |cos beta| < 1e-12, r1 or r2 < 1e-12) -> CTF_SIM_EDOMAIN; a non-finite result ->
  *   CTF_SIM_ENONFINITE. On any failure the outputs are left unchanged (rk4: X unchanged).
- * - params_from_scenario: copies Table 1 constants, converts angles to rad, computes m, b,
- *   ws = omega - omega_B and x_l2. srp_enabled comes from the scenario (a caller may clear it).
- * - x_l2: Newton on the x equation of Eq. 18 with y = z = 0, x > 0; 0 < nu < 1.
+ * - params_check: the parameter set is usable (finite, positive where it must be, m = m1 + m2
+ *   and b = m1 m2 / m^2 consistent); the plant knows no file format: the run module
+ *   (sim/run/ctf_run.h) fills the struct from a scenario.
+ * - state_check: X is finite and inside the model's domain.
  * - coulomb: T_L of Eq. 25 with the plant's (true) Debye length p->debye; > 0 repulsive.
  * - srp: forces on each satellite and d7..d12 at (tau, X); all zero when !p->srp_enabled.
  * - deriv: dX/dtau = f(X) + U + d (Eqs. 18-23, 33), U from the physical commands of in.
@@ -56,10 +56,8 @@ typedef struct {
  * - energy: Jacobi-type integral h = T2 - T0 + V + V_c (conserved when in = 0 except
  *   constant charges q1, q2, and SRP off).
  */
-ctf_sim_status_t ctf_plant_params_from_scenario(const ctf_scenario_t *s, ctf_plant_params_t *p);
-ctf_sim_status_t ctf_plant_x_l2(double nu, double *x_l2);          /* Newton on the x equation */
-ctf_sim_status_t ctf_plant_initial_state(const ctf_plant_params_t *p, const ctf_scenario_t *s,
-                                         double X0[CTF_SIM_NX]);
+ctf_sim_status_t ctf_plant_params_check(const ctf_plant_params_t *p);
+ctf_sim_status_t ctf_plant_state_check(const double X[CTF_SIM_NX]);
 ctf_sim_status_t ctf_plant_coulomb(const ctf_plant_params_t *p, double Ld_m, double q1,
                                    double q2, double *TL_N);             /* Eq. 25-28 */
 ctf_sim_status_t ctf_plant_srp(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],

@@ -160,8 +160,8 @@ def main() -> int:
         "stack_compiler_bytes": cd, "stack_compiler_path": cpath,
         "indirect_calls_on_path": path_ind,
         "stack_worst_bytes": stack,
-        "stack_step_bytes": worst("ctf_fsw_step", cf, cc)[0],
-        "stack_init_bytes": worst("ctf_fsw_init", cf, cc)[0],
+        "stack_step_bytes": worst("ctf_app_update", cf, cc)[0],
+        "stack_init_bytes": worst("ctf_app_init", cf, cc)[0],
         "largest_frames": sorted(((v, k) for k, v in cf.items() if k in of), reverse=True)[:8],
         "targets": {"text_rodata_le_64KiB": text + rodata <= 65536,
                     "data_bss_le_16KiB": data + bss <= 16384,
@@ -175,7 +175,7 @@ def main() -> int:
     print(f"  worst-case stack from main: {stack} B (target <= 4096 B); -fstack-usage/-fcallgraph-info "
           f"{cd} B, objdump {od} B")
     print(f"    path: {' -> '.join(opath if (od or 0) >= (cd or 0) else cpath)}")
-    print(f"    below ctf_fsw_init {res['stack_init_bytes']} B, below ctf_fsw_step {res['stack_step_bytes']} B "
+    print(f"    below ctf_app_init {res['stack_init_bytes']} B, below ctf_app_update {res['stack_step_bytes']} B "
           f"(frames from .su, library frames from objdump)")
     print(f"  heap symbols linked: {', '.join(heap) if heap else 'none'}")
     print("  largest frames: " + ", ".join(f"{k} {v} B" for v, k in res["largest_frames"]))

@@ -1,20 +1,31 @@
 /*
  * ctf_fsw_main.c - ctf-fsw, the flight software program. Only this file does I/O; the
- * flight core (fsw/core) is called with the one statically allocated workspace.
+ * flight application (fsw/core/ctf_app.h) is called through its one entry point with the
+ * one statically allocated application struct.
  *
- *   ctf-fsw eval --table TABLE
+ *   ctf-fsw eval --table TABLE [--independent] [--hold-steps N] [--recover-steps N]
  *       Stable contract (tests depend on it). Loads and validates TABLE (failure: a
  *       message naming the file and what failed, exit 2), then reads lines of 13 numbers
  *           tau x y z alpha beta eps x' y' z' alpha' beta' eps'
  *       (tau: non-dimensional time since the maneuver start) from stdin and writes one line
- *           u1 u2 u3 u4 u5 u6 TX TY TZ Talpha Tbeta TL q1 q2 flags
+ *           u1 u2 u3 u4 u5 u6 TX TY TZ Talpha Tbeta TL q1 q2 flags mode reason
  *       per input line: u = the controller's U (feedback + feed-forward if on) before
  *       limits, non-dimensional; TX..TZ [N], Talpha, Tbeta [N m] after limits; TL [N] the
  *       Coulomb force the limited charges give with the assumed Debye length; q1, q2 [C]
- *       after limits; reals as %.17g, flags as an integer (command_t FLAG_* bits).
+ *       after limits; reals as %.17g; flags (command_t FLAG_* bits), mode (command_t
+ *       MODE_*) and reason (a ctf_status_t, 0 in NOMINAL) as integers.
+ *       Each line is one state message with sequence number = its line index: the lines
+ *       form a stream, and the mode logic acts on it exactly as in the LCM node (a tau that
+ *       does not increase is rejected and the last command held; a bad state gives SAFE
+ *       for recover_steps lines). --independent evaluates each line on its own: the
+ *       application is reset (ctf_app_reset) before every line.
  *       Blank lines are skipped. A malformed line: "ctf-fsw: stdin line N: ..." on stderr,
- *       exit 2. A well-formed line the controller rejects (NaN, eps <= 0, ...) gives the
- *       safe command and its flags.
+ *       exit 2.
+ *
+ *   ctf-fsw constants
+ *       The codes of the flight software (ctf_status.h) and its mode defaults as one JSON
+ *       object (modes, flags, statuses with names and descriptions): what the harness
+ *       reads instead of a copy.
  *
  * Sub-commands are dispatched from a table (k_commands); add new ones there (e.g. "run",
  * the LCM node).
@@ -25,14 +36,14 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "ctf_fsw.h"
+#include "ctf_app.h"
 #include "ctf_fsw_node.h"
 
 #define EVAL_NFIELDS 13
 #define LINE_MAX_CHARS 8192
 
-/* The flight software's one workspace (all mutable state of the core). */
-static ctf_fsw_t g_fsw;
+/* The flight application's one struct (all mutable state of the core). */
+static ctf_app_t g_app;
 /* The table file's bytes (one more than a valid table, to detect an oversize file). */
 static uint8_t g_table_buf[CTF_TABLE_BYTES + 1u];
 
@@ -45,10 +56,13 @@ typedef struct {
 } cmd_t;
 
 static int cmd_eval(int argc, char **argv);
+static int cmd_constants(int argc, char **argv);
 static int cmd_help(int argc, char **argv);
 
 static const cmd_t k_commands[] = {
-    {"eval", cmd_eval, "eval --table TABLE   commands for states read from stdin"},
+    {"eval", cmd_eval, "eval --table TABLE [--independent] [--hold-steps N] [--recover-steps N]\n"
+                       "                       commands, modes and reasons for states read from stdin"},
+    {"constants", cmd_constants, "constants            modes, flags and status codes as JSON"},
     {"run", ctf_fsw_node_main, "run --table TABLE [--lcm-url URL] [--speed N] ...   the LCM node (docs/sil.md)"},
     {"help", cmd_help, "help                 this list"},
 };
@@ -72,8 +86,8 @@ static int cmd_help(int argc, char **argv)
     return 0;
 }
 
-/* Reads the table file and initialises the workspace; prints the reason on failure. */
-static int load_table(const char *path)
+/* Reads the table file and initialises the application; prints the reason on failure. */
+static int load_table(const char *path, const ctf_app_config_t *cfg)
 {
     FILE *f;
     size_t len;
@@ -91,7 +105,7 @@ static int load_table(const char *path)
         return 2;
     }
     (void)fclose(f);
-    st = ctf_fsw_init(&g_fsw, g_table_buf, len);
+    st = ctf_app_init(&g_app, cfg, g_table_buf, len);
     if (st != CTF_OK) {
         fprintf(stderr, "ctf-fsw: table %s: %s (status %d, %zu bytes read, %u expected)\n",
                 path, ctf_status_str(st), (int)st, len, (unsigned)CTF_TABLE_BYTES);
@@ -147,16 +161,49 @@ static int parse_line(const char *line, double v[EVAL_NFIELDS], char *msg, size_
     return 0;
 }
 
+/* A count option's value: an integer in [lo, hi]; -1 with a message otherwise. */
+static int parse_count(const char *opt, const char *val, unsigned long lo, unsigned long hi,
+                       uint32_t *out)
+{
+    char *end = NULL;
+    unsigned long v;
+    errno = 0;
+    v = strtoul(val, &end, 10);
+    if (end == val || *end != '\0' || errno != 0 || val[0] == '-' || v < lo || v > hi) {
+        fprintf(stderr, "ctf-fsw eval: %s: value '%s': expected an integer in [%lu, %lu]\n", opt,
+                val, lo, hi);
+        return -1;
+    }
+    *out = (uint32_t)v;
+    return 0;
+}
+
 static int cmd_eval(int argc, char **argv)
 {
     static char line[LINE_MAX_CHARS];
     const char *table = NULL;
+    ctf_app_config_t cfg;
+    int independent = 0;
     long lineno = 0;
+    int64_t seq = 0;
     int i, rc;
 
+    (void)ctf_app_config_default(&cfg);
     for (i = 0; i < argc; ++i) {
         if (strcmp(argv[i], "--table") == 0 && i + 1 < argc) {
             table = argv[++i];
+        } else if (strcmp(argv[i], "--independent") == 0) {
+            independent = 1;
+        } else if (strcmp(argv[i], "--hold-steps") == 0 && i + 1 < argc) {
+            if (parse_count(argv[i], argv[i + 1], 0ul, CTF_APP_STEPS_MAX, &cfg.hold_steps) != 0) {
+                return 2;
+            }
+            ++i;
+        } else if (strcmp(argv[i], "--recover-steps") == 0 && i + 1 < argc) {
+            if (parse_count(argv[i], argv[i + 1], 1ul, CTF_APP_STEPS_MAX, &cfg.recover_steps) != 0) {
+                return 2;
+            }
+            ++i;
         } else {
             fprintf(stderr, "ctf-fsw eval: unknown or incomplete argument '%s'\n", argv[i]);
             return 2;
@@ -166,15 +213,16 @@ static int cmd_eval(int argc, char **argv)
         fprintf(stderr, "ctf-fsw eval: --table TABLE is required\n");
         return 2;
     }
-    rc = load_table(table);
+    rc = load_table(table, &cfg);
     if (rc != 0) {
         return rc;
     }
     while (fgets(line, sizeof line, stdin) != NULL) {
         double v[EVAL_NFIELDS];
         char msg[160];
-        ctf_fsw_input_t in;
-        ctf_fsw_output_t out;
+        ctf_app_input_t in;
+        ctf_app_output_t res;
+        const ctf_fsw_output_t *out = &res.cmd;
         size_t n = strlen(line);
         int k;
 
@@ -191,17 +239,24 @@ static int cmd_eval(int argc, char **argv)
             fprintf(stderr, "ctf-fsw: stdin line %ld: %s\n", lineno, msg);
             return 2;
         }
+        in.has_state = 1;
+        in.resync = 0;
+        in.seq = seq++;
         in.tau = v[0];
         for (k = 0; k < CTF_NX; ++k) {
             in.X[k] = v[1 + k];
         }
-        in.stale = 0;
-        (void)ctf_fsw_step(&g_fsw, &in, &out); /* status is in out.flags / out.status */
+        if (independent && ctf_app_reset(&g_app) != CTF_OK) {
+            fprintf(stderr, "ctf-fsw: internal error: reset failed\n");
+            return 2;
+        }
+        (void)ctf_app_update(&g_app, &in, &res); /* the outcome is in flags, mode, reason */
         printf("%.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g "
-               "%.17g %.17g %ld\n",
-               out.u[0], out.u[1], out.u[2], out.u[3], out.u[4], out.u[5], out.thrust_N[0],
-               out.thrust_N[1], out.thrust_N[2], out.torque_Nm[0], out.torque_Nm[1],
-               out.coulomb_N, out.q_C[0], out.q_C[1], (long)out.flags);
+               "%.17g %.17g %ld %d %d\n",
+               out->u[0], out->u[1], out->u[2], out->u[3], out->u[4], out->u[5],
+               out->thrust_N[0], out->thrust_N[1], out->thrust_N[2], out->torque_Nm[0],
+               out->torque_Nm[1], out->coulomb_N, out->q_C[0], out->q_C[1], (long)out->flags,
+               (int)res.mode, (int)res.reason);
     }
     if (ferror(stdin)) {
         fprintf(stderr, "ctf-fsw: stdin line %ld: read error\n", lineno + 1);
@@ -212,6 +267,47 @@ static int cmd_eval(int argc, char **argv)
         return 2;
     }
     return 0;
+}
+
+static int cmd_constants(int argc, char **argv)
+{
+    int i;
+    static const struct {
+        const char *name;
+        int value;
+    } k_flags[] = {
+        {"LIMIT_THRUST", CTF_FLAG_LIMIT_THRUST}, {"LIMIT_TORQUE", CTF_FLAG_LIMIT_TORQUE},
+        {"LIMIT_CHARGE", CTF_FLAG_LIMIT_CHARGE}, {"STALE_INPUT", CTF_FLAG_STALE_INPUT},
+        {"SAFE", CTF_FLAG_SAFE},                 {"INPUT_ERROR", CTF_FLAG_INPUT_ERROR},
+    };
+    static const struct {
+        const char *name;
+        int value;
+    } k_modes[] = {
+        {"NOMINAL", CTF_MODE_NOMINAL}, {"HOLD", CTF_MODE_HOLD}, {"SAFE", CTF_MODE_SAFE}};
+    (void)argv;
+    if (argc != 0) {
+        fprintf(stderr, "ctf-fsw constants: takes no arguments\n");
+        return 2;
+    }
+    printf("{\"modes\": {");
+    for (i = 0; i < (int)(sizeof k_modes / sizeof k_modes[0]); ++i) {
+        printf("%s\"%s\": %d", i ? ", " : "", k_modes[i].name, k_modes[i].value);
+    }
+    printf("}, \"flags\": {");
+    for (i = 0; i < (int)(sizeof k_flags / sizeof k_flags[0]); ++i) {
+        printf("%s\"%s\": %d", i ? ", " : "", k_flags[i].name, k_flags[i].value);
+    }
+    printf("}, \"statuses\": [");
+    for (i = 0; i < CTF_STATUS_COUNT; ++i) {
+        printf("%s{\"value\": %d, \"name\": \"%s\", \"text\": \"%s\"}", i ? ", " : "", i,
+               ctf_status_name((ctf_status_t)i), ctf_status_str((ctf_status_t)i));
+    }
+    printf("], \"app\": {\"hold_steps\": %u, \"recover_steps\": %u, \"beta_max\": %.17g, "
+           "\"tol_residual\": %.17g}}\n",
+           CTF_APP_HOLD_STEPS_DEFAULT, CTF_APP_RECOVER_STEPS_DEFAULT, CTF_APP_BETA_MAX_DEFAULT,
+           CTF_APP_TOL_RESIDUAL);
+    return fflush(stdout) == 0 ? 0 : 2;
 }
 
 int main(int argc, char **argv)

@@ -1,16 +1,17 @@
 /*
  * ctf_fsw_node.c - `ctf-fsw run`: the flight software as an LCM node (docs/sil.md).
  *
- * Data flows one way: state message -> ctf_fsw_step -> command message. This file does
- * all the I/O (table file, LCM, clocks); the step itself is fsw/core/ctf_fsw.c.
- * Everything is static: one workspace, one cached command, fixed buffers.
+ * Data flows one way: state message -> ctf_app_update -> command message. This file does
+ * all the I/O (table file, LCM, clocks); the flight application is fsw/core/ctf_app.c.
+ * Everything is static: one application struct, one cached command, fixed buffers.
  *
  * Lockstep (default): one step per new state; a re-sent state (same seq) is answered with
  * the cached command, bit for bit; an older seq is rejected.
  * Paced (--speed N): steps at the fixed period dt / N on CLOCK_MONOTONIC with absolute
  * deadlines, on the latest state; overruns, deadline slips and stale inputs are counted.
- * Every step goes through the mode logic (fsw/core/ctf_mode.h): a step without a new valid
- * state holds the last command (HOLD), then gives the safe command (SAFE).
+ * Every step goes through the flight application's one entry point (fsw/core/ctf_app.h):
+ * a step without a new valid state holds the last command (HOLD), then gives the safe
+ * command (SAFE).
  * Every received message passes the integrity check (lcm_types/ctf_msgcheck.h) first.
  * Restart: the node keeps no state across processes; a restarted node re-synchronises on
  * the next state it receives (its own command seq starts at that state's seq), and a state
@@ -23,10 +24,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "ctf_fsw.h"
+#include "ctf_app.h"
 #include "ctf_lcmio.h"
-#include "ctf_mode.h"
 #include "ctf_msgcheck.h"
+#include "ctf_sil_rules.h"
 
 typedef struct {
     const char *table;
@@ -36,7 +37,7 @@ typedef struct {
     long health_every;   /* health message every N steps */
     double idle_s;       /* exit if no state arrives for this long */
     const char *state_chan; /* channel the states arrive on (default CTF_STATE) */
-    ctf_mode_config_t mode; /* --hold-steps, --recover-steps */
+    ctf_app_config_t app;   /* --hold-steps, --recover-steps */
 } node_opts_t;
 
 typedef struct {
@@ -57,10 +58,10 @@ typedef struct {
     int error;               /* an LCM publish failed */
     int64_t old_seqs;        /* lockstep: states older than the last answered */
     int64_t corrupt;         /* messages failing the integrity check */
+    int resync_next;         /* the next state stepped on was flagged RESYNC */
 } node_t;
 
-static ctf_fsw_t g_ws; /* the flight software's one workspace */
-static ctf_mode_t g_mode; /* and its mode logic */
+static ctf_app_t g_app; /* the flight application's one struct */
 static node_t g_node;
 static uint8_t g_table_buf[CTF_TABLE_BYTES + 1];
 
@@ -76,10 +77,10 @@ static void usage(void)
 static int parse_opts(int argc, char **argv, node_opts_t *o)
 {
     memset(o, 0, sizeof *o);
-    o->health_every = 100;
-    o->idle_s = 60.0;
+    o->health_every = CTF_SIL_FSW_HEALTH_EVERY;
+    o->idle_s = CTF_SIL_FSW_IDLE_TIMEOUT_S;
     o->state_chan = CTF_CHAN_STATE;
-    (void)ctf_mode_config_default(&o->mode);
+    (void)ctf_app_config_default(&o->app);
     for (int i = 0; i < argc; ++i) {
         const char *a = argv[i];
         if (i + 1 >= argc) {
@@ -109,9 +110,9 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
         else if (strcmp(a, "--slow-us") == 0) o->slow_us = v;
         else if (strcmp(a, "--health-every") == 0) o->health_every = v >= 1.0 ? (long)v : 1;
         else if (strcmp(a, "--idle-timeout-s") == 0) o->idle_s = v;
-        else if (strcmp(a, "--hold-steps") == 0 && v <= (double)CTF_MODE_STEPS_MAX) o->mode.hold_steps = (uint32_t)v;
-        else if (strcmp(a, "--recover-steps") == 0 && v >= 1.0 && v <= (double)CTF_MODE_STEPS_MAX)
-            o->mode.recover_steps = (uint32_t)v;
+        else if (strcmp(a, "--hold-steps") == 0 && v <= (double)CTF_APP_STEPS_MAX) o->app.hold_steps = (uint32_t)v;
+        else if (strcmp(a, "--recover-steps") == 0 && v >= 1.0 && v <= (double)CTF_APP_STEPS_MAX)
+            o->app.recover_steps = (uint32_t)v;
         else {
             fprintf(stderr, "ctf-fsw run: unknown option '%s'\n", a);
             return -1;
@@ -124,8 +125,8 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
     return 0;
 }
 
-/* Reads the table file into the static buffer and initialises the workspace. */
-static int load_table(const char *path)
+/* Reads the table file into the static buffer and initialises the application. */
+static int load_table(const char *path, const ctf_app_config_t *cfg)
 {
     FILE *fp = fopen(path, "rb");
     if (fp == NULL) {
@@ -134,7 +135,7 @@ static int load_table(const char *path)
     }
     size_t n = fread(g_table_buf, 1, sizeof g_table_buf, fp);
     (void)fclose(fp);
-    ctf_status_t st = ctf_fsw_init(&g_ws, g_table_buf, n);
+    ctf_status_t st = ctf_app_init(&g_app, cfg, g_table_buf, n);
     if (st != CTF_OK) {
         fprintf(stderr, "ctf-fsw: table %s: %s (status %d, %zu bytes)\n", path, ctf_status_str(st),
                 (int)st, n);
@@ -148,18 +149,19 @@ static void publish_health(int final)
     ctf_health_t *h = &g_node.health;
     h->seq = g_node.health_seq++;
     h->flags = final ? CTF_HEALTH_T_FLAG_FINAL : 0;
-    h->steps = (int64_t)g_mode.steps;
-    h->last_error = (int32_t)g_ws.last_error;
-    h->mode = (int8_t)g_mode.mode;
-    h->reason = (int32_t)g_mode.reason;
-    h->hold_steps = (int64_t)g_mode.hold_steps;
-    h->safe_steps = (int64_t)g_mode.safe_steps;
-    h->transitions = (int64_t)g_mode.transitions;
-    h->rejected_time = (int64_t)g_mode.rejected_time;
-    h->rejected_state = (int64_t)g_mode.rejected_state;
-    h->numeric_errors = (int64_t)g_mode.numeric_errors;
+    const ctf_app_health_t *a = &g_app.health;
+    h->steps = (int64_t)a->steps;
+    h->last_error = (int32_t)a->last_error;
+    h->mode = (int8_t)g_app.mode;
+    h->reason = (int32_t)g_app.reason;
+    h->hold_steps = (int64_t)a->hold_steps;
+    h->safe_steps = (int64_t)a->safe_steps;
+    h->transitions = (int64_t)a->transitions;
+    h->rejected_time = (int64_t)a->rejected_time;
+    h->rejected_state = (int64_t)a->rejected_state;
+    h->numeric_errors = (int64_t)a->numeric_errors;
     /* in lockstep the node itself drops old seqs before the core sees them */
-    h->rejected_sequence = g_node.old_seqs + (int64_t)g_mode.rejected_sequence;
+    h->rejected_sequence = g_node.old_seqs + (int64_t)a->rejected_sequence;
     h->rejected_corrupt = g_node.corrupt;
     h->rejected = h->rejected_sequence + h->rejected_time + h->rejected_state + h->rejected_corrupt;
     if (ctf_lcmio_publish_health(g_node.lc, CTF_CHAN_HEALTH, h) != 0) g_node.error = 1;
@@ -176,16 +178,20 @@ static void busy_wait_us(double us)
  * publishes the command and, every N steps, health. */
 static void step_and_publish(const ctf_state_t *m)
 {
-    static ctf_mode_input_t in;
-    ctf_fsw_output_t out;
+    static ctf_app_input_t in;
+    ctf_app_output_t res;
     in.has_state = m != NULL;
+    in.resync = 0;
     if (m != NULL) {
         in.seq = m->seq;
         in.tau = m->tau;
         memcpy(in.X, m->x, sizeof in.X);
+        in.resync = g_node.resync_next;
+        g_node.resync_next = 0;
     }
     int64_t t0 = ctf_lcmio_now_ns();
-    ctf_status_t st = ctf_mode_step(&g_mode, &g_ws, &in, &out);
+    ctf_status_t st = ctf_app_update(&g_app, &in, &res);
+    const ctf_fsw_output_t *out = &res.cmd;
     if (g_node.o.slow_us > 0.0) busy_wait_us(g_node.o.slow_us);
     int64_t dt_ns = ctf_lcmio_now_ns() - t0;
 
@@ -194,23 +200,23 @@ static void step_and_publish(const ctf_state_t *m)
     c->seq = g_node.cmd_seq++;
     c->state_seq = in.seq; /* no new state: the last one received */
     c->tau = in.tau;
-    memcpy(c->u, out.u, sizeof c->u);
-    memcpy(c->thrust_N, out.thrust_N, sizeof c->thrust_N);
-    memcpy(c->torque_Nm, out.torque_Nm, sizeof c->torque_Nm);
-    c->coulomb_N = out.coulomb_N;
-    memcpy(c->q_C, out.q_C, sizeof c->q_C);
-    c->flags = out.flags;
-    c->mode = (int8_t)g_mode.mode;
-    c->reason = (int32_t)g_mode.reason;
+    memcpy(c->u, out->u, sizeof c->u);
+    memcpy(c->thrust_N, out->thrust_N, sizeof c->thrust_N);
+    memcpy(c->torque_Nm, out->torque_Nm, sizeof c->torque_Nm);
+    c->coulomb_N = out->coulomb_N;
+    memcpy(c->q_C, out->q_C, sizeof c->q_C);
+    c->flags = out->flags;
+    c->mode = (int8_t)res.mode;
+    c->reason = (int32_t)res.reason;
     c->status = (int32_t)st;
     c->compute_ns = dt_ns;
     if (m != NULL) g_node.last_seq = (long)m->seq;
     g_node.health.compute_ns = dt_ns;
-    if (g_node.o.speed > 0.0 && (double)dt_ns > g_ws.table.period_s / g_node.o.speed * 1e9) {
+    if (g_node.o.speed > 0.0 && (double)dt_ns > g_app.fsw.table.period_s / g_node.o.speed * 1e9) {
         g_node.health.overruns++;
     }
     if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, c) != 0) g_node.error = 1;
-    if ((long)g_mode.steps % g_node.o.health_every == 0) publish_health(0);
+    if ((long)g_app.health.steps % g_node.o.health_every == 0) publish_health(0);
 }
 
 static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
@@ -233,7 +239,7 @@ static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
         g_node.synced = 1;
     }
     if (m.flags & CTF_STATE_T_FLAG_RESYNC) { /* the plant resumed from its log */
-        (void)ctf_mode_resync(&g_mode);
+        g_node.resync_next = 1; /* the application forgets its seq/time history */
         if (m.seq != g_node.last_seq) g_node.last_seq = (long)m.seq - 1;
         if (g_node.o.speed > 0.0) g_node.have_state = 0;
     }
@@ -274,7 +280,7 @@ static int run_lockstep(void)
 
 static int run_paced(void)
 {
-    const int64_t period = (int64_t)(g_ws.table.period_s / g_node.o.speed * 1e9);
+    const int64_t period = (int64_t)(g_app.fsw.table.period_s / g_node.o.speed * 1e9);
     /* wait for the first state, then step half a period after each state's arrival phase */
     while (!g_node.have_state && !g_node.end) {
         int r = ctf_lcmio_wait(g_node.lc, g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9),
@@ -316,11 +322,7 @@ int ctf_fsw_node_main(int argc, char **argv)
         usage();
         return CTF_FSW_EXIT_USAGE;
     }
-    if (load_table(g_node.o.table) != 0) return CTF_FSW_EXIT_USAGE;
-    if (ctf_mode_init(&g_mode, &g_node.o.mode) != CTF_OK) {
-        fprintf(stderr, "ctf-fsw: invalid mode configuration\n");
-        return CTF_FSW_EXIT_USAGE;
-    }
+    if (load_table(g_node.o.table, &g_node.o.app) != 0) return CTF_FSW_EXIT_USAGE;
     g_node.last_seq = -1;
     g_node.lc = lcm_create(g_node.o.lcm_url);
     if (g_node.lc == NULL) {
@@ -335,10 +337,10 @@ int ctf_fsw_node_main(int argc, char **argv)
     fprintf(stderr,
             "ctf-fsw: %llu steps, %lld duplicates answered, %lld rejected, %lld overruns, "
             "%lld deadline slips, %lld stale inputs, %llu hold, %llu safe, %lld corrupt\n",
-            (unsigned long long)g_mode.steps, (long long)g_node.health.duplicates,
+            (unsigned long long)g_app.health.steps, (long long)g_node.health.duplicates,
             (long long)g_node.health.rejected, (long long)g_node.health.overruns,
             (long long)g_node.health.deadline_slips, (long long)g_node.health.stale_inputs,
-            (unsigned long long)g_mode.hold_steps, (unsigned long long)g_mode.safe_steps,
+            (unsigned long long)g_app.health.hold_steps, (unsigned long long)g_app.health.safe_steps,
             (long long)g_node.corrupt);
     lcm_destroy(g_node.lc);
     return rc;

@@ -48,20 +48,13 @@ ctf_status_t ctf_fsw_init(ctf_fsw_t *ws, const uint8_t *table, size_t len)
         return CTF_E_ARG;
     }
     ws->initialized = 0;
-    ws->steps = 0u;
-    ws->input_errors = 0u;
-    ws->numeric_errors = 0u;
-    ws->limited = 0u;
-    ws->last_error = CTF_OK;
     if (table == 0) {
-        ws->last_error = CTF_E_ARG;
         return CTF_E_ARG;
     }
     st = ctf_table_load(table, len, &ws->table, &ws->scratch.table);
     if (st == CTF_OK) {
         ws->initialized = 1;
     }
-    ws->last_error = st;
     return st;
 }
 
@@ -151,7 +144,6 @@ ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX],
 ctf_status_t ctf_fsw_step(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_output_t *out)
 {
     ctf_status_t st;
-    int32_t stale;
     if (out == 0) {
         return CTF_E_ARG;
     }
@@ -159,30 +151,17 @@ ctf_status_t ctf_fsw_step(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_outp
         ctf_fsw_safe_command(out, 0, CTF_E_ARG);
         return CTF_E_ARG;
     }
-    stale = in->stale ? CTF_FLAG_STALE_INPUT : 0;
-    ws->steps++;
     if (!ws->initialized) {
-        ctf_fsw_safe_command(out, stale, CTF_E_NOT_INIT);
-        ws->last_error = CTF_E_NOT_INIT;
+        ctf_fsw_safe_command(out, 0, CTF_E_NOT_INIT);
         return CTF_E_NOT_INIT;
     }
-    out->flags = stale;
+    out->flags = 0;
     st = nominal(ws, in, out);
     if (st == CTF_OK) {
         out->status = CTF_OK;
-        if ((out->flags & (CTF_FLAG_LIMIT_THRUST | CTF_FLAG_LIMIT_TORQUE |
-                           CTF_FLAG_LIMIT_CHARGE)) != 0) {
-            ws->limited++;
-        }
         return CTF_OK;
     }
-    if (st == CTF_E_INPUT_NONFINITE || st == CTF_E_INPUT_DOMAIN) {
-        ws->input_errors++;
-        ctf_fsw_safe_command(out, stale | CTF_FLAG_INPUT_ERROR, st);
-    } else {
-        ws->numeric_errors++;
-        ctf_fsw_safe_command(out, stale, st);
-    }
-    ws->last_error = st;
+    ctf_fsw_safe_command(out, (st == CTF_E_INPUT_NONFINITE || st == CTF_E_INPUT_DOMAIN)
+                                  ? CTF_FLAG_INPUT_ERROR : 0, st);
     return st;
 }

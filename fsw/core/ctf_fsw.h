@@ -1,12 +1,13 @@
 /*
- * ctf_fsw.h - the flight software step: validate the input, run the theta-D controller,
- * add the optional feed-forward, convert to physical commands, apply the limits, compute
- * the charges (CONTROL.md Sec. 4-7, MODEL.md Sec. 3-4).
+ * ctf_fsw.h - the controller step: run the theta-D controller, add the optional
+ * feed-forward, convert to physical commands, apply the limits, compute the charges
+ * (docs/control.md §4-§7, docs/model.md §3-§4).
  *
- * All mutable state lives in ONE workspace struct, ctf_fsw_t, that the application
- * allocates statically (one instance) and passes to every call; the core has no statics
- * and no heap. After ctf_fsw_init the table inside it is read-only; ctf_fsw_step uses the
- * rest as scratch, so a step's output is a pure function of (table, input).
+ * This is the inside of the flight application (ctf_app.h): only ctf_app_update calls
+ * ctf_fsw_init and ctf_fsw_step; applications call ctf_app_update (a gate checks that no
+ * product code outside fsw/core calls them). ctf_fsw_t is part of the application struct.
+ * After ctf_fsw_init the table inside it is read-only; ctf_fsw_step uses the rest as
+ * scratch, so a step's output is a pure function of (table, input).
  *
  * Commands from U (CONTROL.md Sec. 6):
  *   T_X,Y,Z = m omega^2 l U1..3 [N],  T_alpha = b m omega^2 U4,  T_beta = b m omega^2 U5
@@ -30,18 +31,9 @@
 #include "ctf_table.h"
 #include "ctf_thetad.h"
 
-/* Flags word (lcm_types/command_t.lcm). */
-#define CTF_FLAG_LIMIT_THRUST 1
-#define CTF_FLAG_LIMIT_TORQUE 2
-#define CTF_FLAG_LIMIT_CHARGE 4
-#define CTF_FLAG_STALE_INPUT 8
-#define CTF_FLAG_SAFE 16
-#define CTF_FLAG_INPUT_ERROR 32
-
 typedef struct {
     double tau;       /* non-dimensional time since the maneuver start (>= 0) */
     double X[CTF_NX]; /* measured state */
-    int stale;        /* set by the application: the state is older than one period */
 } ctf_fsw_input_t;
 
 typedef struct {
@@ -51,7 +43,7 @@ typedef struct {
     double coulomb_cmd_N;  /* T_L from U6, before the charge limit [N] */
     double coulomb_N;      /* T_L of the limited charges, assumed Debye length [N] */
     double q_C[2];         /* q1, q2 after limits [C] */
-    int32_t flags;         /* CTF_FLAG_* */
+    int32_t flags;         /* CTF_FLAG_* (ctf_status.h) */
     ctf_status_t status;   /* status of the step (also returned) */
 } ctf_fsw_output_t;
 
@@ -62,16 +54,10 @@ typedef struct {
         ctf_thetad_work_t ctl;   /* scratch of the controller (steps only) */
     } scratch;
     int initialized;             /* 1 after a successful ctf_fsw_init */
-    /* counters (health) */
-    uint64_t steps;
-    uint64_t input_errors;
-    uint64_t numeric_errors;
-    uint64_t limited;
-    ctf_status_t last_error;
 } ctf_fsw_t;
 
-/* Loads and validates the table (ctf_table_load) into ws and resets the counters. On
- * failure ws is left uninitialised (every step gives the safe command). */
+/* Loads and validates the table (ctf_table_load) into ws. On failure ws is left
+ * uninitialised (every step gives the safe command with CTF_E_NOT_INIT). */
 ctf_status_t ctf_fsw_init(ctf_fsw_t *ws, const uint8_t *table, size_t len);
 
 /* One control step. Returns the status (also in out->status); out always holds a finite
@@ -79,7 +65,7 @@ ctf_status_t ctf_fsw_init(ctf_fsw_t *ws, const uint8_t *table, size_t len);
 ctf_status_t ctf_fsw_step(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_output_t *out);
 
 /* The safe command: zero U, thrust, torques, Coulomb force and charges; flags | SAFE and
- * the status st (used by the step on an error and by the modes, ctf_mode.h). */
+ * the status st (used by the step on an error and by the modes, ctf_app.h). */
 void ctf_fsw_safe_command(ctf_fsw_output_t *out, int32_t flags, ctf_status_t st);
 
 /* The command of one feedback U (CTF_NU, non-dimensional) at state X: U + U_ff when the table

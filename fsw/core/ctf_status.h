@@ -1,10 +1,14 @@
 /*
- * ctf_status.h - status codes of the flight software core (fsw/core).
+ * ctf_status.h - the codes of the flight software, defined once: status codes (which are
+ * also the reasons of a mode), the modes and the command flags.
  *
  * Every core function returns a ctf_status_t; the caller checks it. The plant (sim/) has
- * its own ctf_sim_status_t: the two are never mixed (SIL.md: no shared code).
- * 0 is success; the numeric values are part of the command message (command_t.status)
- * and of the ground tool's messages, so they are fixed: append new codes at the end.
+ * its own ctf_sim_status_t: the two are never mixed (docs/sil.md: no shared code).
+ * 0 is success; the numeric values are part of the command and health messages
+ * (command_t.status, command_t.reason, health_t.last_error) and of the ground tool's
+ * messages, so they are fixed: append new codes at the end. The modes and flags are the
+ * MODE_* and FLAG_* constants of lcm_types/command_t.lcm; fsw/app/ctf_fsw_codes.c ties the
+ * two with static assertions, and `ctf-fsw constants` prints all of them for the harness.
  */
 #ifndef CTF_STATUS_H
 #define CTF_STATUS_H
@@ -40,8 +44,27 @@ typedef enum {
 
 #define CTF_STATUS_COUNT 22
 
+/* Modes (command_t.MODE_*, docs/robustness.md; transitions: ctf_app.h). */
+#define CTF_MODE_NOMINAL 0
+#define CTF_MODE_HOLD 1
+#define CTF_MODE_SAFE 2
+#define CTF_MODE_COUNT 3
+
+/* Command flags (command_t.FLAG_*): bits of ctf_fsw_output_t.flags. */
+#define CTF_FLAG_LIMIT_THRUST 1 /* a thrust component was limited */
+#define CTF_FLAG_LIMIT_TORQUE 2 /* a libration torque was limited */
+#define CTF_FLAG_LIMIT_CHARGE 4 /* a charge was limited */
+#define CTF_FLAG_STALE_INPUT 8  /* no new valid state: the last command held, or SAFE */
+#define CTF_FLAG_SAFE 16        /* safe command (zero thrust, torque and charge) */
+#define CTF_FLAG_INPUT_ERROR 32 /* the state failed validation */
+#define CTF_FLAG_LIMITS (CTF_FLAG_LIMIT_THRUST | CTF_FLAG_LIMIT_TORQUE | CTF_FLAG_LIMIT_CHARGE)
+
 /* A short constant English description of s (never NULL; "unknown status" if out of
  * range). No I/O: the caller prints it. */
 const char *ctf_status_str(ctf_status_t s);
+
+/* The enumerator's name without the CTF_ prefix ("OK", "E_ARG", ...; "UNKNOWN" if out of
+ * range): the key the harness uses for a reason. */
+const char *ctf_status_name(ctf_status_t s);
 
 #endif /* CTF_STATUS_H */

@@ -16,7 +16,7 @@
  * diagonal), e -> D^-1 e, and P e = T0 e + D^-1 Z (Y1 + Y2) Z^T D^-1 e. Each Lyapunov solve is
  * verified by its residual along a probe vector (w->lyap_res, ctf_mode_residual).
  * Equal to the dense formulas to rounding (test_fsw_fastpath.c against the dense
- * reference tests/unit/ctf_test_thetad_ref.c).
+ * reference tests/oracle/ctf_oracle_thetad.c).
  */
 #include "ctf_thetad.h"
 

@@ -104,7 +104,7 @@ ctf_status_t ctf_thetad_scaling(const double Q[CTF_NX], double D[CTF_NX]);
  * zero.
  *
  * The computation (equal to the dense formulas of this header's top to rounding; the
- * dense reference is tests/unit/ctf_test_thetad_ref.c, compared by test_fsw_fastpath.c):
+ * dense reference is tests/oracle/ctf_oracle_thetad.c, compared by test_fsw_fastpath.c):
  * with Ad = F(X) - A0 zero in rows 0..5 and Bd = Bm(X) - Bm0 non-zero only on B's
  * diagonal (ctf_thetad_check_structure), G0, G1, G2 are diagonal and
  *   Z^T C1 Z = zeta1 (-(K + K^T) + sum_k g1_k w_k w_k^T),  K = W6 (Ad Z)6, W = Z^T T0,

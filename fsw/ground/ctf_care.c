@@ -298,31 +298,3 @@ ctf_gen_status_t ctf_gen_sdre(const ctf_table_t *t, const double X[CTF_NX], ctf_
     }
     return ctf_care_solve(&F, &G, &Q, P, info, err, errlen);
 }
-
-/* Newton on f(x) = (1-nu+x) - (1-nu)/(1+x)^2 - nu/x^2 (the x equation at rest, y = z = 0,
- * x > 0): f' = 1 + 2(1-nu)/(1+x)^3 + 2 nu/x^3 > 0 and f concave on x > 0, so Newton from
- * Hill's estimate (nu/3)^(1/3) (left of the root) increases monotonically to the root. */
-ctf_gen_status_t ctf_gen_x_l2(double nu, double *x_l2)
-{
-    double x;
-    int it;
-    if (x_l2 == NULL || !(nu > 0.0 && nu < 0.5)) {
-        return CTF_GEN_EINPUT;
-    }
-    x = cbrt(nu / 3.0);
-    for (it = 0; it < 100; ++it) {
-        double x1 = 1.0 + x;
-        double f = (1.0 - nu + x) - (1.0 - nu) / (x1 * x1) - nu / (x * x);
-        double fp = 1.0 + 2.0 * (1.0 - nu) / (x1 * x1 * x1) + 2.0 * nu / (x * x * x);
-        double xn = x - f / fp;
-        if (!(xn > 0.0) || !isfinite(xn)) {
-            return CTF_GEN_ECHECK;
-        }
-        if (fabs(xn - x) <= 4.0 * DBL_EPSILON * xn) {
-            *x_l2 = xn;
-            return CTF_GEN_OK;
-        }
-        x = xn;
-    }
-    return CTF_GEN_ECHECK;
-}

@@ -11,6 +11,7 @@
 
 #include <lapacke.h>
 
+#include "ctf_l2.h"
 #include "ctf_linalg.h"
 #include "ctf_sdc.h"
 
@@ -213,7 +214,7 @@ ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_
     t->thrust_N = s->limits.thrust_N;
     t->torque_Nm = s->limits.torque_Nm;
     t->charge_C = s->limits.charge_C;
-    if (ctf_gen_x_l2(s->nu, &t->x_l2) != CTF_GEN_OK) {
+    if (ctf_l2_x(s->nu, &t->x_l2) != CTF_SCN_OK) {
         snprintf(msg, sizeof msg, "scenario %s: key nu: value %.17g: no L2 found", s->path,
                  s->nu);
         return fail(err, errlen, CTF_GEN_EINPUT, msg);

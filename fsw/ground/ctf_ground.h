@@ -3,7 +3,7 @@
  * loader). ctf-gen (ctf_gen_main.c) is a thin command line around it; unit tests call it
  * directly.
  *
- * It turns a scenario (sim/ctf_scenario.h) into the flight parameter table
+ * It turns a scenario (config/ctf_scenario.h) into the flight parameter table
  * (fsw/core/ctf_table.h, CONTROL.md Sec. 5): target and initial state, A0 = F(X0) with the
  * flight core's own design model, Bm0, R^-1, G0, the Riccati solution T0 (Schur method on
  * the Hamiltonian, with state scaling and Newton refinement), Acl = A0 - G0 T0 and its
@@ -73,9 +73,6 @@ ctf_gen_status_t ctf_care_schur_scaled(const ctf_mat_t *A, const ctf_mat_t *G,
  * table's design model and weights (the SDRE baseline, CONTROL.md Sec. 7). */
 ctf_gen_status_t ctf_gen_sdre(const ctf_table_t *t, const double X[CTF_NX], ctf_mat_t *P,
                               ctf_care_info_t *info, char *err, size_t errlen);
-
-/* CRTBP L2 (x > 0 from the Moon, non-dimensional) of nu by Newton's method. */
-ctf_gen_status_t ctf_gen_x_l2(double nu, double *x_l2);
 
 /* Report of a table build. */
 typedef struct {

@@ -1,8 +1,8 @@
-"""The batch closed loop `ctf-batch` (harness/batch, docs/performance.md) from Python.
+"""The batch closed loop `ctf-batch` (batch/, docs/performance.md) from Python.
 
 `run(...)` runs `ctf-batch run` and returns its one-line JSON summary (plus the exit
 status); `read_history(path)` reads the binary time history of --history (the format is
-documented in harness/batch/ctf_batch.h and `ctf-batch --help`).
+documented in batch/ctf_batch.h and `ctf-batch --help`).
 """
 
 from __future__ import annotations
@@ -19,12 +19,13 @@ import numpy as np
 from .sil import binary
 
 HIST_MAGIC = b"CTFHIST1"
+HIST_VERSION = 2
 HIST_HEADER = 64
-HIST_FIELDS = 24
-# record layout: name -> (first column, width)
+HIST_FIELDS = 25
+# record layout (batch/ctf_batch.h): name -> (first column, width)
 HIST_COLUMNS = {"tau": (0, 1), "t_s": (1, 1), "X": (2, 12), "thrust_N": (14, 3),
                 "torque_Nm": (17, 2), "coulomb_N": (19, 1), "q_C": (20, 2), "mode": (22, 1),
-                "flags": (23, 1)}
+                "flags": (23, 1), "reason": (24, 1)}
 
 
 def read_history(path: str | os.PathLike) -> dict:
@@ -36,9 +37,10 @@ def read_history(path: str | os.PathLike) -> dict:
     version, hsize, nfields, every = struct.unpack_from("<4I", raw, 8)
     (nrec,) = struct.unpack_from("<Q", raw, 24)
     period_s, omega, l_m = struct.unpack_from("<3d", raw, 32)
-    if version != 1 or hsize != HIST_HEADER or nfields != HIST_FIELDS:
+    if version != HIST_VERSION or hsize != HIST_HEADER or nfields != HIST_FIELDS:
         raise ValueError(f"{path}: unsupported history (version {version}, header {hsize}, "
-                         f"fields {nfields})")
+                         f"fields {nfields}; expected version {HIST_VERSION}, header "
+                         f"{HIST_HEADER}, fields {HIST_FIELDS})")
     body = np.frombuffer(raw, dtype="<f8", offset=HIST_HEADER)
     if body.size != nrec * HIST_FIELDS:
         raise ValueError(f"{path}: {body.size} reals for {nrec} records of {HIST_FIELDS}")

@@ -8,7 +8,7 @@ A campaign file (JSON, docs/montecarlo.md) names a base scenario, the number of 
 fixed overrides and dispersions per scenario key path. `load_spec` validates it (errors name
 the file, the key, the value and what was expected); `draw` turns it into one list of
 `--set key=value` overrides per run (numpy PCG64 from the seed, keys in file order); each run
-is one `ctf-batch run` (plant + flight software in one process, harness/batch) in a temporary
+is one `ctf-batch run` (plant + flight software in one process, batch/) in a temporary
 folder on a Dask worker (`run_one`), whose history gives the report's metrics
 (ctfsil.report.histories + metrics + evaluate_claims), to which the batch runner's own
 summary (final errors, maxima, impulse, limited/safe steps) and the mode-change counts of the
@@ -41,17 +41,12 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .codes import FLAG_INPUT_ERROR, FLAG_LIMITS, FLAG_SAFE, FLAG_STALE_INPUT, MODE_HOLD, MODE_SAFE  # noqa: F401
 from .scenario import ScenarioError
 
 __all__ = ["CampaignError", "Spec", "Dispersion", "load_spec", "parse_spec", "draw", "run_one",
            "run_campaign", "rerun", "summarize", "main"]
 
-# flight-software status flags (fsw/core/ctf_fsw.h CTF_FLAG_*), as recorded in the history
-FLAG_LIMITS = 1 | 2 | 4
-FLAG_STALE_INPUT = 8
-FLAG_SAFE = 16
-FLAG_INPUT_ERROR = 32
-MODE_SAFE = 2.0  # history mode column: 0 nominal, 2 safe (harness/batch/ctf_batch.h)
 
 DISTS = ("uniform", "normal", "list", "choice", "same_as")
 APPLY = ("value", "offset", "scale")
@@ -392,7 +387,8 @@ def metric_names() -> list[str]:
 
 
 def mode_counts(mode: np.ndarray, flags: np.ndarray) -> dict[str, int]:
-    """Mode changes of the history's mode column (0 nominal, 2 safe) and flag counts."""
+    """Mode changes of the history's mode column (the flight application's mode: 0 nominal,
+    1 hold, 2 safe) and flag counts."""
     mode = np.asarray(mode, dtype=float)
     flags = np.asarray(flags).astype(np.int64)
     safe = mode == MODE_SAFE
@@ -400,6 +396,7 @@ def mode_counts(mode: np.ndarray, flags: np.ndarray) -> dict[str, int]:
             "safe_entries": int(np.count_nonzero(safe[1:] & ~safe[:-1])
                                 + (1 if safe.size and safe[0] else 0)),
             "safe_steps_hist": int(np.count_nonzero(safe)),
+            "hold_steps_hist": int(np.count_nonzero(mode == MODE_HOLD)),
             "stale_steps": int(np.count_nonzero(flags & FLAG_STALE_INPUT)),
             "input_error_steps": int(np.count_nonzero(flags & FLAG_INPUT_ERROR))}
 

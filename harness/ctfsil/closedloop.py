@@ -39,18 +39,20 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import model
+from . import codes, model
 from .scenario import Scenario, load_scenario
 from .scenario import steps as scenario_steps
 from .scenario import substeps as scenario_substeps
 
 NX = 12
 
-# Divergence guards (docs/sil.md "Divergence guard"), the same rules as the plant node.
-GUARD_LD_M = (1.0, 1000.0)
-GUARD_BETA_RAD = 1.5
-GUARD_POS_KM = 1e5
-GUARD_LIMIT_FACTOR = 100.0  # |thrust| > 100 x limits.thrust_N, |q| > 100 x limits.charge_C
+# Divergence guards (docs/sil.md "Divergence guard"): the plant node's own rules, read from
+# config/sil/ctf_sil_rules.h (|thrust| > factor x limits.thrust_N, |q| > factor x limits.charge_C).
+_RULES = codes.sil_rules()
+GUARD_LD_M = (_RULES["GUARD_LD_MIN_M"], _RULES["GUARD_LD_MAX_M"])
+GUARD_BETA_RAD = _RULES["GUARD_BETA_RAD"]
+GUARD_POS_KM = _RULES["GUARD_POS_KM"]
+GUARD_LIMIT_FACTOR = _RULES["GUARD_LIMIT_FACTOR"]
 
 __all__ = [
     "ClosedLoopResult",

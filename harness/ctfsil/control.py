@@ -30,21 +30,16 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.optimize import brentq
+
+from .codes import (FLAG_INPUT_ERROR, FLAG_LIMIT_CHARGE, FLAG_LIMIT_THRUST,  # noqa: F401
+                    FLAG_LIMIT_TORQUE, FLAG_SAFE, FLAG_STALE_INPUT)
+from .model import x_l2
 
 NX = 12  # state size (MODEL.md Eq. 33)
 NU = 6  # real controls
 NV = 12  # auxiliary controls of the indirect robust design
 NM = NU + NV  # M = [U; v]
-NOUT = 15  # columns of one `ctf-fsw eval` output line
-
-# command flags (lcm_types/command_t.lcm)
-FLAG_LIMIT_THRUST = 1
-FLAG_LIMIT_TORQUE = 2
-FLAG_LIMIT_CHARGE = 4
-FLAG_STALE_INPUT = 8
-FLAG_SAFE = 16
-FLAG_INPUT_ERROR = 32
+NOUT = 15  # command columns of one `ctf-fsw eval` output line (then its mode and reason)
 
 # input validation thresholds (CONTROL.md Sec. 6 / the brief of the eval contract)
 COS_BETA_MIN = 1e-6  # |cos beta| below this: the alpha row of B(X) is singular
@@ -62,7 +57,6 @@ __all__ = [
     "B_pinv",
     "Bm",
     "x_l2",
-    "collinear_residual",
     "ReferenceController",
     "ThetaDController",
     "PhysicalCommand",
@@ -343,20 +337,6 @@ def Bm(X: np.ndarray, p: Any) -> np.ndarray:
     for i in range(6):
         out[..., i, NU + i] = 1.0
     return out
-
-
-def collinear_residual(x: float, nu: float) -> float:
-    """x'' of MODEL.md Sec. 3 on the X axis at rest (y = z = 0), Moon at 0, Earth at -1."""
-    return (1.0 - nu + x) - (1.0 - nu) * (1.0 + x) / abs(1.0 + x) ** 3 - nu * x / abs(x) ** 3
-
-
-def x_l2(nu: float) -> float:
-    """The CRTBP L2 point (beyond the Moon, x > 0) in units of l, origin at the Moon."""
-    root = brentq(collinear_residual, 1e-3, 1.0, args=(nu,), xtol=1e-16, rtol=4.0 * np.finfo(float).eps,
-                  maxiter=200)
-    # one Newton polish step with the analytic derivative (brentq stops at its tolerance)
-    d = 1.0 + 2.0 * (1.0 - nu) / (1.0 + root) ** 3 + 2.0 * nu / root**3
-    return float(root - collinear_residual(root, nu) / d)
 
 
 # ---------------------------------------------------------------------------------------------

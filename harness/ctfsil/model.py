@@ -124,12 +124,17 @@ def collinear_accel(x: float, nu: float) -> float:
 
 
 def x_l2(nu: float) -> float:
-    """CRTBP L2 (non-dimensional, from the Moon): the root of `collinear_accel` beyond the Moon.
+    """CRTBP L2 (non-dimensional, from the Moon): the root of `collinear_accel` beyond the Moon
+    (docs/model.md §1). The harness's one x_L2; the C programs' one is config/ctf_l2.c
+    (Newton from Hill's estimate), and tests/py/test_constants.py holds the two to 1e-15.
 
-    On (0, 1) the function goes from -inf (x -> 0+) to a positive value, with one root.
+    On (0, 1) the function goes from -inf (x -> 0+) to a positive value, with one root:
+    bracketed by brentq, then one Newton step with the analytic derivative (brentq stops at
+    its tolerance).
     """
-    return float(brentq(collinear_accel, 1e-6, 1.0, args=(nu,), xtol=1e-17, rtol=8.9e-16,
-                        maxiter=200))
+    root = brentq(collinear_accel, 1e-6, 1.0, args=(nu,), xtol=1e-17, rtol=8.9e-16, maxiter=200)
+    d = 1.0 + 2.0 * (1.0 - nu) / (1.0 + root) ** 3 + 2.0 * nu / root**3
+    return float(root - collinear_accel(root, nu) / d)
 
 
 def initial_state(p: PlantParams, s: Scenario) -> Array:

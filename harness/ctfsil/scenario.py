@@ -1,6 +1,6 @@
 """Scenario files (JSON): the Python loader and validator.
 
-This is the Python twin of sim/ctf_scenario.c; both apply the rules of the table `RULES`
+This is the Python twin of config/ctf_scenario.c; both apply the rules of the table `RULES`
 below (written from the brief of the format, not from the C code). Units are SI unless a key
 names them (_km, _deg, _days); initial rates are non-dimensional (d/dtau).
 

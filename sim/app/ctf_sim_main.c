@@ -28,7 +28,10 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "ctf_l2.h"
 #include "ctf_plant.h"
+#include "ctf_run.h"
+#include "ctf_sil_rules.h"
 #include "ctf_scenario.h"
 #include "ctf_sim_node.h"
 
@@ -64,10 +67,14 @@ typedef struct {
 static int cmd_deriv(int argc, char **argv);
 static int cmd_propagate(int argc, char **argv);
 
+static int cmd_constants(int argc, char **argv);
+
 static const subcmd_t kSubcommands[] = {
     { "deriv", cmd_deriv, "deriv --scenario FILE [--no-srp]   (stdin -> dX/dtau)" },
     { "propagate", cmd_propagate,
       "propagate --scenario FILE --duration-s T [--no-srp] [--step-s H]" },
+    { "constants", cmd_constants,
+      "constants [--nu NU]   the SIL rules and x_L2 of NU (config/ctf_l2.h) as JSON" },
     { "run", ctf_sim_node_main,
       "run --scenario FILE [--lcm-url URL] [--speed N] ...   (the LCM node, docs/sil.md)" },
 };
@@ -175,7 +182,7 @@ static int load_plant(const sim_opts_t *o, ctf_scenario_t *s, ctf_plant_params_t
         (void)fprintf(stderr, "ctf-sim: %s\n", err[0] != '\0' ? err : "scenario not loaded");
         return 0;
     }
-    st = ctf_plant_params_from_scenario(s, p);
+    st = ctf_run_plant_params(s, p);
     if (st != CTF_SIM_OK) {
         (void)fprintf(stderr, "ctf-sim: scenario %s: plant parameters: %s\n", o->scenario,
                       status_text(st));
@@ -368,7 +375,7 @@ static int cmd_propagate(int argc, char **argv)
                       o.duration_s, step_s, PROPAGATE_MAX_STEPS);
         return EXIT_USAGE;
     }
-    st = ctf_plant_initial_state(&p, &s, X);
+    st = ctf_run_initial_state(&p, &s, X);
     if (st != CTF_SIM_OK) {
         (void)fprintf(stderr, "ctf-sim: scenario %s: initial state: %s\n", o.scenario,
                       status_text(st));
@@ -425,4 +432,37 @@ int main(int argc, char **argv)
     (void)fprintf(stderr, "ctf-sim: unknown sub-command: %s\n", argv[1]);
     usage(stderr);
     return EXIT_USAGE;
+}
+
+/* `ctf-sim constants`: what the harness must agree with (tests/py/test_constants.py). */
+static int cmd_constants(int argc, char **argv)
+{
+    double nu = NAN, x = NAN;
+    argc--; /* argv[0] is the sub-command */
+    argv++;
+    if (argc == 2 && strcmp(argv[0], "--nu") == 0) {
+        char *end = NULL;
+        nu = strtod(argv[1], &end);
+        if (end == argv[1] || *end != '\0' || ctf_l2_x(nu, &x) != CTF_SCN_OK) {
+            (void)fprintf(stderr, "ctf-sim constants: --nu: value '%s': expected a number in "
+                          "(0, 1)\n", argv[1]);
+            return EXIT_USAGE;
+        }
+    } else if (argc != 0) {
+        (void)fprintf(stderr, "ctf-sim constants: usage: ctf-sim constants [--nu NU]\n");
+        return EXIT_USAGE;
+    }
+    (void)printf("{\"sil_rules\": {\"GUARD_LD_MIN_M\": %.17g, \"GUARD_LD_MAX_M\": %.17g, "
+                 "\"GUARD_BETA_RAD\": %.17g, \"GUARD_POS_KM\": %.17g, "
+                 "\"GUARD_LIMIT_FACTOR\": %.17g, \"PLANT_TIMEOUT_MS\": %d, "
+                 "\"PLANT_RETRIES\": %d, \"FSW_IDLE_TIMEOUT_S\": %.17g, "
+                 "\"FSW_HEALTH_EVERY\": %d}",
+                 CTF_SIL_GUARD_LD_MIN_M, CTF_SIL_GUARD_LD_MAX_M, CTF_SIL_GUARD_BETA_RAD,
+                 CTF_SIL_GUARD_POS_KM, CTF_SIL_GUARD_LIMIT_FACTOR, CTF_SIL_PLANT_TIMEOUT_MS,
+                 CTF_SIL_PLANT_RETRIES, CTF_SIL_FSW_IDLE_TIMEOUT_S, CTF_SIL_FSW_HEALTH_EVERY);
+    if (isfinite(x)) {
+        (void)printf(", \"nu\": %.17g, \"x_l2\": %.17g", nu, x);
+    }
+    (void)printf("}\n");
+    return fflush(stdout) == 0 ? 0 : EXIT_RUNTIME;
 }

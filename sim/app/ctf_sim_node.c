@@ -107,8 +107,8 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
 {
     memset(o, 0, sizeof *o);
     o->command_chan = CTF_CHAN_COMMAND;
-    o->timeout_ms = 1000;
-    o->retries = 10;
+    o->timeout_ms = CTF_SIL_PLANT_TIMEOUT_MS;
+    o->retries = CTF_SIL_PLANT_RETRIES;
     o->guard.ld_min_m = CTF_GUARD_LD_MIN_M;
     o->guard.ld_max_m = CTF_GUARD_LD_MAX_M;
     o->guard.beta_rad = CTF_GUARD_BETA_RAD;
@@ -288,8 +288,8 @@ int ctf_sim_node_main(int argc, char **argv)
 
     ctf_plant_params_t p;
     double X[CTF_SIM_NX];
-    if (ctf_plant_params_from_scenario(&s, &p) != CTF_SIM_OK ||
-        ctf_plant_initial_state(&p, &s, X) != CTF_SIM_OK) {
+    if (ctf_run_plant_params(&s, &p) != CTF_SIM_OK ||
+        ctf_run_initial_state(&p, &s, X) != CTF_SIM_OK) {
         fprintf(stderr, "ctf-sim: scenario %s: the plant cannot be set up from it\n", o.scenario);
         return CTF_SIM_EXIT_USAGE;
     }

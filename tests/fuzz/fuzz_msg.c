@@ -3,13 +3,17 @@
  * compiled once per type with -DFUZZ_TYPE=state|command|truth|health. Properties: never a
  * crash or sanitizer report; an accepted message re-encodes to the same bytes (the decoder
  * read exactly what was sent) and satisfies the documented field checks.
- * For states, an accepted message also goes through the flight software's mode logic with
- * the table named by $CTF_FUZZ_TABLE (if set): the command must be finite.
+ * For states, an accepted message also goes through the flight application's entry point
+ * (ctf_app_update) with the table named by $CTF_FUZZ_TABLE: the command must be finite.
+ * A missing or invalid table is an error (the target would otherwise only ever reach
+ * SAFE with CTF_E_NOT_INIT and test nothing of the controller).
  */
 #include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
-#include "ctf_mode.h"
+#include "ctf_app.h"
 #include "ctf_msgcheck.h"
 #include "fuzz_common.h"
 
@@ -20,8 +24,7 @@
 #define ENCODE CAT(MSG_T, _encode)
 
 #if FUZZ_IS_STATE
-static ctf_fsw_t g_fsw;
-static ctf_mode_t g_mode;
+static ctf_app_t g_app;
 static uint8_t g_table[CTF_TABLE_BYTES + 1];
 #endif
 
@@ -29,42 +32,47 @@ static void init_once(void)
 {
 #if FUZZ_IS_STATE
     static int done;
-    ctf_mode_config_t cfg;
+    ctf_app_config_t cfg;
     if (done) return;
     done = 1;
     const char *path = getenv("CTF_FUZZ_TABLE");
     size_t n = 0;
-    if (path != NULL) {
-        FILE *fp = fopen(path, "rb");
-        if (fp != NULL) {
-            n = fread(g_table, 1, sizeof g_table, fp);
-            (void)fclose(fp);
-        }
+    FILE *fp = path != NULL ? fopen(path, "rb") : NULL;
+    if (fp == NULL) {
+        fprintf(stderr, "fuzz: CTF_FUZZ_TABLE=%s: cannot open (a valid table is required)\n",
+                path != NULL ? path : "(unset)");
+        abort();
     }
-    (void)ctf_fsw_init(&g_fsw, g_table, n); /* without a table: every step is SAFE */
-    (void)ctf_mode_config_default(&cfg);
-    (void)ctf_mode_init(&g_mode, &cfg);
+    n = fread(g_table, 1, sizeof g_table, fp);
+    (void)fclose(fp);
+    (void)ctf_app_config_default(&cfg);
+    ctf_status_t st = ctf_app_init(&g_app, &cfg, g_table, n);
+    if (st != CTF_OK) {
+        fprintf(stderr, "fuzz: CTF_FUZZ_TABLE=%s: %s\n", path, ctf_status_str(st));
+        abort();
+    }
 #endif
 }
 
 #if FUZZ_IS_STATE
 static void state_through_modes(const ctf_state_t *m)
 {
-    ctf_mode_input_t in;
-    ctf_fsw_output_t o;
+    ctf_app_input_t in;
+    ctf_app_output_t res;
     in.has_state = 1;
+    /* start the history again now and then, so that later inputs are not all "old" */
+    in.resync = (m->seq & 7) == 0;
     in.seq = m->seq;
     in.tau = m->tau;
     memcpy(in.X, m->x, sizeof in.X);
-    (void)ctf_mode_step(&g_mode, &g_fsw, &in, &o);
-    for (int i = 0; i < CTF_NU; ++i) FUZZ_REQUIRE(isfinite(o.u[i]));
-    for (int i = 0; i < 3; ++i) FUZZ_REQUIRE(isfinite(o.thrust_N[i]));
-    for (int i = 0; i < 2; ++i) FUZZ_REQUIRE(isfinite(o.torque_Nm[i]) && isfinite(o.q_C[i]));
-    FUZZ_REQUIRE(isfinite(o.coulomb_N));
-    FUZZ_REQUIRE(g_mode.mode >= CTF_MODE_NOMINAL && g_mode.mode <= CTF_MODE_SAFE);
-    if (g_mode.mode == CTF_MODE_SAFE) FUZZ_REQUIRE((o.flags & CTF_FLAG_SAFE) != 0);
-    /* start the history again now and then, so that later inputs are not all "old" */
-    if ((m->seq & 7) == 0) (void)ctf_mode_resync(&g_mode);
+    (void)ctf_app_update(&g_app, &in, &res);
+    for (int i = 0; i < CTF_NU; ++i) FUZZ_REQUIRE(isfinite(res.cmd.u[i]));
+    for (int i = 0; i < 3; ++i) FUZZ_REQUIRE(isfinite(res.cmd.thrust_N[i]));
+    for (int i = 0; i < 2; ++i) FUZZ_REQUIRE(isfinite(res.cmd.torque_Nm[i]) && isfinite(res.cmd.q_C[i]));
+    FUZZ_REQUIRE(isfinite(res.cmd.coulomb_N));
+    FUZZ_REQUIRE(res.mode >= CTF_MODE_NOMINAL && res.mode <= CTF_MODE_SAFE);
+    FUZZ_REQUIRE(res.mode == g_app.mode && res.reason == g_app.reason);
+    if (res.mode == CTF_MODE_SAFE) FUZZ_REQUIRE((res.cmd.flags & CTF_FLAG_SAFE) != 0);
 }
 #endif
 

@@ -1,6 +1,6 @@
 /*
  * fuzz_scenario.c - libFuzzer target of the scenario parser and validator
- * (sim/ctf_scenario.c: ctf_scenario_parse). Properties: never a crash or sanitizer
+ * (config/ctf_scenario.c: ctf_scenario_parse). Properties: never a crash or sanitizer
  * report; the status is one of the documented ones; a failure writes a NUL-terminated
  * one-line message; an accepted scenario has the validated ranges (finite positive
  * period and step, a whole number of sub-steps, Ld > 0).

@@ -30,7 +30,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     ctf_fsw_output_t o;
     in.tau = 0.5;
     memcpy(in.X, ws.table.X0, sizeof in.X);
-    in.stale = 0;
     (void)ctf_fsw_step(&ws, &in, &o);
     for (int i = 0; i < 3; ++i) FUZZ_REQUIRE(isfinite(o.thrust_N[i]));
     for (int i = 0; i < 2; ++i) FUZZ_REQUIRE(isfinite(o.torque_Nm[i]) && isfinite(o.q_C[i]));

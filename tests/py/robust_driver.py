@@ -6,7 +6,8 @@ of good and bad state messages over LCM and records what comes back (test_robust
 CASES.json: a list of {"name", "seq", "tau", "x" (12 numbers; "nan"/"inf"/"-inf" strings
 allowed), "raw": null | "truncate" | "extra" | "flip" | "nocrc" | "fingerprint"}. Each case
 is sent once; the driver waits up to 1 s for a command answering its seq and records
-{"name", "answered", "mode", "reason", "status", "flags", "finite", "thrust", "q"}. Then it
+{"name", "answered", "mode", "reason", "status", "flags", "finite", "thrust", "q", "torque",
+"u", "coulomb_N"}. Then it
 sends END_OF_RUN and waits for the final health message (recorded too).
 """
 
@@ -75,7 +76,8 @@ def main() -> int:
                 ans.coulomb_N]
             rec.update(mode=ans.mode, reason=ans.reason, status=ans.status, flags=ans.flags,
                        finite=all(math.isfinite(v) for v in vals), thrust=list(ans.thrust_N),
-                       q=list(ans.q_C))
+                       q=list(ans.q_C), torque=list(ans.torque_Nm), u=list(ans.u),
+                       coulomb_N=ans.coulomb_N)
         out.append(rec)
     end = ctf.state_t()
     end.seq, end.flags = 10**6, 1

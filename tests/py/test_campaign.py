@@ -152,11 +152,11 @@ def test_draws_follow_distributions_and_seed(tmp_path, tuned, tuned_dict):
 
 
 def test_mode_counts_closed_form():
-    mode = np.array([0, 0, 2, 2, 0, 2, 0, 0], dtype=float)
-    flags = np.array([0, 8, 16, 16 | 32, 0, 16, 8, 0])
+    mode = np.array([0, 0, 2, 2, 0, 2, 0, 1, 1, 0], dtype=float)
+    flags = np.array([0, 8, 16, 16 | 32, 0, 16, 8, 8, 8, 0])
     c = campaign.mode_counts(mode, flags)
-    assert c == {"mode_changes": 4, "safe_entries": 2, "safe_steps_hist": 3, "stale_steps": 2,
-                 "input_error_steps": 1}
+    assert c == {"mode_changes": 6, "safe_entries": 2, "safe_steps_hist": 3,
+                 "hold_steps_hist": 2, "stale_steps": 4, "input_error_steps": 1}
 
 
 # --- campaigns on Dask ---------------------------------------------------------------------------

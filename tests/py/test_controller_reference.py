@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from ctfsil import codes, model
 from ctfsil import control as C
 from ctfsil import scenario as S
 
@@ -86,7 +87,7 @@ def _path_states(ctl: C.ReferenceController, rng: np.random.Generator, n: int) -
 
 def test_x_l2(ctl: C.ReferenceController) -> None:
     xl2 = C.x_l2(ctl.nu)
-    assert abs(C.collinear_residual(xl2, ctl.nu)) < 1e-14
+    assert abs(model.collinear_accel(xl2, ctl.nu)) < 1e-14
     assert abs(xl2 - 0.16789) < 1e-3 * 0.16789, xl2  # Table 1 check value
     assert abs(xl2 - 0.1678327) < 1e-7, xl2
     assert ctl.Xr[0] == xl2 and ctl.X0[0] == pytest.approx(xl2 - 190e3 / ctl.l, rel=1e-15)
@@ -290,7 +291,7 @@ def test_feedforward_holds_the_target(scn: S.Scenario) -> None:
     k3 = (1 - nu) / (1 + x) ** 3 + nu / x**3
     k4 = (1 - nu) / (1 + x) ** 4 + nu / x**4
     assert U[5] == pytest.approx(-eps * (1.0 + 2.0 * k3), rel=1e-13)
-    assert U[0] == pytest.approx(3.0 * eps**2 * b * k4 - C.collinear_residual(x, nu),
+    assert U[0] == pytest.approx(3.0 * eps**2 * b * k4 - model.collinear_accel(x, nu),
                                  rel=0, abs=5e-16)  # rounding of O(1) terms
     np.testing.assert_array_equal(U[1:5], 0.0)
 
@@ -432,13 +433,13 @@ def test_c_flight_software_matches_reference(variant: str, scn: S.Scenario,
     Xs = np.vstack([Xs, bad])
     taus = np.concatenate([taus, np.full(6, 0.5)])
     text = "".join(" ".join(f"{v:.17g}" for v in [t, *x]) + "\n" for t, x in zip(taus, Xs))
-    r = subprocess.run([str(fsw), "eval", "--table", str(table)], input=text,
+    r = subprocess.run([str(fsw), "eval", "--table", str(table), "--independent"], input=text,
                        capture_output=True, text=True, timeout=120, cwd=REPO)
     assert r.returncode == 0, f"ctf-fsw eval failed ({r.returncode}): {r.stderr.strip()}"
     lines = [ln for ln in r.stdout.splitlines() if ln.strip()]
     assert len(lines) == len(taus), f"{len(lines)} output lines for {len(taus)} inputs"
     out_c = np.array([[float(v) for v in ln.split()] for ln in lines])
-    assert out_c.shape == (len(taus), C.NOUT), out_c.shape
+    assert out_c.shape == (len(taus), C.NOUT + 2), out_c.shape  # then mode and reason
 
     out_p = ref.eval_rows(taus, Xs)
     names = ["u1", "u2", "u3", "u4", "u5", "u6", "TX", "TY", "TZ", "Talpha", "Tbeta", "TL",
@@ -449,6 +450,13 @@ def test_c_flight_software_matches_reference(variant: str, scn: S.Scenario,
                              f"C {fl_c[wrong[0]]} vs reference {fl_p[wrong[0]]}")
     ok = (fl_p & C.FLAG_INPUT_ERROR) == 0
     assert np.all(out_c[~ok, :14] == 0.0), "safe command is not all zero"
+    # each line on its own (--independent): a rejected state is SAFE with its reason (the
+    # non-finite rows before the domain rows), an accepted one NOMINAL with reason 0
+    mode_c, reason_c = out_c[:, 15].astype(int), out_c[:, 16].astype(int)
+    assert np.all(mode_c[ok] == codes.MODE_NOMINAL) and np.all(reason_c[ok] == 0)
+    assert np.all(mode_c[~ok] == codes.MODE_SAFE)
+    names_c = [codes.status_name(r) for r in reason_c[-6:]]
+    assert names_c == ["E_INPUT_NONFINITE", "E_INPUT_NONFINITE"] + ["E_INPUT_DOMAIN"] * 4, names_c
     err = _scaled_err(out_c[ok, :14], out_p[ok, :14])
     worst = np.max(err, axis=0)
     bad_cols = [f"{names[j]}: {worst[j]:.3g} (row {int(np.argmax(err[:, j]))})"

@@ -17,6 +17,7 @@
 
 #include "ctf_charge.h"
 #include "ctf_plant.h"
+#include "ctf_run.h"
 #include "ctf_test_fsw.h"
 
 static void test_charge_inverts_plant_coulomb(void **state)
@@ -28,7 +29,7 @@ static void test_charge_inverts_plant_coulomb(void **state)
     int n;
     (void)state;
     assert_int_equal(ctf_tf_paper_scenario(&s), 0);
-    assert_int_equal(ctf_plant_params_from_scenario(&s, &p), CTF_SIM_OK);
+    assert_int_equal(ctf_run_plant_params(&s, &p), CTF_SIM_OK);
     ctf_tf_rng_seed(&r, 4242u);
     for (n = 0; n < 2000; ++n) {
         double lam = ctf_tf_uniform(&r, 10.0, 40.0), Ld = ctf_tf_uniform(&r, 5.0, 50.0);
@@ -89,7 +90,7 @@ static void test_debye_mismatch(void **state)
     double q1, q2, back, Ld = 30.0, TL = -2e-6;
     (void)state;
     assert_int_equal(ctf_tf_paper_scenario(&s), 0);
-    assert_int_equal(ctf_plant_params_from_scenario(&s, &p), CTF_SIM_OK);
+    assert_int_equal(ctf_run_plant_params(&s, &p), CTF_SIM_OK);
     cfg.kc = p.kc;
     cfg.debye_m = 20.0;
     p.debye = 10.0;

@@ -18,6 +18,7 @@
 #include <string.h>
 
 #include "ctf_plant.h"
+#include "ctf_run.h"
 #include "ctf_sdc.h"
 #include "ctf_test_fsw.h"
 
@@ -30,7 +31,7 @@ static ctf_plant_params_t plant_params(void)
     static ctf_scenario_t s;
     ctf_plant_params_t p;
     assert_int_equal(ctf_tf_paper_scenario(&s), 0);
-    assert_int_equal(ctf_plant_params_from_scenario(&s, &p), CTF_SIM_OK);
+    assert_int_equal(ctf_run_plant_params(&s, &p), CTF_SIM_OK);
     p.srp_enabled = 0;
     return p;
 }

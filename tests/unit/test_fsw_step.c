@@ -3,7 +3,7 @@
  * commands (CONTROL.md Sec. 6, written out here), charges by the closed form of MODEL.md
  * Sec. 4, limits and their flags, the feed-forward, the input validation (NaN, Inf,
  * eps <= 0, beta = pi/2, x = 0, tau < 0 -> error status and the all-zero safe command),
- * an internal numeric failure, a step before init, the stale flag.
+ * an internal numeric failure, a step before init.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -82,7 +82,6 @@ static void test_nominal_conversion(void **state)
     x0_at_rest(in.X);
     in.X[CTF_IX_ALPHAD] = 1e-3;
     in.tau = 0.3;
-    in.stale = 0;
     assert_int_equal(ctf_fsw_step(&g_ws, &in, &o), CTF_OK);
     assert_int_equal(o.status, CTF_OK);
     assert_int_equal(o.flags, 0);
@@ -121,11 +120,10 @@ static void test_limits(void **state)
     init_with(&t);
     x0_at_rest(in.X);
     in.tau = 0.0;
-    in.stale = 1;
     assert_int_equal(ctf_fsw_step(&g_ws, &in, &o), CTF_OK);
     /* at X0 at rest: T = (0.082, 0.0026, -0.60) N, |T_beta| ~ 2e-12: X and Z limited */
     assert_int_equal(o.flags, CTF_FLAG_LIMIT_THRUST | CTF_FLAG_LIMIT_TORQUE |
-                                  CTF_FLAG_LIMIT_CHARGE | CTF_FLAG_STALE_INPUT);
+                                  CTF_FLAG_LIMIT_CHARGE);
     assert_true(fabs(o.thrust_N[0] - 0.05) <= 0.0);
     assert_true(fabs(o.thrust_N[2] + 0.05) <= 0.0);
     assert_true(fabs(o.thrust_N[1]) < 0.05);
@@ -136,9 +134,16 @@ static void test_limits(void **state)
     f = 8.99e9 * o.q_C[0] * o.q_C[1] * exp(-Ld / 20.0) * (1.0 + Ld / 20.0) / (Ld * Ld);
     close_rel(o.coulomb_N, f, 1e-14);
     assert_true(fabs(o.coulomb_cmd_N) > fabs(o.coulomb_N));
-    /* u is before limits */
-    close_rel(o.u[0] * g_table.m * g_table.omega * g_table.omega * l, 0.0824, 0.01);
-    assert_true(g_ws.limited == 1u);
+    /* u is before limits: m omega^2 l u1 is the thrust the unlimited table commands */
+    {
+        ctf_fsw_output_t free_o;
+        init_with(&g_table);
+        assert_int_equal(ctf_fsw_step(&g_ws, &in, &free_o), CTF_OK);
+        assert_true(fabs(free_o.thrust_N[0]) > 0.05); /* the limit above was active */
+        close_rel(o.u[0] * g_table.m * g_table.omega * g_table.omega * l, free_o.thrust_N[0],
+                  1e-14);
+        close_rel(o.u[0], free_o.u[0], 0.0);
+    }
 }
 
 static void test_feedforward(void **state)
@@ -153,7 +158,6 @@ static void test_feedforward(void **state)
     init_with(&t);
     memcpy(in.X, g_table.ctl.Xr, sizeof in.X);
     in.tau = 5.0;
-    in.stale = 0;
     assert_int_equal(ctf_fsw_step(&g_ws, &in, &o), CTF_OK);
     for (i = 0; i < CTF_NU; ++i) {
         close_rel(o.u[i], g_table.Uff[i], 0.0); /* e = 0: feedback is 0 */
@@ -174,22 +178,19 @@ static void expect_rejected(const ctf_fsw_input_t *in, ctf_status_t want)
     assert_int_equal(ctf_fsw_step(&g_ws, in, &o), want);
     assert_int_equal(o.status, want);
     assert_safe(&o);
-    assert_int_equal(o.flags & ~CTF_FLAG_STALE_INPUT, CTF_FLAG_SAFE | CTF_FLAG_INPUT_ERROR);
+    assert_int_equal(o.flags, CTF_FLAG_SAFE | CTF_FLAG_INPUT_ERROR);
 }
 
 static void test_input_validation(void **state)
 {
     ctf_fsw_input_t in, bad;
     const double nonfinite[] = {NAN, INFINITY, -INFINITY};
-    uint64_t before;
     int i;
     size_t k;
     (void)state;
     init_with(&g_table);
     x0_at_rest(in.X);
     in.tau = 1.0;
-    in.stale = 0;
-    before = g_ws.input_errors;
     for (i = 0; i < CTF_NX; ++i) {
         for (k = 0; k < 3; ++k) {
             bad = in;
@@ -215,9 +216,6 @@ static void test_input_validation(void **state)
     bad = in;
     bad.X[CTF_IX_X] = 0.0;
     expect_rejected(&bad, CTF_E_INPUT_DOMAIN);
-    bad.stale = 1;
-    expect_rejected(&bad, CTF_E_INPUT_DOMAIN);
-    assert_int_equal(g_ws.input_errors - before, 36 + 8);
     /* a good input afterwards is served normally (no latched state) */
     {
         ctf_fsw_output_t o;
@@ -236,12 +234,10 @@ static void test_numeric_failure_and_not_init(void **state)
     init_with(&g_table);
     x0_at_rest(in.X);
     in.tau = 1.0;
-    in.stale = 0;
     in.X[CTF_IX_EPS] = 1e-300; /* valid sign, but 1/(eps l)^2 overflows */
     assert_int_equal(ctf_fsw_step(&g_ws, &in, &o), CTF_E_NUMERIC);
     assert_safe(&o);
     assert_int_equal(o.flags, CTF_FLAG_SAFE);
-    assert_true(g_ws.numeric_errors >= 1u);
     /* never initialised / failed init */
     x0_at_rest(in.X);
     assert_int_equal(ctf_fsw_step(&fresh, &in, &o), CTF_E_NOT_INIT);

@@ -21,6 +21,7 @@
 
 #include "ctf_ground.h"
 #include "ctf_plant.h"
+#include "ctf_run.h"
 #include "ctf_test_fsw.h"
 
 #define N CTF_NX
@@ -178,16 +179,20 @@ static void test_paper_table_checks(void **state)
     }
     /* T0 SPD */
     assert_int_equal(LAPACKE_dpotrf(LAPACK_ROW_MAJOR, 'L', N, T, N), 0);
-    /* x_L2 against the plant (independent Newton) and Table 1's check value */
-    assert_int_equal(ctf_plant_x_l2(g_table.ctl.model.nu, &xl2p), CTF_SIM_OK);
-    assert_true(fabs(g_table.x_l2 - xl2p) <= 1e-14);
+    /* the table's x_L2 is a root of the x equation at rest (docs/model.md §1, f(x) = 0 to
+     * rounding of its O(1) terms) and Table 1's check value */
+    {
+        const double nu = g_table.ctl.model.nu, x = g_table.x_l2;
+        xl2p = (1.0 - nu + x) - (1.0 - nu) / ((1.0 + x) * (1.0 + x)) - nu / (x * x);
+        assert_true(fabs(xl2p) <= 1e-14);
+    }
     assert_true(fabs(g_table.x_l2 - 0.16789) <= 1e-3 * 0.16789);
     /* X0 against the plant's initial state */
     assert_int_equal(ctf_tf_paper_scenario(&s), 0);
-    assert_int_equal(ctf_plant_params_from_scenario(&s, &pp), CTF_SIM_OK);
+    assert_int_equal(ctf_run_plant_params(&s, &pp), CTF_SIM_OK);
     {
         double X0p[N];
-        assert_int_equal(ctf_plant_initial_state(&pp, &s, X0p), CTF_SIM_OK);
+        assert_int_equal(ctf_run_initial_state(&pp, &s, X0p), CTF_SIM_OK);
         for (i = 0; i < N; ++i) {
             assert_true(fabs(X0p[i] - g_table.X0[i]) <= 1e-15 * (fabs(X0p[i]) + 1e-300));
         }

@@ -19,7 +19,9 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "ctf_l2.h"
 #include "ctf_plant.h"
+#include "ctf_run.h"
 #include "ctf_scenario.h"
 
 #define PAPER "harness/scenarios/paper.json"
@@ -89,7 +91,7 @@ static void params_table1(ctf_plant_params_t *p, double m1, double m2, int srp, 
 {
     ctf_scenario_t s;
     scenario_table1(&s, m1, m2, srp, A1, A2, debye);
-    assert_int_equal(ctf_plant_params_from_scenario(&s, p), CTF_SIM_OK);
+    assert_int_equal(ctf_run_plant_params(&s, p), CTF_SIM_OK);
 }
 
 static void zero_input(ctf_plant_input_t *in)
@@ -161,7 +163,7 @@ static void test_x_l2(void **state)
     int it;
     (void)state;
 
-    assert_int_equal(ctf_plant_x_l2(T_NU, &x), CTF_SIM_OK);
+    assert_int_equal(ctf_l2_x(T_NU, &x), CTF_SCN_OK);
     print_message("[ figure ] x_L2 = %.10f (%.1f km from the Moon)\n", x, x * T_L / 1e3);
     check_close("x_L2 vs 0.1678327", x, 0.1678327, 1e-6);
     check_close("x_L2 vs Table 1 65310/389000", x, 0.16789, 1e-3);
@@ -199,15 +201,15 @@ static void test_x_l2(void **state)
     }
 
     /* other mass ratios: still a root of the residual */
-    assert_int_equal(ctf_plant_x_l2(0.3, &x), CTF_SIM_OK);
+    assert_int_equal(ctf_l2_x(0.3, &x), CTF_SCN_OK);
     check_close("residual nu = 0.3", l2_residual(0.3, x), 0.0, 1e-14);
-    assert_int_equal(ctf_plant_x_l2(3.0e-6, &x), CTF_SIM_OK); /* Sun-Earth */
+    assert_int_equal(ctf_l2_x(3.0e-6, &x), CTF_SCN_OK); /* Sun-Earth */
     check_close("residual nu = 3e-6", l2_residual(3.0e-6, x), 0.0, 1e-12);
 
-    assert_int_equal(ctf_plant_x_l2(T_NU, NULL), CTF_SIM_EARG);
-    assert_int_equal(ctf_plant_x_l2(NAN, &x), CTF_SIM_ENONFINITE);
-    assert_int_equal(ctf_plant_x_l2(0.0, &x), CTF_SIM_EDOMAIN);
-    assert_int_equal(ctf_plant_x_l2(1.0, &x), CTF_SIM_EDOMAIN);
+    assert_int_equal(ctf_l2_x(T_NU, NULL), CTF_SCN_EARG);
+    assert_int_equal(ctf_l2_x(NAN, &x), CTF_SCN_ERANGE);
+    assert_int_equal(ctf_l2_x(0.0, &x), CTF_SCN_ERANGE);
+    assert_int_equal(ctf_l2_x(1.0, &x), CTF_SCN_ERANGE);
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -957,14 +959,14 @@ static void test_initial_state(void **state)
     (void)state;
 
     scenario_table1(&s, 150.0, 150.0, 1, 1.5, 2.6, 20.0);
-    assert_int_equal(ctf_plant_params_from_scenario(&s, &p), CTF_SIM_OK);
+    assert_int_equal(ctf_run_plant_params(&s, &p), CTF_SIM_OK);
     check_close("m", p.m, 300.0, 0.0);
     check_close("b", p.b, 0.25, 1e-16);
     check_close("ws", p.ws, T_OMEGA - T_OMEGA_B, 0.0);
     check_close("gamma", p.gamma, 15.0 * T_PI / 180.0, 1e-16);
     check_close("delta", p.delta, 30.0 * T_PI / 180.0, 1e-16);
     assert_int_equal(p.srp_enabled, 1);
-    assert_int_equal(ctf_plant_initial_state(&p, &s, X0), CTF_SIM_OK);
+    assert_int_equal(ctf_run_initial_state(&p, &s, X0), CTF_SIM_OK);
     check_close("x0", X0[0], p.x_l2 - 190e3 / T_L, 1e-16);
     check_close("y0", X0[1], 155.6e3 / T_L, 1e-19);
     check_close("z0", X0[2], -155.6e3 / T_L, 1e-19);
@@ -980,16 +982,16 @@ static void test_initial_state(void **state)
 
     /* bad scenarios */
     s.m1 = 0.0;
-    assert_int_equal(ctf_plant_params_from_scenario(&s, &p), CTF_SIM_EARG);
+    assert_int_equal(ctf_run_plant_params(&s, &p), CTF_SIM_EARG);
     s.m1 = 150.0;
     s.nu = NAN;
-    assert_int_equal(ctf_plant_params_from_scenario(&s, &p), CTF_SIM_ENONFINITE);
+    assert_int_equal(ctf_run_plant_params(&s, &p), CTF_SIM_ENONFINITE);
     s.nu = T_NU;
     s.initial.Ld_m = 0.0;
-    assert_int_equal(ctf_plant_initial_state(&p, &s, X0), CTF_SIM_EDOMAIN);
-    assert_int_equal(ctf_plant_params_from_scenario(NULL, &p), CTF_SIM_EARG);
-    assert_int_equal(ctf_plant_params_from_scenario(&s, NULL), CTF_SIM_EARG);
-    assert_int_equal(ctf_plant_initial_state(&p, NULL, X0), CTF_SIM_EARG);
+    assert_int_equal(ctf_run_initial_state(&p, &s, X0), CTF_SIM_EDOMAIN);
+    assert_int_equal(ctf_run_plant_params(NULL, &p), CTF_SIM_EARG);
+    assert_int_equal(ctf_run_plant_params(&s, NULL), CTF_SIM_EARG);
+    assert_int_equal(ctf_run_initial_state(&p, NULL, X0), CTF_SIM_EARG);
 }
 
 /* paper.json through the real loader gives the same parameters as Table 1 typed above. */
@@ -1006,7 +1008,7 @@ static void test_paper_scenario(void **state)
         print_error("%s\n", err);
         fail();
     }
-    assert_int_equal(ctf_plant_params_from_scenario(&s, &p), CTF_SIM_OK);
+    assert_int_equal(ctf_run_plant_params(&s, &p), CTF_SIM_OK);
     params_table1(&ref, 150.0, 150.0, 1, 1.5, 2.6, 20.0);
     check_close("paper x_l2", p.x_l2, ref.x_l2, 0.0);
     check_close("paper b", p.b, ref.b, 0.0);
@@ -1014,7 +1016,7 @@ static void test_paper_scenario(void **state)
     check_close("paper A2", p.A2, 2.6, 0.0);
     check_close("paper debye", p.debye, 20.0, 0.0);
     check_close("paper step", s.sim.rk4_step_s, 1.0, 0.0);
-    assert_int_equal(ctf_plant_initial_state(&p, &s, X0), CTF_SIM_OK);
+    assert_int_equal(ctf_run_initial_state(&p, &s, X0), CTF_SIM_OK);
     check_close("paper eps0", X0[5], 25.0 / T_L, 1e-24);
 }
 
@@ -1047,7 +1049,7 @@ static void test_validation(void **state)
     assert_int_equal(ctf_plant_energy(&p, X, 0.0, 0.0, NULL), CTF_SIM_EARG);
     assert_int_equal(ctf_plant_energy(NULL, X, 0.0, 0.0, &h), CTF_SIM_EARG);
     assert_int_equal(ctf_plant_srp(&p, 0.0, X, NULL, F2, d), CTF_SIM_EARG);
-    assert_int_equal(ctf_plant_initial_state(NULL, NULL, NULL), CTF_SIM_EARG);
+    assert_int_equal(ctf_run_initial_state(NULL, NULL, NULL), CTF_SIM_EARG);
 
     /* non-finite */
     memcpy(Xb, X, sizeof Xb);

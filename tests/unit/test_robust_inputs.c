@@ -3,7 +3,8 @@
  * each gives its specified mode or error, never a crash (the test runs under ASan+UBSan) and
  * never a non-finite command.
  *
- * States through the mode logic (fsw/core/ctf_mode.c), with the paper table:
+ * States through the flight application's entry point (fsw/core/ctf_app.c), with the paper
+ * table:
  *   NaN / Inf in X, non-finite tau, eps = 0, eps < 0, beta = pi/2, |beta| beyond the margin,
  *   x = 0, tau < 0                           -> SAFE at once, FLAG_INPUT_ERROR, zero command
  *   an old or repeated seq, a time that does not increase
@@ -19,7 +20,7 @@
  * error, and every step after it gives the safe command (CTF_E_NOT_INIT).
  * Scenarios: a negative period, Ld = 0, a string for a number, truncated JSON.
  *
- * The expected outcomes come from the specification in ctf_mode.h and ctf_msgcheck.h;
+ * The expected outcomes come from the specification in ctf_app.h and ctf_msgcheck.h;
  * the nominal command the HOLD cases must repeat is computed by ctf_fsw_step directly.
  */
 #include <setjmp.h>
@@ -31,8 +32,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "ctf_app.h"
 #include "ctf_fsw.h"
-#include "ctf_mode.h"
 #include "ctf_msgcheck.h"
 #include "ctf_scenario.h"
 #include "ctf_test_fsw.h"
@@ -42,9 +43,8 @@
 static ctf_table_t g_table;
 static uint8_t g_tbuf[CTF_TABLE_BYTES];
 static size_t g_tlen;
-static ctf_fsw_t g_ws;
+static ctf_app_t g_app;
 static ctf_fsw_t g_ref_ws;
-static ctf_mode_t g_mode;
 
 static int setup(void **state)
 {
@@ -55,16 +55,28 @@ static int setup(void **state)
 
 static void fresh(uint32_t hold, uint32_t recover)
 {
-    ctf_mode_config_t cfg;
-    assert_int_equal(ctf_fsw_init(&g_ws, g_tbuf, g_tlen), CTF_OK);
+    ctf_app_config_t cfg;
     assert_int_equal(ctf_fsw_init(&g_ref_ws, g_tbuf, g_tlen), CTF_OK);
-    assert_int_equal(ctf_mode_config_default(&cfg), CTF_OK);
+    assert_int_equal(ctf_app_config_default(&cfg), CTF_OK);
     cfg.hold_steps = hold;
     cfg.recover_steps = recover;
-    assert_int_equal(ctf_mode_init(&g_mode, &cfg), CTF_OK);
+    assert_int_equal(ctf_app_init(&g_app, &cfg, g_tbuf, g_tlen), CTF_OK);
 }
 
-static void good_input(ctf_mode_input_t *in, int64_t seq)
+/* One update through the entry point; the command into *o, and the output's mode and
+ * reason checked against the application's. */
+static ctf_status_t step(const ctf_app_input_t *in, ctf_fsw_output_t *o)
+{
+    ctf_app_output_t res;
+    ctf_status_t st = ctf_app_update(&g_app, in, &res);
+    *o = res.cmd;
+    assert_int_equal(res.mode, g_app.mode);
+    assert_int_equal(res.reason, g_app.reason);
+    assert_int_equal(res.cmd.status, st);
+    return st;
+}
+
+static void good_input(ctf_app_input_t *in, int64_t seq)
 {
     int i;
     memset(in, 0, sizeof *in);
@@ -96,33 +108,32 @@ static void assert_zero(const ctf_fsw_output_t *o)
 }
 
 /* The nominal command for in, computed by the core step itself (no mode logic). */
-static void nominal_for(const ctf_mode_input_t *in, ctf_fsw_output_t *o)
+static void nominal_for(const ctf_app_input_t *in, ctf_fsw_output_t *o)
 {
     ctf_fsw_input_t f;
     f.tau = in->tau;
     memcpy(f.X, in->X, sizeof f.X);
-    f.stale = 0;
     assert_int_equal(ctf_fsw_step(&g_ref_ws, &f, o), CTF_OK);
 }
 
 /* One valid step (NOMINAL), then the bad state: SAFE at once with `want`. */
 static void bad_state_gives_safe(int ix, double value, int set_tau, ctf_status_t want)
 {
-    ctf_mode_input_t in;
+    ctf_app_input_t in;
     ctf_fsw_output_t o;
     fresh(5u, 3u);
     good_input(&in, 0);
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_OK);
-    assert_int_equal(g_mode.mode, CTF_MODE_NOMINAL);
+    assert_int_equal(step(&in, &o), CTF_OK);
+    assert_int_equal(g_app.mode, CTF_MODE_NOMINAL);
     good_input(&in, 1);
     if (set_tau) in.tau = value;
     else in.X[ix] = value;
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), want);
-    assert_int_equal(g_mode.mode, CTF_MODE_SAFE);
-    assert_int_equal(g_mode.reason, want);
+    assert_int_equal(step(&in, &o), want);
+    assert_int_equal(g_app.mode, CTF_MODE_SAFE);
+    assert_int_equal(g_app.reason, want);
     assert_zero(&o);
     assert_true((o.flags & CTF_FLAG_INPUT_ERROR) != 0);
-    assert_int_equal((int)g_mode.rejected_state, 1);
+    assert_int_equal((int)g_app.health.rejected_state, 1);
 }
 
 static void test_nan_state(void **s) { (void)s; bad_state_gives_safe(CTF_IX_EPS, NAN, 0, CTF_E_INPUT_NONFINITE); }
@@ -135,45 +146,45 @@ static void test_x_zero(void **s) { (void)s; bad_state_gives_safe(CTF_IX_X, 0.0,
 
 static void test_tau_inf_first(void **s)
 {
-    ctf_mode_input_t in;
+    ctf_app_input_t in;
     ctf_fsw_output_t o;
     (void)s;
     fresh(5u, 3u);
     good_input(&in, 0);
     in.tau = -INFINITY; /* no history yet: the finite check, not the time check */
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_E_INPUT_NONFINITE);
-    assert_int_equal(g_mode.mode, CTF_MODE_SAFE);
+    assert_int_equal(step(&in, &o), CTF_E_INPUT_NONFINITE);
+    assert_int_equal(g_app.mode, CTF_MODE_SAFE);
     assert_zero(&o);
 }
 
 static void test_tau_negative_first(void **s)
 {
-    ctf_mode_input_t in;
+    ctf_app_input_t in;
     ctf_fsw_output_t o;
     (void)s;
     fresh(5u, 3u);
     good_input(&in, 0);
     in.tau = -1e-3;
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_E_INPUT_DOMAIN);
-    assert_int_equal(g_mode.mode, CTF_MODE_SAFE);
+    assert_int_equal(step(&in, &o), CTF_E_INPUT_DOMAIN);
+    assert_int_equal(g_app.mode, CTF_MODE_SAFE);
     assert_zero(&o);
 }
 
 /* One valid step, then a state failing the sequence/time check: HOLD of the last command. */
 static void stale_gives_hold(int64_t seq, double tau, ctf_status_t want)
 {
-    ctf_mode_input_t in;
+    ctf_app_input_t in;
     ctf_fsw_output_t o, ref;
     fresh(5u, 3u);
     good_input(&in, 7);
     nominal_for(&in, &ref);
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_OK);
+    assert_int_equal(step(&in, &o), CTF_OK);
     good_input(&in, seq);
     in.tau = tau;
     in.X[CTF_IX_X] *= 1.001; /* a different state: it must not be used */
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), want);
-    assert_int_equal(g_mode.mode, CTF_MODE_HOLD);
-    assert_int_equal(g_mode.reason, want);
+    assert_int_equal(step(&in, &o), want);
+    assert_int_equal(g_app.mode, CTF_MODE_HOLD);
+    assert_int_equal(g_app.reason, want);
     assert_memory_equal(o.thrust_N, ref.thrust_N, sizeof o.thrust_N);
     assert_memory_equal(o.torque_Nm, ref.torque_Nm, sizeof o.torque_Nm);
     assert_memory_equal(o.q_C, ref.q_C, sizeof o.q_C);
@@ -188,7 +199,7 @@ static void test_time_nan_after_valid(void **s) { (void)s; stale_gives_hold(8, N
 
 static void test_timeout_hold_then_safe_then_recover(void **s)
 {
-    ctf_mode_input_t in, none;
+    ctf_app_input_t in, none;
     ctf_fsw_output_t o, ref;
     const uint32_t hold = 4u, recover = 3u;
     uint32_t k;
@@ -196,48 +207,48 @@ static void test_timeout_hold_then_safe_then_recover(void **s)
     fresh(hold, recover);
     memset(&none, 0, sizeof none);
     good_input(&in, 0);
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_OK);
+    assert_int_equal(step(&in, &o), CTF_OK);
     for (k = 1; k <= hold; ++k) { /* HOLD for exactly hold steps */
-        assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &none, &o), CTF_E_INPUT_STALE);
-        assert_int_equal(g_mode.mode, CTF_MODE_HOLD);
+        assert_int_equal(step(&none, &o), CTF_E_INPUT_STALE);
+        assert_int_equal(g_app.mode, CTF_MODE_HOLD);
         assert_finite(&o);
     }
     for (k = 0; k < 3u; ++k) { /* then SAFE */
-        assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &none, &o), CTF_E_INPUT_TIMEOUT);
-        assert_int_equal(g_mode.mode, CTF_MODE_SAFE);
+        assert_int_equal(step(&none, &o), CTF_E_INPUT_TIMEOUT);
+        assert_int_equal(g_app.mode, CTF_MODE_SAFE);
         assert_zero(&o);
     }
     for (k = 1; k < recover; ++k) { /* valid states: still SAFE until recover of them */
         good_input(&in, (int64_t)k);
-        assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_E_INPUT_TIMEOUT);
-        assert_int_equal(g_mode.mode, CTF_MODE_SAFE);
+        assert_int_equal(step(&in, &o), CTF_E_INPUT_TIMEOUT);
+        assert_int_equal(g_app.mode, CTF_MODE_SAFE);
         assert_zero(&o);
     }
     good_input(&in, (int64_t)recover);
     nominal_for(&in, &ref);
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_OK);
-    assert_int_equal(g_mode.mode, CTF_MODE_NOMINAL);
+    assert_int_equal(step(&in, &o), CTF_OK);
+    assert_int_equal(g_app.mode, CTF_MODE_NOMINAL);
     assert_memory_equal(o.thrust_N, ref.thrust_N, sizeof o.thrust_N);
-    assert_int_equal((int)g_mode.hold_steps, (int)hold);
-    assert_int_equal((int)g_mode.safe_steps, (int)(3u + recover - 1u));
-    assert_int_equal((int)g_mode.transitions, 3);
+    assert_int_equal((int)g_app.health.hold_steps, (int)hold);
+    assert_int_equal((int)g_app.health.safe_steps, (int)(3u + recover - 1u));
+    assert_int_equal((int)g_app.health.transitions, 3);
 }
 
 static void test_no_state_at_start_is_safe(void **s)
 {
-    ctf_mode_input_t none;
+    ctf_app_input_t none;
     ctf_fsw_output_t o;
     (void)s;
     fresh(5u, 3u);
     memset(&none, 0, sizeof none);
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &none, &o), CTF_E_INPUT_TIMEOUT);
-    assert_int_equal(g_mode.mode, CTF_MODE_SAFE);
+    assert_int_equal(step(&none, &o), CTF_E_INPUT_TIMEOUT);
+    assert_int_equal(g_app.mode, CTF_MODE_SAFE);
     assert_zero(&o);
 }
 
 static void test_numeric_overflow_is_safe(void **s)
 {
-    ctf_mode_input_t in;
+    ctf_app_input_t in;
     ctf_fsw_output_t o;
     ctf_status_t st;
     (void)s;
@@ -245,29 +256,29 @@ static void test_numeric_overflow_is_safe(void **s)
     good_input(&in, 0);
     in.X[CTF_IX_EPSD] = 1e300; /* finite and in range, but eps'^2/eps overflows in F */
     in.X[CTF_IX_ALPHAD] = 1e300;
-    st = ctf_mode_step(&g_mode, &g_ws, &in, &o);
+    st = step(&in, &o);
     assert_true(st == CTF_E_NUMERIC || st == CTF_E_RESIDUAL);
-    assert_int_equal(g_mode.mode, CTF_MODE_SAFE);
-    assert_int_equal((int)g_mode.numeric_errors, 1);
+    assert_int_equal(g_app.mode, CTF_MODE_SAFE);
+    assert_int_equal((int)g_app.health.numeric_errors, 1);
     assert_zero(&o);
 }
 
 static void test_residual_check(void **s)
 {
-    ctf_mode_input_t in;
+    ctf_app_input_t in;
     ctf_fsw_output_t o;
     double d;
     (void)s;
     fresh(5u, 3u);
     good_input(&in, 0);
     in.tau = 1.0; /* zeta well away from 0: T1, T2 not negligible */
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_OK);
-    assert_int_equal(ctf_mode_residual(&g_mode, &g_ws), CTF_OK);
-    assert_true(g_ws.scratch.ctl.lyap_res[0] < 1e-12 && g_ws.scratch.ctl.lyap_res[1] < 1e-12);
-    g_ws.scratch.ctl.lyap_res[1] = 1e-6;
-    assert_int_equal(ctf_mode_residual(&g_mode, &g_ws), CTF_E_RESIDUAL);
-    g_ws.scratch.ctl.lyap_res[1] = NAN;
-    assert_int_equal(ctf_mode_residual(&g_mode, &g_ws), CTF_E_NUMERIC);
+    assert_int_equal(step(&in, &o), CTF_OK);
+    assert_int_equal(ctf_app_residual_check(&g_app), CTF_OK);
+    assert_true(g_app.fsw.scratch.ctl.lyap_res[0] < 1e-12 && g_app.fsw.scratch.ctl.lyap_res[1] < 1e-12);
+    g_app.fsw.scratch.ctl.lyap_res[1] = 1e-6;
+    assert_int_equal(ctf_app_residual_check(&g_app), CTF_E_RESIDUAL);
+    g_app.fsw.scratch.ctl.lyap_res[1] = NAN;
+    assert_int_equal(ctf_app_residual_check(&g_app), CTF_E_NUMERIC);
     /* the probe catches a wrong solution: Y and C = S^T Y + Y S formed here */
     {
         static ctf_mat_t Y, C;
@@ -299,17 +310,17 @@ static void test_residual_check(void **s)
 
 static void test_bad_mode_config(void **s)
 {
-    ctf_mode_config_t cfg;
+    ctf_app_config_t cfg;
     (void)s;
-    assert_int_equal(ctf_mode_config_default(&cfg), CTF_OK);
+    assert_int_equal(ctf_app_config_default(&cfg), CTF_OK);
     cfg.recover_steps = 0u;
-    assert_int_equal(ctf_mode_init(&g_mode, &cfg), CTF_E_ARG);
-    assert_int_equal(ctf_mode_config_default(&cfg), CTF_OK);
+    assert_int_equal(ctf_app_init(&g_app, &cfg, g_tbuf, g_tlen), CTF_E_ARG);
+    assert_int_equal(ctf_app_config_default(&cfg), CTF_OK);
     cfg.beta_max = PI_D / 2.0;
-    assert_int_equal(ctf_mode_init(&g_mode, &cfg), CTF_E_ARG);
-    assert_int_equal(ctf_mode_config_default(&cfg), CTF_OK);
+    assert_int_equal(ctf_app_init(&g_app, &cfg, g_tbuf, g_tlen), CTF_E_ARG);
+    assert_int_equal(ctf_app_config_default(&cfg), CTF_OK);
     cfg.eps_min = NAN;
-    assert_int_equal(ctf_mode_init(&g_mode, &cfg), CTF_E_ARG);
+    assert_int_equal(ctf_app_init(&g_app, &cfg, g_tbuf, g_tlen), CTF_E_ARG);
 }
 
 /* --- messages ---------------------------------------------------------------------------- */
@@ -382,15 +393,19 @@ static void test_command_nan_is_rejected(void **s)
 
 static void table_fails_then_safe(const uint8_t *buf, size_t len, ctf_status_t want)
 {
-    ctf_mode_input_t in;
+    ctf_app_input_t in;
     ctf_fsw_output_t o;
-    ctf_mode_config_t cfg;
-    assert_int_equal(ctf_fsw_init(&g_ws, buf, len), want);
-    assert_int_equal(ctf_mode_config_default(&cfg), CTF_OK);
-    assert_int_equal(ctf_mode_init(&g_mode, &cfg), CTF_OK);
+    ctf_app_config_t cfg;
+    assert_int_equal(ctf_app_config_default(&cfg), CTF_OK);
+    assert_int_equal(ctf_app_init(&g_app, &cfg, buf, len), want);
+    assert_int_equal(g_app.health.last_error, want);
     good_input(&in, 0);
-    assert_int_equal(ctf_mode_step(&g_mode, &g_ws, &in, &o), CTF_E_NOT_INIT);
-    assert_int_equal(g_mode.mode, CTF_MODE_SAFE);
+    assert_int_equal(step(&in, &o), CTF_E_NOT_INIT);
+    assert_int_equal(g_app.mode, CTF_MODE_SAFE);
+    assert_int_equal(g_app.reason, CTF_E_NOT_INIT);
+    assert_zero(&o);
+    good_input(&in, 1); /* and on every update after it */
+    assert_int_equal(step(&in, &o), CTF_E_NOT_INIT);
     assert_zero(&o);
 }
 

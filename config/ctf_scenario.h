@@ -28,7 +28,8 @@ typedef enum {
     CTF_SCN_EKEY = 3,     /* missing or unknown key */
     CTF_SCN_ETYPE = 4,    /* wrong JSON type or array length */
     CTF_SCN_ERANGE = 5,   /* non-finite or out-of-range value */
-    CTF_SCN_EARG = 6      /* NULL argument */
+    CTF_SCN_EARG = 6,     /* NULL argument */
+    CTF_SCN_ENOCONV = 7   /* an iteration did not converge (ctf_l2.h) */
 } ctf_scn_status_t;
 
 /* Controller structure (CONTROL.md Sec. 4 and 7); the paper's is THETA_D. */

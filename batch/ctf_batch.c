@@ -2,7 +2,6 @@
  * ctf_batch.c - batch closed loop (ctf_batch.h).
  */
 #include "ctf_batch.h"
-#include "ctf_sdre.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -10,19 +9,12 @@
 #include <string.h>
 #include <time.h>
 
-#include "ctf_fsw.h"
-#include "ctf_ground.h"
 #include "ctf_plant.h"
-#include "ctf_scenario.h"
 #include "ctf_table.h"
 
-#define MODE_NOMINAL 0.0 /* lcm_types/command_t.lcm MODE_NOMINAL */
-#define MODE_SAFE 2.0    /* MODE_SAFE */
-
-/* The in-process table and the SDRE baseline's state (design sdre). */
-static ctf_table_t g_table;
-static int g_sdre;
-static ctf_sdre_work_t g_sdre_work;
+/* State entry names of --inject-state, in the order of X (docs/model.md §3). */
+static const char *const k_state_names[CTF_SIM_NX] = {
+    "x", "y", "z", "alpha", "beta", "eps", "xd", "yd", "zd", "alphad", "betad", "epsd"};
 
 static double now_s(void)
 {
@@ -37,6 +29,46 @@ static int parse_num(const char *s, double *out)
     double v = strtod(s, &end);
     if (end == s || *end != '\0' || !isfinite(v)) return -1;
     *out = v;
+    return 0;
+}
+
+/* "K:NAME=VALUE" (VALUE may be nan or inf) into injection i; 0 or -1 with a message. */
+static int parse_inject(const char *val, ctf_batch_opts_t *o, char *err, size_t errlen)
+{
+    char *end = NULL;
+    long k = strtol(val, &end, 10);
+    if (o->ninject >= CTF_BATCH_MAX_INJECT) {
+        (void)snprintf(err, errlen, "--inject-state: at most %d injections", CTF_BATCH_MAX_INJECT);
+        return -1;
+    }
+    if (end == val || *end != ':' || k < 0) {
+        (void)snprintf(err, errlen, "--inject-state: value '%s': expected STEP:NAME=VALUE with "
+                       "STEP an integer >= 0", val);
+        return -1;
+    }
+    const char *name = end + 1;
+    const char *eq = strchr(name, '=');
+    int idx = -1;
+    for (int i = 0; eq != NULL && i < CTF_SIM_NX; ++i) {
+        if (strlen(k_state_names[i]) == (size_t)(eq - name) &&
+            strncmp(name, k_state_names[i], (size_t)(eq - name)) == 0) {
+            idx = i;
+        }
+    }
+    if (idx < 0) {
+        (void)snprintf(err, errlen, "--inject-state: value '%s': expected NAME one of x y z "
+                       "alpha beta eps xd yd zd alphad betad epsd", val);
+        return -1;
+    }
+    double v = strtod(eq + 1, &end);
+    if (end == eq + 1 || *end != '\0') {
+        (void)snprintf(err, errlen, "--inject-state: value '%s': VALUE is not a number", val);
+        return -1;
+    }
+    o->inject[o->ninject].step = k;
+    o->inject[o->ninject].index = idx;
+    o->inject[o->ninject].value = v;
+    o->ninject++;
     return 0;
 }
 
@@ -67,6 +99,8 @@ int ctf_batch_parse(int argc, char **argv, ctf_batch_opts_t *o, char *err, size_
                 return -1;
             }
             o->sets[o->nsets++] = val;
+        } else if (strcmp(a, "--inject-state") == 0) {
+            if (parse_inject(val, o, err, errlen) != 0) return -1;
         } else if (strcmp(a, "--guard-ld-m") == 0) {
             if (i + 1 >= argc || parse_num(val, &o->guard.ld_min_m) != 0 ||
                 parse_num(argv[i + 1], &o->guard.ld_max_m) != 0) {
@@ -148,7 +182,8 @@ static void hist_header(uint8_t h[CTF_BATCH_HIST_HEADER], long every, uint64_t n
 }
 
 static int hist_record(FILE *f, double tau, double t_s, const double X[CTF_SIM_NX],
-                       const ctf_plant_input_t *in, double coulomb_N, double mode, double flags)
+                       const ctf_plant_input_t *in, double coulomb_N, double mode, double flags,
+                       double reason)
 {
     double v[CTF_BATCH_HIST_FIELDS];
     uint8_t b[8u * CTF_BATCH_HIST_FIELDS] = {0};
@@ -164,6 +199,7 @@ static int hist_record(FILE *f, double tau, double t_s, const double X[CTF_SIM_N
     v[n++] = in->q_C[1];
     v[n++] = mode;
     v[n++] = flags;
+    v[n++] = reason;
     for (size_t i = 0; i < n; ++i) put_f64(b + 8u * i, v[i]);
     return fwrite(b, 8u, n, f) == n ? 0 : -1;
 }
@@ -196,20 +232,21 @@ static long read_table(const char *path, uint8_t *buf, size_t cap, char *err, si
     return (long)n;
 }
 
-/* Scenario, plant, table and flight software set up; returns 0 or an exit status. */
-static int setup(const ctf_batch_opts_t *o, ctf_scenario_t *s, ctf_plant_params_t *p,
-                 double X[CTF_SIM_NX], ctf_fsw_t *fsw, ctf_batch_result_t *r)
+/* Scenario, plant, table and flight application set up; returns 0 or an exit status. */
+static int setup(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_plant_params_t *p,
+                 double X[CTF_SIM_NX], ctf_batch_result_t *r)
 {
-    ctf_table_t *tp = &g_table;
-    static ctf_gen_report_t rep;
-    static uint8_t buf[CTF_TABLE_BYTES + 1];
+    ctf_scenario_t *s = &b->scn;
+    ctf_table_t *tp = &b->table;
+    uint8_t *buf = b->table_buf;
     char err[CTF_BATCH_ERRLEN];
+    ctf_app_config_t cfg;
     size_t len = 0;
 
     if (ctf_scenario_load_overrides(o->scenario, o->sets, o->nsets, s, err, sizeof err) != CTF_SCN_OK) {
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
-    if (ctf_plant_params_from_scenario(s, p) != CTF_SIM_OK || ctf_plant_initial_state(p, s, X) != CTF_SIM_OK) {
+    if (ctf_run_plant_params(s, p) != CTF_SIM_OK || ctf_run_initial_state(p, s, X) != CTF_SIM_OK) {
         (void)snprintf(err, sizeof err, "scenario %s: the plant cannot be set up from it", o->scenario);
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
@@ -219,28 +256,28 @@ static int setup(const ctf_batch_opts_t *o, ctf_scenario_t *s, ctf_plant_params_
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
     if (o->table != NULL) {
-        long n = read_table(o->table, buf, sizeof buf, err, sizeof err);
+        long n = read_table(o->table, buf, sizeof b->table_buf, err, sizeof err);
         if (n < 0) return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
         len = (size_t)n;
     } else {
         /* design sdre: the table of the same scenario with theta_d (its Q, R, Xr, limits,
          * charge law), and the SDRE baseline (fsw/ground/ctf_sdre.h) in place of the step */
-        static ctf_scenario_t s2;
-        s2 = *s;
-        g_sdre = (s->control.design == CTF_DESIGN_SDRE);
-        if (g_sdre) s2.control.design = CTF_DESIGN_THETA_D;
-        ctf_gen_status_t gs = ctf_gen_build(&s2, tp, &rep, err, sizeof err);
+        b->scn_gen = *s;
+        b->sdre_on = (s->control.design == CTF_DESIGN_SDRE);
+        if (b->sdre_on) b->scn_gen.control.design = CTF_DESIGN_THETA_D;
+        ctf_gen_status_t gs = ctf_gen_build(&b->scn_gen, tp, &b->gen_report, err, sizeof err);
         if (gs != CTF_GEN_OK) {
             char msg[CTF_BATCH_ERRLEN + 64];
             (void)snprintf(msg, sizeof msg, "table from %s: %s", o->scenario, err);
             return finish_err(r, gs == CTF_GEN_EINPUT ? CTF_BATCH_EXIT_USAGE : CTF_BATCH_EXIT_INTERNAL,
                               gs == CTF_GEN_EINPUT ? "usage" : "internal", msg);
         }
-        if (ctf_table_encode(tp, buf, sizeof buf, &len) != CTF_OK) {
+        if (ctf_table_encode(tp, buf, sizeof b->table_buf, &len) != CTF_OK) {
             return finish_err(r, CTF_BATCH_EXIT_INTERNAL, "internal", "table encoding failed");
         }
     }
-    ctf_status_t st = ctf_fsw_init(fsw, buf, len);
+    (void)ctf_app_config_default(&cfg);
+    ctf_status_t st = ctf_app_init(&b->app, &cfg, buf, len);
     if (st != CTF_OK) {
         (void)snprintf(err, sizeof err, "table %s: %s (status %d, %zu bytes)",
                        o->table != NULL ? o->table : "(built in process)", ctf_status_str(st), (int)st, len);
@@ -258,10 +295,19 @@ static void final_metrics(const ctf_scenario_t *s, const ctf_plant_params_t *p, 
     r->final_beta = r->X[4];
 }
 
-int ctf_batch_run(const ctf_batch_opts_t *o, ctf_batch_result_t *r)
+/* The state the flight software is given at step k: the truth with the injections. */
+static void measured_state(const ctf_batch_opts_t *o, long k, const double X[CTF_SIM_NX],
+                           double Xm[CTF_SIM_NX])
 {
-    static ctf_scenario_t s;
-    static ctf_fsw_t fsw;
+    memcpy(Xm, X, sizeof(double) * CTF_SIM_NX);
+    for (int i = 0; i < o->ninject; ++i) {
+        if (o->inject[i].step == k) Xm[o->inject[i].index] = o->inject[i].value;
+    }
+}
+
+int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t *r)
+{
+    const ctf_scenario_t *sp = &b->scn;
     ctf_plant_params_t p;
     ctf_guard_t g;
     double X[CTF_SIM_NX];
@@ -272,11 +318,12 @@ int ctf_batch_run(const ctf_batch_opts_t *o, ctf_batch_result_t *r)
     memset(r, 0, sizeof *r);
     r->exit = "ok";
     double t_setup = now_s();
-    int rc = setup(o, &s, &p, X, &fsw, r);
+    b->sdre_on = 0;
+    int rc = setup(b, o, &p, X, r);
     if (rc != 0) return rc;
     r->setup_s = now_s() - t_setup;
 
-    ctf_guard_defaults(&s, &g);
+    ctf_guard_defaults(sp, &g);
     if (o->guard.thrust_N > 0.0) g.thrust_N = o->guard.thrust_N;
     if (o->guard.charge_C > 0.0) g.charge_C = o->guard.charge_C;
     if (o->guard.ld_min_m > 0.0 || o->guard.ld_max_m > 0.0) {
@@ -286,9 +333,9 @@ int ctf_batch_run(const ctf_batch_opts_t *o, ctf_batch_result_t *r)
     if (o->guard.beta_rad > 0.0) g.beta_rad = o->guard.beta_rad;
     if (o->guard.pos_km > 0.0) g.pos_km = o->guard.pos_km;
 
-    const double period_s = s.control.period_s;
-    const long substeps = ctf_scenario_substeps(&s);
-    const long n = o->steps > 0 ? o->steps : ctf_scenario_steps(&s);
+    const double period_s = sp->control.period_s;
+    const long substeps = ctf_scenario_substeps(sp);
+    const long n = o->steps > 0 ? o->steps : ctf_scenario_steps(sp);
     const long every = o->every >= 1 ? o->every : 1;
     r->steps_requested = n;
 
@@ -308,31 +355,37 @@ int ctf_batch_run(const ctf_batch_opts_t *o, ctf_batch_result_t *r)
     long k = 0;
     const double t0 = now_s();
     for (k = 0; k < n && rc == 0; ++k) {
-        ctf_fsw_input_t in;
-        ctf_fsw_output_t out;
+        ctf_app_input_t in;
+        ctf_app_output_t res;
+        const ctf_fsw_output_t *cmd = &res.cmd;
         ctf_plant_input_t pin;
         const double t_s = (double)k * period_s;
-        in.tau = t_s * p.omega; /* as the plant's state message: tau = t_s omega */
-        memcpy(in.X, X, sizeof in.X);
-        in.stale = 0;
-        if (g_sdre) {
+        in.has_state = 1;
+        in.resync = 0;
+        in.seq = k; /* as the plant's state message: seq k, tau = t_s omega */
+        in.tau = t_s * p.omega;
+        measured_state(o, k, X, in.X);
+        if (b->sdre_on) {
             char serr[CTF_BATCH_ERRLEN];
-            (void)ctf_sdre_step(&g_table, &g_sdre_work, in.X, &out, serr, sizeof serr);
+            ctf_gen_status_t gs = ctf_sdre_step(&b->table, &b->sdre, in.X, &res.cmd, serr, sizeof serr);
+            res.mode = (res.cmd.flags & CTF_FLAG_SAFE) != 0 ? CTF_MODE_SAFE : CTF_MODE_NOMINAL;
+            res.reason = gs == CTF_GEN_OK ? CTF_OK : CTF_E_NUMERIC;
         } else {
-            (void)ctf_fsw_step(&fsw, &in, &out); /* status is in out.flags (safe command) */
+            (void)ctf_app_update(&b->app, &in, &res); /* the outcome: mode, reason, flags */
         }
-        memcpy(pin.thrust_N, out.thrust_N, sizeof pin.thrust_N);
-        memcpy(pin.torque_Nm, out.torque_Nm, sizeof pin.torque_Nm);
-        memcpy(pin.q_C, out.q_C, sizeof pin.q_C);
+        memcpy(pin.thrust_N, cmd->thrust_N, sizeof pin.thrust_N);
+        memcpy(pin.torque_Nm, cmd->torque_Nm, sizeof pin.torque_Nm);
+        memcpy(pin.q_C, cmd->q_C, sizeof pin.q_C);
+        r->final_mode = (int)res.mode;
+        r->final_reason = (int)res.reason;
         why = ctf_guard_command(&g, &pin);
         if (why != NULL) {
             status = CTF_BATCH_EXIT_GUARD;
             break;
         }
-        if ((out.flags & CTF_FLAG_SAFE) != 0) r->safe_steps++;
-        if ((out.flags & (CTF_FLAG_LIMIT_THRUST | CTF_FLAG_LIMIT_TORQUE | CTF_FLAG_LIMIT_CHARGE)) != 0) {
-            r->limited_steps++;
-        }
+        if (res.mode == CTF_MODE_SAFE) r->safe_steps++;
+        if (res.mode == CTF_MODE_HOLD) r->hold_steps++;
+        if ((cmd->flags & CTF_FLAG_LIMITS) != 0) r->limited_steps++;
         for (int i = 0; i < 3; ++i) {
             double a = fabs(pin.thrust_N[i]);
             r->impulse_Ns += a * period_s;
@@ -345,9 +398,8 @@ int ctf_batch_run(const ctf_batch_opts_t *o, ctf_batch_result_t *r)
         if (hist != NULL && k % every == 0) {
             double tl = 0.0;
             if (ctf_plant_coulomb(&p, X[5] * p.l, pin.q_C[0], pin.q_C[1], &tl) != CTF_SIM_OK) tl = NAN;
-            if (hist_record(hist, in.tau, t_s, X, &pin, tl,
-                            (out.flags & CTF_FLAG_SAFE) ? MODE_SAFE : MODE_NOMINAL,
-                            (double)out.flags) != 0) {
+            if (hist_record(hist, in.tau, t_s, X, &pin, tl, (double)res.mode, (double)cmd->flags,
+                            (double)res.reason) != 0) {
                 rc = -1;
                 break;
             }
@@ -373,7 +425,8 @@ int ctf_batch_run(const ctf_batch_opts_t *o, ctf_batch_result_t *r)
     r->t_s = (double)k * period_s;
     r->tau = r->t_s * p.omega;
     memcpy(r->X, X, sizeof r->X);
-    final_metrics(&s, &p, r);
+    r->mode_transitions = b->sdre_on ? 0 : (long)b->app.health.transitions;
+    final_metrics(sp, &p, r);
     if (hist != NULL) {
         hist_header(hdr, every, nrec, period_s, p.omega, p.l);
         if (rc == 0 && (fseek(hist, 0L, SEEK_SET) != 0 || fwrite(hdr, 1, sizeof hdr, hist) != sizeof hdr)) rc = -1;
@@ -472,8 +525,11 @@ void ctf_batch_print_metrics(FILE *f, const ctf_batch_opts_t *o, const ctf_batch
         if (i) fputs(", ", f);
         json_str(f, o->sets[i]);
     }
-    fprintf(f, "], \"exit\": \"%s\", \"steps\": %ld, \"limited_steps\": %ld, \"safe_steps\": %ld",
-            r->exit, r->steps, r->limited_steps, r->safe_steps);
+    fprintf(f, "], \"exit\": \"%s\", \"steps\": %ld, \"limited_steps\": %ld, \"safe_steps\": %ld, "
+            "\"hold_steps\": %ld, \"mode_transitions\": %ld, \"final_mode\": %d, "
+            "\"final_reason\": %d",
+            r->exit, r->steps, r->limited_steps, r->safe_steps, r->hold_steps,
+            r->mode_transitions, r->final_mode, r->final_reason);
     json_reals(f, kv, (int)(sizeof kv / sizeof kv[0]));
     fputs(", \"reason\": ", f);
     json_str(f, r->reason);

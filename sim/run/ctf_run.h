@@ -1,6 +1,6 @@
 /*
  * ctf_run.h - closed-loop run helpers shared by the plant node (`ctf-sim run`,
- * sim/app/ctf_sim_node.c) and the batch runner (`ctf-batch run`, harness/batch): the
+ * sim/app/ctf_sim_node.c) and the batch runner (`ctf-batch run`, batch/): the
  * divergence guards and the integration of one control period. One implementation, so a
  * batch run and a lockstep SIL run stop at the same step for the same reason and
  * integrate bit for bit the same way (docs/sil.md, docs/performance.md).
@@ -10,14 +10,15 @@
 
 #include "ctf_plant.h"
 #include "ctf_scenario.h"
+#include "ctf_sil_rules.h"
 #include "ctf_sim.h"
 
-/* Guard defaults (docs/sil.md "divergence guards"). */
-#define CTF_GUARD_LD_MIN_M 1.0      /* separation Ld below this stops the run */
-#define CTF_GUARD_LD_MAX_M 1000.0   /* ... and above this */
-#define CTF_GUARD_BETA_RAD 1.5      /* |beta| beyond this */
-#define CTF_GUARD_POS_KM 1e5        /* distance of C from L2 beyond this */
-#define CTF_GUARD_LIMIT_FACTOR 10.0 /* thrust / charge guard = factor x the scenario limit */
+/* Guard defaults: the SIL rules (config/sil/ctf_sil_rules.h, docs/sil.md "divergence guards"). */
+#define CTF_GUARD_LD_MIN_M CTF_SIL_GUARD_LD_MIN_M
+#define CTF_GUARD_LD_MAX_M CTF_SIL_GUARD_LD_MAX_M
+#define CTF_GUARD_BETA_RAD CTF_SIL_GUARD_BETA_RAD
+#define CTF_GUARD_POS_KM CTF_SIL_GUARD_POS_KM
+#define CTF_GUARD_LIMIT_FACTOR CTF_SIL_GUARD_LIMIT_FACTOR
 
 typedef struct {
     double thrust_N;   /* |thrust| per axis beyond this (or non-finite) stops the run */
@@ -26,6 +27,18 @@ typedef struct {
     double beta_rad;
     double pos_km;
 } ctf_guard_t;
+
+/* The plant's parameters from a scenario: copies the constants of the paper's Table 1,
+ * converts the SRP angles to rad, computes m = m1 + m2, b = m1 m2 / m^2, ws = omega - omega_B
+ * and x_l2 (config/ctf_l2.h), then checks the set (ctf_plant_params_check). srp_enabled comes
+ * from the scenario (a caller may clear it). CTF_SIM_EARG for NULL or a bad set. */
+ctf_sim_status_t ctf_run_plant_params(const ctf_scenario_t *s, ctf_plant_params_t *p);
+
+/* The initial state of the scenario (docs/model.md §7): C offset from L2 by
+ * initial.dpos_km, the angles in rad, eps = Ld/l (paper Eq. 17), the rates already
+ * non-dimensional (d/dtau); checked against the model's domain. */
+ctf_sim_status_t ctf_run_initial_state(const ctf_plant_params_t *p, const ctf_scenario_t *s,
+                                       double X0[CTF_SIM_NX]);
 
 /* The defaults above; thrust_N and charge_C from the scenario's limits. */
 void ctf_guard_defaults(const ctf_scenario_t *s, ctf_guard_t *g);

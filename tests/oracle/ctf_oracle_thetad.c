@@ -1,7 +1,7 @@
 /*
- * ctf_test_thetad_ref.c - dense reference theta-D step (ctf_test_thetad_ref.h).
+ * ctf_oracle_thetad.c - dense reference theta-D step (ctf_oracle_thetad.h).
  */
-#include "ctf_test_thetad_ref.h"
+#include "ctf_oracle_thetad.h"
 
 #include <math.h>
 

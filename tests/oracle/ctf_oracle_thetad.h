@@ -1,13 +1,13 @@
 /*
- * ctf_test_thetad_ref.h - the straightforward dense theta-D step (test support): the
+ * ctf_oracle_thetad.h - the straightforward dense theta-D step (test support): the
  * flight core's implementation before the structure-exploiting fast path of issue 7,
  * kept verbatim as the reference the fast path is compared with (test_fsw_fastpath.c).
  * Dense 12 x 12 products (ctf_linalg), G1 and G2 by full Bm products, two Lyapunov solves
  * by ctf_lyap_solve (Z^T C Z, quasi-triangular solve, Z Y Z^T), P = T0 + T1 + T2
  * symmetrised, U = -R^-1 Bm(X)^T P e. The equations: fsw/core/ctf_thetad.h.
  */
-#ifndef CTF_TEST_THETAD_REF_H
-#define CTF_TEST_THETAD_REF_H
+#ifndef CTF_ORACLE_THETAD_H
+#define CTF_ORACLE_THETAD_H
 
 #include "ctf_thetad.h"
 
@@ -33,4 +33,4 @@ typedef struct {
 ctf_status_t ctf_tref_thetad_step(const ctf_thetad_config_t *cfg, ctf_tref_work_t *w, double tau,
                                   const double X[CTF_NX], double U[CTF_NU]);
 
-#endif /* CTF_TEST_THETAD_REF_H */
+#endif /* CTF_ORACLE_THETAD_H */

@@ -1,5 +1,5 @@
 /*
- * ctf_batch_main.c - `ctf-batch`, the batch closed loop (harness/batch/ctf_batch.h).
+ * ctf_batch_main.c - `ctf-batch`, the batch closed loop (batch/ctf_batch.h).
  *
  * The command line is an interface for campaign runners: keep it stable; `ctf-batch
  * --help` is its reference.
@@ -16,10 +16,12 @@ static void usage(FILE *f)
         "                     [--history OUT] [--every N] [--metrics-json OUT] [--steps K]\n"
         "                     [--guard-thrust-n F] [--guard-charge-c Q] [--guard-ld-m MIN MAX]\n"
         "                     [--guard-beta-rad B] [--guard-pos-km D]\n"
+        "                     [--inject-state K:NAME=VALUE ...]\n"
         "\n"
-        "Plant (sim/) and flight software (fsw/core) in one process, no LCM: the lockstep SIL\n"
-        "loop without messages (bit-identical states). Step k: the flight software's command\n"
-        "for (tau_k, X_k), held over the control period while RK4 integrates the plant.\n"
+        "Plant (sim/) and flight software (fsw/core, through its one entry point ctf_app_update:\n"
+        "checks, modes, controller) in one process, no LCM: the lockstep SIL loop without\n"
+        "messages (bit-identical states and modes). Step k: the flight software's command for\n"
+        "(seq k, tau_k, X_k), held over the control period while RK4 integrates the plant.\n"
         "\n"
         "  --scenario FILE       scenario JSON (docs/model.md)\n"
         "  --table FILE          flight parameter table (ctf-gen); default: built in process\n"
@@ -29,14 +31,18 @@ static void usage(FILE *f)
         "                        --set control.design=lqr (value: JSON, else a string);\n"
         "                        repeatable (at most 64); errors name the file, key, value\n"
         "  --history OUT         binary time history: 64-byte little-endian header (magic\n"
-        "                        \"CTFHIST1\", u32 version 1, u32 header size 64, u32 fields 24,\n"
+        "                        \"CTFHIST1\", u32 version 2, u32 header size 64, u32 fields 25,\n"
         "                        u32 every, u64 records, f64 period_s, f64 omega, f64 l_m,\n"
-        "                        8 reserved) then per recorded step 24 float64: tau, t_s,\n"
-        "                        X[12], thrust_N[3], torque_Nm[2], coulomb_N, q1, q2, mode\n"
-        "                        (0 nominal, 2 safe), flags (CTF_FLAG_*)\n"
+        "                        8 reserved) then per recorded step 25 float64: tau, t_s,\n"
+        "                        X[12] (truth), thrust_N[3], torque_Nm[2], coulomb_N, q1, q2,\n"
+        "                        mode (0 nominal, 1 hold, 2 safe), flags (CTF_FLAG_*), reason\n"
+        "                        (ctf_status_t, 0 in nominal)\n"
         "  --every N             record every N-th control step (default 1)\n"
         "  --metrics-json OUT    one JSON object: final errors, maxima, impulse, counts\n"
         "  --steps K             run K control steps (default: sim.duration_days)\n"
+        "  --inject-state K:NAME=VALUE  the flight software is given VALUE (a number, nan or\n"
+        "                        inf) for state entry NAME (x y z alpha beta eps xd yd zd alphad\n"
+        "                        betad epsd) at step K; the plant's truth is unchanged\n"
         "  --guard-*             divergence guards as `ctf-sim run` (defaults: 10 x the\n"
         "                        thrust/charge limits, Ld in [1, 1000] m, |beta| 1.5 rad,\n"
         "                        100000 km from L2)\n"
@@ -51,6 +57,7 @@ static void usage(FILE *f)
 
 int main(int argc, char **argv)
 {
+    static ctf_batch_t b; /* the run's one work struct */
     static ctf_batch_opts_t o;
     static ctf_batch_result_t r;
     char err[CTF_BATCH_ERRLEN];
@@ -73,7 +80,7 @@ int main(int argc, char **argv)
         usage(stderr);
         return CTF_BATCH_EXIT_USAGE;
     }
-    int rc = ctf_batch_run(&o, &r);
+    int rc = ctf_batch_run(&b, &o, &r);
     if (r.exit_status == CTF_BATCH_EXIT_USAGE || r.exit_status == CTF_BATCH_EXIT_INTERNAL) {
         fprintf(stderr, "ctf-batch: %s\n", r.reason);
     }

@@ -1,0 +1,140 @@
+/*
+ * ctf_run.c - divergence guards and one control period of integration (ctf_run.h).
+ */
+#include "ctf_run.h"
+
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+#include "ctf_l2.h"
+
+#define RUN_PI 3.14159265358979323846
+#define RUN_DEG2RAD (RUN_PI / 180.0)
+
+void ctf_guard_defaults(const ctf_scenario_t *s, ctf_guard_t *g)
+{
+    g->thrust_N = CTF_GUARD_LIMIT_FACTOR * s->limits.thrust_N;
+    g->charge_C = CTF_GUARD_LIMIT_FACTOR * s->limits.charge_C;
+    g->ld_min_m = CTF_GUARD_LD_MIN_M;
+    g->ld_max_m = CTF_GUARD_LD_MAX_M;
+    g->beta_rad = CTF_GUARD_BETA_RAD;
+    g->pos_km = CTF_GUARD_POS_KM;
+}
+
+const char *ctf_guard_state(const ctf_guard_t *g, const ctf_plant_params_t *p,
+                            const double X[CTF_SIM_NX])
+{
+    for (int i = 0; i < CTF_SIM_NX; ++i) {
+        if (!isfinite(X[i])) return "non-finite state";
+    }
+    double ld = X[5] * p->l;
+    if (ld < g->ld_min_m || ld > g->ld_max_m) return "separation Ld outside the guard range";
+    if (fabs(X[4]) > g->beta_rad) return "|beta| beyond the guard";
+    double dx = (X[0] - p->x_l2) * p->l, dy = X[1] * p->l, dz = X[2] * p->l;
+    if (sqrt(dx * dx + dy * dy + dz * dz) > g->pos_km * 1e3) return "position error beyond the guard";
+    return NULL;
+}
+
+const char *ctf_guard_command(const ctf_guard_t *g, const ctf_plant_input_t *in)
+{
+    for (int i = 0; i < 3; ++i) {
+        if (!isfinite(in->thrust_N[i]) || fabs(in->thrust_N[i]) > g->thrust_N) return "thrust beyond the guard";
+    }
+    for (int i = 0; i < 2; ++i) {
+        if (!isfinite(in->torque_Nm[i])) return "non-finite torque";
+        if (!isfinite(in->q_C[i]) || fabs(in->q_C[i]) > g->charge_C) return "charge beyond the guard";
+    }
+    return NULL;
+}
+
+ctf_sim_status_t ctf_run_period(const ctf_plant_params_t *p, long k, double period_s,
+                                long substeps, const ctf_plant_input_t *in,
+                                double X[CTF_SIM_NX])
+{
+    double tau_k = (double)k * period_s * p->omega;
+    double h = period_s * p->omega / (double)substeps;
+    for (long j = 0; j < substeps; ++j) {
+        ctf_sim_status_t st = ctf_plant_rk4(p, tau_k + (double)j * h, h, in, X);
+        if (st != CTF_SIM_OK) return st;
+    }
+    return CTF_SIM_OK;
+}
+
+ctf_sim_status_t ctf_run_plant_params(const ctf_scenario_t *s, ctf_plant_params_t *p)
+{
+    ctf_plant_params_t out;
+    ctf_sim_status_t st;
+    ctf_scn_status_t sst;
+
+    if (s == NULL || p == NULL) {
+        return CTF_SIM_EARG;
+    }
+    memset(&out, 0, sizeof out);
+    out.nu = s->nu;
+    out.l = s->l_m;
+    out.omega = s->omega;
+    out.omega_B = s->omega_B;
+    out.m1 = s->m1;
+    out.m2 = s->m2;
+    out.m = s->m1 + s->m2;
+    out.b = (out.m > 0.0) ? s->m1 * s->m2 / (out.m * out.m) : 0.0;
+    out.kc = s->kc;
+    out.debye = s->debye_m;
+    out.srp_enabled = s->srp.enabled ? 1 : 0;
+    out.A1 = s->srp.A1;
+    out.A2 = s->srp.A2;
+    out.Cr = s->Cr;
+    out.flux = s->solar_flux;
+    out.c_light = s->c_light;
+    out.gamma = s->srp.cone_deg * RUN_DEG2RAD;
+    out.delta = s->srp.clock_deg * RUN_DEG2RAD;
+    out.ws = s->omega - s->omega_B;
+
+    st = ctf_plant_params_check(&out);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    sst = ctf_l2_x(out.nu, &out.x_l2);
+    if (sst != CTF_SCN_OK) {
+        return sst == CTF_SCN_ENOCONV ? CTF_SIM_ENOCONV : CTF_SIM_EDOMAIN;
+    }
+    *p = out;
+    return CTF_SIM_OK;
+}
+
+ctf_sim_status_t ctf_run_initial_state(const ctf_plant_params_t *p, const ctf_scenario_t *s,
+                                       double X0[CTF_SIM_NX])
+{
+    double X[CTF_SIM_NX];
+    ctf_sim_status_t st;
+    int k;
+
+    if (p == NULL || s == NULL || X0 == NULL) {
+        return CTF_SIM_EARG;
+    }
+    st = ctf_plant_params_check(p);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    if (!isfinite(p->x_l2)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    /* MODEL.md Sec. 7: C offset from L2 by dpos (km), angles in rad, eps = Ld/l (Eq. 17);
+     * the rates are already non-dimensional (d/dtau). */
+    X[0] = p->x_l2 + s->initial.dpos_km[0] * 1e3 / p->l;
+    X[1] = s->initial.dpos_km[1] * 1e3 / p->l;
+    X[2] = s->initial.dpos_km[2] * 1e3 / p->l;
+    X[3] = s->initial.alpha;
+    X[4] = s->initial.beta;
+    X[5] = s->initial.Ld_m / p->l;
+    for (k = 0; k < CTF_SIM_NQ; ++k) {
+        X[CTF_SIM_NQ + k] = s->initial.rates[k];
+    }
+    st = ctf_plant_state_check(X);
+    if (st != CTF_SIM_OK) {
+        return st;
+    }
+    memcpy(X0, X, sizeof X);
+    return CTF_SIM_OK;
+}

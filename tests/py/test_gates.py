@@ -1,0 +1,138 @@
+"""Build gates: the one flight entry point and the module boundaries (docs/architecture.md).
+
+- Entry-point gate: no product object outside fsw/core references the controller step
+  (ctf_fsw_step, ctf_fsw_init, ctf_thetad_step): the LCM node, `ctf-fsw eval`, `ctf-batch`, the
+  Cortex-M7 image and the ground tool fly the flight software through ctf_app_update only.
+  Checked on the compiled objects (`nm -u`), so a call through a macro or another name of the
+  same symbol is caught too; the gate itself is shown to fail on a probe object that calls
+  the step.
+- Include gate: each module is compiled with the include paths of its own dependencies only
+  (Makefile INC_*); a deliberate wrong-way include (a probe) fails to compile, a right-way one
+  compiles.
+"""
+
+from __future__ import annotations
+
+import shlex
+import subprocess
+from pathlib import Path
+
+import pytest
+
+# the controller step and its initialisation: only fsw/core's application may call them
+FORBIDDEN = ("ctf_fsw_step", "ctf_fsw_init", "ctf_thetad_step")
+# product objects outside fsw/core (tests, the oracle and benchmarks may call the step)
+PRODUCT_DIRS = ("fsw/app", "fsw/ground", "sim/app", "sim/run", "sim", "config", "batch",
+                "faults", "lcm_types")
+
+
+def _undefined(obj: Path) -> set[str]:
+    r = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True)
+    return {ln.split()[-1] for ln in r.stdout.splitlines() if ln.strip()}
+
+
+def _offenders(objs: list[Path]) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for o in objs:
+        bad = sorted(_undefined(o) & set(FORBIDDEN))
+        if bad:
+            out[str(o)] = bad
+    return out
+
+
+def _product_objects(build_dir: Path) -> list[Path]:
+    objs: list[Path] = []
+    for d in PRODUCT_DIRS:
+        objs += sorted((build_dir / "obj" / d).glob("*.o"))
+    return objs
+
+
+def test_no_product_code_calls_the_controller_step(build_dir: Path) -> None:
+    objs = _product_objects(build_dir)
+    names = {o.parent.relative_to(build_dir / "obj").as_posix() for o in objs}
+    # the gate looks at every application that flies the flight software
+    for need in ("fsw/app", "batch", "fsw/ground", "sim/app"):
+        assert need in names, f"no objects of {need} in {build_dir}/obj: build first (make all)"
+    assert any(o.name == "ctf_batch.o" for o in objs) and \
+        any(o.name == "ctf_fsw_node.o" for o in objs)
+    bad = _offenders(objs)
+    assert not bad, f"product code calls the controller step directly: {bad}"
+    # and they do fly it through the entry point
+    uses = [o.name for o in objs if "ctf_app_update" in _undefined(o)]
+    assert {"ctf_fsw_node.o", "ctf_fsw_main.o", "ctf_batch.o"} <= set(uses), uses
+    print(f"[ figure ] entry-point gate: {len(objs)} product objects, none references "
+          f"{', '.join(FORBIDDEN)}; ctf_app_update called from {', '.join(sorted(uses))}")
+
+
+def test_entry_point_gate_catches_a_direct_call(tmp_path: Path, repo_root: Path) -> None:
+    """The gate can fail: an object that calls ctf_fsw_step is reported."""
+    src = tmp_path / "probe.c"
+    src.write_text('#include "ctf_fsw.h"\n'
+                   "int probe(ctf_fsw_t *w, const ctf_fsw_input_t *i, ctf_fsw_output_t *o);\n"
+                   "int probe(ctf_fsw_t *w, const ctf_fsw_input_t *i, ctf_fsw_output_t *o)\n"
+                   "{ return (int)ctf_fsw_step(w, i, o); }\n")
+    obj = tmp_path / "probe.o"
+    subprocess.run(["gcc", "-std=c99", f"-I{repo_root / 'fsw/core'}", "-c", str(src), "-o",
+                    str(obj)], check=True)
+    assert _offenders([obj]) == {str(obj): ["ctf_fsw_step"]}
+
+
+def _module_flags(repo_root: Path, build_dir: Path, module: str) -> list[str]:
+    r = subprocess.run(["make", "-s", "--no-print-directory", f"BUILD={build_dir}",
+                        "print-module-inc", f"MODULE={module}"], cwd=repo_root,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    flags = shlex.split(r.stdout.strip())
+    # relative -I paths are the repository's
+    return [f"-I{repo_root / f[2:]}" if f.startswith("-I") and not f[2:].startswith("/")
+            else f for f in flags]
+
+
+# module -> (a header it may include, headers of modules it must not see)
+BOUNDARIES = {
+    "fsw/core": ("ctf_thetad.h", ["ctf_plant.h", "ctf_scenario.h", "ctf_ground.h",
+                                  "ctf_lcmio.h", "ctf_state_t.h", "ctf_run.h"]),
+    "sim": ("ctf_sim.h", ["ctf_scenario.h", "ctf_fsw.h", "ctf_run.h", "ctf_lcmio.h"]),
+    "config": ("ctf_scenario.h", ["ctf_plant.h", "ctf_fsw.h", "ctf_ground.h"]),
+    "sim/run": ("ctf_scenario.h", ["ctf_fsw.h", "ctf_ground.h", "ctf_lcmio.h"]),
+    "fsw/ground": ("ctf_scenario.h", ["ctf_plant.h", "ctf_run.h", "ctf_lcmio.h"]),
+    "fsw/app": ("ctf_sil_rules.h", ["ctf_plant.h", "ctf_scenario.h", "ctf_ground.h",
+                                    "ctf_run.h"]),
+    "sim/app": ("ctf_lcmio.h", ["ctf_fsw.h", "ctf_app.h", "ctf_ground.h"]),
+    "batch": ("ctf_app.h", ["ctf_lcmio.h", "ctf_state_t.h"]),
+}
+
+
+def _compiles(flags: list[str], header: str, tmp_path: Path) -> tuple[bool, str]:
+    src = tmp_path / "probe.c"
+    src.write_text(f'#include "{header}"\nint ctf_probe(void);\nint ctf_probe(void) {{ return 0; }}\n')
+    r = subprocess.run(["gcc", "-std=c99", "-fsyntax-only", *flags, str(src)],
+                       capture_output=True, text=True, timeout=60)
+    return r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("module", list(BOUNDARIES))
+def test_wrong_way_include_fails_to_compile(module: str, repo_root: Path, build_dir: Path,
+                                            tmp_path: Path) -> None:
+    flags = _module_flags(repo_root, build_dir, module)
+    ok_header, forbidden = BOUNDARIES[module]
+    ok, err = _compiles(flags, ok_header, tmp_path)
+    assert ok, f"{module}: the allowed include {ok_header} does not compile: {err}"
+    for h in forbidden:
+        ok, err = _compiles(flags, h, tmp_path)
+        assert not ok, f"{module} can include {h} (flags {flags}): the boundary is not enforced"
+        assert "No such file" in err, err
+    print(f"[ figure ] include gate {module}: {ok_header} compiles; "
+          f"{', '.join(forbidden)} do not")
+
+
+def test_no_relative_include_escapes_a_module(repo_root: Path) -> None:
+    """A quoted include with a path (../sim/ctf_plant.h) would bypass the include paths."""
+    bad = []
+    for d in ("fsw", "sim", "config", "batch", "faults", "lcm_types", "bench"):
+        for f in sorted((repo_root / d).rglob("*.[ch]")):
+            for n, line in enumerate(f.read_text().splitlines(), 1):
+                s = line.strip()
+                if s.startswith("#include \"") and "/" in s.split('"')[1]:
+                    bad.append(f"{f.relative_to(repo_root)}:{n}: {s}")
+    assert not bad, bad
