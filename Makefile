@@ -59,7 +59,7 @@ LDLIBS_LAPACK := -llapacke -llapack -lblas
 # --- dependencies -------------------------------------------------------------------------
 APT_PKGS := gcc make liblcm-dev liblcm-bin libcmocka-dev liblapacke-dev liblapack-dev \
             libblas-dev libcjson-dev iproute2 util-linux python3 python3-venv binutils \
-            cppcheck clang-tidy
+            cppcheck clang-tidy clang-format
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 $(BUILD)/.stamp-apt:
@@ -221,7 +221,18 @@ lint: $(BUILD)/.stamp-apt $(BUILD)/gen/.stamp
 	cppcheck --quiet --error-exitcode=1 --enable=warning,performance,portability \
 	  --std=c99 --inline-suppr $(INC_ALL) $(LINT_SRC)
 	clang-tidy --quiet $(LINT_SRC) -- $(CPPFLAGS) -std=c99
+	@$(MAKE) --no-print-directory format-check
 .PHONY: lint
+
+# One C style (.clang-format) for every C file of the repository.
+FORMAT_SRC = $(shell git ls-files '*.c' '*.h' 2>/dev/null || find . -name '*.[ch]' -not -path './build*' -not -path './.venv/*')
+format: $(BUILD)/.stamp-apt
+	clang-format -i $(FORMAT_SRC)
+format-check: $(BUILD)/.stamp-apt
+	@bad=$$(for f in $(FORMAT_SRC); do clang-format --dry-run --Werror $$f >/dev/null 2>&1 || echo $$f; done); \
+	if [ -n "$$bad" ]; then echo "format-check: not formatted (run make format):" $$bad; exit 1; fi; \
+	echo "format-check: $(words $(FORMAT_SRC)) C files formatted"
+.PHONY: format format-check
 include mk/robust.mk mk/fuzz.mk
 
 clean:
