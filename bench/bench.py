@@ -1,4 +1,4 @@
-"""`make bench`: the performance figures of issue 7 (docs/performance.md).
+"""`make bench`: the performance figures of docs/performance.md.
 
 Not part of `make test`. Prints a table and writes bench/results.json. Every figure comes
 from this one run (ratios from the same run). Steps:
@@ -9,7 +9,7 @@ from this one run (ratios from the same run). Steps:
    54.6372 days = 472065 control steps, with the
    history of every 4th step (118017 states) - this is also the "paper-length batch run";
 2. `ctf-bench steps` on that path: the flight-software step, the controller alone and the
-   dense pre-issue-7 controller (every state, three passes: the first pass and the fastest
+   dense reference controller (every state, three passes: the first pass and the fastest
    of the three per state), two SDRE steps
    (BENCH_SDRE_N states evenly spread): the project's SDRE baseline ctf_gen_sdre (residual
    ~1e-12: Schur solves and Newton refinement) and a stripped one (a single scaled

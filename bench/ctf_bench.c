@@ -6,7 +6,7 @@
  *       Replays the states (tau, X) of a ctf-batch history (a closed-loop path) through
  *       the flight-software step through its one entry point (ctf_app_update: checks,
  *       modes, theta-D, residual check, limits, charges, health), the controller
- *       alone (ctf_thetad_step) and the dense controller kept as the test reference
+ *       alone (ctf_thetad_step) and the dense reference controller of the tests
  *       (tests/oracle/ctf_oracle_thetad.c), an SDRE step
  *       (ctf_gen_sdre: the Riccati equation of F(X), Bm(X) solved with LAPACKE, Newton
  *       refinement, then U = -R^-1 Bm(X)^T P e) and a minimal SDRE step (one scaled

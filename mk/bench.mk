@@ -1,4 +1,4 @@
-# mk/bench.mk - issue 7: the batch closed loop, `make bench`, `make fsw-arm`
+# mk/bench.mk - the batch closed loop, `make bench`, `make fsw-arm`
 # (docs/performance.md). Included at the end of the Makefile.
 
 # --- ctf-batch: plant + flight software in one process (batch/) ------------------

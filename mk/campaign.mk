@@ -1,4 +1,4 @@
-# mk/campaign.mk - issue 8: Monte Carlo campaigns on Dask (docs/montecarlo.md). Not part of
+# mk/campaign.mk - Monte Carlo campaigns on Dask (docs/montecarlo.md). Not part of
 # make test (tests/py/test_campaign.py runs 50-run campaigns of 0.2-day runs there).
 #
 #   make campaign                 the 1000-run campaign harness/campaigns/mc1000.json on a

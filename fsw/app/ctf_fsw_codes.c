@@ -8,11 +8,9 @@
 
 #include "ctf_app.h"
 #include "ctf_command_t.h"
+#include "ctf_dims.h" /* CTF_STATIC_ASSERT */
 #include "ctf_health_t.h"
 #include "ctf_state_t.h"
-
-/* A C99 compile-time assertion: an array type of negative size when cond is false. */
-#define CTF_STATIC_ASSERT(cond, name) typedef char ctf_static_assert_##name[(cond) ? 1 : -1]
 
 CTF_STATIC_ASSERT(CTF_MODE_NOMINAL == CTF_COMMAND_T_MODE_NOMINAL, mode_nominal);
 CTF_STATIC_ASSERT(CTF_MODE_HOLD == CTF_COMMAND_T_MODE_HOLD, mode_hold);

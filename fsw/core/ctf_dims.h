@@ -32,4 +32,8 @@
 #define CTF_IX_BETAD 10
 #define CTF_IX_EPSD 11
 
+/* A C99 compile-time assertion at file scope (C99 has no _Static_assert): an array type
+ * of negative size when cond is false; name makes the typedef unique in a translation unit. */
+#define CTF_STATIC_ASSERT(cond, name) typedef char ctf_static_assert_##name[(cond) ? 1 : -1]
+
 #endif /* CTF_DIMS_H */

@@ -310,10 +310,6 @@ ctf_status_t ctf_sdc_feedforward(const ctf_sdc_params_t *p, const double X[CTF_N
     return CTF_OK;
 }
 
-/* a(X) with the gravity-gradient part of the x, y, z rows apart: a[0..2] without it,
- * gg[0..2] = b eps^2 G. The divided differences of F_e take the two parts apart: G is
- * ~1e-15 of the CRTBP terms, so a difference of their sum along alpha, beta or eps (on which
- * the CRTBP terms do not depend) would be rounding noise of the large terms. */
 /* a(X) from the trigonometry and geometry of X, with the gravity-gradient part of the x, y, z
  * rows apart: a[0..2] without it, gg[0..2] = b eps^2 G. The divided differences of F_e take
  * the two parts apart: G is ~1e-15 of the CRTBP terms, so a difference of their sum along

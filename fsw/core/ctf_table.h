@@ -5,7 +5,7 @@
  * The ground tool (fsw/ground, ctf-gen) computes the table from a scenario; the flight
  * software loads and validates it once at start-up and then only reads it.
  *
- * Binary format, version 1. Every integer is an unsigned 32-bit little-endian word; every
+ * Binary format, version 2. Every integer is an unsigned 32-bit little-endian word; every
  * real is an IEEE-754 binary64 stored little-endian (byte 0 = least significant byte of
  * the 64-bit pattern). The bytes are assembled explicitly, so a table written on any host
  * loads on a big- or little-endian target (whose double and uint64 byte orders agree).
@@ -27,6 +27,13 @@
  *   48+8N   4     CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320, initial value and
  *                 final XOR 0xFFFFFFFF) of bytes [0, 48 + 8N)
  *
+ * In version 2 the matrices Z, S are the real Schur factors of the scaled closed loop,
+ * Z S Z^T = D^-1 Acl D with D = diag(Q)^-1/2 (1 where Q_ii is not positive,
+ * ctf_thetad_scaling): the coordinates in which the step solves its Lyapunov equations
+ * (ctf_thetad.h). D is not stored; decode derives it from Q. A version-1 table (Z, S the
+ * Schur factors of Acl itself) has the same size and layout, so only the version word tells
+ * them apart: decode refuses every version but CTF_TABLE_VERSION (CTF_E_TABLE_VERSION).
+ *
  * Load order of checks: size >= header, magic, version, size field == buffer length, CRC,
  * dimensions, then the values (ctf_table_validate).
  */
@@ -46,12 +53,13 @@
 #define CTF_TABLE_HEADER_BYTES 48u
 #define CTF_TABLE_NREAL 1160u /* 20 scalars + 60 vector entries + 1080 matrix entries */
 #define CTF_TABLE_BYTES (CTF_TABLE_HEADER_BYTES + 8u * CTF_TABLE_NREAL + 4u) /* 9332 */
+CTF_STATIC_ASSERT(CTF_TABLE_BYTES == 9332u, table_bytes);
 
 /* Validation tolerances (relative; see ctf_table_validate). */
 #define CTF_TABLE_TOL_SYM 1e-12     /* |T0 - T0^T|, |G0 - G0^T| vs max |entry| */
 #define CTF_TABLE_TOL_MODEL 1e-9    /* A0, Bm0, G0, Acl vs recomputed, per row */
 #define CTF_TABLE_TOL_ORTH 1e-12    /* |Z^T Z - I| */
-#define CTF_TABLE_TOL_SCHUR 1e-10   /* |Z S Z^T - Acl| vs max |Acl| */
+#define CTF_TABLE_TOL_SCHUR 1e-10   /* |Z S Z^T - D^-1 Acl D| vs max |D^-1 Acl D| */
 #define CTF_TABLE_TOL_RICCATI 1e-10 /* Riccati residual vs the size of its terms */
 #define CTF_TABLE_TOL_FF 1e-12      /* B(Xr) U_ff + (f(Xr))_6..11, absolute */
 
@@ -112,8 +120,8 @@ ctf_status_t ctf_table_decode(const uint8_t *buf, size_t len, ctf_table_t *t);
  *    limits, R^-1), m = m1 + m2 and b = m1 m2 / m^2, 0 < nu < 1/2, Q >= 0, c_i >= 0,
  *    X0 and Xr inside the model domain (CTF_E_TABLE_VALUE);
  *  - T0, G0 symmetric (CTF_E_TABLE_SYMMETRY);
- *  - S quasi-triangular with stable blocks, Z orthogonal, Z S Z^T = Acl
- *    (CTF_E_TABLE_SCHUR);
+ *  - S quasi-triangular with stable blocks, Z orthogonal, Z S Z^T = D^-1 Acl D, the
+ *    config's D the one derived from Q (CTF_E_TABLE_SCHUR);
  *  - A0 = F(X0), Bm0 = Bm(X0), G0 = Bm0 R^-1 Bm0^T, Acl = A0 - G0 T0, T0 positive
  *    definite, small Riccati residual, U_ff = -B^+(Xr) f(Xr) when used
  *    (CTF_E_TABLE_MODEL);

@@ -1,7 +1,7 @@
 /*
  * ctf_thetad.c - theta-D controller step (ctf_thetad.h; CONTROL.md Sec. 4, Appendix B).
  *
- * The fast path (issue 7): the whole T1/T2 computation runs in the Schur coordinates of
+ * The fast path: the whole T1/T2 computation runs in the Schur coordinates of
  * Acl, where both Lyapunov equations are S^T Y + Y S = Z^T C Z with S quasi-triangular;
  * the right-hand sides are formed there directly from the structure of the perturbation:
  *  - Ad = F(X) - A0 is zero in rows 0..5 (the kinematic rows), so Ad Z and Z^T T0 Ad Z

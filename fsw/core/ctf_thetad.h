@@ -52,7 +52,7 @@ typedef struct {
     ctf_mat_t Acl;          /* A0 - G0 T0 (Hurwitz) */
     ctf_mat_t Z;            /* orthogonal Schur vectors: D^-1 Acl D = Z S Z^T */
     ctf_mat_t S;            /* quasi-upper-triangular real Schur form of D^-1 Acl D */
-    double D[CTF_NX];       /* state scaling D = diag(Q)^-1/2 (1 where Q_ii = 0); derived from
+    double D[CTF_NX];       /* state scaling D = diag(Q)^-1/2 (1 where Q_ii <= 0); derived from
                              * the table's Q (ctf_thetad_scaling), not stored */
 } ctf_thetad_config_t;
 
@@ -62,10 +62,10 @@ typedef struct {
 #define CTF_THETAD_AD_ROWS (CTF_NX - CTF_THETAD_AD_ROW0)
 
 /* Scratch and last intermediate results of one step, in the Schur coordinates of Acl
- * (D^-1 Acl D = Z S Z^T; a matrix M there is Z^T M Z). 6464 bytes (the dense step's was 19936),
- * about the size of the table validation's scratch it shares memory with (ctf_fsw.h):
- * the fast path needs no 12 x 18 matrix and no second Lyapunov workspace (issue 7,
- * docs/performance.md). */
+ * (D^-1 Acl D = Z S Z^T; a matrix M there is Z^T M Z). 6464 bytes (the dense reference's,
+ * ctf_tref_work_t in tests/oracle/ctf_oracle_thetad.h, is 19936), about the size of the table
+ * validation's scratch it shares memory with (ctf_fsw.h): the fast path needs no 12 x 18
+ * matrix and no second Lyapunov workspace (docs/performance.md). */
 typedef struct {
     /* F(X), the design matrix (its ONE call site is in ctf_thetad.c); after (F - A0) Z is
      * formed, the second-order right-hand side Z^T C2 Z, solved in place into
@@ -87,6 +87,7 @@ typedef struct {
     double cv[CTF_NX];     /* C v of the probe residual (before the in-place solve) */
     double lyap_res[2];    /* relative residuals of the two solves along the probe v */
 } ctf_thetad_work_t;
+CTF_STATIC_ASSERT(sizeof(ctf_thetad_work_t) == 6464u, thetad_work_bytes);
 
 /* D = diag(Q)^-1/2 (1 where Q_ii <= 0): the state scaling in which the online Lyapunov
  * equations are solved. Acl^T T + T Acl = C is the same equation as

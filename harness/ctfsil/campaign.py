@@ -1,4 +1,4 @@
-"""Monte Carlo campaigns: dispersed `ctf-batch` runs on Dask, statistics and plots (issue 8).
+"""Monte Carlo campaigns: dispersed `ctf-batch` runs on Dask, statistics and plots.
 
     python -m ctfsil campaign FILE [--workers N | --scheduler ADDR] [--out DIR] [--runs N]
     python -m ctfsil campaign rerun RESULTS_DIR RUN_ID      # one run alone, compared

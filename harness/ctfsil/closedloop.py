@@ -304,7 +304,7 @@ def run_closed_loop(scenario: Scenario | str | os.PathLike, *, steps: int | None
                     check: bool = True) -> ClosedLoopResult:
     """The reference closed loop of `scenario` over `steps` control steps (default: the
     scenario's whole run). See the module docstring for integrator and plant."""
-    from . import control  # noqa: PLC0415 - helper B's module
+    from . import control  # noqa: PLC0415 - the reference controller, used only here
 
     s = _scenario(scenario)
     if integrator not in ("rk4", "dop853"):

@@ -104,7 +104,7 @@ def thrust_lower_bound(s: Scenario) -> ThrustBound:
                        doubling_days=math.log(2.0) / (lam * ctl.omega) / 86400.0)
 
 
-# The sweep of issue 5 (docs/design.md): the default design's weights over nearby plants.
+# The sweep of docs/design.md Sec. 6: the default design's weights over nearby plants.
 # Each entry: name -> overrides of the scenario (dotted key paths; "scale:" multiplies).
 # The Debye length is an environment parameter the flight software is configured with
 # (control.debye_m, its charge law): the sweep sets both. MISMATCH adds the cases where
@@ -124,7 +124,7 @@ MISMATCH: dict[str, dict[str, Any]] = {
     "plant Debye 30 m, assumed 20 m": {"debye_m": 30.0},
 }
 
-# The controllers compared on the default scenario (issue 5, item 4).
+# The controllers compared on the default scenario (docs/design.md Sec. 7).
 COMPARE: dict[str, dict[str, Any]] = {
     "theta-D (T0 + T1 + T2)": {},
     "LQR part only (T0)": {"control.design": "lqr"},

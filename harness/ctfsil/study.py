@@ -1,4 +1,4 @@
-"""`python -m ctfsil study`: the paper study that `make run` runs (issue 5, docs/design.md).
+"""`python -m ctfsil study`: the paper study that `make run` runs (docs/design.md).
 
 1. The default scenario (paper-tuned.json) end to end over LCM: lockstep SIL in a private
    network namespace, the Python reference closed loop over the first days, the report.

@@ -1,7 +1,7 @@
 /*
- * ctf_oracle_thetad.h - the straightforward dense theta-D step (test support): the
- * flight core's implementation before the structure-exploiting fast path of issue 7,
- * kept verbatim as the reference the fast path is compared with (test_fsw_fastpath.c).
+ * ctf_oracle_thetad.h - the straightforward dense theta-D step (test support): the dense
+ * formulas of fsw/core/ctf_thetad.h without the structure-exploiting fast path, the
+ * reference the fast path is compared with (test_fsw_fastpath.c).
  * Dense 12 x 12 products (ctf_linalg), G1 and G2 by full Bm products, two Lyapunov solves
  * by ctf_lyap_solve (Z^T C Z, quasi-triangular solve, Z Y Z^T), P = T0 + T1 + T2
  * symmetrised, U = -R^-1 Bm(X)^T P e. The equations: fsw/core/ctf_thetad.h.
@@ -28,6 +28,7 @@ typedef struct {
     double M[CTF_NM];  /* [U; v] */
     ctf_lyap_work_t lyap;
 } ctf_tref_work_t;
+CTF_STATIC_ASSERT(sizeof(ctf_tref_work_t) == 19936u, tref_work_bytes); /* as ctf_thetad.h states */
 
 /* The same contract as ctf_thetad_step. */
 ctf_status_t ctf_tref_thetad_step(const ctf_thetad_config_t *cfg, ctf_tref_work_t *w, double tau,

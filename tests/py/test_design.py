@@ -1,4 +1,4 @@
-"""The sound default design (issue 5, docs/design.md): harness/scenarios/paper-tuned.json.
+"""The sound default design (docs/design.md): harness/scenarios/paper-tuned.json.
 
 - its weights are Bryson's rule on the documented physical scales;
 - its closed-loop poles at X0 are in the left half-plane with margin, in the Python

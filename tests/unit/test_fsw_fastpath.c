@@ -1,6 +1,6 @@
 /*
- * test_fsw_fastpath.c - the structure-exploiting theta-D step (fsw/core/ctf_thetad.c,
- * issue 7) against the straightforward dense reference (ctf_oracle_thetad.c: dense
+ * test_fsw_fastpath.c - the structure-exploiting theta-D step (fsw/core/ctf_thetad.c)
+ * against the straightforward dense reference (ctf_oracle_thetad.c: dense
  * products, full G1/G2, two dense Lyapunov solves, P = T0 + T1 + T2):
  *  - on two tables (paper.json and the stable Bryson-weight variant of tests/py/test_sil.py,
  *    whose T0 spans 12 decades), at 2000 states spread from 1e-4 to 1 of a mixed

@@ -1,6 +1,6 @@
 /*
  * test_fsw_sdc.c - the flight core's design model (fsw/core/ctf_sdc.c) against the plant
- * library's truth model (sim/ctf_plant.c, written by another engineer from MODEL.md):
+ * library's truth model (sim/ctf_plant.c, implemented independently from MODEL.md):
  * F(X) X = f(X) (ctf_plant_deriv with zero inputs, SRP off) at 1000 random states, to
  * 1e-12 relative to the size of the largest additive term of each row's equation of motion
  * (computed here from MODEL.md Sec. 3); F[10][4] near beta = 0 without 0/0; the structure
