@@ -9,12 +9,15 @@ optionally reference.npz (a ctfsil.closedloop.ClosedLoopResult over a window).
 
 Outputs in the run folder: fig04_srp.png ... fig12_charge.png, summary.json, report.md:
 (a) the paper's claims (MODEL.md Sec. 7), each with a numerical criterion (`CRITERIA`), the
-    paper's value, ours, reproduced or not; a run stopped at a divergence guard reports every
-    claim as not reproduced, with the reason;
+    paper's value, ours, reproduced or not; a run stopped early (divergence guard, lost,
+    timeout, ...) reports every claim as not reproduced, with the reason, and so does a NaN
+    sample in a claim's window; a run without a status (no run.json) has status "unknown"
+    and reproduces no claim;
 (b) timing: controller compute time (command compute_ns), latency state -> command and plant
     step command -> next state (logger receive times; the messages carry no receive time),
-    loop period (state wall_ns, plant CLOCK_MONOTONIC), real-time factor, re-sends and the
-    flight software's health counters;
+    loop period (state wall_ns, plant CLOCK_MONOTONIC), real-time factor (distinct state
+    seqs x period over wall time, docs/sil.md), re-sends and the flight software's health
+    counters;
 (c) accuracy: SIL against the reference closed loop over the window, per state component
     relative to the component's scale (its largest excursion from the target);
 (d) for a diverged run: closed-loop eigenvalues at X0, the eps weight (Q66 e6^2 against the
@@ -33,7 +36,24 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-PERIOD_DAYS = 27.3186  # one orbital period (MODEL.md Sec. 7)
+_PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper.json"
+
+
+def orbital_period_days(omega: float) -> float:
+    """One orbital period 2 pi / omega of the scenario's omega [rad/s], in days (MODEL.md
+    Sec. 7: 27.3186 days for the paper's omega)."""
+    return 2.0 * math.pi / float(omega) / 86400.0
+
+
+def _paper_omega() -> float:
+    with open(_PAPER_SCENARIO, encoding="utf-8") as f:
+        return float(json.load(f)["omega"])
+
+
+# One orbital period of the paper's scenario (harness/scenarios/paper.json), the period the
+# "within one period" criteria below are stated in; a scenario at hand gives its own
+# (orbital_period_days, histories' "period_days").
+PERIOD_DAYS = orbital_period_days(_paper_omega())
 NX = 12
 STATE_NAMES = ("x", "y", "z", "alpha", "beta", "eps", "x'", "y'", "z'", "alpha'", "beta'",
                "eps'")
@@ -52,6 +72,7 @@ ACCURACY_TOL = 1e-6  # SIL vs reference, relative to each component's scale
 
 __all__ = [
     "PERIOD_DAYS",
+    "orbital_period_days",
     "CRITERIA",
     "Claim",
     "histories",
@@ -80,7 +101,8 @@ def histories(src: Any, scenario: Any) -> dict[str, np.ndarray]:
     (logio.LogData) or a closedloop.ClosedLoopResult. Keys: t_days, X (K, 12), pos_km
     (K, 3: C from L2), pos_err_km, alpha, beta, Ld_m, thrust_N (K, 3), torque_Nm (K, 2),
     transverse_N (K, 2: T_alpha/(Ld/2) cos beta... see below), coulomb_N, q1_C, q2_C,
-    srp1_N, srp2_N, srp_diff_N (K, 3), and x_final/t_final_days (the END_OF_RUN state)."""
+    srp1_N, srp2_N, srp_diff_N (K, 3), period_days (one orbital period 2 pi / omega of the
+    scenario, MODEL.md Sec. 7) and x_final/t_final_days (the END_OF_RUN state)."""
     from .closedloop import trajectory  # noqa: PLC0415
 
     p = _params(scenario)
@@ -89,6 +111,7 @@ def histories(src: Any, scenario: Any) -> dict[str, np.ndarray]:
     X = np.asarray(tr["x"], dtype=float).reshape(-1, NX)
     h: dict[str, np.ndarray] = {}
     h["t_days"] = t_s / 86400.0
+    h["period_days"] = np.asarray(orbital_period_days(p.omega))
     h["X"] = X
     pos = np.c_[X[:, 0] - p.x_l2, X[:, 1], X[:, 2]] * p.l / 1e3
     h["pos_km"] = pos
@@ -145,17 +168,35 @@ def _after(t: np.ndarray, day: float) -> np.ndarray:
     return t >= day - 1e-9
 
 
+def _period_scale(h: Mapping[str, np.ndarray], period_days: float | None) -> float:
+    """The scenario's orbital period over PERIOD_DAYS: the factor on the from_day of the
+    criteria stated in periods ("within one period", MODEL.md Sec. 7). period_days: given,
+    else h["period_days"] (histories), else PERIOD_DAYS (a factor of 1)."""
+    if period_days is None:
+        period_days = float(h["period_days"]) if "period_days" in h else PERIOD_DAYS
+    return float(period_days) / PERIOD_DAYS
+
+
 def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
                     stopped: str | None = None, planned_days: float | None = None,
-                    thrust_bound_N: float | None = None) -> list[Claim]:
+                    thrust_bound_N: float | None = None, period_days: float | None = None,
+                    unconfirmed: str | None = None) -> list[Claim]:
     """The claims of MODEL.md Sec. 7 on histories `h` (keys t_days, pos_err_km, alpha, beta,
-    Ld_m, thrust_N (N, 3), transverse_N (N, 2), coulomb_N, q1_C). `stopped`: why the run
-    stopped early (a divergence guard): then every claim is not reproduced, with that reason.
+    Ld_m, thrust_N (N, 3), transverse_N (N, 2), coulomb_N, q1_C; optional period_days).
+    `stopped`: why the run stopped early (a divergence guard, a lost or timed-out run): then
+    every claim is not reproduced, with that reason.
     planned_days: the scenario's length (for the message of a run that ended early).
     thrust_bound_N: the least per-axis thrust any controller needs at t = 0
     (ctfsil.design.thrust_lower_bound); above the claimed peak, the peak claim is "not
-    physically possible" when missed."""
+    physically possible" when missed.
+    period_days: one orbital period of the scenario (default: h["period_days"], else
+    PERIOD_DAYS); the attitude and length claims ("within one period") start at their
+    CRITERIA from_day times period_days / PERIOD_DAYS.
+    unconfirmed: why the run's outcome is not known (no run.json): a claim the history meets
+    is then not evaluated (None), with that reason; a claim it misses stays not reproduced.
+    A NaN sample in a claim's window makes the claim not reproduced, with the count."""
     C = CRITERIA
+    per = _period_scale(h, period_days)
     t = np.asarray(h["t_days"], dtype=float)
     t_end = float(t[-1]) if len(t) else 0.0
     pe = np.asarray(h["pos_err_km"], dtype=float)
@@ -167,24 +208,43 @@ def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
     cf_uN = np.abs(np.asarray(h["coulomb_N"], dtype=float).reshape(-1)) * 1e6
     q1_uC = np.abs(np.asarray(h["q1_C"], dtype=float).reshape(-1)) * 1e6
 
+    def win(a: np.ndarray, m: np.ndarray | None) -> np.ndarray:
+        return a if m is None else a[m]
+
     def mx(a: np.ndarray, m: np.ndarray | None = None) -> float:
-        a = a if m is None else a[m]
-        a = a[np.isfinite(a)] if a.size else a
-        return float(np.max(a)) if a.size else float("nan")  # nan: no data in the range
+        """The largest sample of the window (NaN ones aside: `nans` counts them; an infinite
+        one is the maximum); nan: no data in the range."""
+        a = win(a, m)
+        a = a[~np.isnan(a)]
+        return float(np.max(a)) if a.size else float("nan")
+
+    def nans(*arrays: np.ndarray, m: np.ndarray | None = None) -> int:
+        """Samples of the window (rows of a 2-D array) with a NaN in any of `arrays`."""
+        bad = np.zeros(int(m.sum()) if m is not None else len(arrays[0]), dtype=bool)
+        for a in arrays:
+            w = np.isnan(win(a, m))
+            bad |= w.any(axis=1) if w.ndim > 1 else w
+        return int(bad.sum())
 
     out: list[Claim] = []
 
     def g(v: float, nd: int = 4) -> str:
-        return "n/a" if not math.isfinite(v) else f"{v:.{nd}g}"
+        return "n/a" if math.isnan(v) else f"{v:.{nd}g}"  # n/a: no data; inf is shown
 
-    def add(key, claim, paper, criterion, ours, ok, need_day=None, impossible=""):
+    def add(key, claim, paper, criterion, ours, ok, need_day=None, impossible="", nan=0,
+            window=""):
         reason = ""
         if stopped:
             ok, reason = False, f"run stopped early: {stopped}"
+        elif nan:
+            ok, impossible = False, ""
+            reason = f"{nan} NaN sample{'s' if nan > 1 else ''} in {window or 'the run'}"
         elif need_day is not None and t_end < need_day:
             ok = None
             reason = (f"run covers {t_end:.3g} days < {need_day:.4g} days needed"
                       + (f" (scenario: {planned_days:.4g} days)" if planned_days else ""))
+        elif unconfirmed and ok:
+            ok, reason = None, f"run outcome unknown: {unconfirmed}"
         if ok is not False:
             impossible = ""
         elif impossible and not reason:
@@ -197,23 +257,29 @@ def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
     add("position", "position error goes to zero after about 30 days", "~0 after ~30 d",
         f"|r - r_L2| < {c['max_km']:g} km from day {c['from_day']:g} on",
         f"max {g(v)} km from day {c['from_day']:g} (max {g(mx(pe))} km overall)",
-        bool(v < c["max_km"]) if m.any() else None, c["from_day"])
+        bool(v < c["max_km"]) if m.any() else None, c["from_day"],
+        nan=nans(pe, m=m), window=f"the position error from day {c['from_day']:g}")
     c = C["attitude"]
-    m = _after(t, c["from_day"])
+    day = c["from_day"] * per
+    m = _after(t, day)
     va, vb = mx(np.abs(al), m), mx(np.abs(be), m)
-    add("attitude", "alpha and beta converge in less than one period", "< 27.3186 d",
-        f"|alpha|, |beta| < {c['max_rad']:g} rad from day {c['from_day']:g} on",
-        f"max |alpha| {g(va, 3)}, |beta| {g(vb, 3)} rad from day {c['from_day']:.6g}",
-        bool(max(va, vb) < c["max_rad"]) if m.any() else None, c["from_day"])
+    add("attitude", "alpha and beta converge in less than one period",
+        f"< {PERIOD_DAYS * per:.6g} d",
+        f"|alpha|, |beta| < {c['max_rad']:g} rad from day {day:.6g} on",
+        f"max |alpha| {g(va, 3)}, |beta| {g(vb, 3)} rad from day {day:.6g}",
+        bool(max(va, vb) < c["max_rad"]) if m.any() else None, day,
+        nan=nans(al, be, m=m), window=f"alpha, beta from day {day:.6g}")
     c = C["length"]
-    m = _after(t, c["from_day"])
+    day = c["from_day"] * per
+    m = _after(t, day)
     v = mx(np.abs(Ld - target_Ld_m), m)
     add("length", f"Ld goes from 25 m to {target_Ld_m:g} m within one period",
-        f"25 -> {target_Ld_m:g} m in < 27.3186 d",
-        f"|Ld - {target_Ld_m:g} m| < {c['tol_m']:g} m from day {c['from_day']:.6g} on",
-        f"max |Ld - {target_Ld_m:g}| {g(v)} m from day {c['from_day']:.6g} "
+        f"25 -> {target_Ld_m:g} m in < {PERIOD_DAYS * per:.6g} d",
+        f"|Ld - {target_Ld_m:g} m| < {c['tol_m']:g} m from day {day:.6g} on",
+        f"max |Ld - {target_Ld_m:g}| {g(v)} m from day {day:.6g} "
         f"(Ld {Ld[0]:.4g} -> {Ld[-1]:.6g} m)" if len(Ld) else "no data",
-        bool(v < c["tol_m"]) if m.any() else None, c["from_day"])
+        bool(v < c["tol_m"]) if m.any() else None, day,
+        nan=nans(Ld, m=m), window=f"Ld from day {day:.6g}")
     c = C["thrust_max"]
     v = mx(T_mN)
     bound = (f"; any controller needs >= {thrust_bound_N * 1e3:.3g} mN per axis at t = 0"
@@ -225,36 +291,41 @@ def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
     add("thrust_max", "thrust on X/Y/Z below 1.5 mN", "< 1.5 mN",
         f"max |T_axis| <= {c['max_mN']:g} mN over the run",
         f"max |T_axis| {g(v)} mN{bound}", bool(v <= c["max_mN"]) if T_mN.size else None,
-        impossible=why)
+        impossible=why, nan=nans(T_mN), window="the thrust over the run")
     c = C["thrust_late"]
     m = _after(t, c["from_day"])
-    v = mx(T_mN.max(axis=1) if T_mN.size else T_mN, m)
+    v = mx(T_mN, m)
     add("thrust_late", "thrust near zero after about 5 days (<= 1.5 mN from day 5)",
         "~0 after ~5 d",
         f"max |T_axis| <= {c['max_mN']:g} mN from day {c['from_day']:g} on",
         f"max |T_axis| {g(v)} mN from day {c['from_day']:g}",
-        bool(v <= c["max_mN"]) if m.any() else None, c["from_day"])
+        bool(v <= c["max_mN"]) if m.any() else None, c["from_day"],
+        nan=nans(T_mN, m=m), window=f"the thrust from day {c['from_day']:g}")
     c = C["micro_forces"]
     m = _after(t, c["from_day"])
-    vt = mx(tr_uN.max(axis=1) if tr_uN.size else tr_uN, m)
+    vt = mx(tr_uN, m)
     vc = mx(cf_uN, m)
     add("micro_forces", "Coulomb and transverse forces of the order of micronewtons", "~ uN",
         f"transverse (T/(Ld/2)) and Coulomb forces < {c['max_uN']:g} uN from day "
         f"{c['from_day']:g} on",
         f"max transverse {g(vt)} uN, Coulomb {g(vc)} uN from day {c['from_day']:g} "
         f"(overall {g(mx(tr_uN))}, {g(mx(cf_uN))} uN)",
-        bool(max(vt, vc) < c["max_uN"]) if m.any() else None, c["from_day"])
+        bool(max(vt, vc) < c["max_uN"]) if m.any() else None, c["from_day"],
+        nan=nans(tr_uN, cf_uN, m=m),
+        window=f"the transverse and Coulomb forces from day {c['from_day']:g}")
     c = C["charge"]
     v = mx(q1_uC)
     add("charge", "peak charge about 2.3 uC", "~2.3 uC",
         f"peak |q1| in [{c['min_uC']:g}, {c['max_uC']:g}] uC",
         f"peak |q1| {g(v)} uC",
-        bool(c["min_uC"] <= v <= c["max_uC"]) if q1_uC.size else None)
+        bool(c["min_uC"] <= v <= c["max_uC"]) if q1_uC.size else None,
+        nan=nans(q1_uC), window="q1 over the run")
     return out
 
 
 def _settle_day(t: np.ndarray, err: np.ndarray, tol: float) -> float:
-    """The first time after which err stays below tol to the end (nan: never)."""
+    """The first sample time from which err < tol holds to the end (nan: never; a NaN
+    sample of err counts as not settled)."""
     bad = np.nonzero(~(err < tol))[0]
     if bad.size == 0:
         return float(t[0]) if len(t) else float("nan")
@@ -262,10 +333,13 @@ def _settle_day(t: np.ndarray, err: np.ndarray, tol: float) -> float:
     return float(t[k]) if k < len(t) else float("nan")
 
 
-def metrics(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0) -> dict[str, float]:
-    """The numbers of the sweep and comparison tables (docs/design.md) from histories `h`:
-    settling times to the claims' tolerances, the errors after them, peaks and late maxima."""
+def metrics(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
+            period_days: float | None = None) -> dict[str, float]:
+    """The numbers of the sweep and comparison tables (docs/design.md §6, §7) from histories `h`:
+    settling times to the claims' tolerances, the errors after them, peaks and late maxima
+    (the windows of evaluate_claims, the one-period ones from the scenario's period_days)."""
     C = CRITERIA
+    per = _period_scale(h, period_days)
     t = np.asarray(h["t_days"], dtype=float)
     if len(t) == 0:
         return {}
@@ -287,8 +361,8 @@ def metrics(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0) -> dict[s
         "settle_angles_days": _settle_day(t, ang, C["attitude"]["max_rad"]),
         "settle_length_days": _settle_day(t, dL, C["length"]["tol_m"]),
         "pos_err_after30_km": late(pe, C["position"]["from_day"]),
-        "angle_after_period_rad": late(ang, C["attitude"]["from_day"]),
-        "length_err_after_period_m": late(dL, C["length"]["from_day"]),
+        "angle_after_period_rad": late(ang, C["attitude"]["from_day"] * per),
+        "length_err_after_period_m": late(dL, C["length"]["from_day"] * per),
         "thrust_peak_mN": float(np.max(T)) * 1e3,
         "thrust_after5_mN": late(T, C["thrust_late"]["from_day"]) * 1e3,
         "transverse_after5_uN": late(tr, C["micro_forces"]["from_day"]) * 1e6,
@@ -321,7 +395,11 @@ def _first_by(key: np.ndarray, values: np.ndarray) -> dict[int, float]:
 
 
 def timing(log: Any, run: Mapping[str, Any] | None, period_s: float) -> dict[str, Any]:
-    """Timing figures of a SIL log (logio.LogData) and its run.json."""
+    """Timing figures of a SIL log (logio.LogData) and its run.json (docs/sil.md, Reading
+    the report (b)). The real-time factor is simulated time over wall time: simulated time
+    is the count of distinct state seqs (END_OF_RUN aside; a re-sent state is the same
+    step) times the control period `period_s`, wall time the plant's summary wall_s, else
+    the span of the states' wall_ns."""
     run = run or {}
     st, cm, he = log.state, log.command, log.health
     out: dict[str, Any] = {"mode": run.get("mode", "lockstep"), "speed": run.get("speed")}
@@ -331,7 +409,7 @@ def timing(log: Any, run: Mapping[str, Any] | None, period_s: float) -> dict[str
     resend = np.asarray(st.get("resend", []))
     normal = (flags & 1) == 0 if flags.size else np.zeros(0, bool)
     first = normal & (resend == 0) if resend.size else normal
-    out["states"] = int(normal.sum())
+    out["states"] = int(normal.sum())  # state messages, re-sends included
     out["state_resends"] = int((normal & (resend > 0)).sum()) if resend.size else 0
     out["end_of_run_messages"] = int((~normal).sum()) if flags.size else 0
     out["commands"] = int(len(cm.get("seq", [])))
@@ -356,8 +434,9 @@ def timing(log: Any, run: Mapping[str, Any] | None, period_s: float) -> dict[str
         w = np.asarray(st["wall_ns"], dtype=float)[first]
         if w.size > 1:
             out["state_publish_interval_us"] = _stats(np.diff(w), 1e-3)
-    # real-time factor
-    steps = out["states"]
+    # real-time factor: one simulated step per distinct seq, however often it was sent
+    steps = int(np.unique(seq[normal]).size) if seq.size == normal.size else 0
+    out["simulated_steps"] = steps
     sim_s = steps * period_s
     wall = None
     summ = run.get("sim_summary") or {}
@@ -748,15 +827,26 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
     """Figures, summary.json and report.md in `run_dir`; returns the path of report.md.
 
     reference: a closedloop npz, "auto" (run_dir/reference.npz if present) or None.
-    diagnostics: the Sec. (d) diagnostics; default: when the run stopped at a guard."""
+    diagnostics: the Sec. (d) diagnostics; default: when the run stopped at a guard.
+
+    The status is run.json's; without run.json (or a status in it) it is "unknown" and no
+    claim is reported reproduced. Any status but "ok" and "unknown" (guard, lost, timeout,
+    ...) is a run stopped early: every claim not reproduced, with the reason. A thrust bound
+    that cannot be computed (no stabilising Riccati solution, invalid design matrices) is
+    left out with its reason in summary.json and report.md."""
     from . import logio  # noqa: PLC0415
     from .closedloop import ClosedLoopResult  # noqa: PLC0415
     from .scenario import load_scenario  # noqa: PLC0415
 
     rd = Path(run_dir)
     run: dict[str, Any] = {}
+    unknown = None  # why the run's outcome is not known
     if (rd / "run.json").exists():
         run = json.loads((rd / "run.json").read_text())
+        if "status" not in run:
+            unknown = "run.json has no status"
+    else:
+        unknown = "no run.json in the run folder"
     scn_path = scenario or run.get("scenario")
     if scn_path is None:
         raise FileNotFoundError(f"{rd}: no run.json naming the scenario; pass scenario=")
@@ -780,24 +870,29 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
         ref = ClosedLoopResult.load(ref_path)
     href = histories(ref, s) if ref is not None else None
 
-    status = run.get("status", "ok")
+    status = "unknown" if unknown else str(run["status"])
+    message = run.get("message")
+    if unknown:
+        message = unknown + (f"; {message}" if message else "")
     guard = run.get("guard")
     stopped = None
     if status == "guard":
         stopped = (f"divergence guard at step {guard['step']} (t = {guard['t_days']:.6g} days): "
                    f"{guard['reason']}" if guard else "divergence guard")
-    elif status not in ("ok",):
+    elif status not in ("ok", "unknown"):
         stopped = f"run status {status}: {run.get('message', '')}"
-    bound = None
-    try:
-        from .design import thrust_lower_bound  # noqa: PLC0415
+    from .design import thrust_lower_bound  # noqa: PLC0415
 
+    bound = None
+    bound_unavailable = None
+    try:
         bound = thrust_lower_bound(s)
-    except Exception:  # noqa: BLE001 - a scenario whose design cannot be made: no bound
-        bound = None
+    except (np.linalg.LinAlgError, ValueError) as e:  # the design of the bound cannot be made
+        bound_unavailable = f"{type(e).__name__}: {e}"
     claims = evaluate_claims(h, target_Ld_m=s.target.Ld_m, stopped=stopped,
                              planned_days=s.sim.duration_days,
-                             thrust_bound_N=bound.per_axis_N if bound else None)
+                             thrust_bound_N=bound.per_axis_N if bound else None,
+                             unconfirmed=unknown)
     tim = timing(log, run, period_s)
     acc = None
     window_steps = int(round(window_days * 86400.0 / period_s))
@@ -818,15 +913,17 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
 
     summary = {
         "run_dir": str(rd), "scenario": str(scn_path), "status": status,
-        "message": run.get("message"), "guard": guard, "mode": run.get("mode"),
+        "message": message, "guard": guard, "mode": run.get("mode"),
         "steps": int(len(h["t_days"])), "planned_steps": int(round(
             s.sim.duration_days * 86400.0 / period_s)),
         "t_end_days": float(h["t_days"][-1]) if len(h["t_days"]) else 0.0,
+        "period_days": float(h["period_days"]),
         "sim_rc": run.get("sim_rc"), "fsw_rc": run.get("fsw_rc"),
         "isolated": run.get("isolated"), "links": run.get("links"),
         "claims": [asdict(c) | {"verdict": c.verdict} for c in claims],
         "metrics": metrics(h, target_Ld_m=s.target.Ld_m),
         "thrust_bound": asdict(bound) if bound else None,
+        "thrust_bound_unavailable": bound_unavailable,
         "criteria": CRITERIA, "timing": tim, "accuracy": acc, "diagnostics": diag,
         "figures": [f.name for f in figs],
     }
@@ -859,6 +956,15 @@ def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
         v = c.verdict + (f" ({c.reason})" if c.reason else "")
         L.append(f"| {c.claim} | {c.paper} | {c.criterion} | {c.ours} | {v} |")
     L.append("")
+    if sm.get("thrust_bound"):
+        b = sm["thrust_bound"]
+        L.append(f"- thrust bound (docs/design.md §4): any controller needs >= "
+                 f"{b['per_axis_N'] * 1e3:.3g} mN per axis at t = 0 (unstable eigenvalue "
+                 f"{b['lam']:.5g}, doubling in {b['doubling_days']:.3g} days)")
+    else:
+        L.append(f"- thrust bound (docs/design.md §4): not available "
+                 f"({sm.get('thrust_bound_unavailable')})")
+    L.append("")
     t = sm["timing"]
     L.append("## (b) Timing")
     L.append("")
@@ -881,9 +987,11 @@ def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
     L.append("")
     rtf = t.get("real_time_factor")
     L.append(f"- real-time factor: {_fmt(rtf)} simulated s per wall s "
-             f"({_fmt(t.get('simulated_s'))} s simulated in {_fmt(t.get('wall_s'))} s)")
-    L.append(f"- states {t.get('states')}, re-sent states {t.get('state_resends')}, commands "
-             f"{t.get('commands')}, END_OF_RUN messages {t.get('end_of_run_messages')}")
+             f"({_fmt(t.get('simulated_s'))} s simulated, {t.get('simulated_steps')} distinct "
+             f"steps of {s.control.period_s:g} s, in {_fmt(t.get('wall_s'))} s)")
+    L.append(f"- state messages {t.get('states')} ({t.get('simulated_steps')} distinct steps), "
+             f"re-sent states {t.get('state_resends')}, commands {t.get('commands')}, "
+             f"END_OF_RUN messages {t.get('end_of_run_messages')}")
     if t.get("plant_summary"):
         ps = t["plant_summary"]
         L.append(f"- plant: {ps.get('resends')} re-sends, {ps.get('commands')} commands received, "

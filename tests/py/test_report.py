@@ -1,4 +1,5 @@
-"""The report's logic on synthetic data: the paper-claims criteria, timing and accuracy.
+"""The report's logic on synthetic data: the paper-claims criteria, timing, accuracy and the
+report of a run folder by its status (ok, guard, lost, timeout, no run.json).
 
 Each criterion is checked with a history that meets it and one that does not, so that a
 criterion that always passes (or always fails) is caught. No C program is needed.
@@ -7,6 +8,8 @@ criterion that always passes (or always fails) is caught. No C program is needed
 from __future__ import annotations
 
 import json
+import math
+import shutil
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -110,6 +113,18 @@ def test_a_stopped_run_reproduces_nothing_and_says_why():
     assert all(c.verdict == "NOT reproduced" for c in claims)
 
 
+def test_a_run_of_unknown_outcome_reproduces_nothing():
+    """No run.json: a claim the history meets is not evaluated, a missed one stays missed."""
+    why = "no run.json in the run folder"
+    claims = evaluate_claims(good_history(), unconfirmed=why)
+    assert all(c.reproduced is None and why in c.reason for c in claims)
+    h = good_history()
+    h["q1_C"] *= 100.0
+    v = verdicts(evaluate_claims(h, unconfirmed=why))
+    assert v["charge"] is False
+    assert all(ok is None for k, ok in v.items() if k != "charge"), v
+
+
 def test_a_short_run_leaves_the_late_claims_unevaluated():
     h = good_history(days=2.0, n=500)
     v = verdicts(evaluate_claims(h, planned_days=54.6372))
@@ -151,9 +166,39 @@ def test_timing_from_a_log():
     assert t["latency_state_to_command_us"]["n"] == 200
     assert t["plant_step_command_to_next_state_us"]["median"] == pytest.approx(920.0)
     assert t["round_trip_state_to_next_state_us"]["median"] == pytest.approx(1000.0)
+    # 201 state messages: seqs 0..199 and one re-send of 50, which is not another step
+    assert t["real_time_factor"] == pytest.approx(200 * 10.0 / 0.2)
     assert t["state_resends"] == 1 and t["states"] == 201 and t["end_of_run_messages"] == 1
-    assert t["real_time_factor"] == pytest.approx(201 * 10.0 / 0.2)
+    assert t["simulated_steps"] == 200
     assert t["health"]["duplicates"] == 1 and t["health"]["final"] is True
+
+
+def resend_log():
+    """Ten steps (seqs 0..9) of 5 s, 1 ms of wall time apart, then END_OF_RUN (seq 10) at
+    10 ms; seq 3 re-sent twice, seq 7 once, and the first transmission of seq 4 missing
+    from the log (only its re-send arrived): 13 state messages, 10 steps."""
+    rows = [(k, 0, 0, k * 1_000_000) for k in range(10) if k != 4]
+    rows += [(3, 1, 0, 3_400_000), (3, 2, 0, 3_800_000), (7, 1, 0, 7_500_000),
+             (4, 1, 0, 4_500_000), (10, 0, 1, 10_000_000)]
+    rows.sort(key=lambda r: r[3])
+    seq, resend, flags, wall = (np.array(c) for c in zip(*rows))
+    st = {"seq": seq, "resend": resend, "flags": flags, "wall_ns": wall,
+          "log_us": wall // 1000, "tau": np.zeros(len(seq)), "x": np.zeros((len(seq), 12))}
+    return SimpleNamespace(state=st, command={}, health={}, truth={})
+
+
+def test_real_time_factor_counts_each_state_seq_once():
+    """docs/sil.md (b): simulated time = distinct state seqs x dt; a re-send is no step."""
+    t = report.timing(resend_log(), {"mode": "lockstep"}, 5.0)
+    # no plant summary: wall time is the span of wall_ns, 0 .. 10 ms
+    assert t["wall_s"] == pytest.approx(0.010)
+    assert t["real_time_factor"] == pytest.approx(10 * 5.0 / 0.010)  # 5000, not 13 x 5 / 0.01
+    assert t["simulated_s"] == pytest.approx(10 * 5.0)
+    assert t["states"] == 13 and t["state_resends"] == 4 and t["end_of_run_messages"] == 1
+    assert t["simulated_steps"] == 10
+    # the plant's own wall time wins when it reported one
+    t = report.timing(resend_log(), {"mode": "lockstep", "sim_summary": {"wall_s": 0.5}}, 5.0)
+    assert t["real_time_factor"] == pytest.approx(10 * 5.0 / 0.5)
 
 
 # --- accuracy -------------------------------------------------------------------------------
@@ -210,3 +255,137 @@ def test_report_of_a_synthetic_run_folder(tmp_path):
               "fig07_libration.png", "fig08_length.png", "fig09_thrust.png",
               "fig10_libration_control.png", "fig11_coulomb.png", "fig12_charge.png"):
         assert (tmp_path / f).stat().st_size > 1000, f
+
+
+# --- the report of a run folder, by status ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def closed_loop_npz(tmp_path_factory) -> Path:
+    """A 40-step reference closed loop of the paper scenario as a run's log (run.npz)."""
+    from ctfsil import closedloop
+
+    p = tmp_path_factory.mktemp("closed_loop") / "run.npz"
+    closedloop.run_closed_loop(PAPER, steps=40).save(p)
+    return p
+
+
+@pytest.fixture
+def run_folder(tmp_path, closed_loop_npz, monkeypatch):
+    """run_folder(run_json or None) -> a run folder with the closed loop as run.npz and that
+    run.json (none for None). The figures are not drawn (test_report_of_a_synthetic_run_folder
+    draws them)."""
+    monkeypatch.setattr(report, "figures", lambda *a, **k: [])
+
+    def make(run: dict | None) -> Path:
+        shutil.copy(closed_loop_npz, tmp_path / "run.npz")
+        if run is not None:
+            (tmp_path / "run.json").write_text(json.dumps({"scenario": str(PAPER), **run}))
+        return tmp_path
+
+    return make
+
+
+def summary_of(rd: Path) -> dict:
+    return json.loads((rd / "summary.json").read_text())
+
+
+def szebehely_lambda(nu: float) -> float:
+    """The unstable eigenvalue of the CRTBP at L2 (Szebehely), per unit tau."""
+    from ctfsil import design
+
+    x = design.control.x_l2(nu)
+    c2 = (1 - nu) / (1 + x) ** 3 + nu / x**3
+    return math.sqrt((c2 - 2 + math.sqrt(9 * c2 * c2 - 8 * c2)) / 2)
+
+
+def test_a_missing_run_json_is_status_unknown_not_ok(run_folder):
+    rd = run_folder(None)
+    text = report.make_report(rd, reference=None, scenario=PAPER).read_text()
+    sm = summary_of(rd)
+    assert sm["status"] == "unknown" and "no run.json" in sm["message"]
+    assert "status: **unknown**" in text and "**ok**" not in text
+    assert not any(c["reproduced"] for c in sm["claims"])
+    assert not any(c["verdict"] == "reproduced" for c in sm["claims"])
+
+
+def test_a_run_json_without_status_is_status_unknown(run_folder):
+    rd = run_folder({"mode": "lockstep", "message": "normal end"})
+    report.make_report(rd, reference=None)
+    sm = summary_of(rd)
+    assert sm["status"] == "unknown" and "run.json has no status" in sm["message"]
+    assert not any(c["reproduced"] for c in sm["claims"])
+
+
+@pytest.mark.parametrize("status, message", [
+    ("lost", "ctf-sim: no command for state seq 17 after 5 re-sends"),
+    ("timeout", "the run took longer than 60 s"),
+])
+def test_a_lost_or_timed_out_run_reproduces_nothing_and_says_why(run_folder, status, message):
+    rd = run_folder({"status": status, "mode": "lockstep", "message": message})
+    text = report.make_report(rd, reference=None).read_text()
+    sm = summary_of(rd)
+    assert sm["status"] == status and f"status: **{status}**" in text
+    assert all(c["reproduced"] is False for c in sm["claims"])
+    assert all(f"run status {status}: {message}" in c["reason"] for c in sm["claims"])
+    assert sm["diagnostics"] is None and "(d) Why the run diverged" not in text
+
+
+def test_a_guard_stopped_run_with_a_thrust_bound(run_folder):
+    """The paper's start needs more than 1.5 mN with any controller (docs/design.md §4): the
+    report of its guard-stopped run renders, says it stopped, and gives the bound."""
+    from ctfsil.scenario import load_scenario
+
+    s = load_scenario(PAPER)
+    why = "thrust beyond the guard"
+    rd = run_folder({"status": "guard", "mode": "lockstep", "message": "synthetic",
+                     "guard": {"step": 40, "t_days": 40 * 10 / 86400, "reason": why}})
+    text = report.make_report(rd, reference=None).read_text()
+    sm = summary_of(rd)
+    assert "status: **guard**" in text
+    assert all(c["reproduced"] is False for c in sm["claims"])
+    assert all(c["reason"].startswith("run stopped early: divergence guard at step 40")
+               and why in c["reason"] for c in sm["claims"])
+    b = sm["thrust_bound"]
+    assert sm["thrust_bound_unavailable"] is None
+    lam = szebehely_lambda(s.nu)
+    assert b["lam"] == pytest.approx(lam, rel=1e-7)
+    assert b["doubling_days"] == pytest.approx(math.log(2.0) / (lam * s.omega) / 86400.0,
+                                               rel=1e-7)
+    assert b["per_axis_N"] == pytest.approx(38.4e-3, rel=2e-3)  # docs/design.md §5
+    c = {x["key"]: x for x in sm["claims"]}["thrust_max"]
+    assert c["verdict"] == "not physically possible" and "38.4 mN" in c["impossible"]
+    assert "any controller needs >= 38.4 mN per axis at t = 0" in text
+    assert "(d) Why the run diverged" in text
+    assert sm["period_days"] == pytest.approx(2.0 * math.pi / s.omega / 86400.0, rel=1e-15)
+
+
+def test_an_unavailable_thrust_bound_is_reported_with_its_reason(run_folder, monkeypatch):
+    import scipy.linalg as sla
+
+    from ctfsil import design
+
+    def no_bound(s):  # a Riccati equation without a stabilising solution (B = 0, A = 1)
+        return sla.solve_continuous_are(np.eye(1), np.zeros((1, 1)), np.eye(1), np.eye(1))
+
+    monkeypatch.setattr(design, "thrust_lower_bound", no_bound)
+    rd = run_folder({"status": "ok", "mode": "lockstep", "message": "normal end"})
+    text = report.make_report(rd, reference=None).read_text()
+    sm = summary_of(rd)
+    assert sm["thrust_bound"] is None
+    assert sm["thrust_bound_unavailable"].startswith("LinAlgError: ")
+    assert "thrust bound (docs/design.md §4): not available (LinAlgError: " in text
+    c = {x["key"]: x for x in sm["claims"]}["thrust_max"]
+    assert "needs >=" not in c["ours"] and c["impossible"] == ""
+
+
+def test_an_unexpected_error_of_the_thrust_bound_is_not_swallowed(run_folder, monkeypatch):
+    from ctfsil import design
+
+    def broken(s):
+        raise RuntimeError("a bug in the bound")
+
+    monkeypatch.setattr(design, "thrust_lower_bound", broken)
+    rd = run_folder({"status": "ok", "mode": "lockstep", "message": "normal end"})
+    with pytest.raises(RuntimeError, match="a bug in the bound"):
+        report.make_report(rd, reference=None)
