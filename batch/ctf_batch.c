@@ -14,7 +14,8 @@
 
 /* State entry names of --inject-state, in the order of X (docs/model.md §3). */
 static const char *const k_state_names[CTF_SIM_NX] = {
-    "x", "y", "z", "alpha", "beta", "eps", "xd", "yd", "zd", "alphad", "betad", "epsd"};
+    "x", "y", "z", "alpha", "beta", "eps", "xd", "yd", "zd", "alphad", "betad", "epsd"
+};
 
 static double now_s(void)
 {
@@ -27,7 +28,8 @@ static int parse_num(const char *s, double *out)
 {
     char *end = NULL;
     double v = strtod(s, &end);
-    if (end == s || *end != '\0' || !isfinite(v)) return -1;
+    if (end == s || *end != '\0' || !isfinite(v))
+        return -1;
     *out = v;
     return 0;
 }
@@ -42,8 +44,10 @@ static int parse_inject(const char *val, ctf_batch_opts_t *o, char *err, size_t 
         return -1;
     }
     if (end == val || *end != ':' || k < 0) {
-        (void)snprintf(err, errlen, "--inject-state: value '%s': expected STEP:NAME=VALUE with "
-                       "STEP an integer >= 0", val);
+        (void)snprintf(err, errlen,
+                       "--inject-state: value '%s': expected STEP:NAME=VALUE with "
+                       "STEP an integer >= 0",
+                       val);
         return -1;
     }
     const char *name = end + 1;
@@ -56,8 +60,10 @@ static int parse_inject(const char *val, ctf_batch_opts_t *o, char *err, size_t 
         }
     }
     if (idx < 0) {
-        (void)snprintf(err, errlen, "--inject-state: value '%s': expected NAME one of x y z "
-                       "alpha beta eps xd yd zd alphad betad epsd", val);
+        (void)snprintf(err, errlen,
+                       "--inject-state: value '%s': expected NAME one of x y z "
+                       "alpha beta eps xd yd zd alphad betad epsd",
+                       val);
         return -1;
     }
     double v = strtod(eq + 1, &end);
@@ -100,7 +106,8 @@ int ctf_batch_parse(int argc, char **argv, ctf_batch_opts_t *o, char *err, size_
             }
             o->sets[o->nsets++] = val;
         } else if (strcmp(a, "--inject-state") == 0) {
-            if (parse_inject(val, o, err, errlen) != 0) return -1;
+            if (parse_inject(val, o, err, errlen) != 0)
+                return -1;
         } else if (strcmp(a, "--guard-ld-m") == 0) {
             if (i + 1 >= argc || parse_num(val, &o->guard.ld_min_m) != 0 ||
                 parse_num(argv[i + 1], &o->guard.ld_max_m) != 0) {
@@ -134,8 +141,8 @@ int ctf_batch_parse(int argc, char **argv, ctf_batch_opts_t *o, char *err, size_
                 o->guard.pos_km = v;
             }
         } else {
-            (void)snprintf(err, errlen, "option '%s' (value '%s'): unknown option or not a number >= 0",
-                           a, val);
+            (void)snprintf(err, errlen,
+                           "option '%s' (value '%s'): unknown option or not a number >= 0", a, val);
             return -1;
         }
     }
@@ -150,12 +157,14 @@ int ctf_batch_parse(int argc, char **argv, ctf_batch_opts_t *o, char *err, size_
 
 static void put_u32(uint8_t *b, uint32_t v)
 {
-    for (int i = 0; i < 4; ++i) b[i] = (uint8_t)(v >> (8 * i));
+    for (int i = 0; i < 4; ++i)
+        b[i] = (uint8_t)(v >> (8 * i));
 }
 
 static void put_u64(uint8_t *b, uint64_t v)
 {
-    for (int i = 0; i < 8; ++i) b[i] = (uint8_t)(v >> (8 * i));
+    for (int i = 0; i < 8; ++i)
+        b[i] = (uint8_t)(v >> (8 * i));
 }
 
 static void put_f64(uint8_t *b, double d)
@@ -169,7 +178,7 @@ static void hist_header(uint8_t h[CTF_BATCH_HIST_HEADER], long every, uint64_t n
                         double period_s, double omega, double l)
 {
     memset(h, 0, CTF_BATCH_HIST_HEADER);
-    static const uint8_t magic[8] = {'C', 'T', 'F', 'H', 'I', 'S', 'T', '1'};
+    static const uint8_t magic[8] = { 'C', 'T', 'F', 'H', 'I', 'S', 'T', '1' };
     memcpy(h, magic, sizeof magic);
     put_u32(h + 8, CTF_BATCH_HIST_VERSION);
     put_u32(h + 12, CTF_BATCH_HIST_HEADER);
@@ -186,12 +195,14 @@ static int hist_record(FILE *f, double tau, double t_s, const double X[CTF_SIM_N
                        double reason)
 {
     double v[CTF_BATCH_HIST_FIELDS];
-    uint8_t b[8u * CTF_BATCH_HIST_FIELDS] = {0};
+    uint8_t b[8u * CTF_BATCH_HIST_FIELDS] = { 0 };
     size_t n = 0;
     v[n++] = tau;
     v[n++] = t_s;
-    for (int i = 0; i < CTF_SIM_NX; ++i) v[n++] = X[i];
-    for (int i = 0; i < 3; ++i) v[n++] = in->thrust_N[i];
+    for (int i = 0; i < CTF_SIM_NX; ++i)
+        v[n++] = X[i];
+    for (int i = 0; i < 3; ++i)
+        v[n++] = in->thrust_N[i];
     v[n++] = in->torque_Nm[0];
     v[n++] = in->torque_Nm[1];
     v[n++] = coulomb_N;
@@ -200,7 +211,8 @@ static int hist_record(FILE *f, double tau, double t_s, const double X[CTF_SIM_N
     v[n++] = mode;
     v[n++] = flags;
     v[n++] = reason;
-    for (size_t i = 0; i < n; ++i) put_f64(b + 8u * i, v[i]);
+    for (size_t i = 0; i < n; ++i)
+        put_f64(b + 8u * i, v[i]);
     return fwrite(b, 8u, n, f) == n ? 0 : -1;
 }
 
@@ -243,33 +255,40 @@ static int setup(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_plant_params_t *
     ctf_app_config_t cfg;
     size_t len = 0;
 
-    if (ctf_scenario_load_overrides(o->scenario, o->sets, o->nsets, s, err, sizeof err) != CTF_SCN_OK) {
+    if (ctf_scenario_load_overrides(o->scenario, o->sets, o->nsets, s, err, sizeof err) !=
+        CTF_SCN_OK) {
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
     if (ctf_run_plant_params(s, p) != CTF_SIM_OK || ctf_run_initial_state(p, s, X) != CTF_SIM_OK) {
-        (void)snprintf(err, sizeof err, "scenario %s: the plant cannot be set up from it", o->scenario);
+        (void)snprintf(err, sizeof err, "scenario %s: the plant cannot be set up from it",
+                       o->scenario);
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
     if (o->table != NULL && s->control.design == CTF_DESIGN_SDRE) {
-        (void)snprintf(err, sizeof err, "scenario %s: key control.design: value \"sdre\": expected "
-                       "no --table (the SDRE baseline builds its table in process)", o->scenario);
+        (void)snprintf(err, sizeof err,
+                       "scenario %s: key control.design: value \"sdre\": expected "
+                       "no --table (the SDRE baseline builds its table in process)",
+                       o->scenario);
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
     if (o->table != NULL) {
         long n = read_table(o->table, buf, sizeof b->table_buf, err, sizeof err);
-        if (n < 0) return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
+        if (n < 0)
+            return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
         len = (size_t)n;
     } else {
         /* design sdre: the table of the same scenario with theta_d (its Q, R, Xr, limits,
          * charge law), and the SDRE baseline (fsw/ground/ctf_sdre.h) in place of the step */
         b->scn_gen = *s;
         b->sdre_on = (s->control.design == CTF_DESIGN_SDRE);
-        if (b->sdre_on) b->scn_gen.control.design = CTF_DESIGN_THETA_D;
+        if (b->sdre_on)
+            b->scn_gen.control.design = CTF_DESIGN_THETA_D;
         ctf_gen_status_t gs = ctf_gen_build(&b->scn_gen, tp, &b->gen_report, err, sizeof err);
         if (gs != CTF_GEN_OK) {
             char msg[CTF_BATCH_ERRLEN + 64];
             (void)snprintf(msg, sizeof msg, "table from %s: %s", o->scenario, err);
-            return finish_err(r, gs == CTF_GEN_EINPUT ? CTF_BATCH_EXIT_USAGE : CTF_BATCH_EXIT_INTERNAL,
+            return finish_err(r,
+                              gs == CTF_GEN_EINPUT ? CTF_BATCH_EXIT_USAGE : CTF_BATCH_EXIT_INTERNAL,
                               gs == CTF_GEN_EINPUT ? "usage" : "internal", msg);
         }
         if (ctf_table_encode(tp, buf, sizeof b->table_buf, &len) != CTF_OK) {
@@ -280,13 +299,15 @@ static int setup(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_plant_params_t *
     ctf_status_t st = ctf_app_init(&b->app, &cfg, buf, len);
     if (st != CTF_OK) {
         (void)snprintf(err, sizeof err, "table %s: %s (status %d, %zu bytes)",
-                       o->table != NULL ? o->table : "(built in process)", ctf_status_str(st), (int)st, len);
+                       o->table != NULL ? o->table : "(built in process)", ctf_status_str(st),
+                       (int)st, len);
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
     return 0;
 }
 
-static void final_metrics(const ctf_scenario_t *s, const ctf_plant_params_t *p, ctf_batch_result_t *r)
+static void final_metrics(const ctf_scenario_t *s, const ctf_plant_params_t *p,
+                          ctf_batch_result_t *r)
 {
     double dx = (r->X[0] - p->x_l2) * p->l, dy = r->X[1] * p->l, dz = r->X[2] * p->l;
     r->final_pos_err_m = sqrt(dx * dx + dy * dy + dz * dz);
@@ -301,7 +322,8 @@ static void measured_state(const ctf_batch_opts_t *o, long k, const double X[CTF
 {
     memcpy(Xm, X, sizeof(double) * CTF_SIM_NX);
     for (int i = 0; i < o->ninject; ++i) {
-        if (o->inject[i].step == k) Xm[o->inject[i].index] = o->inject[i].value;
+        if (o->inject[i].step == k)
+            Xm[o->inject[i].index] = o->inject[i].value;
     }
 }
 
@@ -320,18 +342,23 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
     double t_setup = now_s();
     b->sdre_on = 0;
     int rc = setup(b, o, &p, X, r);
-    if (rc != 0) return rc;
+    if (rc != 0)
+        return rc;
     r->setup_s = now_s() - t_setup;
 
     ctf_guard_defaults(sp, &g);
-    if (o->guard.thrust_N > 0.0) g.thrust_N = o->guard.thrust_N;
-    if (o->guard.charge_C > 0.0) g.charge_C = o->guard.charge_C;
+    if (o->guard.thrust_N > 0.0)
+        g.thrust_N = o->guard.thrust_N;
+    if (o->guard.charge_C > 0.0)
+        g.charge_C = o->guard.charge_C;
     if (o->guard.ld_min_m > 0.0 || o->guard.ld_max_m > 0.0) {
         g.ld_min_m = o->guard.ld_min_m;
         g.ld_max_m = o->guard.ld_max_m;
     }
-    if (o->guard.beta_rad > 0.0) g.beta_rad = o->guard.beta_rad;
-    if (o->guard.pos_km > 0.0) g.pos_km = o->guard.pos_km;
+    if (o->guard.beta_rad > 0.0)
+        g.beta_rad = o->guard.beta_rad;
+    if (o->guard.pos_km > 0.0)
+        g.pos_km = o->guard.pos_km;
 
     const double period_s = sp->control.period_s;
     const long substeps = ctf_scenario_substeps(sp);
@@ -347,7 +374,8 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
             return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", msg);
         }
         hist_header(hdr, every, 0u, period_s, p.omega, p.l);
-        if (fwrite(hdr, 1, sizeof hdr, hist) != sizeof hdr) rc = -1;
+        if (fwrite(hdr, 1, sizeof hdr, hist) != sizeof hdr)
+            rc = -1;
     }
 
     const char *why = NULL;
@@ -367,7 +395,8 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
         measured_state(o, k, X, in.X);
         if (b->sdre_on) {
             char serr[CTF_BATCH_ERRLEN];
-            ctf_gen_status_t gs = ctf_sdre_step(&b->table, &b->sdre, in.X, &res.cmd, serr, sizeof serr);
+            ctf_gen_status_t gs =
+                ctf_sdre_step(&b->table, &b->sdre, in.X, &res.cmd, serr, sizeof serr);
             res.mode = (res.cmd.flags & CTF_FLAG_SAFE) != 0 ? CTF_MODE_SAFE : CTF_MODE_NOMINAL;
             res.reason = gs == CTF_GEN_OK ? CTF_OK : CTF_E_NUMERIC;
         } else {
@@ -383,21 +412,28 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
             status = CTF_BATCH_EXIT_GUARD;
             break;
         }
-        if (res.mode == CTF_MODE_SAFE) r->safe_steps++;
-        if (res.mode == CTF_MODE_HOLD) r->hold_steps++;
-        if ((cmd->flags & CTF_FLAG_LIMITS) != 0) r->limited_steps++;
+        if (res.mode == CTF_MODE_SAFE)
+            r->safe_steps++;
+        if (res.mode == CTF_MODE_HOLD)
+            r->hold_steps++;
+        if ((cmd->flags & CTF_FLAG_LIMITS) != 0)
+            r->limited_steps++;
         for (int i = 0; i < 3; ++i) {
             double a = fabs(pin.thrust_N[i]);
             r->impulse_Ns += a * period_s;
-            if (a > r->max_thrust_N) r->max_thrust_N = a;
+            if (a > r->max_thrust_N)
+                r->max_thrust_N = a;
         }
         for (int i = 0; i < 2; ++i) {
-            if (fabs(pin.torque_Nm[i]) > r->max_torque_Nm) r->max_torque_Nm = fabs(pin.torque_Nm[i]);
-            if (fabs(pin.q_C[i]) > r->max_charge_C) r->max_charge_C = fabs(pin.q_C[i]);
+            if (fabs(pin.torque_Nm[i]) > r->max_torque_Nm)
+                r->max_torque_Nm = fabs(pin.torque_Nm[i]);
+            if (fabs(pin.q_C[i]) > r->max_charge_C)
+                r->max_charge_C = fabs(pin.q_C[i]);
         }
         if (hist != NULL && k % every == 0) {
             double tl = 0.0;
-            if (ctf_plant_coulomb(&p, X[5] * p.l, pin.q_C[0], pin.q_C[1], &tl) != CTF_SIM_OK) tl = NAN;
+            if (ctf_plant_coulomb(&p, X[5] * p.l, pin.q_C[0], pin.q_C[1], &tl) != CTF_SIM_OK)
+                tl = NAN;
             if (hist_record(hist, in.tau, t_s, X, &pin, tl, (double)res.mode, (double)cmd->flags,
                             (double)res.reason) != 0) {
                 rc = -1;
@@ -429,8 +465,11 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
     final_metrics(sp, &p, r);
     if (hist != NULL) {
         hist_header(hdr, every, nrec, period_s, p.omega, p.l);
-        if (rc == 0 && (fseek(hist, 0L, SEEK_SET) != 0 || fwrite(hdr, 1, sizeof hdr, hist) != sizeof hdr)) rc = -1;
-        if (fclose(hist) != 0) rc = -1;
+        if (rc == 0 &&
+            (fseek(hist, 0L, SEEK_SET) != 0 || fwrite(hdr, 1, sizeof hdr, hist) != sizeof hdr))
+            rc = -1;
+        if (fclose(hist) != 0)
+            rc = -1;
     }
     if (rc != 0) {
         char msg[CTF_BATCH_ERRLEN];
@@ -489,14 +528,17 @@ static void json_reals(FILE *f, const json_real_t *kv, int n)
 
 void ctf_batch_print_summary(FILE *f, const ctf_batch_result_t *r)
 {
-    const json_real_t kv[] = {{"wall_s", r->wall_s}, {"setup_s", r->setup_s},
-                              {"steps_per_s", r->steps_per_s}, {"t_s", r->t_s},
-                              {"tau", r->tau}};
+    const json_real_t kv[] = { { "wall_s", r->wall_s },
+                               { "setup_s", r->setup_s },
+                               { "steps_per_s", r->steps_per_s },
+                               { "t_s", r->t_s },
+                               { "tau", r->tau } };
     fprintf(f, "{\"steps\": %ld, \"steps_requested\": %ld", r->steps, r->steps_requested);
     json_reals(f, kv, (int)(sizeof kv / sizeof kv[0]));
     fputs(", \"X\": [", f);
     for (int i = 0; i < CTF_SIM_NX; ++i) {
-        if (i) fputs(", ", f);
+        if (i)
+            fputs(", ", f);
         json_num(f, r->X[i]);
     }
     fprintf(f, "], \"exit\": \"%s\", \"exit_status\": %d, \"reason\": ", r->exit, r->exit_status);
@@ -507,29 +549,31 @@ void ctf_batch_print_summary(FILE *f, const ctf_batch_result_t *r)
 void ctf_batch_print_metrics(FILE *f, const ctf_batch_opts_t *o, const ctf_batch_result_t *r)
 {
     const json_real_t kv[] = {
-        {"t_s", r->t_s},
-        {"final_pos_err_m", r->final_pos_err_m},
-        {"final_ld_err_m", r->final_ld_err_m},
-        {"final_alpha_rad", r->final_alpha},
-        {"final_beta_rad", r->final_beta},
-        {"max_thrust_N", r->max_thrust_N},
-        {"max_torque_Nm", r->max_torque_Nm},
-        {"max_charge_C", r->max_charge_C},
-        {"impulse_Ns", r->impulse_Ns},
-        {"wall_s", r->wall_s},
+        { "t_s", r->t_s },
+        { "final_pos_err_m", r->final_pos_err_m },
+        { "final_ld_err_m", r->final_ld_err_m },
+        { "final_alpha_rad", r->final_alpha },
+        { "final_beta_rad", r->final_beta },
+        { "max_thrust_N", r->max_thrust_N },
+        { "max_torque_Nm", r->max_torque_Nm },
+        { "max_charge_C", r->max_charge_C },
+        { "impulse_Ns", r->impulse_Ns },
+        { "wall_s", r->wall_s },
     };
     fputs("{\"scenario\": ", f);
     json_str(f, o->scenario);
     fputs(", \"overrides\": [", f);
     for (int i = 0; i < o->nsets; ++i) {
-        if (i) fputs(", ", f);
+        if (i)
+            fputs(", ", f);
         json_str(f, o->sets[i]);
     }
-    fprintf(f, "], \"exit\": \"%s\", \"steps\": %ld, \"limited_steps\": %ld, \"safe_steps\": %ld, "
+    fprintf(f,
+            "], \"exit\": \"%s\", \"steps\": %ld, \"limited_steps\": %ld, \"safe_steps\": %ld, "
             "\"hold_steps\": %ld, \"mode_transitions\": %ld, \"final_mode\": %d, "
             "\"final_reason\": %d",
-            r->exit, r->steps, r->limited_steps, r->safe_steps, r->hold_steps,
-            r->mode_transitions, r->final_mode, r->final_reason);
+            r->exit, r->steps, r->limited_steps, r->safe_steps, r->hold_steps, r->mode_transitions,
+            r->final_mode, r->final_reason);
     json_reals(f, kv, (int)(sizeof kv / sizeof kv[0]));
     fputs(", \"reason\": ", f);
     json_str(f, r->reason);

@@ -79,8 +79,8 @@ typedef struct {
     long steps;               /* 0: the scenario's */
     ctf_guard_t guard;        /* <= 0 entries: the defaults (ctf_guard_defaults) */
     struct {
-        long step;            /* control step k */
-        int index;            /* state entry, 0..CTF_SIM_NX-1 */
+        long step; /* control step k */
+        int index; /* state entry, 0..CTF_SIM_NX-1 */
         double value;
     } inject[CTF_BATCH_MAX_INJECT]; /* --inject-state */
     int ninject;
@@ -90,34 +90,34 @@ typedef struct {
  * the library itself keeps no state between calls. */
 typedef struct {
     ctf_scenario_t scn;
-    ctf_scenario_t scn_gen;           /* the scenario the table is built from */
-    ctf_table_t table;                /* the in-process table (the SDRE baseline reads it) */
+    ctf_scenario_t scn_gen; /* the scenario the table is built from */
+    ctf_table_t table;      /* the in-process table (the SDRE baseline reads it) */
     ctf_gen_report_t gen_report;
     uint8_t table_buf[CTF_TABLE_BYTES + 1];
-    ctf_app_t app;                    /* the flight application */
-    ctf_sdre_work_t sdre;             /* design sdre: the baseline's work */
+    ctf_app_t app;        /* the flight application */
+    ctf_sdre_work_t sdre; /* design sdre: the baseline's work */
     int sdre_on;
 } ctf_batch_t;
 
 typedef struct {
-    int exit_status;      /* CTF_BATCH_EXIT_* */
-    const char *exit;     /* "ok", "guard", "usage", "internal" */
+    int exit_status;               /* CTF_BATCH_EXIT_* */
+    const char *exit;              /* "ok", "guard", "usage", "internal" */
     char reason[CTF_BATCH_ERRLEN]; /* guard reason or error message ("" when ok) */
-    long steps;           /* control steps run (commands applied) */
+    long steps;                    /* control steps run (commands applied) */
     long steps_requested;
-    double wall_s;        /* wall time of the loop (table build and load excluded) */
-    double setup_s;       /* scenario, table build/load, fsw init */
+    double wall_s;  /* wall time of the loop (table build and load excluded) */
+    double setup_s; /* scenario, table build/load, fsw init */
     double steps_per_s;
     double t_s, tau;      /* time of the final state */
     double X[CTF_SIM_NX]; /* final state */
     /* metrics over the steps run */
     double max_thrust_N, max_torque_Nm, max_charge_C;
-    double impulse_Ns;    /* sum over steps of |thrust|_1 * period [N s] */
+    double impulse_Ns; /* sum over steps of |thrust|_1 * period [N s] */
     double final_pos_err_m, final_ld_err_m, final_alpha, final_beta;
     long limited_steps, safe_steps, hold_steps;
-    long mode_transitions;  /* the flight application's mode changes */
-    int final_mode;         /* CTF_MODE_* of the last step */
-    int final_reason;       /* its reason (ctf_status_t) */
+    long mode_transitions; /* the flight application's mode changes */
+    int final_mode;        /* CTF_MODE_* of the last step */
+    int final_reason;      /* its reason (ctf_status_t) */
 } ctf_batch_result_t;
 
 /* Parses the options after "run" (argv[0] is the first option). 0, or -1 with a message. */

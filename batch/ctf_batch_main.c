@@ -91,7 +91,8 @@ int main(int argc, char **argv)
             rc = CTF_BATCH_EXIT_INTERNAL;
         } else {
             ctf_batch_print_metrics(f, &o, &r);
-            if (fclose(f) != 0) rc = CTF_BATCH_EXIT_INTERNAL;
+            if (fclose(f) != 0)
+                rc = CTF_BATCH_EXIT_INTERNAL;
         }
     }
     ctf_batch_print_summary(stdout, &r);

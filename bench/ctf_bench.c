@@ -50,11 +50,15 @@ static int cmp_dbl(const void *a, const void *b)
 static void stats(FILE *f, const char *name, double *t, long n, int last)
 {
     double sum = 0.0;
-    for (long i = 0; i < n; ++i) sum += t[i];
+    for (long i = 0; i < n; ++i)
+        sum += t[i];
     qsort(t, (size_t)n, sizeof *t, cmp_dbl);
     long p99 = (long)ceil(0.99 * (double)n) - 1;
-    if (p99 < 0) p99 = 0;
-    fprintf(f, "  \"%s\": {\"n\": %ld, \"median_us\": %.6g, \"p99_us\": %.6g, \"max_us\": %.6g, \"mean_us\": %.6g}%s\n",
+    if (p99 < 0)
+        p99 = 0;
+    fprintf(f,
+            "  \"%s\": {\"n\": %ld, \"median_us\": %.6g, \"p99_us\": %.6g, \"max_us\": %.6g, "
+            "\"mean_us\": %.6g}%s\n",
             name, n, n % 2 ? t[n / 2] : 0.5 * (t[n / 2 - 1] + t[n / 2]), t[p99], t[n - 1],
             sum / (double)n, last ? "" : ",");
 }
@@ -66,7 +70,8 @@ static long read_history(const char *path, double **rec)
     unsigned char h[64];
     if (fp == NULL || fread(h, 1, sizeof h, fp) != sizeof h || memcmp(h, "CTFHIST1", 8) != 0) {
         fprintf(stderr, "ctf-bench: %s: not a ctf-batch history\n", path);
-        if (fp) (void)fclose(fp);
+        if (fp)
+            (void)fclose(fp);
         return -1;
     }
     unsigned long fields = (unsigned long)h[16] | ((unsigned long)h[17] << 8) |
@@ -78,7 +83,8 @@ static long read_history(const char *path, double **rec)
         return -1;
     }
     unsigned long long n = 0;
-    for (int i = 7; i >= 0; --i) n = (n << 8) | h[24 + i];
+    for (int i = 7; i >= 0; --i)
+        n = (n << 8) | h[24 + i];
     *rec = malloc((size_t)n * NF * sizeof(double));
     if (*rec == NULL || fread(*rec, sizeof(double) * NF, (size_t)n, fp) != (size_t)n) {
         fprintf(stderr, "ctf-bench: %s: short history\n", path);
@@ -121,11 +127,13 @@ static void sdre_law(const ctf_mat_t *P, const ctf_matw_t *Bm, const double X[CT
                      double U[CTF_NU])
 {
     double e[CTF_NX], Pe[CTF_NX];
-    for (int i = 0; i < CTF_NX; ++i) e[i] = X[i] - g_table.ctl.Xr[i];
+    for (int i = 0; i < CTF_NX; ++i)
+        e[i] = X[i] - g_table.ctl.Xr[i];
     (void)ctf_la_matvec(P, e, Pe);
     for (int j = 0; j < CTF_NU; ++j) {
         double s = 0.0;
-        for (int i = 0; i < CTF_NX; ++i) s += Bm->m[i][j] * Pe[i];
+        for (int i = 0; i < CTF_NX; ++i)
+            s += Bm->m[i][j] * Pe[i];
         U[j] = -g_table.ctl.Rinv[j] * s;
     }
 }
@@ -141,12 +149,16 @@ int sdre_min_step(const double X[CTF_NX], double U[CTF_NU], double *res)
     char err[256];
     if (ctf_sdc_design(&g_table.ctl.model, g_table.ctl.sdc, X, g_table.ctl.Xr, &F) != CTF_OK ||
         ctf_sdc_Bm(&g_table.ctl.model, X, &Bm) != CTF_OK ||
-        ctf_la_wdwt(&Bm, g_table.ctl.Rinv, &Bm, &G) != CTF_OK) return -1;
+        ctf_la_wdwt(&Bm, g_table.ctl.Rinv, &Bm, &G) != CTF_OK)
+        return -1;
     (void)ctf_la_zero(&Q);
-    for (int i = 0; i < CTF_NX; ++i) Q.m[i][i] = g_table.Q[i];
-    if (ctf_care_schur_scaled(&F, &G, &Q, &P, err, sizeof err) != CTF_GEN_OK) return -1;
+    for (int i = 0; i < CTF_NX; ++i)
+        Q.m[i][i] = g_table.Q[i];
+    if (ctf_care_schur_scaled(&F, &G, &Q, &P, err, sizeof err) != CTF_GEN_OK)
+        return -1;
     sdre_law(&P, &Bm, X, U);
-    if (res != NULL) *res = ctf_care_residual(&F, &G, &Q, &P);
+    if (res != NULL)
+        *res = ctf_care_residual(&F, &G, &Q, &P);
     return 0;
 }
 
@@ -158,8 +170,10 @@ static int sdre_step(const double X[CTF_NX], double U[CTF_NU], int *newton)
     ctf_matw_t Bm;
     ctf_care_info_t info;
     char err[256];
-    if (ctf_gen_sdre(&g_table, X, &P, &info, err, sizeof err) != CTF_GEN_OK) return -1;
-    if (ctf_sdc_Bm(&g_table.ctl.model, X, &Bm) != CTF_OK) return -1;
+    if (ctf_gen_sdre(&g_table, X, &P, &info, err, sizeof err) != CTF_GEN_OK)
+        return -1;
+    if (ctf_sdc_Bm(&g_table.ctl.model, X, &Bm) != CTF_OK)
+        return -1;
     sdre_law(&P, &Bm, X, U);
     *newton += info.newton_steps;
     return 0;
@@ -168,7 +182,8 @@ static int sdre_step(const double X[CTF_NX], double U[CTF_NU], int *newton)
 static long arg_long(int argc, char **argv, const char *name, long def)
 {
     for (int i = 0; i + 1 < argc; ++i) {
-        if (strcmp(argv[i], name) == 0) return strtol(argv[i + 1], NULL, 10);
+        if (strcmp(argv[i], name) == 0)
+            return strtol(argv[i + 1], NULL, 10);
     }
     return def;
 }
@@ -176,7 +191,8 @@ static long arg_long(int argc, char **argv, const char *name, long def)
 static const char *arg_str(int argc, char **argv, const char *name)
 {
     for (int i = 0; i + 1 < argc; ++i) {
-        if (strcmp(argv[i], name) == 0) return argv[i + 1];
+        if (strcmp(argv[i], name) == 0)
+            return argv[i + 1];
     }
     return NULL;
 }
@@ -188,14 +204,18 @@ int main(int argc, char **argv)
     double *rec = NULL;
     const char *scn = arg_str(argc, argv, "--scenario"), *hist = arg_str(argc, argv, "--history");
     if (argc < 2 || scn == NULL || hist == NULL) {
-        fprintf(stderr, "usage: ctf-bench steps|callgrind --scenario FILE --history HIST [--n N] ...\n");
+        fprintf(stderr,
+                "usage: ctf-bench steps|callgrind --scenario FILE --history HIST [--n N] ...\n");
         return 2;
     }
-    if (setup(scn, &s, &p) != 0) return 2;
+    if (setup(scn, &s, &p) != 0)
+        return 2;
     long nrec = read_history(hist, &rec);
-    if (nrec <= 0) return 2;
+    if (nrec <= 0)
+        return 2;
     long n = arg_long(argc, argv, "--n", nrec);
-    if (n > nrec) n = nrec;
+    if (n > nrec)
+        n = nrec;
     volatile double sink = 0.0;
 
     if (strcmp(argv[1], "callgrind") == 0) {
@@ -212,10 +232,12 @@ int main(int argc, char **argv)
             in.tau = r[0];
             memcpy(in.X, r + 2, sizeof in.X);
             if (what != NULL && strcmp(what, "sdre") == 0) {
-                if (sdre_step(in.X, U, &newton) != 0) return 5;
+                if (sdre_step(in.X, U, &newton) != 0)
+                    return 5;
                 sink += U[0];
             } else if (what != NULL && strcmp(what, "sdre_min") == 0) {
-                if (sdre_min_step(in.X, U, NULL) != 0) return 5;
+                if (sdre_min_step(in.X, U, NULL) != 0)
+                    return 5;
                 sink += U[0];
             } else if (what != NULL && strcmp(what, "thetad") == 0) {
                 (void)ctf_thetad_step(&g_table.ctl, &g_tw, in.tau, in.X, U);
@@ -232,11 +254,15 @@ int main(int argc, char **argv)
         return 0;
     }
 
-    long nsdre = arg_long(argc, argv, "--sdre-n", 2000), nplant = arg_long(argc, argv, "--plant-n", 100000);
-    if (nsdre > nrec) nsdre = nrec;
-    if (nplant > nrec) nplant = nrec;
+    long nsdre = arg_long(argc, argv, "--sdre-n", 2000),
+         nplant = arg_long(argc, argv, "--plant-n", 100000);
+    if (nsdre > nrec)
+        nsdre = nrec;
+    if (nplant > nrec)
+        nplant = nrec;
     double *t = malloc((size_t)(n > nplant ? (n > nsdre ? n : nsdre) : nplant) * sizeof *t);
-    if (t == NULL) return 5;
+    if (t == NULL)
+        return 5;
     long bad = 0;
     printf("{\n  \"states\": %ld,\n", nrec);
     /* the flight-software step, the controller alone, the dense reference: each timed in
@@ -244,10 +270,12 @@ int main(int argc, char **argv)
      * of the passes (what a step costs without preemption by other processes) */
     long reps = arg_long(argc, argv, "--reps", 3);
     double *tmin = malloc((size_t)n * sizeof *tmin);
-    if (tmin == NULL || reps < 1) return 5;
-    static const char *const names[3][2] = {{"fsw_step", "fsw_step_min_of_reps"},
-                                            {"thetad_step", "thetad_step_min_of_reps"},
-                                            {"dense_thetad_step", "dense_thetad_step_min_of_reps"}};
+    if (tmin == NULL || reps < 1)
+        return 5;
+    static const char *const names[3][2] = { { "fsw_step", "fsw_step_min_of_reps" },
+                                             { "thetad_step", "thetad_step_min_of_reps" },
+                                             { "dense_thetad_step",
+                                               "dense_thetad_step_min_of_reps" } };
     for (int which = 0; which < 3; ++which) {
         for (long pass = 0; pass < reps; ++pass) {
             for (long k = 0; k < n; ++k) {
@@ -312,7 +340,8 @@ int main(int argc, char **argv)
                 um = fabs(U2[j]) > um ? fabs(U2[j]) : um;
                 du = fabs(U[j] - U2[j]) > du ? fabs(U[j] - U2[j]) : du;
             }
-            if (um > 0.0 && du / um > Udiff) Udiff = du / um;
+            if (um > 0.0 && du / um > Udiff)
+                Udiff = du / um;
         }
         sink += U[0];
     }

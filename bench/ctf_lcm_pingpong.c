@@ -32,7 +32,8 @@ static double now_s(void)
 static int64_t seq_of(const lcm_recv_buf_t *rb)
 {
     int64_t k = 0;
-    if (rb->data_size >= 8) memcpy(&k, rb->data, 8);
+    if (rb->data_size >= 8)
+        memcpy(&k, rb->data, 8);
     return k;
 }
 
@@ -64,7 +65,8 @@ static int wait_fd(double timeout_s)
     tv.tv_sec = (long)timeout_s;
     tv.tv_usec = (long)((timeout_s - (double)tv.tv_sec) * 1e6);
     int r = select(fd + 1, &fs, NULL, NULL, &tv);
-    if (r > 0) return lcm_handle(g_lc);
+    if (r > 0)
+        return lcm_handle(g_lc);
     return r; /* 0: timeout */
 }
 
@@ -73,9 +75,12 @@ int main(int argc, char **argv)
     const char *url = NULL;
     long n = 10000, bytes = 160;
     for (int i = 2; i + 1 < argc; ++i) {
-        if (strcmp(argv[i], "--lcm-url") == 0) url = argv[i + 1];
-        if (strcmp(argv[i], "--n") == 0) n = strtol(argv[i + 1], NULL, 10);
-        if (strcmp(argv[i], "--bytes") == 0) bytes = strtol(argv[i + 1], NULL, 10);
+        if (strcmp(argv[i], "--lcm-url") == 0)
+            url = argv[i + 1];
+        if (strcmp(argv[i], "--n") == 0)
+            n = strtol(argv[i + 1], NULL, 10);
+        if (strcmp(argv[i], "--bytes") == 0)
+            bytes = strtol(argv[i + 1], NULL, 10);
     }
     if (argc < 2 || bytes < 8 || bytes > 65000) {
         fprintf(stderr, "usage: ctf-lcm-pingpong echo|drive --lcm-url URL [--n N] [--bytes B]\n");
@@ -90,12 +95,14 @@ int main(int argc, char **argv)
         (void)lcm_subscribe(g_lc, "PP_PING", on_ping, NULL);
         (void)lcm_publish(g_lc, "PP_READY", "1", 1);
         double end = now_s() + 600.0;
-        while (!g_done && now_s() < end) (void)wait_fd(0.1);
+        while (!g_done && now_s() < end)
+            (void)wait_fd(0.1);
         lcm_destroy(g_lc);
         return g_done ? 0 : 3;
     }
     unsigned char *msg = calloc((size_t)bytes, 1);
-    if (msg == NULL) return 5;
+    if (msg == NULL)
+        return 5;
     (void)lcm_subscribe(g_lc, "PP_PONG", on_pong, NULL);
     long resends = 0;
     double t0 = now_s();
@@ -103,10 +110,12 @@ int main(int argc, char **argv)
         memcpy(msg, &k, 8);
         int tries = 0;
         for (; tries < 10 && g_got != k; ++tries) {
-            if (tries) resends++;
+            if (tries)
+                resends++;
             (void)lcm_publish(g_lc, "PP_PING", msg, (unsigned)bytes);
             double end = now_s() + 1.0;
-            while (g_got != k && now_s() < end) (void)wait_fd(end - now_s());
+            while (g_got != k && now_s() < end)
+                (void)wait_fd(end - now_s());
         }
         if (g_got != k) {
             fprintf(stderr, "ctf-lcm-pingpong: no PONG for %lld\n", (long long)k);
@@ -116,8 +125,10 @@ int main(int argc, char **argv)
     double wall = now_s() - t0;
     int64_t stop = -1;
     memcpy(msg, &stop, 8);
-    for (int i = 0; i < 5; ++i) (void)lcm_publish(g_lc, "PP_PING", msg, (unsigned)bytes);
-    printf("{\"round_trips\": %ld, \"bytes\": %ld, \"wall_s\": %.6f, \"rate_hz\": %.1f, \"resends\": %ld}\n",
+    for (int i = 0; i < 5; ++i)
+        (void)lcm_publish(g_lc, "PP_PING", msg, (unsigned)bytes);
+    printf("{\"round_trips\": %ld, \"bytes\": %ld, \"wall_s\": %.6f, \"rate_hz\": %.1f, "
+           "\"resends\": %ld}\n",
            n, bytes, wall, (double)n / wall, resends);
     free(msg);
     lcm_destroy(g_lc);

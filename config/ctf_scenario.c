@@ -30,30 +30,54 @@ typedef struct {
 typedef struct field {
     const char *name;
     kind_t kind;
-    size_t off;                  /* offset into ctf_scenario_t (K_NUM: double, else int) */
-    int count;                   /* 0: scalar, n > 0: array of exactly n numbers */
-    range_t range;               /* K_NUM only */
+    size_t off;                   /* offset into ctf_scenario_t (K_NUM: double, else int) */
+    int count;                    /* 0: scalar, n > 0: array of exactly n numbers */
+    range_t range;                /* K_NUM only */
     const struct field *children; /* K_OBJ only, terminated by name == NULL */
-    const char *const *enums;    /* K_ENUM only, terminated by NULL; stored as index */
-    int optional;                /* may be absent (keeps the default set by the loader) */
+    const char *const *enums;     /* K_ENUM only, terminated by NULL; stored as index */
+    int optional;                 /* may be absent (keeps the default set by the loader) */
 } field_t;
 
 #define OFF(member) offsetof(ctf_scenario_t, member)
-#define RANGE(lo, hi, lo_open, hi_open, txt) {lo, hi, lo_open, hi_open, txt}
+#define RANGE(lo, hi, lo_open, hi_open, txt)                                                       \
+    {                                                                                              \
+        lo, hi, lo_open, hi_open, txt                                                              \
+    }
 #define R_POS RANGE(0.0, HUGE_VAL, 1, 0, "a finite number > 0")
 #define R_NONNEG RANGE(0.0, HUGE_VAL, 0, 0, "a finite number >= 0")
 #define R_ANY RANGE(-HUGE_VAL, HUGE_VAL, 0, 0, "a finite number")
 #define R_NONE RANGE(-HUGE_VAL, HUGE_VAL, 0, 0, NULL)
-#define NUM(n, m, r) {n, K_NUM, OFF(m), 0, r, NULL, NULL, 0}
-#define ARR(n, m, c, r) {n, K_NUM, OFF(m), c, r, NULL, NULL, 0}
-#define BOOL(n, m) {n, K_BOOL, OFF(m), 0, R_NONE, NULL, NULL, 0}
-#define OBJ(n, ch) {n, K_OBJ, 0, 0, R_NONE, ch, NULL, 0}
-#define ENUM(n, m, e) {n, K_ENUM, OFF(m), 0, R_NONE, NULL, e, 1}
-#define OPT_ARR(n, m, c, r) {n, K_NUM, OFF(m), c, r, NULL, NULL, 1}
-#define END {NULL, K_NUM, 0, 0, R_NONE, NULL, NULL, 0}
+#define NUM(n, m, r)                                                                               \
+    {                                                                                              \
+        n, K_NUM, OFF(m), 0, r, NULL, NULL, 0                                                      \
+    }
+#define ARR(n, m, c, r)                                                                            \
+    {                                                                                              \
+        n, K_NUM, OFF(m), c, r, NULL, NULL, 0                                                      \
+    }
+#define BOOL(n, m)                                                                                 \
+    {                                                                                              \
+        n, K_BOOL, OFF(m), 0, R_NONE, NULL, NULL, 0                                                \
+    }
+#define OBJ(n, ch)                                                                                 \
+    {                                                                                              \
+        n, K_OBJ, 0, 0, R_NONE, ch, NULL, 0                                                        \
+    }
+#define ENUM(n, m, e)                                                                              \
+    {                                                                                              \
+        n, K_ENUM, OFF(m), 0, R_NONE, NULL, e, 1                                                   \
+    }
+#define OPT_ARR(n, m, c, r)                                                                        \
+    {                                                                                              \
+        n, K_NUM, OFF(m), c, r, NULL, NULL, 1                                                      \
+    }
+#define END                                                                                        \
+    {                                                                                              \
+        NULL, K_NUM, 0, 0, R_NONE, NULL, NULL, 0                                                   \
+    }
 
-static const char *const kDesigns[] = {"theta_d", "lqr", "sdre", NULL};
-static const char *const kSdcs[] = {"moon", "target", NULL};
+static const char *const kDesigns[] = { "theta_d", "lqr", "sdre", NULL };
+static const char *const kSdcs[] = { "moon", "target", NULL };
 
 static const field_t kSrp[] = {
     BOOL("enabled", srp.enabled),
@@ -61,62 +85,61 @@ static const field_t kSrp[] = {
     NUM("A2", srp.A2, R_NONNEG),
     NUM("cone_deg", srp.cone_deg, RANGE(-90.0, 90.0, 0, 0, "a number in [-90, 90]")),
     NUM("clock_deg", srp.clock_deg, RANGE(-360.0, 360.0, 0, 0, "a number in [-360, 360]")),
-    END};
+    END
+};
 
 static const field_t kInitial[] = {
     ARR("dpos_km", initial.dpos_km, 3, RANGE(-1e5, 1e5, 0, 0, "a number in [-1e5, 1e5] km")),
-    NUM("alpha", initial.alpha, RANGE(-1.5707963, 1.5707963, 1, 1, "an angle in (-pi/2, pi/2) rad")),
+    NUM("alpha", initial.alpha,
+        RANGE(-1.5707963, 1.5707963, 1, 1, "an angle in (-pi/2, pi/2) rad")),
     NUM("beta", initial.beta, RANGE(-1.5707963, 1.5707963, 1, 1, "an angle in (-pi/2, pi/2) rad")),
     NUM("Ld_m", initial.Ld_m, R_POS),
     ARR("rates", initial.rates, CTF_SCN_NU, R_ANY),
     OPT_ARR("vel_mps", initial.vel_mps, 3, RANGE(-1e3, 1e3, 0, 0, "a number in [-1e3, 1e3] m/s")),
-    END};
+    END
+};
 
-static const field_t kTarget[] = {NUM("Ld_m", target.Ld_m, R_POS), END};
+static const field_t kTarget[] = { NUM("Ld_m", target.Ld_m, R_POS), END };
 
-static const field_t kControl[] = {
-    ARR("Q", control.Q, CTF_SCN_NX, R_NONNEG),
-    ARR("R_u", control.R_u, CTF_SCN_NU, R_POS),
-    NUM("rho", control.rho, R_POS),
-    ARR("k", control.k, 2, R_ANY),
-    ARR("c", control.c, 2, R_NONNEG),
-    NUM("period_s", control.period_s, R_POS),
-    NUM("debye_m", control.debye_m, R_POS),
-    BOOL("feedforward", control.feedforward),
-    ENUM("design", control.design, kDesigns),
-    ENUM("sdc", control.sdc, kSdcs),
-    END};
+static const field_t kControl[] = { ARR("Q", control.Q, CTF_SCN_NX, R_NONNEG),
+                                    ARR("R_u", control.R_u, CTF_SCN_NU, R_POS),
+                                    NUM("rho", control.rho, R_POS),
+                                    ARR("k", control.k, 2, R_ANY),
+                                    ARR("c", control.c, 2, R_NONNEG),
+                                    NUM("period_s", control.period_s, R_POS),
+                                    NUM("debye_m", control.debye_m, R_POS),
+                                    BOOL("feedforward", control.feedforward),
+                                    ENUM("design", control.design, kDesigns),
+                                    ENUM("sdc", control.sdc, kSdcs),
+                                    END };
 
-static const field_t kLimits[] = {
-    NUM("thrust_N", limits.thrust_N, R_POS),
-    NUM("torque_Nm", limits.torque_Nm, R_POS),
-    NUM("charge_C", limits.charge_C, R_POS),
-    END};
+static const field_t kLimits[] = { NUM("thrust_N", limits.thrust_N, R_POS),
+                                   NUM("torque_Nm", limits.torque_Nm, R_POS),
+                                   NUM("charge_C", limits.charge_C, R_POS), END };
 
-static const field_t kSim[] = {
-    NUM("rk4_step_s", sim.rk4_step_s, R_POS),
-    NUM("duration_days", sim.duration_days, RANGE(0.0, 1000.0, 1, 0, "a number in (0, 1000] days")),
-    END};
+static const field_t kSim[] = { NUM("rk4_step_s", sim.rk4_step_s, R_POS),
+                                NUM("duration_days", sim.duration_days,
+                                    RANGE(0.0, 1000.0, 1, 0, "a number in (0, 1000] days")),
+                                END };
 
-static const field_t kSchema[] = {
-    NUM("nu", nu, RANGE(0.0, 0.5, 1, 1, "a number in (0, 0.5)")),
-    NUM("l_m", l_m, R_POS),
-    NUM("omega", omega, R_POS),
-    NUM("omega_B", omega_B, R_NONNEG),
-    NUM("m1", m1, R_POS),
-    NUM("m2", m2, R_POS),
-    NUM("kc", kc, R_POS),
-    NUM("Cr", Cr, RANGE(0.0, 2.0, 0, 0, "a number in [0, 2]")),
-    NUM("solar_flux", solar_flux, R_POS),
-    NUM("c_light", c_light, R_POS),
-    OBJ("srp", kSrp),
-    NUM("debye_m", debye_m, R_POS),
-    OBJ("initial", kInitial),
-    OBJ("target", kTarget),
-    OBJ("control", kControl),
-    OBJ("limits", kLimits),
-    OBJ("sim", kSim),
-    END};
+static const field_t kSchema[] = { NUM("nu", nu, RANGE(0.0, 0.5, 1, 1, "a number in (0, 0.5)")),
+                                   NUM("l_m", l_m, R_POS),
+                                   NUM("omega", omega, R_POS),
+                                   NUM("omega_B", omega_B, R_NONNEG),
+                                   NUM("m1", m1, R_POS),
+                                   NUM("m2", m2, R_POS),
+                                   NUM("kc", kc, R_POS),
+                                   NUM("Cr", Cr, RANGE(0.0, 2.0, 0, 0, "a number in [0, 2]")),
+                                   NUM("solar_flux", solar_flux, R_POS),
+                                   NUM("c_light", c_light, R_POS),
+                                   OBJ("srp", kSrp),
+                                   NUM("debye_m", debye_m, R_POS),
+                                   OBJ("initial", kInitial),
+                                   OBJ("target", kTarget),
+                                   OBJ("control", kControl),
+                                   OBJ("limits", kLimits),
+                                   OBJ("sim", kSim),
+                                   END };
 
 /* ---------------------------------------------------------------------------------------- */
 
@@ -154,20 +177,29 @@ static void describe(const cJSON *item, char *buf, size_t len)
 
 static const char *type_name(const cJSON *item)
 {
-    if (cJSON_IsBool(item)) return "a boolean";
-    if (cJSON_IsNumber(item)) return "a number";
-    if (cJSON_IsString(item)) return "a string";
-    if (cJSON_IsArray(item)) return "an array";
-    if (cJSON_IsObject(item)) return "an object";
-    if (cJSON_IsNull(item)) return "null";
+    if (cJSON_IsBool(item))
+        return "a boolean";
+    if (cJSON_IsNumber(item))
+        return "a number";
+    if (cJSON_IsString(item))
+        return "a string";
+    if (cJSON_IsArray(item))
+        return "an array";
+    if (cJSON_IsObject(item))
+        return "an object";
+    if (cJSON_IsNull(item))
+        return "null";
     return "an invalid item";
 }
 
 static int in_range(const range_t *r, double v)
 {
-    if (!isfinite(v)) return 0;
-    if (r->lo_open ? !(v > r->lo) : !(v >= r->lo)) return 0;
-    if (r->hi_open ? !(v < r->hi) : !(v <= r->hi)) return 0;
+    if (!isfinite(v))
+        return 0;
+    if (r->lo_open ? !(v > r->lo) : !(v >= r->lo))
+        return 0;
+    if (r->hi_open ? !(v < r->hi) : !(v <= r->hi))
+        return 0;
     return 1;
 }
 
@@ -209,41 +241,42 @@ static ctf_scn_status_t parse_field(const ctx_t *c, const cJSON *item, const fie
     describe(item, val, sizeof val);
 
     switch (f->kind) {
-    case K_OBJ:
-        if (!cJSON_IsObject(item)) {
-            char exp[96];
-            (void)snprintf(exp, sizeof exp, "an object (got %s)", type_name(item));
-            return fail(c, CTF_SCN_ETYPE, path, val, exp);
-        }
-        return walk(c, item, f->children, path, s);
-    case K_BOOL:
-        if (!cJSON_IsBool(item)) {
-            char exp[96];
-            (void)snprintf(exp, sizeof exp, "true or false (got %s)", type_name(item));
-            return fail(c, CTF_SCN_ETYPE, path, val, exp);
-        }
-        *(int *)(void *)(base + f->off) = cJSON_IsTrue(item) ? 1 : 0;
-        return CTF_SCN_OK;
-    case K_ENUM: {
-        char exp[160] = "one of";
-        for (int i = 0; f->enums[i] != NULL; ++i) {
-            size_t used = strlen(exp);
-            (void)snprintf(exp + used, sizeof exp - used, "%s \"%s\"", i ? "," : "", f->enums[i]);
-        }
-        if (cJSON_IsString(item)) {
-            for (int i = 0; f->enums[i] != NULL; ++i) {
-                if (strcmp(item->valuestring, f->enums[i]) == 0) {
-                    *(int *)(void *)(base + f->off) = i;
-                    return CTF_SCN_OK;
-                }
+        case K_OBJ:
+            if (!cJSON_IsObject(item)) {
+                char exp[96];
+                (void)snprintf(exp, sizeof exp, "an object (got %s)", type_name(item));
+                return fail(c, CTF_SCN_ETYPE, path, val, exp);
             }
-            return fail(c, CTF_SCN_ERANGE, path, val, exp);
+            return walk(c, item, f->children, path, s);
+        case K_BOOL:
+            if (!cJSON_IsBool(item)) {
+                char exp[96];
+                (void)snprintf(exp, sizeof exp, "true or false (got %s)", type_name(item));
+                return fail(c, CTF_SCN_ETYPE, path, val, exp);
+            }
+            *(int *)(void *)(base + f->off) = cJSON_IsTrue(item) ? 1 : 0;
+            return CTF_SCN_OK;
+        case K_ENUM: {
+            char exp[160] = "one of";
+            for (int i = 0; f->enums[i] != NULL; ++i) {
+                size_t used = strlen(exp);
+                (void)snprintf(exp + used, sizeof exp - used, "%s \"%s\"", i ? "," : "",
+                               f->enums[i]);
+            }
+            if (cJSON_IsString(item)) {
+                for (int i = 0; f->enums[i] != NULL; ++i) {
+                    if (strcmp(item->valuestring, f->enums[i]) == 0) {
+                        *(int *)(void *)(base + f->off) = i;
+                        return CTF_SCN_OK;
+                    }
+                }
+                return fail(c, CTF_SCN_ERANGE, path, val, exp);
+            }
+            return fail(c, CTF_SCN_ETYPE, path, val, exp);
         }
-        return fail(c, CTF_SCN_ETYPE, path, val, exp);
-    }
-    case K_NUM:
-    default:
-        break;
+        case K_NUM:
+        default:
+            break;
     }
 
     double *dst = (double *)(void *)(base + f->off);
@@ -261,8 +294,10 @@ static ctf_scn_status_t parse_field(const ctx_t *c, const cJSON *item, const fie
         if (snprintf(ipath, sizeof ipath, "%s[%d]", path, i) >= (int)sizeof ipath) {
             ipath[sizeof ipath - 1] = '\0'; /* a key path is short; keep what fits */
         }
-        ctf_scn_status_t st = check_number(c, cJSON_GetArrayItem(item, i), &f->range, ipath, &dst[i]);
-        if (st != CTF_SCN_OK) return st;
+        ctf_scn_status_t st =
+            check_number(c, cJSON_GetArrayItem(item, i), &f->range, ipath, &dst[i]);
+        if (st != CTF_SCN_OK)
+            return st;
     }
     return CTF_SCN_OK;
 }
@@ -274,13 +309,15 @@ static ctf_scn_status_t walk(const ctx_t *c, const cJSON *obj, const field_t *fi
     /* unknown and duplicate keys first: a misspelt key is the likelier mistake */
     for (const cJSON *it = obj->child; it != NULL; it = it->next) {
         const field_t *f = fields;
-        while (f->name != NULL && strcmp(f->name, it->string) != 0) ++f;
+        while (f->name != NULL && strcmp(f->name, it->string) != 0)
+            ++f;
         join_path(path, sizeof path, prefix, it->string);
         if (f->name == NULL) {
             char known[256] = "";
             for (const field_t *g = fields; g->name != NULL; ++g) {
                 size_t used = strlen(known);
-                (void)snprintf(known + used, sizeof known - used, "%s%s", used ? ", " : "", g->name);
+                (void)snprintf(known + used, sizeof known - used, "%s%s", used ? ", " : "",
+                               g->name);
             }
             char exp[320];
             (void)snprintf(exp, sizeof exp, "no such key (known here: %s)", known);
@@ -300,12 +337,14 @@ static ctf_scn_status_t walk(const ctx_t *c, const cJSON *obj, const field_t *fi
         join_path(path, sizeof path, prefix, f->name);
         const cJSON *item = cJSON_GetObjectItemCaseSensitive(obj, f->name);
         if (item == NULL) {
-            if (f->optional) continue;
+            if (f->optional)
+                continue;
             return fail(c, CTF_SCN_EKEY, path, "(missing)",
                         f->kind == K_OBJ ? "an object (required key)" : "a value (required key)");
         }
         ctf_scn_status_t st = parse_field(c, item, f, path, s);
-        if (st != CTF_SCN_OK) return st;
+        if (st != CTF_SCN_OK)
+            return st;
     }
     return CTF_SCN_OK;
 }
@@ -360,14 +399,17 @@ static ctf_scn_status_t apply_override(const ctx_t *c, cJSON *root, const char *
     memcpy(key, path, sizeof key);
     const char *text = eq + 1;
     cJSON *value = cJSON_Parse(text);
-    if (value == NULL) value = cJSON_CreateString(text);
-    if (value == NULL) return fail(c, CTF_SCN_EARG, path, text, "memory for the value");
+    if (value == NULL)
+        value = cJSON_CreateString(text);
+    if (value == NULL)
+        return fail(c, CTF_SCN_EARG, path, text, "memory for the value");
 
     cJSON *obj = root;
     char *seg = path;
     for (int depth = 0; depth < CTF_SCN_PATHLEN; ++depth) {
         char *dot = strchr(seg, '.');
-        if (dot != NULL) *dot = '\0';
+        if (dot != NULL)
+            *dot = '\0';
         char *br = strchr(seg, '[');
         long idx = -1;
         if (br != NULL) {
@@ -394,7 +436,8 @@ static ctf_scn_status_t apply_override(const ctx_t *c, cJSON *root, const char *
         }
         if (item == NULL) {
             cJSON_Delete(value);
-            return fail(c, CTF_SCN_EKEY, key, text, "an existing key for every segment but the last");
+            return fail(c, CTF_SCN_EKEY, key, text,
+                        "an existing key for every segment but the last");
         }
         if (idx >= 0) {
             if (!cJSON_IsArray(item) || idx >= cJSON_GetArraySize(item)) {
@@ -417,9 +460,11 @@ static ctf_scn_status_t apply_override(const ctx_t *c, cJSON *root, const char *
 static ctf_scn_status_t parse_text(const char *json, const char *name, const char *const *sets,
                                    int nsets, ctf_scenario_t *out, char *err, size_t errlen)
 {
-    ctx_t c = {name != NULL ? name : "(memory)", err, errlen};
-    if (err != NULL && errlen > 0) err[0] = '\0';
-    if (json == NULL || out == NULL) return fail(&c, CTF_SCN_EARG, "(none)", "(null)", "arguments");
+    ctx_t c = { name != NULL ? name : "(memory)", err, errlen };
+    if (err != NULL && errlen > 0)
+        err[0] = '\0';
+    if (json == NULL || out == NULL)
+        return fail(&c, CTF_SCN_EARG, "(none)", "(null)", "arguments");
 
     ctf_scenario_t s;
     memset(&s, 0, sizeof s);
@@ -431,19 +476,21 @@ static ctf_scn_status_t parse_text(const char *json, const char *name, const cha
     cJSON *root = cJSON_ParseWithOpts(json, &end, 1);
     if (root == NULL) {
         const char *at = cJSON_GetErrorPtr();
-        if (at == NULL) at = end != NULL ? end : json;
+        if (at == NULL)
+            at = end != NULL ? end : json;
         char val[96];
         long offset = (long)(at - json);
         int line = 1;
-        for (const char *p = json; p < at && *p != '\0'; ++p) line += (*p == '\n');
+        for (const char *p = json; p < at && *p != '\0'; ++p)
+            line += (*p == '\n');
         char near[24];
         size_t k = 0;
         for (; k + 1 < sizeof near && at[k] != '\0'; ++k) {
             near[k] = (at[k] == '\n' || at[k] == '\r' || at[k] == '\t') ? ' ' : at[k];
         }
         near[k] = '\0';
-        (void)snprintf(val, sizeof val, "at line %d (byte %ld) %s%s%s", line, offset,
-                       k ? "\"" : "", k ? near : "end of text", k ? "\"" : "");
+        (void)snprintf(val, sizeof val, "at line %d (byte %ld) %s%s%s", line, offset, k ? "\"" : "",
+                       k ? near : "end of text", k ? "\"" : "");
         return fail(&c, CTF_SCN_ESYNTAX, "(document)", val, "valid JSON");
     }
     ctf_scn_status_t st;
@@ -456,13 +503,16 @@ static ctf_scn_status_t parse_text(const char *json, const char *name, const cha
         for (int i = 0; i < nsets && st == CTF_SCN_OK; ++i) {
             st = apply_override(&c, root, sets[i]);
         }
-        if (st == CTF_SCN_OK) st = walk(&c, root, kSchema, "", &s);
+        if (st == CTF_SCN_OK)
+            st = walk(&c, root, kSchema, "", &s);
     }
     cJSON_Delete(root);
-    if (st == CTF_SCN_OK) st = cross_check(&c, &s);
+    if (st == CTF_SCN_OK)
+        st = cross_check(&c, &s);
     if (st == CTF_SCN_OK) {
         /* x' y' z' given in m/s: non-dimensional d/dtau = v / (l omega) */
-        for (int i = 0; i < 3; ++i) s.initial.rates[i] += s.initial.vel_mps[i] / (s.l_m * s.omega);
+        for (int i = 0; i < 3; ++i)
+            s.initial.rates[i] += s.initial.vel_mps[i] / (s.l_m * s.omega);
         *out = s;
     }
     return st;
@@ -474,18 +524,17 @@ ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scen
     return parse_text(json, name, NULL, 0, out, err, errlen);
 }
 
-ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *err,
-                                   size_t errlen)
+ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *err, size_t errlen)
 {
     return ctf_scenario_load_overrides(path, NULL, 0, out, err, errlen);
 }
 
-ctf_scn_status_t ctf_scenario_load_overrides(const char *path, const char *const *sets,
-                                             int nsets, ctf_scenario_t *out, char *err,
-                                             size_t errlen)
+ctf_scn_status_t ctf_scenario_load_overrides(const char *path, const char *const *sets, int nsets,
+                                             ctf_scenario_t *out, char *err, size_t errlen)
 {
-    ctx_t c = {path != NULL ? path : "(null)", err, errlen};
-    if (path == NULL || out == NULL) return fail(&c, CTF_SCN_EARG, "(none)", "(null)", "arguments");
+    ctx_t c = { path != NULL ? path : "(null)", err, errlen };
+    if (path == NULL || out == NULL)
+        return fail(&c, CTF_SCN_EARG, "(none)", "(null)", "arguments");
 
     FILE *fp = fopen(path, "rb");
     if (fp == NULL) {

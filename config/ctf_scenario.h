@@ -16,20 +16,20 @@
 
 #include <stddef.h>
 
-#define CTF_SCN_NX 12        /* state size (MODEL.md Eq. 33) */
-#define CTF_SCN_NU 6         /* real controls */
-#define CTF_SCN_ERRLEN 512   /* room for one error line */
+#define CTF_SCN_NX 12      /* state size (MODEL.md Eq. 33) */
+#define CTF_SCN_NU 6       /* real controls */
+#define CTF_SCN_ERRLEN 512 /* room for one error line */
 #define CTF_SCN_PATHLEN 256
 
 typedef enum {
     CTF_SCN_OK = 0,
-    CTF_SCN_EIO = 1,      /* file cannot be read */
-    CTF_SCN_ESYNTAX = 2,  /* not JSON */
-    CTF_SCN_EKEY = 3,     /* missing or unknown key */
-    CTF_SCN_ETYPE = 4,    /* wrong JSON type or array length */
-    CTF_SCN_ERANGE = 5,   /* non-finite or out-of-range value */
-    CTF_SCN_EARG = 6,     /* NULL argument */
-    CTF_SCN_ENOCONV = 7   /* an iteration did not converge (ctf_l2.h) */
+    CTF_SCN_EIO = 1,     /* file cannot be read */
+    CTF_SCN_ESYNTAX = 2, /* not JSON */
+    CTF_SCN_EKEY = 3,    /* missing or unknown key */
+    CTF_SCN_ETYPE = 4,   /* wrong JSON type or array length */
+    CTF_SCN_ERANGE = 5,  /* non-finite or out-of-range value */
+    CTF_SCN_EARG = 6,    /* NULL argument */
+    CTF_SCN_ENOCONV = 7  /* an iteration did not converge (ctf_l2.h) */
 } ctf_scn_status_t;
 
 /* Controller structure (CONTROL.md Sec. 4 and 7); the paper's is THETA_D. */
@@ -69,12 +69,12 @@ typedef struct {
     double debye_m; /* true Debye length, known to the plant [m] */
 
     struct {
-        double dpos_km[3];          /* C's offset from L2 [km] */
-        double alpha, beta;         /* libration angles [rad] */
-        double Ld_m;                /* separation [m] */
-        double rates[CTF_SCN_NU];   /* x' y' z' alpha' beta' eps' (non-dimensional); the
+        double dpos_km[3];        /* C's offset from L2 [km] */
+        double alpha, beta;       /* libration angles [rad] */
+        double Ld_m;              /* separation [m] */
+        double rates[CTF_SCN_NU]; /* x' y' z' alpha' beta' eps' (non-dimensional); the
                                      * loader adds vel_mps / (l omega) to x' y' z' */
-        double vel_mps[3];          /* optional: x' y' z' in m/s instead (default 0) */
+        double vel_mps[3];        /* optional: x' y' z' in m/s instead (default 0) */
     } initial;
 
     struct {
@@ -108,8 +108,7 @@ typedef struct {
 /* Reads and validates FILE. On failure returns the status and writes one line into err
  * (at most errlen bytes, NUL-terminated) naming the file, the key path, the value and what
  * was expected. */
-ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *err,
-                                   size_t errlen);
+ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *err, size_t errlen);
 
 /* ctf_scenario_load with overrides: each sets[i] is "key.path=value" (a dotted key path,
  * array entries as key[i], e.g. "control.Q[5]=1e8", "sim.duration_days=2",
@@ -118,9 +117,8 @@ ctf_scn_status_t ctf_scenario_load(const char *path, ctf_scenario_t *out, char *
  * overridden value is checked and reported exactly like a value of the file (the message
  * names the file, the key, the value and what was expected). A malformed override, or a
  * path through a missing key or index, is CTF_SCN_EKEY (CTF_SCN_EARG without '='). */
-ctf_scn_status_t ctf_scenario_load_overrides(const char *path, const char *const *sets,
-                                             int nsets, ctf_scenario_t *out, char *err,
-                                             size_t errlen);
+ctf_scn_status_t ctf_scenario_load_overrides(const char *path, const char *const *sets, int nsets,
+                                             ctf_scenario_t *out, char *err, size_t errlen);
 
 /* The same from a JSON text in memory; name is used in messages in place of a path. */
 ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scenario_t *out,

@@ -86,11 +86,12 @@ static int enqueue(chan_t *c, const uint8_t *data, size_t len, int held, int64_t
 {
     for (int i = 0; i < QUEUE_SLOTS; ++i) {
         slot_t *s = &c->q[i];
-        if (s->used) continue;
+        if (s->used)
+            continue;
         s->used = 1;
         s->held = held;
-        s->release_ns = now + (int64_t)(c->delay_ms * 1e6) +
-                        (held ? (int64_t)(g_reorder_max_ms * 1e6) : 0);
+        s->release_ns =
+            now + (int64_t)(c->delay_ms * 1e6) + (held ? (int64_t)(g_reorder_max_ms * 1e6) : 0);
         s->order = g_order++;
         s->len = len;
         memcpy(s->data, data, len);
@@ -131,7 +132,8 @@ static void on_msg(const lcm_recv_buf_t *rb, const char *chan, void *user)
     }
     int64_t now = ctf_lcmio_now_ns();
     int held = u_reo < c->reorder;
-    if (held) c->n_reorder++;
+    if (held)
+        c->n_reorder++;
     (void)enqueue(c, buf, len, held, now);
     if (u_dup < c->dup) {
         c->n_dup++;
@@ -141,7 +143,8 @@ static void on_msg(const lcm_recv_buf_t *rb, const char *chan, void *user)
 
 static void publish_slot(chan_t *c, slot_t *s)
 {
-    if (lcm_publish(g_lc, c->out, s->data, (unsigned int)s->len) == 0) c->n_out++;
+    if (lcm_publish(g_lc, c->out, s->data, (unsigned int)s->len) == 0)
+        c->n_out++;
     s->used = 0;
 }
 
@@ -156,7 +159,8 @@ static int64_t release_due(int64_t now)
         for (int k = 0; k < g_nch; ++k) {
             for (int i = 0; i < QUEUE_SLOTS; ++i) {
                 slot_t *s = &g_ch[k].q[i];
-                if (!s->used || s->release_ns > now) continue;
+                if (!s->used || s->release_ns > now)
+                    continue;
                 if (bs == NULL || s->release_ns < bs->release_ns ||
                     (s->release_ns == bs->release_ns && s->order < bs->order)) {
                     bc = &g_ch[k];
@@ -164,18 +168,21 @@ static int64_t release_due(int64_t now)
                 }
             }
         }
-        if (bs == NULL) break;
+        if (bs == NULL)
+            break;
         int was_held = bs->held;
         publish_slot(bc, bs);
         if (!was_held) {
             for (int i = 0; i < QUEUE_SLOTS; ++i) {
-                if (bc->q[i].used && bc->q[i].held) publish_slot(bc, &bc->q[i]);
+                if (bc->q[i].used && bc->q[i].held)
+                    publish_slot(bc, &bc->q[i]);
             }
         }
     }
     for (int k = 0; k < g_nch; ++k) {
         for (int i = 0; i < QUEUE_SLOTS; ++i) {
-            if (g_ch[k].q[i].used && g_ch[k].q[i].release_ns < next) next = g_ch[k].q[i].release_ns;
+            if (g_ch[k].q[i].used && g_ch[k].q[i].release_ns < next)
+                next = g_ch[k].q[i].release_ns;
         }
     }
     return next;
@@ -185,15 +192,17 @@ static int parse_num(const char *s, double lo, double hi, double *v)
 {
     char *end = NULL;
     double x = strtod(s, &end);
-    if (end == s || *end != '\0' || !isfinite(x) || x < lo || x > hi) return -1;
+    if (end == s || *end != '\0' || !isfinite(x) || x < lo || x > hi)
+        return -1;
     *v = x;
     return 0;
 }
 
 static void usage(void)
 {
-    fprintf(stderr, "usage: ctf-faultproxy [--lcm-url URL] [--seed S] [--reorder-max-ms M]\n"
-                    "  --chan IN OUT DROP DUP REORDER DELAY_MS CORRUPT CUT_FROM CUT_TO (1-4 times)\n");
+    fprintf(stderr,
+            "usage: ctf-faultproxy [--lcm-url URL] [--seed S] [--reorder-max-ms M]\n"
+            "  --chan IN OUT DROP DUP REORDER DELAY_MS CORRUPT CUT_FROM CUT_TO (1-4 times)\n");
 }
 
 int main(int argc, char **argv)
@@ -205,9 +214,11 @@ int main(int argc, char **argv)
         if (strcmp(a, "--lcm-url") == 0 && i + 1 < argc) {
             url = argv[++i];
         } else if (strcmp(a, "--seed") == 0 && i + 1 < argc) {
-            if (parse_num(argv[++i], 0.0, 9007199254740992.0, &seed) != 0) goto bad;
+            if (parse_num(argv[++i], 0.0, 9007199254740992.0, &seed) != 0)
+                goto bad;
         } else if (strcmp(a, "--reorder-max-ms") == 0 && i + 1 < argc) {
-            if (parse_num(argv[++i], 0.0, 1e6, &g_reorder_max_ms) != 0) goto bad;
+            if (parse_num(argv[++i], 0.0, 1e6, &g_reorder_max_ms) != 0)
+                goto bad;
         } else if (strcmp(a, "--chan") == 0 && i + 9 < argc && g_nch < MAX_CHANS) {
             chan_t *c = &g_ch[g_nch];
             double cf = 0.0, ct = 0.0;
@@ -231,13 +242,15 @@ int main(int argc, char **argv)
             goto bad;
         }
     }
-    if (g_nch == 0) goto bad;
+    if (g_nch == 0)
+        goto bad;
     g_lc = lcm_create(url);
     if (g_lc == NULL) {
         fprintf(stderr, "ctf-faultproxy: cannot open LCM\n");
         return 5;
     }
-    for (int k = 0; k < g_nch; ++k) (void)lcm_subscribe(g_lc, g_ch[k].in, on_msg, &g_ch[k]);
+    for (int k = 0; k < g_nch; ++k)
+        (void)lcm_subscribe(g_lc, g_ch[k].in, on_msg, &g_ch[k]);
     (void)signal(SIGINT, on_signal);
     (void)signal(SIGTERM, on_signal);
     fprintf(stderr, "ctf-faultproxy: ready, %d channels, seed %.0f\n", g_nch, seed);
@@ -247,7 +260,8 @@ int main(int argc, char **argv)
         int64_t wait_ns = next - ctf_lcmio_now_ns();
         int ms = wait_ns <= 0 ? 0 : (int)((wait_ns + 999999) / 1000000);
         if (ms > 0 || wait_ns > 0) {
-            if (lcm_handle_timeout(g_lc, ms > 50 ? 50 : ms) < 0) break;
+            if (lcm_handle_timeout(g_lc, ms > 50 ? 50 : ms) < 0)
+                break;
         }
     }
     for (int k = 0; k < g_nch; ++k) {

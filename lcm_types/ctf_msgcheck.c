@@ -11,31 +11,37 @@ uint32_t ctf_msg_crc32c(const uint8_t *buf, size_t n)
     uint32_t c = 0xFFFFFFFFu;
     for (size_t i = 0; i < n; ++i) {
         c ^= buf[i];
-        for (int b = 0; b < 8; ++b) c = (c >> 1) ^ (CRC32C_POLY & (0u - (c & 1u)));
+        for (int b = 0; b < 8; ++b)
+            c = (c >> 1) ^ (CRC32C_POLY & (0u - (c & 1u)));
     }
     return c ^ 0xFFFFFFFFu;
 }
 
 int ctf_msg_seal(uint8_t *buf, size_t n)
 {
-    if (buf == NULL || n < 12) return -1;
+    if (buf == NULL || n < 12)
+        return -1;
     uint32_t c = ctf_msg_crc32c(buf, n - 4);
-    for (int i = 0; i < 4; ++i) buf[n - 4 + (size_t)i] = (uint8_t)(c >> (24 - 8 * i));
+    for (int i = 0; i < 4; ++i)
+        buf[n - 4 + (size_t)i] = (uint8_t)(c >> (24 - 8 * i));
     return 0;
 }
 
 int ctf_msg_crc_ok(const uint8_t *buf, size_t n)
 {
-    if (buf == NULL || n < 12) return 0;
+    if (buf == NULL || n < 12)
+        return 0;
     uint32_t want = 0;
-    for (int i = 0; i < 4; ++i) want = (want << 8) | buf[n - 4 + (size_t)i];
+    for (int i = 0; i < 4; ++i)
+        want = (want << 8) | buf[n - 4 + (size_t)i];
     return ctf_msg_crc32c(buf, n - 4) == want;
 }
 
 static int all_finite(const double *v, int n)
 {
     for (int i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) return 0;
+        if (!isfinite(v[i]))
+            return 0;
     }
     return 1;
 }
@@ -51,8 +57,8 @@ static int command_fields_ok(const ctf_command_t *m)
 {
     return m->seq >= 0 && m->state_seq >= 0 && m->mode >= CTF_COMMAND_T_MODE_NOMINAL &&
            m->mode <= CTF_COMMAND_T_MODE_SAFE && isfinite(m->tau) && all_finite(m->u, 6) &&
-           all_finite(m->thrust_N, 3) && all_finite(m->torque_Nm, 2) &&
-           isfinite(m->coulomb_N) && all_finite(m->q_C, 2);
+           all_finite(m->thrust_N, 3) && all_finite(m->torque_Nm, 2) && isfinite(m->coulomb_N) &&
+           all_finite(m->q_C, 2);
 }
 
 static int truth_fields_ok(const ctf_truth_t *m)
@@ -67,18 +73,23 @@ static int health_fields_ok(const ctf_health_t *m)
 }
 
 /* size, CRC, decode, fields: the same sequence for every type; *m only on success */
-#define CTF_MSG_CHECKER(type)                                                              \
-    ctf_msg_status_t ctf_msg_check_##type(const void *buf, size_t len, ctf_##type##_t *m)  \
-    {                                                                                      \
-        ctf_##type##_t tmp;                                                                \
-        memset(&tmp, 0, sizeof tmp);                                                       \
-        if (buf == NULL || m == NULL) return CTF_MSG_ESIZE;                                \
-        if (len != (size_t)ctf_##type##_t_encoded_size(&tmp)) return CTF_MSG_ESIZE;       \
-        if (!ctf_msg_crc_ok((const uint8_t *)buf, len)) return CTF_MSG_ECRC;               \
-        if (ctf_##type##_t_decode(buf, 0, (int)len, &tmp) != (int)len) return CTF_MSG_EDECODE; \
-        if (!type##_fields_ok(&tmp)) return CTF_MSG_EFIELD;                                \
-        *m = tmp;                                                                          \
-        return CTF_MSG_OK;                                                                 \
+#define CTF_MSG_CHECKER(type)                                                                      \
+    ctf_msg_status_t ctf_msg_check_##type(const void *buf, size_t len, ctf_##type##_t *m)          \
+    {                                                                                              \
+        ctf_##type##_t tmp;                                                                        \
+        memset(&tmp, 0, sizeof tmp);                                                               \
+        if (buf == NULL || m == NULL)                                                              \
+            return CTF_MSG_ESIZE;                                                                  \
+        if (len != (size_t)ctf_##type##_t_encoded_size(&tmp))                                      \
+            return CTF_MSG_ESIZE;                                                                  \
+        if (!ctf_msg_crc_ok((const uint8_t *)buf, len))                                            \
+            return CTF_MSG_ECRC;                                                                   \
+        if (ctf_##type##_t_decode(buf, 0, (int)len, &tmp) != (int)len)                             \
+            return CTF_MSG_EDECODE;                                                                \
+        if (!type##_fields_ok(&tmp))                                                               \
+            return CTF_MSG_EFIELD;                                                                 \
+        *m = tmp;                                                                                  \
+        return CTF_MSG_OK;                                                                         \
     }
 
 CTF_MSG_CHECKER(state)
@@ -89,11 +100,17 @@ CTF_MSG_CHECKER(health)
 const char *ctf_msg_status_str(ctf_msg_status_t s)
 {
     switch (s) {
-    case CTF_MSG_OK: return "ok";
-    case CTF_MSG_ESIZE: return "wrong size";
-    case CTF_MSG_ECRC: return "CRC mismatch";
-    case CTF_MSG_EDECODE: return "decode failed";
-    case CTF_MSG_EFIELD: return "field out of range";
-    default: return "unknown";
+        case CTF_MSG_OK:
+            return "ok";
+        case CTF_MSG_ESIZE:
+            return "wrong size";
+        case CTF_MSG_ECRC:
+            return "CRC mismatch";
+        case CTF_MSG_EDECODE:
+            return "decode failed";
+        case CTF_MSG_EFIELD:
+            return "field out of range";
+        default:
+            return "unknown";
     }
 }

@@ -39,8 +39,18 @@ enum { IN_X = 0, IN_Y = 1, IN_Z = 2, IN_ALPHA = 3, IN_BETA = 4, IN_L = 5 };
 
 /* State indices (MODEL.md Eq. 33). */
 enum {
-    SX = 0, SY = 1, SZ = 2, SALPHA = 3, SBETA = 4, SEPS = 5,
-    SXD = 6, SYD = 7, SZD = 8, SALPHAD = 9, SBETAD = 10, SEPSD = 11
+    SX = 0,
+    SY = 1,
+    SZ = 2,
+    SALPHA = 3,
+    SBETA = 4,
+    SEPS = 5,
+    SXD = 6,
+    SYD = 7,
+    SZD = 8,
+    SALPHAD = 9,
+    SBETAD = 10,
+    SEPSD = 11
 };
 
 /* Geometry at one state: tether frame (Eq. 4) and the position vectors of C from the two
@@ -86,18 +96,18 @@ static double shape_s2(double c)
  * m, b agree with m1, m2 (a hand-built struct that forgot them is rejected, not used). */
 static ctf_sim_status_t plant_check_params(const ctf_plant_params_t *p)
 {
-    const double v[] = { p->nu, p->l, p->omega, p->omega_B, p->m1, p->m2, p->m, p->b,
-                         p->kc, p->debye, p->A1, p->A2, p->Cr, p->flux, p->c_light,
-                         p->gamma, p->delta, p->ws };
+    const double v[] = { p->nu, p->l,    p->omega,   p->omega_B, p->m1,    p->m2,
+                         p->m,  p->b,    p->kc,      p->debye,   p->A1,    p->A2,
+                         p->Cr, p->flux, p->c_light, p->gamma,   p->delta, p->ws };
     double m_sum;
     double b_ref;
 
     if (!all_finite(v, sizeof v / sizeof v[0])) {
         return CTF_SIM_ENONFINITE;
     }
-    if (!(p->nu > 0.0 && p->nu < 1.0) || !(p->l > 0.0) || !(p->omega > 0.0) ||
-        !(p->m1 > 0.0) || !(p->m2 > 0.0) || !(p->kc > 0.0) || !(p->debye > 0.0) ||
-        p->A1 < 0.0 || p->A2 < 0.0 || p->Cr < 0.0 || p->flux < 0.0 || !(p->c_light > 0.0)) {
+    if (!(p->nu > 0.0 && p->nu < 1.0) || !(p->l > 0.0) || !(p->omega > 0.0) || !(p->m1 > 0.0) ||
+        !(p->m2 > 0.0) || !(p->kc > 0.0) || !(p->debye > 0.0) || p->A1 < 0.0 || p->A2 < 0.0 ||
+        p->Cr < 0.0 || p->flux < 0.0 || !(p->c_light > 0.0)) {
         return CTF_SIM_EARG;
     }
     m_sum = p->m1 + p->m2;
@@ -163,8 +173,7 @@ static double plant_coulomb_force(const ctf_plant_params_t *p, double Ld, double
 }
 
 /* Eq. 14: the Coulomb potential, per m omega^2 l^2. */
-static double plant_coulomb_potential(const ctf_plant_params_t *p, double Ld, double q1,
-                                      double q2)
+static double plant_coulomb_potential(const ctf_plant_params_t *p, double Ld, double q1, double q2)
 {
     const double scale = p->m * p->omega * p->omega * p->l * p->l;
     return p->kc * q1 * q2 * exp(-Ld / p->debye) / Ld / scale;
@@ -297,9 +306,9 @@ static void plant_free_accel(const ctf_plant_params_t *p, const double X[CTF_SIM
                     (3.0 / g->cb) * (mu1 * p1 * dot3(g->r1v, g->u2) / r1_5 +
                                      nu * p2 * dot3(g->r2v, g->u2) / r2_5);
     /* Eq. 22 */
-    acc[IN_BETA] = -2.0 * eps_rate * beta_d - spin * spin * g->sb * g->cb +
-                   3.0 * (mu1 * p1 * dot3(g->r1v, g->u3) / r1_5 +
-                          nu * p2 * dot3(g->r2v, g->u3) / r2_5);
+    acc[IN_BETA] =
+        -2.0 * eps_rate * beta_d - spin * spin * g->sb * g->cb +
+        3.0 * (mu1 * p1 * dot3(g->r1v, g->u3) / r1_5 + nu * p2 * dot3(g->r2v, g->u3) / r2_5);
     /* Eq. 23 */
     acc[IN_L] = eps * (beta_d * beta_d + spin * spin * g->cb * g->cb) +
                 2.0 * eps * (mu1 * legendre_p2(c1) / r1_3 + nu * legendre_p2(c2) / r2_3);
@@ -343,9 +352,8 @@ static void plant_energy_split(const ctf_plant_params_t *p, const double X[CTF_S
     const double t2_orbit = 0.5 * (X[SXD] * X[SXD] + X[SYD] * X[SYD] + X[SZD] * X[SZD]);
     const double t0_orbit = 0.5 * ((x + mu1) * (x + mu1) + y * y);
     const double v_orbit = -mu1 / g->r1 - nu / g->r2;
-    const double t2_tether =
-        0.5 * be2 * (X[SBETAD] * X[SBETAD] + X[SALPHAD] * X[SALPHAD] * cb2) +
-        0.5 * p->b * X[SEPSD] * X[SEPSD];
+    const double t2_tether = 0.5 * be2 * (X[SBETAD] * X[SBETAD] + X[SALPHAD] * X[SALPHAD] * cb2) +
+                             0.5 * p->b * X[SEPSD] * X[SEPSD];
     const double t0_tether = 0.5 * be2 * cb2;
     const double v_tether = -be2 * (mu1 * legendre_p2(c1) / r1_3 + nu * legendre_p2(c2) / r2_3);
     const double v_coulomb = plant_coulomb_potential(p, eps * p->l, q1, q2);
@@ -373,8 +381,8 @@ ctf_sim_status_t ctf_plant_state_check(const double X[CTF_SIM_NX])
     return plant_check_state(X, &g);
 }
 
-ctf_sim_status_t ctf_plant_coulomb(const ctf_plant_params_t *p, double Ld_m, double q1,
-                                   double q2, double *TL_N)
+ctf_sim_status_t ctf_plant_coulomb(const ctf_plant_params_t *p, double Ld_m, double q1, double q2,
+                                   double *TL_N)
 {
     ctf_sim_status_t st;
     double tl;
@@ -456,11 +464,9 @@ static ctf_sim_status_t plant_check_call(const ctf_plant_params_t *p, double tau
 
 /* dX/dtau once plant_check_call passed (the state is checked here), at the time whose Sun
  * direction sk holds (plant_srp_time). */
-static ctf_sim_status_t plant_deriv_checked(const ctf_plant_params_t *p,
-                                            const plant_srp_k_t *sk,
-                                            const double X[CTF_SIM_NX],
-                                            const ctf_plant_input_t *in, double dX[CTF_SIM_NX],
-                                            ctf_plant_aux_t *aux)
+static ctf_sim_status_t plant_deriv_checked(const ctf_plant_params_t *p, const plant_srp_k_t *sk,
+                                            const double X[CTF_SIM_NX], const ctf_plant_input_t *in,
+                                            double dX[CTF_SIM_NX], ctf_plant_aux_t *aux)
 {
     plant_geom_t g;
     ctf_plant_aux_t a;
@@ -519,9 +525,9 @@ static ctf_sim_status_t plant_deriv_checked(const ctf_plant_params_t *p,
     return CTF_SIM_OK;
 }
 
-ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],
-                                 const ctf_plant_input_t *in, double dX[CTF_SIM_NX],
-                                 ctf_plant_aux_t *aux)
+ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau,
+                                 const double X[CTF_SIM_NX], const ctf_plant_input_t *in,
+                                 double dX[CTF_SIM_NX], ctf_plant_aux_t *aux)
 {
     plant_srp_k_t sk;
     ctf_sim_status_t st;
@@ -606,8 +612,7 @@ ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h
 }
 
 ctf_sim_status_t ctf_plant_energy_parts(const ctf_plant_params_t *p, const double X[CTF_SIM_NX],
-                                        double q1, double q2, double *h_orbit,
-                                        double *h_tether)
+                                        double q1, double q2, double *h_orbit, double *h_tether)
 {
     plant_geom_t g;
     double ho;

@@ -14,14 +14,14 @@
 /* Plant parameters, in SI units, with the derived constants. */
 typedef struct {
     double nu, l, omega, omega_B;
-    double m1, m2, m, b;      /* m = m1 + m2, b = m1 m2 / m^2 */
-    double kc, debye;         /* true Debye length [m] */
+    double m1, m2, m, b; /* m = m1 + m2, b = m1 m2 / m^2 */
+    double kc, debye;    /* true Debye length [m] */
     int srp_enabled;
-    double A1, A2;            /* true areas [m^2] */
+    double A1, A2; /* true areas [m^2] */
     double Cr, flux, c_light;
-    double gamma, delta;      /* cone, clock angle [rad] */
-    double ws;                /* omega - omega_B [rad/s] */
-    double x_l2;              /* CRTBP L2, non-dimensional, from the Moon */
+    double gamma, delta; /* cone, clock angle [rad] */
+    double ws;           /* omega - omega_B [rad/s] */
+    double x_l2;         /* CRTBP L2, non-dimensional, from the Moon */
 } ctf_plant_params_t;
 
 /* Physical commands held over a control period (zero-order hold). */
@@ -58,13 +58,13 @@ typedef struct {
  */
 ctf_sim_status_t ctf_plant_params_check(const ctf_plant_params_t *p);
 ctf_sim_status_t ctf_plant_state_check(const double X[CTF_SIM_NX]);
-ctf_sim_status_t ctf_plant_coulomb(const ctf_plant_params_t *p, double Ld_m, double q1,
-                                   double q2, double *TL_N);             /* Eq. 25-28 */
+ctf_sim_status_t ctf_plant_coulomb(const ctf_plant_params_t *p, double Ld_m, double q1, double q2,
+                                   double *TL_N); /* Eq. 25-28 */
 ctf_sim_status_t ctf_plant_srp(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],
                                double F1[3], double F2[3], double d[6]); /* Eq. 29-32, Sec. 5 */
-ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],
-                                 const ctf_plant_input_t *in, double dX[CTF_SIM_NX],
-                                 ctf_plant_aux_t *aux /* may be NULL */);
+ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau,
+                                 const double X[CTF_SIM_NX], const ctf_plant_input_t *in,
+                                 double dX[CTF_SIM_NX], ctf_plant_aux_t *aux /* may be NULL */);
 ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h,
                                const ctf_plant_input_t *in, double X[CTF_SIM_NX]); /* one step */
 ctf_sim_status_t ctf_plant_energy(const ctf_plant_params_t *p, const double X[CTF_SIM_NX],
@@ -81,7 +81,6 @@ ctf_sim_status_t ctf_plant_energy(const ctf_plant_params_t *p, const double X[CT
  * O(1) and h_tether is O(eps^2) (about 1e-13 for Ld = 30 m), so the split lets a caller see
  * the tether's energy budget, which rounding of the O(1) orbital term would hide in h. */
 ctf_sim_status_t ctf_plant_energy_parts(const ctf_plant_params_t *p, const double X[CTF_SIM_NX],
-                                        double q1, double q2, double *h_orbit,
-                                        double *h_tether);
+                                        double q1, double q2, double *h_orbit, double *h_tether);
 
 #endif /* CTF_PLANT_H */

@@ -12,10 +12,11 @@
 
 typedef enum {
     CTF_SIM_OK = 0,
-    CTF_SIM_EARG = 1,    /* NULL or invalid argument */
-    CTF_SIM_EDOMAIN = 2, /* state outside the model's domain (r1 or r2 = 0, eps <= 0, cos beta = 0) */
+    CTF_SIM_EARG = 1, /* NULL or invalid argument */
+    CTF_SIM_EDOMAIN =
+        2, /* state outside the model's domain (r1 or r2 = 0, eps <= 0, cos beta = 0) */
     CTF_SIM_ENONFINITE = 3, /* a non-finite input or result */
-    CTF_SIM_ENOCONV = 4  /* an iteration did not converge */
+    CTF_SIM_ENOCONV = 4     /* an iteration did not converge */
 } ctf_sim_status_t;
 
 #endif /* CTF_SIM_H */

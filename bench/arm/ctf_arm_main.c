@@ -15,8 +15,8 @@ extern const size_t ctf_arm_table_len;
 
 int main(void);
 
-static ctf_app_t g_app;      /* the flight software's whole mutable state */
-volatile double g_arm_sink;  /* keeps the step's result alive */
+static ctf_app_t g_app;     /* the flight software's whole mutable state */
+volatile double g_arm_sink; /* keeps the step's result alive */
 
 int main(void)
 {

@@ -60,11 +60,13 @@ static int cmd_constants(int argc, char **argv);
 static int cmd_help(int argc, char **argv);
 
 static const cmd_t k_commands[] = {
-    {"eval", cmd_eval, "eval --table TABLE [--independent] [--hold-steps N] [--recover-steps N]\n"
-                       "                       commands, modes and reasons for states read from stdin"},
-    {"constants", cmd_constants, "constants            modes, flags and status codes as JSON"},
-    {"run", ctf_fsw_node_main, "run --table TABLE [--lcm-url URL] [--speed N] ...   the LCM node (docs/sil.md)"},
-    {"help", cmd_help, "help                 this list"},
+    { "eval", cmd_eval,
+      "eval --table TABLE [--independent] [--hold-steps N] [--recover-steps N]\n"
+      "                       commands, modes and reasons for states read from stdin" },
+    { "constants", cmd_constants, "constants            modes, flags and status codes as JSON" },
+    { "run", ctf_fsw_node_main,
+      "run --table TABLE [--lcm-url URL] [--speed N] ...   the LCM node (docs/sil.md)" },
+    { "help", cmd_help, "help                 this list" },
 };
 
 #define NCOMMANDS (sizeof k_commands / sizeof k_commands[0])
@@ -107,8 +109,8 @@ static int load_table(const char *path, const ctf_app_config_t *cfg)
     (void)fclose(f);
     st = ctf_app_init(&g_app, cfg, g_table_buf, len);
     if (st != CTF_OK) {
-        fprintf(stderr, "ctf-fsw: table %s: %s (status %d, %zu bytes read, %u expected)\n",
-                path, ctf_status_str(st), (int)st, len, (unsigned)CTF_TABLE_BYTES);
+        fprintf(stderr, "ctf-fsw: table %s: %s (status %d, %zu bytes read, %u expected)\n", path,
+                ctf_status_str(st), (int)st, len, (unsigned)CTF_TABLE_BYTES);
         return 2;
     }
     return 0;
@@ -117,8 +119,7 @@ static int load_table(const char *path, const ctf_app_config_t *cfg)
 static int is_blank(const char *s)
 {
     for (; *s != '\0'; ++s) {
-        if (*s != ' ' && *s != '\t' && *s != '\r' && *s != '\n' && *s != '\v' &&
-            *s != '\f') {
+        if (*s != ' ' && *s != '\t' && *s != '\r' && *s != '\n' && *s != '\v' && *s != '\f') {
             return 0;
         }
     }
@@ -200,7 +201,8 @@ static int cmd_eval(int argc, char **argv)
             }
             ++i;
         } else if (strcmp(argv[i], "--recover-steps") == 0 && i + 1 < argc) {
-            if (parse_count(argv[i], argv[i + 1], 1ul, CTF_APP_STEPS_MAX, &cfg.recover_steps) != 0) {
+            if (parse_count(argv[i], argv[i + 1], 1ul, CTF_APP_STEPS_MAX, &cfg.recover_steps) !=
+                0) {
                 return 2;
             }
             ++i;
@@ -253,10 +255,10 @@ static int cmd_eval(int argc, char **argv)
         (void)ctf_app_update(&g_app, &in, &res); /* the outcome is in flags, mode, reason */
         printf("%.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g "
                "%.17g %.17g %ld %d %d\n",
-               out->u[0], out->u[1], out->u[2], out->u[3], out->u[4], out->u[5],
-               out->thrust_N[0], out->thrust_N[1], out->thrust_N[2], out->torque_Nm[0],
-               out->torque_Nm[1], out->coulomb_N, out->q_C[0], out->q_C[1], (long)out->flags,
-               (int)res.mode, (int)res.reason);
+               out->u[0], out->u[1], out->u[2], out->u[3], out->u[4], out->u[5], out->thrust_N[0],
+               out->thrust_N[1], out->thrust_N[2], out->torque_Nm[0], out->torque_Nm[1],
+               out->coulomb_N, out->q_C[0], out->q_C[1], (long)out->flags, (int)res.mode,
+               (int)res.reason);
     }
     if (ferror(stdin)) {
         fprintf(stderr, "ctf-fsw: stdin line %ld: read error\n", lineno + 1);
@@ -276,15 +278,19 @@ static int cmd_constants(int argc, char **argv)
         const char *name;
         int value;
     } k_flags[] = {
-        {"LIMIT_THRUST", CTF_FLAG_LIMIT_THRUST}, {"LIMIT_TORQUE", CTF_FLAG_LIMIT_TORQUE},
-        {"LIMIT_CHARGE", CTF_FLAG_LIMIT_CHARGE}, {"STALE_INPUT", CTF_FLAG_STALE_INPUT},
-        {"SAFE", CTF_FLAG_SAFE},                 {"INPUT_ERROR", CTF_FLAG_INPUT_ERROR},
+        { "LIMIT_THRUST", CTF_FLAG_LIMIT_THRUST },
+        { "LIMIT_TORQUE", CTF_FLAG_LIMIT_TORQUE },
+        { "LIMIT_CHARGE", CTF_FLAG_LIMIT_CHARGE },
+        { "STALE_INPUT", CTF_FLAG_STALE_INPUT },
+        { "SAFE", CTF_FLAG_SAFE },
+        { "INPUT_ERROR", CTF_FLAG_INPUT_ERROR },
     };
     static const struct {
         const char *name;
         int value;
-    } k_modes[] = {
-        {"NOMINAL", CTF_MODE_NOMINAL}, {"HOLD", CTF_MODE_HOLD}, {"SAFE", CTF_MODE_SAFE}};
+    } k_modes[] = { { "NOMINAL", CTF_MODE_NOMINAL },
+                    { "HOLD", CTF_MODE_HOLD },
+                    { "SAFE", CTF_MODE_SAFE } };
     (void)argv;
     if (argc != 0) {
         fprintf(stderr, "ctf-fsw constants: takes no arguments\n");

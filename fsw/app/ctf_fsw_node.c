@@ -32,10 +32,10 @@
 typedef struct {
     const char *table;
     const char *lcm_url;
-    double speed;        /* 0: lockstep */
-    double slow_us;      /* artificial extra compute time per step (tests) */
-    long health_every;   /* health message every N steps */
-    double idle_s;       /* exit if no state arrives for this long */
+    double speed;           /* 0: lockstep */
+    double slow_us;         /* artificial extra compute time per step (tests) */
+    long health_every;      /* health message every N steps */
+    double idle_s;          /* exit if no state arrives for this long */
     const char *state_chan; /* channel the states arrive on (default CTF_STATE) */
     ctf_app_config_t app;   /* --hold-steps, --recover-steps */
 } node_opts_t;
@@ -43,22 +43,22 @@ typedef struct {
 typedef struct {
     lcm_t *lc;
     node_opts_t o;
-    volatile int end;        /* END_OF_RUN received */
-    volatile int any_state;  /* any state (or END) received: ends the first wait */
-    int have_state;          /* paced: a state has arrived */
-    ctf_state_t latest;      /* paced: the latest state */
+    volatile int end;       /* END_OF_RUN received */
+    volatile int any_state; /* any state (or END) received: ends the first wait */
+    int have_state;         /* paced: a state has arrived */
+    ctf_state_t latest;     /* paced: the latest state */
     int64_t latest_rx_ns;
-    int64_t last_rx_ns;      /* any state: for the idle timeout */
-    long last_seq;           /* seq of the last state stepped on (-1: none) */
-    int64_t cmd_seq;         /* own sequence numbers */
-    int synced;              /* cmd_seq has been set from the first state */
+    int64_t last_rx_ns; /* any state: for the idle timeout */
+    long last_seq;      /* seq of the last state stepped on (-1: none) */
+    int64_t cmd_seq;    /* own sequence numbers */
+    int synced;         /* cmd_seq has been set from the first state */
     int64_t health_seq;
-    ctf_command_t cached;    /* the command answering last_seq */
+    ctf_command_t cached; /* the command answering last_seq */
     ctf_health_t health;
-    int error;               /* an LCM publish failed */
-    int64_t old_seqs;        /* lockstep: states older than the last answered */
-    int64_t corrupt;         /* messages failing the integrity check */
-    int resync_next;         /* the next state stepped on was flagged RESYNC */
+    int error;        /* an LCM publish failed */
+    int64_t old_seqs; /* lockstep: states older than the last answered */
+    int64_t corrupt;  /* messages failing the integrity check */
+    int resync_next;  /* the next state stepped on was flagged RESYNC */
 } node_t;
 
 static ctf_app_t g_app; /* the flight application's one struct */
@@ -67,11 +67,10 @@ static uint8_t g_table_buf[CTF_TABLE_BYTES + 1];
 
 static void usage(void)
 {
-    fprintf(stderr,
-            "usage: ctf-fsw run --table TABLE [--lcm-url URL] [--speed N] [--slow-us US]\n"
-            "                   [--health-every N] [--idle-timeout-s S] [--state-chan C]\n"
-            "                   [--hold-steps N] [--recover-steps N]\n"
-            "  lockstep by default; --speed N runs the step at the table's period / N.\n");
+    fprintf(stderr, "usage: ctf-fsw run --table TABLE [--lcm-url URL] [--speed N] [--slow-us US]\n"
+                    "                   [--health-every N] [--idle-timeout-s S] [--state-chan C]\n"
+                    "                   [--hold-steps N] [--recover-steps N]\n"
+                    "  lockstep by default; --speed N runs the step at the table's period / N.\n");
 }
 
 static int parse_opts(int argc, char **argv, node_opts_t *o)
@@ -106,11 +105,16 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
             fprintf(stderr, "ctf-fsw run: %s: value '%s': expected a number >= 0\n", a, val);
             return -1;
         }
-        if (strcmp(a, "--speed") == 0) o->speed = v;
-        else if (strcmp(a, "--slow-us") == 0) o->slow_us = v;
-        else if (strcmp(a, "--health-every") == 0) o->health_every = v >= 1.0 ? (long)v : 1;
-        else if (strcmp(a, "--idle-timeout-s") == 0) o->idle_s = v;
-        else if (strcmp(a, "--hold-steps") == 0 && v <= (double)CTF_APP_STEPS_MAX) o->app.hold_steps = (uint32_t)v;
+        if (strcmp(a, "--speed") == 0)
+            o->speed = v;
+        else if (strcmp(a, "--slow-us") == 0)
+            o->slow_us = v;
+        else if (strcmp(a, "--health-every") == 0)
+            o->health_every = v >= 1.0 ? (long)v : 1;
+        else if (strcmp(a, "--idle-timeout-s") == 0)
+            o->idle_s = v;
+        else if (strcmp(a, "--hold-steps") == 0 && v <= (double)CTF_APP_STEPS_MAX)
+            o->app.hold_steps = (uint32_t)v;
         else if (strcmp(a, "--recover-steps") == 0 && v >= 1.0 && v <= (double)CTF_APP_STEPS_MAX)
             o->app.recover_steps = (uint32_t)v;
         else {
@@ -164,7 +168,8 @@ static void publish_health(int final)
     h->rejected_sequence = g_node.old_seqs + (int64_t)a->rejected_sequence;
     h->rejected_corrupt = g_node.corrupt;
     h->rejected = h->rejected_sequence + h->rejected_time + h->rejected_state + h->rejected_corrupt;
-    if (ctf_lcmio_publish_health(g_node.lc, CTF_CHAN_HEALTH, h) != 0) g_node.error = 1;
+    if (ctf_lcmio_publish_health(g_node.lc, CTF_CHAN_HEALTH, h) != 0)
+        g_node.error = 1;
 }
 
 static void busy_wait_us(double us)
@@ -192,7 +197,8 @@ static void step_and_publish(const ctf_state_t *m)
     int64_t t0 = ctf_lcmio_now_ns();
     ctf_status_t st = ctf_app_update(&g_app, &in, &res);
     const ctf_fsw_output_t *out = &res.cmd;
-    if (g_node.o.slow_us > 0.0) busy_wait_us(g_node.o.slow_us);
+    if (g_node.o.slow_us > 0.0)
+        busy_wait_us(g_node.o.slow_us);
     int64_t dt_ns = ctf_lcmio_now_ns() - t0;
 
     ctf_command_t *c = &g_node.cached;
@@ -210,13 +216,16 @@ static void step_and_publish(const ctf_state_t *m)
     c->reason = (int32_t)res.reason;
     c->status = (int32_t)st;
     c->compute_ns = dt_ns;
-    if (m != NULL) g_node.last_seq = (long)m->seq;
+    if (m != NULL)
+        g_node.last_seq = (long)m->seq;
     g_node.health.compute_ns = dt_ns;
     if (g_node.o.speed > 0.0 && (double)dt_ns > g_app.fsw.table.period_s / g_node.o.speed * 1e9) {
         g_node.health.overruns++;
     }
-    if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, c) != 0) g_node.error = 1;
-    if ((long)g_app.health.steps % g_node.o.health_every == 0) publish_health(0);
+    if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, c) != 0)
+        g_node.error = 1;
+    if ((long)g_app.health.steps % g_node.o.health_every == 0)
+        publish_health(0);
 }
 
 static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
@@ -239,9 +248,11 @@ static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
         g_node.synced = 1;
     }
     if (m.flags & CTF_STATE_T_FLAG_RESYNC) { /* the plant resumed from its log */
-        g_node.resync_next = 1; /* the application forgets its seq/time history */
-        if (m.seq != g_node.last_seq) g_node.last_seq = (long)m.seq - 1;
-        if (g_node.o.speed > 0.0) g_node.have_state = 0;
+        g_node.resync_next = 1;              /* the application forgets its seq/time history */
+        if (m.seq != g_node.last_seq)
+            g_node.last_seq = (long)m.seq - 1;
+        if (g_node.o.speed > 0.0)
+            g_node.have_state = 0;
     }
     if (g_node.o.speed > 0.0) {
         if (!g_node.have_state || m.seq > g_node.latest.seq) {
@@ -253,7 +264,8 @@ static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
     }
     if (m.seq == g_node.last_seq) { /* a re-send: answer idempotently */
         g_node.health.duplicates++;
-        if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, &g_node.cached) != 0) g_node.error = 1;
+        if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, &g_node.cached) != 0)
+            g_node.error = 1;
         return;
     }
     if (m.seq < g_node.last_seq) {
@@ -268,10 +280,11 @@ static int run_lockstep(void)
     while (!g_node.end && !g_node.error) {
         int64_t idle_deadline = g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9);
         int r = ctf_lcmio_wait(g_node.lc, idle_deadline, &g_node.end);
-        if (r < 0) return CTF_FSW_EXIT_INTERNAL;
+        if (r < 0)
+            return CTF_FSW_EXIT_INTERNAL;
         if (r == 0 && ctf_lcmio_now_ns() >= g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9)) {
-            fprintf(stderr, "ctf-fsw: no state for %.3g s after seq %ld; exiting\n", g_node.o.idle_s,
-                    g_node.last_seq);
+            fprintf(stderr, "ctf-fsw: no state for %.3g s after seq %ld; exiting\n",
+                    g_node.o.idle_s, g_node.last_seq);
             return CTF_FSW_EXIT_IDLE;
         }
     }
@@ -285,7 +298,8 @@ static int run_paced(void)
     while (!g_node.have_state && !g_node.end) {
         int r = ctf_lcmio_wait(g_node.lc, g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9),
                                &g_node.any_state);
-        if (r < 0) return CTF_FSW_EXIT_INTERNAL;
+        if (r < 0)
+            return CTF_FSW_EXIT_INTERNAL;
         if (r == 0 && !g_node.have_state) {
             fprintf(stderr, "ctf-fsw: no state for %.3g s; exiting\n", g_node.o.idle_s);
             return CTF_FSW_EXIT_IDLE;
@@ -295,8 +309,10 @@ static int run_paced(void)
     long stepped_seq = -1;
     while (!g_node.end && !g_node.error) {
         int r = ctf_lcmio_wait(g_node.lc, deadline, &g_node.end);
-        if (r < 0) return CTF_FSW_EXIT_INTERNAL;
-        if (g_node.end) break;
+        if (r < 0)
+            return CTF_FSW_EXIT_INTERNAL;
+        if (g_node.end)
+            break;
         int64_t now = ctf_lcmio_now_ns();
         while (now >= deadline + period) { /* a wake-up past the next deadline: skip it */
             g_node.health.deadline_slips++;
@@ -307,7 +323,8 @@ static int run_paced(void)
             return CTF_FSW_EXIT_IDLE;
         }
         int stale = (long)g_node.latest.seq == stepped_seq;
-        if (stale) g_node.health.stale_inputs++;
+        if (stale)
+            g_node.health.stale_inputs++;
         stepped_seq = (long)g_node.latest.seq;
         step_and_publish(stale ? NULL : &g_node.latest);
         deadline += period;
@@ -322,26 +339,29 @@ int ctf_fsw_node_main(int argc, char **argv)
         usage();
         return CTF_FSW_EXIT_USAGE;
     }
-    if (load_table(g_node.o.table, &g_node.o.app) != 0) return CTF_FSW_EXIT_USAGE;
+    if (load_table(g_node.o.table, &g_node.o.app) != 0)
+        return CTF_FSW_EXIT_USAGE;
     g_node.last_seq = -1;
     g_node.lc = lcm_create(g_node.o.lcm_url);
     if (g_node.lc == NULL) {
-        fprintf(stderr, "ctf-fsw: cannot open LCM (url %s)\n", g_node.o.lcm_url ? g_node.o.lcm_url : "(default)");
+        fprintf(stderr, "ctf-fsw: cannot open LCM (url %s)\n",
+                g_node.o.lcm_url ? g_node.o.lcm_url : "(default)");
         return CTF_FSW_EXIT_INTERNAL;
     }
     (void)lcm_subscribe(g_node.lc, g_node.o.state_chan, on_state, NULL);
     g_node.last_rx_ns = ctf_lcmio_now_ns();
 
     int rc = g_node.o.speed > 0.0 ? run_paced() : run_lockstep();
-    if (rc == CTF_FSW_EXIT_OK) publish_health(1); /* answers END_OF_RUN: the plant may exit */
+    if (rc == CTF_FSW_EXIT_OK)
+        publish_health(1); /* answers END_OF_RUN: the plant may exit */
     fprintf(stderr,
             "ctf-fsw: %llu steps, %lld duplicates answered, %lld rejected, %lld overruns, "
             "%lld deadline slips, %lld stale inputs, %llu hold, %llu safe, %lld corrupt\n",
             (unsigned long long)g_app.health.steps, (long long)g_node.health.duplicates,
             (long long)g_node.health.rejected, (long long)g_node.health.overruns,
             (long long)g_node.health.deadline_slips, (long long)g_node.health.stale_inputs,
-            (unsigned long long)g_app.health.hold_steps, (unsigned long long)g_app.health.safe_steps,
-            (long long)g_node.corrupt);
+            (unsigned long long)g_app.health.hold_steps,
+            (unsigned long long)g_app.health.safe_steps, (long long)g_node.corrupt);
     lcm_destroy(g_node.lc);
     return rc;
 }

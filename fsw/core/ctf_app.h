@@ -94,15 +94,15 @@ typedef struct {
 
 typedef struct {
     ctf_app_config_t cfg;
-    ctf_fsw_t fsw;          /* the table (read-only after init) and the controller scratch */
-    int32_t mode;           /* CTF_MODE_* */
-    ctf_status_t reason;    /* why the mode is not NOMINAL (CTF_OK when it is) */
-    int have_last;          /* a state was accepted */
-    int64_t last_seq;       /* of the last accepted state */
+    ctf_fsw_t fsw;       /* the table (read-only after init) and the controller scratch */
+    int32_t mode;        /* CTF_MODE_* */
+    ctf_status_t reason; /* why the mode is not NOMINAL (CTF_OK when it is) */
+    int have_last;       /* a state was accepted */
+    int64_t last_seq;    /* of the last accepted state */
     double last_tau;
-    uint32_t missed;        /* consecutive steps without a new valid state */
-    uint32_t good;          /* consecutive valid steps */
-    int have_cmd;           /* last_cmd holds a valid nominal command */
+    uint32_t missed; /* consecutive steps without a new valid state */
+    uint32_t good;   /* consecutive valid steps */
+    int have_cmd;    /* last_cmd holds a valid nominal command */
     ctf_fsw_output_t last_cmd;
     ctf_app_health_t health;
 } ctf_app_t;

@@ -9,8 +9,8 @@
 
 static int config_ok(const ctf_charge_config_t *cfg)
 {
-    return cfg != 0 && ctf_la_isfinite(cfg->kc) && cfg->kc > 0.0 &&
-           ctf_la_isfinite(cfg->debye_m) && cfg->debye_m > 0.0;
+    return cfg != 0 && ctf_la_isfinite(cfg->kc) && cfg->kc > 0.0 && ctf_la_isfinite(cfg->debye_m) &&
+           cfg->debye_m > 0.0;
 }
 
 ctf_status_t ctf_charge_from_force(const ctf_charge_config_t *cfg, double TL_N, double Ld_m,
@@ -38,8 +38,8 @@ ctf_status_t ctf_charge_from_force(const ctf_charge_config_t *cfg, double TL_N, 
     return CTF_OK;
 }
 
-ctf_status_t ctf_charge_force(const ctf_charge_config_t *cfg, double q1_C, double q2_C,
-                              double Ld_m, double *TL_N)
+ctf_status_t ctf_charge_force(const ctf_charge_config_t *cfg, double q1_C, double q2_C, double Ld_m,
+                              double *TL_N)
 {
     double ratio, f;
     if (!config_ok(cfg) || TL_N == 0) {

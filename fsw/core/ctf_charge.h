@@ -26,7 +26,7 @@ ctf_status_t ctf_charge_from_force(const ctf_charge_config_t *cfg, double TL_N, 
                                    double *q1_C, double *q2_C);
 
 /* The force [N] that charges q1, q2 give at Ld_m with the assumed Debye length. */
-ctf_status_t ctf_charge_force(const ctf_charge_config_t *cfg, double q1_C, double q2_C,
-                              double Ld_m, double *TL_N);
+ctf_status_t ctf_charge_force(const ctf_charge_config_t *cfg, double q1_C, double q2_C, double Ld_m,
+                              double *TL_N);
 
 #endif /* CTF_CHARGE_H */

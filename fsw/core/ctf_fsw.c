@@ -71,8 +71,8 @@ static ctf_status_t nominal(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_ou
     return ctf_fsw_command(&ws->table, in->X, U, out);
 }
 
-ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX],
-                             const double Ufb[CTF_NU], ctf_fsw_output_t *out)
+ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX], const double Ufb[CTF_NU],
+                             ctf_fsw_output_t *out)
 {
     const double l = t->ctl.model.l;
     const double mw2 = t->m * t->omega * t->omega; /* m omega^2 [kg/s^2] */
@@ -161,7 +161,8 @@ ctf_status_t ctf_fsw_step(ctf_fsw_t *ws, const ctf_fsw_input_t *in, ctf_fsw_outp
         out->status = CTF_OK;
         return CTF_OK;
     }
-    ctf_fsw_safe_command(out, (st == CTF_E_INPUT_NONFINITE || st == CTF_E_INPUT_DOMAIN)
-                                  ? CTF_FLAG_INPUT_ERROR : 0, st);
+    ctf_fsw_safe_command(
+        out, (st == CTF_E_INPUT_NONFINITE || st == CTF_E_INPUT_DOMAIN) ? CTF_FLAG_INPUT_ERROR : 0,
+        st);
     return st;
 }

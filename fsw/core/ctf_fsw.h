@@ -37,23 +37,23 @@ typedef struct {
 } ctf_fsw_input_t;
 
 typedef struct {
-    double u[CTF_NU];      /* U before limits (feedback + feed-forward), non-dimensional */
-    double thrust_N[3];    /* after limits, rotating frame [N] */
-    double torque_Nm[2];   /* T_alpha, T_beta after limits [N m] */
-    double coulomb_cmd_N;  /* T_L from U6, before the charge limit [N] */
-    double coulomb_N;      /* T_L of the limited charges, assumed Debye length [N] */
-    double q_C[2];         /* q1, q2 after limits [C] */
-    int32_t flags;         /* CTF_FLAG_* (ctf_status.h) */
-    ctf_status_t status;   /* status of the step (also returned) */
+    double u[CTF_NU];     /* U before limits (feedback + feed-forward), non-dimensional */
+    double thrust_N[3];   /* after limits, rotating frame [N] */
+    double torque_Nm[2];  /* T_alpha, T_beta after limits [N m] */
+    double coulomb_cmd_N; /* T_L from U6, before the charge limit [N] */
+    double coulomb_N;     /* T_L of the limited charges, assumed Debye length [N] */
+    double q_C[2];        /* q1, q2 after limits [C] */
+    int32_t flags;        /* CTF_FLAG_* (ctf_status.h) */
+    ctf_status_t status;  /* status of the step (also returned) */
 } ctf_fsw_output_t;
 
 typedef struct {
-    ctf_table_t table;           /* read-only after init */
-    union { /* never in use at the same time: the RAM of a flight target is small */
-        ctf_table_work_t table;  /* scratch of the table validation (init only) */
-        ctf_thetad_work_t ctl;   /* scratch of the controller (steps only) */
+    ctf_table_t table; /* read-only after init */
+    union {            /* never in use at the same time: the RAM of a flight target is small */
+        ctf_table_work_t table; /* scratch of the table validation (init only) */
+        ctf_thetad_work_t ctl;  /* scratch of the controller (steps only) */
     } scratch;
-    int initialized;             /* 1 after a successful ctf_fsw_init */
+    int initialized; /* 1 after a successful ctf_fsw_init */
 } ctf_fsw_t;
 
 /* Loads and validates the table (ctf_table_load) into ws. On failure ws is left
@@ -74,7 +74,7 @@ void ctf_fsw_safe_command(ctf_fsw_output_t *out, int32_t flags, ctf_status_t st)
  * flags of the limits (out->flags is OR-ed, out->status not touched). The second half of
  * ctf_fsw_step, public so that a host-only baseline (the SDRE of fsw/ground) commands the
  * plant exactly as the flight software does. CTF_E_NUMERIC for a non-finite result. */
-ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX],
-                             const double Ufb[CTF_NU], ctf_fsw_output_t *out);
+ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX], const double Ufb[CTF_NU],
+                             ctf_fsw_output_t *out);
 
 #endif /* CTF_FSW_H */

@@ -77,7 +77,7 @@ static ctf_status_t solve22(const ctf_mat_t *S, int i0, int j0, const double r[S
     const double a10 = S->m[i0][i0 + 1], a11 = S->m[i0 + 1][i0 + 1];
     const double b00 = S->m[j0][j0], b01 = S->m[j0][j0 + 1];
     const double b10 = S->m[j0 + 1][j0], b11 = S->m[j0 + 1][j0 + 1];
-    const double r0[2] = {r[0], r[2]}, r1[2] = {r[1], r[3]};
+    const double r0[2] = { r[0], r[2] }, r1[2] = { r[1], r[3] };
     ctf_status_t st;
     P0[0][0] = a00 + b00;
     P0[0][1] = a01;
@@ -154,8 +154,8 @@ static ctf_status_t check_blocks(const ctf_lyap_blocks_t *blk)
     return CTF_OK;
 }
 
-ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
-                               const ctf_mat_t *C, ctf_mat_t *Y)
+ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk, const ctf_mat_t *C,
+                               ctf_mat_t *Y)
 {
     int bi, bj, a, c, k;
     ctf_status_t st;
@@ -170,7 +170,7 @@ ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
         const int i0 = blk->start[bi], p = blk->size[bi];
         for (bj = 0; bj < blk->nblk; ++bj) {
             const int j0 = blk->start[bj], q = blk->size[bj];
-            double r[SMALL_MAX] = {0.0, 0.0, 0.0, 0.0}, yv[SMALL_MAX];
+            double r[SMALL_MAX] = { 0.0, 0.0, 0.0, 0.0 }, yv[SMALL_MAX];
             /* right-hand side: C'_IJ minus the already known blocks */
             for (a = 0; a < p; ++a) {
                 for (c = 0; c < q; ++c) {
@@ -205,7 +205,8 @@ ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
  * C_ii,jj - sum_{k<i0} S[k][ii] Y[k][jj] - sum_{k<j0} Y[ii][k] S[k][jj], with
  * S[k][ii] Y[k][jj] = S^T[ii][k] Y[jj][k] (k < i0 <= jj: a complete, mirrored row of Y):
  * all four rows contiguous; C read at (min, max) (the upper triangle). */
-static inline double sym_rhs(const ctf_mat_t *ST, const ctf_mat_t *CY, int ii, int jj, int i0, int j0)
+static inline double sym_rhs(const ctf_mat_t *ST, const ctf_mat_t *CY, int ii, int jj, int i0,
+                             int j0)
 {
     const double *sti = ST->m[ii], *stj = ST->m[jj];
     const double *yi = CY->m[ii], *yj = CY->m[jj];
@@ -241,7 +242,7 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
         const int i0 = blk->start[bi], p = blk->size[bi];
         for (bj = bi; bj < blk->nblk; ++bj) {
             const int j0 = blk->start[bj], q = blk->size[bj];
-            double r[SMALL_MAX] = {0.0, 0.0, 0.0, 0.0}, yv[SMALL_MAX];
+            double r[SMALL_MAX] = { 0.0, 0.0, 0.0, 0.0 }, yv[SMALL_MAX];
             if (p == 1 && q == 1) { /* the common 1x1 case without the block machinery */
                 const double den = S->m[i0][i0] + S->m[j0][j0];
                 const double s = sym_rhs(ST, CY, i0, j0, i0, j0);
@@ -280,8 +281,7 @@ ctf_status_t ctf_lyap_solve(const ctf_mat_t *S, const ctf_mat_t *Z, const ctf_ma
 {
     ctf_lyap_blocks_t blk;
     ctf_status_t st;
-    if (S == 0 || Z == 0 || C == 0 || T == 0 || w == 0 ||
-        C == (const ctf_mat_t *)T) {
+    if (S == 0 || Z == 0 || C == 0 || T == 0 || w == 0 || C == (const ctf_mat_t *)T) {
         return CTF_E_ARG;
     }
     if (!ctf_la_mat_finite(C)) {

@@ -33,9 +33,9 @@
 
 /* Block structure of a quasi-triangular S. */
 typedef struct {
-    int nblk;               /* number of diagonal blocks */
-    int start[CTF_NX];      /* first row of block k */
-    int size[CTF_NX];       /* 1 or 2 */
+    int nblk;          /* number of diagonal blocks */
+    int start[CTF_NX]; /* first row of block k */
+    int size[CTF_NX];  /* 1 or 2 */
 } ctf_lyap_blocks_t;
 
 /* Scratch of one solve (the caller owns it; no state is kept between calls). */
@@ -52,8 +52,8 @@ ctf_status_t ctf_lyap_blocks(const ctf_mat_t *S, ctf_lyap_blocks_t *blk);
 
 /* Solves S^T Y + Y S = C (S quasi-upper-triangular). CTF_E_NUMERIC if a block system is
  * (numerically) singular or the result is not finite. Y must not alias C. */
-ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
-                               const ctf_mat_t *C, ctf_mat_t *Y);
+ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk, const ctf_mat_t *C,
+                               ctf_mat_t *Y);
 
 /* Solves S^T Y + Y S = C for a SYMMETRIC C in place (CY holds C on entry, Y on return):
  * only the upper triangle of C is read, only the blocks on and above the block diagonal

@@ -171,7 +171,7 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
 
     /* row 6: x'' (Eq. 18, Appendix A a11..a13) */
     F->m[6][0] = (1.0 - nu) / x + 1.0 - (1.0 - nu) * X1 / (x * r13) - nu / r23 +
-              g * (k1 * X1 * (3.0 * ux * ux - S2c1) / x + k2 * (3.0 * ux * ux - S2c2));
+                 g * (k1 * X1 * (3.0 * ux * ux - S2c1) / x + k2 * (3.0 * ux * ux - S2c2));
     F->m[6][1] = 3.0 * g * ux * uy * (k1 + k2);
     F->m[6][2] = 3.0 * g * ux * uz * (k1 + k2);
     F->m[6][7] = 2.0;
@@ -179,7 +179,7 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
     /* row 7: y'' (Eq. 19) */
     F->m[7][0] = 3.0 * g * ux * uy * (k1 * X1 / x + k2);
     F->m[7][1] = 1.0 - (1.0 - nu) / r13 - nu / r23 +
-              g * (k1 * (3.0 * uy * uy - S2c1) + k2 * (3.0 * uy * uy - S2c2));
+                 g * (k1 * (3.0 * uy * uy - S2c1) + k2 * (3.0 * uy * uy - S2c2));
     F->m[7][2] = 3.0 * g * uy * uz * (k1 + k2);
     F->m[7][6] = -2.0;
 
@@ -187,7 +187,7 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
     F->m[8][0] = 3.0 * g * ux * uz * (k1 * X1 / x + k2);
     F->m[8][1] = 3.0 * g * uy * uz * (k1 + k2);
     F->m[8][2] = -(1.0 - nu) / r13 - nu / r23 +
-              g * (k1 * (3.0 * uz * uz - S2c1) + k2 * (3.0 * uz * uz - S2c2));
+                 g * (k1 * (3.0 * uz * uz - S2c1) + k2 * (3.0 * uz * uz - S2c2));
 
     /* row 9: alpha'' (Eq. 21); the eps'/eps terms are -(2 eps'/eps)(1 + alpha') */
     F->m[9][0] = -3.0 * sa * ca * (k1 * X1 * X1 / x + k2 * x);
@@ -199,8 +199,9 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
 
     /* row 10: beta'' (Eq. 22); F->m[10][4] = -sb cb / beta = -cb sinc(beta) */
     F->m[10][0] = -3.0 * sb_cb * ca * ca * (k1 * X1 * X1 / x + k2 * x);
-    F->m[10][1] = -3.0 * sb_cb * (k1 * (2.0 * X1 * sa * ca + y * sa * sa) +
-                               k2 * (2.0 * x * sa * ca + y * sa * sa));
+    F->m[10][1] =
+        -3.0 * sb_cb *
+        (k1 * (2.0 * X1 * sa * ca + y * sa * sa) + k2 * (2.0 * x * sa * ca + y * sa * sa));
     F->m[10][2] = 3.0 * (k1 * (w1 * cb2msb2 + z * sb_cb) + k2 * (w2 * cb2msb2 + z * sb_cb));
     F->m[10][4] = -cb * sinc(be);
     F->m[10][9] = -(2.0 + ald) * sb_cb;
@@ -217,8 +218,7 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
     return CTF_OK;
 }
 
-ctf_status_t ctf_sdc_Bdiag(const ctf_sdc_params_t *p, const double X[CTF_NX],
-                           double d[CTF_NU])
+ctf_status_t ctf_sdc_Bdiag(const ctf_sdc_params_t *p, const double X[CTF_NX], double d[CTF_NU])
 {
     ctf_status_t st;
     double Ld, cb;
@@ -264,8 +264,8 @@ ctf_status_t ctf_sdc_Bm(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_m
         }
     }
     for (i = 0; i < CTF_NU; ++i) {
-        Bm->m[CTF_NU + i][i] = d[i];     /* B: rows 6..11 */
-        Bm->m[i][CTF_NU + i] = 1.0;      /* I - B B^+ = diag(I6, 0): rows 0..5 of v */
+        Bm->m[CTF_NU + i][i] = d[i]; /* B: rows 6..11 */
+        Bm->m[i][CTF_NU + i] = 1.0;  /* I - B B^+ = diag(I6, 0): rows 0..5 of v */
     }
     return CTF_OK;
 }
@@ -344,7 +344,7 @@ static void accel_core(const ctf_sdc_params_t *p, const double X[CTF_NX], const 
 
     a[0] = 2.0 * yd + (1.0 - nu + x) - mu1 * X1 / gm->r13 - nu * x / gm->r23; /* Eq. 18 */
     a[1] = -2.0 * xd + y - mu1 * y / gm->r13 - nu * y / gm->r23;              /* Eq. 19 */
-    a[2] = -mu1 * z / gm->r13 - nu * z / gm->r23;                               /* Eq. 20 */
+    a[2] = -mu1 * z / gm->r13 - nu * z / gm->r23;                             /* Eq. 20 */
     gg[0] = g * (k1 * (3.0 * d11 * t->u1x - X1 * S1) + k2 * (3.0 * d21 * t->u1x - x * S2));
     gg[1] = g * (k1 * (3.0 * d11 * t->u1y - y * S1) + k2 * (3.0 * d21 * t->u1y - y * S2));
     gg[2] = g * (k1 * (3.0 * d11 * t->u1z - z * S1) + k2 * (3.0 * d21 * t->u1z - z * S2));
@@ -356,8 +356,7 @@ static void accel_core(const ctf_sdc_params_t *p, const double X[CTF_NX], const 
            2.0 * eps * (mu1 * P1 / gm->r13 + nu * P2 / gm->r23);
 }
 
-ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX],
-                           double a[CTF_NU])
+ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX], double a[CTF_NU])
 {
     trig_t t;
     geom_t gm;
@@ -406,8 +405,8 @@ static void refresh(int j, const double Z[CTF_NX], trig_t *t, geom_t *gm)
     }
 }
 
-ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
-                        const double Xr[CTF_NX], ctf_mat_t *F)
+ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX], const double Xr[CTF_NX],
+                        ctf_mat_t *F)
 {
     double Z[CTF_NX], a0[CTF_NU], a1[CTF_NU], ap[CTF_NU], am[CTF_NU];
     double g0[3], g1[3], gp[3], gm3[3];

@@ -59,8 +59,7 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
 
 /* The non-zero diagonal of B (rows 6..11, column i = row 6+i):
  * (1, 1, 1, 1/(eps^2 l^2 cos^2 beta), 1/(eps^2 l^2), 1). */
-ctf_status_t ctf_sdc_Bdiag(const ctf_sdc_params_t *p, const double X[CTF_NX],
-                           double d[CTF_NU]);
+ctf_status_t ctf_sdc_Bdiag(const ctf_sdc_params_t *p, const double X[CTF_NX], double d[CTF_NU]);
 
 /* Bm(X) = [B, I - B B^+] (12 x 18). I - B B^+ = diag(I6, 0): B has full column rank with
  * its range = rows 6..11, whatever the diagonal. */
@@ -71,8 +70,7 @@ ctf_status_t ctf_sdc_f(const ctf_sdc_params_t *p, const double X[CTF_NX], double
 
 /* The accelerations a(X) = f(X)[6..11] written directly from MODEL.md Sec. 3 (Eqs. 18-23
  * without U and d); no F(X). Domain errors as ctf_sdc_check_state. */
-ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX],
-                           double a[CTF_NU]);
+ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX], double a[CTF_NU]);
 
 /* F_e(X) for the error dynamics about the target Xr (CONTROL.md Sec. 8, sdc "target"):
  *
@@ -91,8 +89,8 @@ ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX],
  * products like (eps'/eps)(1 + alpha') land in the eps' column as (1 + alpha')/eps. Both X
  * and Xr must be inside the domain (ctf_sdc_check_state); CTF_E_NUMERIC if an entry is not
  * finite. */
-ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX],
-                        const double Xr[CTF_NX], ctf_mat_t *F);
+ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX], const double Xr[CTF_NX],
+                        ctf_mat_t *F);
 
 /* The design matrix of the chosen factorization: F(X) for CTF_FSW_SDC_MOON, F_e(X) about Xr
  * for CTF_FSW_SDC_TARGET; CTF_E_UNSUPPORTED for another value. */

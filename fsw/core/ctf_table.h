@@ -65,20 +65,20 @@ CTF_STATIC_ASSERT(CTF_TABLE_BYTES == 9332u, table_bytes);
 
 /* Everything the flight software needs, decoded. Read-only after a successful load. */
 typedef struct {
-    uint32_t version;     /* format version the table was read with */
-    uint32_t feedforward; /* 1: add U_ff to U (CONTROL.md Sec. 7) */
-    double omega;         /* rate of the primaries [rad/s] */
-    double m1, m2, m;     /* masses [kg], m = m1 + m2 */
-    double period_s;      /* control period [s] */
-    double thrust_N;      /* limit per thrust axis [N] */
-    double torque_Nm;     /* limit per libration torque [N m] */
-    double charge_C;      /* limit per charge magnitude [C] */
-    double x_l2;          /* CRTBP L2 of nu (non-dimensional, from the Moon) */
-    double riccati_residual; /* ground tool: ||T0 A0 + A0^T T0 - T0 G0 T0 + Q|| / ||Q|| */
-    double acl_max_real;  /* ground tool: largest real part of eig(Acl) */
-    double X0[CTF_NX];    /* the maneuver's initial state (where A0, Bm0 were taken) */
-    double Q[CTF_NX];     /* diagonal of the state weight (reference, diagnostics) */
-    double Uff[CTF_NU];   /* -B^+(Xr) f(Xr) (non-dimensional) */
+    uint32_t version;           /* format version the table was read with */
+    uint32_t feedforward;       /* 1: add U_ff to U (CONTROL.md Sec. 7) */
+    double omega;               /* rate of the primaries [rad/s] */
+    double m1, m2, m;           /* masses [kg], m = m1 + m2 */
+    double period_s;            /* control period [s] */
+    double thrust_N;            /* limit per thrust axis [N] */
+    double torque_Nm;           /* limit per libration torque [N m] */
+    double charge_C;            /* limit per charge magnitude [C] */
+    double x_l2;                /* CRTBP L2 of nu (non-dimensional, from the Moon) */
+    double riccati_residual;    /* ground tool: ||T0 A0 + A0^T T0 - T0 G0 T0 + Q|| / ||Q|| */
+    double acl_max_real;        /* ground tool: largest real part of eig(Acl) */
+    double X0[CTF_NX];          /* the maneuver's initial state (where A0, Bm0 were taken) */
+    double Q[CTF_NX];           /* diagonal of the state weight (reference, diagnostics) */
+    double Uff[CTF_NU];         /* -B^+(Xr) f(Xr) (non-dimensional) */
     ctf_charge_config_t charge; /* kc and the ASSUMED Debye length */
     ctf_thetad_config_t ctl;    /* controller: model constants, design, T0, Schur, ... */
 } ctf_table_t;
@@ -130,7 +130,6 @@ ctf_status_t ctf_table_decode(const uint8_t *buf, size_t len, ctf_table_t *t);
 ctf_status_t ctf_table_validate(const ctf_table_t *t, ctf_table_work_t *w);
 
 /* decode + validate. */
-ctf_status_t ctf_table_load(const uint8_t *buf, size_t len, ctf_table_t *t,
-                            ctf_table_work_t *w);
+ctf_status_t ctf_table_load(const uint8_t *buf, size_t len, ctf_table_t *t, ctf_table_work_t *w);
 
 #endif /* CTF_TABLE_H */

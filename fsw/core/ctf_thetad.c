@@ -50,7 +50,7 @@ static ctf_status_t perturbation_ad(const ctf_thetad_config_t *cfg, ctf_thetad_w
         }
     }
     for (r = 0; r < NR; r += 2) { /* two rows per pass over Z, innermost along the rows */
-        double ad0[CTF_NX], ad1[CTF_NX], acc0[CTF_NX] = {0.0}, acc1[CTF_NX] = {0.0};
+        double ad0[CTF_NX], ad1[CTF_NX], acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
         for (k = 0; k < CTF_NX; ++k) {
             /* D^-1 Ad D */
             ad0[k] = (w->FY2.m[R0 + r][k] - cfg->A0.m[R0 + r][k]) * (cfg->D[k] / cfg->D[R0 + r]);
@@ -79,7 +79,7 @@ static void perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t
 {
     int i, r, k;
     for (i = 0; i < CTF_NX; i += 2) { /* two rows of W per pass over T0 */
-        double acc0[NR] = {0.0}, acc1[NR] = {0.0};
+        double acc0[NR] = { 0.0 }, acc1[NR] = { 0.0 };
         for (k = 0; k < CTF_NX; ++k) { /* Z^T (D T0 D): the D_k here, D_(6+r) below */
             const double z0 = cfg->Z.m[k][i] * cfg->D[k], z1 = cfg->Z.m[k][i + 1] * cfg->D[k];
             for (r = 0; r < NR; ++r) {
@@ -108,7 +108,7 @@ static void rhs1(ctf_thetad_work_t *w)
     int i, j, r;
     ctf_mat_t *K = &w->Y1;
     for (i = 0; i < CTF_NX; i += 2) { /* two rows of K per pass over (Ad Z)6 */
-        double acc0[CTF_NX] = {0.0}, acc1[CTF_NX] = {0.0};
+        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
         for (r = 0; r < NR; ++r) {
             const double w0 = w->W[i][r], w1 = w->W[i + 1][r];
             for (j = 0; j < CTF_NX; ++j) {
@@ -160,7 +160,7 @@ static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
     const ctf_mat_t *Y = &w->Y1;
     ctf_mat_t *V = &w->V;
     for (r = 0; r < CTF_NX; r += 2) { /* V = Z Y1, two rows per pass over Y1 */
-        double acc0[CTF_NX] = {0.0}, acc1[CTF_NX] = {0.0};
+        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
         for (k = 0; k < CTF_NX; ++k) {
             const double z0 = cfg->Z.m[r][k], z1 = cfg->Z.m[r + 1][k];
             for (j = 0; j < CTF_NX; ++j) {
@@ -174,7 +174,7 @@ static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
         }
     }
     for (i = 0; i < CTF_NX; i += 2) { /* R = Y1 Adz = V6^T (Ad Z)6, two rows per pass */
-        double acc0[CTF_NX] = {0.0}, acc1[CTF_NX] = {0.0};
+        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
         for (r = 0; r < NR; ++r) {
             const double v0 = V->m[R0 + r][i], v1 = V->m[R0 + r][i + 1];
             for (j = 0; j < CTF_NX; ++j) {
@@ -211,8 +211,8 @@ static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
         }
         for (i = 0; i < CTF_NX; ++i) {
             for (j = i; j < CTF_NX; ++j) {
-                C->m[i][j] += g1 * (y[i] * w->W[j][r] + w->W[i][r] * y[j]) +
-                              g2 * w->W[i][r] * w->W[j][r];
+                C->m[i][j] +=
+                    g1 * (y[i] * w->W[j][r] + w->W[i][r] * y[j]) + g2 * w->W[i][r] * w->W[j][r];
             }
         }
     }
@@ -258,8 +258,9 @@ static void p_times_e(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, int 
 }
 
 /* The probe vector of the residual checks: fixed, all entries positive and distinct. */
-static const double k_probe[CTF_NX] = {1.0, 1.1, 1.2, 1.3, 1.4, 1.5,
-                                       1.6, 1.7, 1.8, 1.9, 2.0, 2.1};
+static const double k_probe[CTF_NX] = {
+    1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 2.1
+};
 
 void ctf_thetad_probe_rhs(const ctf_mat_t *C, double cv[CTF_NX])
 {
@@ -273,8 +274,7 @@ void ctf_thetad_probe_rhs(const ctf_mat_t *C, double cv[CTF_NX])
     }
 }
 
-double ctf_thetad_probe_residual(const ctf_mat_t *S, const ctf_mat_t *Y,
-                                 const double cv[CTF_NX])
+double ctf_thetad_probe_residual(const ctf_mat_t *S, const ctf_mat_t *Y, const double cv[CTF_NX])
 {
     double sv[CTF_NX], yv[CTF_NX], sa[CTF_NX], ya[CTF_NX], worst = 0.0;
     int i, j;

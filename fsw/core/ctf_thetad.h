@@ -71,21 +71,21 @@ typedef struct {
      * formed, the second-order right-hand side Z^T C2 Z, solved in place into
      * Y2 = Z^T T2 Z (ctf_lyap_solve_qt_sym) */
     ctf_mat_t FY2;
-    ctf_mat_t Y1;                               /* Z^T C1 Z, solved in place: Z^T T1 Z */
-    ctf_mat_t V;                                /* Z Y1 = T1 Z */
-    ctf_mat_t ST;                               /* S^T (rows for the solver) */
-    double AZ[CTF_THETAD_AD_ROWS][CTF_NX];      /* rows 6..11 of (F(X) - A0) Z */
-    double W[CTF_NX][CTF_THETAD_AD_ROWS];       /* columns 6..11 of Z^T T0 */
-    double bdiag[CTF_NU];  /* diagonal of B(X) (rows 6..11) */
-    double g1[CTF_NU];     /* G1 = diag(0, g1) (rows 6..11) */
-    double g2[CTF_NU];     /* G2 = diag(0, g2) */
+    ctf_mat_t Y1;                          /* Z^T C1 Z, solved in place: Z^T T1 Z */
+    ctf_mat_t V;                           /* Z Y1 = T1 Z */
+    ctf_mat_t ST;                          /* S^T (rows for the solver) */
+    double AZ[CTF_THETAD_AD_ROWS][CTF_NX]; /* rows 6..11 of (F(X) - A0) Z */
+    double W[CTF_NX][CTF_THETAD_AD_ROWS];  /* columns 6..11 of Z^T T0 */
+    double bdiag[CTF_NU];                  /* diagonal of B(X) (rows 6..11) */
+    double g1[CTF_NU];                     /* G1 = diag(0, g1) (rows 6..11) */
+    double g2[CTF_NU];                     /* G2 = diag(0, g2) */
     double zeta[2];
-    double e[CTF_NX];  /* X - Xr */
-    double ez[CTF_NX]; /* Z^T e */
-    double Pe[CTF_NX]; /* P e, P = T0 + T1 + T2 */
-    double M[CTF_NM];  /* [U; v] */
-    double cv[CTF_NX];     /* C v of the probe residual (before the in-place solve) */
-    double lyap_res[2];    /* relative residuals of the two solves along the probe v */
+    double e[CTF_NX];   /* X - Xr */
+    double ez[CTF_NX];  /* Z^T e */
+    double Pe[CTF_NX];  /* P e, P = T0 + T1 + T2 */
+    double M[CTF_NM];   /* [U; v] */
+    double cv[CTF_NX];  /* C v of the probe residual (before the in-place solve) */
+    double lyap_res[2]; /* relative residuals of the two solves along the probe v */
 } ctf_thetad_work_t;
 CTF_STATIC_ASSERT(sizeof(ctf_thetad_work_t) == 6464u, thetad_work_bytes);
 

@@ -23,8 +23,8 @@ static lapack_logical select_stable(const double *wr, const double *wi)
     return (*wr < 0.0) ? 1 : 0;
 }
 
-ctf_gen_status_t ctf_gen_schur(const ctf_mat_t *A, ctf_mat_t *Z, ctf_mat_t *S,
-                               double wr[CTF_NX], double wi[CTF_NX])
+ctf_gen_status_t ctf_gen_schur(const ctf_mat_t *A, ctf_mat_t *Z, ctf_mat_t *S, double wr[CTF_NX],
+                               double wi[CTF_NX])
 {
     double a[N * N], vs[N * N];
     lapack_int sdim = 0, info;
@@ -100,8 +100,8 @@ static ctf_gen_status_t care_schur(const ctf_mat_t *A, const ctf_mat_t *G, const
             H[(N + j) * N2 + (N + i)] = -as; /* -As^T */
         }
     }
-    info = LAPACKE_dgees(LAPACK_ROW_MAJOR, 'V', 'S', select_stable, N2, H, N2, &sdim, wr, wi,
-                         vs, N2);
+    info =
+        LAPACKE_dgees(LAPACK_ROW_MAJOR, 'V', 'S', select_stable, N2, H, N2, &sdim, wr, wi, vs, N2);
     if (info != 0 && info != N2 + 2) {
         snprintf(err, errlen, "Riccati: dgees of the Hamiltonian failed (info %d)", (int)info);
         return CTF_GEN_ECHECK;
@@ -190,9 +190,8 @@ static ctf_gen_status_t newton_step(const ctf_mat_t *A, const ctf_mat_t *G, cons
     return ctf_la_mat_finite(Tn) ? CTF_GEN_OK : CTF_GEN_ECHECK;
 }
 
-ctf_gen_status_t ctf_care_schur_scaled(const ctf_mat_t *A, const ctf_mat_t *G,
-                                       const ctf_mat_t *Q, ctf_mat_t *T, char *err,
-                                       size_t errlen)
+ctf_gen_status_t ctf_care_schur_scaled(const ctf_mat_t *A, const ctf_mat_t *G, const ctf_mat_t *Q,
+                                       ctf_mat_t *T, char *err, size_t errlen)
 {
     double D[N], rc = 0.0;
     int i;
@@ -206,8 +205,7 @@ ctf_gen_status_t ctf_care_schur_scaled(const ctf_mat_t *A, const ctf_mat_t *G,
 }
 
 ctf_gen_status_t ctf_care_solve(const ctf_mat_t *A, const ctf_mat_t *G, const ctf_mat_t *Q,
-                                ctf_mat_t *T, ctf_care_info_t *info, char *err,
-                                size_t errlen)
+                                ctf_mat_t *T, ctf_care_info_t *info, char *err, size_t errlen)
 {
     double D1[N], Dq[N], rc1 = 0.0, rcq = 0.0, res1 = HUGE_VAL, resq = HUGE_VAL, res;
     ctf_mat_t T1, Tq, Tn;
@@ -287,8 +285,7 @@ ctf_gen_status_t ctf_gen_sdre(const ctf_table_t *t, const double X[CTF_NX], ctf_
         st = ctf_sdc_Bm(&t->ctl.model, X, &Bm);
     }
     if (st != CTF_OK) {
-        snprintf(err, errlen, "SDRE: state rejected by the design model: %s",
-                 ctf_status_str(st));
+        snprintf(err, errlen, "SDRE: state rejected by the design model: %s", ctf_status_str(st));
         return CTF_GEN_EINPUT;
     }
     (void)ctf_la_wdwt(&Bm, t->ctl.Rinv, &Bm, &G);

@@ -108,8 +108,7 @@ ctf_gen_status_t ctf_gen_check(const ctf_table_t *t, ctf_gen_report_t *rep, char
     info = LAPACKE_dpotrf(LAPACK_ROW_MAJOR, 'L', N, a, N);
     if (info != 0) {
         snprintf(msg, sizeof msg,
-                 "check failed: T0 not positive definite (dpotrf: leading minor %d)",
-                 (int)info);
+                 "check failed: T0 not positive definite (dpotrf: leading minor %d)", (int)info);
         return fail(err, errlen, CTF_GEN_ECHECK, msg);
     }
     rep->t0_min_eig_bound = HUGE_VAL;
@@ -195,8 +194,7 @@ ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_
     t->version = CTF_TABLE_VERSION;
     c->sdc = (s->control.sdc == CTF_SDC_TARGET) ? CTF_FSW_SDC_TARGET : CTF_FSW_SDC_MOON;
     t->feedforward = s->control.feedforward ? 1u : 0u;
-    c->design = (s->control.design == CTF_DESIGN_LQR) ? CTF_FSW_DESIGN_LQR
-                                                      : CTF_FSW_DESIGN_THETA_D;
+    c->design = (s->control.design == CTF_DESIGN_LQR) ? CTF_FSW_DESIGN_LQR : CTF_FSW_DESIGN_THETA_D;
     c->model.nu = s->nu;
     c->model.l = s->l_m;
     t->omega = s->omega;
@@ -215,8 +213,7 @@ ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_
     t->torque_Nm = s->limits.torque_Nm;
     t->charge_C = s->limits.charge_C;
     if (ctf_l2_x(s->nu, &t->x_l2) != CTF_SCN_OK) {
-        snprintf(msg, sizeof msg, "scenario %s: key nu: value %.17g: no L2 found", s->path,
-                 s->nu);
+        snprintf(msg, sizeof msg, "scenario %s: key nu: value %.17g: no L2 found", s->path, s->nu);
         return fail(err, errlen, CTF_GEN_EINPUT, msg);
     }
 
@@ -302,8 +299,7 @@ ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_
     return ctf_gen_check(t, rep, err, errlen);
 }
 
-ctf_gen_status_t ctf_gen_write(const char *path, const ctf_table_t *t, char *err,
-                               size_t errlen)
+ctf_gen_status_t ctf_gen_write(const char *path, const ctf_table_t *t, char *err, size_t errlen)
 {
     static uint8_t buf[CTF_TABLE_BYTES];
     size_t len = 0;
@@ -320,8 +316,7 @@ ctf_gen_status_t ctf_gen_write(const char *path, const ctf_table_t *t, char *err
     }
     f = fopen(path, "wb");
     if (f == NULL) {
-        snprintf(msg, sizeof msg, "table %s: cannot open for writing: %s", path,
-                 strerror(errno));
+        snprintf(msg, sizeof msg, "table %s: cannot open for writing: %s", path, strerror(errno));
         return fail(err, errlen, CTF_GEN_EINPUT, msg);
     }
     if (fwrite(buf, 1, len, f) != len) {
@@ -361,8 +356,7 @@ ctf_gen_status_t ctf_gen_read(const char *path, ctf_table_t *t, char *err, size_
     (void)fclose(f);
     st = ctf_table_load(buf, len, t, &work);
     if (st != CTF_OK) {
-        snprintf(msg, sizeof msg, "table %s: %s (status %d)", path, ctf_status_str(st),
-                 (int)st);
+        snprintf(msg, sizeof msg, "table %s: %s (status %d)", path, ctf_status_str(st), (int)st);
         return fail(err, errlen, CTF_GEN_EINPUT, msg);
     }
     return CTF_GEN_OK;
@@ -410,7 +404,9 @@ static void print_mat_w(FILE *f, const char *name, const ctf_matw_t *A)
 
 static const char *design_name(uint32_t d)
 {
-    return (d == CTF_FSW_DESIGN_THETA_D) ? "theta_d" : (d == CTF_FSW_DESIGN_LQR) ? "lqr" : "unknown";
+    return (d == CTF_FSW_DESIGN_THETA_D) ? "theta_d"
+           : (d == CTF_FSW_DESIGN_LQR)   ? "lqr"
+                                         : "unknown";
 }
 
 void ctf_gen_dump(FILE *f, const ctf_table_t *t, int full)
@@ -437,10 +433,9 @@ void ctf_gen_dump(FILE *f, const ctf_table_t *t, int full)
     fprintf(f, "kc                %.17g N m^2/C^2\n", t->charge.kc);
     fprintf(f, "debye (assumed)   %.17g m\n", t->charge.debye_m);
     fprintf(f, "period            %.17g s\n", t->period_s);
-    fprintf(f, "k c               %.17g %.17g  %.17g %.17g\n", c->k[0], c->k[1], c->c[0],
-            c->c[1]);
-    fprintf(f, "limits            thrust %.17g N, torque %.17g N m, charge %.17g C\n",
-            t->thrust_N, t->torque_Nm, t->charge_C);
+    fprintf(f, "k c               %.17g %.17g  %.17g %.17g\n", c->k[0], c->k[1], c->c[0], c->c[1]);
+    fprintf(f, "limits            thrust %.17g N, torque %.17g N m, charge %.17g C\n", t->thrust_N,
+            t->torque_Nm, t->charge_C);
     fprintf(f, "x_L2              %.17g (%.6f km from the Moon)\n", t->x_l2,
             t->x_l2 * c->model.l / 1e3);
     print_vec(f, "Xr", c->Xr, CTF_NX);
@@ -461,16 +456,15 @@ void ctf_gen_dump(FILE *f, const ctf_table_t *t, int full)
             ctf_care_residual(&c->A0, &c->G0, &Q, &c->T0));
     fprintf(f, "||T0||_F          %.9e   max|T0| %.9e   min Cholesky pivot^2 %.9e\n",
             ctf_la_norm_fro(&c->T0), ctf_la_maxabs(&c->T0), rep.t0_min_eig_bound);
-    fprintf(f, "||Z S Z^T - D^-1 Acl D||/||D^-1 Acl D|| %.3e   ||Z^T Z - I|| %.3e\n", rep.schur_residual,
-            rep.orth_residual);
+    fprintf(f, "||Z S Z^T - D^-1 Acl D||/||D^-1 Acl D|| %.3e   ||Z^T Z - I|| %.3e\n",
+            rep.schur_residual, rep.orth_residual);
     fprintf(f, "eig(Acl), fastest first (non-dimensional; time constant = 1/(|Re| omega)):\n");
     for (k = 0; k < CTF_NX; ++k) {
         fprintf(f, "  %2d  % .9e %+.9e i   tc %.6g s\n", k, rep.eig_re[k], rep.eig_im[k],
                 1.0 / (fabs(rep.eig_re[k]) * t->omega));
     }
     fprintf(f, "layout (byte offset, reals, field):\n");
-    fprintf(f, "  %6d  header (magic, version, size, nx, nu, nv, nreal, design, sdc, ff, 0)\n",
-            0);
+    fprintf(f, "  %6d  header (magic, version, size, nx, nu, nv, nreal, design, sdc, ff, 0)\n", 0);
     for (i = 0; i < ctf_table_field_count(); ++i) {
         const ctf_table_field_t *fd = ctf_table_field(i);
         fprintf(f, "  %6.0f  %4u  %s\n", off, (unsigned)fd->count, fd->name);

@@ -48,8 +48,8 @@ static int cmd_build(const char *scn_path, const char *out_path, int quiet)
         return (int)gs;
     }
     if (!quiet) {
-        printf("ctf-gen: %s -> %s (%zu bytes, design %s)\n", scn_path, out_path,
-               rep.table_bytes, (table.ctl.design == CTF_FSW_DESIGN_LQR) ? "lqr" : "theta_d");
+        printf("ctf-gen: %s -> %s (%zu bytes, design %s)\n", scn_path, out_path, rep.table_bytes,
+               (table.ctl.design == CTF_FSW_DESIGN_LQR) ? "lqr" : "theta_d");
         printf("  Riccati residual %.3e (Schur %.3e, %d Newton step(s), %s, rcond(U11) "
                "%.3e)\n",
                rep.care.residual, rep.care.residual_schur, rep.care.newton_steps,

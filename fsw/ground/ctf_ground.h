@@ -34,16 +34,16 @@ typedef enum {
 
 /* What the Riccati solver measured. */
 typedef struct {
-    double residual_schur;  /* relative residual of the Schur (Hamiltonian) solution */
-    double residual;        /* relative residual of the returned T */
-    double cond_u11;        /* reciprocal condition number of U11 (1-norm, dgecon) */
-    int newton_steps;       /* accepted Newton steps */
-    int scaled;             /* 1 if the state scaling D = diag(Q)^-1/2 was used */
+    double residual_schur; /* relative residual of the Schur (Hamiltonian) solution */
+    double residual;       /* relative residual of the returned T */
+    double cond_u11;       /* reciprocal condition number of U11 (1-norm, dgecon) */
+    int newton_steps;      /* accepted Newton steps */
+    int scaled;            /* 1 if the state scaling D = diag(Q)^-1/2 was used */
 } ctf_care_info_t;
 
 /* Real Schur form A = Z S Z^T (LAPACKE_dgees, no ordering); wr, wi the eigenvalues. */
-ctf_gen_status_t ctf_gen_schur(const ctf_mat_t *A, ctf_mat_t *Z, ctf_mat_t *S,
-                               double wr[CTF_NX], double wi[CTF_NX]);
+ctf_gen_status_t ctf_gen_schur(const ctf_mat_t *A, ctf_mat_t *Z, ctf_mat_t *S, double wr[CTF_NX],
+                               double wi[CTF_NX]);
 
 /* Relative Riccati residual ||T A + A^T T - T G T + Q||_F / ||Q||_F. */
 double ctf_care_residual(const ctf_mat_t *A, const ctf_mat_t *G, const ctf_mat_t *Q,
@@ -58,16 +58,14 @@ double ctf_care_residual(const ctf_mat_t *A, const ctf_mat_t *G, const ctf_mat_t
  * in err) if the Hamiltonian has no 12-dimensional stable invariant subspace or U11 is
  * singular. */
 ctf_gen_status_t ctf_care_solve(const ctf_mat_t *A, const ctf_mat_t *G, const ctf_mat_t *Q,
-                                ctf_mat_t *T, ctf_care_info_t *info, char *err,
-                                size_t errlen);
+                                ctf_mat_t *T, ctf_care_info_t *info, char *err, size_t errlen);
 
 /* One ordered Schur solve of the Hamiltonian in the state scaled by D = diag(Q)^-1/2
  * (entries with Q_ii = 0 unscaled), T = U21 U11^-1 symmetrised: the core of
  * ctf_care_solve without its unscaled alternative and Newton refinement (the minimal
  * SDRE step of `make bench`). */
-ctf_gen_status_t ctf_care_schur_scaled(const ctf_mat_t *A, const ctf_mat_t *G,
-                                       const ctf_mat_t *Q, ctf_mat_t *T, char *err,
-                                       size_t errlen);
+ctf_gen_status_t ctf_care_schur_scaled(const ctf_mat_t *A, const ctf_mat_t *G, const ctf_mat_t *Q,
+                                       ctf_mat_t *T, char *err, size_t errlen);
 
 /* SDRE solution P(X): the same Riccati equation with F(X), G(X) = Bm(X) R^-1 Bm(X)^T of the
  * table's design model and weights (the SDRE baseline, CONTROL.md Sec. 7). */
@@ -97,8 +95,7 @@ ctf_gen_status_t ctf_gen_check(const ctf_table_t *t, ctf_gen_report_t *rep, char
                                size_t errlen);
 
 /* Writes / reads a table file (encode + write; read + decode + validate). */
-ctf_gen_status_t ctf_gen_write(const char *path, const ctf_table_t *t, char *err,
-                               size_t errlen);
+ctf_gen_status_t ctf_gen_write(const char *path, const ctf_table_t *t, char *err, size_t errlen);
 ctf_gen_status_t ctf_gen_read(const char *path, ctf_table_t *t, char *err, size_t errlen);
 
 /* Prints a table readably: header, constants, vectors, eigenvalues of Acl, norms and

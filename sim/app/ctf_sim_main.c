@@ -38,10 +38,10 @@
 #define EXIT_RUNTIME 1
 #define EXIT_USAGE 2
 
-#define DERIV_FIELDS 20          /* numbers per stdin line of `deriv` */
-#define DERIV_LINE_MAX 4096      /* characters per stdin line, newline included */
+#define DERIV_FIELDS 20             /* numbers per stdin line of `deriv` */
+#define DERIV_LINE_MAX 4096         /* characters per stdin line, newline included */
 #define DERIV_MAX_LINES 1000000000L /* bound of the read loop */
-#define TOKEN_SHOW_MAX 40        /* characters of a bad token quoted in a message */
+#define TOKEN_SHOW_MAX 40           /* characters of a bad token quoted in a message */
 #define PROPAGATE_MAX_STEPS 1000000000L
 /* T/H within this of an integer counts as that integer: no sliver of a last step. */
 #define PROPAGATE_STEP_SLACK 1e-9
@@ -50,7 +50,7 @@ typedef int (*subcmd_fn_t)(int argc, char **argv);
 
 typedef struct {
     const char *name;
-    subcmd_fn_t run;     /* argv[0] is the sub-command's name; returns the exit status */
+    subcmd_fn_t run; /* argv[0] is the sub-command's name; returns the exit status */
     const char *synopsis;
 } subcmd_t;
 
@@ -101,18 +101,18 @@ static void usage(FILE *out)
 static const char *status_text(ctf_sim_status_t st)
 {
     switch (st) {
-    case CTF_SIM_OK:
-        return "ok";
-    case CTF_SIM_EARG:
-        return "invalid argument or parameter";
-    case CTF_SIM_EDOMAIN:
-        return "state outside the model's domain (eps <= 0, cos beta = 0, or at a primary)";
-    case CTF_SIM_ENONFINITE:
-        return "non-finite value";
-    case CTF_SIM_ENOCONV:
-        return "iteration did not converge";
-    default:
-        return "unknown status";
+        case CTF_SIM_OK:
+            return "ok";
+        case CTF_SIM_EARG:
+            return "invalid argument or parameter";
+        case CTF_SIM_EDOMAIN:
+            return "state outside the model's domain (eps <= 0, cos beta = 0, or at a primary)";
+        case CTF_SIM_ENONFINITE:
+            return "non-finite value";
+        case CTF_SIM_ENOCONV:
+            return "iteration did not converge";
+        default:
+            return "unknown status";
     }
 }
 
@@ -159,8 +159,7 @@ static int parse_opts(int argc, char **argv, int allow_time, sim_opts_t *o)
             }
             o->have_step = 1;
         } else {
-            (void)fprintf(stderr, "ctf-sim: %s: unknown option or missing value: %s\n", argv[0],
-                          a);
+            (void)fprintf(stderr, "ctf-sim: %s: unknown option or missing value: %s\n", argv[0], a);
             return 0;
         }
     }
@@ -307,8 +306,8 @@ static int cmd_deriv(int argc, char **argv)
             return EXIT_USAGE;
         }
         if (kind == LINE_COUNT) {
-            (void)fprintf(stderr, "ctf-sim: stdin line %ld: expected %d numbers, got %d\n",
-                          lineno, DERIV_FIELDS, count);
+            (void)fprintf(stderr, "ctf-sim: stdin line %ld: expected %d numbers, got %d\n", lineno,
+                          DERIV_FIELDS, count);
             return EXIT_USAGE;
         }
         /* v = tau, X[12], TX TY TZ, Talpha Tbeta, q1 q2 */
@@ -365,8 +364,8 @@ static int cmd_propagate(int argc, char **argv)
     }
     step_s = o.have_step ? o.step_s : s.sim.rk4_step_s;
     if (!isfinite(step_s) || !(step_s > 0.0)) {
-        (void)fprintf(stderr, "ctf-sim: scenario %s: sim.rk4_step_s %g: expected > 0\n",
-                      o.scenario, step_s);
+        (void)fprintf(stderr, "ctf-sim: scenario %s: sim.rk4_step_s %g: expected > 0\n", o.scenario,
+                      step_s);
         return EXIT_USAGE;
     }
     ratio = o.duration_s / step_s;
@@ -384,7 +383,7 @@ static int cmd_propagate(int argc, char **argv)
 
     /* Zero-order hold of a zero command: no thrust, no torque, charges off. */
     memset(&in, 0, sizeof in);
-    h = p.omega * step_s;          /* tau = omega t (Eq. 17) */
+    h = p.omega * step_s; /* tau = omega t (Eq. 17) */
     tau_end = p.omega * o.duration_s;
     n = (long)ceil(ratio - PROPAGATE_STEP_SLACK);
     if (n < 1 && o.duration_s > 0.0) {
@@ -444,8 +443,10 @@ static int cmd_constants(int argc, char **argv)
         char *end = NULL;
         nu = strtod(argv[1], &end);
         if (end == argv[1] || *end != '\0' || ctf_l2_x(nu, &x) != CTF_SCN_OK) {
-            (void)fprintf(stderr, "ctf-sim constants: --nu: value '%s': expected a number in "
-                          "(0, 1)\n", argv[1]);
+            (void)fprintf(stderr,
+                          "ctf-sim constants: --nu: value '%s': expected a number in "
+                          "(0, 1)\n",
+                          argv[1]);
             return EXIT_USAGE;
         }
     } else if (argc != 0) {

@@ -29,19 +29,19 @@ typedef struct {
     const char *lcm_url;
     int timeout_ms;
     int retries;
-    double speed;        /* 0: lockstep */
-    long steps;          /* 0: the scenario's */
-    int progress;        /* print "progress k K" lines on stderr */
-    ctf_guard_t guard;   /* thrust_N, charge_C <= 0: the defaults (ctf_run.h) */
+    double speed;      /* 0: lockstep */
+    long steps;        /* 0: the scenario's */
+    int progress;      /* print "progress k K" lines on stderr */
+    ctf_guard_t guard; /* thrust_N, charge_C <= 0: the defaults (ctf_run.h) */
 } node_opts_t;
 
 /* What the LCM handlers see: the seq awaited and the last command/health received. */
 typedef struct {
     long expect_seq;
-    volatile int got;         /* lockstep: the command answering expect_seq arrived */
-    volatile int got_health;  /* end of run: the final health arrived */
-    int have_cmd;             /* paced: at least one command arrived */
-    int paced;                /* paced: hold the newest command (by its own seq) */
+    volatile int got;        /* lockstep: the command answering expect_seq arrived */
+    volatile int got_health; /* end of run: the final health arrived */
+    int have_cmd;            /* paced: at least one command arrived */
+    int paced;               /* paced: hold the newest command (by its own seq) */
     ctf_command_t cmd;
     long commands, bad_decodes;
 } node_io_t;
@@ -79,8 +79,10 @@ static void on_health(const lcm_recv_buf_t *rb, const char *chan, void *user)
     (void)chan;
     (void)user;
     ctf_health_t m;
-    if (ctf_msg_check_health(rb->data, rb->data_size, &m) != CTF_MSG_OK) return;
-    if (m.flags & CTF_HEALTH_T_FLAG_FINAL) g_io.got_health = 1;
+    if (ctf_msg_check_health(rb->data, rb->data_size, &m) != CTF_MSG_OK)
+        return;
+    if (m.flags & CTF_HEALTH_T_FLAG_FINAL)
+        g_io.got_health = 1;
 }
 
 static void usage(void)
@@ -98,7 +100,8 @@ static int parse_double(const char *s, double *out)
 {
     char *end = NULL;
     double v = strtod(s, &end);
-    if (end == s || *end != '\0' || !isfinite(v)) return -1;
+    if (end == s || *end != '\0' || !isfinite(v))
+        return -1;
     *out = v;
     return 0;
 }
@@ -144,14 +147,22 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
                 fprintf(stderr, "ctf-sim run: %s: value %g: expected a number >= 0\n", a, v);
                 return -1;
             }
-            if (strcmp(a, "--timeout-ms") == 0) o->timeout_ms = (int)v;
-            else if (strcmp(a, "--retries") == 0) o->retries = (int)v;
-            else if (strcmp(a, "--speed") == 0) o->speed = v;
-            else if (strcmp(a, "--steps") == 0) o->steps = (long)v;
-            else if (strcmp(a, "--guard-thrust-n") == 0) o->guard.thrust_N = v;
-            else if (strcmp(a, "--guard-charge-c") == 0) o->guard.charge_C = v;
-            else if (strcmp(a, "--guard-beta-rad") == 0) o->guard.beta_rad = v;
-            else o->guard.pos_km = v;
+            if (strcmp(a, "--timeout-ms") == 0)
+                o->timeout_ms = (int)v;
+            else if (strcmp(a, "--retries") == 0)
+                o->retries = (int)v;
+            else if (strcmp(a, "--speed") == 0)
+                o->speed = v;
+            else if (strcmp(a, "--steps") == 0)
+                o->steps = (long)v;
+            else if (strcmp(a, "--guard-thrust-n") == 0)
+                o->guard.thrust_N = v;
+            else if (strcmp(a, "--guard-charge-c") == 0)
+                o->guard.charge_C = v;
+            else if (strcmp(a, "--guard-beta-rad") == 0)
+                o->guard.beta_rad = v;
+            else
+                o->guard.pos_km = v;
         } else {
             fprintf(stderr, "ctf-sim run: unknown or incomplete option '%s'\n", a);
             return -1;
@@ -161,7 +172,8 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
         fprintf(stderr, "ctf-sim run: --scenario FILE is required\n");
         return -1;
     }
-    if (o->timeout_ms < 1) o->timeout_ms = 1;
+    if (o->timeout_ms < 1)
+        o->timeout_ms = 1;
     return 0;
 }
 
@@ -194,7 +206,8 @@ static int publish_truth(lcm_t *lc, long k, const ctf_plant_params_t *p, double 
     t.t_s = (double)k * period_s;
     t.tau = t.t_s * p->omega;
     memcpy(t.x, X, sizeof t.x);
-    if (ctf_plant_deriv(p, t.tau, X, in, dX, &aux) != CTF_SIM_OK) return -1;
+    if (ctf_plant_deriv(p, t.tau, X, in, dX, &aux) != CTF_SIM_OK)
+        return -1;
     memcpy(t.srp1_N, aux.srp1_N, sizeof t.srp1_N);
     memcpy(t.srp2_N, aux.srp2_N, sizeof t.srp2_N);
     memcpy(t.d, aux.d, sizeof t.d);
@@ -222,7 +235,9 @@ static void finish(lcm_t *lc, const node_opts_t *o, long k, const ctf_plant_para
                              &g_io.got_health);
     }
     if (!g_io.got_health) {
-        fprintf(stderr, "ctf-sim: warning: no final health from the flight software after the end of run\n");
+        fprintf(
+            stderr,
+            "ctf-sim: warning: no final health from the flight software after the end of run\n");
     }
 }
 
@@ -239,16 +254,23 @@ static long resume_from_log(const char *path, double X[CTF_SIM_NX])
     uint8_t hdr[28];
     long best = -1;
     FILE *fp = fopen(path, "rb");
-    if (fp == NULL) return -1;
+    if (fp == NULL)
+        return -1;
     for (long rec = 0; rec < 100000000L && fread(hdr, 1, sizeof hdr, fp) == sizeof hdr; ++rec) {
-        uint32_t sync = ((uint32_t)hdr[0] << 24) | ((uint32_t)hdr[1] << 16) | ((uint32_t)hdr[2] << 8) | hdr[3];
-        uint32_t clen = ((uint32_t)hdr[20] << 24) | ((uint32_t)hdr[21] << 16) | ((uint32_t)hdr[22] << 8) | hdr[23];
-        uint32_t dlen = ((uint32_t)hdr[24] << 24) | ((uint32_t)hdr[25] << 16) | ((uint32_t)hdr[26] << 8) | hdr[27];
-        if (sync != 0xEDA1DA01u || clen >= sizeof chan || dlen > sizeof data) break;
-        if (fread(chan, 1, clen, fp) != clen || fread(data, 1, dlen, fp) != dlen) break;
+        uint32_t sync =
+            ((uint32_t)hdr[0] << 24) | ((uint32_t)hdr[1] << 16) | ((uint32_t)hdr[2] << 8) | hdr[3];
+        uint32_t clen = ((uint32_t)hdr[20] << 24) | ((uint32_t)hdr[21] << 16) |
+                        ((uint32_t)hdr[22] << 8) | hdr[23];
+        uint32_t dlen = ((uint32_t)hdr[24] << 24) | ((uint32_t)hdr[25] << 16) |
+                        ((uint32_t)hdr[26] << 8) | hdr[27];
+        if (sync != 0xEDA1DA01u || clen >= sizeof chan || dlen > sizeof data)
+            break;
+        if (fread(chan, 1, clen, fp) != clen || fread(data, 1, dlen, fp) != dlen)
+            break;
         chan[clen] = '\0';
         ctf_state_t m;
-        if (strcmp(chan, CTF_CHAN_STATE) != 0 || ctf_msg_check_state(data, dlen, &m) != CTF_MSG_OK ||
+        if (strcmp(chan, CTF_CHAN_STATE) != 0 ||
+            ctf_msg_check_state(data, dlen, &m) != CTF_MSG_OK ||
             (m.flags & CTF_STATE_T_FLAG_END_OF_RUN) || (long)m.seq <= best) {
             continue;
         }
@@ -283,8 +305,10 @@ int ctf_sim_node_main(int argc, char **argv)
     }
     ctf_guard_t gdef;
     ctf_guard_defaults(&s, &gdef);
-    if (o.guard.thrust_N <= 0.0) o.guard.thrust_N = gdef.thrust_N;
-    if (o.guard.charge_C <= 0.0) o.guard.charge_C = gdef.charge_C;
+    if (o.guard.thrust_N <= 0.0)
+        o.guard.thrust_N = gdef.thrust_N;
+    if (o.guard.charge_C <= 0.0)
+        o.guard.charge_C = gdef.charge_C;
 
     ctf_plant_params_t p;
     double X[CTF_SIM_NX];
@@ -317,7 +341,8 @@ int ctf_sim_node_main(int argc, char **argv)
     if (o.resume_log != NULL) {
         k0 = resume_from_log(o.resume_log, X);
         if (k0 < 0) {
-            fprintf(stderr, "ctf-sim: --resume-log %s: no state message to resume from\n", o.resume_log);
+            fprintf(stderr, "ctf-sim: --resume-log %s: no state message to resume from\n",
+                    o.resume_log);
             lcm_destroy(lc);
             return CTF_SIM_EXIT_USAGE;
         }
@@ -330,7 +355,8 @@ int ctf_sim_node_main(int argc, char **argv)
         progress(&o, k, n);
         ctf_state_t m;
         fill_state(&m, k, &p, period_s, X);
-        if (o.resume_log != NULL && k == k0) m.flags = CTF_STATE_T_FLAG_RESYNC;
+        if (o.resume_log != NULL && k == k0)
+            m.flags = CTF_STATE_T_FLAG_RESYNC;
         g_io.expect_seq = k;
         g_io.got = 0;
         if (o.speed > 0.0) {
@@ -348,21 +374,27 @@ int ctf_sim_node_main(int argc, char **argv)
                 why = "LCM receive failed";
                 break;
             }
-            if (g_io.have_cmd) input_from_command(&g_io.cmd, &in);
+            if (g_io.have_cmd)
+                input_from_command(&g_io.cmd, &in);
         } else {
             int attempt = 0;
             for (; attempt <= o.retries && !g_io.got; ++attempt) {
                 m.resend = attempt;
                 m.wall_ns = ctf_lcmio_now_ns();
-                if (ctf_lcmio_publish_state(lc, CTF_CHAN_STATE, &m) != 0) break;
-                if (attempt > 0) resends++;
-                if (ctf_lcmio_wait(lc, m.wall_ns + (int64_t)o.timeout_ms * 1000000LL, &g_io.got) < 0) break;
+                if (ctf_lcmio_publish_state(lc, CTF_CHAN_STATE, &m) != 0)
+                    break;
+                if (attempt > 0)
+                    resends++;
+                if (ctf_lcmio_wait(lc, m.wall_ns + (int64_t)o.timeout_ms * 1000000LL, &g_io.got) <
+                    0)
+                    break;
             }
             if (!g_io.got) {
-                fprintf(stderr,
-                        "ctf-sim: no command for state seq %ld after %d re-sends (timeout %d ms each); "
-                        "last command answered seq %ld\n",
-                        k, o.retries, o.timeout_ms, k - 1);
+                fprintf(
+                    stderr,
+                    "ctf-sim: no command for state seq %ld after %d re-sends (timeout %d ms each); "
+                    "last command answered seq %ld\n",
+                    k, o.retries, o.timeout_ms, k - 1);
                 status = CTF_SIM_EXIT_LOST;
                 break;
             }
@@ -397,14 +429,18 @@ int ctf_sim_node_main(int argc, char **argv)
         progress(&o, k, n);
     }
     if (status == CTF_SIM_EXIT_GUARD) {
-        fprintf(stderr, "ctf-sim: stopped at the divergence guard at step %ld (t = %.6g days): %s\n", k,
+        fprintf(stderr,
+                "ctf-sim: stopped at the divergence guard at step %ld (t = %.6g days): %s\n", k,
                 (double)k * period_s / 86400.0, why);
     } else if (status == CTF_SIM_EXIT_INTERNAL) {
-        fprintf(stderr, "ctf-sim: stopped at step %ld: %s\n", k, why != NULL ? why : "internal error");
+        fprintf(stderr, "ctf-sim: stopped at step %ld: %s\n", k,
+                why != NULL ? why : "internal error");
     }
     double wall_s = (double)(ctf_lcmio_now_ns() - t0) * 1e-9;
-    fprintf(stderr, "ctf-sim: %ld steps, %.3f s wall, %ld re-sends, %ld commands received, %ld undecodable\n",
-            k, wall_s, resends, g_io.commands, g_io.bad_decodes);
+    fprintf(
+        stderr,
+        "ctf-sim: %ld steps, %.3f s wall, %ld re-sends, %ld commands received, %ld undecodable\n",
+        k, wall_s, resends, g_io.commands, g_io.bad_decodes);
     lcm_destroy(lc);
     return status;
 }

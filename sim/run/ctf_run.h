@@ -21,8 +21,8 @@
 #define CTF_GUARD_LIMIT_FACTOR CTF_SIL_GUARD_LIMIT_FACTOR
 
 typedef struct {
-    double thrust_N;   /* |thrust| per axis beyond this (or non-finite) stops the run */
-    double charge_C;   /* |q| beyond this */
+    double thrust_N; /* |thrust| per axis beyond this (or non-finite) stops the run */
+    double charge_C; /* |q| beyond this */
     double ld_min_m, ld_max_m;
     double beta_rad;
     double pos_km;
@@ -55,8 +55,7 @@ const char *ctf_guard_command(const ctf_guard_t *g, const ctf_plant_input_t *in)
 /* Integrates control period k, [tau_k, tau_k + dt] with tau_k = k period_s omega, by
  * `substeps` RK4 steps of h = period_s omega / substeps with the input held (zero-order
  * hold). Stops at the first failing RK4 step and returns its status. */
-ctf_sim_status_t ctf_run_period(const ctf_plant_params_t *p, long k, double period_s,
-                                long substeps, const ctf_plant_input_t *in,
-                                double X[CTF_SIM_NX]);
+ctf_sim_status_t ctf_run_period(const ctf_plant_params_t *p, long k, double period_s, long substeps,
+                                const ctf_plant_input_t *in, double X[CTF_SIM_NX]);
 
 #endif /* CTF_RUN_H */

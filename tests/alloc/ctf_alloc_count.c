@@ -46,7 +46,8 @@ static int g_resolving;
 
 static void resolve(void)
 {
-    if (real_malloc != NULL || g_resolving) return;
+    if (real_malloc != NULL || g_resolving)
+        return;
     g_resolving = 1;
     real_calloc = (void *(*)(size_t, size_t))dlsym(RTLD_NEXT, "calloc");
     real_malloc = (void *(*)(size_t))dlsym(RTLD_NEXT, "malloc");
@@ -59,9 +60,12 @@ static void resolve(void)
 
 static void count(void)
 {
-    if (!g_started) __atomic_add_fetch(&g_startup, 1, __ATOMIC_RELAXED);
-    else if (t_is_main) __atomic_add_fetch(&g_main_run, 1, __ATOMIC_RELAXED);
-    else __atomic_add_fetch(&g_other_run, 1, __ATOMIC_RELAXED);
+    if (!g_started)
+        __atomic_add_fetch(&g_startup, 1, __ATOMIC_RELAXED);
+    else if (t_is_main)
+        __atomic_add_fetch(&g_main_run, 1, __ATOMIC_RELAXED);
+    else
+        __atomic_add_fetch(&g_other_run, 1, __ATOMIC_RELAXED);
 }
 
 static int in_arena(const void *p)
@@ -72,7 +76,8 @@ static int in_arena(const void *p)
 static void *arena_alloc(size_t n)
 {
     size_t a = (n + 15u) & ~(size_t)15u;
-    if (g_arena_used + a > sizeof g_arena) return NULL;
+    if (g_arena_used + a > sizeof g_arena)
+        return NULL;
     void *p = g_arena + g_arena_used;
     g_arena_used += a;
     memset(p, 0, a);
@@ -82,7 +87,8 @@ static void *arena_alloc(size_t n)
 void *malloc(size_t n)
 {
     resolve();
-    if (real_malloc == NULL) return arena_alloc(n);
+    if (real_malloc == NULL)
+        return arena_alloc(n);
     count();
     return real_malloc(n);
 }
@@ -90,7 +96,8 @@ void *malloc(size_t n)
 void *calloc(size_t a, size_t b)
 {
     resolve();
-    if (real_calloc == NULL) return arena_alloc(a * b);
+    if (real_calloc == NULL)
+        return arena_alloc(a * b);
     count();
     return real_calloc(a, b);
 }
@@ -101,7 +108,8 @@ void *realloc(void *p, size_t n)
     count();
     if (in_arena(p)) {
         void *q = real_malloc(n);
-        if (q != NULL) memcpy(q, p, n);
+        if (q != NULL)
+            memcpy(q, p, n);
         return q;
     }
     return real_realloc(p, n);
@@ -123,7 +131,8 @@ int posix_memalign(void **p, size_t al, size_t n)
 
 void free(void *p)
 {
-    if (p == NULL || in_arena(p)) return;
+    if (p == NULL || in_arena(p))
+        return;
     resolve();
     real_free(p);
 }
@@ -145,9 +154,11 @@ int lcm_handle_timeout(lcm_t *lc, int ms)
 __attribute__((destructor)) static void report(void)
 {
     const char *path = getenv("CTF_ALLOC_REPORT");
-    if (path == NULL) return;
+    if (path == NULL)
+        return;
     FILE *fp = fopen(path, "w");
-    if (fp == NULL) return;
+    if (fp == NULL)
+        return;
     fprintf(fp, "startup_allocs %ld\nmain_steady %ld\nother_steady %ld\nhandle_calls %ld\n",
             (long)g_startup, (long)g_main_at_last, (long)g_other_at_last, (long)g_handles);
     (void)fclose(fp);

@@ -13,14 +13,17 @@ int main(int argc, char **argv)
     long n = argc > 1 ? strtol(argv[1], NULL, 10) : 1;
     static void *keep[64];
     lcm_t *lc = lcm_create("memq://");
-    if (lc == NULL || n < 0 || n > 64) return 2;
+    if (lc == NULL || n < 0 || n > 64)
+        return 2;
     (void)lcm_handle_timeout(lc, 0);
     for (long i = 0; i < n; ++i) {
         keep[i] = malloc(16);
-        if (keep[i] == NULL) return 2;
+        if (keep[i] == NULL)
+            return 2;
     }
     (void)lcm_handle_timeout(lc, 0);
-    for (long i = 0; i < n; ++i) free(keep[i]);
+    for (long i = 0; i < n; ++i)
+        free(keep[i]);
     lcm_destroy(lc);
     return 0;
 }

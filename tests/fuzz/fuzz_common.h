@@ -17,13 +17,12 @@
 
 #define FUZZ_MSG_MAX 4096
 
-#define FUZZ_REQUIRE(cond)                                                                 \
-    do {                                                                                   \
-        if (!(cond)) {                                                                     \
-            fprintf(stderr, "fuzz: property violated: %s (%s:%d)\n", #cond, __FILE__,     \
-                    __LINE__);                                                             \
-            abort();                                                                       \
-        }                                                                                  \
+#define FUZZ_REQUIRE(cond)                                                                         \
+    do {                                                                                           \
+        if (!(cond)) {                                                                             \
+            fprintf(stderr, "fuzz: property violated: %s (%s:%d)\n", #cond, __FILE__, __LINE__);   \
+            abort();                                                                               \
+        }                                                                                          \
     } while (0)
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);

@@ -33,7 +33,8 @@ static void init_once(void)
 #if FUZZ_IS_STATE
     static int done;
     ctf_app_config_t cfg;
-    if (done) return;
+    if (done)
+        return;
     done = 1;
     const char *path = getenv("CTF_FUZZ_TABLE");
     size_t n = 0;
@@ -66,13 +67,17 @@ static void state_through_modes(const ctf_state_t *m)
     in.tau = m->tau;
     memcpy(in.X, m->x, sizeof in.X);
     (void)ctf_app_update(&g_app, &in, &res);
-    for (int i = 0; i < CTF_NU; ++i) FUZZ_REQUIRE(isfinite(res.cmd.u[i]));
-    for (int i = 0; i < 3; ++i) FUZZ_REQUIRE(isfinite(res.cmd.thrust_N[i]));
-    for (int i = 0; i < 2; ++i) FUZZ_REQUIRE(isfinite(res.cmd.torque_Nm[i]) && isfinite(res.cmd.q_C[i]));
+    for (int i = 0; i < CTF_NU; ++i)
+        FUZZ_REQUIRE(isfinite(res.cmd.u[i]));
+    for (int i = 0; i < 3; ++i)
+        FUZZ_REQUIRE(isfinite(res.cmd.thrust_N[i]));
+    for (int i = 0; i < 2; ++i)
+        FUZZ_REQUIRE(isfinite(res.cmd.torque_Nm[i]) && isfinite(res.cmd.q_C[i]));
     FUZZ_REQUIRE(isfinite(res.cmd.coulomb_N));
     FUZZ_REQUIRE(res.mode >= CTF_MODE_NOMINAL && res.mode <= CTF_MODE_SAFE);
     FUZZ_REQUIRE(res.mode == g_app.mode && res.reason == g_app.reason);
-    if (res.mode == CTF_MODE_SAFE) FUZZ_REQUIRE((res.cmd.flags & CTF_FLAG_SAFE) != 0);
+    if (res.mode == CTF_MODE_SAFE)
+        FUZZ_REQUIRE((res.cmd.flags & CTF_FLAG_SAFE) != 0);
 }
 #endif
 
@@ -82,14 +87,17 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     static uint8_t again[FUZZ_MSG_MAX];
     MSG_T m;
     init_once();
-    if (size < 1 || size - 1 > sizeof buf) return 0;
+    if (size < 1 || size - 1 > sizeof buf)
+        return 0;
     size_t n = size - 1;
     memcpy(buf, data + 1, n);
-    if ((data[0] & 1u) != 0 && n >= 12) (void)ctf_msg_seal(buf, n);
+    if ((data[0] & 1u) != 0 && n >= 12)
+        (void)ctf_msg_seal(buf, n);
     ctf_msg_status_t st = CHECK(buf, n, &m);
     FUZZ_REQUIRE(st >= CTF_MSG_OK && st <= CTF_MSG_EFIELD);
     FUZZ_REQUIRE(ctf_msg_status_str(st) != NULL);
-    if (st != CTF_MSG_OK) return 0;
+    if (st != CTF_MSG_OK)
+        return 0;
     int k = ENCODE(again, 0, (int)sizeof again, &m);
     FUZZ_REQUIRE(k == (int)n);
     FUZZ_REQUIRE(memcmp(again, buf, n) == 0);

@@ -16,14 +16,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     static char text[1 << 16];
     static ctf_scenario_t s;
     char err[CTF_SCN_ERRLEN];
-    if (size >= sizeof text) return 0;
+    if (size >= sizeof text)
+        return 0;
     memcpy(text, data, size);
     text[size] = '\0';
     memset(err, 'x', sizeof err);
     ctf_scn_status_t st = ctf_scenario_parse(text, "fuzz", &s, err, sizeof err);
     FUZZ_REQUIRE(st >= CTF_SCN_OK && st <= CTF_SCN_EARG);
     FUZZ_REQUIRE(memchr(err, '\0', sizeof err) != NULL || st == CTF_SCN_OK);
-    if (st != CTF_SCN_OK) return 0;
+    if (st != CTF_SCN_OK)
+        return 0;
     FUZZ_REQUIRE(isfinite(s.control.period_s) && s.control.period_s > 0.0);
     FUZZ_REQUIRE(isfinite(s.sim.rk4_step_s) && s.sim.rk4_step_s > 0.0);
     FUZZ_REQUIRE(ctf_scenario_substeps(&s) >= 1);

@@ -113,7 +113,6 @@ static void ref_zero_u(double U[CTF_NU])
     }
 }
 
-
 /* T of Acl^T T + T Acl = C by the table's Schur factors of D^-1 Acl D (ctf_thetad.h):
  * solve At^T Tt + Tt At = D C D (in w->t1), T = D^-1 Tt D^-1. */
 static ctf_status_t ref_lyap_scaled(const ctf_thetad_config_t *cfg, ctf_tref_work_t *w,
@@ -139,7 +138,7 @@ static ctf_status_t ref_lyap_scaled(const ctf_thetad_config_t *cfg, ctf_tref_wor
 }
 
 static ctf_status_t ref_step(const ctf_thetad_config_t *cfg, ctf_tref_work_t *w, double tau,
-                         const double X[CTF_NX], double U[CTF_NU])
+                             const double X[CTF_NX], double U[CTF_NU])
 {
     ctf_status_t st;
     int i, j;

@@ -160,7 +160,7 @@ double ctf_tf_riccati_residual(int n, const double *A, const double *G, const do
                                const double *T)
 {
     double TA[CTF_TF_NMAX * CTF_TF_NMAX], TG[CTF_TF_NMAX * CTF_TF_NMAX];
-    double TGT[CTF_TF_NMAX * CTF_TF_NMAX], R[CTF_TF_NMAX * CTF_TF_NMAX] = {0};
+    double TGT[CTF_TF_NMAX * CTF_TF_NMAX], R[CTF_TF_NMAX * CTF_TF_NMAX] = { 0 };
     int i, j;
     if (n < 1 || n > CTF_TF_NMAX) {
         return HUGE_VAL;
@@ -170,8 +170,8 @@ double ctf_tf_riccati_residual(int n, const double *A, const double *G, const do
     ctf_tf_mul(n, TG, T, TGT);
     for (i = 0; i < n; ++i) {
         for (j = 0; j < n; ++j) {
-            R[i * n + j] = (double)((long double)TA[i * n + j] + TA[j * n + i] -
-                                    TGT[i * n + j] + Q[i * n + j]);
+            R[i * n + j] = (double)((long double)TA[i * n + j] + TA[j * n + i] - TGT[i * n + j] +
+                                    Q[i * n + j]);
         }
     }
     return ctf_tf_norm(n, R) / ctf_tf_norm(n, Q);
@@ -180,7 +180,7 @@ double ctf_tf_riccati_residual(int n, const double *A, const double *G, const do
 double ctf_tf_lyap_residual(int n, const double *A, const double *T, const double *C)
 {
     double AT[CTF_TF_NMAX * CTF_TF_NMAX], TA[CTF_TF_NMAX * CTF_TF_NMAX];
-    double R[CTF_TF_NMAX * CTF_TF_NMAX] = {0};
+    double R[CTF_TF_NMAX * CTF_TF_NMAX] = { 0 };
     int i;
     if (n < 1 || n > CTF_TF_NMAX) {
         return HUGE_VAL;

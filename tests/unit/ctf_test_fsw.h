@@ -35,8 +35,8 @@ int ctf_tf_paper_table(ctf_table_t *t);
 void ctf_tf_mul(int n, const double *A, const double *B, double *C);
 void ctf_tf_mul_tn(int n, const double *A, const double *B, double *C);
 void ctf_tf_mul_nt(int n, const double *A, const double *B, double *C);
-double ctf_tf_norm(int n, const double *A);                    /* Frobenius */
-double ctf_tf_diff(int n, const double *A, const double *B);   /* ||A - B||_F */
+double ctf_tf_norm(int n, const double *A);                  /* Frobenius */
+double ctf_tf_diff(int n, const double *A, const double *B); /* ||A - B||_F */
 
 /* Copies between the core's ctf_mat_t and flat arrays. */
 void ctf_tf_from_mat(const ctf_mat_t *M, double *a);

@@ -35,7 +35,7 @@ static void test_charge_inverts_plant_coulomb(void **state)
         double lam = ctf_tf_uniform(&r, 10.0, 40.0), Ld = ctf_tf_uniform(&r, 5.0, 50.0);
         double mag = pow(10.0, ctf_tf_uniform(&r, -12.0, 0.0));
         double TL = (n % 2) ? mag : -mag, q1, q2, back, rel;
-        ctf_charge_config_t cfg = {p.kc, lam};
+        ctf_charge_config_t cfg = { p.kc, lam };
         p.debye = lam;
         assert_int_equal(ctf_charge_from_force(&cfg, TL, Ld, &q1, &q2), CTF_OK);
         assert_true(fabs(fabs(q1) - fabs(q2)) <= 0.0);
@@ -51,8 +51,8 @@ static void test_charge_inverts_plant_coulomb(void **state)
             worst = rel;
         }
         if (!(rel <= 1e-12)) {
-            print_error("T_L %.17g, Ld %g, lambda %g: plant gives %.17g (rel %.3e)\n", TL, Ld,
-                        lam, back, rel);
+            print_error("T_L %.17g, Ld %g, lambda %g: plant gives %.17g (rel %.3e)\n", TL, Ld, lam,
+                        back, rel);
             fail();
         }
     }
@@ -62,7 +62,7 @@ static void test_charge_inverts_plant_coulomb(void **state)
 
 static void test_charge_closed_form_and_edges(void **state)
 {
-    ctf_charge_config_t cfg = {8.99e9, 20.0};
+    ctf_charge_config_t cfg = { 8.99e9, 20.0 };
     double q1, q2, f;
     (void)state;
     /* paper figure: T_L = 1 uN at Ld = 35 m, lambda = 20 m:

@@ -56,13 +56,15 @@ static int stable_table(ctf_table_t *t)
         const double pos = 20e3 / l, vel = 0.06 / (w * l), ang = 0.0065, angr = 1.2e-6 / w;
         const double eps = 0.075 / l, epsr = 5e-5 / (w * l);
         const double thr = 1e-3 / (mw2 * l), tq = 9e-6 / (b * mw2), cf = 1.2e-4 / (b * mw2 * l);
-        const double q[N] = {pos, pos, pos, ang, ang, eps, vel, vel, vel, angr, angr, epsr};
-        const double r[CTF_NU] = {thr, thr, thr, tq, tq, cf};
+        const double q[N] = { pos, pos, pos, ang, ang, eps, vel, vel, vel, angr, angr, epsr };
+        const double r[CTF_NU] = { thr, thr, thr, tq, tq, cf };
         for (i = 0; i < N; ++i) {
-            (void)snprintf(sets[n++], sizeof sets[0], "control.Q[%d]=%.17g", i, 1.0 / (q[i] * q[i]));
+            (void)snprintf(sets[n++], sizeof sets[0], "control.Q[%d]=%.17g", i,
+                           1.0 / (q[i] * q[i]));
         }
         for (i = 0; i < CTF_NU; ++i) {
-            (void)snprintf(sets[n++], sizeof sets[0], "control.R_u[%d]=%.17g", i, 1.0 / (r[i] * r[i]));
+            (void)snprintf(sets[n++], sizeof sets[0], "control.R_u[%d]=%.17g", i,
+                           1.0 / (r[i] * r[i]));
         }
     }
     (void)snprintf(sets[n++], sizeof sets[0], "control.rho=1800");
@@ -88,7 +90,8 @@ static int tuned_table(ctf_table_t *t)
     static ctf_scenario_t s;
     static ctf_gen_report_t rep;
     char err[1024];
-    if (ctf_scenario_load("harness/scenarios/paper-tuned.json", &s, err, sizeof err) != CTF_SCN_OK ||
+    if (ctf_scenario_load("harness/scenarios/paper-tuned.json", &s, err, sizeof err) !=
+            CTF_SCN_OK ||
         ctf_gen_build(&s, t, &rep, err, sizeof err) != CTF_GEN_OK) {
         fprintf(stderr, "tuned_table: %s\n", err);
         return -1;
@@ -142,15 +145,15 @@ static double u_err(const ctf_thetad_config_t *c, const double *Uf, const double
 /* Fast vs dense at NSTATES states of table t; returns the worst relative differences. */
 static void compare_on(const ctf_table_t *t, const char *name)
 {
-    static const double taus[] = {0.0, 1e-3, 0.05, 0.3, 1.0, 100.0};
+    static const double taus[] = { 0.0, 1e-3, 0.05, 0.3, 1.0, 100.0 };
     const double e0 = t->X0[CTF_IX_EPS];
     ctf_tf_rng_t rng;
     double wu = 0.0, wur = 0.0, wp = 0.0, wt1 = 0.0, wt2 = 0.0;
     int k, i;
     ctf_tf_rng_seed(&rng, 7u);
     for (k = 0; k < NSTATES; ++k) {
-        const double scale[N] = {1e-3, 1e-3, 1e-3, 0.1, 0.1, 0.2 * e0,
-                                 1e-3, 1e-3, 1e-3, 1e-2, 1e-2, 1e-3 * e0};
+        const double scale[N] = { 1e-3, 1e-3, 1e-3, 0.1,  0.1,  0.2 * e0,
+                                  1e-3, 1e-3, 1e-3, 1e-2, 1e-2, 1e-3 * e0 };
         const double delta = pow(10.0, ctf_tf_uniform(&rng, -4.0, 0.0));
         const double tau = taus[k % 6];
         double X[N], Uf[CTF_NU], Ur[CTF_NU];
@@ -170,7 +173,8 @@ static void compare_on(const ctf_table_t *t, const char *name)
         assert_true(fabs(g_fast.zeta[0] - g_ref.zeta[0]) <= 0.0);
     }
     print_message("[ figure ] fast vs dense (%s, %d states): U %.3e of its terms (%.3e of max|U|), "
-                  "P %.3e, T1 %.3e, T2 %.3e (max relative)\n", name, NSTATES, wu, wur, wp, wt1, wt2);
+                  "P %.3e, T1 %.3e, T2 %.3e (max relative)\n",
+                  name, NSTATES, wu, wur, wp, wt1, wt2);
     assert_true(wu <= 10.0 * TOL);
     assert_true(wur <= 10.0 * TOL);
     assert_true(wp <= TOL);
@@ -260,12 +264,9 @@ static void test_structure_is_validated(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_paper_table),
-        cmocka_unit_test(test_stable_table),
-        cmocka_unit_test(test_tuned_table),
-        cmocka_unit_test(test_lqr_design),
-        cmocka_unit_test(test_rejections_match),
-        cmocka_unit_test(test_structure_is_validated),
+        cmocka_unit_test(test_paper_table),      cmocka_unit_test(test_stable_table),
+        cmocka_unit_test(test_tuned_table),      cmocka_unit_test(test_lqr_design),
+        cmocka_unit_test(test_rejections_match), cmocka_unit_test(test_structure_is_validated),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
 }

@@ -29,7 +29,7 @@
  * span [-spread, -0.05 spread]. */
 static void random_stable(ctf_tf_rng_t *r, int npairs, double spread, double *A)
 {
-    double L[NN] = {0}, V[NN], Vi[NN], W[NN];
+    double L[NN] = { 0 }, V[NN], Vi[NN], W[NN];
     lapack_int ipiv[N];
     int i, k = 0;
     for (i = 0; i < NN; ++i) {
@@ -119,7 +119,8 @@ static void run_case(ctf_tf_rng_t *r, int npairs, double spread, int symmetric, 
     }
     if (!(ek <= 1e-12 && et <= 1e-12 && res <= 1e-14)) {
         print_error("pairs %d spread %g sym %d: vs Kronecker %.3e, vs dtrsyl %.3e, residual "
-                    "%.3e\n", npairs, spread, symmetric, ek, et, res);
+                    "%.3e\n",
+                    npairs, spread, symmetric, ek, et, res);
         fail();
     }
 }
@@ -133,8 +134,11 @@ static void test_lyap_random_against_lapack(void **state)
     ctf_tf_rng_seed(&r, 777u);
     for (n = 0; n < 60; ++n) {
         npairs = n % 7; /* 0..6 complex pairs */
-        run_case(&r, npairs, (n % 3 == 0) ? 1.0 : (n % 3 == 1) ? 1e3 : 1e-2, n % 2, &wk, &wt,
-                 &wr, &blocks);
+        run_case(&r, npairs,
+                 (n % 3 == 0)   ? 1.0
+                 : (n % 3 == 1) ? 1e3
+                                : 1e-2,
+                 n % 2, &wk, &wt, &wr, &blocks);
     }
     assert_true(blocks > 100); /* 2x2 blocks did occur */
     print_message("[ figure ] Lyapunov (60 random stable 12x12, %d 2x2 blocks): max rel diff "
@@ -157,7 +161,7 @@ static void test_blocks_structure(void **state)
     }
     S.m[1][0] = 0.5; /* 2x2 at 0 */
     S.m[0][1] = -0.7;
-    S.m[5][4] = 0.2; /* 2x2 at 4 */
+    S.m[5][4] = 0.2;   /* 2x2 at 4 */
     S.m[11][10] = 0.3; /* 2x2 at 10 */
     assert_int_equal(ctf_lyap_blocks(&S, &b), CTF_OK);
     assert_int_equal(b.nblk, 9);

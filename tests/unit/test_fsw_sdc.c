@@ -44,8 +44,9 @@ static void term_scales(const ctf_plant_params_t *p, const double *X, double sc[
     double nu = p->nu, X1 = 1.0 + x;
     double r1 = sqrt(X1 * X1 + y * y + z * z), r2 = sqrt(x * x + y * y + z * z);
     double sa = sin(al), ca = cos(al), sb = sin(be), cb = cos(be);
-    double u1[3] = {cb * ca, cb * sa, sb}, u2[3] = {-sa, ca, 0.0}, u3[3] = {-sb * ca, -sb * sa, cb};
-    double p1[3] = {X1, y, z}, p2[3] = {x, y, z};
+    double u1[3] = { cb * ca, cb * sa, sb }, u2[3] = { -sa, ca, 0.0 },
+           u3[3] = { -sb * ca, -sb * sa, cb };
+    double p1[3] = { X1, y, z }, p2[3] = { x, y, z };
     double a11 = fabs(p1[0] * u1[0]) + fabs(p1[1] * u1[1]) + fabs(p1[2] * u1[2]);
     double a21 = fabs(p2[0] * u1[0]) + fabs(p2[1] * u1[1]) + fabs(p2[2] * u1[2]);
     double a12 = fabs(p1[0] * u2[0]) + fabs(p1[1] * u2[1]);
@@ -60,7 +61,8 @@ static void term_scales(const ctf_plant_params_t *p, const double *X, double sc[
     }
     sc[6] = fabs(2 * yd) + fabs(1 - nu) + fabs(x) + (1 - nu) * fabs(X1) / pow(r1, 3) +
             nu * fabs(x) / pow(r2, 3) + gg;
-    sc[7] = fabs(2 * xd) + fabs(y) + (1 - nu) * fabs(y) / pow(r1, 3) + nu * fabs(y) / pow(r2, 3) + gg;
+    sc[7] =
+        fabs(2 * xd) + fabs(y) + (1 - nu) * fabs(y) / pow(r1, 3) + nu * fabs(y) / pow(r2, 3) + gg;
     sc[8] = (1 - nu) * fabs(z) / pow(r1, 3) + nu * fabs(z) / pow(r2, 3) + gg;
     sc[9] = fabs(2 * (1 + ald) * bed * tan(be)) + fabs(2 * epsd / eps * (1 + ald)) +
             3.0 / fabs(cb) * (k1 * a11 * a12 + k2 * a21 * a22);
@@ -92,7 +94,7 @@ static void random_state(ctf_tf_rng_t *r, double xl2, double X[CTF_NX])
 static void test_F_times_X_equals_plant_f(void **state)
 {
     ctf_plant_params_t p = plant_params();
-    ctf_sdc_params_t m = {p.nu, p.l, p.b};
+    ctf_sdc_params_t m = { p.nu, p.l, p.b };
     ctf_plant_input_t in;
     ctf_tf_rng_t rng;
     double worst = 0.0;
@@ -125,13 +127,15 @@ static void test_F_times_X_equals_plant_f(void **state)
             }
             if (!(e <= 1e-12)) {
                 print_error("state %d row %d: F X = %.17g, plant f = %.17g, scale %.3g, "
-                            "rel %.3g\n", n, i, FX[i], dX[i], sc[i], e);
+                            "rel %.3g\n",
+                            n, i, FX[i], dX[i], sc[i], e);
                 fail();
             }
         }
     }
     print_message("[ figure ] F(X) X vs plant f(X), 1000 states: worst %.3e (row %d) of the "
-                  "row's term scale\n", worst, worst_row);
+                  "row's term scale\n",
+                  worst, worst_row);
 }
 
 /* Independent check of the identity at a single hand state against the formulas of
@@ -139,16 +143,17 @@ static void test_F_times_X_equals_plant_f(void **state)
  * plant being right. */
 static void test_F_times_X_equals_model_at_hand_state(void **state)
 {
-    ctf_sdc_params_t m = {NU_EM, L_EM, 0.25};
-    double X[CTF_NX] = {0.1678, 0.002, -0.003, 0.3, -0.2, 30.0 / L_EM,
-                        1e-3, -2e-3, 5e-4, 2e-3, -1e-3, 1e-9};
+    ctf_sdc_params_t m = { NU_EM, L_EM, 0.25 };
+    double X[CTF_NX] = { 0.1678, 0.002, -0.003, 0.3,  -0.2,  30.0 / L_EM,
+                         1e-3,   -2e-3, 5e-4,   2e-3, -1e-3, 1e-9 };
     double x = X[0], y = X[1], z = X[2], al = X[3], be = X[4], eps = X[5];
     double xd = X[6], yd = X[7], ald = X[9], bed = X[10], epsd = X[11];
     double nu = NU_EM, b = 0.25, X1 = 1 + x;
     double r1 = sqrt(X1 * X1 + y * y + z * z), r2 = sqrt(x * x + y * y + z * z);
     double sa = sin(al), ca = cos(al), sb = sin(be), cb = cos(be);
-    double u1[3] = {cb * ca, cb * sa, sb}, u2[3] = {-sa, ca, 0}, u3[3] = {-sb * ca, -sb * sa, cb};
-    double p1[3] = {X1, y, z}, p2[3] = {x, y, z};
+    double u1[3] = { cb * ca, cb * sa, sb }, u2[3] = { -sa, ca, 0 },
+           u3[3] = { -sb * ca, -sb * sa, cb };
+    double p1[3] = { X1, y, z }, p2[3] = { x, y, z };
     double d11 = p1[0] * u1[0] + p1[1] * u1[1] + p1[2] * u1[2];
     double d21 = p2[0] * u1[0] + p2[1] * u1[1] + p2[2] * u1[2];
     double d12 = p1[0] * u2[0] + p1[1] * u2[1], d22 = p2[0] * u2[0] + p2[1] * u2[1];
@@ -173,7 +178,8 @@ static void test_F_times_X_equals_model_at_hand_state(void **state)
     f[8] = -(1 - nu) * z / pow(r1, 3) - nu * z / pow(r2, 3) + g * G[2];
     f[9] = 2 * (1 + ald) * bed * tan(be) - 2 * epsd / eps * (1 + ald) +
            3 / cb * (k1 * d11 * d12 + k2 * d21 * d22);
-    f[10] = -2 * epsd / eps * bed - (1 + ald) * (1 + ald) * sb * cb + 3 * (k1 * d11 * d13 + k2 * d21 * d23);
+    f[10] = -2 * epsd / eps * bed - (1 + ald) * (1 + ald) * sb * cb +
+            3 * (k1 * d11 * d13 + k2 * d21 * d23);
     f[11] = eps * (bed * bed + (1 + ald) * (1 + ald) * cb * cb) +
             2 * eps * ((1 - nu) * P21 / pow(r1, 3) + nu * P22 / pow(r2, 3));
     assert_int_equal(ctf_sdc_F(&m, X, &F), CTF_OK);
@@ -194,9 +200,9 @@ static void test_F_times_X_equals_model_at_hand_state(void **state)
 
 static void test_F104_near_beta_zero(void **state)
 {
-    ctf_sdc_params_t m = {NU_EM, L_EM, 0.25};
-    double X[CTF_NX] = {0.1678, 0.0, 0.0, 0.0, 0.0, 35.0 / L_EM, 0, 0, 0, 0, 0, 0};
-    const double betas[] = {0.0, 1e-300, -1e-12, 3e-8, 9.999999e-5, 1e-4, 1.0000001e-4, -0.3};
+    ctf_sdc_params_t m = { NU_EM, L_EM, 0.25 };
+    double X[CTF_NX] = { 0.1678, 0.0, 0.0, 0.0, 0.0, 35.0 / L_EM, 0, 0, 0, 0, 0, 0 };
+    const double betas[] = { 0.0, 1e-300, -1e-12, 3e-8, 9.999999e-5, 1e-4, 1.0000001e-4, -0.3 };
     size_t i;
     (void)state;
     for (i = 0; i < sizeof betas / sizeof betas[0]; ++i) {
@@ -216,8 +222,8 @@ static void test_F104_near_beta_zero(void **state)
 
 static void test_B_Bm_structure(void **state)
 {
-    ctf_sdc_params_t m = {NU_EM, L_EM, 0.25};
-    double X[CTF_NX] = {0.17, 0.001, 0.002, 0.4, 0.3, 25.0 / L_EM, 0, 0, 0, 0, 0, 0};
+    ctf_sdc_params_t m = { NU_EM, L_EM, 0.25 };
+    double X[CTF_NX] = { 0.17, 0.001, 0.002, 0.4, 0.3, 25.0 / L_EM, 0, 0, 0, 0, 0, 0 };
     double d[CTF_NU], Ld = 25.0, cb = cos(0.3);
     ctf_matw_t Bm;
     int i, j;
@@ -245,8 +251,8 @@ static void test_B_Bm_structure(void **state)
 static void test_feedforward_against_plant(void **state)
 {
     ctf_plant_params_t p = plant_params();
-    ctf_sdc_params_t m = {p.nu, p.l, p.b};
-    double Xr[CTF_NX] = {0}, Uff[CTF_NU], dX[CTF_NX];
+    ctf_sdc_params_t m = { p.nu, p.l, p.b };
+    double Xr[CTF_NX] = { 0 }, Uff[CTF_NU], dX[CTF_NX];
     ctf_plant_input_t in;
     ctf_plant_aux_t aux;
     double mw2 = p.m * p.omega * p.omega;
@@ -279,14 +285,14 @@ static void test_feedforward_against_plant(void **state)
     }
     assert_true(Uff[5] < 0.0); /* the tether needs an attractive force at the target */
     print_message("[ figure ] U_ff at the target = (%.3e %.3e %.3e %.3e %.3e %.6e); "
-                  "T_L = %.6e N\n", Uff[0], Uff[1], Uff[2], Uff[3], Uff[4], Uff[5],
-                  p.b * mw2 * p.l * Uff[5]);
+                  "T_L = %.6e N\n",
+                  Uff[0], Uff[1], Uff[2], Uff[3], Uff[4], Uff[5], p.b * mw2 * p.l * Uff[5]);
 }
 
 static void test_domain_checks(void **state)
 {
-    ctf_sdc_params_t m = {NU_EM, L_EM, 0.25};
-    double X[CTF_NX] = {0.17, 0.001, 0.002, 0.1, 0.1, 25.0 / L_EM, 0, 0, 0, 0, 0, 0};
+    ctf_sdc_params_t m = { NU_EM, L_EM, 0.25 };
+    double X[CTF_NX] = { 0.17, 0.001, 0.002, 0.1, 0.1, 25.0 / L_EM, 0, 0, 0, 0, 0, 0 };
     ctf_mat_t F;
     double Y[CTF_NX];
     int i;
@@ -321,7 +327,7 @@ static void test_domain_checks(void **state)
 static void test_accel_equals_plant_f(void **state)
 {
     ctf_plant_params_t p = plant_params();
-    ctf_sdc_params_t m = {p.nu, p.l, p.b};
+    ctf_sdc_params_t m = { p.nu, p.l, p.b };
     ctf_plant_input_t in;
     ctf_tf_rng_t rng;
     double worst = 0.0;
@@ -354,10 +360,10 @@ static void test_accel_equals_plant_f(void **state)
 static void test_Fe_identity(void **state)
 {
     ctf_plant_params_t p = plant_params();
-    ctf_sdc_params_t m = {p.nu, p.l, p.b};
+    ctf_sdc_params_t m = { p.nu, p.l, p.b };
     ctf_plant_input_t in;
     ctf_tf_rng_t rng;
-    double Xr[CTF_NX] = {0}, fr[CTF_NX], worst = 0.0;
+    double Xr[CTF_NX] = { 0 }, fr[CTF_NX], worst = 0.0;
     int n, i, j;
     (void)state;
     memset(&in, 0, sizeof in);
@@ -399,7 +405,8 @@ static void test_Fe_identity(void **state)
         }
     }
     print_message("[ figure ] F_e(X)(X - Xr) vs f(X) - f(Xr), 500 states: worst %.3e of the "
-                  "rows' term scale\n", worst);
+                  "rows' term scale\n",
+                  worst);
 }
 
 /* At the target F_e is the Jacobian there. Closed forms at L2 (y = z = 0, tether along X,
@@ -410,9 +417,9 @@ static void test_Fe_identity(void **state)
 static void test_Fe_at_target_is_jacobian(void **state)
 {
     ctf_plant_params_t p = plant_params();
-    ctf_sdc_params_t m = {p.nu, p.l, p.b};
+    ctf_sdc_params_t m = { p.nu, p.l, p.b };
     ctf_plant_input_t in;
-    double Xr[CTF_NX] = {0}, s, r1, r2;
+    double Xr[CTF_NX] = { 0 }, s, r1, r2;
     ctf_mat_t Fe;
     int i, j;
     (void)state;
@@ -428,8 +435,8 @@ static void test_Fe_at_target_is_jacobian(void **state)
     assert_true(fabs(Fe.m[8][2] + s) <= 1e-7 * s);
     assert_true(fabs(Fe.m[6][7] - 2.0) <= 1e-7);
     assert_true(fabs(Fe.m[7][6] + 2.0) <= 1e-7);
-    print_message("[ figure ] F_e(Xr)[6][0] = %.10f (closed form 1 + 2 s = %.10f)\n",
-                  Fe.m[6][0], 1.0 + 2.0 * s);
+    print_message("[ figure ] F_e(Xr)[6][0] = %.10f (closed form 1 + 2 s = %.10f)\n", Fe.m[6][0],
+                  1.0 + 2.0 * s);
     /* every column against a central difference of the plant with a larger step (1e3 x) */
     for (j = 0; j < CTF_NX; ++j) {
         double Xp[CTF_NX], Xm[CTF_NX], fp[CTF_NX], fm[CTF_NX], h;
@@ -445,8 +452,8 @@ static void test_Fe_at_target_is_jacobian(void **state)
             double J = (fp[i] - fm[i]) / (2.0 * h);
             double tol = 1e-6 * (fabs(J) + 1.0) + 1e-9 / (j == 5 || j == 11 ? Xr[5] : 1.0);
             if (!(fabs(Fe.m[i][j] - J) <= tol)) {
-                print_error("F_e(Xr)[%d][%d] = %.17g, central difference %.17g\n", i, j,
-                            Fe.m[i][j], J);
+                print_error("F_e(Xr)[%d][%d] = %.17g, central difference %.17g\n", i, j, Fe.m[i][j],
+                            J);
                 fail();
             }
         }
@@ -457,8 +464,8 @@ static void test_Fe_at_target_is_jacobian(void **state)
 static void test_design_dispatch(void **state)
 {
     ctf_plant_params_t p = plant_params();
-    ctf_sdc_params_t m = {p.nu, p.l, p.b};
-    double X[CTF_NX] = {0}, Xr[CTF_NX] = {0};
+    ctf_sdc_params_t m = { p.nu, p.l, p.b };
+    double X[CTF_NX] = { 0 }, Xr[CTF_NX] = { 0 };
     ctf_mat_t A, B;
     (void)state;
     Xr[0] = X[0] = p.x_l2;

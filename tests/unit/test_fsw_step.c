@@ -102,8 +102,9 @@ static void test_nominal_conversion(void **state)
     close_rel(o.q_C[1], (TL >= 0) ? q : -q, 1e-14);
     close_rel(o.coulomb_N, TL, 1e-13);
     print_message("[ figure ] X0 at rest: T = (%.4e %.4e %.4e) N, T_alpha %.3e, T_beta %.3e "
-                  "N m, T_L %.4e N, q1 %.4e C\n", o.thrust_N[0], o.thrust_N[1], o.thrust_N[2],
-                  o.torque_Nm[0], o.torque_Nm[1], o.coulomb_N, o.q_C[0]);
+                  "N m, T_L %.4e N, q1 %.4e C\n",
+                  o.thrust_N[0], o.thrust_N[1], o.thrust_N[2], o.torque_Nm[0], o.torque_Nm[1],
+                  o.coulomb_N, o.q_C[0]);
 }
 
 static void test_limits(void **state)
@@ -122,8 +123,8 @@ static void test_limits(void **state)
     in.tau = 0.0;
     assert_int_equal(ctf_fsw_step(&g_ws, &in, &o), CTF_OK);
     /* at X0 at rest: T = (0.082, 0.0026, -0.60) N, |T_beta| ~ 2e-12: X and Z limited */
-    assert_int_equal(o.flags, CTF_FLAG_LIMIT_THRUST | CTF_FLAG_LIMIT_TORQUE |
-                                  CTF_FLAG_LIMIT_CHARGE);
+    assert_int_equal(o.flags,
+                     CTF_FLAG_LIMIT_THRUST | CTF_FLAG_LIMIT_TORQUE | CTF_FLAG_LIMIT_CHARGE);
     assert_true(fabs(o.thrust_N[0] - 0.05) <= 0.0);
     assert_true(fabs(o.thrust_N[2] + 0.05) <= 0.0);
     assert_true(fabs(o.thrust_N[1]) < 0.05);
@@ -184,7 +185,7 @@ static void expect_rejected(const ctf_fsw_input_t *in, ctf_status_t want)
 static void test_input_validation(void **state)
 {
     ctf_fsw_input_t in, bad;
-    const double nonfinite[] = {NAN, INFINITY, -INFINITY};
+    const double nonfinite[] = { NAN, INFINITY, -INFINITY };
     int i;
     size_t k;
     (void)state;

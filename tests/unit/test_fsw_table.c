@@ -83,7 +83,8 @@ static void test_layout_and_round_trip(void **state)
             /* explicit little-endian: byte j of the file = bits 8j..8j+7 of the pattern */
             memcpy(&bits, &a, 8);
             for (j = 0; j < 8; ++j) {
-                assert_int_equal(g_buf[off + 8 * (size_t)k + (size_t)j], (uint8_t)(bits >> (8 * j)));
+                assert_int_equal(g_buf[off + 8 * (size_t)k + (size_t)j],
+                                 (uint8_t)(bits >> (8 * j)));
             }
         }
         off += 8 * (size_t)f->count;
@@ -127,7 +128,7 @@ static void test_every_byte_flip_rejected(void **state)
 {
     static uint8_t b[CTF_TABLE_BYTES];
     static ctf_table_t t;
-    const uint8_t pats[] = {0x01, 0x80, 0xFF};
+    const uint8_t pats[] = { 0x01, 0x80, 0xFF };
     size_t pos, p, n = 0, crc = 0;
     (void)state;
     memcpy(b, g_buf, g_len);
@@ -148,7 +149,8 @@ static void test_every_byte_flip_rejected(void **state)
     }
     assert_int_equal(ctf_table_load(b, g_len, &t, &g_work), CTF_OK); /* restored */
     print_message("[ figure ] %zu single-byte corruptions of the %zu-byte table: all rejected "
-                  "(%zu by the CRC)\n", n, g_len, crc);
+                  "(%zu by the CRC)\n",
+                  n, g_len, crc);
 }
 
 static void test_header_and_size_errors(void **state)
@@ -196,11 +198,11 @@ static void test_semantic_errors(void **state)
     double tmax = ctf_la_maxabs(&g_table.ctl.T0);
     int i;
     (void)state;
-#define MUT(stmt, want)                                                                        \
-    do {                                                                                       \
-        t = g_table;                                                                           \
-        stmt;                                                                                  \
-        assert_int_equal(load_mutated(&t), (want));                                            \
+#define MUT(stmt, want)                                                                            \
+    do {                                                                                           \
+        t = g_table;                                                                               \
+        stmt;                                                                                      \
+        assert_int_equal(load_mutated(&t), (want));                                                \
     } while (0)
     MUT((void)0, CTF_OK);
     MUT(t.ctl.design = 2u, CTF_E_UNSUPPORTED);
@@ -220,7 +222,8 @@ static void test_semantic_errors(void **state)
     MUT(t.ctl.S.m[5][2] = 1e-3, CTF_E_TABLE_SCHUR);
     MUT(for (i = 0; i < CTF_NX; ++i) t.ctl.Z.m[i][3] *= 1.0 + 1e-9, CTF_E_TABLE_SCHUR);
     MUT(t.ctl.Acl.m[9][11] *= 1.0 + 1e-6, CTF_E_TABLE_SCHUR);
-    MUT(t.ctl.Acl.m[6][1] *= 1.0 + 1e-6, CTF_E_TABLE_MODEL); /* below the (scaled) Schur tolerance */
+    MUT(t.ctl.Acl.m[6][1] *= 1.0 + 1e-6,
+        CTF_E_TABLE_MODEL); /* below the (scaled) Schur tolerance */
     MUT(t.ctl.A0.m[9][11] *= 1.0 + 1e-6, CTF_E_TABLE_MODEL);
     MUT(t.ctl.Bm0.m[9][3] *= 1.0 + 1e-6, CTF_E_TABLE_MODEL);
     MUT(t.X0[CTF_IX_X] += 1e-6, CTF_E_TABLE_MODEL);

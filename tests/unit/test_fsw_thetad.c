@@ -42,8 +42,8 @@ static int setup(void **state)
 static void direction(const ctf_table_t *t, double d[N])
 {
     double e0 = t->X0[CTF_IX_EPS];
-    const double dd[N] = {1e-3, -1e-3, 5e-4, 0.1, -0.1, 0.2 * e0,
-                          1e-3, 1e-3, -1e-3, 1e-2, 1e-2, 1e-3 * e0};
+    const double dd[N] = { 1e-3, -1e-3, 5e-4,  0.1,  -0.1, 0.2 * e0,
+                           1e-3, 1e-3,  -1e-3, 1e-2, 1e-2, 1e-3 * e0 };
     memcpy(d, dd, sizeof dd);
 }
 
@@ -62,7 +62,8 @@ static void test_riccati_residual_T0(void **state)
     double A[NN], G[NN], Q[NN], T[NN], res;
     (void)state;
     res = ctf_tf_table_riccati(&g_table, A, G, Q, T);
-    print_message("[ figure ] paper.json: Riccati residual of T0 %.3e (relative to ||Q||_F)\n", res);
+    print_message("[ figure ] paper.json: Riccati residual of T0 %.3e (relative to ||Q||_F)\n",
+                  res);
     assert_true(res < 1e-10);
 }
 
@@ -70,7 +71,7 @@ static void test_riccati_residual_T0(void **state)
 static void bm_here(const ctf_table_t *t, const double X[N], double Bm[N][CTF_NM])
 {
     double Ld = X[CTF_IX_EPS] * t->ctl.model.l, cb = cos(X[CTF_IX_BETA]);
-    double d[CTF_NU] = {1, 1, 1, 1.0 / (Ld * Ld * cb * cb), 1.0 / (Ld * Ld), 1};
+    double d[CTF_NU] = { 1, 1, 1, 1.0 / (Ld * Ld * cb * cb), 1.0 / (Ld * Ld), 1 };
     int i;
     memset(Bm, 0, sizeof(double) * N * CTF_NM);
     for (i = 0; i < CTF_NU; ++i) {
@@ -229,13 +230,13 @@ static void test_tau0_is_lqr(void **state)
     lqr.design = CTF_FSW_DESIGN_LQR;
     assert_int_equal(ctf_thetad_step(&lqr, &g_work, 100.0, X, U), CTF_OK);
     check_u(U, Uw, 1e-13);
-    print_message("[ figure ] tau = 0 law = LQR: U = (%.6e %.6e %.6e %.6e %.6e %.6e)\n", U[0],
-                  U[1], U[2], U[3], U[4], U[5]);
+    print_message("[ figure ] tau = 0 law = LQR: U = (%.6e %.6e %.6e %.6e %.6e %.6e)\n", U[0], U[1],
+                  U[2], U[3], U[4], U[5]);
 }
 
 static void test_sdre_cube(void **state)
 {
-    const double deltas[] = {0.4, 0.2, 0.1, 0.05};
+    const double deltas[] = { 0.4, 0.2, 0.1, 0.05 };
     double err[4], ratio[3];
     int k, i;
     (void)state;

@@ -118,14 +118,15 @@ static void test_care_closed_form(void **state)
         }
         if (!(e < 1e-10 && info.residual < 1e-10)) {
             print_error("case %d: ||T - T_exact|| / ||T_exact|| = %.3e (residual %.3e, Schur "
-                        "%.3e, %d Newton, scaled %d, rcond %.3e)\n", n, e, info.residual,
-                        info.residual_schur, info.newton_steps, info.scaled, info.cond_u11);
+                        "%.3e, %d Newton, scaled %d, rcond %.3e)\n",
+                        n, e, info.residual, info.residual_schur, info.newton_steps, info.scaled,
+                        info.cond_u11);
             fail();
         }
     }
     print_message("[ figure ] CARE vs closed form (30 cases, g, q over 4 decades, state scales "
-                  "over 8 decades): worst rel error %.3e, worst residual %.3e\n", worst,
-                  worst_res);
+                  "over 8 decades): worst rel error %.3e, worst residual %.3e\n",
+                  worst, worst_res);
 }
 
 /* A system with an uncontrollable unstable mode has no stabilising solution. */
@@ -230,12 +231,14 @@ static void test_schur_scaled_at_x0(void **state)
     for (i = 0; i < N; ++i) {
         Q.m[i][i] = g_table.Q[i];
     }
-    assert_int_equal(ctf_care_schur_scaled(&g_table.ctl.A0, &g_table.ctl.G0, &Q, &T, err,
-                                           sizeof err), CTF_GEN_OK);
+    assert_int_equal(
+        ctf_care_schur_scaled(&g_table.ctl.A0, &g_table.ctl.G0, &Q, &T, err, sizeof err),
+        CTF_GEN_OK);
     (void)ctf_tf_table_riccati(&g_table, A, G, Qf, T0);
     ctf_tf_from_mat(&T, Tf);
     print_message("[ figure ] one scaled Schur solve at X0: residual %.3e, vs T0 %.3e\n",
-                  ctf_tf_riccati_residual(N, A, G, Qf, Tf), ctf_tf_diff(N, Tf, T0) / ctf_tf_norm(N, T0));
+                  ctf_tf_riccati_residual(N, A, G, Qf, Tf),
+                  ctf_tf_diff(N, Tf, T0) / ctf_tf_norm(N, T0));
     assert_true(ctf_tf_riccati_residual(N, A, G, Qf, Tf) < 1e-8);
     assert_true(ctf_tf_diff(N, Tf, T0) / ctf_tf_norm(N, T0) < 1e-8);
 }
@@ -258,8 +261,8 @@ static char *read_text(const char *path)
 }
 
 /* paper.json with one "key": "value" replaced (the test fails if the text is absent). */
-static ctf_gen_status_t build_variant(const char *from, const char *to, ctf_table_t *t,
-                                      char *err, size_t errlen)
+static ctf_gen_status_t build_variant(const char *from, const char *to, ctf_table_t *t, char *err,
+                                      size_t errlen)
 {
     static ctf_scenario_t s;
     static ctf_gen_report_t rep;
@@ -292,8 +295,9 @@ static void test_variants(void **state)
     assert_int_equal(t.ctl.sdc, CTF_FSW_SDC_TARGET);
     assert_int_equal(build_variant("\"theta_d\"", "\"lqr\"", &t, err, sizeof err), CTF_GEN_OK);
     assert_int_equal(t.ctl.design, CTF_FSW_DESIGN_LQR);
-    assert_int_equal(build_variant("\"feedforward\": false", "\"feedforward\": true", &t, err,
-                                   sizeof err), CTF_GEN_OK);
+    assert_int_equal(
+        build_variant("\"feedforward\": false", "\"feedforward\": true", &t, err, sizeof err),
+        CTF_GEN_OK);
     assert_int_equal(t.feedforward, 1u);
 }
 
@@ -350,14 +354,10 @@ static void test_table_files(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_care_closed_form),
-        cmocka_unit_test(test_care_not_stabilisable),
-        cmocka_unit_test(test_paper_table_checks),
-        cmocka_unit_test(test_sdre_at_x0_is_t0),
-        cmocka_unit_test(test_schur_scaled_at_x0),
-        cmocka_unit_test(test_variants),
-        cmocka_unit_test(test_check_failures),
-        cmocka_unit_test(test_table_files),
+        cmocka_unit_test(test_care_closed_form),   cmocka_unit_test(test_care_not_stabilisable),
+        cmocka_unit_test(test_paper_table_checks), cmocka_unit_test(test_sdre_at_x0_is_t0),
+        cmocka_unit_test(test_schur_scaled_at_x0), cmocka_unit_test(test_variants),
+        cmocka_unit_test(test_check_failures),     cmocka_unit_test(test_table_files),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
 }

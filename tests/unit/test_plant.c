@@ -52,8 +52,8 @@ static void check_close(const char *what, double got, double want, double tol)
 }
 
 /* A scenario with Table 1 values, built by hand (no loader involved). */
-static void scenario_table1(ctf_scenario_t *s, double m1, double m2, int srp, double A1,
-                            double A2, double debye)
+static void scenario_table1(ctf_scenario_t *s, double m1, double m2, int srp, double A1, double A2,
+                            double debye)
 {
     memset(s, 0, sizeof *s);
     s->nu = T_NU;
@@ -254,8 +254,7 @@ static void test_srp_magnitude(void **state)
     check_close("Fx quarter turn", F1[0], 0.0, 1e-12 * closed);
     check_close("Fy quarter turn", F1[1], -closed * sin(T_CLOCK_DEG * T_PI / 180.0),
                 1e-12 * closed);
-    check_close("Fz quarter turn", F1[2], closed * cos(T_CLOCK_DEG * T_PI / 180.0),
-                1e-12 * closed);
+    check_close("Fz quarter turn", F1[2], closed * cos(T_CLOCK_DEG * T_PI / 180.0), 1e-12 * closed);
 
     /* ws = omega - omega_B: the Sun line returns after a synodic month 2 pi / ws */
     {
@@ -268,8 +267,8 @@ static void test_srp_magnitude(void **state)
         check_close("SRP periodic in 2 pi/ws", G1[0], F1[0], 1e-10 * closed);
         check_close("SRP periodic in 2 pi/ws", G1[1], F1[1], 1e-10 * closed);
         check_close("SRP periodic in 2 pi/ws", G1[2], F1[2], 1e-10 * closed);
-        check_close("synodic month 29.53 d", 2.0 * T_PI / (T_OMEGA - T_OMEGA_B) / 86400.0,
-                    29.5, 0.1);
+        check_close("synodic month 29.53 d", 2.0 * T_PI / (T_OMEGA - T_OMEGA_B) / 86400.0, 29.5,
+                    0.1);
     }
 
     /* SRP off: no force, and deriv equals the no-SRP deriv */
@@ -562,8 +561,7 @@ static double lagrangian(int part, double nu, double b, const double q[6], const
     const double r2 = sqrt(x * x + y * y + z * z);
     if (part == PART_ORBIT) {
         const double T = 0.5 * (qd[0] * qd[0] + qd[1] * qd[1] + qd[2] * qd[2]) +
-                         (x * qd[1] - y * qd[0]) +
-                         0.5 * ((x + 1.0 - nu) * (x + 1.0 - nu) + y * y);
+                         (x * qd[1] - y * qd[0]) + 0.5 * ((x + 1.0 - nu) * (x + 1.0 - nu) + y * y);
         const double V = -(1.0 - nu) / r1 - nu / r2;
         return T - V;
     } else {
@@ -575,10 +573,10 @@ static double lagrangian(int part, double nu, double b, const double q[6], const
         const double P2_1 = 0.5 * (3.0 * c1 * c1 - 1.0);
         const double P2_2 = 0.5 * (3.0 * c2 * c2 - 1.0);
         const double spin = 1.0 + qd[3];
-        const double T = 0.5 * b * eps * eps * (qd[4] * qd[4] + spin * spin * cb * cb) +
-                         0.5 * b * qd[5] * qd[5];
-        const double V = -b * eps * eps *
-                         ((1.0 - nu) * P2_1 / (r1 * r1 * r1) + nu * P2_2 / (r2 * r2 * r2));
+        const double T =
+            0.5 * b * eps * eps * (qd[4] * qd[4] + spin * spin * cb * cb) + 0.5 * b * qd[5] * qd[5];
+        const double V =
+            -b * eps * eps * ((1.0 - nu) * P2_1 / (r1 * r1 * r1) + nu * P2_2 / (r2 * r2 * r2));
         return T - V;
     }
 }
@@ -631,8 +629,8 @@ static double d_dq(int part, double nu, double b, const double q[6], const doubl
  *   M qdd = dL/dq - (d^2L/dqd dq) qd    (L has no explicit tau),
  * with M = d^2L/dqd^2; the rows are solved with LAPACKE. rhs_part keeps the orbit and
  * tether parts of the right-hand side apart. */
-static void el_accel(double nu, double b, const double q[6], const double qd[6],
-                     double M[6][6], double rhs_part[2][6])
+static void el_accel(double nu, double b, const double q[6], const double qd[6], double M[6][6],
+                     double rhs_part[2][6])
 {
     double steps[6];
     int part;
@@ -785,8 +783,7 @@ static void test_energy_function(void **state)
         }
     }
     want[PART_TETHER] +=
-        coulomb_potential_J(q1, q2, X[5] * p.l, p.debye) /
-        (p.m * p.omega * p.omega * p.l * p.l);
+        coulomb_potential_J(q1, q2, X[5] * p.l, p.debye) / (p.m * p.omega * p.omega * p.l * p.l);
     check_close("h_orbit", h_orbit, want[PART_ORBIT], 1e-14);
     check_close("h_tether", h_tether, want[PART_TETHER], 1e-9 * fabs(want[PART_TETHER]));
     check_close("h = h_orbit + h_tether", h, h_orbit + h_tether, 0.0);
@@ -856,8 +853,8 @@ static void test_energy_conservation_default_step(void **state)
         print_message("[ figure ] energy, %ld steps of %.4g (tau): h0 = %.15f, dh = %.3e, "
                       "|dh/h0| = %.3e; tether: h_t0 = %.4e, dh_t = %.4e, dV_c = %.4e, "
                       "|dh/dV_c| = %.3e; Ld %.2f -> %.2f m\n",
-                      n, h, h0, dh, fabs(dh / h0), ht0, ht1 - ht0, dvc, fabs(dh / dvc),
-                      30.0, X[5] * p.l);
+                      n, h, h0, dh, fabs(dh / h0), ht0, ht1 - ht0, dvc, fabs(dh / dvc), 30.0,
+                      X[5] * p.l);
         assert_true(fabs(dh) <= 1e-10 * fabs(h0));
         assert_true(fabs(dvc) > 0.5 * vc0); /* most of V_c was exchanged: the check bites */
         assert_true(fabs(dh) <= 1e-2 * fabs(dvc));

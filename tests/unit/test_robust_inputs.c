@@ -49,7 +49,8 @@ static ctf_fsw_t g_ref_ws;
 static int setup(void **state)
 {
     (void)state;
-    if (ctf_tf_paper_table(&g_table) != 0) return -1;
+    if (ctf_tf_paper_table(&g_table) != 0)
+        return -1;
     return ctf_table_encode(&g_table, g_tbuf, sizeof g_tbuf, &g_tlen) == CTF_OK ? 0 : -1;
 }
 
@@ -84,15 +85,19 @@ static void good_input(ctf_app_input_t *in, int64_t seq)
     in->seq = seq;
     in->tau = 1e-4 * (double)(seq + 1);
     memcpy(in->X, g_table.X0, sizeof in->X);
-    for (i = 6; i < CTF_NX; ++i) in->X[i] = 0.0;
+    for (i = 6; i < CTF_NX; ++i)
+        in->X[i] = 0.0;
 }
 
 static void assert_finite(const ctf_fsw_output_t *o)
 {
     int i;
-    for (i = 0; i < CTF_NU; ++i) assert_true(isfinite(o->u[i]));
-    for (i = 0; i < 3; ++i) assert_true(isfinite(o->thrust_N[i]));
-    for (i = 0; i < 2; ++i) assert_true(isfinite(o->torque_Nm[i]) && isfinite(o->q_C[i]));
+    for (i = 0; i < CTF_NU; ++i)
+        assert_true(isfinite(o->u[i]));
+    for (i = 0; i < 3; ++i)
+        assert_true(isfinite(o->thrust_N[i]));
+    for (i = 0; i < 2; ++i)
+        assert_true(isfinite(o->torque_Nm[i]) && isfinite(o->q_C[i]));
     assert_true(isfinite(o->coulomb_N) && isfinite(o->coulomb_cmd_N));
 }
 
@@ -126,8 +131,10 @@ static void bad_state_gives_safe(int ix, double value, int set_tau, ctf_status_t
     assert_int_equal(step(&in, &o), CTF_OK);
     assert_int_equal(g_app.mode, CTF_MODE_NOMINAL);
     good_input(&in, 1);
-    if (set_tau) in.tau = value;
-    else in.X[ix] = value;
+    if (set_tau)
+        in.tau = value;
+    else
+        in.X[ix] = value;
     assert_int_equal(step(&in, &o), want);
     assert_int_equal(g_app.mode, CTF_MODE_SAFE);
     assert_int_equal(g_app.reason, want);
@@ -136,13 +143,41 @@ static void bad_state_gives_safe(int ix, double value, int set_tau, ctf_status_t
     assert_int_equal((int)g_app.health.rejected_state, 1);
 }
 
-static void test_nan_state(void **s) { (void)s; bad_state_gives_safe(CTF_IX_EPS, NAN, 0, CTF_E_INPUT_NONFINITE); }
-static void test_inf_state(void **s) { (void)s; bad_state_gives_safe(CTF_IX_XD, INFINITY, 0, CTF_E_INPUT_NONFINITE); }
-static void test_eps_zero(void **s) { (void)s; bad_state_gives_safe(CTF_IX_EPS, 0.0, 0, CTF_E_INPUT_DOMAIN); }
-static void test_eps_negative(void **s) { (void)s; bad_state_gives_safe(CTF_IX_EPS, -1e-9, 0, CTF_E_INPUT_DOMAIN); }
-static void test_beta_half_pi(void **s) { (void)s; bad_state_gives_safe(CTF_IX_BETA, PI_D / 2.0, 0, CTF_E_INPUT_DOMAIN); }
-static void test_beta_margin(void **s) { (void)s; bad_state_gives_safe(CTF_IX_BETA, -1.55, 0, CTF_E_INPUT_DOMAIN); }
-static void test_x_zero(void **s) { (void)s; bad_state_gives_safe(CTF_IX_X, 0.0, 0, CTF_E_INPUT_DOMAIN); }
+static void test_nan_state(void **s)
+{
+    (void)s;
+    bad_state_gives_safe(CTF_IX_EPS, NAN, 0, CTF_E_INPUT_NONFINITE);
+}
+static void test_inf_state(void **s)
+{
+    (void)s;
+    bad_state_gives_safe(CTF_IX_XD, INFINITY, 0, CTF_E_INPUT_NONFINITE);
+}
+static void test_eps_zero(void **s)
+{
+    (void)s;
+    bad_state_gives_safe(CTF_IX_EPS, 0.0, 0, CTF_E_INPUT_DOMAIN);
+}
+static void test_eps_negative(void **s)
+{
+    (void)s;
+    bad_state_gives_safe(CTF_IX_EPS, -1e-9, 0, CTF_E_INPUT_DOMAIN);
+}
+static void test_beta_half_pi(void **s)
+{
+    (void)s;
+    bad_state_gives_safe(CTF_IX_BETA, PI_D / 2.0, 0, CTF_E_INPUT_DOMAIN);
+}
+static void test_beta_margin(void **s)
+{
+    (void)s;
+    bad_state_gives_safe(CTF_IX_BETA, -1.55, 0, CTF_E_INPUT_DOMAIN);
+}
+static void test_x_zero(void **s)
+{
+    (void)s;
+    bad_state_gives_safe(CTF_IX_X, 0.0, 0, CTF_E_INPUT_DOMAIN);
+}
 
 static void test_tau_inf_first(void **s)
 {
@@ -192,10 +227,26 @@ static void stale_gives_hold(int64_t seq, double tau, ctf_status_t want)
     assert_finite(&o);
 }
 
-static void test_old_seq(void **s) { (void)s; stale_gives_hold(3, 1.0, CTF_E_INPUT_SEQUENCE); }
-static void test_repeated_seq(void **s) { (void)s; stale_gives_hold(7, 1.0, CTF_E_INPUT_SEQUENCE); }
-static void test_time_not_increasing(void **s) { (void)s; stale_gives_hold(8, 8e-4, CTF_E_INPUT_TIME); }
-static void test_time_nan_after_valid(void **s) { (void)s; stale_gives_hold(8, NAN, CTF_E_INPUT_TIME); }
+static void test_old_seq(void **s)
+{
+    (void)s;
+    stale_gives_hold(3, 1.0, CTF_E_INPUT_SEQUENCE);
+}
+static void test_repeated_seq(void **s)
+{
+    (void)s;
+    stale_gives_hold(7, 1.0, CTF_E_INPUT_SEQUENCE);
+}
+static void test_time_not_increasing(void **s)
+{
+    (void)s;
+    stale_gives_hold(8, 8e-4, CTF_E_INPUT_TIME);
+}
+static void test_time_nan_after_valid(void **s)
+{
+    (void)s;
+    stale_gives_hold(8, NAN, CTF_E_INPUT_TIME);
+}
 
 static void test_timeout_hold_then_safe_then_recover(void **s)
 {
@@ -274,7 +325,8 @@ static void test_residual_check(void **s)
     in.tau = 1.0; /* zeta well away from 0: T1, T2 not negligible */
     assert_int_equal(step(&in, &o), CTF_OK);
     assert_int_equal(ctf_app_residual_check(&g_app), CTF_OK);
-    assert_true(g_app.fsw.scratch.ctl.lyap_res[0] < 1e-12 && g_app.fsw.scratch.ctl.lyap_res[1] < 1e-12);
+    assert_true(g_app.fsw.scratch.ctl.lyap_res[0] < 1e-12 &&
+                g_app.fsw.scratch.ctl.lyap_res[1] < 1e-12);
     g_app.fsw.scratch.ctl.lyap_res[1] = 1e-6;
     assert_int_equal(ctf_app_residual_check(&g_app), CTF_E_RESIDUAL);
     g_app.fsw.scratch.ctl.lyap_res[1] = NAN;
@@ -303,7 +355,8 @@ static void test_residual_check(void **s)
         d = ctf_thetad_probe_residual(S, &Y, cv);
         assert_true(d < 1e-14);
         Y.m[5][5] += 1e-4; /* 5e-5 of ||Y||: a backward error far above rounding */
-        print_message("[ figure ] probe residual: exact Y %.3e, perturbed %.3e\n", d, ctf_thetad_probe_residual(S, &Y, cv));
+        print_message("[ figure ] probe residual: exact Y %.3e, perturbed %.3e\n", d,
+                      ctf_thetad_probe_residual(S, &Y, cv));
         assert_true(ctf_thetad_probe_residual(S, &Y, cv) > 1e-8);
     }
 }
@@ -427,9 +480,11 @@ static void test_corrupted_tables(void **s)
     memcpy(b, g_tbuf, g_tlen);
     off = CTF_TABLE_HEADER_BYTES;
     memcpy(&bits, &nan, sizeof bits);
-    for (i = 0; i < 8; ++i) b[off + (size_t)i] = (uint8_t)(bits >> (8 * i));
+    for (i = 0; i < 8; ++i)
+        b[off + (size_t)i] = (uint8_t)(bits >> (8 * i));
     crc = ctf_crc32(b, g_tlen - 4u);
-    for (i = 0; i < 4; ++i) b[g_tlen - 4u + (size_t)i] = (uint8_t)(crc >> (8 * i));
+    for (i = 0; i < 4; ++i)
+        b[g_tlen - 4u + (size_t)i] = (uint8_t)(crc >> (8 * i));
     table_fails_then_safe(b, g_tlen, CTF_E_TABLE_VALUE);
 }
 
@@ -443,8 +498,8 @@ static void test_bad_scenarios(void **s)
     assert_int_equal(ctf_scenario_load(CTF_TF_PAPER, &scn, err, sizeof err), CTF_SCN_OK);
     assert_int_equal(ctf_scenario_parse("{\"nu\": 0.01", "trunc", &scn, err, sizeof err),
                      CTF_SCN_ESYNTAX);
-    assert_int_equal(ctf_scenario_parse("{\"nu\": \"x\"}", "str", &scn, err, sizeof err) !=
-                         CTF_SCN_OK, 1);
+    assert_int_equal(
+        ctf_scenario_parse("{\"nu\": \"x\"}", "str", &scn, err, sizeof err) != CTF_SCN_OK, 1);
     assert_int_equal(ctf_scenario_parse("[]", "arr", &scn, err, sizeof err) != CTF_SCN_OK, 1);
     assert_int_equal(ctf_scenario_parse("", "empty", &scn, err, sizeof err), CTF_SCN_ESYNTAX);
 }
