@@ -12,6 +12,11 @@
 #include "ctf_plant.h"
 #include "ctf_table.h"
 
+/* the plant's, the scenario's and the flight software's state sizes are one size */
+CTF_STATIC_ASSERT(CTF_SIM_NX == CTF_NX, sim_nx);
+CTF_STATIC_ASSERT(CTF_SCN_NX == CTF_NX, scn_nx);
+CTF_STATIC_ASSERT(CTF_SCN_NU == CTF_NU, scn_nu);
+
 /* State entry names of --inject-state, in the order of X (docs/model.md §3). */
 static const char *const k_state_names[CTF_SIM_NX] = {
     "x", "y", "z", "alpha", "beta", "eps", "xd", "yd", "zd", "alphad", "betad", "epsd"

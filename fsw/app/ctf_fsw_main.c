@@ -309,7 +309,8 @@ static int cmd_constants(int argc, char **argv)
         printf("%s{\"value\": %d, \"name\": \"%s\", \"text\": \"%s\"}", i ? ", " : "", i,
                ctf_status_name((ctf_status_t)i), ctf_status_str((ctf_status_t)i));
     }
-    printf("], \"app\": {\"hold_steps\": %u, \"recover_steps\": %u, \"beta_max\": %.17g, "
+    printf("], \"nx\": %d, \"nu\": %d", CTF_NX, CTF_NU);
+    printf(", \"app\": {\"hold_steps\": %u, \"recover_steps\": %u, \"beta_max\": %.17g, "
            "\"tol_residual\": %.17g}}\n",
            CTF_APP_HOLD_STEPS_DEFAULT, CTF_APP_RECOVER_STEPS_DEFAULT, CTF_APP_BETA_MAX_DEFAULT,
            CTF_APP_TOL_RESIDUAL);

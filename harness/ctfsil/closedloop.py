@@ -44,7 +44,7 @@ from .scenario import Scenario, load_scenario
 from .scenario import steps as scenario_steps
 from .scenario import substeps as scenario_substeps
 
-NX = 12
+from .scenario import NX  # noqa: E402 - the state size, defined once in scenario.py
 
 # Divergence guards (docs/sil.md "Divergence guard"): the plant node's own rules, read from
 # config/sil/ctf_sil_rules.h (|thrust| > factor x limits.thrust_N, |q| > factor x limits.charge_C).

@@ -35,7 +35,7 @@ from .codes import (FLAG_INPUT_ERROR, FLAG_LIMIT_CHARGE, FLAG_LIMIT_THRUST,  # n
                     FLAG_LIMIT_TORQUE, FLAG_SAFE, FLAG_STALE_INPUT)
 from .model import x_l2
 
-NX = 12  # state size (MODEL.md Eq. 33)
+from .scenario import NX  # noqa: E402 - the state size, defined once in scenario.py
 NU = 6  # real controls
 NV = 12  # auxiliary controls of the indirect robust design
 NM = NU + NV  # M = [U; v]

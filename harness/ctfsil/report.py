@@ -54,7 +54,7 @@ def _paper_omega() -> float:
 # "within one period" criteria below are stated in; a scenario at hand gives its own
 # (orbital_period_days, histories' "period_days").
 PERIOD_DAYS = orbital_period_days(_paper_omega())
-NX = 12
+from .scenario import NX  # noqa: E402 - the state size, defined once in scenario.py
 STATE_NAMES = ("x", "y", "z", "alpha", "beta", "eps", "x'", "y'", "z'", "alpha'", "beta'",
                "eps'")
 

@@ -48,7 +48,7 @@ __all__ = [
     "steps",
 ]
 
-NX = 12  # state size (MODEL.md Eq. 33)
+NX = 12  # state size (docs/model.md §3): the harness's one definition (= CTF_NX, state_t.x)
 NU = 6  # real controls
 ANGLE_BOUND = 1.5707963  # |alpha|, |beta| < this [rad] (90 deg rounded down, as in the C loader)
 STEP_RATIO_RTOL = 1e-9  # period_s / rk4_step_s must be an integer to this relative accuracy

@@ -46,6 +46,12 @@ typedef struct {
     long commands, bad_decodes;
 } node_io_t;
 
+/* A C99 compile-time assertion: the message arrays have the plant's sizes. */
+typedef char
+    ctf_sim_assert_state_x[(sizeof(((ctf_state_t *)0)->x) == CTF_SIM_NX * sizeof(double)) ? 1 : -1];
+typedef char
+    ctf_sim_assert_truth_x[(sizeof(((ctf_truth_t *)0)->x) == CTF_SIM_NX * sizeof(double)) ? 1 : -1];
+
 static node_io_t g_io;
 
 static void on_command(const lcm_recv_buf_t *rb, const char *chan, void *user)

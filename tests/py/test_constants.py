@@ -78,3 +78,11 @@ def test_x_l2_rejects_bad_nu() -> None:
     r = subprocess.run([str(sil.binary("ctf-sim")), "constants", "--nu", "1.5"],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "expected a number in (0, 1)" in r.stderr
+
+
+def test_state_size_is_the_cores_and_the_messages() -> None:
+    from ctfsil import scenario
+
+    c = _json("ctf-fsw")
+    assert scenario.NX == c["nx"] == len(ctf.state_t().x) == len(ctf.truth_t().x)
+    assert c["nu"] == len(ctf.command_t().u)
