@@ -5,6 +5,9 @@ Implements CONTROL.md independently of the C flight software in fsw/:
 - the state-dependent-coefficient (SDC) matrix F(X) of CONTROL.md Sec. 3, exactly as printed
   there, and an independent drift f(X) written from the equations of motion of MODEL.md
   Sec. 3 (without U and d), so that the identity F(X) X = f(X) is a real check;
+- F_e(X) about the target (CONTROL.md Sec. 8, control.sdc "target") by the flight
+  software's rule (`sdc_target_matrix`) or, as the independent oracle of that rule, by the
+  integrated Jacobian of ctfsil.sdc_oracle (`ReferenceController(..., fe="integrated")`);
 - B(X), B^+(X), Bm(X) (CONTROL.md Sec. 1) and the weights of Sec. 2;
 - the theta-D law of Sec. 4 (T0 from the algebraic Riccati equation at X0, online T1 and T2
   from two Lyapunov equations, zeta_i(tau) = 1 - k_i exp(-c_i tau)), its LQR part (design
@@ -254,10 +257,15 @@ def drift_parts(X: np.ndarray, p: Any) -> tuple[np.ndarray, np.ndarray]:
     """f(X) with the gravity-gradient force on C (b eps^2 G, ~1e-15 of the rest) of the
     x, y, z rows apart: (f without it (..., 12), it (..., 3)). The divided differences of
     `sdc_target_matrix` take the parts apart so that a difference along alpha, beta or eps
-    (on which the rest of those rows does not depend) is not rounding noise of the rest."""
+    (on which the rest of those rows does not depend) is not rounding noise of the rest.
+
+    Complex-safe: a complex X is evaluated in complex arithmetic (no abs, no cast to float),
+    so that `ctfsil.sdc_oracle` can take its Jacobian by complex step; a real X gives the
+    same floating-point operations as ever."""
     c = _const(p)
     nu, b = c.nu, c.b
-    X = np.asarray(X, dtype=float)
+    X = np.asarray(X)
+    X = X if np.iscomplexobj(X) else X.astype(float, copy=False)
     q, qd = X[..., :6], X[..., 6:]
     x, y, z, al, be, ep = (q[..., i] for i in range(6))
     xd, yd, _zd, ald, bed, epd = (qd[..., i] for i in range(6))
@@ -268,11 +276,13 @@ def drift_parts(X: np.ndarray, p: Any) -> tuple[np.ndarray, np.ndarray]:
     u3 = np.stack([-sb * ca, -sb * sa, cb], axis=-1)
     rv2 = q[..., :3]
     rv1 = rv2 + np.array([1.0, 0.0, 0.0])
-    r1 = np.linalg.norm(rv1, axis=-1)
-    r2 = np.linalg.norm(rv2, axis=-1)
 
     def dot(a: np.ndarray, bb: np.ndarray) -> np.ndarray:
         return np.sum(a * bb, axis=-1)
+
+    # |r| as sqrt(r . r): np.linalg.norm's own sum for real r, and analytic for complex r
+    r1 = np.sqrt(dot(rv1, rv1))
+    r2 = np.sqrt(dot(rv2, rv2))
 
     d11, d21 = dot(rv1, u1), dot(rv2, u1)
     cc1, cc2 = d11 / r1, d21 / r2
@@ -510,10 +520,16 @@ class ReferenceController:
 
     design: "theta_d" (paper: P = T0 + T1 + T2), "lqr" (P = T0) or "sdre" (P from the Riccati
     equation of F(X), Bm(X) at every step); default from the scenario's control.design.
+    fe: the construction of F_e when control.sdc is "target" (CONTROL.md Sec. 8): "path"
+    (default; the flight software's divided differences, `sdc_target_matrix`) or
+    "integrated" (the oracle int_0^1 J(Xr + s (X - Xr)) ds, `ctfsil.sdc_oracle.fe_integrated`
+    with fe_nodes Gauss-Legendre nodes; docs/control.md). Both factor the same error
+    dynamics, so the two controllers differ only by the choice of factorization.
     """
 
     def __init__(self, scenario: Any, design: str | None = None,
-                 feedforward: bool | None = None, newton_steps: int = 2) -> None:
+                 feedforward: bool | None = None, newton_steps: int = 2,
+                 fe: str = "path", fe_nodes: int | None = None) -> None:
         s = _load_scenario(scenario)
         self.scenario = s
         self.nu = float(_get(s, "nu"))
@@ -533,6 +549,19 @@ class ReferenceController:
         self.sdc = _enum_name(_get(s, "control.sdc"), "moon")
         if self.sdc not in ("moon", "target"):
             raise ValueError(f"unknown control.sdc {self.sdc!r}: expected 'moon' or 'target'")
+        if fe not in ("path", "integrated"):
+            raise ValueError(f"unknown fe {fe!r}: expected 'path' or 'integrated'")
+        if fe == "integrated" and self.sdc != "target":
+            # F(X) from the Moon integrated along the segment from 0 would cross x = 0
+            raise ValueError("fe='integrated' is a construction of F_e: it needs "
+                             "control.sdc = 'target'")
+        self.fe = fe
+        self.fe_nodes: int | None = None
+        if fe == "integrated":
+            from . import sdc_oracle  # noqa: PLC0415 - sdc_oracle imports this module
+
+            self._fe_integrated = sdc_oracle.fe_integrated
+            self.fe_nodes = sdc_oracle.FE_NODES if fe_nodes is None else int(fe_nodes)
         ff = _get(s, "control.feedforward", False) if feedforward is None else feedforward
         self.feedforward = bool(ff)
         self.thrust_max = float(_get(s, "limits.thrust_N"))
@@ -592,8 +621,10 @@ class ReferenceController:
 
     def design_matrix(self, X: np.ndarray) -> np.ndarray:
         """The SDC matrix of the scenario's control.sdc: F(X) ("moon", f(X) = F(X) X) or F_e(X)
-        about the target ("target", f(X) - f(Xr) = F_e(X)(X - Xr))."""
+        about the target ("target", f(X) - f(Xr) = F_e(X)(X - Xr)), built as `fe` says."""
         if self.sdc == "target":
+            if self.fe == "integrated":
+                return self._fe_integrated(X, self._Xr_design, self.p, self.fe_nodes)
             return sdc_target_matrix(X, self._Xr_design, self.p)
         return F(X, self.p)
 
