@@ -9,6 +9,8 @@
 
 #define HALF_PI 1.57079632679489661923
 
+static const ctf_app_health_t k_health_zero; /* all counters 0 */
+
 ctf_status_t ctf_app_config_default(ctf_app_config_t *cfg)
 {
     if (cfg == 0) {
@@ -44,15 +46,7 @@ ctf_status_t ctf_app_reset(ctf_app_t *app)
     app->good = 0u;
     app->have_cmd = 0;
     ctf_fsw_safe_command(&app->last_cmd, 0, CTF_OK);
-    app->health.steps = 0u;
-    app->health.limited = 0u;
-    app->health.rejected_sequence = 0u;
-    app->health.rejected_time = 0u;
-    app->health.rejected_state = 0u;
-    app->health.numeric_errors = 0u;
-    app->health.hold_steps = 0u;
-    app->health.safe_steps = 0u;
-    app->health.transitions = 0u;
+    app->health = k_health_zero;
     app->health.last_error = app->fsw.initialized ? CTF_OK : CTF_E_NOT_INIT;
     return CTF_OK;
 }
@@ -73,15 +67,6 @@ ctf_status_t ctf_app_init(ctf_app_t *app, const ctf_app_config_t *cfg, const uin
     return st;
 }
 
-ctf_status_t ctf_app_resync(ctf_app_t *app)
-{
-    if (app == 0) {
-        return CTF_E_ARG;
-    }
-    app->have_last = 0;
-    return CTF_OK;
-}
-
 ctf_status_t ctf_app_check(const ctf_app_t *app, const ctf_app_input_t *in)
 {
     const double *X;
@@ -89,10 +74,10 @@ ctf_status_t ctf_app_check(const ctf_app_t *app, const ctf_app_input_t *in)
         return CTF_E_ARG;
     }
     X = in->X;
-    if (app->have_last && !in->resync && in->seq <= app->last_seq) {
+    if (app->have_last && in->seq <= app->last_seq) {
         return CTF_E_INPUT_SEQUENCE;
     }
-    if (app->have_last && !in->resync && !(in->tau > app->last_tau)) {
+    if (app->have_last && !(in->tau > app->last_tau)) {
         return CTF_E_INPUT_TIME; /* also a NaN tau after a valid one */
     }
     if (!ctf_la_isfinite(in->tau) || !ctf_la_vec_finite(X, CTF_NX)) {
@@ -183,7 +168,6 @@ static ctf_status_t update(ctf_app_t *app, const ctf_app_input_t *in, ctf_fsw_ou
     int i;
 
     if (!app->fsw.initialized) {
-        app->missed = 0u;
         return go_safe(app, CTF_E_NOT_INIT, 0, cmd);
     }
     if (!in->has_state) {
@@ -253,7 +237,7 @@ ctf_status_t ctf_app_update(ctf_app_t *app, const ctf_app_input_t *in, ctf_app_o
     }
     app->health.steps++;
     if (in->has_state && in->resync) {
-        app->have_last = 0;
+        app->have_last = 0; /* the sender restarted: forget the seq/time history */
     }
     st = update(app, in, &out->cmd);
     out->cmd.status = st;

@@ -63,7 +63,8 @@ typedef struct {
 } ctf_app_config_t;
 
 /* One step's input: has_state = 0 when no new state arrived since the last step; resync = 1
- * when the sender restarted (the state is accepted whatever its seq and tau). */
+ * when the sender restarted: the sequence and time history is forgotten and the state is
+ * accepted whatever its seq and tau (the mode and counters stay). */
 typedef struct {
     int has_state;
     int resync;
@@ -121,12 +122,9 @@ ctf_status_t ctf_app_init(ctf_app_t *app, const ctf_app_config_t *cfg, const uin
  * is kept. For evaluating independent states one by one (`ctf-fsw eval --independent`). */
 ctf_status_t ctf_app_reset(ctf_app_t *app);
 
-/* Forgets the sequence and time history (the sender restarted: the next state is accepted
- * whatever its seq); the mode and counters stay. */
-ctf_status_t ctf_app_resync(ctf_app_t *app);
-
 /* The checks of a new state against the app's history and configuration (step 2 above);
- * CTF_OK if it would be accepted. Does not change app. */
+ * CTF_OK if it would be accepted. Does not change app. (in->resync is acted on by
+ * ctf_app_update, which forgets the history before the checks.) */
 ctf_status_t ctf_app_check(const ctf_app_t *app, const ctf_app_input_t *in);
 
 /* The residual check of the controller step just run (theta-D design): the step measures

@@ -227,6 +227,31 @@ static void stale_gives_hold(int64_t seq, double tau, ctf_status_t want)
     assert_finite(&o);
 }
 
+/* A restarted sender (resync): an old seq and an earlier time are accepted and used, the
+ * mode and counters stay; the same state without resync would be held (test_old_seq). */
+static void test_resync_accepts_an_old_seq(void **s)
+{
+    ctf_app_input_t in;
+    ctf_fsw_output_t o, ref;
+    (void)s;
+    fresh(5u, 3u);
+    good_input(&in, 7);
+    assert_int_equal(step(&in, &o), CTF_OK);
+    good_input(&in, 2);
+    in.X[CTF_IX_X] *= 1.001;
+    nominal_for(&in, &ref);
+    in.resync = 1;
+    assert_int_equal(step(&in, &o), CTF_OK);
+    assert_int_equal(g_app.mode, CTF_MODE_NOMINAL);
+    assert_memory_equal(o.thrust_N, ref.thrust_N, sizeof o.thrust_N);
+    assert_memory_equal(o.q_C, ref.q_C, sizeof o.q_C);
+    assert_int_equal((int)g_app.health.rejected_sequence, 0);
+    assert_int_equal((int)g_app.health.steps, 2);
+    good_input(&in, 2); /* the history now starts at seq 2: a repeat is old again */
+    assert_int_equal(step(&in, &o), CTF_E_INPUT_SEQUENCE);
+    assert_int_equal(g_app.mode, CTF_MODE_HOLD);
+}
+
 static void test_old_seq(void **s)
 {
     (void)s;
@@ -520,6 +545,7 @@ int main(void)
         cmocka_unit_test(test_repeated_seq),
         cmocka_unit_test(test_time_not_increasing),
         cmocka_unit_test(test_time_nan_after_valid),
+        cmocka_unit_test(test_resync_accepts_an_old_seq),
         cmocka_unit_test(test_timeout_hold_then_safe_then_recover),
         cmocka_unit_test(test_no_state_at_start_is_safe),
         cmocka_unit_test(test_numeric_overflow_is_safe),
