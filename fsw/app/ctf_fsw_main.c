@@ -36,16 +36,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "ctf_app.h"
+#include "ctf_fsw_app.h"
 #include "ctf_fsw_node.h"
 
 #define EVAL_NFIELDS 13
 #define LINE_MAX_CHARS 8192
-
-/* The flight application's one struct (all mutable state of the core). */
-static ctf_app_t g_app;
-/* The table file's bytes (one more than a valid table, to detect an oversize file). */
-static uint8_t g_table_buf[CTF_TABLE_BYTES + 1u];
 
 typedef int (*cmd_fn_t)(int argc, char **argv);
 
@@ -85,34 +80,6 @@ static int cmd_help(int argc, char **argv)
     (void)argc;
     (void)argv;
     usage(stdout);
-    return 0;
-}
-
-/* Reads the table file and initialises the application; prints the reason on failure. */
-static int load_table(const char *path, const ctf_app_config_t *cfg)
-{
-    FILE *f;
-    size_t len;
-    ctf_status_t st;
-
-    f = fopen(path, "rb");
-    if (f == NULL) {
-        fprintf(stderr, "ctf-fsw: table %s: cannot open: %s\n", path, strerror(errno));
-        return 2;
-    }
-    len = fread(g_table_buf, 1, sizeof g_table_buf, f);
-    if (ferror(f)) {
-        fprintf(stderr, "ctf-fsw: table %s: read error\n", path);
-        (void)fclose(f);
-        return 2;
-    }
-    (void)fclose(f);
-    st = ctf_app_init(&g_app, cfg, g_table_buf, len);
-    if (st != CTF_OK) {
-        fprintf(stderr, "ctf-fsw: table %s: %s (status %d, %zu bytes read, %u expected)\n", path,
-                ctf_status_str(st), (int)st, len, (unsigned)CTF_TABLE_BYTES);
-        return 2;
-    }
     return 0;
 }
 
@@ -187,7 +154,7 @@ static int cmd_eval(int argc, char **argv)
     int independent = 0;
     long lineno = 0;
     int64_t seq = 0;
-    int i, rc;
+    int i;
 
     (void)ctf_app_config_default(&cfg);
     for (i = 0; i < argc; ++i) {
@@ -215,9 +182,8 @@ static int cmd_eval(int argc, char **argv)
         fprintf(stderr, "ctf-fsw eval: --table TABLE is required\n");
         return 2;
     }
-    rc = load_table(table, &cfg);
-    if (rc != 0) {
-        return rc;
+    if (ctf_fsw_app_load(table, &cfg) != 0) {
+        return 2;
     }
     while (fgets(line, sizeof line, stdin) != NULL) {
         double v[EVAL_NFIELDS];
@@ -248,11 +214,11 @@ static int cmd_eval(int argc, char **argv)
         for (k = 0; k < CTF_NX; ++k) {
             in.X[k] = v[1 + k];
         }
-        if (independent && ctf_app_reset(&g_app) != CTF_OK) {
+        if (independent && ctf_app_reset(&g_ctf_fsw_app) != CTF_OK) {
             fprintf(stderr, "ctf-fsw: internal error: reset failed\n");
             return 2;
         }
-        (void)ctf_app_update(&g_app, &in, &res); /* the outcome is in flags, mode, reason */
+        (void)ctf_app_update(&g_ctf_fsw_app, &in, &res); /* the outcome is in flags, mode, reason */
         printf("%.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g "
                "%.17g %.17g %ld %d %d\n",
                out->u[0], out->u[1], out->u[2], out->u[3], out->u[4], out->u[5], out->thrust_N[0],

@@ -24,7 +24,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "ctf_app.h"
+#include "ctf_fsw_app.h"
 #include "ctf_lcmio.h"
 #include "ctf_msgcheck.h"
 #include "ctf_sil_rules.h"
@@ -61,9 +61,7 @@ typedef struct {
     int resync_next;  /* the next state stepped on was flagged RESYNC */
 } node_t;
 
-static ctf_app_t g_app; /* the flight application's one struct */
 static node_t g_node;
-static uint8_t g_table_buf[CTF_TABLE_BYTES + 1];
 
 static void usage(void)
 {
@@ -129,35 +127,16 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
     return 0;
 }
 
-/* Reads the table file into the static buffer and initialises the application. */
-static int load_table(const char *path, const ctf_app_config_t *cfg)
-{
-    FILE *fp = fopen(path, "rb");
-    if (fp == NULL) {
-        fprintf(stderr, "ctf-fsw: table %s: cannot open\n", path);
-        return -1;
-    }
-    size_t n = fread(g_table_buf, 1, sizeof g_table_buf, fp);
-    (void)fclose(fp);
-    ctf_status_t st = ctf_app_init(&g_app, cfg, g_table_buf, n);
-    if (st != CTF_OK) {
-        fprintf(stderr, "ctf-fsw: table %s: %s (status %d, %zu bytes)\n", path, ctf_status_str(st),
-                (int)st, n);
-        return -1;
-    }
-    return 0;
-}
-
 static void publish_health(int final)
 {
     ctf_health_t *h = &g_node.health;
     h->seq = g_node.health_seq++;
     h->flags = final ? CTF_HEALTH_T_FLAG_FINAL : 0;
-    const ctf_app_health_t *a = &g_app.health;
+    const ctf_app_health_t *a = &g_ctf_fsw_app.health;
     h->steps = (int64_t)a->steps;
     h->last_error = (int32_t)a->last_error;
-    h->mode = (int8_t)g_app.mode;
-    h->reason = (int32_t)g_app.reason;
+    h->mode = (int8_t)g_ctf_fsw_app.mode;
+    h->reason = (int32_t)g_ctf_fsw_app.reason;
     h->hold_steps = (int64_t)a->hold_steps;
     h->safe_steps = (int64_t)a->safe_steps;
     h->transitions = (int64_t)a->transitions;
@@ -195,7 +174,7 @@ static void step_and_publish(const ctf_state_t *m)
         g_node.resync_next = 0;
     }
     int64_t t0 = ctf_lcmio_now_ns();
-    ctf_status_t st = ctf_app_update(&g_app, &in, &res);
+    ctf_status_t st = ctf_app_update(&g_ctf_fsw_app, &in, &res);
     const ctf_fsw_output_t *out = &res.cmd;
     if (g_node.o.slow_us > 0.0)
         busy_wait_us(g_node.o.slow_us);
@@ -219,12 +198,13 @@ static void step_and_publish(const ctf_state_t *m)
     if (m != NULL)
         g_node.last_seq = (long)m->seq;
     g_node.health.compute_ns = dt_ns;
-    if (g_node.o.speed > 0.0 && (double)dt_ns > g_app.fsw.table.period_s / g_node.o.speed * 1e9) {
+    if (g_node.o.speed > 0.0 &&
+        (double)dt_ns > g_ctf_fsw_app.fsw.table.period_s / g_node.o.speed * 1e9) {
         g_node.health.overruns++;
     }
     if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, c) != 0)
         g_node.error = 1;
-    if ((long)g_app.health.steps % g_node.o.health_every == 0)
+    if ((long)g_ctf_fsw_app.health.steps % g_node.o.health_every == 0)
         publish_health(0);
 }
 
@@ -293,7 +273,7 @@ static int run_lockstep(void)
 
 static int run_paced(void)
 {
-    const int64_t period = (int64_t)(g_app.fsw.table.period_s / g_node.o.speed * 1e9);
+    const int64_t period = (int64_t)(g_ctf_fsw_app.fsw.table.period_s / g_node.o.speed * 1e9);
     /* wait for the first state, then step half a period after each state's arrival phase */
     while (!g_node.have_state && !g_node.end) {
         int r = ctf_lcmio_wait(g_node.lc, g_node.last_rx_ns + (int64_t)(g_node.o.idle_s * 1e9),
@@ -339,7 +319,7 @@ int ctf_fsw_node_main(int argc, char **argv)
         usage();
         return CTF_FSW_EXIT_USAGE;
     }
-    if (load_table(g_node.o.table, &g_node.o.app) != 0)
+    if (ctf_fsw_app_load(g_node.o.table, &g_node.o.app) != 0)
         return CTF_FSW_EXIT_USAGE;
     g_node.last_seq = -1;
     g_node.lc = lcm_create(g_node.o.lcm_url);
@@ -357,11 +337,11 @@ int ctf_fsw_node_main(int argc, char **argv)
     fprintf(stderr,
             "ctf-fsw: %llu steps, %lld duplicates answered, %lld rejected, %lld overruns, "
             "%lld deadline slips, %lld stale inputs, %llu hold, %llu safe, %lld corrupt\n",
-            (unsigned long long)g_app.health.steps, (long long)g_node.health.duplicates,
+            (unsigned long long)g_ctf_fsw_app.health.steps, (long long)g_node.health.duplicates,
             (long long)g_node.health.rejected, (long long)g_node.health.overruns,
             (long long)g_node.health.deadline_slips, (long long)g_node.health.stale_inputs,
-            (unsigned long long)g_app.health.hold_steps,
-            (unsigned long long)g_app.health.safe_steps, (long long)g_node.corrupt);
+            (unsigned long long)g_ctf_fsw_app.health.hold_steps,
+            (unsigned long long)g_ctf_fsw_app.health.safe_steps, (long long)g_node.corrupt);
     lcm_destroy(g_node.lc);
     return rc;
 }
