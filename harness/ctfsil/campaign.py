@@ -41,7 +41,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .codes import FLAG_INPUT_ERROR, FLAG_LIMITS, FLAG_SAFE, FLAG_STALE_INPUT, MODE_HOLD, MODE_SAFE  # noqa: F401
+from .codes import FLAG_INPUT_ERROR, FLAG_STALE_INPUT, MODE_HOLD, MODE_SAFE
 from .scenario import ScenarioError
 
 __all__ = ["CampaignError", "Spec", "Dispersion", "load_spec", "parse_spec", "draw", "run_one",

@@ -34,6 +34,7 @@ from ctfsil import batch, control, design, model, report
 from ctfsil import sdc_oracle as oracle
 from ctfsil.closedloop import run_closed_loop
 from ctfsil.scenario import load_scenario
+from test_controller_reference import _path_states
 
 REPO = Path(__file__).resolve().parents[2]
 TUNED = REPO / "harness" / "scenarios" / "paper-tuned.json"
@@ -64,14 +65,8 @@ def _near_path_states(ctl: control.ReferenceController, rng: np.random.Generator
     """States near the closed loop's path: X0 perturbed, points between X0 and Xr perturbed,
     and (one in four) states with some offsets X_j - Xr_j exactly zero or below the path-wise
     rule's step h_j, where that rule switches to central differences."""
-    X0, Xr = ctl.X0, ctl.Xr
-    scale = np.array([2e-4, 2e-4, 2e-4, 0.05, 0.05, 0.1 * X0[5],
-                      0.05, 0.05, 0.05, 0.05, 0.05, 3.0 * X0[5]])
-    n1 = n // 3
-    A = X0 + scale * rng.normal(size=(n1, 12)) * rng.uniform(0.0, 1.0, (n1, 1))
-    s = rng.uniform(0.0, 1.0, (n - n1, 1))
-    B = X0 + s * (Xr - X0) + 0.3 * scale * rng.normal(size=(n - n1, 12))
-    X = np.vstack([A, B])
+    X = _path_states(ctl, rng, n)
+    Xr = ctl.Xr
     h = control.fe_steps(Xr)
     for k in range(0, n, 4):
         cols = rng.choice(12, size=3, replace=False)

@@ -12,15 +12,13 @@ and the same thrust, torques and charges bit for bit.
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from ctfsil import batch, codes, sil
-from ctfsil.netns import Proc, run_processes
+from test_robust import drive_fsw_node
 from test_sil import no_leftovers, stable_scenario  # noqa: F401 - shared fixture
 
 STEPS = 40
@@ -58,19 +56,7 @@ def test_batch_modes_equal_the_lcm_nodes(tmp_path: Path, no_leftovers) -> None:
         X[k, i] = v
     cases = [{"name": f"k{k}", "seq": k, "tau": float(h["tau"][k]),
               "x": [_num(float(v)) for v in X[k]], "raw": None} for k in range(STEPS)]
-    (tmp_path / "cases.json").write_text(json.dumps(cases))
-    out = tmp_path / "result.json"
-    fsw = Proc("fsw", [str(sil.binary("ctf-fsw")), "run", "--table", str(table), "--lcm-url",
-                       "{LCM_URL}"], ready={"channel": "CTF_HEALTH", "timeout_s": 2.0},
-               grace_s=10.0)
-    drv = Proc("driver", [sys.executable, str(Path(__file__).with_name("robust_driver.py")),
-                          "--lcm-url", "{LCM_URL}", "--cases", str(tmp_path / "cases.json"),
-                          "--out", str(out)], main=True)
-    o = run_processes([fsw, drv], tmp_path, log_path=tmp_path / "node.lcmlog", timeout_s=120)
-    no_leftovers.append(o)
-    assert o.ok and o.rc("driver") == 0, (o.error, o.procs["driver"].stderr_tail)
-    assert o.rc("fsw") == 0, o.procs["fsw"].stderr_tail
-    got = json.loads(out.read_text())["cases"]
+    got = drive_fsw_node(tmp_path, table, cases, no_leftovers)["cases"]
     assert all(g["answered"] for g in got), [g["name"] for g in got if not g["answered"]]
     node_mode = np.array([g["mode"] for g in got])
     node_reason = np.array([g["reason"] for g in got])

@@ -30,16 +30,18 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import pytest
 
 from ctfsil import logio, sil
+from ctfsil.codes import MODE_HOLD, MODE_NOMINAL, MODE_SAFE
+from ctfsil.netns import Proc, run_processes
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_sil import no_leftovers, stable_scenario  # noqa: E402,F401 - shared fixture
 
-MODE_NOMINAL, MODE_HOLD, MODE_SAFE = 0, 1, 2
 E_INPUT_STALE, E_INPUT_TIMEOUT = 16, 17
 CLEAN_STEPS = 1500
 FAULT_STEPS = 150
@@ -305,6 +307,26 @@ def test_flight_node_allocates_nothing_after_startup(tmp_path, no_leftovers):
           f"thread over {steps} steps")
 
 
+def drive_fsw_node(tmp_path: Path, table: Path, spec: list, no_leftovers: list,
+                   fsw_args: Sequence[str] = ()) -> dict:
+    """Runs the real `ctf-fsw run` node (lockstep) in a private namespace, fed the state
+    messages of `spec` (robust_driver.py's case list) by the stand-in plant; asserts that
+    both exit 0 (the node answered END_OF_RUN) and returns the driver's record."""
+    (tmp_path / "cases.json").write_text(json.dumps(spec))
+    out = tmp_path / "result.json"
+    fsw = Proc("fsw", [str(sil.binary("ctf-fsw")), "run", "--table", str(table), "--lcm-url",
+                       "{LCM_URL}", *fsw_args],
+               ready={"channel": "CTF_HEALTH", "timeout_s": 2.0}, grace_s=10.0)
+    drv = Proc("driver", [sys.executable, str(Path(__file__).with_name("robust_driver.py")),
+                          "--lcm-url", "{LCM_URL}", "--cases", str(tmp_path / "cases.json"),
+                          "--out", str(out)], main=True)
+    o = run_processes([fsw, drv], tmp_path, log_path=tmp_path / "node.lcmlog", timeout_s=120)
+    no_leftovers.append(o)
+    assert o.ok and o.rc("driver") == 0, (o.error, o.procs["driver"].stderr_tail)
+    assert o.rc("fsw") == 0, o.procs["fsw"].stderr_tail  # no crash, END answered
+    return json.loads(out.read_text())
+
+
 def test_flight_node_bad_states_over_lcm(tmp_path, no_leftovers):
     """The real ctf-fsw node (lockstep) fed good and bad states by a stand-in plant
     (robust_driver.py): bad physics gives SAFE with its reason, old or repeated seqs and a
@@ -312,7 +334,6 @@ def test_flight_node_bad_states_over_lcm(tmp_path, no_leftovers):
     answered from the cache), malformed messages are dropped and counted; every command
     finite; the node answers END_OF_RUN and exits 0."""
     from ctfsil.model import PlantParams, initial_state
-    from ctfsil.netns import Proc, run_processes
     from ctfsil.scenario import load_scenario
 
     scn = stable_scenario(tmp_path / "stable.json")
@@ -351,19 +372,7 @@ def test_flight_node_bad_states_over_lcm(tmp_path, no_leftovers):
         exp = (True, MODE_SAFE, E_DOMAIN) if i < 2 else (True, MODE_NOMINAL, 0)
         cases.append((f"recover{i}", 11 + i, 0.011 + 0.001 * i, X(), None, exp))
     spec = [{"name": n, "seq": q, "tau": t, "x": x, "raw": r} for n, q, t, x, r, _ in cases]
-    (tmp_path / "cases.json").write_text(json.dumps(spec))
-    out = tmp_path / "result.json"
-    fsw = Proc("fsw", [str(sil.binary("ctf-fsw")), "run", "--table", str(table), "--lcm-url",
-                       "{LCM_URL}", "--recover-steps", "3"],
-               ready={"channel": "CTF_HEALTH", "timeout_s": 2.0}, grace_s=10.0)
-    drv = Proc("driver", [sys.executable, str(Path(__file__).with_name("robust_driver.py")),
-                          "--lcm-url", "{LCM_URL}", "--cases", str(tmp_path / "cases.json"),
-                          "--out", str(out)], main=True)
-    o = run_processes([fsw, drv], tmp_path, log_path=tmp_path / "bad.lcmlog", timeout_s=120)
-    no_leftovers.append(o)
-    assert o.ok and o.rc("driver") == 0, (o.error, o.procs["driver"].stderr_tail)
-    assert o.rc("fsw") == 0, o.procs["fsw"].stderr_tail  # no crash, END answered
-    doc = json.loads(out.read_text())
+    doc = drive_fsw_node(tmp_path, table, spec, no_leftovers, fsw_args=["--recover-steps", "3"])
     for (name, *_rest, exp), got in zip(cases, doc["cases"]):
         assert got["name"] == name
         assert got["answered"] == exp[0], got
