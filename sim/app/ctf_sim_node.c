@@ -118,10 +118,10 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
     o->command_chan = CTF_CHAN_COMMAND;
     o->timeout_ms = CTF_SIL_PLANT_TIMEOUT_MS;
     o->retries = CTF_SIL_PLANT_RETRIES;
-    o->guard.ld_min_m = CTF_GUARD_LD_MIN_M;
-    o->guard.ld_max_m = CTF_GUARD_LD_MAX_M;
-    o->guard.beta_rad = CTF_GUARD_BETA_RAD;
-    o->guard.pos_km = CTF_GUARD_POS_KM;
+    o->guard.ld_min_m = CTF_SIL_GUARD_LD_MIN_M;
+    o->guard.ld_max_m = CTF_SIL_GUARD_LD_MAX_M;
+    o->guard.beta_rad = CTF_SIL_GUARD_BETA_RAD;
+    o->guard.pos_km = CTF_SIL_GUARD_POS_KM;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
         int more = i + 1 < argc;

@@ -14,12 +14,12 @@
 
 void ctf_guard_defaults(const ctf_scenario_t *s, ctf_guard_t *g)
 {
-    g->thrust_N = CTF_GUARD_LIMIT_FACTOR * s->limits.thrust_N;
-    g->charge_C = CTF_GUARD_LIMIT_FACTOR * s->limits.charge_C;
-    g->ld_min_m = CTF_GUARD_LD_MIN_M;
-    g->ld_max_m = CTF_GUARD_LD_MAX_M;
-    g->beta_rad = CTF_GUARD_BETA_RAD;
-    g->pos_km = CTF_GUARD_POS_KM;
+    g->thrust_N = CTF_SIL_GUARD_LIMIT_FACTOR * s->limits.thrust_N;
+    g->charge_C = CTF_SIL_GUARD_LIMIT_FACTOR * s->limits.charge_C;
+    g->ld_min_m = CTF_SIL_GUARD_LD_MIN_M;
+    g->ld_max_m = CTF_SIL_GUARD_LD_MAX_M;
+    g->beta_rad = CTF_SIL_GUARD_BETA_RAD;
+    g->pos_km = CTF_SIL_GUARD_POS_KM;
 }
 
 const char *ctf_guard_state(const ctf_guard_t *g, const ctf_plant_params_t *p,

@@ -13,13 +13,6 @@
 #include "ctf_sil_rules.h"
 #include "ctf_sim.h"
 
-/* Guard defaults: the SIL rules (config/sil/ctf_sil_rules.h, docs/sil.md "divergence guards"). */
-#define CTF_GUARD_LD_MIN_M CTF_SIL_GUARD_LD_MIN_M
-#define CTF_GUARD_LD_MAX_M CTF_SIL_GUARD_LD_MAX_M
-#define CTF_GUARD_BETA_RAD CTF_SIL_GUARD_BETA_RAD
-#define CTF_GUARD_POS_KM CTF_SIL_GUARD_POS_KM
-#define CTF_GUARD_LIMIT_FACTOR CTF_SIL_GUARD_LIMIT_FACTOR
-
 typedef struct {
     double thrust_N; /* |thrust| per axis beyond this (or non-finite) stops the run */
     double charge_C; /* |q| beyond this */
@@ -40,7 +33,8 @@ ctf_sim_status_t ctf_run_plant_params(const ctf_scenario_t *s, ctf_plant_params_
 ctf_sim_status_t ctf_run_initial_state(const ctf_plant_params_t *p, const ctf_scenario_t *s,
                                        double X0[CTF_SIM_NX]);
 
-/* The defaults above; thrust_N and charge_C from the scenario's limits. */
+/* The guard defaults: the SIL rules (config/sil/ctf_sil_rules.h, docs/sil.md "divergence
+ * guards"); thrust_N and charge_C = CTF_SIL_GUARD_LIMIT_FACTOR x the scenario's limits. */
 void ctf_guard_defaults(const ctf_scenario_t *s, ctf_guard_t *g);
 
 /* The guard on the state reached (non-finite, Ld range, |beta|, distance from L2);
