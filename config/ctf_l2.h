@@ -3,7 +3,7 @@
  * one implementation used by the plant's set-up (sim/run) and the ground tool (fsw/ground).
  *
  * x_L2 is the root x > 0 of the x equation of motion at rest with y = z = 0 (paper Eq. 18
- * without the tether terms, docs/model.md §1), x measured from the Moon in units of l:
+ * without the tether terms, docs/model.md §6), x measured from the Moon in units of l:
  *   f(x)  = (1-nu+x) - (1-nu)/(1+x)^2 - nu/x^2,
  *   f'(x) = 1 + 2(1-nu)/(1+x)^3 + 2 nu/x^3 > 0,   f''(x) < 0 on x > 0.
  * f is increasing and concave, so Newton started left of the root (Hill's estimate

@@ -1,8 +1,8 @@
 /*
  * ctf_scenario.h - scenario files (JSON): the one parser and validator of the format.
  *
- * A scenario holds the physical parameters of the plant (MODEL.md Sec. 6), the initial
- * and target states (Sec. 7), the controller design (CONTROL.md Sec. 2) and the run
+ * A scenario holds the physical parameters of the plant (docs/model.md §6), the initial
+ * and target states (§7), the controller design (docs/control.md §2) and the run
  * settings. Units are SI unless a key names them (_km, _deg, _days); initial rates are
  * non-dimensional (d/dtau). docs/model.md lists every key.
  *
@@ -16,7 +16,7 @@
 
 #include <stddef.h>
 
-#define CTF_SCN_NX 12      /* state size (MODEL.md Eq. 33) */
+#define CTF_SCN_NX 12      /* state size (docs/model.md §1, Eq. 33) */
 #define CTF_SCN_NU 6       /* real controls */
 #define CTF_SCN_ERRLEN 512 /* room for one error line */
 #define CTF_SCN_PATHLEN 256
@@ -32,14 +32,14 @@ typedef enum {
     CTF_SCN_ENOCONV = 7  /* an iteration did not converge (ctf_l2.h) */
 } ctf_scn_status_t;
 
-/* Controller structure (CONTROL.md Sec. 4 and 7); the paper's is THETA_D. */
+/* Controller structure (docs/control.md §4 and §7); the paper's is THETA_D. */
 typedef enum {
     CTF_DESIGN_THETA_D = 0, /* T0 + T1 + T2 (paper) */
     CTF_DESIGN_LQR = 1,     /* T0 only: the theta-D law's own LQR part */
     CTF_DESIGN_SDRE = 2     /* Riccati at every step (baseline, host only) */
 } ctf_design_t;
 
-/* Which SDC factorization the controller uses (CONTROL.md Sec. 3 and 8). */
+/* Which SDC factorization the controller uses (docs/control.md §3 and §8). */
 typedef enum {
     CTF_SDC_MOON = 0,  /* Appendix A: f(X) = F(X) X, taken from the Moon (paper) */
     CTF_SDC_TARGET = 1 /* error dynamics about the target: f(X) - f(Xr) = Fe(X)(X - Xr) */
@@ -88,7 +88,7 @@ typedef struct {
         double k[2], c[2];      /* zeta_i = 1 - k_i exp(-c_i tau) */
         double period_s;        /* control period [s] (zero-order hold) */
         double debye_m;         /* Debye length the flight software assumes [m] */
-        int feedforward;        /* U_ff = -B^+(Xr) f(Xr) (CONTROL.md Sec. 7) */
+        int feedforward;        /* U_ff = -B^+(Xr) f(Xr) (docs/control.md §7) */
         ctf_design_t design;    /* optional, default "theta_d" */
         ctf_sdc_t sdc;          /* optional, default "moon" */
     } control;

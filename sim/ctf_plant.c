@@ -1,6 +1,6 @@
 /*
  * ctf_plant.c - truth dynamics of the two-satellite Coulomb tether formation near the
- * Earth-Moon L2 point (MODEL.md Sec. 1-5; Huang, Ma, Liu, Aerosp. Sci. Technol. 2014).
+ * Earth-Moon L2 point (docs/model.md §1-§5; Huang, Ma, Liu, Aerosp. Sci. Technol. 2014).
  *
  * Units: the state is non-dimensional (Eq. 17): x = X/l, eps = Ld/l, tau = omega t, with
  * l in metres. Commands and SRP forces are physical (N, N m, C) and are scaled here, once,
@@ -9,11 +9,11 @@
  *
  * Equations and where they are implemented:
  *   Eq. 4         tether unit vectors u1, u2, u3        plant_geometry()
- *   Eqs. 13, 17   potential, scaling (MODEL.md Sec. 2)  plant_energy_split()
- *   Eqs. 18-23    equations of motion (MODEL.md Sec. 3) plant_free_accel()
- *   Eqs. 14, 25   Coulomb potential, force (Sec. 4)     plant_coulomb_potential(), _force()
+ *   Eqs. 13, 17   potential, scaling (§2)               plant_energy_split()
+ *   Eqs. 18-23    equations of motion (§3)              plant_free_accel()
+ *   Eqs. 14, 25   Coulomb potential, force (§4)         plant_coulomb_potential(), _force()
  *                 (Eqs. 26-28, charges from T_L, are the flight software's)
- *   Eqs. 29-32    SRP and its generalised forces (Sec.5) plant_srp_eval()
+ *   Eqs. 29-32    SRP and its generalised forces (§5)   plant_srp_eval()
  *   Eq. 33        X' = f(X) + B(X) U + d                ctf_plant_deriv()
  *
  * No heap, no recursion, every loop bounded by a named constant.
@@ -37,7 +37,7 @@
 /* Generalised-input indices: U[k], d[k] for the rows x'', y'', z'', alpha'', beta'', eps''. */
 enum { IN_X = 0, IN_Y = 1, IN_Z = 2, IN_ALPHA = 3, IN_BETA = 4, IN_L = 5 };
 
-/* State indices (MODEL.md Eq. 33). */
+/* State indices (docs/model.md §1, Eq. 33). */
 enum {
     SX = 0,
     SY = 1,
@@ -54,7 +54,7 @@ enum {
 };
 
 /* Geometry at one state: tether frame (Eq. 4) and the position vectors of C from the two
- * primaries, in units of l (MODEL.md Sec. 1). */
+ * primaries, in units of l (docs/model.md §1). */
 typedef struct {
     double sa, ca, sb, cb;
     double u1[3], u2[3], u3[3];
@@ -81,7 +81,7 @@ static int all_finite(const double *v, size_t n)
     return isfinite(acc) ? 1 : 0;
 }
 
-/* Legendre P2 and the gravity-gradient shape function S2 (MODEL.md Sec. 1, Eq. 24). */
+/* Legendre P2 and the gravity-gradient shape function S2 (docs/model.md §1, Eq. 24). */
 static double legendre_p2(double c)
 {
     return 0.5 * (3.0 * c * c - 1.0);
@@ -161,7 +161,7 @@ static ctf_sim_status_t plant_geometry(const double X[CTF_SIM_NX], plant_geom_t 
 /* Eq. 25: screened Coulomb force along the tether, > 0 repulsive (like charges).
  * Eqs. 26-28 (turning a commanded T_L into charges) belong to the flight software: the
  * plant only receives q1, q2 and computes the force they really produce with its own
- * (true) Debye length p->debye (MODEL.md Sec. 4).
+ * (true) Debye length p->debye (docs/model.md §4).
  * It is -dV_c/dLd of the Debye-Hueckel potential of Eq. 14, V_c = kc q1 q2 exp(-Ld/lambda)/Ld:
  *   dV_c/dLd = -kc q1 q2 exp(-Ld/lambda) (1/Ld^2 + 1/(lambda Ld))
  *            = -kc q1 q2 exp(-Ld/lambda)/Ld^2 (1 + Ld/lambda) = -T_L.
@@ -179,7 +179,7 @@ static double plant_coulomb_potential(const ctf_plant_params_t *p, double Ld, do
     return p->kc * q1 * q2 * exp(-Ld / p->debye) / Ld / scale;
 }
 
-/* Eqs. 29-32 as corrected in MODEL.md Sec. 5 and 8.
+/* Eqs. 29-32 as corrected in docs/model.md §5 and §8.
  * Eq. 29-30: at 1 AU, |Fs_i| = Cr A_i F / c; in the rotating frame the Sun line turns at
  * ws = omega - omega_B, so with the fixed cone/clock angles (gamma, delta) of the satellite
  * normal the force is Fs_i cos^2(gamma) [cos th, -sin th sin delta, sin th cos delta],
@@ -248,16 +248,16 @@ static void plant_srp_eval(const ctf_plant_params_t *p, const plant_srp_k_t *sk,
     d[IN_L] = q_l / (bmw2 * p->l);
 }
 
-/* Eqs. 18-23 without inputs (MODEL.md Sec. 3): the Euler-Lagrange equations of the
- * Lagrangian of MODEL.md Sec. 2, solved for the second derivatives. acc[k] is the second
+/* Eqs. 18-23 without inputs (docs/model.md §3): the Euler-Lagrange equations of the
+ * Lagrangian of docs/model.md §2, solved for the second derivatives. acc[k] is the second
  * derivative of coordinate k (x, y, z, alpha, beta, eps).
  * - x, y, z (Eqs. 18-20): CRTBP terms plus the gravity-gradient force of the dumbbell,
  *   eps^2 b G_k = -d/dx_k of the P2 part of V. The printed paper carries eps*b; the
  *   derivative of its own potential (Eq. 13, Is/(m l^2) = b eps^2) gives eps^2*b
- *   (MODEL.md Sec. 8). G_k = sum_i mu_i/r_i^5 [3 (r_i.u1) u1_k - (r_i)_k S2(c_i)].
+ *   (docs/model.md §8). G_k = sum_i mu_i/r_i^5 [3 (r_i.u1) u1_k - (r_i)_k S2(c_i)].
  * - alpha (Eq. 21): d/dtau[b eps^2 cos^2(beta)(1+alpha')] = dL/dalpha; the -2 eps'/eps
  *   (1+alpha') term is Is'/Is (a growing tether slows its rotation; the printed sign is
- *   unreadable, MODEL.md Sec. 8); the gravity torque uses du1/dalpha = cos(beta) u2.
+ *   unreadable, docs/model.md §8); the gravity torque uses du1/dalpha = cos(beta) u2.
  * - beta (Eq. 22): same with d/dbeta u1 = u3 and the centrifugal -(1+alpha')^2 sb cb.
  * - eps (Eq. 23): centrifugal stretch plus the P2 gravity-gradient stretch. */
 static void plant_free_accel(const ctf_plant_params_t *p, const double X[CTF_SIM_NX],
@@ -326,7 +326,7 @@ static ctf_sim_status_t plant_check_state(const double X[CTF_SIM_NX], plant_geom
     return plant_geometry(X, g);
 }
 
-/* Energy parts (see ctf_plant.h). The Lagrangian of MODEL.md Sec. 2 is L = T2 + T1 + T0 - V
+/* Energy parts (see ctf_plant.h). The Lagrangian of docs/model.md §2 is L = T2 + T1 + T0 - V
  * with T2 quadratic, T1 linear and T0 free of the rates:
  *   T2 = 1/2 |v|^2 + 1/2 b eps^2 (beta'^2 + alpha'^2 cb^2) + 1/2 b eps'^2,
  *   T1 = x y' - y x' + b eps^2 alpha' cb^2,
@@ -488,8 +488,8 @@ static ctf_sim_status_t plant_deriv_checked(const ctf_plant_params_t *p, const p
     mw2 = p->m * p->omega * p->omega;
     bmw2 = p->b * mw2;
 
-    /* Generalised controls (Eq. 33, MODEL.md Sec. 3). The plant gets charges, not T_L, and
-     * computes the force it really feels with its own Debye length (Sec. 4). */
+    /* Generalised controls (Eq. 33, docs/model.md §3). The plant gets charges, not T_L, and
+     * computes the force it really feels with its own Debye length (§4). */
     a.coulomb_N = plant_coulomb_force(p, Ld, in->q_C[0], in->q_C[1]);
     for (k = 0; k < 3; ++k) {
         a.U[IN_X + k] = in->thrust_N[k] / (mw2 * p->l);
@@ -544,7 +544,7 @@ ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau,
 }
 
 /* Classical 4-stage Runge-Kutta (global error O(h^4)), inputs held over the step (the
- * zero-order hold of SIL.md), tau advanced in the stages because SRP depends on time. */
+ * zero-order hold of docs/sil.md §3), tau advanced in the stages because SRP depends on time. */
 ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h,
                                const ctf_plant_input_t *in, double X[CTF_SIM_NX])
 {

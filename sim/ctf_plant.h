@@ -1,7 +1,7 @@
 /*
- * ctf_plant.h - truth dynamics of the two-satellite Coulomb formation (MODEL.md Sec. 1-5).
+ * ctf_plant.h - truth dynamics of the two-satellite Coulomb formation (docs/model.md §1-§5).
  *
- * State layout (MODEL.md Eq. 33), 0-based:
+ * State layout (docs/model.md §1, Eq. 33), 0-based:
  *   X = [x, y, z, alpha, beta, eps, x', y', z', alpha', beta', eps'],   ' = d/dtau,
  *   x = X/l, eps = Ld/l (l in metres), tau = omega t.
  * All vectors are plain double arrays; no heap.
@@ -61,7 +61,7 @@ ctf_sim_status_t ctf_plant_state_check(const double X[CTF_SIM_NX]);
 ctf_sim_status_t ctf_plant_coulomb(const ctf_plant_params_t *p, double Ld_m, double q1, double q2,
                                    double *TL_N); /* Eq. 25-28 */
 ctf_sim_status_t ctf_plant_srp(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],
-                               double F1[3], double F2[3], double d[6]); /* Eq. 29-32, Sec. 5 */
+                               double F1[3], double F2[3], double d[6]); /* Eq. 29-32, §5 */
 ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau,
                                  const double X[CTF_SIM_NX], const ctf_plant_input_t *in,
                                  double dX[CTF_SIM_NX], ctf_plant_aux_t *aux /* may be NULL */);

@@ -1,5 +1,5 @@
 /*
- * ctf_charge.c - Coulomb charge command law (ctf_charge.h; MODEL.md Sec. 4, Eqs. 25-28).
+ * ctf_charge.c - Coulomb charge command law (ctf_charge.h; docs/model.md §4, Eqs. 25-28).
  */
 #include "ctf_charge.h"
 

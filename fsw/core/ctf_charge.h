@@ -1,5 +1,5 @@
 /*
- * ctf_charge.h - Coulomb charge command law (MODEL.md Sec. 4, paper Eqs. 25-28).
+ * ctf_charge.h - Coulomb charge command law (docs/model.md §4, paper Eqs. 25-28).
  *
  * Force between the satellites (Debye-shielded Coulomb, > 0 repulsive):
  *     T_L = kc q1 q2 exp(-Ld/lambda) (1 + Ld/lambda) / Ld^2

@@ -1,11 +1,11 @@
 /*
  * ctf_dims.h - sizes and matrix layout of the flight software core.
  *
- * State (MODEL.md Eq. 33), 0-based:
+ * State (docs/model.md §1, Eq. 33), 0-based:
  *   X = [x, y, z, alpha, beta, eps, x', y', z', alpha', beta', eps'],  ' = d/dtau,
  *   x = X/l, eps = Ld/l (l in metres), tau = omega t.
- * Controls: U (CTF_NU real, MODEL.md Sec. 3) and the auxiliary v (CTF_NV, design model
- * only); M = [U; v] (CTF_NM) is the input of the indirect robust design (CONTROL.md Sec. 1).
+ * Controls: U (CTF_NU real, docs/model.md §3) and the auxiliary v (CTF_NV, design model
+ * only); M = [U; v] (CTF_NM) is the input of the indirect robust design (docs/control.md §1).
  *
  * Layout, stated once for the whole core: every matrix is a fixed-size C array, row-major,
  * A[i][j] = row i, column j. Vectors are plain arrays. No heap anywhere.

@@ -85,7 +85,7 @@ ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX], const
     for (i = 0; i < CTF_NU; ++i) {
         U[i] = Ufb[i];
     }
-    if (t->feedforward != 0u) { /* CONTROL.md Sec. 7: U_ff = -B^+(Xr) f(Xr) */
+    if (t->feedforward != 0u) { /* docs/control.md §7: U_ff = -B^+(Xr) f(Xr) */
         for (i = 0; i < CTF_NU; ++i) {
             U[i] += t->Uff[i];
         }
@@ -97,7 +97,7 @@ ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX], const
         out->u[i] = U[i];
     }
 
-    /* physical commands (CONTROL.md Sec. 6, inverse of MODEL.md Sec. 3) */
+    /* physical commands (docs/control.md §6, inverse of docs/model.md §3) */
     lim = 0;
     for (i = 0; i < 3; ++i) {
         out->thrust_N[i] = mw2 * l * U[i];
@@ -117,7 +117,7 @@ ctf_status_t ctf_fsw_command(const ctf_table_t *t, const double X[CTF_NX], const
     tl = bmw2 * l * U[5];
     out->coulomb_cmd_N = tl;
 
-    /* charges (MODEL.md Sec. 4) with the assumed Debye length and Ld = eps l */
+    /* charges (docs/model.md §4) with the assumed Debye length and Ld = eps l */
     qcfg = t->charge;
     Ld = X[CTF_IX_EPS] * l;
     st = ctf_charge_from_force(&qcfg, tl, Ld, &out->q_C[0], &out->q_C[1]);

@@ -9,7 +9,7 @@
  * After ctf_fsw_init the table inside it is read-only; ctf_fsw_step uses the rest as
  * scratch, so a step's output is a pure function of (table, input).
  *
- * Commands from U (CONTROL.md Sec. 6):
+ * Commands from U (docs/control.md §6):
  *   T_X,Y,Z = m omega^2 l U1..3 [N],  T_alpha = b m omega^2 U4,  T_beta = b m omega^2 U5
  *   [N m],  T_L = b m omega^2 l U6 [N];  q1, q2 from T_L by the charge law with the assumed
  *   Debye length and the measured Ld = eps l.

@@ -1,5 +1,5 @@
 /*
- * ctf_lyap.h - Lyapunov solver for the online theta-D equations (CONTROL.md Sec. 4-5,
+ * ctf_lyap.h - Lyapunov solver for the online theta-D equations (docs/control.md §4-§5,
  * paper Eqs. B.9-B.12): real quasi-triangular Bartels-Stewart.
  *
  * Given the real Schur form Acl = Z S Z^T (Z orthogonal, S quasi-upper-triangular with

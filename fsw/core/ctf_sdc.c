@@ -1,7 +1,7 @@
 /*
  * ctf_sdc.c - SDC factorization F(X), B(X), Bm(X) of the design model (ctf_sdc.h).
  *
- * Equations: CONTROL.md Sec. 3 (paper Appendix A with the corrections of MODEL.md Sec. 8:
+ * Equations: docs/control.md §3 (paper Appendix A with the corrections of docs/model.md §8:
  * eps^2 b in the gravity-gradient terms, -(2 eps'/eps)(1 + alpha') in the alpha row).
  * Every entry is written as printed there; the grouping of each row's terms over the
  * columns is the "from the Moon" factorization (x-terms divided by x).
@@ -54,7 +54,7 @@ static double sinc(double beta)
     return sin(beta) / beta;
 }
 
-/* The trigonometry of the tether frame (MODEL.md Eq. 4) and the geometry of C against the
+/* The trigonometry of the tether frame (docs/model.md §1, Eq. 4) and the geometry of C against the
  * primaries, apart from the rest of a(X) so that F_e's path, which changes one component at
  * a time, computes each only when an angle or a position changes. */
 typedef struct {
@@ -144,7 +144,7 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
     r2 = gm.r2;
     r13 = gm.r13;
     r23 = gm.r23;
-    /* u1 = (cb ca, cb sa, sb): along the tether (MODEL.md Eq. 4) */
+    /* u1 = (cb ca, cb sa, sb): along the tether (docs/model.md §1, Eq. 4) */
     ux = t.u1x;
     uy = t.u1y;
     uz = t.u1z;
@@ -158,7 +158,7 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
     k2 = nu / gm.r25;         /* nu/r2^5 */
     w1 = X1 * ca + y * sa;
     w2 = x * ca + y * sa;
-    g = p->b * eps * eps; /* Is/(m l^2): eps^2 b (MODEL.md Sec. 8, not eps b) */
+    g = p->b * eps * eps; /* Is/(m l^2): eps^2 b (docs/model.md §8, not eps b) */
     cb2 = cb * cb;
     sb_cb = sb * cb;
     ca2msa2 = ca * ca - sa * sa;
@@ -232,7 +232,7 @@ ctf_status_t ctf_sdc_Bdiag(const ctf_sdc_params_t *p, const double X[CTF_NX], do
     if (st != CTF_OK) {
         return st;
     }
-    Ld = X[CTF_IX_EPS] * p->l; /* eps l = Ld [m]: U4, U5 are in m^2 (MODEL.md Sec. 3) */
+    Ld = X[CTF_IX_EPS] * p->l; /* eps l = Ld [m]: U4, U5 are in m^2 (docs/model.md §3) */
     cb = cos(X[CTF_IX_BETA]);
     d[0] = 1.0;
     d[1] = 1.0;
@@ -338,7 +338,7 @@ static void accel_core(const ctf_sdc_params_t *p, const double X[CTF_NX], const 
     P2 = 0.5 * (3.0 * c2 * c2 - 1.0);
     k1 = mu1 / gm->r15;
     k2 = nu / gm->r25;
-    g = p->b * eps * eps; /* gravity gradient with the mass factor b eps^2 (MODEL.md Sec. 8) */
+    g = p->b * eps * eps; /* gravity gradient with the mass factor b eps^2 (docs/model.md §8) */
     w = 1.0 + ald;
     er = 2.0 * epsd / eps; /* Is'/Is */
 

@@ -1,12 +1,12 @@
 /*
  * ctf_sdc.h - the design model: state-dependent coefficient (SDC) form of the plant
- * (CONTROL.md Sec. 1 and 3; paper Eqs. 33-34, 53 and Appendix A as corrected in MODEL.md
- * Sec. 8):
+ * (docs/control.md §1 and §3; paper Eqs. 33-34, 53 and Appendix A as corrected in docs/model.md
+ * §8):
  *
  *     X' = f(X) + B(X) U + d,   f(X) = F(X) X,   Bm(X) = [ B(X), I12 - B(X) B^+(X) ].
  *
  * F is the factorization "from the Moon" (CTF_FSW_SDC_MOON): F(X) X equals the right-hand side
- * of MODEL.md Sec. 3 without U and d, to rounding, wherever x != 0, eps != 0, cos beta != 0.
+ * of docs/model.md §3 without U and d, to rounding, wherever x != 0, eps != 0, cos beta != 0.
  * Layout: ctf_dims.h. Pure functions of (params, X); no state, no I/O.
  */
 #ifndef CTF_SDC_H
@@ -18,7 +18,7 @@
 #include "ctf_linalg.h"
 #include "ctf_status.h"
 
-/* Domain margins of the design model (input validation, CONTROL.md Sec. 3):
+/* Domain margins of the design model (input validation, docs/control.md §3):
  * F has 1/x, 1/eps, tan beta; B has 1/(eps^2 cos^2 beta); r1 = 0 is the Earth's centre. */
 #define CTF_SDC_COSB_MIN 1e-6 /* |cos beta| below this is rejected */
 #define CTF_SDC_X_MIN 1e-9    /* |x| below this (0.4 m from the Moon's centre) is rejected */
@@ -53,7 +53,7 @@ typedef struct {
  * r1 < CTF_SDC_R1_MIN; CTF_E_ARG for NULL. */
 ctf_status_t ctf_sdc_check_state(const double X[CTF_NX]);
 
-/* F(X), CONTROL.md Sec. 3 (12 x 12). Domain errors as ctf_sdc_check_state; CTF_E_NUMERIC
+/* F(X), docs/control.md §3 (12 x 12). Domain errors as ctf_sdc_check_state; CTF_E_NUMERIC
  * if an entry overflows. */
 ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_mat_t *F);
 
@@ -68,11 +68,11 @@ ctf_status_t ctf_sdc_Bm(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_m
 /* f(X) = F(X) X. */
 ctf_status_t ctf_sdc_f(const ctf_sdc_params_t *p, const double X[CTF_NX], double f[CTF_NX]);
 
-/* The accelerations a(X) = f(X)[6..11] written directly from MODEL.md Sec. 3 (Eqs. 18-23
+/* The accelerations a(X) = f(X)[6..11] written directly from docs/model.md §3 (Eqs. 18-23
  * without U and d); no F(X). Domain errors as ctf_sdc_check_state. */
 ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX], double a[CTF_NU]);
 
-/* F_e(X) for the error dynamics about the target Xr (CONTROL.md Sec. 8, sdc "target"):
+/* F_e(X) for the error dynamics about the target Xr (docs/control.md §8, sdc "target"):
  *
  *     f(X) - f(Xr) = F_e(X) (X - Xr)        exactly (to rounding) by construction.
  *
@@ -97,7 +97,7 @@ ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX], const
 ctf_status_t ctf_sdc_design(const ctf_sdc_params_t *p, uint32_t sdc, const double X[CTF_NX],
                             const double Xr[CTF_NX], ctf_mat_t *F);
 
-/* Equilibrium feed-forward U_ff = -B^+(X) f(X) (CONTROL.md Sec. 7); B^+ = (B^T B)^-1 B^T is
+/* Equilibrium feed-forward U_ff = -B^+(X) f(X) (docs/control.md §7); B^+ = (B^T B)^-1 B^T is
  * the diagonal inverse on rows 6..11: U_ff[i] = -f[6+i] / d[i]. */
 ctf_status_t ctf_sdc_feedforward(const ctf_sdc_params_t *p, const double X[CTF_NX],
                                  double Uff[CTF_NU]);

@@ -1,6 +1,6 @@
 /*
  * ctf_table.h - the flight parameter table: layout, CRC-32, encoding, load and validation
- * (CONTROL.md Sec. 5).
+ * (docs/control.md §5).
  *
  * The ground tool (fsw/ground, ctf-gen) computes the table from a scenario; the flight
  * software loads and validates it once at start-up and then only reads it.
@@ -66,7 +66,7 @@ CTF_STATIC_ASSERT(CTF_TABLE_BYTES == 9332u, table_bytes);
 /* Everything the flight software needs, decoded. Read-only after a successful load. */
 typedef struct {
     uint32_t version;           /* format version the table was read with */
-    uint32_t feedforward;       /* 1: add U_ff to U (CONTROL.md Sec. 7) */
+    uint32_t feedforward;       /* 1: add U_ff to U (docs/control.md §7) */
     double omega;               /* rate of the primaries [rad/s] */
     double m1, m2, m;           /* masses [kg], m = m1 + m2 */
     double period_s;            /* control period [s] */

@@ -1,5 +1,5 @@
 /*
- * ctf_thetad.c - theta-D controller step (ctf_thetad.h; CONTROL.md Sec. 4, Appendix B).
+ * ctf_thetad.c - theta-D controller step (ctf_thetad.h; docs/control.md §4, Appendix B).
  *
  * The fast path: the whole T1/T2 computation runs in the Schur coordinates of
  * Acl, where both Lyapunov equations are S^T Y + Y S = Z^T C Z with S quasi-triangular;

@@ -1,5 +1,5 @@
 /*
- * ctf_thetad.h - the indirect robust theta-D controller (CONTROL.md Sec. 4; paper
+ * ctf_thetad.h - the indirect robust theta-D controller (docs/control.md §4; paper
  * Sec. 3.2-3.3, Eqs. 53-54 and Appendix B, Eqs. B.9-B.12).
  *
  * Constant part (ground tool, at the maneuver's initial state X0):
@@ -92,7 +92,7 @@ CTF_STATIC_ASSERT(sizeof(ctf_thetad_work_t) == 6464u, thetad_work_bytes);
 /* D = diag(Q)^-1/2 (1 where Q_ii <= 0): the state scaling in which the online Lyapunov
  * equations are solved. Acl^T T + T Acl = C is the same equation as
  * At^T Tt + Tt At = Ct with At = D^-1 Acl D, Ct = D C D, T = D^-1 Tt D^-1; with weights over
- * many decades (Bryson's rule, CONTROL.md Sec. 8) the Schur form of Acl itself reproduces
+ * many decades (Bryson's rule, docs/control.md §8) the Schur form of Acl itself reproduces
  * Acl only to rounding of its largest entries, and the entries of T1, T2 that the small
  * controls see lose up to 6 digits; in the scaled state every entry keeps its own accuracy. */
 ctf_status_t ctf_thetad_scaling(const double Q[CTF_NX], double D[CTF_NX]);

@@ -233,7 +233,7 @@ ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_
     for (i = 0; i < CTF_NU; ++i) {
         t->X0[CTF_NU + i] = s->initial.rates[i];
     }
-    /* weights: R^-1 = diag(1/R_u, 1/rho^2 x 12) (MODEL.md Sec. 8: rho^2 I12) */
+    /* weights: R^-1 = diag(1/R_u, 1/rho^2 x 12) (docs/model.md §8: rho^2 I12) */
     for (i = 0; i < CTF_NU; ++i) {
         c->Rinv[i] = 1.0 / s->control.R_u[i];
     }

@@ -4,7 +4,7 @@
  * directly.
  *
  * It turns a scenario (config/ctf_scenario.h) into the flight parameter table
- * (fsw/core/ctf_table.h, CONTROL.md Sec. 5): target and initial state, A0 = F(X0) with the
+ * (fsw/core/ctf_table.h, docs/control.md §5): target and initial state, A0 = F(X0) with the
  * flight core's own design model, Bm0, R^-1, G0, the Riccati solution T0 (Schur method on
  * the Hamiltonian, with state scaling and Newton refinement), Acl = A0 - G0 T0 and its
  * real Schur form, the feed-forward; it checks its own result. It also solves the SDRE at
@@ -68,7 +68,7 @@ ctf_gen_status_t ctf_care_schur_scaled(const ctf_mat_t *A, const ctf_mat_t *G, c
                                        ctf_mat_t *T, char *err, size_t errlen);
 
 /* SDRE solution P(X): the same Riccati equation with F(X), G(X) = Bm(X) R^-1 Bm(X)^T of the
- * table's design model and weights (the SDRE baseline, CONTROL.md Sec. 7). */
+ * table's design model and weights (the SDRE baseline, docs/control.md §7). */
 ctf_gen_status_t ctf_gen_sdre(const ctf_table_t *t, const double X[CTF_NX], ctf_mat_t *P,
                               ctf_care_info_t *info, char *err, size_t errlen);
 

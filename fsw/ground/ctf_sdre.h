@@ -1,5 +1,5 @@
 /*
- * ctf_sdre.h - the SDRE baseline controller (CONTROL.md Sec. 7), host only (LAPACKE).
+ * ctf_sdre.h - the SDRE baseline controller (docs/control.md §7), host only (LAPACKE).
  *
  * At every step P(X) solves the Riccati equation of the design model at X,
  *     P F(X) + F(X)^T P - P Bm(X) R^-1 Bm(X)^T P + Q = 0       (ctf_gen_sdre),

@@ -4,7 +4,7 @@ Sub-commands register themselves in `COMMANDS` (name -> (help, add_arguments, ru
 receives the parsed arguments and returns the exit status. Exit status 2 is a usage or
 scenario error (one line on stderr), as for the C programs.
 
-    propagate   the reference plant (MODEL.md) integrated with DOP853 from a scenario's
+    propagate   the reference plant (docs/model.md) integrated with DOP853 from a scenario's
                 initial state, zero thrust, torques and charges; prints `tau` and the 12
                 states (%.17g) at the end (and every --every-s seconds), optionally plots.
 """

@@ -17,7 +17,7 @@ Integrators (`integrator=`):
   measures the plant's RK4 truncation error.
 
 Plant right-hand side (`plant=`):
-- "fast" (default): `fast_deriv`, a scalar pure-Python transcription of MODEL.md Sec. 3-5,
+- "fast" (default): `fast_deriv`, a scalar pure-Python transcription of docs/model.md §3-§5,
   about 20x faster than model.deriv; it is checked against the oracle ctfsil.model.deriv
   (`check_fast_deriv`, at the start of every run on states around X0, and in the tests), and
   `verify_steps` re-integrates every recorded period with model.deriv itself (vectorised over
@@ -67,7 +67,7 @@ __all__ = [
 
 
 # ---------------------------------------------------------------------------------------------
-# fast scalar right-hand side (MODEL.md Sec. 3-5), checked against model.deriv
+# fast scalar right-hand side (docs/model.md §3-§5), checked against model.deriv
 
 
 class _Consts:
@@ -104,7 +104,7 @@ def _inputs(c: _Consts, thrust_N: Sequence[float], torque_Nm: Sequence[float],
 
 def fast_deriv(c: _Consts, tau: float, X: Sequence[float],
                u: tuple[float, float, float, float, float, float]) -> list[float]:
-    """dX/dtau (MODEL.md Eq. 18-23 with U and d), scalar floats; u from `_inputs`."""
+    """dX/dtau (docs/model.md §3, Eq. 18-23 with U and d), scalar floats; u from `_inputs`."""
     x, y, z, al, be, ep, xd, yd, zd, ald, bed, epd = X
     nu, mu1 = c.nu, c.mu1
     sa, ca = math.sin(al), math.cos(al)

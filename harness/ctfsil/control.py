@@ -1,24 +1,24 @@
 """Python reference implementation of the flight controller (the test oracle).
 
-Implements CONTROL.md independently of the C flight software in fsw/:
+Implements docs/control.md independently of the C flight software in fsw/:
 
-- the state-dependent-coefficient (SDC) matrix F(X) of CONTROL.md Sec. 3, exactly as printed
-  there, and an independent drift f(X) written from the equations of motion of MODEL.md
-  Sec. 3 (without U and d), so that the identity F(X) X = f(X) is a real check;
-- F_e(X) about the target (CONTROL.md Sec. 8, control.sdc "target") by the flight
+- the state-dependent-coefficient (SDC) matrix F(X) of docs/control.md §3, exactly as printed
+  there, and an independent drift f(X) written from the equations of motion of docs/model.md
+  §3 (without U and d), so that the identity F(X) X = f(X) is a real check;
+- F_e(X) about the target (docs/control.md §8, control.sdc "target") by the flight
   software's rule (`sdc_target_matrix`) or, as the independent oracle of that rule, by the
   integrated Jacobian of ctfsil.sdc_oracle (`ReferenceController(..., fe="integrated")`);
-- B(X), B^+(X), Bm(X) (CONTROL.md Sec. 1) and the weights of Sec. 2;
-- the theta-D law of Sec. 4 (T0 from the algebraic Riccati equation at X0, online T1 and T2
+- B(X), B^+(X), Bm(X) (docs/control.md §1) and the weights of §2;
+- the theta-D law of §4 (T0 from the algebraic Riccati equation at X0, online T1 and T2
   from two Lyapunov equations, zeta_i(tau) = 1 - k_i exp(-c_i tau)), its LQR part (design
   "lqr") and an SDRE baseline (design "sdre": Riccati with F(X), Bm(X) at every step);
-- the optional equilibrium feed-forward U_ff = -B^+(Xr) f(Xr) (Sec. 7);
-- the conversion to physical commands, limits, the charge command law (Sec. 6, MODEL.md
-  Sec. 4) and the command flags, mirroring the C program `ctf-fsw eval --table TABLE`;
+- the optional equilibrium feed-forward U_ff = -B^+(Xr) f(Xr) (§7);
+- the conversion to physical commands, limits, the charge command law (§6, docs/model.md
+  §4) and the command flags, mirroring the C program `ctf-fsw eval --table TABLE`;
 - diagnostics of the design (closed-loop poles, size of the theta-D series terms).
 
 Conventions: matrices are numpy arrays, row-major, A[i, j] = row i, column j. States are
-the non-dimensional 12-vectors of MODEL.md Eq. 33, X = [x, y, z, alpha, beta, eps, x', y',
+the non-dimensional 12-vectors of docs/model.md §1, Eq. 33, X = [x, y, z, alpha, beta, eps, x', y',
 z', alpha', beta', eps'] (0-based), with l in metres. Functions of X accept a single state
 (shape (12,)) or a stack (shape (..., 12)) where noted.
 """
@@ -44,7 +44,7 @@ NV = 12  # auxiliary controls of the indirect robust design
 NM = NU + NV  # M = [U; v]
 NOUT = 15  # command columns of one `ctf-fsw eval` output line (then its mode and reason)
 
-# input validation thresholds (CONTROL.md Sec. 6 / the brief of the eval contract)
+# input validation thresholds (docs/control.md §6 / the brief of the eval contract)
 COS_BETA_MIN = 1e-6  # |cos beta| below this: the alpha row of B(X) is singular
 X_ABS_MIN = 1e-9  # |x| below this: F(X) divides by x (C at the Moon's centre plane)
 
@@ -108,7 +108,7 @@ def _unpack(X: np.ndarray) -> list[np.ndarray]:
 
 
 def sdc_matrix(X: np.ndarray, p: Any) -> np.ndarray:
-    """The SDC matrix F(X) (12x12) of CONTROL.md Sec. 3, exactly as printed there.
+    """The SDC matrix F(X) (12x12) of docs/control.md §3, exactly as printed there.
 
     X: (..., 12); returns (..., 12, 12). Requires x != 0, eps != 0, cos beta != 0.
     """
@@ -183,7 +183,7 @@ def sdc_matrix(X: np.ndarray, p: Any) -> np.ndarray:
 
 F = sdc_matrix
 
-# F_e's divided-difference steps (CONTROL.md Sec. 8, sdc "target"; same rule as the flight
+# F_e's divided-difference steps (docs/control.md §8, sdc "target"; same rule as the flight
 # core's ctf_sdc_Fe): h_j = FE_HREL * s_j, s_j = FE_SPOS for x, y, z and their rates, FE_SANG
 # for the angles and their rates, Xr's eps for eps and eps'.
 FE_HREL = 1e-2
@@ -240,7 +240,7 @@ def sdc_target_matrix(X: np.ndarray, Xr: np.ndarray, p: Any) -> np.ndarray:
 
 
 def drift(X: np.ndarray, p: Any) -> np.ndarray:
-    """f(X): the right-hand side of MODEL.md Sec. 3 without U and d, written independently
+    """f(X): the right-hand side of docs/model.md §3 without U and d, written independently
     of F(X) (vector form: r1, r2, u1, u2, u3 and their dot products). X: (..., 12)."""
     out, gg = drift_parts(X, p)
     out[..., 6:9] += gg
@@ -311,7 +311,7 @@ f = drift
 
 
 def B(X: np.ndarray, p: Any) -> np.ndarray:
-    """B(X) (12x6) of CONTROL.md Sec. 1. X: (..., 12) -> (..., 12, 6)."""
+    """B(X) (12x6) of docs/control.md §1. X: (..., 12) -> (..., 12, 6)."""
     c = _const(p)
     X = np.asarray(X, dtype=float)
     ep, be = X[..., 5], X[..., 4]
@@ -376,7 +376,7 @@ def _care_scaled(A: np.ndarray, Bmat: np.ndarray, Q: np.ndarray, R: np.ndarray) 
     """scipy's CARE on the problem rescaled to unit weights where Q and R are diagonal with
     positive entries: x = D xt with D = diag(Q)^-1/2, u = S ut with S = diag(R)^-1/2, so that
     Qt = I and Rt = I, then P = D^-1 Pt D^-1. Weights that span 20 or more decades (Bryson's
-    rule on the physical scales, CONTROL.md Sec. 8) make the unscaled Hamiltonian look
+    rule on the physical scales, docs/control.md §8) make the unscaled Hamiltonian look
     singular to scipy; the scaled one is well conditioned. Other weights: unscaled."""
     q, r = np.diag(Q), np.diag(R)
     diagonal = (np.count_nonzero(Q - np.diag(q)) == 0 and np.count_nonzero(R - np.diag(r)) == 0)
@@ -460,7 +460,7 @@ def _enum_name(v: Any, default: str) -> str:
 
 @dataclass
 class PhysicalCommand:
-    """One command (CONTROL.md Sec. 6): U before limits, physical values after limits."""
+    """One command (docs/control.md §6): U before limits, physical values after limits."""
 
     u: np.ndarray  # (6,) non-dimensional, before limits (feed-forward included)
     thrust_N: np.ndarray  # (3,) after limits
@@ -496,11 +496,11 @@ class _Design:
 
 
 class ReferenceController:
-    """The reference controller of a scenario (CONTROL.md Sec. 4, 6, 7).
+    """The reference controller of a scenario (docs/control.md §4, §6, §7).
 
     design: "theta_d" (paper: P = T0 + T1 + T2), "lqr" (P = T0) or "sdre" (P from the Riccati
     equation of F(X), Bm(X) at every step); default from the scenario's control.design.
-    fe: the construction of F_e when control.sdc is "target" (CONTROL.md Sec. 8): "path"
+    fe: the construction of F_e when control.sdc is "target" (docs/control.md §8): "path"
     (default; the flight software's divided differences, `sdc_target_matrix`) or
     "integrated" (the oracle int_0^1 J(Xr + s (X - Xr)) ds, `ctfsil.sdc_oracle.fe_integrated`
     with fe_nodes Gauss-Legendre nodes; docs/control.md). Both factor the same error
@@ -548,7 +548,7 @@ class ReferenceController:
         self.torque_max = float(_get(s, "limits.torque_Nm"))
         self.charge_max = float(_get(s, "limits.charge_C"))
         self.p = DesignConstants(self.nu, self.b, self.l)
-        # physical scale factors of U (CONTROL.md Sec. 6)
+        # physical scale factors of U (docs/control.md §6)
         mw2 = self.m * self.omega**2
         self.scale_thrust = mw2 * self.l  # N per unit U1..3
         self.scale_torque = self.b * mw2  # N m per unit U4, U5
@@ -628,7 +628,7 @@ class ReferenceController:
 
     def series(self, tau: float, X: np.ndarray, zeta: Sequence[float] | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
-        """T1, T2 of the theta-D series at (tau, X) (CONTROL.md Sec. 4)."""
+        """T1, T2 of the theta-D series at (tau, X) (docs/control.md §4)."""
         d = self.d
         z1, z2 = self.zeta(tau) if zeta is None else zeta
         Ad = self.design_matrix(X) - d.A0
@@ -699,7 +699,7 @@ class ReferenceController:
         return True
 
     def physical(self, U: np.ndarray, X: np.ndarray) -> PhysicalCommand:
-        """Physical commands, limits and the charge law from U (CONTROL.md Sec. 6)."""
+        """Physical commands, limits and the charge law from U (docs/control.md §6)."""
         U = np.asarray(U, dtype=float)
         flags = 0
         T = self.scale_thrust * U[0:3]

@@ -1,9 +1,9 @@
-"""The sound default design (CONTROL.md Sec. 8; docs/design.md): Bryson weights from physical
+"""The sound default design (docs/control.md §8; docs/design.md): Bryson weights from physical
 scales, and the physical lower bound on the thrust that any controller needs at the start.
 
 Bryson's rule: Q_ii = 1 / s_i^2 and R_jj = 1 / s_j^2, with s the largest acceptable excursion
 of each state and control, here chosen on physical scales and converted to the
-non-dimensional state and controls of MODEL.md (lengths in l, time in 1/omega, thrust in
+non-dimensional state and controls of docs/model.md (lengths in l, time in 1/omega, thrust in
 m omega^2 l, torques in b m omega^2, the Coulomb force in b m omega^2 l). The numbers of
 harness/scenarios/paper-tuned.json are `bryson_weights(BRYSON_SCALES, scenario)` rounded to
 six digits (checked by tests/py/test_design.py).
@@ -22,7 +22,7 @@ from .scenario import Scenario
 
 NX, NU = 12, 6
 
-# The physical scales of the default design (CONTROL.md Sec. 8 gives the ranges) and why:
+# The physical scales of the default design (docs/control.md §8 gives the ranges) and why:
 BRYSON_SCALES: dict[str, float] = {
     "position_m": 22e3,  # the periodic SRP response at L2 is ~0.6 km; 22 km keeps thrust low
     "velocity_mps": 0.075,  # the initial 0.1 m/s must be removed within hours, not minutes
@@ -44,7 +44,7 @@ def _params(s: Any) -> tuple[float, float, float, float]:
 
 
 def state_scales(scales: Mapping[str, float], s: Scenario) -> np.ndarray:
-    """The 12 non-dimensional state scales of `scales` (MODEL.md Eq. 33 order)."""
+    """The 12 non-dimensional state scales of `scales` (docs/model.md §1, Eq. 33 order)."""
     l, w, _m, _b = _params(s)
     pos, ang, eps = scales["position_m"] / l, scales["angle_rad"], scales["length_m"] / l
     vel, angr = scales["velocity_mps"] / (l * w), scales["angle_rate_radps"] / w
@@ -53,7 +53,7 @@ def state_scales(scales: Mapping[str, float], s: Scenario) -> np.ndarray:
 
 
 def control_scales(scales: Mapping[str, float], s: Scenario) -> np.ndarray:
-    """The 6 non-dimensional control scales (CONTROL.md Sec. 6 conversions inverted)."""
+    """The 6 non-dimensional control scales (docs/control.md §6 conversions inverted)."""
     l, w, m, b = _params(s)
     mw2 = m * w * w
     th = scales["thrust_N"] / (mw2 * l)

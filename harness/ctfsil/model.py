@@ -1,18 +1,18 @@
-"""Reference model of the plant (MODEL.md Sec. 1-5): the oracle of the pytest comparisons.
+"""Reference model of the plant (docs/model.md §1-§5): the oracle of the pytest comparisons.
 
-Written from MODEL.md alone (not from the C plant under sim/). Two independent forms of the
+Written from docs/model.md alone (not from the C plant under sim/). Two independent forms of the
 accelerations are provided:
 
-* `deriv` / `deriv_terms`: the closed-form equations of motion of MODEL.md Sec. 3, evaluated
+* `deriv` / `deriv_terms`: the closed-form equations of motion of docs/model.md §3, evaluated
   term by term (so that a comparison can scale its tolerance by the largest additive term of
   each row). This is the main oracle.
 * `deriv_lagrange`: the Euler-Lagrange equations formed mechanically from the Lagrangian of
-  MODEL.md Sec. 2 with exact (forward-mode, second-order) automatic differentiation, and the
+  docs/model.md §2 with exact (forward-mode, second-order) automatic differentiation, and the
   generalised forces (thrust, torques, Coulomb, SRP) obtained by virtual work from the
   Jacobians of the satellite positions. It shares no algebra with the closed form and checks
-  it (and with it MODEL.md Sec. 3, 5).
+  it (and with it docs/model.md §3, §5).
 
-Conventions (MODEL.md Sec. 1): origin at the Moon, Earth at x = -1, l in metres,
+Conventions (docs/model.md §1): origin at the Moon, Earth at x = -1, l in metres,
 tau = omega t, state X = [x, y, z, alpha, beta, eps, x', y', z', alpha', beta', eps'].
 Arrays broadcast over leading dimensions: X has shape (..., 12), tau (...) or scalar,
 thrust (..., 3) [N], torque (..., 2) [N m], charges (..., 2) [C].
@@ -71,7 +71,7 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Plant parameters in SI units (MODEL.md Sec. 6) with the derived constants."""
+    """Plant parameters in SI units (docs/model.md §6) with the derived constants."""
 
     nu: float
     l: float  # Earth-Moon distance [m]
@@ -125,7 +125,7 @@ def collinear_accel(x: float, nu: float) -> float:
 
 def x_l2(nu: float) -> float:
     """CRTBP L2 (non-dimensional, from the Moon): the root of `collinear_accel` beyond the Moon
-    (docs/model.md §1). The harness's one x_L2; the C programs' one is config/ctf_l2.c
+    (docs/model.md §6). The harness's one x_L2; the C programs' one is config/ctf_l2.c
     (Newton from Hill's estimate), and tests/py/test_constants.py holds the two to 1e-15.
 
     On (0, 1) the function goes from -inf (x -> 0+) to a positive value, with one root:
@@ -151,7 +151,7 @@ def initial_state(p: PlantParams, s: Scenario) -> Array:
 
 
 def target_state(p: PlantParams, s: Scenario) -> Array:
-    """Xr (MODEL.md Sec. 7): C at L2, alpha = beta = 0, eps = target Ld / l, rates zero."""
+    """Xr (docs/model.md §7): C at L2, alpha = beta = 0, eps = target Ld / l, rates zero."""
     X = np.zeros(NX)
     X[0] = p.x_l2
     X[5] = s.target.Ld_m / p.l
@@ -162,7 +162,7 @@ def target_state(p: PlantParams, s: Scenario) -> Array:
 
 
 def tether_frame(alpha: ArrayLike, beta: ArrayLike) -> tuple[Array, Array, Array]:
-    """u1, u2, u3 (MODEL.md Eq. 4), each of shape (..., 3)."""
+    """u1, u2, u3 (docs/model.md §1, Eq. 4), each of shape (..., 3)."""
     a = np.asarray(alpha, dtype=float)
     b = np.asarray(beta, dtype=float)
     sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
@@ -174,14 +174,14 @@ def tether_frame(alpha: ArrayLike, beta: ArrayLike) -> tuple[Array, Array, Array
 
 
 def coulomb_force(p: PlantParams, Ld_m: ArrayLike, q1: ArrayLike, q2: ArrayLike) -> Array:
-    """T_L [N] (MODEL.md Sec. 4) with the plant's true Debye length; > 0 repulsive."""
+    """T_L [N] (docs/model.md §4) with the plant's true Debye length; > 0 repulsive."""
     Ld = np.asarray(Ld_m, dtype=float)
     r = Ld / p.debye
     return p.kc * np.asarray(q1) * np.asarray(q2) * np.exp(-r) / (Ld * Ld) * (1.0 + r)
 
 
 def srp_forces(p: PlantParams, tau: ArrayLike, shape: tuple[int, ...] = ()) -> tuple[Array, Array]:
-    """SRP force on each satellite [N], rotating frame (MODEL.md Sec. 5), shape (..., 3).
+    """SRP force on each satellite [N], rotating frame (docs/model.md §5), shape (..., 3).
 
     Both satellites have the same cone and clock angles; only the areas differ.
     """
@@ -197,7 +197,7 @@ def srp_forces(p: PlantParams, tau: ArrayLike, shape: tuple[int, ...] = ()) -> t
 
 
 def srp_generalised(p: PlantParams, tau: ArrayLike, X: ArrayLike) -> Array:
-    """d7..d12 (MODEL.md Sec. 5, virtual-work mapping), shape (..., 6)."""
+    """d7..d12 (docs/model.md §5, virtual-work mapping), shape (..., 6)."""
     X = np.asarray(X, dtype=float)
     F1, F2 = srp_forces(p, tau, X.shape[:-1])
     alpha, beta, eps = X[..., 3], X[..., 4], X[..., 5]
@@ -220,7 +220,7 @@ def srp_generalised(p: PlantParams, tau: ArrayLike, X: ArrayLike) -> Array:
 
 def controls_to_U(p: PlantParams, X: ArrayLike, thrust_N: ArrayLike, torque_Nm: ArrayLike,
                   q_C: ArrayLike) -> Array:
-    """U1..U6 (MODEL.md Sec. 3) from thrust [N], torques [N m] and charges [C]."""
+    """U1..U6 (docs/model.md §3) from thrust [N], torques [N m] and charges [C]."""
     X = np.asarray(X, dtype=float)
     shp = X.shape[:-1]
     T = np.broadcast_to(np.asarray(thrust_N, dtype=float), shp + (3,))
@@ -241,7 +241,7 @@ def _dot(a: Array, b: Array) -> Array:
 
 
 def gravity_gradient_force(p: PlantParams, X: ArrayLike) -> Array:
-    """(Gx, Gy, Gz) of MODEL.md Sec. 3, shape (..., 3)."""
+    """(Gx, Gy, Gz) of docs/model.md §3, shape (..., 3)."""
     X = np.asarray(X, dtype=float)
     nu = p.nu
     R1 = np.stack([1.0 + X[..., 0], X[..., 1], X[..., 2]], axis=-1)
@@ -259,7 +259,7 @@ def gravity_gradient_force(p: PlantParams, X: ArrayLike) -> Array:
 def deriv_terms(p: PlantParams, tau: ArrayLike, X: ArrayLike, thrust_N: ArrayLike = 0.0,
                 torque_Nm: ArrayLike = 0.0, q_C: ArrayLike = 0.0,
                 srp: bool | None = None) -> list[list[Array]]:
-    """The additive terms of each of the 12 rows of dX/dtau (MODEL.md Sec. 3).
+    """The additive terms of each of the 12 rows of dX/dtau (docs/model.md §3).
 
     Returns 12 lists of arrays of shape (...); row i of dX/dtau is the sum of list i. Rows
     0..5 have the single term X[i+6]. U and d are one term each per row.
@@ -332,7 +332,7 @@ def deriv_and_scale(p: PlantParams, tau: ArrayLike, X: ArrayLike, thrust_N: Arra
 
 def deriv(p: PlantParams, tau: ArrayLike, X: ArrayLike, thrust_N: ArrayLike = 0.0,
           torque_Nm: ArrayLike = 0.0, q_C: ArrayLike = 0.0, srp: bool | None = None) -> Array:
-    """dX/dtau, closed form of MODEL.md Sec. 3 (the oracle). srp=None: as the parameters say."""
+    """dX/dtau, closed form of docs/model.md §3 (the oracle). srp=None: as the parameters say."""
     return deriv_and_scale(p, tau, X, thrust_N, torque_Nm, q_C, srp)[0]
 
 
@@ -444,7 +444,7 @@ def _P2(c: Any) -> Any:
 
 
 def kinetic_energy(p: PlantParams, q: Sequence[Any], qd: Sequence[Any]) -> Any:
-    """T of MODEL.md Sec. 2 (per unit m omega^2 l^2); works on floats, arrays and Jets."""
+    """T of docs/model.md §2 (per unit m omega^2 l^2); works on floats, arrays and Jets."""
     x, y, z, alpha, beta, eps = q
     xp, yp, zp, ap, bp, ep = qd
     cb = beta.cos() if isinstance(beta, Jet) else np.cos(beta)
@@ -457,7 +457,7 @@ def kinetic_energy(p: PlantParams, q: Sequence[Any], qd: Sequence[Any]) -> Any:
 
 
 def potential_energy(p: PlantParams, q: Sequence[Any]) -> Any:
-    """V of MODEL.md Sec. 2 (gravity to the second Legendre term), per unit m omega^2 l^2."""
+    """V of docs/model.md §2 (gravity to the second Legendre term), per unit m omega^2 l^2."""
     return _potential(p, q, monopole=True)
 
 
@@ -504,7 +504,7 @@ def satellite_offsets(p: PlantParams, q: Sequence[Any]) -> tuple[list[Any], list
 
 def satellite_positions(p: PlantParams, q: Sequence[Any]) -> tuple[list[Any], list[Any], list[Any]]:
     """R_C, R_1, R_2 in metres from the Moon (rotating frame): R_C = l (x, y, z),
-    R_1 = R_C + (m2/m) Ld u1, R_2 = R_C - (m1/m) Ld u1 (MODEL.md Sec. 1, 5)."""
+    R_1 = R_C + (m2/m) Ld u1, R_2 = R_C - (m1/m) Ld u1 (docs/model.md §1, §5)."""
     x, y, z = q[0], q[1], q[2]
     RC = [x * p.l, y * p.l, z * p.l]
     o1, o2 = satellite_offsets(p, q)
@@ -523,7 +523,7 @@ def _jac(comp: Sequence[Any], N: int) -> Array:
 def deriv_lagrange(p: PlantParams, tau: ArrayLike, X: ArrayLike, thrust_N: ArrayLike = 0.0,
                    torque_Nm: ArrayLike = 0.0, q_C: ArrayLike = 0.0,
                    srp: bool | None = None) -> Array:
-    """dX/dtau from the Euler-Lagrange equations of L = T - V (MODEL.md Sec. 2).
+    """dX/dtau from the Euler-Lagrange equations of L = T - V (docs/model.md §2).
 
         M(q) q'' = dL/dq - (d2L/dq' dq) q' + Q,   M = d2L/dq'^2
 

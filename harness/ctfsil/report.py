@@ -8,7 +8,7 @@ ctfsil.logio; made from run.lcmlog when missing), the scenario named in run.json
 optionally reference.npz (a ctfsil.closedloop.ClosedLoopResult over a window).
 
 Outputs in the run folder: fig04_srp.png ... fig12_charge.png, summary.json, report.md:
-(a) the paper's claims (MODEL.md Sec. 7), each with a numerical criterion (`CRITERIA`), the
+(a) the paper's claims (docs/model.md §7), each with a numerical criterion (`CRITERIA`), the
     paper's value, ours, reproduced or not; a run stopped early (divergence guard, lost,
     timeout, ...) reports every claim as not reproduced, with the reason, and so does a NaN
     sample in a claim's window; a run without a status (no run.json) has status "unknown"
@@ -40,8 +40,8 @@ _PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper.jso
 
 
 def orbital_period_days(omega: float) -> float:
-    """One orbital period 2 pi / omega of the scenario's omega [rad/s], in days (MODEL.md
-    Sec. 7: 27.3186 days for the paper's omega)."""
+    """One orbital period 2 pi / omega of the scenario's omega [rad/s], in days (docs/model.md
+    §7: 27.3186 days for the paper's omega)."""
     return 2.0 * math.pi / float(omega) / 86400.0
 
 
@@ -58,7 +58,7 @@ from .scenario import NX  # noqa: E402 - the state size, defined once in scenari
 STATE_NAMES = ("x", "y", "z", "alpha", "beta", "eps", "x'", "y'", "z'", "alpha'", "beta'",
                "eps'")
 
-# Numerical criteria of the paper's claims (MODEL.md Sec. 7). Each entry: key -> parameters.
+# Numerical criteria of the paper's claims (docs/model.md §7). Each entry: key -> parameters.
 CRITERIA: dict[str, dict[str, float]] = {
     "position": {"from_day": 30.0, "max_km": 1.0},
     "attitude": {"from_day": PERIOD_DAYS, "max_rad": 0.01},
@@ -102,7 +102,7 @@ def histories(src: Any, scenario: Any) -> dict[str, np.ndarray]:
     (K, 3: C from L2), pos_err_km, alpha, beta, Ld_m, thrust_N (K, 3), torque_Nm (K, 2),
     transverse_N (K, 2: T_alpha/(Ld/2) cos beta... see below), coulomb_N, q1_C, q2_C,
     srp1_N, srp2_N, srp_diff_N (K, 3), period_days (one orbital period 2 pi / omega of the
-    scenario, MODEL.md Sec. 7) and x_final/t_final_days (the END_OF_RUN state)."""
+    scenario, docs/model.md §7) and x_final/t_final_days (the END_OF_RUN state)."""
     from .closedloop import trajectory  # noqa: PLC0415
 
     p = _params(scenario)
@@ -170,7 +170,7 @@ def _after(t: np.ndarray, day: float) -> np.ndarray:
 
 def _period_scale(h: Mapping[str, np.ndarray], period_days: float | None) -> float:
     """The scenario's orbital period over PERIOD_DAYS: the factor on the from_day of the
-    criteria stated in periods ("within one period", MODEL.md Sec. 7). period_days: given,
+    criteria stated in periods ("within one period", docs/model.md §7). period_days: given,
     else h["period_days"] (histories), else PERIOD_DAYS (a factor of 1)."""
     if period_days is None:
         period_days = float(h["period_days"]) if "period_days" in h else PERIOD_DAYS
@@ -181,7 +181,7 @@ def evaluate_claims(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0,
                     stopped: str | None = None, planned_days: float | None = None,
                     thrust_bound_N: float | None = None, period_days: float | None = None,
                     unconfirmed: str | None = None) -> list[Claim]:
-    """The claims of MODEL.md Sec. 7 on histories `h` (keys t_days, pos_err_km, alpha, beta,
+    """The claims of docs/model.md §7 on histories `h` (keys t_days, pos_err_km, alpha, beta,
     Ld_m, thrust_N (N, 3), transverse_N (N, 2), coulomb_N, q1_C; optional period_days).
     `stopped`: why the run stopped early (a divergence guard, a lost or timed-out run): then
     every claim is not reproduced, with that reason.
@@ -547,7 +547,7 @@ def _first_index(keys: np.ndarray) -> dict[int, int]:
 def divergence_diagnostics(scenario: Any, taus: np.ndarray | None = None,
                            Xs: np.ndarray | None = None, max_points: int = 200
                            ) -> dict[str, Any]:
-    """Why a run diverged (CONTROL.md Sec. 8), from the reference controller's design and the
+    """Why a run diverged (docs/control.md §8), from the reference controller's design and the
     logged states: closed-loop eigenvalues at X0, the eps weight, SRP vs gravity-gradient
     torque at X0, and ||T1||/||T0||, ||T2||/||T0|| along the run."""
     from . import control, model  # noqa: PLC0415
@@ -948,7 +948,7 @@ def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
              f"({sm['t_end_days']:.6g} of {s.sim.duration_days:g} days)")
     L.append(f"- network: {'private namespace, links ' + str(sm.get('links')) if sm.get('isolated') else 'current namespace (explicit LCM URL)'}")
     L.append("")
-    L.append("## (a) The paper's claims (MODEL.md Sec. 7)")
+    L.append("## (a) The paper's claims (docs/model.md §7)")
     L.append("")
     L.append("| claim | paper | criterion | ours | verdict |")
     L.append("|---|---|---|---|---|")
@@ -1045,7 +1045,7 @@ def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
     L.append("")
     d = sm.get("diagnostics")
     if d:
-        L.append("## (d) Why the run diverged (CONTROL.md Sec. 8)")
+        L.append("## (d) Why the run diverged (docs/control.md §8)")
         L.append("")
         if d.get("error"):
             L.append(d["error"])

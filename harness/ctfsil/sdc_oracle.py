@@ -1,5 +1,5 @@
 """An independent construction of F_e, the SDC matrix about the target (docs/control.md,
-"F_e: the integrated-Jacobian oracle"; CONTROL.md Sec. 8).
+"F_e: the integrated-Jacobian oracle"; docs/control.md §8).
 
 The flight software (fsw/core/ctf_sdc.c `ctf_sdc_Fe`) and its Python transliteration
 (`ctfsil.control.sdc_target_matrix`) build F_e from divided differences of the drift along a
@@ -9,14 +9,14 @@ from Xr to X:
 
     f(X) - f(Xr) = [ int_0^1 J(Xr + s (X - Xr)) ds ] (X - Xr),    F_e(X) := int_0^1 J ds,
 
-with J = df/dX the Jacobian of the controller's drift f (`ctfsil.control.drift`, MODEL.md
-Sec. 3 without U and d) taken by complex step, and the integral by Gauss-Legendre
+with J = df/dX the Jacobian of the controller's drift f (`ctfsil.control.drift`, docs/model.md
+§3 without U and d) taken by complex step, and the integral by Gauss-Legendre
 quadrature. Nothing here shares the path, the steps h_j or the central-difference switch
 of the divided differences: what the two constructions must share is only what any valid
 factorization has, f(X) - f(Xr) = F_e(X)(X - Xr) and F_e(Xr) = J(Xr).
 
 Conventions as in ctfsil.control: X = [x, y, z, alpha, beta, eps, x', y', z', alpha',
-beta', eps'] (MODEL.md Eq. 33), matrices row-major, A[..., i, j] = row i, column j.
+beta', eps'] (docs/model.md §1, Eq. 33), matrices row-major, A[..., i, j] = row i, column j.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ FE_NODES = 16
 
 
 def drift_jacobian(X: np.ndarray, p: Any) -> np.ndarray:
-    """J(X) = df/dX (12x12) of the drift f (`ctfsil.control.drift`, MODEL.md Sec. 3) by
+    """J(X) = df/dX (12x12) of the drift f (`ctfsil.control.drift`, docs/model.md §3) by
     complex step: J[:, j] = Im f(X + i h e_j) / h, h = CS_STEP, all 12 columns in one
     vectorised call. Exact to rounding (no difference is taken). X: (..., 12) ->
     (..., 12, 12)."""
@@ -73,7 +73,7 @@ def gauss_legendre_01(nodes: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fe_integrated(X: np.ndarray, Xr: np.ndarray, p: Any, nodes: int = FE_NODES) -> np.ndarray:
-    """F_e(X) = int_0^1 J(Xr + s (X - Xr)) ds about the target Xr (CONTROL.md Sec. 8;
+    """F_e(X) = int_0^1 J(Xr + s (X - Xr)) ds about the target Xr (docs/control.md §8;
     docs/control.md, "F_e: the integrated-Jacobian oracle").
 
     J is `drift_jacobian` (complex step of the drift), the integral a `nodes`-point

@@ -3,7 +3,7 @@
 1. The default scenario (paper-tuned.json) end to end over LCM: lockstep SIL in a private
    network namespace, the Python reference closed loop over the first days, the report.
 2. The paper-literal scenario (paper.json) the same way: it stops at its divergence guard,
-   and its report shows why (the diagnostics of CONTROL.md Sec. 8).
+   and its report shows why (the diagnostics of docs/control.md §8).
 3. The default scenario with a 30 m Debye length (plant and charge law), also over LCM.
 4. The sweep of ctfsil.design.SWEEP (the same weights on nearby plants) and the controller
    comparison of ctfsil.design.COMPARE (theta-D, its LQR part, SDRE), each a batch closed

@@ -1,5 +1,5 @@
 /*
- * ctf_sim_main.c - the plant program `ctf-sim` (MODEL.md truth model, SIL.md "plant").
+ * ctf_sim_main.c - the plant program `ctf-sim` (docs/model.md truth model, docs/sil.md §1 "plant").
  *
  * Sub-commands (the command-line contract is used by tests; keep it stable):
  *

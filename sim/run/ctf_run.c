@@ -127,7 +127,7 @@ ctf_sim_status_t ctf_run_initial_state(const ctf_plant_params_t *p, const ctf_sc
     if (!isfinite(p->x_l2)) {
         return CTF_SIM_ENONFINITE;
     }
-    /* MODEL.md Sec. 7: C offset from L2 by dpos (km), angles in rad, eps = Ld/l (Eq. 17);
+    /* docs/model.md §7: C offset from L2 by dpos (km), angles in rad, eps = Ld/l (Eq. 17);
      * the rates are already non-dimensional (d/dtau). */
     X[0] = p->x_l2 + s->initial.dpos_km[0] * 1e3 / p->l;
     X[1] = s->initial.dpos_km[1] * 1e3 / p->l;

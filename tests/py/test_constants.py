@@ -70,7 +70,7 @@ def test_x_l2_c_and_python_agree(nu: float) -> None:
     c = _json("ctf-sim", "--nu", repr(nu))
     x_c, x_py = c["x_l2"], model.x_l2(nu)
     assert abs(x_c - x_py) <= 1e-15, (nu, x_c, x_py)  # units of l (1e-15 l = 0.4 nm)
-    # both are the root of the x equation at rest (docs/model.md §1)
+    # both are the root of the x equation at rest (docs/model.md §6)
     assert abs(model.collinear_accel(x_c, nu)) <= 1e-14
 
 

@@ -95,7 +95,7 @@ def test_x_l2(ctl: C.ReferenceController) -> None:
 
 def test_sdc_factorization_reproduces_drift(ctl: C.ReferenceController,
                                             rng: np.random.Generator) -> None:
-    """F(X) X = f(X) (CONTROL.md Sec. 3) to 1e-12 of the size of the terms of each row.
+    """F(X) X = f(X) (docs/control.md §3) to 1e-12 of the size of the terms of each row.
 
     Large eps values are included so that the eps^2 b gravity-gradient terms (~1e-15 at the
     paper's eps) are visible in the comparison."""
@@ -115,7 +115,7 @@ def test_sdc_factorization_reproduces_drift(ctl: C.ReferenceController,
 
 
 def _lagrangian(q: np.ndarray, qd: np.ndarray, nu: float, b: float) -> complex:
-    """MODEL.md Sec. 2 (complex-safe: no abs)."""
+    """docs/model.md §2 (complex-safe: no abs)."""
     x, y, z, al, be, ep = q
     xd, yd, zd, ald, bed, epd = qd
     u1 = np.array([np.cos(be) * np.cos(al), np.cos(be) * np.sin(al), np.sin(be)])
@@ -133,7 +133,7 @@ def _lagrangian(q: np.ndarray, qd: np.ndarray, nu: float, b: float) -> complex:
 
 
 def _momenta(q: np.ndarray, qd: np.ndarray, b: float) -> np.ndarray:
-    """dL/dqd of MODEL.md Sec. 2 (read off T)."""
+    """dL/dqd of docs/model.md §2 (read off T)."""
     x, y, z, al, be, ep = q
     xd, yd, zd, ald, bed, epd = qd
     return np.array([xd - y, yd + x, zd, b * ep**2 * (1.0 + ald) * np.cos(be) ** 2,
@@ -141,7 +141,7 @@ def _momenta(q: np.ndarray, qd: np.ndarray, b: float) -> np.ndarray:
 
 
 def test_drift_from_lagrangian(ctl: C.ReferenceController, rng: np.random.Generator) -> None:
-    """f(X) against the Euler-Lagrange equations of MODEL.md Sec. 2, differentiated by complex
+    """f(X) against the Euler-Lagrange equations of docs/model.md §2, differentiated by complex
     step (exact to rounding): qdd = (dp/dqd)^-1 (dL/dq - (dp/dq) qd)."""
     nu, b = ctl.nu, ctl.b
     h = 1e-30
@@ -277,7 +277,7 @@ def test_series_approaches_sdre_third_order(ctl: C.ReferenceController,
 
 
 def test_feedforward_holds_the_target(scn: S.Scenario) -> None:
-    """With the feed-forward at e = 0 the design model's acceleration vanishes (Sec. 7)."""
+    """With the feed-forward at e = 0 the design model's acceleration vanishes (docs/control.md §7)."""
     ff = C.ReferenceController(_with(scn, control={"feedforward": True}))
     Xr = ff.Xr
     U = ff.control(2.0, Xr)
@@ -361,7 +361,7 @@ def test_diagnostics_computed(ctl: C.ReferenceController) -> None:
         assert all(math.isfinite(v) for v in r.values()), name
     assert dg["ratios"]["X0"]["T1/T0"] == 0.0
     assert dg["transient"]["success"] and dg["transient"]["eps_rate_ratio"] > 0
-    # the series' corrections grow with eps'/eps (CONTROL.md Sec. 8)
+    # the series' corrections grow with eps'/eps (docs/control.md §8)
     big = dg["ratios"]["transient peak eps'/eps, zeta=1"]
     assert big["T2/T0"] > big["T1/T0"] > dg["ratios"]["X0 with eps'/eps=1"]["T1/T0"]
 

@@ -126,7 +126,7 @@ def test_thrust_bound_eigenvalue_closed_form(tuned):
     c2 = (1 - tuned.nu) / (1 + x) ** 3 + tuned.nu / x**3
     lam = math.sqrt((c2 - 2 + math.sqrt(9 * c2 * c2 - 8 * c2)) / 2)  # Szebehely
     assert b.lam == pytest.approx(lam, rel=1e-7)
-    # CONTROL.md Sec. 8: "about 2.1 mN per axis", so the paper's < 1.5 mN cannot hold at t = 0
+    # docs/control.md §8: "about 2.1 mN per axis", so the paper's < 1.5 mN cannot hold at t = 0
     assert 1.9e-3 < b.per_axis_N < 2.3e-3
     # the bound is met with equality by the best bang-bang thrust against the mode
     ctl = control.ReferenceController(tuned, design="lqr")

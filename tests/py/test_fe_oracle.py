@@ -189,7 +189,7 @@ def _jacobian_at_l2(ctl: control.ReferenceController) -> np.ndarray:
     """J(Xr) in closed form: C at L2 (x = x_L2 > 0, y = z = 0), tether along X (alpha =
     beta = 0), at rest. With r1 = 1 + x, r2 = x, mu1 = 1 - nu, mu2 = nu,
     s = sum mu_i / r_i^3, k4 = sum mu_i / r_i^4, k5 = sum mu_i / r_i^5, g = b eps^2
-    (MODEL.md Sec. 3, differentiated by hand):
+    (docs/model.md §3, differentiated by hand):
     x'': 1 + 2s + 12 g k5 (x), -6 b eps k4 (eps), 2 (y');   y'': 1 - s - 6 g k5 (y),
     3 g k4 (alpha), -2 (x');   z'': -s - 6 g k5 (z), 3 g k4 (beta);
     alpha'': 3 k4 (y), -3s (alpha), -2/eps (eps');   beta'': 3 k4 (z), -1 - 3s (beta);

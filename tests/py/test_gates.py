@@ -136,3 +136,60 @@ def test_no_relative_include_escapes_a_module(repo_root: Path) -> None:
                 if s.startswith("#include \"") and "/" in s.split('"')[1]:
                     bad.append(f"{f.relative_to(repo_root)}:{n}: {s}")
     assert not bad, bad
+
+
+def test_no_reference_outside_the_repository(repo_root: Path) -> None:
+    """The product is self-contained: no tracked file refers to the specification folder that
+    once lay beside the repository (a "shared" folder one level up, with a "spec" folder in it)
+    or names its files (the upper-case MODEL, CONTROL, SIL and NAV notes, .md) as a path. The specification is docs/model.md,
+    docs/control.md and docs/sil.md, cited as `docs/model.md §N`.
+
+    Every file of `git ls-files` is read (binary files, those with a NUL byte, are skipped;
+    a tracked symbolic link is checked by its target). The patterns are written so that this
+    file does not match itself, and are shown to match on probes first, so the gate can fail.
+    """
+    import os
+    import re
+
+    patterns = [
+        re.compile(r"\.\./shared"),                                  # the folder beside the repo
+        re.compile(r"shared/spe[c]"),                                # ... wherever it is named
+        re.compile(r"(?<![\w.-])(?:MODEL|CONTROL|SIL|NAV)\.md\b"),   # the spec files as paths
+    ]
+
+    def hits(text: str) -> list[tuple[int, str]]:
+        return [(n, line.strip()) for n, line in enumerate(text.splitlines(), 1)
+                if any(p.search(line) for p in patterns)]
+
+    # the gate can fail: each kind of reference is caught, the product's own docs are not
+    probes = ["see ../" + "shared/x", "the " + "shared/" + "spec folder", "MODEL" + ".md Sec. 3",
+              "(CONTROL" + ".md)", "spec/SIL" + ".md", "NAV" + ".md: navigation"]
+    assert all(hits(p) for p in probes), [p for p in probes if not hits(p)]
+    clean = ["docs/model.md §3", "docs/control.md §8", "docs/sil.md §2", "MY_MODEL" + ".md",
+             "SUBMODEL" + ".md", "MODEL" + ".mdx"]
+    assert not any(hits(c) for c in clean), [c for c in clean if hits(c)]
+
+    r = subprocess.run(["git", "ls-files", "-z"], cwd=repo_root, capture_output=True,
+                       timeout=60)
+    assert r.returncode == 0, f"git ls-files failed in {repo_root}: {r.stderr.decode()}"
+    files = [f for f in r.stdout.decode().split("\0") if f]
+    assert files, "git ls-files listed no files"
+    bad: list[str] = []
+    scanned = 0
+    for f in files:
+        path = repo_root / f
+        if path.is_symlink():
+            text = os.readlink(path)
+        elif path.is_file():
+            data = path.read_bytes()
+            if b"\0" in data:
+                continue
+            text = data.decode("utf-8", errors="replace")
+        else:  # deleted in the working tree
+            continue
+        scanned += 1
+        bad += [f"{f}:{n}: {line}" for n, line in hits(text)]
+    assert not bad, ("references outside the repository (cite docs/model.md, docs/control.md, "
+                     "docs/sil.md instead):\n" + "\n".join(bad))
+    print(f"[ figure ] outside-reference gate: {scanned} tracked text files, none refers to "
+          f"the spec folder beside the repository")

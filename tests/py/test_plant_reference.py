@@ -1,4 +1,4 @@
-"""The plant: the Python reference model (MODEL.md Sec. 1-5) and the C program against it.
+"""The plant: the Python reference model (docs/model.md §1-§5) and the C program against it.
 
 Reference-only tests check the oracle itself by independent routes (the collinear point by
 the classical quintic, the closed-form EOMs against Euler-Lagrange equations formed by exact
@@ -123,8 +123,8 @@ def test_x_l2_reference() -> None:
 @pytest.mark.parametrize("srp", [True, False], ids=["srp", "no-srp"])
 def test_closed_form_equals_lagrangian(case: str, srp: bool, paper_scenario: Path,
                                        request: pytest.FixtureRequest) -> None:
-    """MODEL.md Sec. 3 (closed form) = Euler-Lagrange equations of the Sec. 2 Lagrangian with
-    generalised forces by virtual work (Sec. 4, 5 and the U definitions), at random states.
+    """docs/model.md §3 (closed form) = Euler-Lagrange equations of the §2 Lagrangian with
+    generalised forces by virtual work (§4, §5 and the U definitions), at random states.
 
     The Lagrangian route shares no algebra with the closed form: exact AD of L, the mass
     matrix d2L/dq'^2 solved for q'', and the thrust, torques, Coulomb and SRP forces projected
@@ -149,7 +149,7 @@ def test_closed_form_equals_lagrangian(case: str, srp: bool, paper_scenario: Pat
 
 
 def test_gravity_gradient_force_is_minus_grad_of_potential() -> None:
-    """Gk of MODEL.md Sec. 3 = d/dr_k of the quadrupole part of V divided by -b eps^2, by exact
+    """Gk of docs/model.md §3 = d/dr_k of the quadrupole part of V divided by -b eps^2, by exact
     AD of the potential (relative to |G|, tolerance 1e-13). The C comparison cannot see this
     term (it is ~1e-13 of the x'' row), so it is checked here."""
     p = PlantParams(nu=0.012150585, l=3.89e8, omega=2.662e-6, omega_B=1.991e-7,
@@ -165,12 +165,12 @@ def test_gravity_gradient_force_is_minus_grad_of_potential() -> None:
 
 
 def test_kinetic_energy_matches_satellite_kinematics() -> None:
-    """T of MODEL.md Sec. 2 from the inertial velocities of the two point masses.
+    """T of docs/model.md §2 from the inertial velocities of the two point masses.
 
     Satellite i is at rho_C + w_i from the barycentre Gp, rho_C = (x + 1 - nu, y, z),
     w_1 = (m2/m) eps u1, w_2 = -(m1/m) eps u1; inertial velocity v = (d/dtau in the rotating
     frame) + z x (position). The velocities of w_i come from the AD Jacobians of w_i(q), not
-    from the derivatives of u1 that MODEL.md's T is written with. Checked: the tether part
+    from the derivatives of u1 that docs/model.md's T is written with. Checked: the tether part
     sum m_i/m |w_i' + z x w_i|^2 / 2 against 1/2 b eps^2 (beta'^2 + (1+alpha')^2 cos^2 beta)
     + 1/2 b eps'^2 (1e-13 relative; it is 1e-15 of T, hence separately), the mass-weighted
     sum of those velocities is zero (C is the centre of mass), and the whole sum against
@@ -205,7 +205,7 @@ def test_kinetic_energy_matches_satellite_kinematics() -> None:
 
 
 def test_potential_matches_two_point_masses() -> None:
-    """V_gg (the second-Legendre part of V, MODEL.md Sec. 2) against the exact potential of two
+    """V_gg (the second-Legendre part of V, docs/model.md §2) against the exact potential of two
     point masses minus the monopole, computed with 50-digit decimals: relative agreement
     O(eps/r2) ~ 1e-6 for unequal masses (the octupole), O(eps^2/r2^2) ~ 1e-12 for equal ones
     (tolerances 1e-5 and 1e-10)."""
@@ -302,7 +302,7 @@ def test_deriv_matches_reference(ctf_sim: Any, case: str, srp: bool, paper_scena
     (%.17g). 1000 random states near L2 (random_inputs), one process per batch.
 
     Tolerance: |c - p| <= 1e-12 * s for each component, where s is the largest magnitude
-    among the additive terms of that row of MODEL.md Sec. 3 (e.g. for x'': 2y', 1-nu+x, the
+    among the additive terms of that row of docs/model.md §3 (e.g. for x'': 2y', 1-nu+x, the
     two point-mass terms, eps^2 b Gx, U1, d7), computed term by term in the reference. Two
     correct double-precision implementations differ by a few ulps of s (their rounding of the
     sum), not of the result, which can be much smaller than s after cancellation (x'' near

@@ -24,7 +24,7 @@ PAPER = REPO / "harness" / "scenarios" / "paper.json"
 
 
 def good_history(days: float = 54.6372, n: int = 5000) -> dict[str, np.ndarray]:
-    """A history that meets every claim of MODEL.md Sec. 7."""
+    """A history that meets every claim of docs/model.md §7."""
     t = np.linspace(0.0, days, n)
     decay = np.exp(-t / 4.0)
     fast = np.exp(-t / 1.5)  # thrust: < 0.1 mN from day 5 on

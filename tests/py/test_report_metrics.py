@@ -123,7 +123,7 @@ def test_settle_day_edge_cases():
 
 
 def good() -> dict[str, np.ndarray]:
-    """staircase() with every claim met (MODEL.md Sec. 7) from its criteria on."""
+    """staircase() with every claim met (docs/model.md §7) from its criteria on."""
     h = staircase()
     h["pos_err_km"][h["t_days"] >= 30.0] = 0.5
     h["thrust_N"][:2] = 1e-3
@@ -189,7 +189,7 @@ def test_an_infinite_sample_fails_the_claim():
 def test_period_is_two_pi_over_omega_of_the_paper_scenario():
     omega = json.loads(PAPER.read_text())["omega"]
     assert PERIOD_DAYS == pytest.approx(2.0 * math.pi / omega / 86400.0, rel=1e-15)
-    assert PERIOD_DAYS == pytest.approx(27.3186, abs=5e-5)  # MODEL.md Sec. 7's figure
+    assert PERIOD_DAYS == pytest.approx(27.3186, abs=5e-5)  # docs/model.md §7's figure
     assert report.orbital_period_days(omega) == PERIOD_DAYS
     assert CRITERIA["attitude"]["from_day"] == PERIOD_DAYS
     assert CRITERIA["length"]["from_day"] == PERIOD_DAYS

@@ -17,7 +17,7 @@ restarts, memory checks. Every run is in a private network namespace (ctfsil.sil
   thread after start-up; the counter itself is shown to see one (self-test).
 
 The "clean" reference of each comparison is an independent run without faults; the
-equality asserted is the deterministic-lockstep property (SIL.md), not a recorded output.
+equality asserted is the deterministic-lockstep property (docs/sil.md §3), not a recorded output.
 """
 
 from __future__ import annotations

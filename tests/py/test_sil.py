@@ -100,7 +100,7 @@ def no_leftovers(tmp_path):
 def stable_scenario(path: Path, days: float = 2.0) -> Path:
     """A stable variant of paper.json: small initial offset, zero rates, Bryson-like weights.
 
-    Bryson's rule on physical scales (CONTROL.md Sec. 8: 20 km, 0.06 m/s, 0.0065 rad,
+    Bryson's rule on physical scales (docs/control.md §8: 20 km, 0.06 m/s, 0.0065 rad,
     1.2e-6 rad/s, 0.075 m, 5e-5 m/s, 1 mN), converted to the non-dimensional state and
     controls, except the torque and Coulomb-force scales (9e-6 N m, 1.2e-4 N instead of
     9e-5 N m, 3e-6 N): with the published ones R spans 20 decades, which scipy's Riccati

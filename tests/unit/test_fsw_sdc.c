@@ -1,9 +1,9 @@
 /*
  * test_fsw_sdc.c - the flight core's design model (fsw/core/ctf_sdc.c) against the plant
- * library's truth model (sim/ctf_plant.c, implemented independently from MODEL.md):
+ * library's truth model (sim/ctf_plant.c, implemented independently from docs/model.md):
  * F(X) X = f(X) (ctf_plant_deriv with zero inputs, SRP off) at 1000 random states, to
  * 1e-12 relative to the size of the largest additive term of each row's equation of motion
- * (computed here from MODEL.md Sec. 3); F[10][4] near beta = 0 without 0/0; the structure
+ * (computed here from docs/model.md §3); F[10][4] near beta = 0 without 0/0; the structure
  * of B, Bm and B^+; the feed-forward against the plant; the domain checks.
  */
 #include <setjmp.h>
@@ -36,7 +36,7 @@ static ctf_plant_params_t plant_params(void)
     return p;
 }
 
-/* Sum of |additive terms| of each row of MODEL.md Sec. 3 (the scale of rounding). */
+/* Sum of |additive terms| of each row of docs/model.md §3 (the scale of rounding). */
 static void term_scales(const ctf_plant_params_t *p, const double *X, double sc[CTF_NX])
 {
     double x = X[0], y = X[1], z = X[2], al = X[3], be = X[4], eps = X[5];
@@ -139,7 +139,7 @@ static void test_F_times_X_equals_plant_f(void **state)
 }
 
 /* Independent check of the identity at a single hand state against the formulas of
- * MODEL.md Sec. 3 written here (not the plant), so the test does not rely only on the
+ * docs/model.md §3 written here (not the plant), so the test does not rely only on the
  * plant being right. */
 static void test_F_times_X_equals_model_at_hand_state(void **state)
 {

@@ -1,7 +1,7 @@
 /*
  * test_fsw_step.c - the flight software step (fsw/core/ctf_fsw.c): conversion to physical
- * commands (CONTROL.md Sec. 6, written out here), charges by the closed form of MODEL.md
- * Sec. 4, limits and their flags, the feed-forward, the input validation (NaN, Inf,
+ * commands (docs/control.md §6, written out here), charges by the closed form of docs/model.md
+ * §4, limits and their flags, the feed-forward, the input validation (NaN, Inf,
  * eps <= 0, beta = pi/2, x = 0, tau < 0 -> error status and the all-zero safe command),
  * an internal numeric failure, a step before init.
  */

@@ -2,8 +2,8 @@
  * test_fsw_thetad.c - the theta-D controller (fsw/core/ctf_thetad.c) on the paper
  * scenario's table (built by the ground tool):
  *  - Riccati residual of T0 (recomputed here) < 1e-10 relative;
- *  - T1, T2 solve their Lyapunov equations with the right-hand sides of CONTROL.md
- *    Sec. 4 evaluated here to < 1e-10 relative;
+ *  - T1, T2 solve their Lyapunov equations with the right-hand sides of docs/control.md
+ *    §4 evaluated here to < 1e-10 relative;
  *  - at tau = 0 with k_i = 1 (zeta = 0) the command is the LQR law -R^-1 Bm(X)^T T0 e,
  *    computed here; the LQR design gives it at any tau;
  *  - with zeta = 1 (tau = 100), T0 + T1 + T2 approaches the SDRE solution P(X) (ground
@@ -67,7 +67,7 @@ static void test_riccati_residual_T0(void **state)
     assert_true(res < 1e-10);
 }
 
-/* B(X) rows 6..11 diagonal, written here from CONTROL.md Sec. 1. */
+/* B(X) rows 6..11 diagonal, written here from docs/control.md §1. */
 static void bm_here(const ctf_table_t *t, const double X[N], double Bm[N][CTF_NM])
 {
     double Ld = X[CTF_IX_EPS] * t->ctl.model.l, cb = cos(X[CTF_IX_BETA]);
@@ -80,7 +80,7 @@ static void bm_here(const ctf_table_t *t, const double X[N], double Bm[N][CTF_NM
     }
 }
 
-/* Right-hand sides of CONTROL.md Sec. 4 written out with flat arrays and long double. */
+/* Right-hand sides of docs/control.md §4 written out with flat arrays and long double. */
 static void rhs_here(const ctf_table_t *t, const double X[N], double zeta1, double zeta2,
                      const double *T1, double *C1, double *C2)
 {
@@ -157,7 +157,7 @@ static void test_lyapunov_terms(void **state)
     ctf_tf_from_mat(&g_diag.T1, T1);
     ctf_tf_from_mat(&g_diag.T2, T2);
     ctf_tf_from_mat(&g_table.ctl.Acl, Acl);
-    /* the right-hand sides of CONTROL.md Sec. 4 written here; the step forms them in Schur
+    /* the right-hand sides of docs/control.md §4 written here; the step forms them in Schur
      * coordinates from the structure, so T1, T2 solving the equations with THESE
      * right-hand sides checks both the right-hand sides and the solves */
     rhs_here(&g_table, X, z1, z2, T1, C1, C2);

@@ -180,7 +180,7 @@ static void test_paper_table_checks(void **state)
     }
     /* T0 SPD */
     assert_int_equal(LAPACKE_dpotrf(LAPACK_ROW_MAJOR, 'L', N, T, N), 0);
-    /* the table's x_L2 is a root of the x equation at rest (docs/model.md §1, f(x) = 0 to
+    /* the table's x_L2 is a root of the x equation at rest (docs/model.md §6, f(x) = 0 to
      * rounding of its O(1) terms) and Table 1's check value */
     {
         const double nu = g_table.ctl.model.nu, x = g_table.x_l2;

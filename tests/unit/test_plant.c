@@ -1,7 +1,7 @@
 /*
  * test_plant.c - the truth model (sim/ctf_plant.c) against independent results:
  * closed forms (L2, SRP magnitude, Coulomb law), finite differences of the Lagrangian of
- * MODEL.md Sec. 2 (written here, not taken from the plant), finite differences of the
+ * docs/model.md §2 (written here, not taken from the plant), finite differences of the
  * virtual work of the SRP forces, the convergence order of RK4 and the conservation of the
  * Jacobi-type energy. Run from the repository root (make unit does) for the scenario test.
  *
@@ -27,7 +27,7 @@
 #define PAPER "harness/scenarios/paper.json"
 #define T_PI 3.14159265358979323846
 
-/* Table 1 (MODEL.md Sec. 6), typed in here independently of paper.json. */
+/* Table 1 (docs/model.md §6), typed in here independently of paper.json. */
 #define T_NU 0.012150585
 #define T_L 3.89e8
 #define T_OMEGA 2.662e-6
@@ -147,7 +147,7 @@ static void integrate(const ctf_plant_params_t *p, const ctf_plant_input_t *in, 
 /* ---------------------------------------------------------------------------------------- */
 /* x_L2 */
 
-/* The x equation at rest on the X axis, written with the absolute values of MODEL.md. */
+/* The x equation at rest on the X axis, written with the absolute values of docs/model.md. */
 static double l2_residual(double nu, double x)
 {
     const double a = fabs(1.0 + x);
@@ -307,7 +307,7 @@ static void test_srp_magnitude(void **state)
 }
 
 /* Position of satellite i (0 or 1) in OXYZ [m] from q = (X, Y, Z, alpha, beta, Ld) [m, rad]:
- * r_1 = r_C + (m2/m) Ld u1, r_2 = r_C - (m1/m) Ld u1 (MODEL.md Sec. 5, Eq. 4), returned as
+ * r_1 = r_C + (m2/m) Ld u1, r_2 = r_C - (m1/m) Ld u1 (docs/model.md §5, Eq. 4), returned as
  * the two terms r_C and rho_i, so that a difference of r_i can be taken term by term (r_C
  * is ~6.5e7 m and would swamp a 1e-2 m change of rho_i in rounding). */
 static void sat_position(double m1, double m2, const double q[6], int sat, double rc[3],
@@ -548,7 +548,7 @@ static void test_control_scaling(void **state)
 
 enum { PART_ORBIT = 0, PART_TETHER = 1 };
 
-/* The Lagrangian of MODEL.md Sec. 2, per m omega^2 l^2, split into the part that depends
+/* The Lagrangian of docs/model.md §2, per m omega^2 l^2, split into the part that depends
  * on C only (orbit) and the rest (tether): L = L_orbit + L_tether. The two are
  * differentiated separately because L_tether is O(b eps^2) ~ 1e-15 at Ld = 30 m and would
  * drown in the rounding of the O(1) orbital part. q = (x, y, z, alpha, beta, eps). */

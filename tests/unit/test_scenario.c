@@ -51,7 +51,7 @@ static void test_paper_loads(void **state)
     ctf_scenario_t s;
     char err[CTF_SCN_ERRLEN];
     assert_int_equal(ctf_scenario_load(PAPER, &s, err, sizeof err), CTF_SCN_OK);
-    /* Table 1 and Section 4 as printed (MODEL.md Sec. 6-7, CONTROL.md Sec. 2) */
+    /* Table 1 and Section 4 as printed (docs/model.md §6-§7, docs/control.md §2) */
     assert_true(s.nu > 0.0121505849 && s.nu < 0.0121505851);
     assert_true(s.l_m > 3.88999e8 && s.l_m < 3.89001e8);
     assert_true(s.m1 > 149.999 && s.m1 < 150.001);
