@@ -44,7 +44,7 @@ NV = 12  # auxiliary controls of the indirect robust design
 NM = NU + NV  # M = [U; v]
 NOUT = 15  # command columns of one `ctf-fsw eval` output line (then its mode and reason)
 
-# input validation thresholds (docs/control.md §6 / the brief of the eval contract)
+# input validation thresholds (docs/control.md §6 and the `ctf-fsw eval` contract)
 COS_BETA_MIN = 1e-6  # |cos beta| below this: the alpha row of B(X) is singular
 X_ABS_MIN = 1e-9  # |x| below this: F(X) divides by x (C at the Moon's centre plane)
 

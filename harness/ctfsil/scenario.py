@@ -1,7 +1,7 @@
 """Scenario files (JSON): the Python loader and validator.
 
 This is the Python twin of config/ctf_scenario.c; both apply the rules of the table `RULES`
-below (written from the brief of the format, not from the C code). Units are SI unless a key
+below (written from the format of docs/model.md, not from the C code). Units are SI unless a key
 names them (_km, _deg, _days); initial rates are non-dimensional (d/dtau).
 
 Every failure raises `ScenarioError` (a ValueError) whose message is one line:
