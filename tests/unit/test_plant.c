@@ -794,7 +794,7 @@ static void test_energy_function(void **state)
  *
  * Normalisation: h ~ -1.6 is dominated by the orbital term (CRTBP Jacobi energy of C);
  * the tether part is O(b eps^2) + V_c ~ 1e-13 at Ld = 30 m, below the 1e-10 relative
- * tolerance. The relative check of the specification |dh|/|h| <= 1e-10 is done, but it cannot see the
+ * tolerance. The specified relative check |dh|/|h| <= 1e-10 is done, but it cannot see the
  * tether, so the budget is also closed in absolute terms: the Coulomb repulsion converts
  * V_c (~2e-13) into tether kinetic energy over the run, and the total h must stay
  * constant to a small fraction of that exchanged energy (a wrong factor or sign of T_L,
