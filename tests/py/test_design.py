@@ -1,11 +1,15 @@
 """The sound default design (docs/design.md): harness/scenarios/paper-tuned.json.
 
-- its weights are Bryson's rule on the documented physical scales;
+- its weights are Bryson's rule on the documented physical scales, converted by hand from SI
+  to the units of docs/model.md §1 for entries of each kind;
 - its closed-loop poles at X0 are in the left half-plane with margin, in the Python
   reference and in the flight table that ctf-gen makes;
 - F_e (control.sdc = "target") satisfies f(X) - f(Xr) = F_e(X)(X - Xr) with f from the plant
   oracle, and is the Jacobian at the target (closed forms of the CRTBP at L2);
-- the thrust bound: the unstable eigenvalue against its closed form;
+- the thrust bound against an independent computation (Szebehely's eigenvalue, scipy's left
+  eigenvector of the closed-form CRTBP Jacobian) and as the threshold of the simulated
+  linear dynamics (3 % under it the unstable mode grows under the best admissible thrust,
+  3 % over it shrinks);
 - a 2-day lockstep SIL run of paper-tuned.json equals the Python reference closed loop to
   1e-6; the paper-literal run stops at its guard with its report written;
 - the host SDRE baseline in C (ctf-batch, design sdre) commands what the Python reference's
@@ -21,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
+from scipy.optimize import brentq
 
 from ctfsil import batch, control, design, model, report, sil
 from ctfsil.closedloop import run_closed_loop, trajectory
@@ -41,11 +47,56 @@ def ctl(tuned):
     return control.ReferenceController(tuned)
 
 
-def test_weights_are_bryson_on_the_documented_scales(tuned):
+# --- the Bryson weights, converted by hand ------------------------------------------------------
+#
+# docs/model.md §1 and §3: lengths in l = 3.89e8 m, time in 1/omega (omega = 2.662e-6 rad/s),
+# mass in m = m1 + m2 = 300 kg, b = m1 m2 / m^2 = 1/4. Hence a speed of 1 is
+# l omega = 1035.518 m/s, a thrust of 1 is m omega^2 l = 0.8269646748 N, a torque of 1 is
+# b m omega^2 = 5.314683e-10 N m (U4 = T_alpha / (b m omega^2), m^2 carried by the unit) and a
+# Coulomb force of 1 is b m omega^2 l = 0.2067411687 N. Bryson: weight = 1 / scale^2.
+HAND_L, HAND_W, HAND_M, HAND_B = 3.89e8, 2.662e-6, 300.0, 0.25
+HAND_Q = {
+    0: (3.89e8 / 22e3) ** 2,  # x: 22 km -> (3.89e8 m / 22e3 m)^2 = 3.126467e8
+    5: (3.89e8 / 0.05) ** 2,  # eps: 0.05 m -> (3.89e8 / 0.05)^2 = 6.05284e19
+    6: (1035.518 / 0.075) ** 2,  # x': 0.075 m/s -> (1035.518 / 0.075)^2 = 1.906307e8
+    9: (2.662e-6 / 1.2e-6) ** 2,  # alpha': 1.2e-6 rad/s -> (omega / 1.2e-6)^2 = 4.921003
+}
+HAND_R = {
+    0: (0.8269646748 / 1.3e-3) ** 2,  # T_X: 1.3 mN -> (0.82696 N / 1.3e-3 N)^2 = 4.046571e5
+    3: (5.314683e-10 / 9e-5) ** 2,  # T_alpha: 9e-5 N m -> 3.487143e-11
+    5: (0.2067411687 / 3e-6) ** 2,  # T_L: 3 uN -> (0.20674 N / 3e-6 N)^2 = 4.749101e9
+}
+
+
+def test_weights_are_bryson_on_the_documented_scales_by_hand(tuned):
+    # the scenario's constants are those the hand numbers above were written for
+    assert (tuned.l_m, tuned.omega, tuned.m1 + tuned.m2) == (HAND_L, HAND_W, HAND_M)
+    assert tuned.m1 * tuned.m2 / (tuned.m1 + tuned.m2) ** 2 == HAND_B
+    # the unit conversions of the comments, from the constants
+    assert HAND_L * HAND_W == pytest.approx(1035.518, rel=1e-12)
+    assert HAND_M * HAND_W**2 * HAND_L == pytest.approx(0.8269646748, rel=1e-10)
+    assert HAND_B * HAND_M * HAND_W**2 == pytest.approx(5.314683e-10, rel=1e-12)
+    assert HAND_B * HAND_M * HAND_W**2 * HAND_L == pytest.approx(0.2067411687, rel=1e-9)
+    # the scenario's rounded weights (6 digits) and the generator against the hand numbers
     Q, R = design.bryson_weights(design.BRYSON_SCALES, tuned)
+    for i, v in HAND_Q.items():
+        assert tuned.control.Q[i] == pytest.approx(v, rel=1e-5), i
+        assert Q[i] == pytest.approx(v, rel=1e-9), i
+    for j, v in HAND_R.items():
+        assert tuned.control.R_u[j] == pytest.approx(v, rel=1e-5), j
+        assert R[j] == pytest.approx(v, rel=1e-9), j
+    # the axes share their scale: x = y = z, alpha = beta, the three thrust axes
+    for a, b in ((0, 1), (0, 2), (3, 4), (6, 7), (6, 8), (9, 10)):
+        assert tuned.control.Q[a] == tuned.control.Q[b], (a, b)
+    assert tuned.control.R_u[0] == tuned.control.R_u[1] == tuned.control.R_u[2]
+    assert tuned.control.R_u[3] == tuned.control.R_u[4]
+    # the remaining entries against the generator, six digits (the file's rounding)
     np.testing.assert_allclose(tuned.control.Q, Q, rtol=1e-5)
     np.testing.assert_allclose(tuned.control.R_u, R, rtol=1e-5)
-    # and rho makes v inert: the U gain does not change when rho grows 100x
+
+
+def test_rho_makes_v_inert(tuned):
+    """The U gain does not change when rho grows 100x (docs/control.md §8)."""
     doc = json.loads(TUNED.read_text())
     doc["control"]["rho"] *= 100.0
     big = control.ReferenceController(doc)
@@ -120,23 +171,104 @@ def test_Fe_at_target_is_the_CRTBP_linearization(ctl):
     assert Fe[6, 7] == pytest.approx(2.0) and Fe[7, 6] == pytest.approx(-2.0)
 
 
-def test_thrust_bound_eigenvalue_closed_form(tuned):
-    b = design.thrust_lower_bound(tuned)
-    x = design.control.x_l2(tuned.nu)
-    c2 = (1 - tuned.nu) / (1 + x) ** 3 + tuned.nu / x**3
+# --- the thrust bound, computed independently ---------------------------------------------------
+
+
+def _crtbp_l2(nu: float) -> tuple[float, float, np.ndarray]:
+    """x_L2 (from the Moon, units of l), c2 and the 6x6 Jacobian of the point-mass CRTBP there,
+    written from docs/model.md §3 (x, y, z rows without the b eps^2 terms): with
+    c2 = (1 - nu)/(1 + x)^3 + nu/x^3, x'' = (1 + 2 c2) x + 2 y', y'' = (1 - c2) y - 2 x',
+    z'' = -c2 z (Szebehely, Theory of Orbits, the collinear points)."""
+    xl = brentq(lambda x: 1.0 - nu + x - (1.0 - nu) / (1.0 + x) ** 2 - nu / x**2, 0.05, 0.5,
+                xtol=1e-15)
+    c2 = (1.0 - nu) / (1.0 + xl) ** 3 + nu / xl**3
+    A = np.zeros((6, 6))
+    A[:3, 3:] = np.eye(3)
+    A[3, 0], A[4, 1], A[5, 2] = 1.0 + 2.0 * c2, 1.0 - c2, -c2
+    A[3, 4], A[4, 3] = 2.0, -2.0
+    return xl, c2, A
+
+
+def test_thrust_bound_against_an_independent_computation(tuned):
+    """The bound lam |w^T z0| / ||B^T w||_1 (times m omega^2 l) with lam from Szebehely's
+    closed form, w the left eigenvector of the closed-form Jacobian by scipy.linalg.eig, and
+    z0 from the scenario's numbers; docs/control.md §8: "about 2.1 mN per axis", so the
+    paper's < 1.5 mN cannot hold at t = 0."""
+    doc = json.loads(TUNED.read_text())
+    nu, l, w = doc["nu"], doc["l_m"], doc["omega"]
+    xl, c2, A = _crtbp_l2(nu)
+    assert xl == pytest.approx(0.1678327481, abs=1e-10)  # docs/model.md, x_L2
     lam = math.sqrt((c2 - 2 + math.sqrt(9 * c2 * c2 - 8 * c2)) / 2)  # Szebehely
-    assert b.lam == pytest.approx(lam, rel=1e-7)
-    # docs/control.md §8: "about 2.1 mN per axis", so the paper's < 1.5 mN cannot hold at t = 0
+    ev, vl = sla.eig(A, left=True, right=False)
+    k = int(np.argmax(ev.real))
+    assert ev[k].real == pytest.approx(lam, rel=1e-12) and abs(ev[k].imag) < 1e-12
+    wl = np.real(vl[:, k])
+    np.testing.assert_allclose(wl @ A, lam * wl, atol=1e-12 * np.max(np.abs(wl)))
+    z0 = np.r_[np.asarray(doc["initial"]["dpos_km"]) * 1e3 / l,
+               np.asarray(doc["initial"]["vel_mps"]) / (l * w)]
+    bound_N = lam * abs(wl @ z0) / np.sum(np.abs(wl[3:])) * (doc["m1"] + doc["m2"]) * w**2 * l
+    b = design.thrust_lower_bound(tuned)
+    assert b.lam == pytest.approx(lam, rel=1e-9)
+    assert b.per_axis_N == pytest.approx(bound_N, rel=1e-9)
+    assert b.doubling_days == pytest.approx(math.log(2) / (lam * w) / 86400.0, rel=1e-9)
     assert 1.9e-3 < b.per_axis_N < 2.3e-3
-    # the bound is met with equality by the best bang-bang thrust against the mode
-    ctl = control.ReferenceController(tuned, design="lqr")
-    A = control.sdc_target_matrix(ctl.Xr, ctl.Xr, ctl.p)[np.ix_([0, 1, 2, 6, 7, 8],
-                                                               [0, 1, 2, 6, 7, 8])]
-    ev, W = np.linalg.eig(A.T)
-    w = np.real(W[:, np.argmax(ev.real)])
-    z0 = (ctl.X0 - ctl.Xr)[[0, 1, 2, 6, 7, 8]]
-    a = -np.sign(w[3:]) * np.sign(w @ z0) * b.per_axis_N / ctl.scale_thrust
-    assert abs(b.lam * (w @ z0) + w[3:] @ a) <= 1e-9 * abs(b.lam * (w @ z0))
+
+
+def _mode_history(A: np.ndarray, z0: np.ndarray, wl: np.ndarray, a_max: float,
+                  tau_end: float, n: int) -> np.ndarray:
+    """RK4 of z' = A z + B a, B = [0; I3], with the admissible (|a_i| <= a_max) law that
+    lowers the unstable mode m = w^T z fastest: a = -a_max sign(w_v) sign(m). Returns m at
+    each step."""
+    h = tau_end / n
+    z = z0.copy()
+    out = np.empty(n + 1)
+    out[0] = wl @ z
+    for i in range(n):
+        a = -a_max * np.sign(wl[3:]) * np.sign(wl @ z)  # held over the step (zero-order hold)
+
+        def f(x: np.ndarray) -> np.ndarray:
+            return A @ x + np.r_[0.0, 0.0, 0.0, a]
+
+        k1 = f(z)
+        k2 = f(z + 0.5 * h * k1)
+        k3 = f(z + 0.5 * h * k2)
+        k4 = f(z + h * k3)
+        z = z + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[i + 1] = wl @ z
+    return out
+
+
+@pytest.mark.parametrize("factor, grows", [(0.97, True), (1.03, False)])
+def test_thrust_bound_is_the_threshold_of_the_linear_dynamics(tuned, factor, grows):
+    """Simulated: with a per-axis limit 3 % under the bound even the best admissible thrust
+    against the unstable mode lets it grow from X0 (so every admissible thrust does, since
+    d/dtau (w^T z) >= lam w^T z - a_max ||w_v||_1 for m > 0); 3 % over, that thrust shrinks
+    it. Over one day the mode moves by (1 - factor) (e^(lam tau) - 1) of m0 ~ 2 %, which the
+    check resolves."""
+    doc = json.loads(TUNED.read_text())
+    nu, l, w = doc["nu"], doc["l_m"], doc["omega"]
+    _, _, A = _crtbp_l2(nu)
+    ev, vl = sla.eig(A, left=True, right=False)
+    k = int(np.argmax(ev.real))
+    lam, wl = float(ev[k].real), np.real(vl[:, k])
+    z0 = np.r_[np.asarray(doc["initial"]["dpos_km"]) * 1e3 / l,
+               np.asarray(doc["initial"]["vel_mps"]) / (l * w)]
+    a_max = factor * design.thrust_lower_bound(tuned).per_axis_N \
+        / ((doc["m1"] + doc["m2"]) * w**2 * l)
+    tau_end = 86400.0 * w
+    m = _mode_history(A, z0, wl, a_max, tau_end, 400)
+    s = np.sign(m[0])
+    # the 1-D mode equation m' = lam m - a_max ||w_v||_1 sign(m0) solved in closed form: the
+    # simulation of the 6-D system follows it (w is a left eigenvector of the simulated A)
+    c = a_max * np.sum(np.abs(wl[3:])) * s
+    tau = np.linspace(0.0, tau_end, len(m))
+    np.testing.assert_allclose(m, c / lam + (m[0] - c / lam) * np.exp(lam * tau),
+                               rtol=1e-9, atol=1e-12 * abs(m[0]))
+    d = np.diff(np.abs(m))
+    if grows:
+        assert np.all(d > 0) and abs(m[-1]) > 1.015 * abs(m[0]), (m[0], m[-1])
+    else:
+        assert np.all(d < 0) and abs(m[-1]) < 0.985 * abs(m[0]), (m[0], m[-1])
 
 
 def test_claim_verdict_not_physically_possible():
