@@ -1,12 +1,19 @@
 """Monte Carlo campaigns (ctfsil.campaign, docs/montecarlo.md) on a Dask LocalCluster.
 
-Independent facts checked: a zero-dispersion campaign gives 50 identical results, equal to a
-direct `ctf-batch run` of the base scenario (its own --metrics-json, not the campaign code);
-the seed reproduces the draws and another seed does not; the draws follow the requested
+Independent facts checked: a campaign run's metrics equal the Python reference closed loop
+(ctfsil.closedloop) over 600 steps; the batch impulse and maxima of a command saturated at
+known limits are their closed forms (3 x limit x dt x steps), also for a guard stop; the
+summary statistics and success count of hand-made records with known answers (1..100:
+mean, population std, percentiles 1 + 0.99 p; criteria edges, NaN and non-ok runs); the
+statistics of a real campaign against its raw per-run records with order statistics
+computed in the test; timeout, invalid and error statuses of stand-in programs; the seed
+reproduces the draws and another seed does not; the draws follow the requested
 distributions (Kolmogorov-Smirnov against the closed-form CDFs, chi-square for a choice);
 a run re-run alone matches its recorded metrics bit for bit (and a changed record is
-detected); failures (bad value, guard stop, missing program) are results, not crashes;
-mode-change counts against a hand-made mode column; file errors name file, key, value.
+detected); failures (bad value, guard stop, missing program, lost task) are results, not
+crashes; mode-change counts against a hand-made mode column; file errors name file, key,
+value. Determinism and plumbing (not independent): a zero-dispersion campaign gives 50
+identical results equal to a direct `ctf-batch run`.
 """
 
 from __future__ import annotations
@@ -14,15 +21,18 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import stat
 import sys
+import time
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import pytest
 from scipy import stats
 
 from conftest import Program
-from ctfsil import batch, campaign
+from ctfsil import batch, campaign, design
 from ctfsil.campaign import CampaignError
 
 DAYS = 0.2  # short runs: 1728 control steps each
@@ -159,6 +169,209 @@ def test_mode_counts_closed_form():
                  "hold_steps_hist": 2, "stale_steps": 4, "input_error_steps": 1}
 
 
+# --- statistics and success on hand-made records (no runs) --------------------------------------
+
+
+def _percentile(values, q: float) -> float:
+    """The q-th percentile by linear interpolation between order statistics (rank
+    q/100 (n - 1) of the sorted values, 0-based), written out here."""
+    v = sorted(values)
+    r = q / 100.0 * (len(v) - 1)
+    lo = math.floor(r)
+    hi = min(lo + 1, len(v) - 1)
+    return v[lo] + (r - lo) * (v[hi] - v[lo])
+
+
+def _rec(rid: int, status: str, pos: float, ld: float) -> dict:
+    return {"run_id": rid, "status": status, "final_pos_err_m": pos, "final_ld_err_m": ld}
+
+
+def _hand_records() -> list[dict]:
+    """106 records with known statistics. Runs that ran (ok or guard) carry the values
+    1..100 of final_pos_err_m in a shuffled order: v = 1..95 ok, 96..100 guard; one more ok run
+    has a NaN value (not counted); five runs did not run (NaN metrics): 2 invalid, 1 timeout,
+    1 error, 1 lost. final_ld_err_m is 0.1 for even v (on the abs_max 0.1 criterion: met) and
+    -0.1000001 for odd v (missed)."""
+    order = np.random.default_rng(4).permutation(np.arange(1, 101))
+    recs = [_rec(0, "ok" if v <= 95 else "guard", float(v), 0.1 if v % 2 == 0 else -0.1000001)
+            for v in order]
+    nan = float("nan")
+    recs.append(_rec(0, "ok", nan, 0.0))
+    recs += [_rec(0, st, nan, nan) for st in ("invalid", "invalid", "timeout", "error", "lost")]
+    for i, r in enumerate(recs):
+        r["run_id"] = i
+    return recs
+
+
+def test_summary_statistics_and_success_of_hand_made_records(tmp_path, tuned):
+    spec = _spec(tmp_path, tuned, {
+        "runs": 1, "seed": 1, "metrics": ["final_pos_err_m", "final_ld_err_m"],
+        "success": {"final_pos_err_m": {"min": 3, "max": 50},
+                    "final_ld_err_m": {"abs_max": 0.1}}})
+    sm = campaign.summarize(_hand_records(), spec)
+    assert sm["runs"] == 106
+    assert sm["status_counts"] == {"ok": 96, "guard": 5, "invalid": 2, "timeout": 1,
+                                   "error": 1, "lost": 1}
+    # success: status ok, 3 <= v <= 50 (both ends included) and |ld| <= 0.1: the even v of
+    # 4..50, 24 runs; the guard runs (96..100), the NaN-metric run and v = 2 do not count
+    assert sm["success"] == 24 and sm["success_rate"] == 24 / 106
+    # 1..100: mean 50.5, population std sqrt((100^2 - 1) / 12); the p-th percentile
+    # (linear interpolation at rank 0.99 p, between order statistics) is 1 + 0.99 p
+    st = sm["metrics"]["final_pos_err_m"]
+    assert st["n"] == 100 and st["min"] == 1.0 and st["max"] == 100.0
+    assert st["mean"] == pytest.approx(50.5, rel=1e-15)
+    assert st["std"] == pytest.approx(math.sqrt(9999.0 / 12.0), rel=1e-14)
+    for q in campaign.PCTS:
+        assert st[f"p{q}"] == pytest.approx(1.0 + 0.99 * q, rel=1e-14), q
+        assert _percentile(range(1, 101), q) == pytest.approx(1.0 + 0.99 * q, rel=1e-14)
+    # the other metric: 50 even values at 0.1 and 50 odd ones at -0.1000001, plus the 0.0 of
+    # the ok run whose position is NaN (finite values count per metric)
+    sl = sm["metrics"]["final_ld_err_m"]
+    assert sl["n"] == 101 and sl["max"] == 0.1 and sl["min"] == -0.1000001
+    assert sl["mean"] == pytest.approx((50 * 0.1 - 50 * 0.1000001) / 101, rel=1e-9)
+    # a metric without a finite value anywhere
+    spec2 = _spec(tmp_path, tuned, {"runs": 1, "seed": 1, "metrics": ["impulse_Ns"]}, "d.json")
+    assert campaign.summarize(_hand_records(), spec2)["metrics"]["impulse_Ns"] == {"n": 0}
+    assert math.isnan(campaign.summarize([], spec2)["success_rate"])
+
+
+@pytest.mark.parametrize("crit, value, ok", [
+    ({"max": 1.0}, 1.0, True), ({"max": 1.0}, math.nextafter(1.0, 2.0), False),
+    ({"min": -1.0}, -1.0, True), ({"min": -1.0}, math.nextafter(-1.0, -2.0), False),
+    ({"abs_max": 2.0}, -2.0, True), ({"abs_max": 2.0}, -2.0000001, False),
+    ({"min": 0.0, "max": 1.0}, 0.5, True), ({"min": 0.0, "max": 1.0}, 1.5, False),
+    ({"max": 1.0}, float("nan"), False), ({"min": 0.0}, float("inf"), False),
+    ({"max": 1.0}, None, False),
+])
+def test_success_criteria_edges(tmp_path, tuned, crit, value, ok):
+    spec = _spec(tmp_path, tuned, {"runs": 1, "seed": 1, "success": {"final_pos_err_m": crit}})
+    assert campaign.is_success({"status": "ok", "final_pos_err_m": value}, spec) is ok
+    # whatever the metric, only an ok run is a success
+    for st in ("guard", "invalid", "timeout", "error", "lost"):
+        assert campaign.is_success({"status": st, "final_pos_err_m": 0.5}, spec) is False
+    assert campaign.is_success({"final_pos_err_m": 0.5}, spec) is False
+
+
+# --- the statuses of one run (run_one), with stand-in programs ----------------------------------
+
+
+def _stand_in(tmp: Path, name: str, body: str) -> Path:
+    p = tmp / name
+    p.write_text("#!/bin/sh\n" + body + "\n")
+    p.chmod(p.stat().st_mode | stat.S_IXUSR)
+    return p
+
+
+def _task(spec: campaign.Spec, exe: Path, timeout_s: float = 30.0) -> dict:
+    return {"run_id": 7, "scenario": spec.scenario, "sets": campaign.set_args(spec, {}),
+            "applied": {}, "binary": str(exe), "history_every": 0, "timeout_s": timeout_s,
+            "spec_obj": spec}
+
+
+def test_run_one_statuses_of_stand_in_programs(tmp_path, tuned):
+    """timeout, invalid (exit 2 or exit "usage"), error (another exit status, or an exit 0
+    without the history it promised): each a record with NaN metrics, never an exception."""
+    spec = _spec(tmp_path, tuned, {"runs": 1, "seed": 1})
+    cases = [
+        ("sleeper", "exec sleep 30", 0.5, "timeout", None, "no end within 0.5 s"),
+        ("usage", 'echo \'{"exit": "usage", "reason": "bad key x"}\'; exit 2', 30.0,
+         "invalid", 2, "bad key x"),
+        ("badarg", "echo 'ctf-batch run: bad option' >&2; exit 2", 30.0, "invalid", 2,
+         "bad option"),
+        ("usage0", 'echo \'{"exit": "usage", "reason": "table y"}\'; exit 0', 30.0,
+         "invalid", 0, "table y"),
+        ("crash", "echo boom >&2; exit 5", 30.0, "error", 5, "boom"),
+        ("liar", 'echo \'{"exit": "ok", "reason": ""}\'; exit 0', 30.0, "error", 0,
+         "h.bin"),
+    ]
+    for name, body, tmo, status, code, why in cases:
+        t0 = time.monotonic()
+        rec = campaign.run_one(_task(spec, _stand_in(tmp_path, name, body), tmo))
+        assert rec["status"] == status, (name, rec)
+        assert rec["exit_status"] == code and why in rec["reason"], (name, rec)
+        assert rec["run_id"] == 7 and math.isnan(rec["final_pos_err_m"]), name
+        assert not campaign.is_success(rec, spec)
+        if status == "timeout":
+            assert time.monotonic() - t0 < 10.0  # the sleeper was ended, not waited for
+
+
+# --- the batch metrics (ctf-batch --metrics-json) in closed form ---------------------------------
+
+
+def _metrics(exe: Path, tuned: Path, tmp: Path, sets: list[str], steps: int,
+             extra: Sequence[str] = ()) -> tuple[dict, dict, dict]:
+    m, hp = tmp / "m.json", tmp / "h.bin"
+    r = batch.run(tuned, sets=sets, metrics_json=m, history=hp, steps=steps, extra=extra)
+    return r, json.loads(m.read_text()), batch.read_history(hp)
+
+
+@pytest.mark.parametrize("guard", [False, True], ids=["end", "guard-stop"])
+def test_batch_impulse_and_maxima_of_a_saturated_command(tmp_path, tuned, exe, guard):
+    """Every command saturated at limits far below what the controller asks for (10 uN per
+    axis, 0.1 uN m, 10 nC): |T_i| = 1e-5 N on each axis at every step, so the impulse is
+    3 x 1e-5 N x 10 s x steps, the maxima are the limits and every step is limited. A run
+    stopped by a guard counts the steps whose command was applied (its history's records)."""
+    lim, tq, qc, n = 1e-5, 1e-7, 1e-8, 300
+    sets = [f"limits.thrust_N={lim}", f"limits.torque_Nm={tq}", f"limits.charge_C={qc}"]
+    extra = ["--guard-ld-m", "24.99", "1000"] if guard else []
+    r, m, h = _metrics(exe, tuned, tmp_path, sets, n, extra)
+    if guard:
+        assert r["returncode"] == 4 and m["exit"] == "guard" and 1 < m["steps"] < n, m
+    else:
+        assert r["returncode"] == 0 and m["steps"] == n, m
+    k = m["steps"]
+    assert len(h["t_s"]) == k
+    # the premise, from the recorded commands: every command at its limit
+    assert np.all(np.abs(h["thrust_N"]) == lim) and np.all(np.abs(h["torque_Nm"]) == tq)
+    assert np.all(np.abs(h["q_C"]) == qc)
+    assert m["impulse_Ns"] == pytest.approx(3 * lim * 10.0 * k, rel=1e-12)
+    assert (m["max_thrust_N"], m["max_torque_Nm"], m["max_charge_C"]) == (lim, tq, qc)
+    assert m["limited_steps"] == k and m["safe_steps"] == 0
+    assert m["t_s"] == 10.0 * k
+
+
+def test_campaign_run_equals_the_reference_closed_loop(tmp_path, tuned, exe):
+    """One campaign run (run_one: ctf-batch, the C plant and flight software, and the
+    report's metrics of its history) against the Python reference closed loop
+    (ctfsil.closedloop: the reference controller and plant) over 600 steps from X0, where the
+    thrust saturates at 10 mN: the final errors from the reference's final state, the maxima
+    and the impulse sum |T_i| dt from its commands, within 1e-6 of each scale (docs/sil.md's
+    SIL-against-reference tolerance)."""
+    from ctfsil import codes, model  # noqa: PLC0415
+    from ctfsil.closedloop import run_closed_loop  # noqa: PLC0415
+    from ctfsil.scenario import load_scenario  # noqa: PLC0415
+
+    n = 600
+    spec = _spec(tmp_path, tuned, {"runs": 1, "seed": 1})
+    spec.overrides["sim.duration_days"] = n * 10.0 / 86400.0
+    rec = campaign.run_one(_task(spec, exe))
+    assert rec["status"] == "ok" and rec["steps"] == n, rec["reason"]
+    s = campaign.scenario_of(spec, {})
+    sp = tmp_path / "ref.json"
+    sp.write_text(json.dumps(design.apply_overrides(spec.base_doc(), spec.overrides)))
+    ref = run_closed_loop(load_scenario(sp), steps=n)
+    assert ref.status == "ok"
+    p = model.PlantParams.from_scenario(s)
+    X = ref.X[-1]
+    pos = math.hypot((X[0] - p.x_l2) * p.l, X[1] * p.l, X[2] * p.l)
+    T, tq, q = (np.abs(ref.command[k]) for k in ("thrust_N", "torque_Nm", "q_C"))
+    assert rec["final_pos_err_m"] == pytest.approx(pos, rel=1e-6)
+    assert rec["final_ld_err_m"] == pytest.approx(X[5] * p.l - s.target.Ld_m, abs=1e-5)
+    assert rec["final_alpha_rad"] == pytest.approx(X[3], rel=1e-6)
+    assert rec["final_beta_rad"] == pytest.approx(X[4], rel=1e-6)
+    assert rec["final_angle_rad"] == pytest.approx(max(abs(X[3]), abs(X[4])), rel=1e-6)
+    assert rec["impulse_Ns"] == pytest.approx(T.sum() * s.control.period_s, rel=1e-6)
+    assert rec["max_thrust_N"] == pytest.approx(T.max(), rel=1e-6)
+    assert rec["max_torque_Nm"] == pytest.approx(tq.max(), rel=1e-6)
+    assert rec["max_charge_C"] == pytest.approx(q.max(), rel=1e-6)
+    assert rec["limited_steps"] == np.count_nonzero(ref.command["flags"] & codes.FLAG_LIMITS)
+    assert rec["safe_steps"] == 0 and rec["mode_changes"] == 0
+    # the report's metrics of the run's history against the reference's commands
+    assert rec["thrust_peak_mN"] == pytest.approx(T.max() * 1e3, rel=1e-6)
+    assert rec["charge_peak_uC"] == pytest.approx(q[:, 0].max() * 1e6, rel=1e-6)
+    assert rec["t_end_days"] == pytest.approx((n - 1) * 10.0 / 86400.0, rel=1e-12)
+
+
 # --- campaigns on Dask ---------------------------------------------------------------------------
 
 
@@ -170,8 +383,14 @@ def _direct(exe: Path, scenario: Path, tmp: Path, sets: list[str]) -> dict:
     return json.loads(m.read_text())
 
 
-def test_zero_dispersion_identical_and_equal_to_direct_run(tmp_path, tuned,
-                                                          tuned_dict, exe, scheduler):
+def test_zero_dispersion_is_deterministic_and_passes_the_scenario_through(tmp_path, tuned,
+                                                                          tuned_dict, exe,
+                                                                          scheduler):
+    """Determinism and plumbing, not physics: 50 runs of the same values give 50 identical
+    records, equal to a direct `ctf-batch run` (the same program, called without the campaign
+    code), so the campaign passes the scenario and overrides through unchanged. The numbers
+    themselves are checked against the Python reference closed loop in
+    test_campaign_run_equals_the_reference_closed_loop."""
     nom = tuned_dict["initial"]["dpos_km"]
     A1 = tuned_dict["srp"]["A1"]
     spec = _spec(tmp_path, tuned, {"runs": 50, "seed": 3, "dispersions": {
@@ -203,7 +422,9 @@ def test_dispersed_campaign_outputs_and_rerun(tmp_path, tuned, exe, scheduler,
         "runs": 50, "seed": 11, "dispersions": DISP, "history": {"every": 30},
         "success": {"final_ld_err_m": {"abs_max": 1.0}}})
     out = tmp_path / "mc"
-    info = campaign.run_campaign(spec, out, scheduler=scheduler, binary=exe, progress=False)
+    t0 = time.monotonic()
+    campaign.run_campaign(spec, out, scheduler=scheduler, binary=exe, progress=False)
+    info_wall = time.monotonic() - t0
     rows = sorted(campaign.read_results(out), key=lambda r: r["run_id"])
     assert [r["run_id"] for r in rows] == list(range(50))
     assert all(r["status"] == "ok" for r in rows), [r["reason"] for r in rows]
@@ -213,7 +434,7 @@ def test_dispersed_campaign_outputs_and_rerun(tmp_path, tuned, exe, scheduler,
     assert [r["p.srp.A1"] for r in rows] == [x["srp.A1"] for x in d]
     # the dispersion reaches the plant: different initial offsets give different final errors
     assert len({r["final_pos_err_m"] for r in rows}) == 50
-    # the results against direct ctf-batch runs of two recorded --set lists
+    # plumbing: the recorded --set lists reproduce the records in a direct ctf-batch run
     for i in (0, 37):
         direct = _direct(exe, tuned, tmp_path, json.loads(rows[i]["sets_json"]))
         for k in ("final_pos_err_m", "final_ld_err_m", "impulse_Ns", "limited_steps"):
@@ -225,13 +446,26 @@ def test_dispersed_campaign_outputs_and_rerun(tmp_path, tuned, exe, scheduler,
         assert (out / f).stat().st_size > 0, f
     cj = json.loads((out / "campaign.json").read_text())
     assert cj["seed"] == 11 and cj["spec"]["runs"] == 50 and cj["versions"]["dask"]
-    assert math.isclose(cj["throughput_runs_per_s"], 50 / cj["wall_s"])
+    # the wall time against the test's own clock, and the work done: 2 one-thread workers
+    # cannot do more than 2 x wall of run time, and each run lies inside the campaign's wall
+    assert 0.0 < cj["wall_s"] <= info_wall
+    assert cj["throughput_runs_per_s"] * cj["wall_s"] == pytest.approx(50, rel=1e-12)
+    raw = [json.loads(ln) for ln in (out / "results.jsonl").read_text().splitlines()]
+    assert len(raw) == 50
+    run_walls = np.array([r["wall_s"] for r in raw])
+    assert np.all(run_walls <= cj["wall_s"]) and run_walls.sum() <= 2.0 * cj["wall_s"]
+    # the statistics against the raw per-run records (results.jsonl, one line per run as it
+    # arrived), with the order statistics computed here
     sj = json.loads((out / "summary.json").read_text())
-    succ = sum(1 for r in rows if abs(r["final_ld_err_m"]) <= 1.0)
+    succ = sum(1 for r in raw if r["status"] == "ok" and abs(r["final_ld_err_m"]) <= 1.0)
+    assert 0 < succ < 50  # both outcomes occur: the count can be wrong both ways
     assert sj["success"] == succ and sj["success_rate"] == succ / 50
-    fe = np.array([r["final_pos_err_m"] for r in rows])
-    assert sj["metrics"]["final_pos_err_m"]["p50"] == float(np.percentile(fe, 50))
-    assert len((out / "results.jsonl").read_text().splitlines()) == 50
+    fe = [r["final_pos_err_m"] for r in raw]
+    st = sj["metrics"]["final_pos_err_m"]
+    for q in (1, 5, 50, 95, 99):
+        assert st[f"p{q}"] == pytest.approx(_percentile(fe, q), rel=1e-12), q
+    assert st["n"] == 50 and st["min"] == min(fe) and st["max"] == max(fe)
+    assert st["mean"] == pytest.approx(math.fsum(fe) / 50, rel=1e-12)
     h = np.load(out / "histories.npz")
     assert h["pos_err_km"].shape == (50, math.ceil(1728 / 30))
     # without pyarrow the same rows go to results.csv and read back exactly
