@@ -192,7 +192,8 @@ def fast_rk4_period(c: _Consts, tau_k: float, h: float, n: int, X: Sequence[floa
 def check_fast_deriv(p: model.PlantParams, states: np.ndarray, taus: np.ndarray | None = None,
                      rng: np.random.Generator | None = None, n_inputs: int = 3) -> float:
     """Largest difference between fast_deriv and model.deriv over the given states (with a
-    few random inputs), per row relative to that row's largest additive term; returns it."""
+    few random inputs), per row relative to that row's largest additive term; returns it
+    (NaN when any difference is NaN: a NaN must fail a `<= tol` check, not be dropped)."""
     rng = rng if rng is not None else np.random.default_rng(1)
     states = np.atleast_2d(np.asarray(states, dtype=float))
     taus = np.zeros(len(states)) if taus is None else np.asarray(taus, dtype=float)
@@ -206,7 +207,7 @@ def check_fast_deriv(p: model.PlantParams, states: np.ndarray, taus: np.ndarray 
             ref, scale = model.deriv_and_scale(p, tau, X, thr, tq, q)
             got = np.array(fast_deriv(c, float(tau), X.tolist(), _inputs(c, thr, tq, q)))
             rel = np.abs(got - ref) / np.maximum(scale, 1e-300)
-            worst = max(worst, float(np.max(rel)))
+            worst = float(np.max(np.r_[worst, rel]))  # np.max keeps a NaN (max() drops it)
     return worst
 
 
@@ -325,7 +326,7 @@ def run_closed_loop(scenario: Scenario | str | os.PathLike, *, steps: int | None
         probe = np.array([X, model.target_state(p, s)])
         probe[1, 6:] = X[6:] * 0.1
         fcheck = check_fast_deriv(p, probe)
-        if fcheck > 1e-12:
+        if not fcheck <= 1e-12:  # a NaN fails too
             raise RuntimeError(f"closedloop: fast_deriv differs from model.deriv by {fcheck:.3g} "
                                f"(relative to the row's largest term): fix fast_deriv")
     thr_g = guard_limit_factor * s.limits.thrust_N

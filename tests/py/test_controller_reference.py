@@ -145,7 +145,7 @@ def test_drift_from_lagrangian(ctl: C.ReferenceController, rng: np.random.Genera
     step (exact to rounding): qdd = (dp/dqd)^-1 (dL/dq - (dp/dq) qd)."""
     nu, b = ctl.nu, ctl.b
     h = 1e-30
-    worst = 0.0
+    rels = []
     for X in _random_states(rng, 40, (1e-3, 0.1)):
         q, qd = X[:6], X[6:]
         dLdq = np.array([(_lagrangian(q + 1j * h * e, qd, nu, b)).imag / h for e in np.eye(6)])
@@ -153,9 +153,23 @@ def test_drift_from_lagrangian(ctl: C.ReferenceController, rng: np.random.Genera
         dpdqd = np.column_stack([_momenta(q, qd + 1j * h * e, b).imag / h for e in np.eye(6)])
         qdd = np.linalg.solve(dpdqd, dLdq - dpdq @ qd)
         fx = C.f(X, ctl.p)[6:]
-        rel = np.max(np.abs(qdd - fx) / (np.abs(fx) + 1.0))
-        worst = max(worst, rel)
+        rels.append(np.max(np.abs(qdd - fx) / (np.abs(fx) + 1.0)))
+    worst = _worst(rels)
     assert worst < 1e-11, f"f(X) differs from the Euler-Lagrange equations by {worst:.3g}"
+
+
+def _worst(values: list[float]) -> float:
+    """The largest value, NaN if any is NaN (Python's max() drops a NaN unless it comes
+    first; np.max keeps it, so a NaN fails the `<` check)."""
+    return float(np.max(np.asarray(values, dtype=float)))
+
+
+def test_worst_keeps_a_nan() -> None:
+    nan = float("nan")
+    assert max(0.0, nan) == 0.0  # the trap: Python's max dropped the NaN
+    for vals in ([nan, 0.0, 1e-20], [0.0, nan, 1e-20], [1e-20, 0.0, nan]):
+        assert math.isnan(_worst(vals)) and not _worst(vals) < 1e-11, vals
+    assert _worst([1e-20, 3e-12, 0.0]) == 3e-12
 
 
 def test_input_matrices(ctl: C.ReferenceController, rng: np.random.Generator) -> None:

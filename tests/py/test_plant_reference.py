@@ -423,3 +423,40 @@ def test_cli_propagate(scenario_dict: dict[str, Any], write_scenario: Callable[.
     assert r.returncode == 2
     assert r.stderr.splitlines() == [f"scenario {bad}: key nu: value (missing): "
                                      "expected a number in (0, 0.5)"]
+
+
+# --- the fast_deriv check of the reference closed loop keeps a NaN -------------------------------
+
+
+def test_fast_deriv_check_fails_on_a_nan(paper_scenario: Path,
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """closedloop.check_fast_deriv is the guard of the scalar plant of the reference closed
+    loop: a NaN difference (in any state, in any order) must come out as NaN, which fails
+    its `<= 1e-12` check, and the closed loop must then refuse to run."""
+    from ctfsil import closedloop
+
+    p = _params(paper_scenario)
+    s = load_scenario(paper_scenario)
+    X0 = model.initial_state(p, s)
+    Xr = model.target_state(p, s)
+    assert closedloop.check_fast_deriv(p, np.array([X0, Xr])) <= 1e-12  # the working case
+    bad = X0.copy()
+    bad[7] = np.nan  # a NaN state: both right-hand sides NaN
+    for states in ([bad, X0], [X0, bad], [X0, Xr, bad]):
+        assert np.isnan(closedloop.check_fast_deriv(p, np.array(states))), len(states)
+    good_fast = closedloop.fast_deriv
+    calls = [0]
+
+    def fast_nan_once(*args: Any) -> list[float]:
+        """The true fast_deriv, with one NaN row on its fourth call (a later state)."""
+        out = list(good_fast(*args))
+        calls[0] += 1
+        if calls[0] == 4:
+            out[9] = float("nan")
+        return out
+
+    monkeypatch.setattr(closedloop, "fast_deriv", fast_nan_once)
+    assert np.isnan(closedloop.check_fast_deriv(p, np.array([X0, Xr])))
+    calls[0] = 0
+    with pytest.raises(RuntimeError, match="fast_deriv differs from model.deriv by nan"):
+        closedloop.run_closed_loop(paper_scenario, steps=1)
