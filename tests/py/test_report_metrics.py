@@ -95,6 +95,48 @@ def test_metrics_one_period_windows_follow_the_scenario_period():
     assert report.metrics(h)["angle_after_period_rad"] == pytest.approx(0.004, rel=1e-12)
 
 
+@pytest.mark.parametrize("key, day, col, changed", [
+    # a NaN after day 30 in the position error: its late maximum is unknown (NaN, not the
+    # 0.5 km of the other samples) and the error is settled only after the NaN sample
+    ("pos_err_km", 40.0, None, {"pos_err_after30_km": None, "settle_pos_days": 40.0 + DT}),
+    # a NaN in beta on day 12: the angles settle after it; the one-period maximum is kept
+    ("beta", 12.0, None, {"settle_angles_days": 12.0 + DT}),
+    # a NaN in alpha on day 55: after one period, so that maximum is unknown too
+    ("alpha", 55.0, None, {"settle_angles_days": 55.0 + DT, "angle_after_period_rad": None}),
+    ("Ld_m", 59.0, None, {"settle_length_days": 59.0 + DT, "length_err_after_period_m": None}),
+    # a NaN thrust sample on day 2 (one axis): the peak is unknown, the from-day-5 max is not
+    ("thrust_N", 2.0, 1, {"thrust_peak_mN": None}),
+    ("thrust_N", 6.0, 0, {"thrust_peak_mN": None, "thrust_after5_mN": None}),
+    ("transverse_N", 6.0, 1, {"transverse_after5_uN": None}),
+    ("coulomb_N", 6.0, None, {"coulomb_after5_uN": None}),
+    ("q1_C", 59.0, None, {"charge_peak_uC": None}),
+])
+def test_metrics_keep_a_nan_sample(key, day, col, changed):
+    """A NaN sample is never dropped: a maximum over a window holding it is NaN (None
+    below), a settling time is after it; every other metric keeps its known value."""
+    h = staircase()
+    k = at(h["t_days"], day)
+    if col is None:
+        h[key][k] = np.nan
+    else:
+        h[key][k, col] = np.nan
+    m = report.metrics(h)
+    for name, v in KNOWN.items():
+        want = changed.get(name, v)
+        if want is None:
+            assert math.isnan(m[name]), name
+        else:
+            assert m[name] == pytest.approx(want, rel=1e-12), name
+
+
+def test_a_nan_at_the_last_sample_never_settles():
+    h = staircase()
+    h["pos_err_km"][-1] = np.nan
+    m = report.metrics(h)
+    assert math.isnan(m["settle_pos_days"]) and math.isnan(m["pos_err_after30_km"])
+    assert m["settle_angles_days"] == KNOWN["settle_angles_days"]
+
+
 # --- _settle_day -----------------------------------------------------------------------------
 
 
