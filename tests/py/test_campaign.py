@@ -167,6 +167,8 @@ def test_mode_counts_closed_form():
     c = campaign.mode_counts(mode, flags)
     assert c == {"mode_changes": 6, "safe_entries": 2, "safe_steps_hist": 3,
                  "hold_steps_hist": 2, "stale_steps": 4, "input_error_steps": 1}
+    # every count is a metric of the results table (none computed and then dropped)
+    assert set(c) <= set(campaign.metric_names())
 
 
 # --- statistics and success on hand-made records (no runs) --------------------------------------
@@ -370,6 +372,9 @@ def test_campaign_run_equals_the_reference_closed_loop(tmp_path, tuned, exe):
     assert rec["thrust_peak_mN"] == pytest.approx(T.max() * 1e3, rel=1e-6)
     assert rec["charge_peak_uC"] == pytest.approx(q[:, 0].max() * 1e6, rel=1e-6)
     assert rec["t_end_days"] == pytest.approx((n - 1) * 10.0 / 86400.0, rel=1e-12)
+    # every number of the record is a metric of the results table (none is dropped)
+    kept = set(campaign.metric_names()) | {"run_id", "exit_status", "worker_pid"}
+    assert {k for k, v in rec.items() if isinstance(v, (int, float))} <= kept
 
 
 # --- campaigns on Dask ---------------------------------------------------------------------------
