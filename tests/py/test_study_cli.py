@@ -50,10 +50,12 @@ ALL_REPRODUCED = ("reproduced",) * 7
 def study_doc(*, sweep: tuple[bool | None, ...] = (True,) * 7,
               tuned: tuple[str, ...] | None = ALL_REPRODUCED,
               paper: tuple[str, ...] | None = ("NOT reproduced",) * 7,
-              mismatch: tuple[bool | None, ...] = (True, True)) -> dict[str, Any]:
+              mismatch: tuple[bool | None, ...] = (True, True),
+              **sections: tuple[bool | None, ...]) -> dict[str, Any]:
     """A study.json as run_study writes it, with the outcomes given: each sweep (and
-    mismatch) case converged (True/False) or without a history (None: no "converged" key);
-    the verdicts of the SIL runs' claims (None: the SIL runs were skipped)."""
+    mismatch, and any further section of case rows named in `sections`) case converged
+    (True/False) or without a history (None: no "converged" key); the verdicts of the SIL
+    runs' claims (None: the SIL runs were skipped)."""
     def rows(conv: tuple[bool | None, ...], what: str) -> list[dict[str, Any]]:
         out = []
         for i, c in enumerate(conv):
@@ -69,7 +71,7 @@ def study_doc(*, sweep: tuple[bool | None, ...] = (True,) * 7,
     if paper is not None:
         sil_part[PAPER_KEY] = {"status": "guard", "claims": _claims(*paper), "rc": 0}
     return {"sil": sil_part, "sweep": rows(sweep, "sweep"), "mismatch": rows(mismatch, "mm"),
-            "compare": []}
+            "compare": [], **{k: rows(v, k) for k, v in sections.items()}}
 
 
 # (name, study.json, expected exit status of `python -m ctfsil study`)
