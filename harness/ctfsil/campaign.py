@@ -381,8 +381,8 @@ def metric_names() -> list[str]:
          "q1_C": z}
     names = list(BATCH_KEYS) + ["final_angle_rad"] + list(report.metrics(h))
     names += ["mode_changes", "safe_entries", "safe_steps_hist", "hold_steps_hist",
-              "stale_steps", "input_error_steps", "claims_reproduced", "claims_evaluated", "batch_wall_s",
-              "wall_s"]
+              "stale_steps", "input_error_steps", "claims_reproduced", "claims_evaluated",
+              "batch_wall_s", "wall_s"]
     return names
 
 
