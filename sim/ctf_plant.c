@@ -12,7 +12,7 @@
  *   Eqs. 13, 17   potential, scaling (§2)               plant_energy_split()
  *   Eqs. 18-23    equations of motion (§3)              plant_free_accel()
  *   Eqs. 14, 25   Coulomb potential, force (§4)         plant_coulomb_potential(), _force()
- *                 (Eqs. 26-28, charges from T_L, are the flight software's)
+ *                 (the charge law, charges from T_L, is the flight software's)
  *   Eqs. 29-32    SRP and its generalised forces (§5)   plant_srp_eval()
  *   Eq. 33        X' = f(X) + B(X) U + d                ctf_plant_deriv()
  *
@@ -159,7 +159,7 @@ static ctf_sim_status_t plant_geometry(const double X[CTF_SIM_NX], plant_geom_t 
 }
 
 /* Eq. 25: screened Coulomb force along the tether, > 0 repulsive (like charges).
- * Eqs. 26-28 (turning a commanded T_L into charges) belong to the flight software: the
+ * The charge law (turning a commanded T_L into charges) belongs to the flight software: the
  * plant only receives q1, q2 and computes the force they really produce with its own
  * (true) Debye length p->debye (docs/model.md §4).
  * It is -dV_c/dLd of the Debye-Hueckel potential of Eq. 14, V_c = kc q1 q2 exp(-Ld/lambda)/Ld:
@@ -189,7 +189,7 @@ static double plant_coulomb_potential(const ctf_plant_params_t *p, double Ld, do
  *   Q_XYZ = F_1 + F_2,   Fd = (m2/m) F_1 - (m1/m) F_2,
  *   Q_alpha = Ld cos(beta) Fd.u2 (dr_i/dalpha is along cos(beta) u2),
  *   Q_beta = Ld Fd.u3,   Q_L = Fd.u1,
- * and are scaled like the controls (Eq. 16-17: a generalised force Q_q enters q'' as
+ * and are scaled like the controls (Eqs. 15-17: a generalised force Q_q enters q'' as
  * Q_q / (generalised mass * m omega^2)):
  *   d7..9 = Q_XYZ/(m w^2 l), d10 = Q_alpha/(b m w^2 Ld^2 cos^2 beta),
  *   d11 = Q_beta/(b m w^2 Ld^2), d12 = Q_L/(b m w^2 l). */

@@ -59,7 +59,7 @@ typedef struct {
 ctf_sim_status_t ctf_plant_params_check(const ctf_plant_params_t *p);
 ctf_sim_status_t ctf_plant_state_check(const double X[CTF_SIM_NX]);
 ctf_sim_status_t ctf_plant_coulomb(const ctf_plant_params_t *p, double Ld_m, double q1, double q2,
-                                   double *TL_N); /* Eq. 25-28 */
+                                   double *TL_N); /* Eq. 25 */
 ctf_sim_status_t ctf_plant_srp(const ctf_plant_params_t *p, double tau, const double X[CTF_SIM_NX],
                                double F1[3], double F2[3], double d[6]); /* Eq. 29-32, §5 */
 ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau,

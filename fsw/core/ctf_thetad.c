@@ -392,7 +392,7 @@ static ctf_status_t step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, d
         }
     }
 
-    /* M = -R^-1 Bm(X)^T P e,  U = M[0..5]   (Eq. 54 and B.13); Bm = [B, diag(I6, 0)] */
+    /* M = -R^-1 Bm(X)^T P e,  U = M[0..5]   (Eqs. 63, B.13); Bm = [B, diag(I6, 0)] */
     for (i = 0; i < CTF_NX; ++i) {
         w->e[i] = X[i] - cfg->Xr[i];
     }

@@ -108,7 +108,8 @@ def _unpack(X: np.ndarray) -> list[np.ndarray]:
 
 
 def sdc_matrix(X: np.ndarray, p: Any) -> np.ndarray:
-    """The SDC matrix F(X) (12x12) of docs/control.md §3, exactly as printed there.
+    """The SDC matrix F(X) (12x12) of docs/control.md §3 (Eq. 33, Appendix A), exactly as printed
+    there.
 
     X: (..., 12); returns (..., 12, 12). Requires x != 0, eps != 0, cos beta != 0.
     """
@@ -240,7 +241,7 @@ def sdc_target_matrix(X: np.ndarray, Xr: np.ndarray, p: Any) -> np.ndarray:
 
 
 def drift(X: np.ndarray, p: Any) -> np.ndarray:
-    """f(X): the right-hand side of docs/model.md §3 without U and d, written independently
+    """f(X): the right-hand side of docs/model.md §3 (Eqs. 18-23) without U and d, written independently
     of F(X) (vector form: r1, r2, u1, u2, u3 and their dot products). X: (..., 12)."""
     out, gg = drift_parts(X, p)
     out[..., 6:9] += gg
@@ -311,7 +312,7 @@ f = drift
 
 
 def B(X: np.ndarray, p: Any) -> np.ndarray:
-    """B(X) (12x6) of docs/control.md §1. X: (..., 12) -> (..., 12, 6)."""
+    """B(X) (12x6) of docs/control.md §1 (Eq. 33). X: (..., 12) -> (..., 12, 6)."""
     c = _const(p)
     X = np.asarray(X, dtype=float)
     ep, be = X[..., 5], X[..., 4]
@@ -337,7 +338,7 @@ def B_pinv(X: np.ndarray, p: Any) -> np.ndarray:
 
 
 def Bm(X: np.ndarray, p: Any) -> np.ndarray:
-    """Bm(X) = [B(X), I12 - B(X) B^+(X)] (12x18); I - B B^+ = diag(I6, 0).
+    """Bm(X) = [B(X), I12 - B(X) B^+(X)] (12x18, Eq. 53); I - B B^+ = diag(I6, 0).
     X: (..., 12) -> (..., 12, 18)."""
     Bx = B(X, p)
     out = np.zeros(Bx.shape[:-2] + (NX, NM))
@@ -628,7 +629,7 @@ class ReferenceController:
 
     def series(self, tau: float, X: np.ndarray, zeta: Sequence[float] | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
-        """T1, T2 of the theta-D series at (tau, X) (docs/control.md §4)."""
+        """T1, T2 of the theta-D series at (tau, X) (docs/control.md §4, Eqs. B.9-B.12)."""
         d = self.d
         z1, z2 = self.zeta(tau) if zeta is None else zeta
         Ad = self.design_matrix(X) - d.A0
@@ -673,7 +674,7 @@ class ReferenceController:
         return self.d.T0 + T1 + T2
 
     def M(self, tau: float, X: np.ndarray) -> np.ndarray:
-        """M = -R^-1 Bm(X)^T P e (18), feedback only."""
+        """M = -R^-1 Bm(X)^T P e (18, Eq. 63), feedback only."""
         X = np.asarray(X, dtype=float)
         e = X - self.d.Xr
         P = self.gain_matrix(tau, X)
@@ -699,7 +700,7 @@ class ReferenceController:
         return True
 
     def physical(self, U: np.ndarray, X: np.ndarray) -> PhysicalCommand:
-        """Physical commands, limits and the charge law from U (docs/control.md §6)."""
+        """Physical commands, limits and the charge law (Eqs. 26-28) from U (docs/control.md §6)."""
         U = np.asarray(U, dtype=float)
         flags = 0
         T = self.scale_thrust * U[0:3]

@@ -151,7 +151,7 @@ def initial_state(p: PlantParams, s: Scenario) -> Array:
 
 
 def target_state(p: PlantParams, s: Scenario) -> Array:
-    """Xr (docs/model.md §7): C at L2, alpha = beta = 0, eps = target Ld / l, rates zero."""
+    """Xr (docs/model.md §7, Eq. 64): C at L2, alpha = beta = 0, eps = target Ld / l, rates zero."""
     X = np.zeros(NX)
     X[0] = p.x_l2
     X[5] = s.target.Ld_m / p.l
@@ -174,14 +174,14 @@ def tether_frame(alpha: ArrayLike, beta: ArrayLike) -> tuple[Array, Array, Array
 
 
 def coulomb_force(p: PlantParams, Ld_m: ArrayLike, q1: ArrayLike, q2: ArrayLike) -> Array:
-    """T_L [N] (docs/model.md §4) with the plant's true Debye length; > 0 repulsive."""
+    """T_L [N] (docs/model.md §4, Eq. 25) with the plant's true Debye length; > 0 repulsive."""
     Ld = np.asarray(Ld_m, dtype=float)
     r = Ld / p.debye
     return p.kc * np.asarray(q1) * np.asarray(q2) * np.exp(-r) / (Ld * Ld) * (1.0 + r)
 
 
 def srp_forces(p: PlantParams, tau: ArrayLike, shape: tuple[int, ...] = ()) -> tuple[Array, Array]:
-    """SRP force on each satellite [N], rotating frame (docs/model.md §5), shape (..., 3).
+    """SRP force on each satellite [N], rotating frame (docs/model.md §5, Eqs. 29-30), shape (..., 3).
 
     Both satellites have the same cone and clock angles; only the areas differ.
     """
@@ -197,7 +197,7 @@ def srp_forces(p: PlantParams, tau: ArrayLike, shape: tuple[int, ...] = ()) -> t
 
 
 def srp_generalised(p: PlantParams, tau: ArrayLike, X: ArrayLike) -> Array:
-    """d7..d12 (docs/model.md §5, virtual-work mapping), shape (..., 6)."""
+    """d7..d12 (docs/model.md §5, Eqs. 31-32 corrected in §8: virtual-work mapping), shape (..., 6)."""
     X = np.asarray(X, dtype=float)
     F1, F2 = srp_forces(p, tau, X.shape[:-1])
     alpha, beta, eps = X[..., 3], X[..., 4], X[..., 5]
@@ -241,7 +241,7 @@ def _dot(a: Array, b: Array) -> Array:
 
 
 def gravity_gradient_force(p: PlantParams, X: ArrayLike) -> Array:
-    """(Gx, Gy, Gz) of docs/model.md §3, shape (..., 3)."""
+    """(Gx, Gy, Gz) of docs/model.md §3 (the eps^2 b terms of Eqs. 18-20), shape (..., 3)."""
     X = np.asarray(X, dtype=float)
     nu = p.nu
     R1 = np.stack([1.0 + X[..., 0], X[..., 1], X[..., 2]], axis=-1)
@@ -259,7 +259,7 @@ def gravity_gradient_force(p: PlantParams, X: ArrayLike) -> Array:
 def deriv_terms(p: PlantParams, tau: ArrayLike, X: ArrayLike, thrust_N: ArrayLike = 0.0,
                 torque_Nm: ArrayLike = 0.0, q_C: ArrayLike = 0.0,
                 srp: bool | None = None) -> list[list[Array]]:
-    """The additive terms of each of the 12 rows of dX/dtau (docs/model.md §3).
+    """The additive terms of each of the 12 rows of dX/dtau (docs/model.md §3, Eqs. 18-23, 33).
 
     Returns 12 lists of arrays of shape (...); row i of dX/dtau is the sum of list i. Rows
     0..5 have the single term X[i+6]. U and d are one term each per row.
@@ -444,7 +444,7 @@ def _P2(c: Any) -> Any:
 
 
 def kinetic_energy(p: PlantParams, q: Sequence[Any], qd: Sequence[Any]) -> Any:
-    """T of docs/model.md §2 (per unit m omega^2 l^2); works on floats, arrays and Jets."""
+    """T of docs/model.md §2 (Eqs. 3, 5: per unit m omega^2 l^2); works on floats, arrays and Jets."""
     x, y, z, alpha, beta, eps = q
     xp, yp, zp, ap, bp, ep = qd
     cb = beta.cos() if isinstance(beta, Jet) else np.cos(beta)
@@ -457,7 +457,7 @@ def kinetic_energy(p: PlantParams, q: Sequence[Any], qd: Sequence[Any]) -> Any:
 
 
 def potential_energy(p: PlantParams, q: Sequence[Any]) -> Any:
-    """V of docs/model.md §2 (gravity to the second Legendre term), per unit m omega^2 l^2."""
+    """V of docs/model.md §2 (Eqs. 7, 13, 24: gravity to the second Legendre term), per unit m omega^2 l^2."""
     return _potential(p, q, monopole=True)
 
 
@@ -570,7 +570,7 @@ def deriv_lagrange(p: PlantParams, tau: ArrayLike, X: ArrayLike, thrust_N: Array
 
 
 def jacobi_integral(p: PlantParams, X: ArrayLike, q_C: ArrayLike = 0.0) -> Array:
-    """h = sum q' dL/dq' - L + V_c (per unit m omega^2 l^2): conserved without SRP, thrust or
+    """h = sum q' dL/dq' - L + V_c (V_c of Eq. 14) (per unit m omega^2 l^2): conserved without SRP, thrust or
     torques and with constant charges. V_c = kc q1 q2 exp(-Ld/lambda)/Ld (Coulomb, Eq. 14)."""
     X = np.asarray(X, dtype=float)
     x, y, z, alpha, beta, eps = (X[..., i] for i in range(6))

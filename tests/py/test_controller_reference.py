@@ -95,7 +95,7 @@ def test_x_l2(ctl: C.ReferenceController) -> None:
 
 def test_sdc_factorization_reproduces_drift(ctl: C.ReferenceController,
                                             rng: np.random.Generator) -> None:
-    """F(X) X = f(X) (docs/control.md §3) to 1e-12 of the size of the terms of each row.
+    """F(X) X = f(X) (docs/control.md §3, Eq. 33) to 1e-12 of the size of the terms of each row.
 
     Large eps values are included so that the eps^2 b gravity-gradient terms (~1e-15 at the
     paper's eps) are visible in the comparison."""

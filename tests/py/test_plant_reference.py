@@ -123,8 +123,9 @@ def test_x_l2_reference() -> None:
 @pytest.mark.parametrize("srp", [True, False], ids=["srp", "no-srp"])
 def test_closed_form_equals_lagrangian(case: str, srp: bool, paper_scenario: Path,
                                        request: pytest.FixtureRequest) -> None:
-    """docs/model.md §3 (closed form) = Euler-Lagrange equations of the §2 Lagrangian with
-    generalised forces by virtual work (§4, §5 and the U definitions), at random states.
+    """docs/model.md §3 (closed form, Eqs. 18-23) = Euler-Lagrange equations of the §2
+    Lagrangian with generalised forces by virtual work (§4, §5 and the U definitions;
+    Eqs. 25, 31-32), at random states.
 
     The Lagrangian route shares no algebra with the closed form: exact AD of L, the mass
     matrix d2L/dq'^2 solved for q'', and the thrust, torques, Coulomb and SRP forces projected

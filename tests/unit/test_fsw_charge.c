@@ -1,6 +1,6 @@
 /*
- * test_fsw_charge.c - the charge command law (fsw/core/ctf_charge.c) inverts the plant's
- * Coulomb force (sim/ctf_plant.c, ctf_plant_coulomb, docs/model.md §4): charges from T_L fed
+ * test_fsw_charge.c - the charge command law (fsw/core/ctf_charge.c, Eqs. 26-28) inverts the
+ * plant's Coulomb force (sim/ctf_plant.c, ctf_plant_coulomb, docs/model.md §4, Eq. 25): charges from T_L fed
  * to the plant with the same Debye length give T_L back to 1e-12 relative; like charges
  * for repulsion (T_L > 0), opposite for attraction; equal magnitudes; zero force, zero
  * charge; a different true Debye length gives a different force (as docs/model.md §4 says).

@@ -1,10 +1,11 @@
 /*
  * test_fsw_sdc.c - the flight core's design model (fsw/core/ctf_sdc.c) against the plant
  * library's truth model (sim/ctf_plant.c, implemented independently from docs/model.md):
- * F(X) X = f(X) (ctf_plant_deriv with zero inputs, SRP off) at 1000 random states, to
+ * F(X) X = f(X) (Eq. 33 against Eqs. 18-23: ctf_plant_deriv with zero inputs, SRP off) at
+ * 1000 random states, to
  * 1e-12 relative to the size of the largest additive term of each row's equation of motion
  * (computed here from docs/model.md §3); F[10][4] near beta = 0 without 0/0; the structure
- * of B, Bm and B^+; the feed-forward against the plant; the domain checks.
+ * of B, Bm (Eq. 53) and B^+; the feed-forward against the plant; the domain checks.
  */
 #include <setjmp.h>
 #include <stdarg.h>

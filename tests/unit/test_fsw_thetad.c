@@ -2,9 +2,9 @@
  * test_fsw_thetad.c - the theta-D controller (fsw/core/ctf_thetad.c) on the paper
  * scenario's table (built by the ground tool):
  *  - Riccati residual of T0 (recomputed here) < 1e-10 relative;
- *  - T1, T2 solve their Lyapunov equations with the right-hand sides of docs/control.md
- *    §4 evaluated here to < 1e-10 relative;
- *  - at tau = 0 with k_i = 1 (zeta = 0) the command is the LQR law -R^-1 Bm(X)^T T0 e,
+ *  - T1, T2 solve their Lyapunov equations (Eqs. B.9-B.12) with the right-hand sides of
+ *    docs/control.md §4 evaluated here to < 1e-10 relative;
+ *  - at tau = 0 with k_i = 1 (zeta = 0) the command is the LQR law -R^-1 Bm(X)^T T0 e (Eq. 63),
  *    computed here; the LQR design gives it at any tau;
  *  - with zeta = 1 (tau = 100), T0 + T1 + T2 approaches the SDRE solution P(X) (ground
  *    tool's Riccati solver at F(X), Bm(X)) with an error O(delta^3): halving delta divides

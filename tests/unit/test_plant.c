@@ -484,7 +484,8 @@ static void test_coulomb(void **state)
 
 /* Each command enters its row with the scaling of a force on the right generalised mass:
  * thrust on m (x''), torque on Is cos^2 beta (alpha'') and Is (beta''), Coulomb force on the
- * reduced mass b m (Ld''), each divided by omega^2 and by l for lengths; Is = m b Ld^2. */
+ * reduced mass b m (Ld''), each divided by omega^2 and by l for lengths; Is = m b Ld^2
+ * (the B U term of Eq. 33, with the scaling of Eq. 17). */
 static void test_control_scaling(void **state)
 {
     ctf_plant_params_t p;
@@ -544,12 +545,13 @@ static void test_control_scaling(void **state)
 }
 
 /* ---------------------------------------------------------------------------------------- */
-/* Euler-Lagrange check of f(X) */
+/* Euler-Lagrange check of f(X) (Eqs. 18-23) */
 
 enum { PART_ORBIT = 0, PART_TETHER = 1 };
 
-/* The Lagrangian of docs/model.md §2, per m omega^2 l^2, split into the part that depends
- * on C only (orbit) and the rest (tether): L = L_orbit + L_tether. The two are
+/* The Lagrangian of docs/model.md §2 (Eqs. 3, 5, 7, 13, with P2 of Eq. 24), per m omega^2 l^2,
+ * split into the part that depends on C only (orbit) and the rest (tether):
+ * L = L_orbit + L_tether. The two are
  * differentiated separately because L_tether is O(b eps^2) ~ 1e-15 at Ld = 30 m and would
  * drown in the rounding of the O(1) orbital part. q = (x, y, z, alpha, beta, eps). */
 static double lagrangian(int part, double nu, double b, const double q[6], const double qd[6])
@@ -757,7 +759,8 @@ static void test_euler_lagrange(void **state)
 /* ---------------------------------------------------------------------------------------- */
 /* energy */
 
-/* h = sum qd dL/dqd - L + V_c from the Lagrangian above, against ctf_plant_energy_parts. */
+/* h = sum qd dL/dqd - L + V_c from the Lagrangian above (Eqs. 3, 5, 7, 13), against
+ * ctf_plant_energy_parts. */
 static void test_energy_function(void **state)
 {
     ctf_plant_params_t p;
