@@ -1,6 +1,7 @@
 """`make bench`: the performance figures of docs/performance.md.
 
-Not part of `make test`. Prints a table and writes bench/results.json. Every figure comes
+Not part of `make test`. Writes bench/results.json and its tables bench/results.md (printed;
+`--render` re-writes the tables from an existing results.json). Every figure comes
 from this one run (ratios from the same run). Steps:
 
 1. the state path: `ctf-batch run` of the default design, harness/scenarios/paper-tuned.json
@@ -81,7 +82,30 @@ def callgrind(bin_: Path, what: str, scn: Path, hist: Path, n: int, func: str,
     if total is None:
         raise RuntimeError("callgrind: no totals line")
     return {"calls": n, "instructions": total, "instructions_per_call": total / n,
-            "function": func}
+            "function": func, "out": str(cg)}
+
+
+# the parts of the flight step whose inclusive cost the split reports (docs/performance.md §1)
+SPLIT_FUNCS = ("ctf_thetad_step", "ctf_lyap_solve_qt_sym", "ctf_sdc_design",
+               "ctf_thetad_probe_residual", "ctf_lyap_blocks")
+
+
+def callgrind_split(cg: Path, calls: int, funcs: tuple[str, ...] = SPLIT_FUNCS) -> dict:
+    """Inclusive instructions per flight step of each function in `funcs`, from
+    `callgrind_annotate --inclusive=yes` of a callgrind output collected over `calls` steps."""
+    r = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(cg)],
+                       capture_output=True, text=True, timeout=600)
+    if r.returncode != 0:
+        raise RuntimeError(f"callgrind_annotate {cg}: {r.stderr[-500:]}")
+    out: dict[str, float] = {}
+    for line in r.stdout.splitlines():
+        m = re.match(r"\s*([\d,]+)\s+(?:\([^)]*\)\s+)?\S*:(\w+)", line)
+        if m and m.group(2) in funcs and m.group(2) not in out:
+            out[m.group(2)] = int(m.group(1).replace(",", "")) / calls
+    missing = [f for f in funcs if f not in out]
+    if missing:
+        raise RuntimeError(f"callgrind_annotate {cg}: no inclusive count for {missing}")
+    return out
 
 
 def python_reference(scn: Path, hist: dict, n: int) -> dict:
@@ -133,6 +157,90 @@ def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 3) 
             "isolated": all(p["sil_isolated"] and p["pingpong_isolated"] for p in pairs)}
 
 
+STEP_ROWS = (
+    ("fsw_step", "θ–D flight step `ctf_app_update` (checks, modes, controller, residual check, "
+                 "limits, charges)"),
+    ("fsw_step_min_of_reps", "the same, fastest of 3 passes per state"),
+    ("thetad_step", "θ–D controller alone `ctf_thetad_step`"),
+    ("thetad_step_min_of_reps", "the same, fastest of 3 passes per state"),
+    ("dense_thetad_step", "dense θ–D (the test reference, tests/oracle)"),
+    ("dense_thetad_step_min_of_reps", "the same, fastest of 3 passes per state"),
+    ("sdre_min_step", "SDRE, one scaled Hamiltonian Schur solve + law"),
+    ("sdre_step", "SDRE, the ground tool's `ctf_gen_sdre` (+ Newton refinement) + law"),
+    ("python_step", "Python reference controller (numpy/scipy)"),
+    ("plant_rk4", "plant RK4 sub-step `ctf_plant_rk4` (1 s)"),
+)
+
+
+def _load(res: dict, when: str) -> str:
+    return ", ".join(f"{v:.2f}" for v in res["machine"][f"loadavg_1_5_15_{when}"])
+
+
+def render(res: dict) -> str:
+    """bench/results.md: the tables of docs/performance.md from one results.json."""
+    L = ["# make bench results", "",
+         f"Written by `make bench` (bench/bench.py) with bench/results.json; scenario "
+         f"`{res['scenario']}`; {res['machine']['nproc']} cores, load average (1, 5, 15 min) "
+         f"{_load(res, 'start')} at the start and "
+         f"{_load(res, 'end')} at the end. What each figure is: "
+         f"docs/performance.md.", "",
+         "## Steps (wall time, CLOCK_MONOTONIC per call)", "",
+         "| step | n | median µs | p99 µs | max µs |", "|---|---:|---:|---:|---:|"]
+    for k, name in STEP_ROWS:
+        d = res[k]
+        L.append(f"| {name} | {d['n']} | {d['median_us']:.3f} | {d['p99_us']:.3f} | "
+                 f"{d['max_us']:.1f} |")
+    r = res["ratios"]
+    L += ["", f"Ratios of the medians to the flight step's: SDRE (one Schur solve) "
+          f"{r['sdre_min_over_fsw_median']:.1f}×, SDRE (`ctf_gen_sdre`) "
+          f"{r['sdre_refined_over_fsw_median']:.1f}×, Python {r['python_over_fsw_median']:.0f}×. "
+          f"One-Schur SDRE: Riccati residual max {res['sdre_min_residual_max']:.1e}, U within "
+          f"{res['sdre_min_vs_refined_U_rel_max']:.1e} of the refined one; mean Newton steps "
+          f"of `ctf_gen_sdre` {res['sdre_newton_steps_mean']:.2f}.", "",
+          "## Instructions per call (callgrind, collection inside the function only)", "",
+          "| step | calls | instructions per call |", "|---|---:|---:|"]
+    for k in ("callgrind_fsw", "callgrind_dense", "callgrind_sdre_min", "callgrind_sdre"):
+        d = res[k]
+        L.append(f"| `{d['function']}` | {d['calls']} | {d['instructions_per_call']:.0f} |")
+    fs = res["callgrind_fsw"]["instructions_per_call"]
+    L += ["", f"By instructions: SDRE (one Schur solve) / flight step "
+          f"{res['callgrind_sdre_min']['instructions_per_call'] / fs:.1f}×, `ctf_gen_sdre` / "
+          f"flight step {res['callgrind_sdre']['instructions_per_call'] / fs:.1f}×, dense / "
+          f"fast θ–D {res['callgrind_dense']['instructions_per_call'] / fs:.1f}×.", ""]
+    if "callgrind_fsw_split" in res:
+        L += ["Where the flight step's instructions go (inclusive counts per step):", "",
+              "| function | instructions per step | share |", "|---|---:|---:|"]
+        sp = res["callgrind_fsw_split"]
+        for fn, v in sp.items():
+            L.append(f"| `{fn}` | {v:.0f} | {100 * v / fs:.1f} % |")
+        own = sp["ctf_thetad_step"] - sum(v for k, v in sp.items() if k != "ctf_thetad_step")
+        L.append(f"| `ctf_thetad_step`'s own code and the rest of its callees | {own:.0f} | "
+                 f"{100 * own / fs:.1f} % |")
+        L.append(f"| outside `ctf_thetad_step` (checks, modes, limits, charges, health) | "
+                 f"{fs - sp['ctf_thetad_step']:.0f} | {100 * (fs - sp['ctf_thetad_step']) / fs:.1f} % |")
+        L.append("")
+    bp, b2, sl = res["batch_paper_length"], res["batch_2days"], res["sil"]
+    L += ["## Closed loop", "", "| figure | value |", "|---|---|",
+          f"| batch, 2 days ({b2['steps']} steps), median of 3 runs | {b2['steps_per_s']:.0f} "
+          f"steps/s (runs " + ", ".join(f"{v:.0f}" for v in b2["steps_per_s_runs"])
+          + f"), real-time factor {b2['real_time_factor']:.3g} |",
+          f"| batch, paper length ({bp['steps']} steps, history of every 4th step) | "
+          f"{bp['wall_s']:.2f} s ({bp['steps_per_s']:.0f} steps/s), real-time factor "
+          f"{bp['real_time_factor']:.3g} |",
+          f"| lockstep SIL over LCM ({sl['sil_steps']} steps, median of {len(sl['pairs'])}) | "
+          f"{sl['sil_steps_per_s']:.0f} steps/s, real-time factor {sl['real_time_factor']:.3g} |",
+          f"| raw LCM round trip (ctf-lcm-pingpong, same namespace and logger) | "
+          f"{sl['pingpong_hz']:.0f} /s |",
+          f"| SIL / raw round trip (median of the pair ratios: "
+          + ", ".join(f"{100 * p['ratio']:.0f} %" for p in sl["pairs"]) + f") | "
+          f"{100 * sl['sil_over_pingpong']:.0f} % |", "",
+          "## Targets", "", "| target | result |", "|---|---|"]
+    for k, v in res["targets"].items():
+        L.append(f"| {k} | {'met' if v else '**not met**'} |")
+    L.append("")
+    return "\n".join(L)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(REPO / "bench" / "results.json"))
@@ -143,7 +251,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default=str(REPO / "harness" / "scenarios" / "paper-tuned.json"),
                     help="the scenario whose closed-loop path the steps are timed along "
                          "(default: the default design, paper-tuned.json)")
+    ap.add_argument("--render", action="store_true",
+                    help="only write the markdown of an existing --out file (bench/results.md)")
     a = ap.parse_args(argv)
+    if a.render:
+        res = json.loads(Path(a.out).read_text())
+        Path(a.out).with_suffix(".md").write_text(render(res))
+        print(f"wrote {Path(a.out).with_suffix('.md')}")
+        return 0
     b = sil.build_dir() / "bin"
     work = Path(tempfile.mkdtemp(prefix="ctf-bench-"))
     scn = Path(a.scenario)
@@ -176,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
                      "python_over_fsw_median": res["python_step"]["median_us"] / fm}
     # 4. callgrind
     res["callgrind_fsw"] = callgrind(b / "ctf-bench", "fsw", scn, hist_p, a.cg_n, "ctf_app_update", work)
+    res["callgrind_fsw_split"] = callgrind_split(Path(res["callgrind_fsw"]["out"]), a.cg_n)
     res["callgrind_dense"] = callgrind(b / "ctf-bench", "dense", scn, hist_p, a.cg_n,
                                        "ctf_tref_thetad_step", work)
     res["callgrind_sdre"] = callgrind(b / "ctf-bench", "sdre", scn, hist_p, max(50, a.cg_n // 20),
@@ -205,48 +321,11 @@ def main(argv: list[str] | None = None) -> int:
     res["work_dir"] = str(work)
     res["machine"]["loadavg_1_5_15_end"] = list(os.getloadavg())
     Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
-    f, s, p, pl = res["fsw_step"], res["sdre_step"], res["python_step"], res["plant_rk4"]
-    rows = [
-        ("theta-D flight step (ctf_app_update)", f),
-        ("  the same, fastest of 3 passes per state", res["fsw_step_min_of_reps"]),
-        ("theta-D controller (ctf_thetad_step)", res["thetad_step"]),
-        ("dense theta-D (pre-issue-7 reference)", res["dense_thetad_step"]),
-        ("  the same, fastest of 3 passes per state", res["dense_thetad_step_min_of_reps"]),
-        ("SDRE step, one scaled Schur solve", res["sdre_min_step"]),
-        ("SDRE step, ground tool (+ Newton)", s),
-        ("Python reference controller", p),
-        ("plant RK4 step (one 1 s sub-step)", pl),
-    ]
-    print(f"{'step':40s} {'n':>7s} {'median us':>10s} {'p99 us':>10s} {'max us':>10s}")
-    for name, d in rows:
-        print(f"{name:40s} {d['n']:7d} {d['median_us']:10.3f} {d['p99_us']:10.3f} {d['max_us']:10.1f}")
-    r = res["ratios"]
-    print(f"ratios (median): SDRE (one Schur solve) / theta-D {r['sdre_min_over_fsw_median']:.1f}x, "
-          f"SDRE (ground tool) / theta-D {r['sdre_refined_over_fsw_median']:.1f}x, "
-          f"Python / theta-D {r['python_over_fsw_median']:.0f}x")
-    print(f"  (one-Schur SDRE: Riccati residual max {res['sdre_min_residual_max']:.1e}, U within "
-          f"{res['sdre_min_vs_refined_U_rel_max']:.1e} of the refined one)")
-    print(f"callgrind: ctf_app_update {res['callgrind_fsw']['instructions_per_call']:.0f} instr/step, "
-          f"dense theta-D {res['callgrind_dense']['instructions_per_call']:.0f} instr/step, "
-          f"SDRE one Schur {res['callgrind_sdre_min']['instructions_per_call']:.0f} instr/step, "
-          f"SDRE ground tool {res['callgrind_sdre']['instructions_per_call']:.0f} instr/step "
-          f"(mean Newton steps {res['sdre_newton_steps_mean']:.2f})")
-    bp, b2 = res["batch_paper_length"], res["batch_2days"]
-    print(f"batch closed loop (2 days, {b2['steps']} steps, median of 3 runs): "
-          f"{b2['steps_per_s']:.0f} steps/s (best {b2['steps_per_s_best']:.0f}), "
-          f"real-time factor {b2['real_time_factor']:.3g}")
-    print(f"batch paper length ({bp['steps']} steps, 54.6 days, history every 4th step): "
-          f"{bp['wall_s']:.2f} s, real-time factor {bp['real_time_factor']:.3g}")
-    sl = res["sil"]
-    print(f"lockstep SIL over LCM ({sl['sil_steps']} steps, median of {len(sl['pairs'])}): "
-          f"{sl['sil_steps_per_s']:.0f} steps/s (real-time factor {sl['real_time_factor']:.3g}); "
-          f"raw LCM round trip {sl['pingpong_hz']:.0f}/s; SIL / raw = "
-          f"{100 * sl['sil_over_pingpong']:.0f} % (pairs: "
-          + ", ".join(f"{100 * p['ratio']:.0f} %" for p in sl["pairs"]) + ")")
-    print("targets: " + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in res["targets"].items()))
-    print(f"load average (1, 5, 15 min) at start {res['machine']['loadavg_1_5_15_start']}, "
-          f"at end {res['machine']['loadavg_1_5_15_end']} on {res['machine']['nproc']} cores")
-    print(f"wrote {a.out}")
+    md = render(res)
+    md_path = Path(a.out).with_suffix(".md")
+    md_path.write_text(md)
+    print(md)
+    print(f"wrote {a.out} and {md_path}")
     return 0
 
 

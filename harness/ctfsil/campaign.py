@@ -603,14 +603,15 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
         write_histories(out / "histories.npz", hists, n)
     summ = summarize(recs, spec)
     per_run = [r["wall_s"] for r in recs if _is_num(r.get("wall_s"))]
-    info = {"name": spec.name, "file": spec.file, "spec": spec.doc, "scenario": spec.scenario,
+    info = {"name": spec.name, "file": spec.file, "spec": spec.doc,
+            "scenario": _repo_rel(spec.scenario),
             "seed": spec.seed, "runs": n, "runs_in_spec": spec.runs,
             "workers": nworkers, "scheduler": scheduler or "LocalCluster (processes, 1 thread "
                                                          "each)",
             "wall_s": wall, "setup_s": t0 - t_setup, "throughput_runs_per_s": n / wall,
             "per_run_wall_s": {"mean": float(np.mean(per_run)) if per_run else None,
                                "median": float(np.median(per_run)) if per_run else None},
-            "results": table.name, "versions": _versions(), "binary": str(exe),
+            "results": table.name, "versions": _versions(), "binary": _repo_rel(exe),
             "scenario_sha256": _sha256(spec.scenario),
             "host": {"cpus": os.cpu_count(), "load_avg_at_end": list(os.getloadavg())},
             "utc_end": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
@@ -619,6 +620,14 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
     figs = make_plots(out, recs, spec, hists) if plots else []
     (out / "summary.md").write_text(summary_markdown(info, summ, spec, figs))
     return info
+
+
+def _repo_rel(path: str | os.PathLike) -> str:
+    """A path inside the checkout relative to its root (a record names no other checkout's
+    folders); other paths as given."""
+    root = Path(__file__).resolve().parents[2]
+    p = Path(path).resolve()
+    return str(p.relative_to(root)) if p.is_relative_to(root) else str(path)
 
 
 def _sha256(path: str | os.PathLike) -> str:
@@ -892,7 +901,7 @@ def summary_markdown(info: Mapping[str, Any], summ: Mapping[str, Any], spec: Spe
     L = [f"# Campaign {spec.name}", ""]
     if spec.description:
         L += [spec.description, ""]
-    L += [f"- file: `{spec.file}`; base scenario `{spec.scenario}`; seed {spec.seed}",
+    L += [f"- file: `{spec.file}`; base scenario `{_repo_rel(spec.scenario)}`; seed {spec.seed}",
           f"- runs: {info['runs']} (of {info['runs_in_spec']} in the file) on "
           f"{info['workers']} workers ({info['scheduler']})",
           f"- wall time {info['wall_s']:.1f} s (+ {info['setup_s']:.1f} s cluster start), "

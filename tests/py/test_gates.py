@@ -193,3 +193,50 @@ def test_no_reference_outside_the_repository(repo_root: Path) -> None:
                      "docs/sil.md instead):\n" + "\n".join(bad))
     print(f"[ figure ] outside-reference gate: {scanned} tracked text files, none refers to "
           f"the spec folder beside the repository")
+
+
+def test_docs_are_method_not_diary(repo_root: Path) -> None:
+    """docs/ and README.md describe method; measured figures live in files that commands write.
+    No doc names a commit of this repository (7 to 40 hex digits that `git cat-file` resolves
+    to a commit), a calendar date, an issue number, or an absolute path of a checkout; no
+    record under docs/ (JSON) holds an absolute path under the checkout's parent folder.
+    The patterns are shown to catch probes first."""
+    import re
+
+    head = subprocess.run(["git", "rev-parse", "--short=7", "HEAD"], cwd=repo_root,
+                          capture_output=True, text=True, check=True).stdout.strip()
+    parent = str(repo_root.resolve().parent)
+    date = re.compile(r"\b20\d\d-[01]\d-[0-3]\d\b|\b\d{1,2} (?:January|February|March|April|"
+                      r"May|June|July|August|September|October|November|December) 20\d\d\b")
+    issue = re.compile(r"\bissues? #?\d+\b", re.I)
+    hexw = re.compile(r"\b[0-9a-f]{7,40}\b")
+
+    def is_commit(h: str) -> bool:
+        r = subprocess.run(["git", "cat-file", "-e", f"{h}^{{commit}}"], cwd=repo_root,
+                           capture_output=True)
+        return r.returncode == 0
+
+    def problems(text: str) -> list[str]:
+        out = [m.group(0) for m in date.finditer(text)]
+        out += [m.group(0) for m in issue.finditer(text)]
+        out += [h for h in set(hexw.findall(text)) if re.search(r"[a-f]", h) and is_commit(h)]
+        if parent != "/" and parent + "/" in text:
+            out.append(parent + "/...")
+        return out
+
+    probes = [f"measured at {head}", "run on 12 December 2026", "on 2026-12-12",
+              "(issue 8)", f"{parent}/other-checkout/build"]
+    assert all(problems(p) for p in probes), [p for p in probes if not problems(p)]
+    assert not problems("docs/model.md §3, 9 332 bytes, seed 20261212, 0x40004000")
+
+    docs = sorted((repo_root / "docs").rglob("*.md")) + [repo_root / "README.md"]
+    records = sorted((repo_root / "docs").rglob("*.json"))
+    bad = []
+    for f in docs:
+        bad += [f"{f.relative_to(repo_root)}: {p}" for p in problems(f.read_text("utf-8"))]
+    for f in records:
+        t = f.read_text("utf-8")
+        if parent != "/" and parent + "/" in t:
+            bad.append(f"{f.relative_to(repo_root)}: an absolute path under {parent}/")
+    assert not bad, "docs with commit hashes, dates, issue numbers or absolute paths:\n" + \
+        "\n".join(bad)
