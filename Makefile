@@ -74,10 +74,11 @@ $(BUILD)/.stamp-apt:
 	fi
 	@touch $@
 
-$(VENV)/.stamp: harness/requirements.txt | $(BUILD)/.stamp-apt
-	@echo "deps: Python venv in $(VENV) from harness/requirements.txt"
+$(VENV)/.stamp: harness/requirements.txt pyproject.toml | $(BUILD)/.stamp-apt
+	@echo "deps: Python venv in $(VENV) from harness/requirements.txt, ctfsil installed (editable)"
 	@[ -x $(PY) ] || python3 -m venv $(VENV)
 	@$(PY) -m pip install -q --disable-pip-version-check -r harness/requirements.txt
+	@$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@touch $@
 
 deps: $(BUILD)/.stamp-apt $(VENV)/.stamp
@@ -196,7 +197,7 @@ fsw-gate: $(BUILD)/.stamp-apt
 	@bash tests/check_fsw_gate.sh $(BUILD)/gate "$(WARN)" $(FSW_SRC)
 
 pytest: deps all
-	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m pytest -q tests/py; rc=$$?; \
+	@CTF_BUILD=$(BUILD) $(PY) -m pytest -q tests/py; rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "pytest: no tests collected"; exit 1; fi; exit $$rc
 
 test: deps all lint unit fsw-gate pytest
@@ -207,10 +208,10 @@ test: deps all lint unit fsw-gate pytest
 # make run: the paper study (docs/design.md); make run SCENARIO=file.json: that scenario alone
 run: deps all
 	@if [ -n "$(SCENARIO)" ]; then \
-	  PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil run-default \
+	  CTF_BUILD=$(BUILD) $(PY) -m ctfsil run-default \
 	    --scenario $(SCENARIO); \
 	else \
-	  PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil study; \
+	  CTF_BUILD=$(BUILD) $(PY) -m ctfsil study; \
 	fi
 .PHONY: run
 

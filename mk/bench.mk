@@ -30,7 +30,7 @@ BENCH_ARGS ?=
 $(BUILD)/bench-apt/.stamp-apt:
 	@$(MAKE) --no-print-directory BUILD=$(BUILD)/bench-apt APT_PKGS="valgrind" $@
 bench: deps all $(BUILD)/bench-apt/.stamp-apt $(BUILD)/bin/ctf-bench $(BUILD)/bin/ctf-lcm-pingpong
-	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) bench/bench.py $(BENCH_ARGS)
+	@CTF_BUILD=$(BUILD) $(PY) bench/bench.py $(BENCH_ARGS)
 .PHONY: bench
 
 # --- make fsw-arm: the flight core for a Cortex-M7 with double-precision FPU ---------------

@@ -15,10 +15,10 @@ CAMPAIGN_ARGS ?=
 SCALING_RUNS ?= 200
 
 campaign: deps all
-	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil campaign $(CAMPAIGN) \
+	@CTF_BUILD=$(BUILD) $(PY) -m ctfsil campaign $(CAMPAIGN) \
 	  --workers $(CAMPAIGN_WORKERS) $(CAMPAIGN_ARGS)
 
 campaign-scaling: deps all
-	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil campaign scaling \
+	@CTF_BUILD=$(BUILD) $(PY) -m ctfsil campaign scaling \
 	  $(CAMPAIGN) --runs $(SCALING_RUNS) --workers-list 1 2 $(CAMPAIGN_ARGS)
 .PHONY: campaign campaign-scaling

@@ -109,7 +109,7 @@ def _plot_trajectory(p: object, tau: np.ndarray, Y: np.ndarray, path: str, title
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m ctfsil",
+    ap = argparse.ArgumentParser(prog="ctfsil",
                                  description="Coulomb tether formation SIL harness")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, (help_text, add_arguments, _run) in COMMANDS.items():

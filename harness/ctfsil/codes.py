@@ -15,28 +15,12 @@ import functools
 import json
 import re
 import subprocess
-import sys
 from pathlib import Path
 
+from . import lcmtypes
+from .paths import binary
 
-def _lcm_types():
-    """The generated LCM package `ctf` (lcm-gen output in BUILD/gen/py): from the path, else
-    from the build folder (ctfsil.sil.build_dir)."""
-    try:
-        import ctf  # noqa: PLC0415
-    except ImportError:
-        from .sil import build_dir  # noqa: PLC0415
-
-        gen = build_dir() / "gen" / "py"
-        if not (gen / "ctf" / "__init__.py").is_file():
-            raise ImportError(f"the generated LCM types are not in {gen}: build them first "
-                              f"(make all) or put BUILD/gen/py on PYTHONPATH") from None
-        sys.path.append(str(gen))
-        import ctf  # noqa: PLC0415
-    return ctf
-
-
-command_t = _lcm_types().command_t
+command_t = lcmtypes.load().command_t
 
 __all__ = ["MODE_NOMINAL", "MODE_HOLD", "MODE_SAFE", "FLAG_LIMIT_THRUST", "FLAG_LIMIT_TORQUE",
            "FLAG_LIMIT_CHARGE", "FLAG_LIMITS", "FLAG_STALE_INPUT", "FLAG_SAFE",
@@ -80,9 +64,7 @@ def sil_rules() -> dict[str, float]:
 def statuses() -> dict[int, tuple[str, str]]:
     """The flight software's status codes: value -> (name, description), from
     `ctf-fsw constants` (the compiled fsw/core/ctf_status.h)."""
-    from . import sil  # noqa: PLC0415 - sil locates the build; imported only when needed
-
-    exe = sil.binary("ctf-fsw")
+    exe = binary("ctf-fsw")
     r = subprocess.run([str(exe), "constants"], capture_output=True, text=True, timeout=30,
                        check=False)
     if r.returncode != 0:

@@ -31,6 +31,8 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
+from . import lcmtypes
+
 CHANNELS: dict[str, str] = {
     "CTF_STATE": "state_t",
     "CTF_COMMAND": "command_t",
@@ -116,9 +118,7 @@ def message_dtype(type_name: str) -> np.dtype:
 
 
 def _lcm_class(type_name: str) -> Any:
-    import ctf  # noqa: PLC0415 - generated code, on PYTHONPATH=BUILD/gen/py
-
-    return getattr(ctf, type_name)
+    return getattr(lcmtypes.load(), type_name)
 
 
 def _verify_dtype(type_name: str, dt: np.dtype, fields) -> None:

@@ -48,29 +48,14 @@ import numpy as np
 
 from . import logio
 from .netns import NetnsError, Proc, RunOutcome, run_processes
+from .paths import REPO, binary, build_dir
 
 SIM_EXIT = {0: "normal end", 2: "bad input", 3: "lost commands after the re-sends",
             4: "divergence guard", 5: "internal error (LCM or model)"}
 
-REPO = Path(__file__).resolve().parents[2]
-
 __all__ = ["RunResult", "run", "build_dir", "binary", "make_table", "SIM_EXIT", "NetnsError",
            "parse_sim_stderr", "check_log"]
 
-
-def build_dir() -> Path:
-    b = Path(os.environ.get("CTF_BUILD", "build"))
-    if b.is_absolute() or (Path.cwd() / b).exists():
-        return b.resolve()
-    return (REPO / b).resolve()
-
-
-def binary(name: str) -> Path:
-    p = build_dir() / "bin" / name
-    if not p.exists():
-        raise FileNotFoundError(f"{p} not found: build it first (make BUILD={build_dir().name} "
-                                f"all) or set CTF_BUILD")
-    return p
 
 
 def make_table(scenario: str | os.PathLike, out: str | os.PathLike) -> Path:

@@ -3,7 +3,10 @@
 Environment: CTF_BUILD names the build folder (default "build", relative to the repository
 root unless absolute); the programs are CTF_BUILD/bin/*. Run as
 
-    PYTHONPATH=harness:BUILD/gen/py CTF_BUILD=BUILD .venv/bin/python -m pytest -q tests/py
+    CTF_BUILD=BUILD .venv/bin/python -m pytest -q tests/py
+
+(ctfsil is installed in the venv by `make deps`; the generated LCM types are found in
+BUILD/gen/py by ctfsil.lcmtypes.)
 
 A missing program makes the tests that need it FAIL (not skip) with the command that builds it.
 """
@@ -21,6 +24,18 @@ from typing import Any, Callable, Sequence
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """The generated LCM package `ctf` importable by the test modules (`import ctf`): it is a
+    build product in BUILD/gen/py, which ctfsil.lcmtypes puts on the path. Without a build,
+    the tests that need it fail at import with the command that makes it."""
+    from ctfsil import lcmtypes
+
+    try:
+        lcmtypes.load()
+    except ImportError as e:
+        config.issue_config_time_warning(pytest.PytestWarning(str(e)), stacklevel=2)
 
 
 def _build_dir() -> Path:

@@ -1,0 +1,27 @@
+"""Where the checkout and its build products are: the bottom layer of the package.
+
+Binaries: $CTF_BUILD/bin (env CTF_BUILD, default "build"; a relative folder is looked up
+from the current directory, then from the repository root).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def build_dir() -> Path:
+    b = Path(os.environ.get("CTF_BUILD", "build"))
+    if b.is_absolute() or (Path.cwd() / b).exists():
+        return b.resolve()
+    return (REPO / b).resolve()
+
+
+def binary(name: str) -> Path:
+    p = build_dir() / "bin" / name
+    if not p.exists():
+        raise FileNotFoundError(f"{p} not found: build it first (make BUILD={build_dir().name} "
+                                f"all) or set CTF_BUILD")
+    return p
