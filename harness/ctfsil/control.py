@@ -7,7 +7,7 @@ Implements docs/control.md independently of the C flight software in fsw/:
   §3 (without U and d), so that the identity F(X) X = f(X) is a real check;
 - F_e(X) about the target (docs/control.md §8, control.sdc "target") by the flight
   software's rule (`sdc_target_matrix`) or, as the independent oracle of that rule, by the
-  integrated Jacobian of ctfsil.sdc_oracle (`ReferenceController(..., fe="integrated")`);
+  integrated Jacobian of ctfsil.sdc_oracle (`ReferenceController(..., fe=fe_integrated)`);
 - B(X), B^+(X), Bm(X) (docs/control.md §1) and the weights of §2;
 - the theta-D law of §4 (T0 from the algebraic Riccati equation at X0, online T1 and T2
   from two Lyapunov equations, zeta_i(tau) = 1 - k_i exp(-c_i tau)), its LQR part (design
@@ -29,7 +29,7 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -502,15 +502,17 @@ class ReferenceController:
     design: "theta_d" (paper: P = T0 + T1 + T2), "lqr" (P = T0) or "sdre" (P from the Riccati
     equation of F(X), Bm(X) at every step); default from the scenario's control.design.
     fe: the construction of F_e when control.sdc is "target" (docs/control.md §8): "path"
-    (default; the flight software's divided differences, `sdc_target_matrix`) or
-    "integrated" (the oracle int_0^1 J(Xr + s (X - Xr)) ds, `ctfsil.sdc_oracle.fe_integrated`
-    with fe_nodes Gauss-Legendre nodes; docs/control.md). Both factor the same error
-    dynamics, so the two controllers differ only by the choice of factorization.
+    (default; the flight software's divided differences, `sdc_target_matrix`) or a function
+    fe(X, Xr, p) -> F_e(X) (12x12) of another construction, e.g. the oracle
+    `ctfsil.sdc_oracle.fe_integrated` (int_0^1 J(Xr + s (X - Xr)) ds; docs/control.md §10).
+    Both factor the same error dynamics, so the two controllers differ only by the choice of
+    factorization. The oracle is passed in rather than imported: it is built on this module.
     """
 
     def __init__(self, scenario: Any, design: str | None = None,
                  feedforward: bool | None = None, newton_steps: int = 2,
-                 fe: str = "path", fe_nodes: int | None = None) -> None:
+                 fe: str | Callable[[np.ndarray, np.ndarray, Any], np.ndarray] = "path"
+                 ) -> None:
         s = _load_scenario(scenario)
         self.scenario = s
         self.nu = float(_get(s, "nu"))
@@ -530,19 +532,13 @@ class ReferenceController:
         self.sdc = _enum_name(_get(s, "control.sdc"), "moon")
         if self.sdc not in ("moon", "target"):
             raise ValueError(f"unknown control.sdc {self.sdc!r}: expected 'moon' or 'target'")
-        if fe not in ("path", "integrated"):
-            raise ValueError(f"unknown fe {fe!r}: expected 'path' or 'integrated'")
-        if fe == "integrated" and self.sdc != "target":
+        if fe != "path" and not callable(fe):
+            raise ValueError(f"unknown fe {fe!r}: expected 'path' or a function (X, Xr, p)")
+        if callable(fe) and self.sdc != "target":
             # F(X) from the Moon integrated along the segment from 0 would cross x = 0
-            raise ValueError("fe='integrated' is a construction of F_e: it needs "
+            raise ValueError("an fe function is a construction of F_e: it needs "
                              "control.sdc = 'target'")
         self.fe = fe
-        self.fe_nodes: int | None = None
-        if fe == "integrated":
-            from . import sdc_oracle  # noqa: PLC0415 - sdc_oracle imports this module
-
-            self._fe_integrated = sdc_oracle.fe_integrated
-            self.fe_nodes = sdc_oracle.FE_NODES if fe_nodes is None else int(fe_nodes)
         ff = _get(s, "control.feedforward", False) if feedforward is None else feedforward
         self.feedforward = bool(ff)
         self.thrust_max = float(_get(s, "limits.thrust_N"))
@@ -604,8 +600,8 @@ class ReferenceController:
         """The SDC matrix of the scenario's control.sdc: F(X) ("moon", f(X) = F(X) X) or F_e(X)
         about the target ("target", f(X) - f(Xr) = F_e(X)(X - Xr)), built as `fe` says."""
         if self.sdc == "target":
-            if self.fe == "integrated":
-                return self._fe_integrated(X, self._Xr_design, self.p, self.fe_nodes)
+            if callable(self.fe):
+                return self.fe(X, self._Xr_design, self.p)
             return sdc_target_matrix(X, self._Xr_design, self.p)
         return F(X, self.p)
 

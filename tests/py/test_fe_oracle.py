@@ -52,7 +52,7 @@ def ctl(tuned) -> control.ReferenceController:
 
 @pytest.fixture(scope="module")
 def ctl_int(tuned) -> control.ReferenceController:
-    return control.ReferenceController(tuned, fe="integrated")
+    return control.ReferenceController(tuned, fe=oracle.fe_integrated)
 
 
 @pytest.fixture(scope="module")
@@ -227,8 +227,8 @@ def test_fe_at_target_is_the_jacobian_closed_forms(ctl):
 
 
 def test_controller_option(tuned, ctl, ctl_int):
-    """fe="path" is the default and unchanged; "integrated" is used for A0 and online, and is
-    refused where it means nothing (sdc "moon") or is misspelt."""
+    """fe="path" is the default and unchanged; an fe function (the integrated oracle) is used
+    for A0 and online, and is refused where it means nothing (sdc "moon") or is misspelt."""
     assert ctl.fe == "path"
     X = ctl.X0 + 1e-3 * np.r_[np.zeros(3), 1.0, -1.0, 0.0, np.zeros(6)]
     np.testing.assert_array_equal(ctl.design_matrix(X), control.sdc_target_matrix(X, ctl.Xr, ctl.p))
@@ -241,7 +241,7 @@ def test_controller_option(tuned, ctl, ctl_int):
         control.ReferenceController(tuned, fe="pathwise")
     moon = dataclasses.replace(tuned, control=dataclasses.replace(tuned.control, sdc="moon"))
     with pytest.raises(ValueError, match="target"):
-        control.ReferenceController(moon, fe="integrated")
+        control.ReferenceController(moon, fe=oracle.fe_integrated)
 
 
 # --- the closed loop at the claims level -----------------------------------------------------
