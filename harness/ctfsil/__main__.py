@@ -17,6 +17,10 @@ from typing import Callable
 
 import numpy as np
 
+from . import model, sil_cli
+from .model import PlantParams
+from .scenario import ScenarioError, load_scenario
+
 AddArgs = Callable[[argparse.ArgumentParser], None]
 Run = Callable[[argparse.Namespace], int]
 COMMANDS: dict[str, tuple[str, AddArgs, Run]] = {}
@@ -50,9 +54,6 @@ def _propagate_args(ap: argparse.ArgumentParser) -> None:
 
 @command("propagate", "reference free propagation of a scenario (DOP853)", _propagate_args)
 def _propagate(a: argparse.Namespace) -> int:
-    from . import model
-    from .scenario import load_scenario
-
     s = load_scenario(a.scenario)
     p = model.PlantParams.from_scenario(s)
     X0 = model.initial_state(p, s)
@@ -81,7 +82,6 @@ def _plot_trajectory(p: object, tau: np.ndarray, Y: np.ndarray, path: str, title
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .model import PlantParams
 
     assert isinstance(p, PlantParams)
     days = tau / p.omega / 86400.0
@@ -115,15 +115,11 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (help_text, add_arguments, _run) in COMMANDS.items():
         sp = sub.add_parser(name, help=help_text, description=help_text)
         add_arguments(sp)
-    from . import sil_cli  # run, reference, compare, report, run-default (set `handler`)
-
     sil_cli.add_commands(sub)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .scenario import ScenarioError
-
     args = build_parser().parse_args(argv)
     run = getattr(args, "handler", None) or COMMANDS[args.command][2]
     try:

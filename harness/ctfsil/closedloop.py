@@ -39,12 +39,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import codes, model
-from .scenario import Scenario, load_scenario
+from . import codes, control, model
+from .scenario import NX, Scenario, load_scenario
 from .scenario import steps as scenario_steps
 from .scenario import substeps as scenario_substeps
 
-from .scenario import NX  # noqa: E402 - the state size, defined once in scenario.py
 
 # Divergence guards (docs/sil.md "Divergence guard"): the plant node's own rules, read from
 # config/sil/ctf_sil_rules.h (|thrust| > factor x limits.thrust_N, |q| > factor x limits.charge_C).
@@ -304,8 +303,6 @@ def run_closed_loop(scenario: Scenario | str | os.PathLike, *, steps: int | None
                     check: bool = True) -> ClosedLoopResult:
     """The reference closed loop of `scenario` over `steps` control steps (default: the
     scenario's whole run). See the module docstring for integrator and plant."""
-    from . import control  # noqa: PLC0415 - the reference controller, used only here
-
     s = _scenario(scenario)
     if integrator not in ("rk4", "dop853"):
         raise ValueError(f"integrator {integrator!r}: expected 'rk4' or 'dop853'")

@@ -23,12 +23,15 @@ gets `handler` (and `func`) = a function(args) -> exit status. Standalone:
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
-import shutil
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
+
+from . import campaign, design, logio, pipeline, report, study
+from .closedloop import ClosedLoopResult
+from .netns import NetnsError
+from .scenario import ScenarioError, load_scenario
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -37,12 +40,6 @@ __all__ = ["add_commands", "main"]
 
 def _err(msg: str) -> None:
     print(msg, file=sys.stderr)
-
-
-def _bar(label: str, quiet: bool):
-    from .netns import ProgressBar  # noqa: PLC0415
-
-    return None if quiet else ProgressBar(label)
 
 
 # --- run ----------------------------------------------------------------------------------------
@@ -83,77 +80,25 @@ def _add_node_args(p: argparse.ArgumentParser) -> None:
                    help="run both nodes under valgrind memcheck (slow; short runs)")
 
 
-def _faults_arg(text: str | None) -> dict | None:
-    if text is None:
-        return None
-    p = Path(text)
-    doc = json.loads(p.read_text() if not text.lstrip().startswith("{") and p.exists() else text)
-    if not isinstance(doc, dict):
-        raise ValueError("--faults: expected a JSON object")
-    return doc
-
-
 def _sil_run(a: argparse.Namespace, out: Path):
-    from . import sil  # noqa: PLC0415
-
-    bar = _bar("SIL", a.quiet)
-    try:
-        res = sil.run(a.scenario, out, speed=a.speed, lcm_url=a.lcm_url, steps=a.steps,
-                      timeout_ms=a.timeout_ms, retries=a.retries, slow_us=a.slow_us,
-                      sim_args=a.sim_arg, fsw_args=a.fsw_arg, progress=bar,
-                      timeout_s=a.timeout_s, echo_stderr=a.echo,
-                      logger=getattr(a, "logger", "udp"),
-                      faults=_faults_arg(getattr(a, "faults", None)),
-                      restart_fsw_at_step=getattr(a, "restart_fsw_at", None),
-                      restart_sim_at_step=getattr(a, "restart_sim_at", None),
-                      valgrind=getattr(a, "valgrind", False))
-    finally:
-        if bar is not None:
-            bar.close()
-    return res
-
-
-def _print_run(res) -> None:
-    print(f"SIL run {res.out_dir}: {res.status} ({res.message}); ctf-sim exit {res.sim_rc}, "
-          f"ctf-fsw exit {res.fsw_rc}; {res.wall_s:.1f} s wall; messages {res.counts}")
-    if res.faults:
-        for ch, f in res.faults.items():
-            print(f"  faults {ch}: " + ", ".join(f"{k} {v}" for k, v in f.items()))
-    if res.restarted:
-        print(f"  restarted: {', '.join(res.restarted)}")
-    if res.status not in ("ok",):
-        for line in res.sim_stderr_tail[-5:]:
-            print(f"  ctf-sim: {line}")
-        for line in res.fsw_stderr_tail[-5:]:
-            print(f"  ctf-fsw: {line}")
-    if res.error:
-        print(f"  error: {res.error}")
-
-
-def _rc(res) -> int:
-    if res.status == "ok":
-        return 0
-    return res.sim_rc if isinstance(res.sim_rc, int) and res.sim_rc > 0 else 1
-
-
-def _default_out(scenario: str, runs_dir: str = "runs") -> Path:
-    ts = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    return Path(runs_dir) / f"{Path(scenario).stem}-{ts}"
+    return pipeline.sil_run(a.scenario, out, quiet=a.quiet, speed=a.speed, lcm_url=a.lcm_url,
+                            steps=a.steps, timeout_ms=a.timeout_ms, retries=a.retries,
+                            slow_us=a.slow_us, sim_args=a.sim_arg, fsw_args=a.fsw_arg,
+                            timeout_s=a.timeout_s, echo=a.echo, logger=a.logger,
+                            faults=pipeline.faults_arg(a.faults),
+                            restart_fsw_at=a.restart_fsw_at, restart_sim_at=a.restart_sim_at,
+                            valgrind=a.valgrind)
 
 
 def cmd_run(a: argparse.Namespace) -> int:
     """`run`: one SIL run; prints the outcome; --report also makes the report."""
-    from .scenario import load_scenario  # noqa: PLC0415
-
     load_scenario(a.scenario)  # a usage error (exit 2) before anything starts
-    out = Path(a.out) if a.out else _default_out(a.scenario)
+    out = Path(a.out) if a.out else pipeline.default_out(a.scenario)
     res = _sil_run(a, out)
-    _print_run(res)
+    pipeline.print_run(res)
     if a.report:
-        from . import report  # noqa: PLC0415
-
         print(report.make_report(out))
-    return _rc(res)
+    return pipeline.exit_status(res)
 
 
 def _args_run(p: argparse.ArgumentParser) -> None:
@@ -166,25 +111,8 @@ def _args_run(p: argparse.ArgumentParser) -> None:
 # --- reference ----------------------------------------------------------------------------------
 
 
-def _reference(scenario: str, out: Path, steps: int, integrator: str, plant: str, rtol: float,
-               quiet: bool):
-    from . import closedloop  # noqa: PLC0415
-
-    bar = _bar("reference", quiet)
-    try:
-        r = closedloop.run_closed_loop(scenario, steps=steps, integrator=integrator,
-                                       plant=plant, rtol=rtol, progress=bar)
-    finally:
-        if bar is not None:
-            bar.close()
-    r.save(out)
-    return r
-
-
 def cmd_reference(a: argparse.Namespace) -> int:
     """`reference`: the Python reference closed loop into an npz."""
-    from .scenario import load_scenario  # noqa: PLC0415
-
     s = load_scenario(a.scenario)
     if a.steps is not None:
         steps = a.steps
@@ -193,7 +121,7 @@ def cmd_reference(a: argparse.Namespace) -> int:
         steps = int(round(days * 86400.0 / s.control.period_s))
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    r = _reference(a.scenario, out, steps, a.integrator, a.plant, a.rtol, a.quiet)
+    r = pipeline.reference(a.scenario, out, steps, a.integrator, a.plant, a.rtol, a.quiet)
     print(f"reference closed loop {out}: {r.status} after {r.steps} steps"
           + (f" ({r.guard})" if r.guard else "") + f", {r.wall_s:.1f} s wall "
           f"({1e3 * r.wall_s / max(1, r.steps):.2f} ms per step), integrator {r.integrator}, "
@@ -225,8 +153,6 @@ def _is_log(p: Path) -> bool:
 
 
 def _load_sil(p: Path):
-    from . import logio  # noqa: PLC0415
-
     if p.is_dir():
         if (p / "run.npz").exists():
             return logio.load_npz(p / "run.npz"), p
@@ -238,8 +164,6 @@ def _load_sil(p: Path):
 
 def cmd_compare(a: argparse.Namespace) -> int:
     """`compare`: two logs (contents) or a SIL run against a reference closed loop."""
-    from . import logio  # noqa: PLC0415
-
     A, B = Path(a.a), Path(a.b)
     if A.is_dir() and (A / "run.lcmlog").exists() and (B.is_dir() or _is_log(B)):
         A = A / "run.lcmlog"
@@ -250,10 +174,6 @@ def cmd_compare(a: argparse.Namespace) -> int:
         print(d)
         return 0 if d.identical else 1
     # SIL vs reference
-    from . import report  # noqa: PLC0415
-    from .closedloop import ClosedLoopResult  # noqa: PLC0415
-    from .scenario import load_scenario  # noqa: PLC0415
-
     sil_log, folder = _load_sil(A)
     ref = ClosedLoopResult.load(B)
     scn = a.scenario
@@ -293,8 +213,6 @@ def _args_compare(p: argparse.ArgumentParser) -> None:
 
 def cmd_report(a: argparse.Namespace) -> int:
     """`report`: figures, summary.json and report.md of a run folder."""
-    from . import report  # noqa: PLC0415
-
     ref = None if a.reference == "none" else a.reference
     diag = True if a.diagnostics else (False if a.no_diagnostics else None)
     p = report.make_report(a.run_dir, reference=ref, window_days=a.window_days,
@@ -321,37 +239,12 @@ def _args_report(p: argparse.ArgumentParser) -> None:
 
 def cmd_run_default(a: argparse.Namespace) -> int:
     """`run-default`: full lockstep SIL run, reference over the window, report."""
-    from . import report  # noqa: PLC0415
-    from .scenario import load_scenario  # noqa: PLC0415
-
-    s = load_scenario(a.scenario)
-    out = Path(a.out) if a.out else _default_out(a.scenario, a.runs_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(a.scenario, out / "scenario.json")
-    print(f"run folder: {out}")
-    a.speed = None  # lockstep
-    for k in ("timeout_ms", "retries", "slow_us", "lcm_url", "timeout_s"):
-        setattr(a, k, getattr(a, k, None))
-    a.sim_arg, a.fsw_arg = [], []
-    res = _sil_run(a, out)
-    _print_run(res)
-    done = res.sim_summary["steps"] if res.sim_summary else None
-    if not a.no_reference:
-        win = int(round(a.window_days * 86400.0 / s.control.period_s))
-        planned = a.steps if a.steps is not None else int(round(
-            s.sim.duration_days * 86400.0 / s.control.period_s))
-        n = min(win, planned)
-        if done is not None and done < n:
-            n = done  # the SIL run ended early (guard): the reference over the same steps
-        try:
-            r = _reference(a.scenario, out / "reference.npz", n, "rk4", "fast", 1e-12, a.quiet)
-            print(f"reference closed loop: {r.status} after {r.steps} steps, {r.wall_s:.1f} s")
-        except Exception as e:  # noqa: BLE001 - the report says there is no reference
-            print(f"reference closed loop not available: {type(e).__name__}: {e}")
-            (out / "reference-error.txt").write_text(f"{type(e).__name__}: {e}\n")
-    p = report.make_report(out, reference="auto", window_days=a.window_days)
-    print(p)
-    return 0 if res.status in ("ok", "guard") else _rc(res)
+    code, _out = pipeline.run_default(a.scenario, a.out, a.runs_dir, steps=a.steps,
+                                      window_days=a.window_days, no_reference=a.no_reference,
+                                      timeout_ms=a.timeout_ms, retries=a.retries,
+                                      lcm_url=a.lcm_url, quiet=a.quiet, echo=a.echo,
+                                      logger=a.logger)
+    return code
 
 
 def _args_run_default(p: argparse.ArgumentParser) -> None:
@@ -372,36 +265,12 @@ def _args_run_default(p: argparse.ArgumentParser) -> None:
                    help="udp: the harness's socket logger (default); lcm-logger: the LCM tool")
 
 
-# --- registration -------------------------------------------------------------------------------
-
-SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Handler]] = {
-    "run": ("one SIL run of a scenario (lockstep or paced) in a private network namespace",
-            _args_run, cmd_run),
-    "reference": ("the Python reference closed loop of a scenario (npz)", _args_reference,
-                  cmd_reference),
-    "compare": ("compare two logs' contents, or a SIL run with a reference closed loop",
-                _args_compare, cmd_compare),
-    "report": ("figures, summary.json and report.md of a run folder", _args_report, cmd_report),
-    "run-default": ("full SIL run + reference window + report into runs/<name>-<UTC time>/",
-                    _args_run_default, cmd_run_default),
-    "bryson": ("the Bryson weights of the default design from their physical scales, and the "
-               "thrust bound (docs/design.md)", lambda p: _args_bryson(p),
-               lambda a: cmd_bryson(a)),
-    "study": ("the paper study of make run: paper.json and paper-tuned.json over LCM, the "
-              "sweep and the controller comparison (docs/design.md)",
-              lambda p: _study().args_study(p), lambda a: _study().cmd_study(a)),
-    "campaign": ("a Monte Carlo campaign of dispersed ctf-batch runs on Dask; `campaign rerun "
-                 "RESULTS_DIR RUN_ID` re-runs one run alone (docs/montecarlo.md)",
-                 lambda p: _campaign().args_campaign(p), lambda a: _campaign().cmd_campaign(a)),
-}
+# --- bryson -------------------------------------------------------------------------------------
 
 
 def cmd_bryson(a: argparse.Namespace) -> int:
     """`bryson`: the weights of ctfsil.design.BRYSON_SCALES for a scenario's constants, and
     the physical lower bound on the thrust from its start."""
-    from . import design  # noqa: PLC0415
-    from .scenario import load_scenario  # noqa: PLC0415
-
     s = load_scenario(a.scenario)
     print(design.bryson_table(s))
     b = design.thrust_lower_bound(s)
@@ -416,16 +285,27 @@ def _args_bryson(p: argparse.ArgumentParser) -> None:
                    help="scenario for the constants and the start (default paper-tuned.json)")
 
 
-def _study():
-    from . import study  # noqa: PLC0415
+# --- registration -------------------------------------------------------------------------------
 
-    return study
-
-
-def _campaign():
-    from . import campaign  # noqa: PLC0415
-
-    return campaign
+SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Handler]] = {
+    "run": ("one SIL run of a scenario (lockstep or paced) in a private network namespace",
+            _args_run, cmd_run),
+    "reference": ("the Python reference closed loop of a scenario (npz)", _args_reference,
+                  cmd_reference),
+    "compare": ("compare two logs' contents, or a SIL run with a reference closed loop",
+                _args_compare, cmd_compare),
+    "report": ("figures, summary.json and report.md of a run folder", _args_report, cmd_report),
+    "run-default": ("full SIL run + reference window + report into runs/<name>-<UTC time>/",
+                    _args_run_default, cmd_run_default),
+    "bryson": ("the Bryson weights of the default design from their physical scales, and the "
+               "thrust bound (docs/design.md)", _args_bryson, cmd_bryson),
+    "study": ("the paper study of make run: paper.json and paper-tuned.json over LCM, the "
+              "sweep and the controller comparison (docs/design.md)",
+              study.args_study, study.cmd_study),
+    "campaign": ("a Monte Carlo campaign of dispersed ctf-batch runs on Dask; `campaign rerun "
+                 "RESULTS_DIR RUN_ID` re-runs one run alone (docs/montecarlo.md)",
+                 campaign.args_campaign, campaign.cmd_campaign),
+}
 
 
 def _guarded(fn: Handler) -> Handler:
@@ -433,8 +313,6 @@ def _guarded(fn: Handler) -> Handler:
     no network namespace or a missing program (2), Ctrl-C (130). Scenario errors are left
     to the caller (ctfsil.__main__ prints them and returns 2)."""
     def run(a: argparse.Namespace) -> int:
-        from .netns import NetnsError  # noqa: PLC0415
-
         try:
             return fn(a)
         except (NetnsError, FileNotFoundError) as e:
@@ -460,8 +338,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from .scenario import ScenarioError  # noqa: PLC0415
-
     ap = argparse.ArgumentParser(prog="python -m ctfsil.sil_cli", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
     add_commands(sub)

@@ -29,7 +29,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import batch, design, report
+from . import batch, design, pipeline, report
 from .scenario import load_scenario
 
 SCN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -59,13 +59,8 @@ def _log(msg: str) -> None:
 
 def _sil_default(scenario: Path, out: Path, window_days: float, quiet: bool) -> dict[str, Any]:
     """run-default (SIL + reference window + report) of one scenario; its summary.json."""
-    from . import sil_cli  # noqa: PLC0415
-
-    a = argparse.Namespace(scenario=str(scenario), out=str(out), runs_dir=str(out.parent),
-                           steps=None, window_days=window_days, no_reference=False,
-                           timeout_ms=None, retries=None, lcm_url=None, quiet=quiet,
-                           echo=False, logger="udp")
-    rc = sil_cli.cmd_run_default(a)
+    rc, _folder = pipeline.run_default(str(scenario), out, str(out.parent),
+                                       window_days=window_days, quiet=quiet)
     sm = json.loads((out / "summary.json").read_text())
     sm["rc"] = rc
     return sm
