@@ -74,10 +74,11 @@ $(BUILD)/.stamp-apt:
 	fi
 	@touch $@
 
-$(VENV)/.stamp: harness/requirements.txt pyproject.toml | $(BUILD)/.stamp-apt
+$(VENV)/.stamp: harness/requirements.txt harness/constraints.txt pyproject.toml | $(BUILD)/.stamp-apt
 	@echo "deps: Python venv in $(VENV) from harness/requirements.txt, ctfsil installed (editable)"
 	@[ -x $(PY) ] || python3 -m venv $(VENV)
-	@$(PY) -m pip install -q --disable-pip-version-check -r harness/requirements.txt
+	@$(PY) -m pip install -q --disable-pip-version-check -r harness/requirements.txt \
+	  -c harness/constraints.txt
 	@$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@touch $@
 

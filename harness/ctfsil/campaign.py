@@ -41,8 +41,12 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from . import batch, report
 from .codes import FLAG_INPUT_ERROR, FLAG_STALE_INPUT, MODE_HOLD, MODE_SAFE
-from .scenario import ScenarioError
+from .design import apply_overrides
+from .paths import binary as _binary
+from .progress import ProgressBar
+from .scenario import ScenarioError, validate_scenario
 
 __all__ = ["CampaignError", "Spec", "Dispersion", "load_spec", "parse_spec", "draw", "run_one",
            "run_campaign", "rerun", "summarize", "main"]
@@ -309,9 +313,6 @@ def load_spec(path: str | os.PathLike) -> Spec:
 def scenario_of(spec: Spec, applied: Mapping[str, Any]):
     """The validated scenario (ctfsil.scenario.Scenario) of the base with the fixed overrides
     and `applied` values; raises CampaignError naming the campaign for a bad fixed value."""
-    from .design import apply_overrides  # noqa: PLC0415
-    from .scenario import validate_scenario  # noqa: PLC0415
-
     doc = apply_overrides(spec.base_doc(), {**spec.overrides, **applied})
     try:
         return validate_scenario(doc, spec.scenario)
@@ -372,8 +373,6 @@ def set_args(spec: Spec, applied: Mapping[str, Any]) -> list[str]:
 
 def metric_names() -> list[str]:
     """Every metric a run can have, in table order."""
-    from . import report  # noqa: PLC0415
-
     t = np.array([0.0, 1.0])
     z = np.zeros(2)
     h = {"t_days": t, "pos_err_km": z, "alpha": z, "beta": z, "Ld_m": z + 35.0,
@@ -410,8 +409,6 @@ def run_one(task: Mapping[str, Any]) -> dict[str, Any]:
     metrics. Never raises: a failure is a result with status invalid/guard/timeout/error.
     task: run_id, scenario, sets, applied, binary, history_every, timeout_s, spec (the
     campaign document, for scenario_of), base_dir. Returns the result record."""
-    from . import batch, report  # noqa: PLC0415
-
     rid = int(task["run_id"])
     rec: dict[str, Any] = {"run_id": rid, "status": "error", "exit_status": None, "reason": "",
                            "applied": task["applied"], "sets": list(task["sets"]),
@@ -544,8 +541,6 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
 
     from distributed import as_completed  # noqa: PLC0415
 
-    from .sil import binary as _binary  # noqa: PLC0415
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     exe = Path(binary) if binary is not None else _binary("ctf-batch")
@@ -561,8 +556,6 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
     client, cluster = _client(scheduler, workers)
     try:
         if progress:
-            from .netns import ProgressBar  # noqa: PLC0415
-
             bar = ProgressBar(f"campaign {spec.name}")
         nworkers = len(client.scheduler_info()["workers"]) if scheduler else workers
         t0 = time.perf_counter()
@@ -946,8 +939,6 @@ def rerun(folder: str | os.PathLike, run_id: int, *,
     """Runs one run of a campaign folder alone from its recorded --set strings (results
     table) and the campaign.json spec; returns (the new record, the kept metrics that differ
     from the recorded ones, compared exactly: bit-for-bit, NaN equal to NaN)."""
-    from .sil import binary as _binary  # noqa: PLC0415
-
     folder = Path(folder)
     info = json.loads((folder / "campaign.json").read_text())
     # the base scenario at its recorded absolute path, unchanged since the campaign
