@@ -76,32 +76,86 @@ class ThrustBound:
     per_axis_N: float  # the bound [N]
     doubling_days: float  # ln 2 / (lam omega), the growth time of the mode without control
 
+    def catch_N(self, days: float) -> float:
+        """The least per-axis peak with which any controller can drive the unstable mode from
+        mode0 to zero within `days` (docs/claims.md §4): with |a_i| <= A the fastest descent
+        is m' = lam (m - k m0), k = A / a_min, so m(t) = m0 (k - (k - 1) e^{lam t}) reaches 0
+        at e^{lam t} = k / (k - 1); that is within T for A >= a_min / (1 - e^{-lam T})."""
+        return self.per_axis_N / (1.0 - 2.0 ** (-float(days) / self.doubling_days))
 
-def thrust_lower_bound(s: Scenario) -> ThrustBound:
-    """Physical lower bound on the thrust (any controller), from the unstable eigenvector.
 
-    Linearise the translational motion of C about L2 (the x, y, z rows of F_e(Xr), which is
-    the Jacobian there): z' = A z + B a with B = [0; I3]. The unstable eigenvalue lam > 0 with
-    left eigenvector w gives the mode m = w^T z with m' = lam m + w^T B a. With |a_i| <= a_max
-    on each axis, |w^T B a| <= a_max ||B^T w||_1, so unless a_max >= lam |m(0)| / ||B^T w||_1
-    the mode grows from t = 0 on, and then faster: that a_max (times m omega^2 l) is the least
-    per-axis thrust with which any controller can catch the formation from X0.
-    """
+@dataclass(frozen=True)
+class UnstableMode:
+    """The unstable mode of the translational motion of C linearised about L2."""
+
+    lam: float  # the unstable eigenvalue (per unit tau)
+    w: np.ndarray  # its left eigenvector on (x, y, z, x', y', z')
+    w_B_l1: float  # ||B^T w||_1, B = [0; I3]
+    Xr: np.ndarray  # the target state (12,)
+    X0: np.ndarray  # the scenario's initial state (12,)
+    scale_thrust_N: float  # m omega^2 l, N per unit non-dimensional acceleration
+    omega: float
+
+
+_TRANSLATIONAL = [0, 1, 2, 6, 7, 8]
+
+
+def unstable_mode(s: Scenario) -> UnstableMode:
+    """Linearise the translational motion of C about L2 (the x, y, z rows of F_e(Xr), which is
+    the Jacobian there): z' = A z + B a with B = [0; I3]; the unstable eigenvalue lam > 0 and
+    its left eigenvector w give the mode m = w^T z with m' = lam m + w^T B a."""
     ctl = control.ReferenceController(s, design="lqr")
     A = control.sdc_target_matrix(ctl.Xr, ctl.Xr, ctl.p)
-    idx = [0, 1, 2, 6, 7, 8]
-    At = A[np.ix_(idx, idx)]
+    At = A[np.ix_(_TRANSLATIONAL, _TRANSLATIONAL)]
     ev, W = np.linalg.eig(At.T)
     k = int(np.argmax(ev.real))
-    lam = float(ev[k].real)
     w = np.real(W[:, k])
-    z0 = (ctl.X0 - ctl.Xr)[idx]
     Bt = np.zeros((6, 3))
     Bt[3:, :] = np.eye(3)
-    mode0 = float(w @ z0)
-    a_min = lam * abs(mode0) / float(np.sum(np.abs(Bt.T @ w)))
-    return ThrustBound(lam=lam, mode0=mode0, per_axis_N=a_min * ctl.scale_thrust,
-                       doubling_days=math.log(2.0) / (lam * ctl.omega) / 86400.0)
+    return UnstableMode(lam=float(ev[k].real), w=w, w_B_l1=float(np.sum(np.abs(Bt.T @ w))),
+                        Xr=np.asarray(ctl.Xr, dtype=float), X0=np.asarray(ctl.X0, dtype=float),
+                        scale_thrust_N=float(ctl.scale_thrust), omega=float(ctl.omega))
+
+
+def hold_thrust(mode: UnstableMode, X: np.ndarray) -> np.ndarray:
+    """The least per-axis thrust [N] that keeps the unstable mode from growing at state(s) X
+    (..., 12), with any controller: with |a_i| <= a_max on each axis, |w^T B a| <= a_max
+    ||B^T w||_1, so m = w^T z (z the translational deviation from Xr) grows unless
+    a_max >= lam |m| / ||B^T w||_1 (times m omega^2 l). Zero at L2, linear in the deviation."""
+    X = np.asarray(X, dtype=float)
+    z = (X - mode.Xr)[..., _TRANSLATIONAL]
+    return mode.lam * np.abs(z @ mode.w) / mode.w_B_l1 * mode.scale_thrust_N
+
+
+def thrust_lower_bound(s: Scenario) -> ThrustBound:
+    """Physical lower bound on the thrust (any controller), from the unstable eigenvector:
+    `hold_thrust` at the scenario's X0. Unless the per-axis thrust reaches it, the mode grows
+    from t = 0 on, and then faster: it is the least per-axis thrust with which any controller
+    can catch the formation from X0 (docs/design.md §4).
+    """
+    md = unstable_mode(s)
+    mode0 = float(md.w @ (md.X0 - md.Xr)[_TRANSLATIONAL])
+    return ThrustBound(lam=md.lam, mode0=mode0, per_axis_N=float(hold_thrust(md, md.X0)),
+                       doubling_days=math.log(2.0) / (md.lam * md.omega) / 86400.0)
+
+
+def hold_forces(s: Scenario, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The transverse forces (K, 2) [N, T_alpha, T_beta over the arm Ld/2] and the Coulomb
+    force (K,) [N] that hold the target configuration (alpha = beta = 0, Ld = target, C at
+    L2, at rest) against gravity and the SRP of the plant at times tau (K,): the controls
+    that cancel alpha'', beta'', eps'' of the uncontrolled plant there (docs/model.md §3:
+    U4 / (Ld^2 cos^2 beta), U5 / Ld^2 and U6 enter those rows). Any controller that holds the
+    configuration needs them (docs/claims.md §6)."""
+    from . import model  # noqa: PLC0415
+
+    p = model.PlantParams.from_scenario(s)
+    tau = np.asarray(tau, dtype=float).reshape(-1)
+    Xr = np.tile(model.target_state(p, s), (tau.size, 1))
+    d = model.deriv(p, tau, Xr)
+    mw2 = p.m * p.omega**2
+    Ld = float(s.target.Ld_m)
+    M = np.c_[-d[:, 9] * p.b * mw2 * Ld * Ld, -d[:, 10] * p.b * mw2 * Ld * Ld]
+    return M / (Ld / 2.0), -d[:, 11] * p.b * mw2 * p.l
 
 
 # The sweep of docs/design.md Sec. 6: the default design's weights over nearby plants.

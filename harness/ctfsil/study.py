@@ -11,6 +11,11 @@
    the lockstep SIL run, tests/py/test_sil.py).
 5. study.md and study.json in the study folder: the claims of both scenarios side by side,
    the sweep table and the comparison table, with a figure of the comparison.
+
+Exit status (docs/claims.md §1): 0 iff every sweep case converged and, unless --skip-sil,
+every claim of the default scenario's SIL run has the physical verdict "reproduced" ("not
+evaluated" and "not physically possible" are not passes; the strict verdicts are reported
+beside them, not required); else 1.
 """
 
 from __future__ import annotations
@@ -37,13 +42,15 @@ DEFAULT = SCN_DIR / "paper-tuned.json"
 PAPER = SCN_DIR / "paper.json"
 HISTORY_EVERY = 1  # the claims need every step (peaks)
 
-# metrics of the sweep / comparison tables: key, column title, format
+# metrics of the sweep / comparison tables: key, column title, format (the tolerances are
+# the claims' strict ones, report.CRITERIA)
+_C = report.CRITERIA
 COLUMNS: list[tuple[str, str, str]] = [
-    ("settle_pos_days", "pos < 1 km from [d]", "{:.1f}"),
+    ("settle_pos_days", f"pos < {_C['position']['max_km']:.3g} km from [d]", "{:.1f}"),
     ("pos_err_after30_km", "pos err after 30 d [km]", "{:.3f}"),
-    ("settle_angles_days", "angles < 0.01 rad from [d]", "{:.2f}"),
+    ("settle_angles_days", f"angles < {_C['attitude']['max_rad']:g} rad from [d]", "{:.2f}"),
     ("angle_after_period_rad", "max angle after 27.3 d [rad]", "{:.4f}"),
-    ("settle_length_days", "Ld within 0.1 m from [d]", "{:.2f}"),
+    ("settle_length_days", f"Ld within {_C['length']['tol_m']:g} m from [d]", "{:.2f}"),
     ("length_err_after_period_m", "max Ld err after 27.3 d [m]", "{:.3f}"),
     ("thrust_peak_mN", "thrust peak [mN]", "{:.2f}"),
     ("thrust_after5_mN", "thrust after 5 d [mN]", "{:.3f}"),
@@ -93,13 +100,16 @@ def _batch_case(scn_doc: Mapping[str, Any], name: str, overrides: Mapping[str, A
         h = report.histories(batch.HistoryLog(batch.read_history(hp)), s)
         stopped = None if res.get("exit") == "ok" else f"{res.get('exit')}: {res.get('reason')}"
         bound = design.thrust_lower_bound(s)
-        claims = report.evaluate_claims(h, target_Ld_m=s.target.Ld_m, stopped=stopped,
-                                        planned_days=s.sim.duration_days,
-                                        thrust_bound_N=bound.per_axis_N)
+        claims = report.evaluate_claims(
+            h | report.hold_histories(h, s), target_Ld_m=s.target.Ld_m, stopped=stopped,
+            planned_days=s.sim.duration_days, thrust_bound_N=bound.per_axis_N,
+            thrust_catch_N=bound.catch_N(report.CRITERIA["thrust_max"]["catch_days"]),
+            limits=report.scenario_limits(s))
         out["metrics"] = report.metrics(h, target_Ld_m=s.target.Ld_m)
-        out["claims"] = [asdict(c) | {"verdict": c.verdict} for c in claims]
+        out["claims"] = [report.claim_dict(c) for c in claims]
+        # "not evaluated" is not a pass (docs/claims.md §1)
         out["converged"] = bool(stopped is None and all(
-            c.verdict != "NOT reproduced" for c in claims
+            c.physical_verdict == "reproduced" for c in claims
             if c.key in ("position", "attitude", "length")))
         out["series"] = {"t_days": h["t_days"][::60].tolist(),
                          "pos_err_km": h["pos_err_km"][::60].tolist(),
@@ -111,18 +121,31 @@ def _batch_case(scn_doc: Mapping[str, Any], name: str, overrides: Mapping[str, A
     return out
 
 
+def claims_pass(claims: Sequence[Mapping[str, Any]]) -> bool:
+    """The claims part of `make run`'s exit status (docs/claims.md §1): every claim's
+    physical verdict is "reproduced". "not evaluated" and "not physically possible" are not
+    passes; the strict verdicts are reported, not required. No claims: not a pass."""
+    return bool(claims) and all(c.get("physical_verdict") == "reproduced" for c in claims)
+
+
 def _claims_table(cols: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
-    """Markdown: one row per claim, per scenario 'ours' and the verdict."""
-    L = ["| claim | paper | " + " | ".join(n for n, _ in cols) + " |",
-         "|---|---|" + "---|" * len(cols)]
+    """Markdown: one row per claim (its paper reference and both criteria), per scenario our
+    value, the strict and the physical verdict and the chosen limit it is reached through."""
+    L = ["| claim | paper (ref) | strict criterion | physical criterion | "
+         + " | ".join(n for n, _ in cols) + " |",
+         "|---|---|---|---|" + "---|" * len(cols)]
     first = cols[0][1]["claims"]
     for i, c in enumerate(first):
         cells = []
         for _n, sm in cols:
             ci = sm["claims"][i]
             why = f" ({ci['reason']})" if ci.get("reason") else ""
-            cells.append(f"{ci['ours']} — **{ci['verdict']}**{why}")
-        L.append(f"| {c['claim']} | {c['paper']} | " + " | ".join(cells) + " |")
+            pwhy = f" ({ci['physical_reason']})" if ci.get("physical_reason") else ""
+            lim = f"; through a chosen limit: {ci['limit']}" if ci.get("limit") else ""
+            cells.append(f"{ci['ours']} — strict **{ci['verdict']}**{why}; physical "
+                         f"**{ci.get('physical_verdict', 'not evaluated')}**{pwhy}{lim}")
+        L.append(f"| {c['claim']} | {c['paper']} ({c.get('ref', '')}) | {c['criterion']} | "
+                 f"{c.get('physical_criterion', '')} | " + " | ".join(cells) + " |")
     return L
 
 
@@ -160,9 +183,9 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
         ax[0].semilogy(t, np.maximum(np.asarray(s["pos_err_km"]), 1e-6), label=r["name"])
         ax[1].semilogy(t, np.maximum(np.asarray(s["angle_rad"]), 1e-9), label=r["name"])
         ax[2].semilogy(t, np.maximum(np.abs(np.asarray(s["Ld_err_m"])), 1e-6), label=r["name"])
-    ax[0].axhline(1.0, color="k", lw=0.5, ls="--")
-    ax[1].axhline(0.01, color="k", lw=0.5, ls="--")
-    ax[2].axhline(0.1, color="k", lw=0.5, ls="--")
+    ax[0].axhline(_C["position"]["max_km"], color="k", lw=0.5, ls="--")
+    ax[1].axhline(_C["attitude"]["max_rad"], color="k", lw=0.5, ls="--")
+    ax[2].axhline(_C["length"]["tol_m"], color="k", lw=0.5, ls="--")
     ax[0].set_ylabel("|r - r_L2| [km]")
     ax[1].set_ylabel("max(|alpha|, |beta|) [rad]")
     ax[2].set_ylabel("|Ld - 35 m| [m]")
@@ -230,6 +253,12 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
                  "paper-tuned.json (Debye 30 m)"]
         L += _claims_table([(k, sil[k]) for k in order if k in sil])
         L.append("")
+        tuned = sil.get("paper-tuned.json (Debye 20 m)")
+        L.append(f"Claims part of the exit status (docs/claims.md §1): every physical verdict of "
+                 f"paper-tuned.json (Debye 20 m) reproduced: "
+                 f"**{'yes' if tuned and claims_pass(tuned['claims']) else 'NO'}**; the strict "
+                 f"verdicts are reported, not required.")
+        L.append("")
         L.append(f"The thrust bound: from this start the unstable L2 mode (eigenvalue "
                  f"{bound.lam:.4f} per unit time, doubling in {bound.doubling_days:.2f} days) "
                  f"needs at least {bound.per_axis_N * 1e3:.3f} mN per axis at t = 0 with any "
@@ -240,8 +269,10 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
         L.append("")
     L.append("## Sweep: the default weights on nearby plants (batch closed loop)")
     L.append("")
-    L.append("Converged: position within 1 km from day 30 on, both angles within 0.01 rad and "
-             "Ld within 0.1 m of 35 m after one period (the paper's three convergence claims). "
+    L.append(f"Converged: the physical verdicts of the paper's three convergence claims "
+             f"(docs/claims.md): position within {_C['position']['max_km']:.3g} km from day 30 "
+             f"on, both angles within {_C['attitude']['max_rad']:g} rad and Ld within "
+             f"{_C['length']['tol_m']:g} m of 35 m after one period. "
              "The Debye length is set in the plant and in the flight software's charge law.")
     L.append("")
     L += _metrics_table(sweep)
@@ -279,9 +310,39 @@ def cmd_study(a: argparse.Namespace) -> int:
     js = json.loads((out / "study.json").read_text())
     ok = all(r.get("converged") for r in js["sweep"])
     tuned = js["sil"].get("paper-tuned.json (Debye 20 m)")
-    if tuned:
-        ok = ok and all(c["verdict"] != "NOT reproduced" for c in tuned["claims"])
+    if tuned or not a.skip_sil:  # the claims of the default scenario (docs/claims.md §1)
+        ok = ok and claims_pass((tuned or {}).get("claims") or [])
     return 0 if ok else 1
+
+
+def cmd_claims(a: argparse.Namespace) -> int:
+    """`claims`: one batch closed loop (ctf-batch) of a scenario, with optional overrides, and
+    its claims table under both readings (docs/claims.md); exit 0 iff every physical verdict
+    is reproduced (study.claims_pass)."""
+    doc = json.loads(Path(a.scenario).read_text())
+    ov: dict[str, Any] = {}
+    for kv in a.set or []:
+        k, _, v = kv.partition("=")
+        if not k or not _:
+            raise ValueError(f"--set {kv!r}: expected KEY=VALUE")
+        ov[k] = json.loads(v)
+    name = Path(a.scenario).name + "".join(f" {k}={v}" for k, v in ov.items())
+    r = _batch_case(doc, name, ov, Path(a.out))
+    if "claims" not in r:
+        print(f"claims: no history ({r.get('exit')}: {r.get('reason')})")
+        return 1
+    print("\n".join(_claims_table([(name, r)])))
+    (Path(a.out) / "claims.json").write_text(json.dumps(r, indent=1,
+                                                         default=report._json_default))
+    return 0 if claims_pass(r["claims"]) else 1
+
+
+def args_claims(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default=str(DEFAULT), help="scenario (default paper-tuned.json)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario value (dotted path; JSON value), repeatable")
+    p.add_argument("--out", default="runs/claims", help="folder of the batch run (default "
+                   "runs/claims)")
 
 
 def args_study(p: argparse.ArgumentParser) -> None:

@@ -193,7 +193,7 @@ def test_zero_dispersion_identical_and_equal_to_direct_run(tmp_path, tuned,
         assert vals.pop() == direct[k], k  # equal to the direct run, exactly
     for k in ("settle_angles_days", "settle_length_days", "thrust_peak_mN", "charge_peak_uC",
               "mode_changes"):
-        assert len({r[k] for r in rows}) == 1, k
+        assert len({repr(r[k]) for r in rows}) == 1, k  # repr: a NaN (never settled) equals itself
     assert direct["steps"] == round(DAYS * 86400 / 10)
 
 

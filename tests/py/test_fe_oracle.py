@@ -315,7 +315,9 @@ def test_closed_loop_integrated_fe_same_claims(loops, tuned, ctl):
     v_c, _ = _claims(c_run, tuned)
     assert v_int == v_path == v_c, (v_int, v_path, v_c)
     # the claims this window can evaluate are evaluated
-    assert v_path["thrust_max"] == "not physically possible" and v_path["charge"] == "reproduced"
+    # (the peak charge is the 3 uC limit, outside "about 2.3 uC": docs/claims.md §7)
+    assert v_path["thrust_max"] == "not physically possible"
+    assert v_path["charge"] == "NOT reproduced"
 
     for k in ("thrust_peak_mN", "charge_peak_uC"):
         assert abs(m_int[k] - m_path[k]) <= KAPPA * rho * m_path[k], (k, m_int[k], m_path[k])

@@ -35,9 +35,9 @@ def good_history(days: float = 54.6372, n: int = 5000) -> dict[str, np.ndarray]:
         "beta": -0.1 * decay,
         "Ld_m": 35.0 - 10.0 * decay,
         "thrust_N": np.c_[1.2e-3 * fast, -0.8e-3 * fast, 0.5e-3 * fast] + 1e-6,
-        "transverse_N": np.c_[20e-6 * decay, 10e-6 * decay] + 1e-7,
-        "coulomb_N": 5e-6 * (1 - decay) + 1e-7,
-        "q1_C": 2.3e-6 * np.exp(-((t - 3.0) / 2.0) ** 2) + 0.5e-6,
+        "transverse_N": np.c_[20e-6 * fast, 10e-6 * fast] + 1e-6,  # 1.7 uN at day 5
+        "coulomb_N": 2e-6 * (1 - decay) + 1e-7,  # up to 2.1 uN
+        "q1_C": 1.8e-6 * np.exp(-((t - 1.0) / 2.0) ** 2) + 0.5e-6,  # peak 2.3 uC at day 1
     }
 
 
@@ -52,7 +52,7 @@ def test_good_history_reproduces_every_claim():
 
 
 @pytest.mark.parametrize("key, spoil", [
-    ("position", lambda h: h["pos_err_km"].__setitem__(h["t_days"] > 40.0, 1.5)),
+    ("position", lambda h: h["pos_err_km"].__setitem__(h["t_days"] > 40.0, 3.0)),
     ("attitude", lambda h: h["beta"].__setitem__(h["t_days"] > 30.0, 0.02)),
     ("attitude", lambda h: h["alpha"].__setitem__(h["t_days"] > 50.0, -0.011)),
     ("length", lambda h: h["Ld_m"].__setitem__(h["t_days"] > 28.0, 34.8)),
@@ -77,9 +77,10 @@ def test_thresholds_are_the_documented_numbers():
     # just inside and just outside each numerical threshold
     h = good_history()
     late = h["t_days"] >= 30.0
-    h["pos_err_km"][late] = 0.999
+    tol = CRITERIA["position"]["max_km"]
+    h["pos_err_km"][late] = tol * 0.999
     assert verdicts(evaluate_claims(h))["position"] is True
-    h["pos_err_km"][late] = 1.001
+    h["pos_err_km"][late] = tol * 1.001
     assert verdicts(evaluate_claims(h))["position"] is False
     h = good_history()
     h["Ld_m"][h["t_days"] >= PERIOD_DAYS] = 35.0 + 0.099
@@ -87,9 +88,9 @@ def test_thresholds_are_the_documented_numbers():
     h["Ld_m"][h["t_days"] >= PERIOD_DAYS] = 35.0 - 0.101
     assert verdicts(evaluate_claims(h))["length"] is False
     h = good_history()
-    h["thrust_N"][0, 0] = -1.5e-3  # <= 1.5 mN holds
+    h["thrust_N"][0, 0] = -1.4999e-3  # "less than 1.5 mN"
     assert verdicts(evaluate_claims(h))["thrust_max"] is True
-    h["thrust_N"][0, 0] = -1.5001e-3
+    h["thrust_N"][0, 0] = -1.5e-3
     assert verdicts(evaluate_claims(h))["thrust_max"] is False
     # the attitude criterion starts at one period, not before
     h = good_history()

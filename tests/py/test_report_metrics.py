@@ -39,18 +39,18 @@ def staircase() -> dict[str, np.ndarray]:
     """A 60-day history with known metrics (docs/design.md §6, §7 tables), see KNOWN."""
     t = grid()
     pe = np.where(t < 15.0, 500.0, np.where(t < 45.0, 0.5, 0.3))
-    pe[at(t, 33.0)] = 2.0  # one excursion over 1 km at day 33
-    alpha = np.where(t < 10.0, 0.2, 0.004)
-    beta = np.where(t < 10.0, -0.3, -0.002)
-    beta[(t >= 50.0) & (t < 51.0)] = -0.006
+    pe[at(t, 33.0)] = 5.0  # one excursion over the 2.9 km of CRITERIA at day 33
+    alpha = np.where(t < 10.0, 0.2, 0.0004)
+    beta = np.where(t < 10.0, -0.3, -0.0002)
+    beta[(t >= 50.0) & (t < 51.0)] = -0.0006
     Ld = np.where(t < 20.0, 25.0, np.where(t < 50.0, 35.05, 34.98))
     T = np.full((len(t), 3), 1e-4)
     T[0, 0], T[1, 1] = 2e-3, -2.5e-3
-    T[at(t, 5.0), 2] = -0.4e-3  # on the first day of the "from day 5 on" window
+    T[at(t, 5.0), 2] = -0.14e-3  # on the first day of the "from day 5 on" window
     tr = np.c_[np.where(t < 5.0, 50e-6, 1e-6), np.where(t < 5.0, 50e-6, 1e-6)]
-    tr[at(t, 7.0), 1] = -7e-6
+    tr[at(t, 7.0), 1] = -3.1e-6
     cf = np.where(t < 5.0, 20e-6, 2e-6)
-    cf[at(t, 8.0)] = 3e-6
+    cf[at(t, 8.0)] = 2.5e-6
     q1 = np.full(len(t), 1e-6)
     q1[at(t, 3.0)] = -2.3e-6
     return {"t_days": t, "pos_err_km": pe, "alpha": alpha, "beta": beta, "Ld_m": Ld,
@@ -59,16 +59,16 @@ def staircase() -> dict[str, np.ndarray]:
 
 KNOWN = {
     "t_end_days": 60.0,
-    "settle_pos_days": 33.0 + DT,  # the sample after the last excursion over 1 km
-    "settle_angles_days": 10.0,  # max(|alpha|, |beta|) < 0.01 rad from day 10
+    "settle_pos_days": 33.0 + DT,  # the sample after the last excursion over 2.9 km
+    "settle_angles_days": 10.0,  # max(|alpha|, |beta|) < 0.001 rad from day 10
     "settle_length_days": 20.0,  # |Ld - 35| < 0.1 m from day 20
-    "pos_err_after30_km": 2.0,
-    "angle_after_period_rad": 0.006,  # beta on day 50
+    "pos_err_after30_km": 5.0,
+    "angle_after_period_rad": 0.0006,  # beta on day 50
     "length_err_after_period_m": 0.05,
     "thrust_peak_mN": 2.5,
-    "thrust_after5_mN": 0.4,
-    "transverse_after5_uN": 7.0,
-    "coulomb_after5_uN": 3.0,
+    "thrust_after5_mN": 0.14,
+    "transverse_after5_uN": 3.1,
+    "coulomb_after5_uN": 2.5,
     "charge_peak_uC": 2.3,
 }
 
@@ -88,11 +88,11 @@ def test_metrics_of_an_empty_history_are_empty():
 def test_metrics_one_period_windows_follow_the_scenario_period():
     # with a 52-day period the day-50 excursion of beta and the 35.05 m stretch are before it
     m = report.metrics(staircase(), period_days=52.0)
-    assert m["angle_after_period_rad"] == pytest.approx(0.004, rel=1e-12)
+    assert m["angle_after_period_rad"] == pytest.approx(0.0004, rel=1e-12)
     assert m["length_err_after_period_m"] == pytest.approx(0.02, rel=1e-9)
     h = staircase()
     h["period_days"] = np.asarray(52.0)  # as histories() gives it
-    assert report.metrics(h)["angle_after_period_rad"] == pytest.approx(0.004, rel=1e-12)
+    assert report.metrics(h)["angle_after_period_rad"] == pytest.approx(0.0004, rel=1e-12)
 
 
 # --- _settle_day -----------------------------------------------------------------------------
