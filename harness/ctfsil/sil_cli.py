@@ -302,6 +302,8 @@ SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Han
     "study": ("the paper study of make run: paper.json and paper-tuned.json over LCM, the "
               "sweep and the controller comparison (docs/design.md)",
               study.args_study, study.cmd_study),
+    "claims": ("one ctf-batch closed loop of a scenario and its claims table, strict and "
+               "physical verdicts (docs/claims.md)", study.args_claims, study.cmd_claims),
     "campaign": ("a Monte Carlo campaign of dispersed ctf-batch runs on Dask; `campaign rerun "
                  "RESULTS_DIR RUN_ID` re-runs one run alone (docs/montecarlo.md)",
                  campaign.args_campaign, campaign.cmd_campaign),
