@@ -40,8 +40,12 @@ PAPER_KEY = "paper.json (printed weights)"
 
 
 def _claims(*verdicts: str) -> list[dict[str, Any]]:
+    """Claims with the given physical verdicts (what the exit status reads, docs/claims.md
+    §1); the strict verdict is set to "NOT reproduced" whatever the physical one, so that a
+    status reading the strict verdict instead would be caught."""
     return [{"key": f"c{i}", "claim": f"claim {i}", "paper": "", "ours": "", "reason": "",
-             "verdict": v} for i, v in enumerate(verdicts)]
+             "verdict": "NOT reproduced", "physical_verdict": v}
+            for i, v in enumerate(verdicts)]
 
 
 ALL_REPRODUCED = ("reproduced",) * 7
@@ -85,6 +89,11 @@ STUDY_CASES: list[tuple[str, dict[str, Any], int]] = [
      study_doc(sweep=(True, None) + (True,) * 5), 1),
     ("one default claim NOT reproduced",
      study_doc(tuned=("reproduced",) * 6 + ("NOT reproduced",)), 1),
+    ("one default claim not evaluated", study_doc(tuned=("reproduced",) * 6 + ("not evaluated",)),
+     1),
+    ("one default claim not physically possible",
+     study_doc(tuned=("reproduced",) * 6 + ("not physically possible",)), 1),
+    ("SIL run but no claims", study_doc(tuned=()), 1),
     ("SIL skipped and one sweep case does not converge",
      study_doc(tuned=None, paper=None, sweep=(False,) + (True,) * 6), 1),
 ]
