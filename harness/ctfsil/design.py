@@ -17,7 +17,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from . import control
+from . import control, model
 from .scenario import Scenario
 
 NX, NU = 12, 6
@@ -146,8 +146,6 @@ def hold_forces(s: Scenario, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     that cancel alpha'', beta'', eps'' of the uncontrolled plant there (docs/model.md §3:
     U4 / (Ld^2 cos^2 beta), U5 / Ld^2 and U6 enter those rows). Any controller that holds the
     configuration needs them (docs/claims.md §6)."""
-    from . import model  # noqa: PLC0415
-
     p = model.PlantParams.from_scenario(s)
     tau = np.asarray(tau, dtype=float).reshape(-1)
     Xr = np.tile(model.target_state(p, s), (tau.size, 1))

@@ -36,6 +36,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from . import control, design, logio, model
+from .closedloop import ClosedLoopResult, trajectory
+from .scenario import NX, load_scenario
+
 _PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper.json"
 
 
@@ -54,7 +58,6 @@ def _paper_omega() -> float:
 # "within one period" criteria below are stated in; a scenario at hand gives its own
 # (orbital_period_days, histories' "period_days").
 PERIOD_DAYS = orbital_period_days(_paper_omega())
-from .scenario import NX  # noqa: E402 - the state size, defined once in scenario.py
 STATE_NAMES = ("x", "y", "z", "alpha", "beta", "eps", "x'", "y'", "z'", "alpha'", "beta'",
                "eps'")
 
@@ -178,8 +181,6 @@ __all__ = [
 
 
 def _params(scenario: Any):
-    from . import model  # noqa: PLC0415
-
     return model.PlantParams.from_scenario(scenario)
 
 
@@ -190,8 +191,6 @@ def histories(src: Any, scenario: Any) -> dict[str, np.ndarray]:
     transverse_N (K, 2: T_alpha/(Ld/2) cos beta... see below), coulomb_N, q1_C, q2_C,
     srp1_N, srp2_N, srp_diff_N (K, 3), period_days (one orbital period 2 pi / omega of the
     scenario, docs/model.md §7) and x_final/t_final_days (the END_OF_RUN state)."""
-    from .closedloop import trajectory  # noqa: PLC0415
-
     p = _params(scenario)
     tr = src.truth
     t_s = np.asarray(tr["t_s"], dtype=float)
@@ -287,8 +286,6 @@ def hold_histories(h: Mapping[str, np.ndarray], scenario: Any) -> dict[str, np.n
     at each state of h["X"] (design.hold_thrust), and hold_transverse_N (K, 2),
     hold_coulomb_N (K,), the forces that hold the target configuration against gravity and
     the SRP at each time (design.hold_forces)."""
-    from . import design  # noqa: PLC0415
-
     s = scenario
     X = np.asarray(h["X"], dtype=float).reshape(-1, NX)
     tau = np.asarray(h["t_days"], dtype=float) * 86400.0 * float(s.omega)
@@ -703,9 +700,6 @@ def accuracy(sil: Any, ref: Any, scenario: Any, window_steps: int | None = None,
     first `window_steps` steps (both truth/state arrays), per state component relative to
     the component's scale = max(|X_i - Xr_i|) over the window (both runs; floored at 1e-12
     |Xr_i| + 1e-300), and of the commands relative to their largest magnitude."""
-    from . import model  # noqa: PLC0415
-    from .closedloop import trajectory  # noqa: PLC0415
-
     p = _params(scenario)
     Xr = model.target_state(p, scenario)
     s_seq, _, s_X = trajectory(sil)
@@ -767,8 +761,6 @@ def divergence_diagnostics(scenario: Any, taus: np.ndarray | None = None,
     """Why a run diverged (docs/control.md §8), from the reference controller's design and the
     logged states: closed-loop eigenvalues at X0, the eps weight, SRP vs gravity-gradient
     torque at X0, and ||T1||/||T0||, ||T2||/||T0|| along the run."""
-    from . import control, model  # noqa: PLC0415
-
     out: dict[str, Any] = {}
     try:
         ctrl = control.ReferenceController(scenario)
@@ -1082,10 +1074,6 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
     ...) is a run stopped early: every claim not reproduced, with the reason. A thrust bound
     that cannot be computed (no stabilising Riccati solution, invalid design matrices) is
     left out with its reason in summary.json and report.md."""
-    from . import logio  # noqa: PLC0415
-    from .closedloop import ClosedLoopResult  # noqa: PLC0415
-    from .scenario import load_scenario  # noqa: PLC0415
-
     rd = Path(run_dir)
     run: dict[str, Any] = {}
     unknown = None  # why the run's outcome is not known
@@ -1129,12 +1117,10 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
                    f"{guard['reason']}" if guard else "divergence guard")
     elif status not in ("ok", "unknown"):
         stopped = f"run status {status}: {run.get('message', '')}"
-    from .design import thrust_lower_bound  # noqa: PLC0415
-
     bound = None
     bound_unavailable = None
     try:
-        bound = thrust_lower_bound(s)
+        bound = design.thrust_lower_bound(s)
     except (np.linalg.LinAlgError, ValueError) as e:  # the design of the bound cannot be made
         bound_unavailable = f"{type(e).__name__}: {e}"
     hh = dict(h)
@@ -1158,8 +1144,6 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
     want_diag = (status == "guard") if diagnostics is None else diagnostics
     diag = None
     if want_diag:
-        from .closedloop import trajectory  # noqa: PLC0415
-
         _, taus, Xs = trajectory(log)
         diag = divergence_diagnostics(s, taus, Xs)
     title = f"{Path(scn_path).name}: {run.get('mode', '?')} SIL, {status}"
