@@ -25,3 +25,10 @@ def binary(name: str) -> Path:
         raise FileNotFoundError(f"{p} not found: build it first (make BUILD={build_dir().name} "
                                 f"all) or set CTF_BUILD")
     return p
+
+
+def repo_relative(path: str | os.PathLike) -> str:
+    """A path inside the checkout relative to its root (a record names no other checkout's
+    folders); other paths as given."""
+    p = Path(path).resolve()
+    return str(p.relative_to(REPO)) if p.is_relative_to(REPO) else str(path)

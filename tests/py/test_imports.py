@@ -20,7 +20,8 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("reference model", {"model", "control", "sdc_oracle", "closedloop"}),
     ("run machinery", {"netns", "logio", "sil", "batch"}),
     ("analysis", {"design", "report"}),
-    ("pipelines", {"pipeline", "campaign", "study"}),
+    ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
+                   "study"}),
     ("command line", {"sil_cli", "__main__"}),
 ]
 # no intra-package import inside a function, except these (module -> reason)
