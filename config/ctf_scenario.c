@@ -71,6 +71,14 @@ typedef struct field {
     {                                                                                              \
         n, K_NUM, OFF(m), c, r, NULL, NULL, 1                                                      \
     }
+#define OPT_NUM(n, m, r)                                                                           \
+    {                                                                                              \
+        n, K_NUM, OFF(m), 0, r, NULL, NULL, 1                                                      \
+    }
+#define OPT_OBJ(n, ch)                                                                             \
+    {                                                                                              \
+        n, K_OBJ, 0, 0, R_NONE, ch, NULL, 1                                                        \
+    }
 #define END                                                                                        \
     {                                                                                              \
         NULL, K_NUM, 0, 0, R_NONE, NULL, NULL, 0                                                   \
@@ -122,6 +130,20 @@ static const field_t kSim[] = { NUM("rk4_step_s", sim.rk4_step_s, R_POS),
                                     RANGE(0.0, 1000.0, 1, 0, "a number in (0, 1000] days")),
                                 END };
 
+/* docs/model.md §11: scales in [0, 2] (mass in (0, 10]), misalignment components within
+ * 1 rad (a small rotation; larger is not a misalignment). */
+#define R_SCALE RANGE(0.0, 2.0, 0, 0, "a number in [0, 2]")
+static const field_t kPlantErrors[] = {
+    OPT_ARR("mass_scale", plant_errors.mass_scale, 2,
+            RANGE(0.0, 10.0, 1, 0, "a number in (0, 10]")),
+    OPT_ARR("thrust_scale", plant_errors.thrust_scale, 3, R_SCALE),
+    OPT_ARR("thrust_rot_rad", plant_errors.thrust_rot_rad, 3,
+            RANGE(-1.0, 1.0, 0, 0, "a number in [-1, 1] rad")),
+    OPT_ARR("torque_scale", plant_errors.torque_scale, 2, R_SCALE),
+    OPT_NUM("coulomb_scale", plant_errors.coulomb_scale, R_SCALE),
+    END
+};
+
 static const field_t kSchema[] = { NUM("nu", nu, RANGE(0.0, 0.5, 1, 1, "a number in (0, 0.5)")),
                                    NUM("l_m", l_m, R_POS),
                                    NUM("omega", omega, R_POS),
@@ -139,6 +161,7 @@ static const field_t kSchema[] = { NUM("nu", nu, RANGE(0.0, 0.5, 1, 1, "a number
                                    OBJ("control", kControl),
                                    OBJ("limits", kLimits),
                                    OBJ("sim", kSim),
+                                   OPT_OBJ("plant_errors", kPlantErrors),
                                    END };
 
 /* ---------------------------------------------------------------------------------------- */
@@ -471,6 +494,12 @@ static ctf_scn_status_t parse_text(const char *json, const char *name, const cha
     (void)snprintf(s.path, sizeof s.path, "%s", c.name);
     s.control.design = CTF_DESIGN_THETA_D;
     s.control.sdc = CTF_SDC_MOON;
+    /* plant_errors absent or partial: the nominal plant (docs/model.md §11) */
+    s.plant_errors.mass_scale[0] = s.plant_errors.mass_scale[1] = 1.0;
+    for (int i = 0; i < 3; ++i)
+        s.plant_errors.thrust_scale[i] = 1.0;
+    s.plant_errors.torque_scale[0] = s.plant_errors.torque_scale[1] = 1.0;
+    s.plant_errors.coulomb_scale = 1.0;
 
     const char *end = NULL;
     cJSON *root = cJSON_ParseWithOpts(json, &end, 1);
@@ -505,6 +534,7 @@ static ctf_scn_status_t parse_text(const char *json, const char *name, const cha
         }
         if (st == CTF_SCN_OK)
             st = walk(&c, root, kSchema, "", &s);
+        s.plant_errors.present = cJSON_GetObjectItemCaseSensitive(root, "plant_errors") != NULL;
     }
     cJSON_Delete(root);
     if (st == CTF_SCN_OK)

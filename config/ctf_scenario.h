@@ -103,6 +103,20 @@ typedef struct {
         double rk4_step_s;    /* fixed RK4 sub-step; divides control.period_s */
         double duration_days; /* length of the run */
     } sim;
+
+    /* Optional: truth-side model errors the flight software does not know (docs/model.md
+     * §11). Every key is optional; the defaults (scales 1, rotation 0) are the nominal plant.
+     * The ground tool ignores the section: its table keeps m1, m2 and the nominal inputs.
+     * present = 0 (no section, or a struct built by hand and zeroed): the nominal plant
+     * whatever the other fields hold. */
+    struct {
+        int present;              /* the file has the section */
+        double mass_scale[2];     /* plant masses m_i x mass_scale[i] */
+        double thrust_scale[3];   /* per axis of the commanded thrust, before the rotation */
+        double thrust_rot_rad[3]; /* rotation vector of the thrust misalignment [rad] */
+        double torque_scale[2];   /* T_alpha, T_beta */
+        double coulomb_scale;     /* on the Coulomb force the charges produce */
+    } plant_errors;
 } ctf_scenario_t;
 
 /* Reads and validates FILE. On failure returns the status and writes one line into err

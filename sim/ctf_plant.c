@@ -34,6 +34,9 @@
 /* Tolerance of the consistency check m = m1 + m2, b = m1 m2 / m^2 of a parameter set. */
 #define PLANT_PARAM_REL_TOL 1e-12
 
+/* Tolerance of the check that the thrust misalignment is a rotation (R^T R = I). */
+#define PLANT_ROT_TOL 1e-12
+
 /* Generalised-input indices: U[k], d[k] for the rows x'', y'', z'', alpha'', beta'', eps''. */
 enum { IN_X = 0, IN_Y = 1, IN_Z = 2, IN_ALPHA = 3, IN_BETA = 4, IN_L = 5 };
 
@@ -92,6 +95,60 @@ static double shape_s2(double c)
     return 1.5 * (5.0 * c * c - 1.0);
 }
 
+/* The input errors of docs/model.md §11 (read only when p->input_errors): finite, scales
+ * >= 0, and the misalignment a rotation (it must not change |T|). */
+static ctf_sim_status_t plant_check_errors(const ctf_plant_params_t *p)
+{
+    const double v[] = { p->thrust_scale[0], p->thrust_scale[1], p->thrust_scale[2],
+                         p->torque_scale[0], p->torque_scale[1], p->coulomb_scale };
+    int i;
+    int j;
+
+    if (!all_finite(v, sizeof v / sizeof v[0]) || !all_finite(&p->thrust_rot[0][0], 9)) {
+        return CTF_SIM_ENONFINITE;
+    }
+    for (i = 0; i < (int)(sizeof v / sizeof v[0]); ++i) {
+        if (v[i] < 0.0) {
+            return CTF_SIM_EARG;
+        }
+    }
+    for (i = 0; i < 3; ++i) {
+        for (j = 0; j < 3; ++j) {
+            const double rtr = p->thrust_rot[0][i] * p->thrust_rot[0][j] +
+                               p->thrust_rot[1][i] * p->thrust_rot[1][j] +
+                               p->thrust_rot[2][i] * p->thrust_rot[2][j];
+            if (fabs(rtr - (i == j ? 1.0 : 0.0)) > PLANT_ROT_TOL) {
+                return CTF_SIM_EARG;
+            }
+        }
+    }
+    return CTF_SIM_OK;
+}
+
+/* The commands that act on the plant (docs/model.md §11): the held input itself without
+ * input errors; else thrust R (k o T), torques k_t o T. Charges are unchanged (the Coulomb
+ * scale acts on the force, plant_coulomb_force). */
+static void plant_applied_input(const ctf_plant_params_t *p, const ctf_plant_input_t *in,
+                                ctf_plant_input_t *out)
+{
+    double t[3];
+    int i;
+
+    *out = *in;
+    if (!p->input_errors) {
+        return;
+    }
+    for (i = 0; i < 3; ++i) {
+        t[i] = p->thrust_scale[i] * in->thrust_N[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        out->thrust_N[i] =
+            p->thrust_rot[i][0] * t[0] + p->thrust_rot[i][1] * t[1] + p->thrust_rot[i][2] * t[2];
+    }
+    out->torque_Nm[0] = p->torque_scale[0] * in->torque_Nm[0];
+    out->torque_Nm[1] = p->torque_scale[1] * in->torque_Nm[1];
+}
+
 /* A parameter set is usable when every constant is finite and physical and the derived
  * m, b agree with m1, m2 (a hand-built struct that forgot them is rejected, not used). */
 static ctf_sim_status_t plant_check_params(const ctf_plant_params_t *p)
@@ -116,7 +173,7 @@ static ctf_sim_status_t plant_check_params(const ctf_plant_params_t *p)
         fabs(p->b - b_ref) > PLANT_PARAM_REL_TOL * b_ref) {
         return CTF_SIM_EARG;
     }
-    return CTF_SIM_OK;
+    return p->input_errors ? plant_check_errors(p) : CTF_SIM_OK;
 }
 
 /* Tether frame (Eq. 4) and primary distances; rejects the singular states. */
@@ -169,14 +226,16 @@ static ctf_sim_status_t plant_geometry(const double X[CTF_SIM_NX], plant_geom_t 
 static double plant_coulomb_force(const ctf_plant_params_t *p, double Ld, double q1, double q2)
 {
     const double ratio = Ld / p->debye;
-    return p->kc * q1 * q2 * exp(-ratio) / (Ld * Ld) * (1.0 + ratio);
+    const double tl = p->kc * q1 * q2 * exp(-ratio) / (Ld * Ld) * (1.0 + ratio);
+    return p->input_errors ? p->coulomb_scale * tl : tl; /* docs/model.md §11 */
 }
 
 /* Eq. 14: the Coulomb potential, per m omega^2 l^2. */
 static double plant_coulomb_potential(const ctf_plant_params_t *p, double Ld, double q1, double q2)
 {
     const double scale = p->m * p->omega * p->omega * p->l * p->l;
-    return p->kc * q1 * q2 * exp(-Ld / p->debye) / Ld / scale;
+    const double vc = p->kc * q1 * q2 * exp(-Ld / p->debye) / Ld / scale;
+    return p->input_errors ? p->coulomb_scale * vc : vc; /* T_L = -dV_c/dLd stays true */
 }
 
 /* Eqs. 29-32 as corrected in docs/model.md §5 and §8.
@@ -530,6 +589,7 @@ ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau,
                                  double dX[CTF_SIM_NX], ctf_plant_aux_t *aux)
 {
     plant_srp_k_t sk;
+    ctf_plant_input_t act;
     ctf_sim_status_t st;
     if (p == NULL || X == NULL || in == NULL || dX == NULL) {
         return CTF_SIM_EARG;
@@ -538,9 +598,10 @@ ctf_sim_status_t ctf_plant_deriv(const ctf_plant_params_t *p, double tau,
     if (st != CTF_SIM_OK) {
         return st;
     }
+    plant_applied_input(p, in, &act);
     plant_srp_consts(p, &sk);
     plant_srp_time(p, tau, &sk);
-    return plant_deriv_checked(p, &sk, X, in, dX, aux);
+    return plant_deriv_checked(p, &sk, X, &act, dX, aux);
 }
 
 /* Classical 4-stage Runge-Kutta (global error O(h^4)), inputs held over the step (the
@@ -556,6 +617,7 @@ ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h
     double Xn[CTF_SIM_NX];
     const double half = 0.5 * h;
     plant_srp_k_t sk;
+    ctf_plant_input_t act;
     ctf_sim_status_t st;
     int i;
 
@@ -572,9 +634,10 @@ ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h
     if (st != CTF_SIM_OK) {
         return st;
     }
+    plant_applied_input(p, in, &act); /* held over the step, like the input */
     plant_srp_consts(p, &sk);
     plant_srp_time(p, tau, &sk);
-    st = plant_deriv_checked(p, &sk, X, in, k1, NULL);
+    st = plant_deriv_checked(p, &sk, X, &act, k1, NULL);
     if (st != CTF_SIM_OK) {
         return st;
     }
@@ -582,14 +645,14 @@ ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h
         Xs[i] = X[i] + half * k1[i];
     }
     plant_srp_time(p, tau + half, &sk); /* also stage 3's */
-    st = plant_deriv_checked(p, &sk, Xs, in, k2, NULL);
+    st = plant_deriv_checked(p, &sk, Xs, &act, k2, NULL);
     if (st != CTF_SIM_OK) {
         return st;
     }
     for (i = 0; i < CTF_SIM_NX; ++i) {
         Xs[i] = X[i] + half * k2[i];
     }
-    st = plant_deriv_checked(p, &sk, Xs, in, k3, NULL);
+    st = plant_deriv_checked(p, &sk, Xs, &act, k3, NULL);
     if (st != CTF_SIM_OK) {
         return st;
     }
@@ -597,7 +660,7 @@ ctf_sim_status_t ctf_plant_rk4(const ctf_plant_params_t *p, double tau, double h
         Xs[i] = X[i] + h * k3[i];
     }
     plant_srp_time(p, tau + h, &sk);
-    st = plant_deriv_checked(p, &sk, Xs, in, k4, NULL);
+    st = plant_deriv_checked(p, &sk, Xs, &act, k4, NULL);
     if (st != CTF_SIM_OK) {
         return st;
     }

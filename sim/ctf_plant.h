@@ -22,6 +22,16 @@ typedef struct {
     double gamma, delta; /* cone, clock angle [rad] */
     double ws;           /* omega - omega_B [rad/s] */
     double x_l2;         /* CRTBP L2, non-dimensional, from the Moon */
+    /* Truth-side input errors (docs/model.md §11). input_errors = 0: none, the fields below
+     * are not read (a set built without them is the nominal plant, bit for bit). Else the
+     * thrust that acts is thrust_rot (thrust_scale o T_cmd), the torques torque_scale o T,
+     * the Coulomb force coulomb_scale x Eq. 25. Mass errors need no field: m1, m2 above are
+     * the plant's own. */
+    int input_errors;
+    double thrust_scale[3];
+    double thrust_rot[3][3]; /* a rotation matrix (orthonormal, det +1) */
+    double torque_scale[2];
+    double coulomb_scale;
 } ctf_plant_params_t;
 
 /* Physical commands held over a control period (zero-order hold). */
@@ -49,9 +59,12 @@ typedef struct {
  *   and b = m1 m2 / m^2 consistent); the plant knows no file format: the run module
  *   (sim/run/ctf_run.h) fills the struct from a scenario.
  * - state_check: X is finite and inside the model's domain.
- * - coulomb: T_L of Eq. 25 with the plant's (true) Debye length p->debye; > 0 repulsive.
+ * - coulomb: T_L of Eq. 25 with the plant's (true) Debye length p->debye (times
+ *   p->coulomb_scale when p->input_errors); > 0 repulsive.
  * - srp: forces on each satellite and d7..d12 at (tau, X); all zero when !p->srp_enabled.
- * - deriv: dX/dtau = f(X) + U + d (Eqs. 18-23, 33), U from the physical commands of in.
+ * - deriv: dX/dtau = f(X) + U + d (Eqs. 18-23, 33), U from the physical commands of in
+ *   (through the input errors of docs/model.md §11 when p->input_errors; aux->U holds the
+ *   inputs that act).
  * - rk4: one classical RK4 step of length h > 0 in tau, in held constant (zero-order hold).
  * - energy: Jacobi-type integral h = T2 - T0 + V + V_c (conserved when in = 0 except
  *   constant charges q1, q2, and SRP off).

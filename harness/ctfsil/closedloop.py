@@ -91,15 +91,22 @@ class _Consts:
         self.fs2 = p.Cr * p.A2 * p.flux / p.c_light * c2
         self.w1 = p.m2 / p.m  # mass weights of the differential force
         self.w2 = p.m1 / p.m
+        # input errors (docs/model.md §11): thrust R diag(k), torque and Coulomb scales
+        self.tm = p.thrust_matrix
+        self.tq = p.torque_scale
+        self.kc_true = p.coulomb_scale * p.kc
 
 
 def _inputs(c: _Consts, thrust_N: Sequence[float], torque_Nm: Sequence[float],
             q_C: Sequence[float]) -> tuple[float, float, float, float, float, float]:
-    """U1..U5 (constant over the hold) and kc q1 q2 (the Coulomb factor, Ld-dependent later)."""
+    """U1..U5 (constant over the hold) and kc q1 q2 (the Coulomb factor, Ld-dependent later),
+    with the plant's input errors (docs/model.md §11) applied to the commands."""
     s = c.mw2 * c.l
-    return (thrust_N[0] / s, thrust_N[1] / s, thrust_N[2] / s,
-            torque_Nm[0] / (c.b * c.mw2), torque_Nm[1] / (c.b * c.mw2),
-            c.kc * q_C[0] * q_C[1])
+    t = [c.tm[i][0] * thrust_N[0] + c.tm[i][1] * thrust_N[1] + c.tm[i][2] * thrust_N[2]
+         for i in range(3)]
+    return (t[0] / s, t[1] / s, t[2] / s,
+            c.tq[0] * torque_Nm[0] / (c.b * c.mw2), c.tq[1] * torque_Nm[1] / (c.b * c.mw2),
+            c.kc_true * q_C[0] * q_C[1])
 
 
 def fast_deriv(c: _Consts, tau: float, X: Sequence[float],

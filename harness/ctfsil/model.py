@@ -44,6 +44,8 @@ __all__ = [
     "srp_forces",
     "srp_generalised",
     "controls_to_U",
+    "applied_inputs",
+    "rotation_matrix",
     "deriv_terms",
     "deriv",
     "deriv_and_scale",
@@ -89,11 +91,17 @@ class PlantParams:
     c_light: float = 2.997e8  # [m/s]
     gamma: float = math.radians(15.0)  # cone angle [rad]
     delta: float = math.radians(30.0)  # clock angle [rad]
+    # truth-side input errors (docs/model.md §11); the defaults are the nominal plant
+    thrust_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    thrust_rot_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)  # misalignment rotation vector
+    torque_scale: tuple[float, float] = (1.0, 1.0)
+    coulomb_scale: float = 1.0
     # derived
     m: float = field(init=False)
     b: float = field(init=False)
     ws: float = field(init=False)
     x_l2: float = field(init=False)
+    thrust_matrix: tuple[tuple[float, ...], ...] = field(init=False)  # R diag(thrust_scale)
 
     def __post_init__(self) -> None:
         m = self.m1 + self.m2
@@ -101,18 +109,47 @@ class PlantParams:
         object.__setattr__(self, "b", self.m1 * self.m2 / (m * m))
         object.__setattr__(self, "ws", self.omega - self.omega_B)
         object.__setattr__(self, "x_l2", x_l2(self.nu))
+        M = rotation_matrix(self.thrust_rot_rad) * np.asarray(self.thrust_scale, float)[None, :]
+        object.__setattr__(self, "thrust_matrix", tuple(tuple(float(v) for v in r) for r in M))
 
     @classmethod
     def from_scenario(cls, s: Scenario) -> "PlantParams":
-        return cls(nu=s.nu, l=s.l_m, omega=s.omega, omega_B=s.omega_B, m1=s.m1, m2=s.m2,
+        """The plant of a scenario: its masses and inputs with the plant_errors section (the
+        flight software's table keeps s.m1, s.m2 and the nominal inputs)."""
+        e = s.plant_errors
+        return cls(nu=s.nu, l=s.l_m, omega=s.omega, omega_B=s.omega_B,
+                   m1=s.m1 * e.mass_scale[0], m2=s.m2 * e.mass_scale[1],
                    kc=s.kc, debye=s.debye_m, srp_enabled=s.srp.enabled, A1=s.srp.A1,
                    A2=s.srp.A2, Cr=s.Cr, flux=s.solar_flux, c_light=s.c_light,
-                   gamma=math.radians(s.srp.cone_deg), delta=math.radians(s.srp.clock_deg))
+                   gamma=math.radians(s.srp.cone_deg), delta=math.radians(s.srp.clock_deg),
+                   thrust_scale=tuple(e.thrust_scale), thrust_rot_rad=tuple(e.thrust_rot_rad),
+                   torque_scale=tuple(e.torque_scale), coulomb_scale=e.coulomb_scale)
 
     @property
     def acc_scale(self) -> float:
         """m omega^2 l [N]: the force that gives a unit non-dimensional acceleration of C."""
         return self.m * self.omega**2 * self.l
+
+
+def rotation_matrix(rot: ArrayLike) -> Array:
+    """The rotation by |rot| rad about rot/|rot| (matrix exponential of the skew matrix of rot,
+    summed as a series to convergence: no Rodrigues closed form, so it checks the C plant's)."""
+    r = np.asarray(rot, dtype=float)
+    K = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    R, term = np.eye(3), np.eye(3)
+    for n in range(1, 40):  # |rot| <= 1 rad (the scenario's range): 40 terms are exact
+        term = term @ K / n
+        R = R + term
+    return R
+
+
+def applied_inputs(p: PlantParams, thrust_N: ArrayLike,
+                   torque_Nm: ArrayLike) -> tuple[Array, Array]:
+    """The thrust and torques that act on the plant (docs/model.md §11): R (k o T), k_t o T."""
+    T = np.asarray(thrust_N, dtype=float)
+    M = np.asarray(torque_Nm, dtype=float)
+    return (T @ np.asarray(p.thrust_matrix).T if T.shape[-1:] == (3,) else T,
+            M * np.asarray(p.torque_scale))
 
 
 # --- the collinear point and the states --------------------------------------------------------
@@ -177,7 +214,8 @@ def coulomb_force(p: PlantParams, Ld_m: ArrayLike, q1: ArrayLike, q2: ArrayLike)
     """T_L [N] (docs/model.md §4) with the plant's true Debye length; > 0 repulsive."""
     Ld = np.asarray(Ld_m, dtype=float)
     r = Ld / p.debye
-    return p.kc * np.asarray(q1) * np.asarray(q2) * np.exp(-r) / (Ld * Ld) * (1.0 + r)
+    return p.coulomb_scale * p.kc * np.asarray(q1) * np.asarray(q2) * np.exp(-r) / (Ld * Ld) \
+        * (1.0 + r)
 
 
 def srp_forces(p: PlantParams, tau: ArrayLike, shape: tuple[int, ...] = ()) -> tuple[Array, Array]:
@@ -220,11 +258,12 @@ def srp_generalised(p: PlantParams, tau: ArrayLike, X: ArrayLike) -> Array:
 
 def controls_to_U(p: PlantParams, X: ArrayLike, thrust_N: ArrayLike, torque_Nm: ArrayLike,
                   q_C: ArrayLike) -> Array:
-    """U1..U6 (docs/model.md §3) from thrust [N], torques [N m] and charges [C]."""
+    """U1..U6 (docs/model.md §3) from thrust [N], torques [N m] and charges [C], through the
+    plant's input errors (docs/model.md §11)."""
     X = np.asarray(X, dtype=float)
     shp = X.shape[:-1]
-    T = np.broadcast_to(np.asarray(thrust_N, dtype=float), shp + (3,))
-    M = np.broadcast_to(np.asarray(torque_Nm, dtype=float), shp + (2,))
+    T, M = applied_inputs(p, np.broadcast_to(np.asarray(thrust_N, dtype=float), shp + (3,)),
+                          np.broadcast_to(np.asarray(torque_Nm, dtype=float), shp + (2,)))
     q = np.broadcast_to(np.asarray(q_C, dtype=float), shp + (2,))
     mw2 = p.m * p.omega**2
     TL = coulomb_force(p, X[..., 5] * p.l, q[..., 0], q[..., 1])
@@ -538,8 +577,8 @@ def deriv_lagrange(p: PlantParams, tau: ArrayLike, X: ArrayLike, thrust_N: Array
     N = Xb.shape[0]
     if srp is None:
         srp = p.srp_enabled
-    thrust = np.broadcast_to(np.asarray(thrust_N, float), (N, 3))
-    torque = np.broadcast_to(np.asarray(torque_Nm, float), (N, 2))
+    thrust, torque = applied_inputs(p, np.broadcast_to(np.asarray(thrust_N, float), (N, 3)),
+                                    np.broadcast_to(np.asarray(torque_Nm, float), (N, 2)))
     q = np.broadcast_to(np.asarray(q_C, float), (N, 2))
     taub = np.broadcast_to(np.asarray(tau, float), (N,))
 
@@ -583,7 +622,8 @@ def jacobi_integral(p: PlantParams, X: ArrayLike, q_C: ArrayLike = 0.0) -> Array
     T0 = 0.5 * p.b * eps * eps * cb * cb + 0.5 * ((x + 1.0 - p.nu) ** 2 + y * y)
     V = potential_energy(p, [x, y, z, alpha, beta, eps])
     Ld = eps * p.l
-    Vc = p.kc * qC[..., 0] * qC[..., 1] * np.exp(-Ld / p.debye) / Ld / (p.m * p.omega**2 * p.l**2)
+    Vc = p.coulomb_scale * p.kc * qC[..., 0] * qC[..., 1] * np.exp(-Ld / p.debye) / Ld \
+        / (p.m * p.omega**2 * p.l**2)
     return T2 - T0 + V + Vc
 
 

@@ -14,7 +14,9 @@ JSON, empty, or not a JSON object). V is the offending JSON text (``(missing)`` 
 key).
 
 Rules beyond the table: every key is required except ``control.design`` (default
-``"theta_d"``) and ``control.sdc`` (default ``"moon"``); unknown keys are rejected; numbers
+``"theta_d"``), ``control.sdc`` (default ``"moon"``), ``initial.vel_mps`` and the section
+``plant_errors`` with all its keys (truth-side model errors, docs/model.md §11; the defaults
+are the nominal plant); unknown keys are rejected; numbers
 must be JSON numbers (not booleans, not strings) and finite (``NaN``, ``Infinity`` and
 overflowing literals such as ``1e999`` are rejected); arrays must have the exact length;
 duplicate keys in one object are rejected (JSON leaves their meaning open); a leading UTF-8
@@ -38,6 +40,7 @@ __all__ = [
     "Control",
     "Limits",
     "SimSettings",
+    "PlantErrors",
     "RULES",
     "DESIGNS",
     "SDCS",
@@ -162,6 +165,18 @@ RULES: tuple[Rule, ...] = (
     # the cross-key rule (<= period_s, integer ratio) is applied after the table
     _num("sim.rk4_step_s", _gt0, "a number > 0"),
     _num("sim.duration_days", lambda v: 0.0 < v <= 1000.0, "a number in (0, 1000]"),
+    # truth-side model errors the flight software does not know (docs/model.md §11)
+    Rule("plant_errors", "object", "an object", optional=True),
+    Rule("plant_errors.mass_scale", "array", "a number in (0, 10]", lambda v: 0.0 < v <= 10.0,
+         length=2, optional=True, default=(1.0, 1.0)),
+    Rule("plant_errors.thrust_scale", "array", "a number in [0, 2]", lambda v: 0.0 <= v <= 2.0,
+         length=3, optional=True, default=(1.0, 1.0, 1.0)),
+    Rule("plant_errors.thrust_rot_rad", "array", "a number in [-1, 1] (rad)",
+         lambda v: abs(v) <= 1.0, length=3, optional=True, default=(0.0, 0.0, 0.0)),
+    Rule("plant_errors.torque_scale", "array", "a number in [0, 2]", lambda v: 0.0 <= v <= 2.0,
+         length=2, optional=True, default=(1.0, 1.0)),
+    Rule("plant_errors.coulomb_scale", "number", "a number in [0, 2]", lambda v: 0.0 <= v <= 2.0,
+         optional=True, default=1.0),
 )
 
 _RULE_BY_PATH: dict[str, Rule] = {r.path: r for r in RULES}
@@ -232,6 +247,20 @@ class SimSettings:
 
 
 @dataclass(frozen=True)
+class PlantErrors:
+    """Truth-side model errors (docs/model.md §11): the plant's masses are m_i x mass_scale[i];
+    the thrust that acts is R(thrust_rot_rad) (thrust_scale o T), the torques
+    torque_scale o T, the Coulomb force coulomb_scale x T_L. The defaults are the nominal
+    plant; the flight software's table never sees these."""
+
+    mass_scale: tuple[float, float] = (1.0, 1.0)
+    thrust_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    thrust_rot_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    torque_scale: tuple[float, float] = (1.0, 1.0)
+    coulomb_scale: float = 1.0
+
+
+@dataclass(frozen=True)
 class Scenario:
     path: str  # the file it came from (or the name given to parse_scenario)
     nu: float
@@ -251,6 +280,7 @@ class Scenario:
     control: Control
     limits: Limits
     sim: SimSettings
+    plant_errors: PlantErrors = PlantErrors()
 
 
 # --- parsing -----------------------------------------------------------------------------------
@@ -422,6 +452,9 @@ def _check_object(name: str, prefix: str, obj: Any, values: dict[str, Any]) -> N
     for r in kids:
         leaf = r.path.rpartition(".")[2]
         if leaf not in obj:
+            if r.optional and r.kind == "object":  # an absent section: its defaults
+                _check_object(name, r.path, {}, values)
+                continue
             if r.optional:
                 values[r.path] = r.default
                 continue
@@ -478,6 +511,12 @@ def validate_scenario(doc: Any, name: str = "(memory)") -> Scenario:
                       charge_C=f("limits.charge_C")),
         sim=SimSettings(rk4_step_s=f("sim.rk4_step_s"),
                         duration_days=f("sim.duration_days")),
+        plant_errors=PlantErrors(
+            mass_scale=tuple(v["plant_errors.mass_scale"]),
+            thrust_scale=tuple(v["plant_errors.thrust_scale"]),
+            thrust_rot_rad=tuple(v["plant_errors.thrust_rot_rad"]),
+            torque_scale=tuple(v["plant_errors.torque_scale"]),
+            coulomb_scale=f("plant_errors.coulomb_scale")),
     )
 
 

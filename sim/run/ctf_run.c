@@ -68,6 +68,42 @@ ctf_sim_status_t ctf_run_period(const ctf_plant_params_t *p, long k, double peri
     return CTF_SIM_OK;
 }
 
+/* The truth-side input errors of the scenario (docs/model.md §11) into the plant's set:
+ * input_errors only when the section is present and one differs from nominal (so the
+ * nominal plant runs the very code it ran without the section). The misalignment is the rotation by |r| about r/|r|
+ * (Rodrigues): R = cos t I + sin t [n]x + (1 - cos t) n n^T. */
+static void run_input_errors(const ctf_scenario_t *s, ctf_plant_params_t *p)
+{
+    const double *k = s->plant_errors.thrust_scale;
+    const double *r = s->plant_errors.thrust_rot_rad;
+    const double *kt = s->plant_errors.torque_scale;
+    double t = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+    double n[3] = { 0.0, 0.0, 0.0 };
+    int off = 0;
+
+    for (int i = 0; i < 3; ++i)
+        off |= fabs(k[i] - 1.0) > 0.0;
+    off |= t > 0.0 || fabs(kt[0] - 1.0) > 0.0 || fabs(kt[1] - 1.0) > 0.0 ||
+           fabs(s->plant_errors.coulomb_scale - 1.0) > 0.0;
+    p->input_errors = off && s->plant_errors.present;
+    if (!p->input_errors)
+        return;
+    if (t > 0.0) {
+        for (int i = 0; i < 3; ++i)
+            n[i] = r[i] / t;
+    }
+    double c = cos(t), sn = sin(t);
+    double cx[3][3] = { { 0.0, -n[2], n[1] }, { n[2], 0.0, -n[0] }, { -n[1], n[0], 0.0 } };
+    for (int i = 0; i < 3; ++i) {
+        p->thrust_scale[i] = k[i];
+        for (int j = 0; j < 3; ++j)
+            p->thrust_rot[i][j] = (i == j ? c : 0.0) + sn * cx[i][j] + (1.0 - c) * n[i] * n[j];
+    }
+    p->torque_scale[0] = kt[0];
+    p->torque_scale[1] = kt[1];
+    p->coulomb_scale = s->plant_errors.coulomb_scale;
+}
+
 ctf_sim_status_t ctf_run_plant_params(const ctf_scenario_t *s, ctf_plant_params_t *p)
 {
     ctf_plant_params_t out;
@@ -82,10 +118,11 @@ ctf_sim_status_t ctf_run_plant_params(const ctf_scenario_t *s, ctf_plant_params_
     out.l = s->l_m;
     out.omega = s->omega;
     out.omega_B = s->omega_B;
-    out.m1 = s->m1;
-    out.m2 = s->m2;
-    out.m = s->m1 + s->m2;
-    out.b = (out.m > 0.0) ? s->m1 * s->m2 / (out.m * out.m) : 0.0;
+    /* the plant's masses: the table's (s->m1, s->m2) times the mass errors (§11) */
+    out.m1 = s->plant_errors.present ? s->m1 * s->plant_errors.mass_scale[0] : s->m1;
+    out.m2 = s->plant_errors.present ? s->m2 * s->plant_errors.mass_scale[1] : s->m2;
+    out.m = out.m1 + out.m2;
+    out.b = (out.m > 0.0) ? out.m1 * out.m2 / (out.m * out.m) : 0.0;
     out.kc = s->kc;
     out.debye = s->debye_m;
     out.srp_enabled = s->srp.enabled ? 1 : 0;
@@ -97,6 +134,7 @@ ctf_sim_status_t ctf_run_plant_params(const ctf_scenario_t *s, ctf_plant_params_
     out.gamma = s->srp.cone_deg * RUN_DEG2RAD;
     out.delta = s->srp.clock_deg * RUN_DEG2RAD;
     out.ws = s->omega - s->omega_B;
+    run_input_errors(s, &out);
 
     st = ctf_plant_params_check(&out);
     if (st != CTF_SIM_OK) {

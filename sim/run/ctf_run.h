@@ -24,7 +24,9 @@ typedef struct {
 /* The plant's parameters from a scenario: copies the constants of the paper's Table 1,
  * converts the SRP angles to rad, computes m = m1 + m2, b = m1 m2 / m^2, ws = omega - omega_B
  * and x_l2 (config/ctf_l2.h), then checks the set (ctf_plant_params_check). srp_enabled comes
- * from the scenario (a caller may clear it). CTF_SIM_EARG for NULL or a bad set. */
+ * from the scenario (a caller may clear it). The plant_errors section (docs/model.md §11)
+ * scales m1, m2 and sets the input errors (input_errors = 0 when all are nominal).
+ * CTF_SIM_EARG for NULL or a bad set. */
 ctf_sim_status_t ctf_run_plant_params(const ctf_scenario_t *s, ctf_plant_params_t *p);
 
 /* The initial state of the scenario (docs/model.md §7): C offset from L2 by

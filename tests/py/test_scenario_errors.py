@@ -104,6 +104,21 @@ KEYED: list[tuple[str, Any, str]] = [
     ("beta-at-bound", _set("initial.beta", -1.5707963), "initial.beta"),
     ("duplicate-key", _text('"m1": 150.0,', '"m1": 150.0, "m1": 140.0,'), "m1"),
     ("duplicate-nested", _text('"A1": 1.5,', '"A1": 1.5, "A1": 1.0,'), "srp.A1"),
+    # the optional plant_errors section (docs/model.md §11)
+    ("plant-errors-number", _set("plant_errors", 1.0), "plant_errors"),
+    ("plant-errors-unknown", _set("plant_errors", {"mass": [1.0, 1.0]}), "plant_errors.mass"),
+    ("mass-scale-zero", _set("plant_errors", {"mass_scale": [0.0, 1.0]}),
+     "plant_errors.mass_scale[0]"),
+    ("thrust-scale-short", _set("plant_errors", {"thrust_scale": [1.0, 1.0]}),
+     "plant_errors.thrust_scale"),
+    ("thrust-scale-above-2", _set("plant_errors", {"thrust_scale": [1.0, 2.5, 1.0]}),
+     "plant_errors.thrust_scale[1]"),
+    ("thrust-rot-above-1", _set("plant_errors", {"thrust_rot_rad": [0.0, 0.0, 1.5]}),
+     "plant_errors.thrust_rot_rad[2]"),
+    ("torque-scale-negative", _set("plant_errors", {"torque_scale": [1.0, -0.1]}),
+     "plant_errors.torque_scale[1]"),
+    ("coulomb-scale-string", _set("plant_errors", {"coulomb_scale": "1"}),
+     "plant_errors.coulomb_scale"),
 ]
 NOT_JSON_LITERALS = {"nan-literal", "infinity-literal"}
 WHOLE_FILE: list[tuple[str, Any]] = [
@@ -250,6 +265,24 @@ def test_paper_loads_in_both(paper_scenario: Path, ctf_sim: Any) -> None:
     scale = np.maximum(np.abs(X0 - o), np.abs(ref - o))
     scale = np.where(scale > 0, scale, 1.0)
     assert np.max(np.abs(c[1:] - ref) / scale) <= 1e-12
+
+
+def test_plant_errors_optional(paper_dict: dict[str, Any],
+                               write_scenario: Callable[..., Path], ctf_sim: Any) -> None:
+    """plant_errors and each of its keys may be left out: absent keys take the nominal
+    defaults (scales 1, rotation 0) in Python, and both loaders accept a partial section."""
+    s0 = load_scenario(write_scenario(json.loads(json.dumps(paper_dict)), "none.json"))
+    e = s0.plant_errors
+    assert (e.mass_scale, e.thrust_scale, e.thrust_rot_rad, e.torque_scale, e.coulomb_scale) \
+        == ((1.0, 1.0), (1.0, 1.0, 1.0), (0.0, 0.0, 0.0), (1.0, 1.0), 1.0)
+    d = json.loads(json.dumps(paper_dict))
+    d["plant_errors"] = {"coulomb_scale": 0.8, "thrust_rot_rad": [0.0, 0.01, 0.0]}
+    path = write_scenario(d, "partial.json")
+    e = load_scenario(path).plant_errors
+    assert e.coulomb_scale == 0.8 and e.thrust_rot_rad == (0.0, 0.01, 0.0)
+    assert e.mass_scale == (1.0, 1.0) and e.torque_scale == (1.0, 1.0)
+    r = ctf_sim.run(["propagate", "--scenario", str(path), "--duration-s", "10"])
+    assert r.returncode == 0, f"exit {r.returncode}: {r.stderr}"
 
 
 def test_optional_keys_default(paper_dict: dict[str, Any], write_scenario: Callable[..., Path],

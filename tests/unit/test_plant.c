@@ -543,6 +543,66 @@ static void test_control_scaling(void **state)
     }
 }
 
+/* Truth-side input errors (docs/model.md §11) through ctf_run_plant_params: the inputs that
+ * act are R (k o T) for the thrust (R about z by 0.1 rad: closed form), k_t o T for the
+ * torques and k_c T_L for the Coulomb force; a matrix that is not a rotation is refused. */
+static void test_input_errors(void **state)
+{
+    ctf_scenario_t s;
+    ctf_plant_params_t p0;
+    ctf_plant_params_t p;
+    ctf_plant_input_t in;
+    ctf_plant_aux_t a0;
+    ctf_plant_aux_t a;
+    double X[CTF_SIM_NX];
+    double d[CTF_SIM_NX];
+    const double th = 0.1;
+    const double k[3] = { 0.5, 2.0, 1.0 };
+    const double T[3] = { 1e-3, -2e-3, 5e-4 };
+    double want[3];
+    int i;
+    (void)state;
+
+    scenario_table1(&s, 120.0, 180.0, 1, 1.5, 2.6, 20.0);
+    assert_int_equal(ctf_run_plant_params(&s, &p0), CTF_SIM_OK);
+    assert_int_equal(p0.input_errors, 0); /* no section: nominal, whatever the fields hold */
+    s.plant_errors.present = 1;
+    s.plant_errors.mass_scale[0] = s.plant_errors.mass_scale[1] = 1.0;
+    memcpy(s.plant_errors.thrust_scale, k, sizeof k);
+    s.plant_errors.thrust_rot_rad[2] = th;
+    s.plant_errors.torque_scale[0] = 0.8;
+    s.plant_errors.torque_scale[1] = 1.25;
+    s.plant_errors.coulomb_scale = 0.7;
+    assert_int_equal(ctf_run_plant_params(&s, &p), CTF_SIM_OK);
+    assert_int_equal(p.input_errors, 1);
+
+    state_generic(&p, 30.0, X);
+    zero_input(&in);
+    memcpy(in.thrust_N, T, sizeof T);
+    in.torque_Nm[0] = 2e-6;
+    in.torque_Nm[1] = -3e-6;
+    in.q_C[0] = 1e-6;
+    in.q_C[1] = 2e-6;
+    assert_int_equal(ctf_plant_deriv(&p0, 0.2, X, &in, d, &a0), CTF_SIM_OK);
+    assert_int_equal(ctf_plant_deriv(&p, 0.2, X, &in, d, &a), CTF_SIM_OK);
+    want[0] = cos(th) * k[0] * T[0] - sin(th) * k[1] * T[1];
+    want[1] = sin(th) * k[0] * T[0] + cos(th) * k[1] * T[1];
+    want[2] = k[2] * T[2];
+    for (i = 0; i < 3; ++i) {
+        const double u = want[i] / (p.m * p.omega * p.omega * p.l);
+        check_close("aux.U thrust with errors", a.U[i], u, 1e-14 * fabs(u));
+    }
+    check_close("aux.U4 torque scale", a.U[3], 0.8 * a0.U[3], 1e-15 * fabs(a0.U[3]));
+    check_close("aux.U5 torque scale", a.U[4], 1.25 * a0.U[4], 1e-15 * fabs(a0.U[4]));
+    check_close("Coulomb scale", a.coulomb_N, 0.7 * a0.coulomb_N, 1e-15 * a0.coulomb_N);
+
+    p.thrust_rot[0][1] += 1e-6; /* no longer a rotation */
+    assert_int_equal(ctf_plant_deriv(&p, 0.2, X, &in, d, NULL), CTF_SIM_EARG);
+    p.thrust_rot[0][1] -= 1e-6;
+    p.torque_scale[1] = -1.0;
+    assert_int_equal(ctf_plant_params_check(&p), CTF_SIM_EARG);
+}
+
 /* ---------------------------------------------------------------------------------------- */
 /* Euler-Lagrange check of f(X) */
 
@@ -1119,6 +1179,7 @@ int main(void)
         cmocka_unit_test(test_srp_virtual_work),
         cmocka_unit_test(test_coulomb),
         cmocka_unit_test(test_control_scaling),
+        cmocka_unit_test(test_input_errors),
         cmocka_unit_test(test_euler_lagrange),
         cmocka_unit_test(test_energy_function),
         cmocka_unit_test(test_energy_conservation_default_step),

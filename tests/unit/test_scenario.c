@@ -9,6 +9,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -67,6 +68,38 @@ static void test_paper_loads(void **state)
     /* 54.6372 days at 10 s: 472 065.4 -> 472 065 steps */
     assert_int_equal(ctf_scenario_steps(&s), 472065);
     assert_string_equal(err, "");
+    /* no plant_errors section: the nominal plant (docs/model.md §11) */
+    assert_int_equal(s.plant_errors.present, 0);
+    for (int i = 0; i < 2; ++i) {
+        assert_true(fabs(s.plant_errors.mass_scale[i] - 1.0) <= 0.0);
+        assert_true(fabs(s.plant_errors.torque_scale[i] - 1.0) <= 0.0);
+    }
+    for (int i = 0; i < 3; ++i) {
+        assert_true(fabs(s.plant_errors.thrust_scale[i] - 1.0) <= 0.0);
+        assert_true(fabs(s.plant_errors.thrust_rot_rad[i]) <= 0.0);
+    }
+    assert_true(fabs(s.plant_errors.coulomb_scale - 1.0) <= 0.0);
+}
+
+/* A partial plant_errors section: the given keys are read, the others keep their nominal
+ * defaults. */
+static void test_plant_errors_partial(void **state)
+{
+    (void)state;
+    static const char from[] = "\"sim\": {";
+    static const char to[] = "\"plant_errors\": {\"thrust_rot_rad\": [0.01, -0.02, 0.03], "
+                             "\"coulomb_scale\": 0.8}, \"sim\": {";
+    char *txt = variant(from, to);
+    ctf_scenario_t s;
+    char err[CTF_SCN_ERRLEN];
+    assert_int_equal(ctf_scenario_parse(txt, "pe.json", &s, err, sizeof err), CTF_SCN_OK);
+    assert_int_equal(s.plant_errors.present, 1);
+    assert_true(fabs(s.plant_errors.thrust_rot_rad[1] + 0.02) <= 1e-17);
+    assert_true(fabs(s.plant_errors.coulomb_scale - 0.8) <= 1e-17);
+    assert_true(fabs(s.plant_errors.mass_scale[1] - 1.0) <= 0.0);
+    assert_true(fabs(s.plant_errors.thrust_scale[2] - 1.0) <= 0.0);
+    assert_true(fabs(s.plant_errors.torque_scale[0] - 1.0) <= 0.0);
+    free(txt);
 }
 
 typedef struct {
@@ -97,6 +130,19 @@ static const bad_case_t kBad[] = {
     { "\"m1\": 150.0", "\"m1\": 150.0, \"m1\": 151.0", CTF_SCN_EKEY, "m1" },
     { "\"duration_days\": 54.6372", "\"duration_days\": 0", CTF_SCN_ERANGE, "sim.duration_days" },
     { "\"Ld_m\": 25.0", "\"Ld_m\": NaN", CTF_SCN_ESYNTAX, "(document)" },
+    { "\"sim\": {", "\"plant_errors\": 1, \"sim\": {", CTF_SCN_ETYPE, "plant_errors" },
+    { "\"sim\": {", "\"plant_errors\": {\"mass\": 1}, \"sim\": {", CTF_SCN_EKEY,
+      "plant_errors.mass" },
+    { "\"sim\": {", "\"plant_errors\": {\"mass_scale\": [0, 1]}, \"sim\": {", CTF_SCN_ERANGE,
+      "plant_errors.mass_scale[0]" },
+    { "\"sim\": {", "\"plant_errors\": {\"thrust_scale\": [1, 1]}, \"sim\": {", CTF_SCN_ETYPE,
+      "plant_errors.thrust_scale" },
+    { "\"sim\": {", "\"plant_errors\": {\"thrust_rot_rad\": [0, 0, 1.5]}, \"sim\": {",
+      CTF_SCN_ERANGE, "plant_errors.thrust_rot_rad[2]" },
+    { "\"sim\": {", "\"plant_errors\": {\"torque_scale\": [1, -0.1]}, \"sim\": {", CTF_SCN_ERANGE,
+      "plant_errors.torque_scale[1]" },
+    { "\"sim\": {", "\"plant_errors\": {\"coulomb_scale\": \"1\"}, \"sim\": {", CTF_SCN_ETYPE,
+      "plant_errors.coulomb_scale" },
 };
 
 static void test_bad_files(void **state)
@@ -136,6 +182,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_paper_loads),
         cmocka_unit_test(test_bad_files),
+        cmocka_unit_test(test_plant_errors_partial),
         cmocka_unit_test(test_not_a_file),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
