@@ -104,12 +104,11 @@ def thrust_lower_bound(s: Scenario) -> ThrustBound:
                        doubling_days=math.log(2.0) / (lam * ctl.omega) / 86400.0)
 
 
-# The sweep of docs/design.md Sec. 6: the default design's weights over nearby plants.
-# Each entry: name -> overrides of the scenario (dotted key paths; "scale:" multiplies).
-# The Debye length is an environment parameter the flight software is configured with
-# (control.debye_m, its charge law): the sweep sets both. MISMATCH adds the cases where
-# the plant's Debye length differs from the assumed 20 m (a model error of the charge law),
-# reported for information.
+# The tuning set (docs/design.md Sec. 6): the cases on which BRYSON_SCALES were chosen (the
+# angle and length scales were set so that the SRP +-50 % cases meet the claims). Each entry:
+# name -> overrides of the scenario (dotted key paths; "scale:" multiplies). The Debye length
+# is set in both the plant and the flight software's charge law (control.debye_m), so those
+# cases are the nominal design in another environment, not a model error.
 SWEEP: dict[str, dict[str, Any]] = {
     "nominal (Debye 20 m)": {},
     "Debye 10 m": {"debye_m": 10.0, "control.debye_m": 10.0},
@@ -119,10 +118,70 @@ SWEEP: dict[str, dict[str, Any]] = {
     "SRP areas -50 %": {"srp.A1": "scale:0.5", "srp.A2": "scale:0.5"},
     "SRP areas +50 %": {"srp.A1": "scale:1.5", "srp.A2": "scale:1.5"},
 }
-MISMATCH: dict[str, dict[str, Any]] = {
+TUNING = SWEEP
+
+# The held-out robustness set (docs/design.md Sec. 6): cases NOT used to choose the weights,
+# fixed before any of them was run, each a model error the flight software does not know
+# (the plant_errors section and plant-only keys, docs/model.md §11; the table is generated
+# from the nominal values) or another condition (start, control period). A failing case is a
+# result: none is removed for failing. The Debye cases keep control.debye_m = 20 m.
+_MIS_AXIS = np.ones(3) / math.sqrt(3.0)  # misalignment axis: no preferred direction
+
+
+def _misalign(deg: float) -> list[float]:
+    return [float(v) for v in math.radians(deg) * _MIS_AXIS]
+
+
+HELDOUT: dict[str, dict[str, Any]] = {
     "plant Debye 10 m, assumed 20 m": {"debye_m": 10.0},
+    "plant Debye 15 m, assumed 20 m": {"debye_m": 15.0},
+    "plant Debye 25 m, assumed 20 m": {"debye_m": 25.0},
     "plant Debye 30 m, assumed 20 m": {"debye_m": 30.0},
+    "mass m1 +20 %": {"plant_errors": {"mass_scale": [1.2, 1.0]}},
+    "mass m2 -20 %": {"plant_errors": {"mass_scale": [1.0, 0.8]}},
+    "masses +10 %": {"plant_errors": {"mass_scale": [1.1, 1.1]}},
+    "masses -10 %": {"plant_errors": {"mass_scale": [0.9, 0.9]}},
+    "Cr 1.0": {"Cr": 1.0},
+    "Cr 1.8": {"Cr": 1.8},
+    "SRP cone 0 deg": {"srp.cone_deg": 0.0},
+    "SRP cone 30 deg": {"srp.cone_deg": 30.0},
+    "SRP clock 120 deg": {"srp.clock_deg": 120.0},
+    "offset sign-flipped": {"initial.dpos_km": [190.0, -155.6, 155.6]},
+    "offset permuted": {"initial.dpos_km": [155.6, -155.6, -190.0]},
+    "angles 0.3 rad": {"initial.alpha": 0.3, "initial.beta": 0.3},
+    "Ld start 30 m": {"initial.Ld_m": 30.0},
+    "Ld start 20 m": {"initial.Ld_m": 20.0},
+    "thrust misaligned 1 deg": {"plant_errors": {"thrust_rot_rad": _misalign(1.0)}},
+    "thrust misaligned 3 deg": {"plant_errors": {"thrust_rot_rad": _misalign(3.0)}},
+    "thrust -10 %": {"plant_errors": {"thrust_scale": [0.9, 0.9, 0.9]}},
+    "thrust +10 %": {"plant_errors": {"thrust_scale": [1.1, 1.1, 1.1]}},
+    "thrust per axis 0.9/1.1/1.0": {"plant_errors": {"thrust_scale": [0.9, 1.1, 1.0]}},
+    "torque -20 %": {"plant_errors": {"torque_scale": [0.8, 0.8]}},
+    "torque +20 %": {"plant_errors": {"torque_scale": [1.2, 1.2]}},
+    "Coulomb force -20 %": {"plant_errors": {"coulomb_scale": 0.8}},
+    "Coulomb force +20 %": {"plant_errors": {"coulomb_scale": 1.2}},
+    "control period 5 s": {"control.period_s": 5.0},
+    "control period 20 s": {"control.period_s": 20.0},
 }
+
+
+def describe_overrides(overrides: Mapping[str, Any]) -> str:
+    """The overrides of a case as one line of `key=value` (what differs from the default)."""
+    def fmt(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.6g}"
+        if isinstance(v, list):
+            return "[" + ", ".join(fmt(x) for x in v) + "]"
+        return str(v)
+
+    parts = []
+    for k, v in overrides.items():
+        if isinstance(v, Mapping):
+            parts += [f"{k}.{kk}={fmt(vv)}" for kk, vv in v.items()]
+        else:
+            parts.append(f"{k}={fmt(v)}")
+    return ", ".join(parts) if parts else "(none)"
+
 
 # The controllers compared on the default scenario (docs/design.md Sec. 7).
 COMPARE: dict[str, dict[str, Any]] = {

@@ -390,6 +390,9 @@ SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Han
     "study": ("the paper study of make run: paper.json and paper-tuned.json over LCM, the "
               "sweep and the controller comparison (docs/design.md)",
               lambda p: _study().args_study(p), lambda a: _study().cmd_study(a)),
+    "robustness": ("the tuning and held-out robustness sets alone (batch closed loops; the "
+                   "study's exit status for them, docs/design.md)",
+                   lambda p: _study().args_robustness(p), lambda a: _study().cmd_robustness(a)),
     "campaign": ("a Monte Carlo campaign of dispersed ctf-batch runs on Dask; `campaign rerun "
                  "RESULTS_DIR RUN_ID` re-runs one run alone (docs/montecarlo.md)",
                  lambda p: _campaign().args_campaign(p), lambda a: _campaign().cmd_campaign(a)),

@@ -5,12 +5,18 @@
 2. The paper-literal scenario (paper.json) the same way: it stops at its divergence guard,
    and its report shows why (the diagnostics of docs/control.md §8).
 3. The default scenario with a 30 m Debye length (plant and charge law), also over LCM.
-4. The sweep of ctfsil.design.SWEEP (the same weights on nearby plants) and the controller
-   comparison of ctfsil.design.COMPARE (theta-D, its LQR part, SDRE), each a batch closed
-   loop (`ctf-batch`: the same plant and flight-software code without LCM; bit-identical to
-   the lockstep SIL run, tests/py/test_sil.py).
+4. The tuning set ctfsil.design.SWEEP (the cases the weights were chosen on), the held-out
+   robustness set ctfsil.design.HELDOUT (model errors and conditions not used for tuning) and
+   the controller comparison of ctfsil.design.COMPARE (theta-D, its LQR part, SDRE), each a
+   batch closed loop (`ctf-batch`: the same plant and flight-software code without LCM;
+   bit-identical to the lockstep SIL run, tests/py/test_sil.py).
 5. study.md and study.json in the study folder: the claims of both scenarios side by side,
-   the sweep table and the comparison table, with a figure of the comparison.
+   the tuning and held-out tables and the comparison table, with a figure of the comparison.
+
+Exit status of `cmd_study` (`make run`) and `cmd_robustness`: 0 when every case of the tuning
+and held-out sets converged (the three convergence claims, `CONVERGENCE_KEYS`) and the
+default design's SIL claims are reproduced; 1 otherwise, after a block listing every failure
+(`exit_status`).
 """
 
 from __future__ import annotations
@@ -36,6 +42,9 @@ SCN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 DEFAULT = SCN_DIR / "paper-tuned.json"
 PAPER = SCN_DIR / "paper.json"
 HISTORY_EVERY = 1  # the claims need every step (peaks)
+# "converged": these claims of report.evaluate_claims all "reproduced" (report.CRITERIA) and
+# the run not stopped early; "not evaluated" is not a pass
+CONVERGENCE_KEYS = ("position", "attitude", "length")
 
 # metrics of the sweep / comparison tables: key, column title, format
 COLUMNS: list[tuple[str, str, str]] = [
@@ -98,9 +107,7 @@ def _batch_case(scn_doc: Mapping[str, Any], name: str, overrides: Mapping[str, A
                                         thrust_bound_N=bound.per_axis_N)
         out["metrics"] = report.metrics(h, target_Ld_m=s.target.Ld_m)
         out["claims"] = [asdict(c) | {"verdict": c.verdict} for c in claims]
-        out["converged"] = bool(stopped is None and all(
-            c.verdict != "NOT reproduced" for c in claims
-            if c.key in ("position", "attitude", "length")))
+        out["converged"] = not case_failures(out)
         out["series"] = {"t_days": h["t_days"][::60].tolist(),
                          "pos_err_km": h["pos_err_km"][::60].tolist(),
                          "angle_rad": np.maximum(np.abs(h["alpha"]), np.abs(h["beta"]))[::60]
@@ -126,9 +133,11 @@ def _claims_table(cols: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
     return L
 
 
-def _metrics_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    L = ["| case | end | converged | " + " | ".join(t for _k, t, _f in COLUMNS) + " |",
-         "|---|---|---|" + "---|" * len(COLUMNS)]
+def _metrics_table(rows: Sequence[Mapping[str, Any]], what: bool = False) -> list[str]:
+    """Markdown: one row per case; `what`: a column with the case's overrides."""
+    w = "what differs | " if what else ""
+    L = ["| case | " + w + "end | converged | " + " | ".join(t for _k, t, _f in COLUMNS) + " |",
+         "|---|" + ("---|" if what else "") + "---|---|" + "---|" * len(COLUMNS)]
     for r in rows:
         m = r.get("metrics") or {}
         cells = []
@@ -138,9 +147,72 @@ def _metrics_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
         end = r.get("exit") or "?"
         if end != "ok":
             end += f" ({r.get('reason')})"
-        L.append(f"| {r['name']} | {end} | {'yes' if r.get('converged') else 'NO'} | "
+        wc = f"{design.describe_overrides(r.get('overrides') or {})} | " if what else ""
+        L.append(f"| {r['name']} | {wc}{end} | {'yes' if r.get('converged') else 'NO'} | "
                  + " | ".join(cells) + " |")
     return L
+
+
+def _converged_text() -> str:
+    """What "converged" means, from report.CRITERIA (the paper's three convergence claims)."""
+    c = report.CRITERIA
+    return (f"Converged: the run ends normally and the paper's three convergence claims are "
+            f"reproduced (report.CRITERIA): position within {c['position']['max_km']:g} km "
+            f"from day {c['position']['from_day']:g} on, both angles within "
+            f"{c['attitude']['max_rad']:g} rad and Ld within {c['length']['tol_m']:g} m of the "
+            f"target after one period ({c['attitude']['from_day']:.1f} days); a claim not "
+            f"evaluated does not count as reproduced.")
+
+
+def case_failures(r: Mapping[str, Any]) -> list[str]:
+    """Why a batch case did not converge: one line per convergence claim that is not
+    "reproduced" (value vs criterion), or the early stop; [] for a converged case. Computed
+    from the run's end and its claims (report.evaluate_claims: key, verdict, ours,
+    criterion), so a row's "converged" flag cannot disagree with it."""
+    if r.get("exit") != "ok":
+        return [f"run stopped: {r.get('exit')} ({r.get('reason')})"]
+    claims = {c.get("key"): c for c in r.get("claims") or []}
+    out = []
+    for k in CONVERGENCE_KEYS:
+        c = claims.get(k)
+        if c is None:
+            out.append(f"{k}: not evaluated")
+        elif c.get("verdict") != "reproduced":
+            out.append(f"{k}: {c.get('ours')} vs {c.get('criterion')} ({c.get('verdict')})")
+    return out
+
+
+def exit_status(js: Mapping[str, Any]) -> tuple[int, list[str]]:
+    """(exit status, failure lines) of a study.json: 1 when a case of the tuning set
+    ("sweep") or of the held-out set ("heldout") did not converge, or a claim of the default
+    design's SIL run is NOT reproduced; else 0. A study without cases fails (nothing shown)."""
+    fails: list[str] = []
+    cases = 0
+    for label, key in (("tuning set", "sweep"), ("held-out", "heldout")):
+        for r in js.get(key) or []:
+            cases += 1
+            fails += [f"{label}: {r.get('name')}: {why}" for why in case_failures(r)]
+    if cases == 0:
+        fails.append("no tuning or held-out case was run")
+    tuned = (js.get("sil") or {}).get("paper-tuned.json (Debye 20 m)")
+    if tuned:
+        fails += [f"SIL paper-tuned.json: {c.get('key')}: {c.get('ours')} vs "
+                  f"{c.get('criterion')} ({c.get('verdict')})"
+                  for c in tuned.get("claims") or [] if c.get("verdict") == "NOT reproduced"]
+    return (1 if fails else 0), fails
+
+
+EXIT_TEXT = ("exit status 0: every tuning and held-out case converged and the default design's "
+             "SIL claims are reproduced; 1: at least one failure (listed above)")
+
+
+def _failure_block(fails: Sequence[str]) -> str:
+    bar = "=" * 78
+    if not fails:
+        return "\n".join([bar, "ALL PASSED: no failure in the tuning set, the held-out set "
+                          "or the SIL claims", EXIT_TEXT, bar])
+    return "\n".join([bar, f"FAILURES ({len(fails)}):"] + [f"  - {f}" for f in fails]
+                     + [EXIT_TEXT, bar])
 
 
 def _figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
@@ -176,7 +248,10 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
 
 
 def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool = False,
-              skip_sil: bool = False) -> Path:
+              skip_sil: bool = False, robustness_only: bool = False) -> Path:
+    """The study into `out`; robustness_only: the tuning and held-out sets alone (no SIL, no
+    controller comparison), written as robustness.md."""
+    skip_sil = skip_sil or robustness_only
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.monotonic()
     doc = json.loads(DEFAULT.read_text())
@@ -185,7 +260,7 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         # the long SDRE batch first, in the background, while the SIL runs go
         futs_cmp = {n: pool.submit(_batch_case, doc, n, ov, out / "compare")
-                    for n, ov in design.COMPARE.items()}
+                    for n, ov in design.COMPARE.items() if not robustness_only}
         sil: dict[str, dict[str, Any]] = {}
         if not skip_sil:
             _log("SIL: paper-tuned.json (lockstep over LCM, private namespace)")
@@ -202,29 +277,34 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
                                                                 window_days, quiet)
         futs_sw = {n: pool.submit(_batch_case, doc, n, ov, out / "sweep")
                    for n, ov in design.SWEEP.items()}
-        futs_mm = {n: pool.submit(_batch_case, doc, n, ov, out / "mismatch")
-                   for n, ov in design.MISMATCH.items()}
+        futs_ho = {n: pool.submit(_batch_case, doc, n, ov, out / "heldout")
+                   for n, ov in design.HELDOUT.items()}
         sweep = [futs_sw[n].result() for n in design.SWEEP]
-        mismatch = [futs_mm[n].result() for n in design.MISMATCH]
-        compare = [futs_cmp[n].result() for n in design.COMPARE]
+        heldout = [futs_ho[n].result() for n in design.HELDOUT]
+        compare = [futs_cmp[n].result() for n in futs_cmp]
 
     bound = design.thrust_lower_bound(load_scenario(DEFAULT))
     result.update({"sil": {k: {kk: v.get(kk) for kk in ("run_dir", "status", "claims",
                                                         "metrics", "accuracy", "rc")}
                            for k, v in sil.items()},
-                   "sweep": sweep, "mismatch": mismatch, "compare": compare,
+                   "sweep": sweep, "heldout": heldout, "compare": compare,
                    "thrust_bound": asdict(bound),
                    "bryson_scales": design.BRYSON_SCALES,
                    "wall_s": time.monotonic() - t_start})
-    fig = _figure(compare, out / "compare.png")
+    fig = _figure(compare, out / "compare.png") if compare else None
     (out / "study.json").write_text(json.dumps(result, indent=1, default=report._json_default))
 
-    L = ["# Paper study: the printed design and the sound default design", ""]
-    L.append(f"Made by `python -m ctfsil study` (`make run`) in {result['wall_s']:.0f} s; "
-             f"folder `{out}`. Design: docs/design.md.")
-    L.append("")
-    L.append("## Claims side by side (SIL over LCM, lockstep)")
-    L.append("")
+    if robustness_only:
+        L = ["# Robustness: the tuning set and the held-out set (batch closed loop)", "",
+             f"Made by `python -m ctfsil robustness` in {result['wall_s']:.0f} s; folder "
+             f"`{out}`. Method: docs/design.md §6.", ""]
+    else:
+        L = ["# Paper study: the printed design and the sound default design", ""]
+        L.append(f"Made by `python -m ctfsil study` (`make run`) in {result['wall_s']:.0f} s; "
+                 f"folder `{out}`. Design: docs/design.md.")
+        L.append("")
+        L.append("## Claims side by side (SIL over LCM, lockstep)")
+        L.append("")
     if sil:
         order = ["paper.json (printed weights)", "paper-tuned.json (Debye 20 m)",
                  "paper-tuned.json (Debye 30 m)"]
@@ -238,33 +318,48 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
         for k, v in sil.items():
             L.append(f"- {k}: report `{v['run_dir']}/report.md`, status {v['status']}")
         L.append("")
-    L.append("## Sweep: the default weights on nearby plants (batch closed loop)")
+    L.append("## Tuning set: the cases the weights were chosen on (batch closed loop)")
     L.append("")
-    L.append("Converged: position within 1 km from day 30 on, both angles within 0.01 rad and "
-             "Ld within 0.1 m of 35 m after one period (the paper's three convergence claims). "
-             "The Debye length is set in the plant and in the flight software's charge law.")
+    L.append("These are the cases on which the Bryson scales were set (ctfsil.design.SWEEP): "
+             "they show the design works where it was tuned, not that it is robust. "
+             + _converged_text() + " The Debye length is set in the plant and in the flight "
+             "software's charge law.")
     L.append("")
     L += _metrics_table(sweep)
     L.append("")
     L.append(f"All converging: **{'yes' if all(r.get('converged') for r in sweep) else 'NO'}**")
     L.append("")
-    L.append("For information, a model error of the charge law (plant Debye length differs from "
-             "the assumed 20 m): the Coulomb force is off by the ratio of the Debye factors, "
-             "the length loop's stiffness with it, so the SRP length response scales.")
+    L.append("## Robustness (held-out set)")
     L.append("")
-    L += _metrics_table(mismatch)
+    L.append("Cases not used for tuning (ctfsil.design.HELDOUT), fixed before they were run: "
+             "model errors the flight software does not know (its table is generated from the "
+             "nominal scenario; the plant_errors section and the plant-only keys of "
+             "docs/model.md §11) and other conditions. They count in the exit status. "
+             + _converged_text())
     L.append("")
-    L.append("## theta-D against its LQR part and SDRE (paper-tuned.json, batch closed loop)")
+    L += _metrics_table(heldout, what=True)
     L.append("")
-    L += _metrics_table(compare)
+    n_ok = sum(1 for r in heldout if r.get("converged"))
+    L.append(f"Held-out converging: **{n_ok} of {len(heldout)}**")
+    _code, fails = exit_status(result)
+    if fails:
+        L.append("")
+        L.append("Failures (case, claim, value vs criterion):")
+        L.append("")
+        L += [f"- {f}" for f in fails]
     L.append("")
+    if compare:
+        L.append("## theta-D against its LQR part and SDRE (paper-tuned.json, batch closed loop)")
+        L.append("")
+        L += _metrics_table(compare)
+        L.append("")
     for r in compare:
         L.append(f"- {r['name']}: {r['wall_s']:.1f} s wall for {r.get('steps')} steps")
     if fig is not None:
         L.append("")
         L.append(f"![comparison]({fig.name})")
     L.append("")
-    p = out / "study.md"
+    p = out / ("robustness.md" if robustness_only else "study.md")
     p.write_text("\n".join(L))
     return p
 
@@ -276,12 +371,29 @@ def cmd_study(a: argparse.Namespace) -> int:
                   skip_sil=a.skip_sil)
     print(p.read_text())
     print(f"study: {p}")
-    js = json.loads((out / "study.json").read_text())
-    ok = all(r.get("converged") for r in js["sweep"])
-    tuned = js["sil"].get("paper-tuned.json (Debye 20 m)")
-    if tuned:
-        ok = ok and all(c["verdict"] != "NOT reproduced" for c in tuned["claims"])
-    return 0 if ok else 1
+    code, fails = exit_status(json.loads((out / "study.json").read_text()))
+    print(_failure_block(fails))
+    return code
+
+
+def cmd_robustness(a: argparse.Namespace) -> int:
+    """`python -m ctfsil robustness`: the tuning and held-out sets alone (batch), with the
+    exit status of cmd_study restricted to them."""
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    out = Path(a.out) if a.out else Path(a.runs_dir) / f"robustness-{stamp}"
+    p = run_study(out, jobs=a.jobs, quiet=True, robustness_only=True)
+    print(p.read_text())
+    print(f"robustness: {p}")
+    code, fails = exit_status(json.loads((out / "study.json").read_text()))
+    print(_failure_block(fails))
+    return code
+
+
+def args_robustness(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--runs-dir", default="runs", help="parent folder (default runs)")
+    p.add_argument("--out", default=None,
+                   help="output folder (default RUNS_DIR/robustness-<UTC>)")
+    p.add_argument("--jobs", type=int, default=2, help="batch runs at once (default 2)")
 
 
 def args_study(p: argparse.ArgumentParser) -> None:
