@@ -64,8 +64,11 @@ def study_doc(*, sweep: tuple[bool | None, ...] = (True,) * 7,
         out = []
         for i, c in enumerate(conv):
             r: dict[str, Any] = {"name": f"{what} {i}", "exit": "ok", "metrics": {}}
-            if c is not None:
-                r["converged"] = c
+            if c is not None:  # the three convergence claims, all reproduced or one not
+                r["claims"] = _claims(*(("reproduced",) * 3 if c else
+                                        ("NOT reproduced", "reproduced", "reproduced")))
+                for cl, k in zip(r["claims"], study.CONVERGENCE_KEYS, strict=True):
+                    cl["key"] = k
             out.append(r)
         return out
 
@@ -74,7 +77,7 @@ def study_doc(*, sweep: tuple[bool | None, ...] = (True,) * 7,
         sil_part[TUNED_KEY] = {"status": "ok", "claims": _claims(*tuned), "rc": 0}
     if paper is not None:
         sil_part[PAPER_KEY] = {"status": "guard", "claims": _claims(*paper), "rc": 0}
-    return {"sil": sil_part, "sweep": rows(sweep, "sweep"), "mismatch": rows(mismatch, "mm"),
+    return {"sil": sil_part, "sweep": rows(sweep, "sweep"), "heldout": rows(mismatch, "mm"),
             "compare": [], **{k: rows(v, k) for k, v in sections.items()}}
 
 
