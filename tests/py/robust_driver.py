@@ -18,10 +18,12 @@ import json
 import math
 import time
 
-import ctf
 import lcm
 
+from ctfsil import lcmtypes
 from ctfsil.logio import seal
+
+ctf = lcmtypes.load()  # the generated LCM types, from the build folder
 
 
 def _num(v) -> float:
