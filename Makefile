@@ -42,10 +42,14 @@ INC_sim/app      := -Isim/app -Isim/run -Isim -Iconfig -Iconfig/sil -Ilcm_types 
 INC_batch        := -Ibatch -Isim/run -Isim -Iconfig -Iconfig/sil -Ifsw/ground -Ifsw/core
 INC_faults       := -Ifaults -Ilcm_types $(GEN_INC)
 INC_tests/oracle := -Itests/oracle -Ifsw/core
-MODULES := fsw/core sim config sim/run fsw/ground lcm_types fsw/app sim/app batch faults tests/oracle
+INC_fsw/link     := -Ifsw/link -Ifsw/core
+INC_fsw/target   := -Ifsw/target -Ifsw/link -Ifsw/core
+INC_fsw/pil      := -Ifsw/pil -Ifsw/app -Ifsw/link -Ifsw/core -Ilcm_types -Iconfig/sil $(GEN_INC)
+MODULES := fsw/core sim config sim/run fsw/ground lcm_types fsw/app sim/app batch faults tests/oracle \
+           fsw/link fsw/target fsw/pil
 # tests, tools and benchmarks see every module
 INC_ALL := -Ilcm_types -Isim -Isim/run -Isim/app -Iconfig -Iconfig/sil -Ifsw/core -Ifsw/ground -Ifsw/app \
-           -Ibatch -Itests/unit -Itests/oracle $(GEN_INC)
+           -Ifsw/link -Ifsw/pil -Ibatch -Itests/unit -Itests/oracle $(GEN_INC)
 module_inc = $(if $(filter $(1),$(MODULES)),$(INC_$(1)),$(INC_ALL))
 src_inc = $(call module_inc,$(patsubst %/,%,$(dir $(1))))
 CPPFLAGS := $(CPPDEFS) $(INC_ALL)
@@ -113,7 +117,7 @@ obj = $(patsubst %.c,$(BUILD)/obj/%.o,$(1))
 san = $(patsubst %.c,$(BUILD)/san/%.o,$(1))
 
 HDRS := $(wildcard lcm_types/*.h sim/*.h sim/run/*.h sim/app/*.h config/*.h config/sil/*.h fsw/core/*.h \
-          fsw/ground/*.h fsw/app/*.h batch/*.h tests/unit/*.h tests/oracle/*.h)
+          fsw/ground/*.h fsw/app/*.h fsw/link/*.h fsw/pil/*.h batch/*.h tests/unit/*.h tests/oracle/*.h)
 
 $(BUILD)/obj/%.o: %.c $(HDRS) $(BUILD)/gen/.stamp
 	@mkdir -p $(@D)
@@ -240,5 +244,5 @@ clean:
 distclean: clean
 	rm -rf $(VENV)
 .PHONY: clean distclean
-include mk/bench.mk
+include mk/pil.mk mk/bench.mk
 include mk/campaign.mk

@@ -33,38 +33,8 @@ bench: deps all $(BUILD)/bench-apt/.stamp-apt $(BUILD)/bin/ctf-bench $(BUILD)/bi
 	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) bench/bench.py $(BENCH_ARGS)
 .PHONY: bench
 
-# --- make fsw-arm: the flight core for a Cortex-M7 with double-precision FPU ---------------
-ARM_PREFIX := arm-none-eabi-
-ARM_APT := gcc-arm-none-eabi libnewlib-arm-none-eabi
-ARM_DIR := $(BUILD)/arm
-ARM_FLAGS := -mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb
-ARM_CFLAGS := $(WARN) $(ARM_FLAGS) -O2 -g -ffunction-sections -fdata-sections \
-              -fno-common -fstack-usage -fcallgraph-info=su -Ifsw/core
-ARM_SRC := $(FSW_SRC) bench/arm/ctf_arm_main.c bench/arm/ctf_arm_startup.c
-ARM_OBJ := $(patsubst %.c,$(ARM_DIR)/%.o,$(notdir $(ARM_SRC))) $(ARM_DIR)/ctf_arm_table.o
-
-# the Makefile's own install rule, run for the cross-compiler's packages
-$(ARM_DIR)/.stamp-apt:
-	@$(MAKE) --no-print-directory BUILD=$(ARM_DIR)/apt APT_PKGS="$(ARM_APT)" $(ARM_DIR)/apt/.stamp-apt
-	@touch $@
-
-$(ARM_DIR)/%.o: fsw/core/%.c $(wildcard fsw/core/*.h) | $(ARM_DIR)/.stamp-apt
-	$(ARM_PREFIX)gcc $(ARM_CFLAGS) -c $< -o $@
-$(ARM_DIR)/%.o: bench/arm/%.c $(wildcard fsw/core/*.h) | $(ARM_DIR)/.stamp-apt
-	$(ARM_PREFIX)gcc $(ARM_CFLAGS) -c $< -o $@
-$(ARM_DIR)/table.bin: $(BUILD)/bin/ctf-gen harness/scenarios/paper.json
-	@mkdir -p $(@D)
-	$(BUILD)/bin/ctf-gen --scenario harness/scenarios/paper.json --out $@ --quiet
-$(ARM_DIR)/ctf_arm_table.c: $(ARM_DIR)/table.bin bench/arm/mktable.py
-	python3 bench/arm/mktable.py $< $@
-$(ARM_DIR)/ctf_arm_table.o: $(ARM_DIR)/ctf_arm_table.c | $(ARM_DIR)/.stamp-apt
-	$(ARM_PREFIX)gcc $(ARM_CFLAGS) -c $< -o $@
-
-$(ARM_DIR)/ctf-fsw-cm7.elf: $(ARM_OBJ) bench/arm/cm7.ld
-	$(ARM_PREFIX)gcc $(ARM_FLAGS) -nostartfiles -T bench/arm/cm7.ld -Wl,--gc-sections \
-	  -Wl,-Map=$(ARM_DIR)/ctf-fsw-cm7.map --specs=nano.specs --specs=nosys.specs \
-	  -o $@ $(ARM_OBJ) -lm
-
+# --- make fsw-arm: the flight target image for a Cortex-M7 with double-precision FPU ---------
+# The image is fsw/target's (the one ctf-pil flies, docs/pil.md); its rules are in mk/pil.mk.
 fsw-arm: $(ARM_DIR)/ctf-fsw-cm7.elf
 	@python3 bench/arm/footprint.py $< $(ARM_DIR) --json $(ARM_DIR)/footprint.json
 .PHONY: fsw-arm

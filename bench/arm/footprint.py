@@ -3,7 +3,8 @@
     python3 footprint.py ELF OBJDIR [--json OUT] [--prefix arm-none-eabi-]
 
 - section sizes (.text, .rodata, .data, .bss; `size -A`), with .isr_vector and
-  .ARM.exidx counted into .text, and the targets: .text + .rodata <= 64 KiB,
+  .ARM.exidx counted into .text and the parameter table's flash region (.table, written by
+  the loader, docs/pil.md §2) into .rodata, and the targets: .text + .rodata <= 64 KiB,
   .data + .bss <= 16 KiB;
 - heap: none of malloc, free, realloc, calloc, _sbrk (or their _r variants) may be a
   symbol of the linked image (exit status 1 otherwise);
@@ -138,7 +139,9 @@ def main() -> int:
     a = ap.parse_args()
     sec = sections(a.prefix, a.elf)
     text = sec.get(".text", 0) + sec.get(".isr_vector", 0) + sec.get(".ARM.exidx", 0)
-    rodata, data, bss = sec.get(".rodata", 0), sec.get(".data", 0), sec.get(".bss", 0)
+    # the table is in flash as constants are, though the loader and not the image writes it
+    rodata = sec.get(".rodata", 0) + sec.get(".table", 0)
+    data, bss = sec.get(".data", 0), sec.get(".bss", 0)
     syms = {ln.split()[-1] for ln in run([a.prefix + "nm", a.elf]).splitlines() if ln.split()}
     heap = sorted(s for s in HEAP if s in syms)
     of, oc, ind = objdump_graph(a.prefix, a.elf)
@@ -169,7 +172,8 @@ def main() -> int:
                     "no_heap": not heap},
     }
     print(f"Cortex-M7 image {a.elf}")
-    print(f"  .text {text} B (with vectors, exidx), .rodata {rodata} B, .data {data} B, .bss {bss} B")
+    print(f"  .text {text} B (with vectors, exidx), .rodata {rodata} B (with the table's "
+          f"{sec.get('.table', 0)} B), .data {data} B, .bss {bss} B")
     print(f"  .text + .rodata = {text + rodata} B ({(text + rodata) / 1024:.1f} KiB, target <= 64 KiB)")
     print(f"  .data + .bss   = {data + bss} B ({(data + bss) / 1024:.2f} KiB, target <= 16 KiB)")
     print(f"  worst-case stack from main: {stack} B (target <= 4096 B); -fstack-usage/-fcallgraph-info "

@@ -1,5 +1,5 @@
 /*
- * ctf_arm_startup.c - reset handler and vector table of the Cortex-M7 footprint image:
+ * ctf_target_startup.c - reset handler and vector table of the flight target (docs/pil.md §2):
  * enable the FPU (CPACR CP10/CP11), copy .data, zero .bss, call main.
  */
 #include <stdint.h>

@@ -1,0 +1,386 @@
+/*
+ * ctf_link.c - frames and payload codecs of the PIL link (ctf_link.h, docs/pil.md §3).
+ */
+#include "ctf_link.h"
+
+#include <string.h>
+
+#include "ctf_table.h"
+
+typedef struct {
+    uint8_t *p;
+    size_t n;
+} wr_t;
+
+typedef struct {
+    const uint8_t *p;
+    size_t n;
+} rd_t;
+
+static void put_u32(wr_t *w, uint32_t v)
+{
+    uint32_t k;
+    for (k = 0u; k < 4u; ++k) {
+        w->p[w->n++] = (uint8_t)(v >> (8u * k));
+    }
+}
+
+static void put_u64(wr_t *w, uint64_t v)
+{
+    uint32_t k;
+    for (k = 0u; k < 8u; ++k) {
+        w->p[w->n++] = (uint8_t)(v >> (8u * k));
+    }
+}
+
+static void put_f64(wr_t *w, double v)
+{
+    uint64_t b;
+    memcpy(&b, &v, sizeof b);
+    put_u64(w, b);
+}
+
+static void put_i32(wr_t *w, int32_t v)
+{
+    put_u32(w, (uint32_t)v);
+}
+
+static uint32_t get_u32(rd_t *r)
+{
+    uint32_t v = 0u, k;
+    for (k = 0u; k < 4u; ++k) {
+        v |= (uint32_t)r->p[r->n++] << (8u * k);
+    }
+    return v;
+}
+
+static uint64_t get_u64(rd_t *r)
+{
+    uint64_t v = 0u;
+    uint32_t k;
+    for (k = 0u; k < 8u; ++k) {
+        v |= (uint64_t)r->p[r->n++] << (8u * k);
+    }
+    return v;
+}
+
+static double get_f64(rd_t *r)
+{
+    uint64_t b = get_u64(r);
+    double v;
+    memcpy(&v, &b, sizeof v);
+    return v;
+}
+
+static int32_t get_i32(rd_t *r)
+{
+    uint32_t u = get_u32(r);
+    int32_t v;
+    memcpy(&v, &u, sizeof v); /* two's complement bit pattern */
+    return v;
+}
+
+/* a status code from the wire: out-of-range values become CTF_E_INPUT_CORRUPT */
+static ctf_status_t to_status(int32_t v)
+{
+    return (v >= 0 && v < CTF_STATUS_COUNT) ? (ctf_status_t)v : CTF_E_INPUT_CORRUPT;
+}
+
+ctf_status_t ctf_link_seal(uint16_t type, uint32_t seq, size_t n, uint8_t *frame, size_t cap,
+                           size_t *len)
+{
+    wr_t w;
+    if (frame == NULL || len == NULL || n > CTF_LINK_PAYLOAD_MAX ||
+        cap < CTF_LINK_HEADER_BYTES + n + CTF_LINK_CRC_BYTES) {
+        return CTF_E_ARG;
+    }
+    w.p = frame;
+    w.n = 0u;
+    put_u32(&w, CTF_LINK_MAGIC);
+    frame[w.n++] = (uint8_t)(type & 0xFFu);
+    frame[w.n++] = (uint8_t)(type >> 8u);
+    frame[w.n++] = (uint8_t)(n & 0xFFu);
+    frame[w.n++] = (uint8_t)(n >> 8u);
+    put_u32(&w, seq);
+    w.n += n;
+    put_u32(&w, ctf_crc32(frame, w.n));
+    *len = w.n;
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_encode(uint16_t type, uint32_t seq, const uint8_t *payload, size_t n,
+                             uint8_t *frame, size_t cap, size_t *len)
+{
+    if (frame == NULL || len == NULL || (payload == NULL && n > 0u) || n > CTF_LINK_PAYLOAD_MAX ||
+        cap < CTF_LINK_HEADER_BYTES + n + CTF_LINK_CRC_BYTES) {
+        return CTF_E_ARG;
+    }
+    if (n > 0u) {
+        memmove(frame + CTF_LINK_HEADER_BYTES, payload, n);
+    }
+    return ctf_link_seal(type, seq, n, frame, cap, len);
+}
+
+ctf_status_t ctf_link_rx_reset(ctf_link_rx_t *rx)
+{
+    if (rx == NULL) {
+        return CTF_E_ARG;
+    }
+    rx->n = 0u;
+    rx->need = 0u;
+    return CTF_OK;
+}
+
+static uint8_t magic_byte(size_t i)
+{
+    return (uint8_t)(CTF_LINK_MAGIC >> (8u * (uint32_t)i));
+}
+
+ctf_status_t ctf_link_rx_push(ctf_link_rx_t *rx, uint8_t byte, int *got, ctf_link_frame_t *f)
+{
+    rd_t r;
+    if (rx == NULL || got == NULL || f == NULL || rx->n >= CTF_LINK_FRAME_MAX) {
+        return CTF_E_ARG;
+    }
+    *got = 0;
+    if (rx->n < 4u) { /* hunting for the magic */
+        if (byte == magic_byte(rx->n)) {
+            rx->buf[rx->n++] = byte;
+        } else {
+            rx->n = (byte == magic_byte(0u)) ? 1u : 0u;
+            rx->buf[0] = byte;
+        }
+        return CTF_OK;
+    }
+    rx->buf[rx->n++] = byte;
+    if (rx->n == CTF_LINK_HEADER_BYTES) {
+        size_t plen = (size_t)rx->buf[6] | ((size_t)rx->buf[7] << 8u);
+        if (plen > CTF_LINK_PAYLOAD_MAX) {
+            rx->n = 0u;
+            return CTF_E_INPUT_CORRUPT;
+        }
+        rx->need = CTF_LINK_HEADER_BYTES + plen + CTF_LINK_CRC_BYTES;
+    }
+    if (rx->n < CTF_LINK_HEADER_BYTES || rx->n < rx->need) {
+        return CTF_OK;
+    }
+    r.p = rx->buf;
+    r.n = rx->need - CTF_LINK_CRC_BYTES;
+    rx->n = 0u;
+    if (get_u32(&r) != ctf_crc32(rx->buf, rx->need - CTF_LINK_CRC_BYTES)) {
+        rx->need = 0u;
+        return CTF_E_INPUT_CORRUPT;
+    }
+    f->type = (uint16_t)((uint32_t)rx->buf[4] | ((uint32_t)rx->buf[5] << 8u));
+    r.n = 8u;
+    f->seq = get_u32(&r);
+    f->payload = rx->buf + CTF_LINK_HEADER_BYTES;
+    f->len = rx->need - CTF_LINK_HEADER_BYTES - CTF_LINK_CRC_BYTES;
+    rx->need = 0u;
+    *got = 1;
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_pack_config(const ctf_app_config_t *c, uint8_t *buf, size_t *n)
+{
+    wr_t w;
+    if (c == NULL || buf == NULL || n == NULL) {
+        return CTF_E_ARG;
+    }
+    w.p = buf;
+    w.n = 0u;
+    put_u32(&w, c->hold_steps);
+    put_u32(&w, c->recover_steps);
+    put_f64(&w, c->beta_max);
+    put_f64(&w, c->eps_min);
+    put_f64(&w, c->x_min);
+    *n = w.n;
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_unpack_config(const uint8_t *buf, size_t n, ctf_app_config_t *c)
+{
+    rd_t r;
+    if (buf == NULL || c == NULL) {
+        return CTF_E_ARG;
+    }
+    if (n != CTF_LINK_INIT_BYTES) {
+        return CTF_E_INPUT_CORRUPT;
+    }
+    r.p = buf;
+    r.n = 0u;
+    c->hold_steps = get_u32(&r);
+    c->recover_steps = get_u32(&r);
+    c->beta_max = get_f64(&r);
+    c->eps_min = get_f64(&r);
+    c->x_min = get_f64(&r);
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_pack_ready(const ctf_link_ready_t *rd, uint8_t *buf, size_t *n)
+{
+    wr_t w;
+    if (rd == NULL || buf == NULL || n == NULL) {
+        return CTF_E_ARG;
+    }
+    w.p = buf;
+    w.n = 0u;
+    put_i32(&w, (int32_t)rd->status);
+    put_u32(&w, rd->table_addr);
+    put_u32(&w, rd->table_len);
+    *n = w.n;
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_unpack_ready(const uint8_t *buf, size_t n, ctf_link_ready_t *rd)
+{
+    rd_t r;
+    if (buf == NULL || rd == NULL) {
+        return CTF_E_ARG;
+    }
+    if (n != CTF_LINK_READY_BYTES) {
+        return CTF_E_INPUT_CORRUPT;
+    }
+    r.p = buf;
+    r.n = 0u;
+    rd->status = to_status(get_i32(&r));
+    rd->table_addr = get_u32(&r);
+    rd->table_len = get_u32(&r);
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_pack_state(const ctf_app_input_t *in, uint8_t *buf, size_t *n)
+{
+    wr_t w;
+    int k;
+    if (in == NULL || buf == NULL || n == NULL) {
+        return CTF_E_ARG;
+    }
+    w.p = buf;
+    w.n = 0u;
+    buf[w.n++] = (uint8_t)(in->has_state != 0);
+    buf[w.n++] = (uint8_t)(in->resync != 0);
+    put_u64(&w, (uint64_t)in->seq);
+    put_f64(&w, in->tau);
+    for (k = 0; k < CTF_NX; ++k) {
+        put_f64(&w, in->X[k]);
+    }
+    *n = w.n;
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_unpack_state(const uint8_t *buf, size_t n, ctf_app_input_t *in)
+{
+    rd_t r;
+    uint64_t s;
+    int k;
+    if (buf == NULL || in == NULL) {
+        return CTF_E_ARG;
+    }
+    if (n != CTF_LINK_STATE_BYTES) {
+        return CTF_E_INPUT_CORRUPT;
+    }
+    r.p = buf;
+    r.n = 2u;
+    in->has_state = buf[0] != 0u;
+    in->resync = buf[1] != 0u;
+    s = get_u64(&r);
+    memcpy(&in->seq, &s, sizeof in->seq);
+    in->tau = get_f64(&r);
+    for (k = 0; k < CTF_NX; ++k) {
+        in->X[k] = get_f64(&r);
+    }
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_pack_command(const ctf_link_command_t *c, uint8_t *buf, size_t *n)
+{
+    wr_t w;
+    const ctf_fsw_output_t *o;
+    const ctf_app_health_t *h;
+    int k;
+    if (c == NULL || buf == NULL || n == NULL) {
+        return CTF_E_ARG;
+    }
+    o = &c->out.cmd;
+    h = &c->health;
+    w.p = buf;
+    w.n = 0u;
+    for (k = 0; k < CTF_NU; ++k) {
+        put_f64(&w, o->u[k]);
+    }
+    for (k = 0; k < 3; ++k) {
+        put_f64(&w, o->thrust_N[k]);
+    }
+    put_f64(&w, o->torque_Nm[0]);
+    put_f64(&w, o->torque_Nm[1]);
+    put_f64(&w, o->coulomb_cmd_N);
+    put_f64(&w, o->coulomb_N);
+    put_f64(&w, o->q_C[0]);
+    put_f64(&w, o->q_C[1]);
+    put_i32(&w, o->flags);
+    put_i32(&w, (int32_t)o->status);
+    put_i32(&w, c->out.mode);
+    put_i32(&w, (int32_t)c->out.reason);
+    put_i32(&w, (int32_t)c->ret);
+    put_u64(&w, h->steps);
+    put_u64(&w, h->limited);
+    put_u64(&w, h->rejected_sequence);
+    put_u64(&w, h->rejected_time);
+    put_u64(&w, h->rejected_state);
+    put_u64(&w, h->numeric_errors);
+    put_u64(&w, h->hold_steps);
+    put_u64(&w, h->safe_steps);
+    put_u64(&w, h->transitions);
+    put_i32(&w, (int32_t)h->last_error);
+    put_u32(&w, c->ticks);
+    *n = w.n;
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_unpack_command(const uint8_t *buf, size_t n, ctf_link_command_t *c)
+{
+    rd_t r;
+    ctf_fsw_output_t *o;
+    ctf_app_health_t *h;
+    int k;
+    if (buf == NULL || c == NULL) {
+        return CTF_E_ARG;
+    }
+    if (n != CTF_LINK_COMMAND_BYTES) {
+        return CTF_E_INPUT_CORRUPT;
+    }
+    o = &c->out.cmd;
+    h = &c->health;
+    r.p = buf;
+    r.n = 0u;
+    for (k = 0; k < CTF_NU; ++k) {
+        o->u[k] = get_f64(&r);
+    }
+    for (k = 0; k < 3; ++k) {
+        o->thrust_N[k] = get_f64(&r);
+    }
+    o->torque_Nm[0] = get_f64(&r);
+    o->torque_Nm[1] = get_f64(&r);
+    o->coulomb_cmd_N = get_f64(&r);
+    o->coulomb_N = get_f64(&r);
+    o->q_C[0] = get_f64(&r);
+    o->q_C[1] = get_f64(&r);
+    o->flags = get_i32(&r);
+    o->status = to_status(get_i32(&r));
+    c->out.mode = get_i32(&r);
+    c->out.reason = to_status(get_i32(&r));
+    c->ret = to_status(get_i32(&r));
+    h->steps = get_u64(&r);
+    h->limited = get_u64(&r);
+    h->rejected_sequence = get_u64(&r);
+    h->rejected_time = get_u64(&r);
+    h->rejected_state = get_u64(&r);
+    h->numeric_errors = get_u64(&r);
+    h->hold_steps = get_u64(&r);
+    h->safe_steps = get_u64(&r);
+    h->transitions = get_u64(&r);
+    h->last_error = to_status(get_i32(&r));
+    c->ticks = get_u32(&r);
+    return CTF_OK;
+}

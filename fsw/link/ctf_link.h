@@ -1,0 +1,105 @@
+/*
+ * ctf_link.h - the processor-in-the-loop link: binary frames between the PIL node (host) and
+ * the flight target (docs/pil.md §3). Shared by both ends; no heap, no I/O: bytes in, bytes
+ * out. Every multi-byte field is little-endian, a double is its IEEE 754 bit pattern, so the
+ * two ends need not share a byte order or a struct layout.
+ *
+ * Frame:
+ *   offset  bytes  field
+ *   0       4      magic CTF_LINK_MAGIC ("CTFL")
+ *   4       2      type (CTF_LINK_T_*)
+ *   6       2      payload length n (<= CTF_LINK_PAYLOAD_MAX)
+ *   8       4      seq: the host's frame number; an answer carries the seq it answers
+ *   12      n      payload
+ *   12+n    4      CRC-32 of bytes 0 .. 12+n-1 (ctf_crc32, the parameter table's CRC)
+ *
+ * Exchange: host INIT (the application configuration) -> target READY (ctf_app_init's
+ * status on the table in its flash); then host STATE (one ctf_app_input_t) -> target
+ * COMMAND (ctf_app_output_t, ctf_app_update's return, the health counters and the timer
+ * ticks the update took).
+ */
+#ifndef CTF_LINK_H
+#define CTF_LINK_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "ctf_app.h"
+
+#define CTF_LINK_MAGIC 0x4C465443u /* bytes 'C' 'T' 'F' 'L' */
+#define CTF_LINK_HEADER_BYTES 12u
+#define CTF_LINK_CRC_BYTES 4u
+#define CTF_LINK_PAYLOAD_MAX 224u /* the largest payload, COMMAND (220 B), rounded up */
+#define CTF_LINK_FRAME_MAX (CTF_LINK_HEADER_BYTES + CTF_LINK_PAYLOAD_MAX + CTF_LINK_CRC_BYTES)
+
+#define CTF_LINK_T_INIT 1u    /* host -> target: ctf_app_config_t */
+#define CTF_LINK_T_READY 2u   /* target -> host: init status, table address */
+#define CTF_LINK_T_STATE 3u   /* host -> target: ctf_app_input_t */
+#define CTF_LINK_T_COMMAND 4u /* target -> host: ctf_link_command_t */
+
+/* payload sizes */
+#define CTF_LINK_INIT_BYTES (4u + 4u + 3u * 8u)
+#define CTF_LINK_READY_BYTES (4u + 4u + 4u)
+#define CTF_LINK_STATE_BYTES (1u + 1u + 8u + 8u + 8u * CTF_NX)
+#define CTF_LINK_COMMAND_BYTES (8u * 15u + 4u * 5u + 8u * 9u + 4u + 4u)
+
+/* The target's answer to one state. */
+typedef struct {
+    ctf_app_output_t out;    /* the command, mode and reason */
+    ctf_status_t ret;        /* ctf_app_update's return value */
+    ctf_app_health_t health; /* the application's counters after the update */
+    uint32_t ticks;          /* target timer ticks around ctf_app_update (docs/pil.md §4) */
+} ctf_link_command_t;
+
+/* The target's answer to INIT. */
+typedef struct {
+    ctf_status_t status; /* ctf_app_init's status */
+    uint32_t table_addr; /* where the target read its table */
+    uint32_t table_len;
+} ctf_link_ready_t;
+
+/* Byte-wise receiver: hunts for the magic, then reads header, payload and CRC. */
+typedef struct {
+    uint8_t buf[CTF_LINK_FRAME_MAX];
+    size_t n;    /* bytes held */
+    size_t need; /* total frame bytes once the header is in, else 0 */
+} ctf_link_rx_t;
+
+/* A received frame (payload points into the receiver's buffer). */
+typedef struct {
+    uint16_t type;
+    uint32_t seq;
+    const uint8_t *payload;
+    size_t len;
+} ctf_link_frame_t;
+
+/* Builds a frame of type/seq around payload[0..n) into frame (cap bytes); *len = its size.
+ * CTF_E_ARG for NULL pointers, n > CTF_LINK_PAYLOAD_MAX or cap too small. */
+ctf_status_t ctf_link_encode(uint16_t type, uint32_t seq, const uint8_t *payload, size_t n,
+                             uint8_t *frame, size_t cap, size_t *len);
+
+/* The same for a payload already in place at frame + CTF_LINK_HEADER_BYTES (no copy: a
+ * small target builds its answer in the frame buffer). */
+ctf_status_t ctf_link_seal(uint16_t type, uint32_t seq, size_t n, uint8_t *frame, size_t cap,
+                           size_t *len);
+
+/* Resets the receiver (drops a partial frame). */
+ctf_status_t ctf_link_rx_reset(ctf_link_rx_t *rx);
+
+/* Feeds one byte. *got = 1 and f filled when it completed a frame whose CRC is right; the
+ * next byte starts a new frame. CTF_E_INPUT_CORRUPT when a complete frame failed its CRC or
+ * a header gave a length above CTF_LINK_PAYLOAD_MAX (the receiver hunts for the next magic). */
+ctf_status_t ctf_link_rx_push(ctf_link_rx_t *rx, uint8_t byte, int *got, ctf_link_frame_t *f);
+
+/* Payload codecs: pack into buf (CTF_LINK_*_BYTES), unpack from exactly that many bytes
+ * (CTF_E_INPUT_CORRUPT on a wrong length). */
+ctf_status_t ctf_link_pack_config(const ctf_app_config_t *c, uint8_t *buf, size_t *n);
+ctf_status_t ctf_link_unpack_config(const uint8_t *buf, size_t n, ctf_app_config_t *c);
+ctf_status_t ctf_link_pack_ready(const ctf_link_ready_t *r, uint8_t *buf, size_t *n);
+ctf_status_t ctf_link_unpack_ready(const uint8_t *buf, size_t n, ctf_link_ready_t *r);
+ctf_status_t ctf_link_pack_state(const ctf_app_input_t *in, uint8_t *buf, size_t *n);
+ctf_status_t ctf_link_unpack_state(const uint8_t *buf, size_t n, ctf_app_input_t *in);
+ctf_status_t ctf_link_pack_command(const ctf_link_command_t *c, uint8_t *buf, size_t *n);
+ctf_status_t ctf_link_unpack_command(const uint8_t *buf, size_t n, ctf_link_command_t *c);
+
+#endif /* CTF_LINK_H */
