@@ -16,10 +16,14 @@
  * Restart: the node keeps no state across processes; a restarted node re-synchronises on
  * the next state it receives (its own command seq starts at that state's seq), and a state
  * flagged RESYNC (the plant resumed from its log) is accepted whatever its seq.
+ * The updates run on the host, or on a flight target through a stepper (ctf_fsw_node.h;
+ * `ctf-pil`, docs/pil.md): everything above is the same for both, and a step that measured
+ * its instruction count adds it to the statistics in health (insn_*).
  */
 #include "ctf_fsw_node.h"
 
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -59,9 +63,52 @@ typedef struct {
     int64_t old_seqs; /* lockstep: states older than the last answered */
     int64_t corrupt;  /* messages failing the integrity check */
     int resync_next;  /* the next state stepped on was flagged RESYNC */
+    const ctf_fsw_stepper_t *stepper;
+    ctf_fsw_step_result_t last; /* the last update's result (health, mode) */
+    int target_failed;          /* the stepper failed: exit CTF_FSW_EXIT_TARGET */
+    int64_t insn_max;
 } node_t;
 
 static node_t g_node;
+
+/* the measured instruction counts, for the health statistics: the first INSN_SAMPLES steps
+ * (the maximum counts every step) */
+#define INSN_SAMPLES (1L << 20)
+static int64_t g_insn[INSN_SAMPLES];
+static int64_t g_insn_sorted[INSN_SAMPLES];
+static long g_insn_n;
+
+static int cmp_i64(const void *a, const void *b)
+{
+    int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
+    return (x > y) - (x < y);
+}
+
+/* median and nearest-rank p99 of the samples into h */
+static void insn_stats(ctf_health_t *h)
+{
+    h->insn_steps = g_insn_n;
+    h->insn_max = g_node.insn_max;
+    if (g_insn_n == 0)
+        return;
+    memcpy(g_insn_sorted, g_insn, (size_t)g_insn_n * sizeof g_insn[0]);
+    qsort(g_insn_sorted, (size_t)g_insn_n, sizeof g_insn_sorted[0], cmp_i64);
+    h->insn_median = g_insn_sorted[(g_insn_n - 1) / 2];
+    long r = (long)ceil(0.99 * (double)g_insn_n); /* nearest rank, 1-based */
+    h->insn_p99 = g_insn_sorted[(r < 1 ? 1 : r) - 1];
+}
+
+/* the host's update: the program's application struct */
+static int host_step(void *ctx, const ctf_app_input_t *in, ctf_fsw_step_result_t *r)
+{
+    (void)ctx;
+    r->ret = ctf_app_update(&g_ctf_fsw_app, in, &r->out);
+    r->health = g_ctf_fsw_app.health;
+    r->insn = -1;
+    return 0;
+}
+
+static const ctf_fsw_stepper_t k_host_stepper = { NULL, host_step, NULL, NULL };
 
 static void usage(void)
 {
@@ -132,11 +179,12 @@ static void publish_health(int final)
     ctf_health_t *h = &g_node.health;
     h->seq = g_node.health_seq++;
     h->flags = final ? CTF_HEALTH_T_FLAG_FINAL : 0;
-    const ctf_app_health_t *a = &g_ctf_fsw_app.health;
+    const ctf_app_health_t *a = &g_node.last.health;
     h->steps = (int64_t)a->steps;
     h->last_error = (int32_t)a->last_error;
-    h->mode = (int8_t)g_ctf_fsw_app.mode;
-    h->reason = (int32_t)g_ctf_fsw_app.reason;
+    h->mode = (int8_t)g_node.last.out.mode;
+    h->reason = (int32_t)g_node.last.out.reason;
+    insn_stats(h);
     h->hold_steps = (int64_t)a->hold_steps;
     h->safe_steps = (int64_t)a->safe_steps;
     h->transitions = (int64_t)a->transitions;
@@ -163,7 +211,6 @@ static void busy_wait_us(double us)
 static void step_and_publish(const ctf_state_t *m)
 {
     static ctf_app_input_t in;
-    ctf_app_output_t res;
     in.has_state = m != NULL;
     in.resync = 0;
     if (m != NULL) {
@@ -174,8 +221,21 @@ static void step_and_publish(const ctf_state_t *m)
         g_node.resync_next = 0;
     }
     int64_t t0 = ctf_lcmio_now_ns();
-    ctf_status_t st = ctf_app_update(&g_ctf_fsw_app, &in, &res);
+    ctf_fsw_step_result_t *r = &g_node.last;
+    if (g_node.stepper->step(g_node.stepper->ctx, &in, r) != 0) {
+        g_node.target_failed = 1; /* no command: the plant re-sends, then stops */
+        g_node.error = 1;
+        return;
+    }
+    const ctf_app_output_t res = r->out;
+    const ctf_status_t st = r->ret;
     const ctf_fsw_output_t *out = &res.cmd;
+    if (r->insn >= 0) {
+        if (g_insn_n < INSN_SAMPLES)
+            g_insn[g_insn_n++] = r->insn;
+        if (r->insn > g_node.insn_max)
+            g_node.insn_max = r->insn;
+    }
     if (g_node.o.slow_us > 0.0)
         busy_wait_us(g_node.o.slow_us);
     int64_t dt_ns = ctf_lcmio_now_ns() - t0;
@@ -204,7 +264,7 @@ static void step_and_publish(const ctf_state_t *m)
     }
     if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, c) != 0)
         g_node.error = 1;
-    if ((long)g_ctf_fsw_app.health.steps % g_node.o.health_every == 0)
+    if ((long)r->health.steps % g_node.o.health_every == 0)
         publish_health(0);
 }
 
@@ -314,34 +374,65 @@ static int run_paced(void)
 
 int ctf_fsw_node_main(int argc, char **argv)
 {
+    return ctf_fsw_node_run(argc, argv, NULL);
+}
+
+int ctf_fsw_node_run(int argc, char **argv, const ctf_fsw_stepper_t *stepper)
+{
     memset(&g_node, 0, sizeof g_node);
+    g_insn_n = 0;
+    g_node.stepper = stepper != NULL ? stepper : &k_host_stepper;
     if (parse_opts(argc, argv, &g_node.o) != 0) {
         usage();
         return CTF_FSW_EXIT_USAGE;
     }
+    /* the table is checked on the host in any case: a bad file is a usage error, and the
+     * paced period is the table's */
     if (ctf_fsw_app_load(g_node.o.table, &g_node.o.app) != 0)
         return CTF_FSW_EXIT_USAGE;
+    g_node.last.health = g_ctf_fsw_app.health;
+    g_node.last.out.mode = g_ctf_fsw_app.mode;
+    g_node.last.out.reason = g_ctf_fsw_app.reason;
     g_node.last_seq = -1;
+    if (g_node.stepper->start != NULL &&
+        g_node.stepper->start(g_node.stepper->ctx, &g_node.o.app) != 0)
+        return CTF_FSW_EXIT_TARGET;
     g_node.lc = lcm_create(g_node.o.lcm_url);
     if (g_node.lc == NULL) {
         fprintf(stderr, "ctf-fsw: cannot open LCM (url %s)\n",
                 g_node.o.lcm_url ? g_node.o.lcm_url : "(default)");
+        if (g_node.stepper->stop != NULL)
+            g_node.stepper->stop(g_node.stepper->ctx);
         return CTF_FSW_EXIT_INTERNAL;
     }
     (void)lcm_subscribe(g_node.lc, g_node.o.state_chan, on_state, NULL);
     g_node.last_rx_ns = ctf_lcmio_now_ns();
 
     int rc = g_node.o.speed > 0.0 ? run_paced() : run_lockstep();
+    if (g_node.target_failed)
+        rc = CTF_FSW_EXIT_TARGET;
     if (rc == CTF_FSW_EXIT_OK)
         publish_health(1); /* answers END_OF_RUN: the plant may exit */
     fprintf(stderr,
             "ctf-fsw: %llu steps, %lld duplicates answered, %lld rejected, %lld overruns, "
             "%lld deadline slips, %lld stale inputs, %llu hold, %llu safe, %lld corrupt\n",
-            (unsigned long long)g_ctf_fsw_app.health.steps, (long long)g_node.health.duplicates,
+            (unsigned long long)g_node.last.health.steps, (long long)g_node.health.duplicates,
             (long long)g_node.health.rejected, (long long)g_node.health.overruns,
             (long long)g_node.health.deadline_slips, (long long)g_node.health.stale_inputs,
-            (unsigned long long)g_ctf_fsw_app.health.hold_steps,
-            (unsigned long long)g_ctf_fsw_app.health.safe_steps, (long long)g_node.corrupt);
+            (unsigned long long)g_node.last.health.hold_steps,
+            (unsigned long long)g_node.last.health.safe_steps, (long long)g_node.corrupt);
+    if (g_insn_n > 0) {
+        ctf_health_t h;
+        memset(&h, 0, sizeof h);
+        insn_stats(&h);
+        fprintf(stderr,
+                "ctf-fsw: emulated instructions per update over %lld steps: median %lld, "
+                "p99 %lld, max %lld\n",
+                (long long)h.insn_steps, (long long)h.insn_median, (long long)h.insn_p99,
+                (long long)h.insn_max);
+    }
+    if (g_node.stepper->stop != NULL)
+        g_node.stepper->stop(g_node.stepper->ctx);
     lcm_destroy(g_node.lc);
     return rc;
 }

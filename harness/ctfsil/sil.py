@@ -195,7 +195,8 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         restart_sim_at_step: int | None = None,
         restart_delay_s: float = 0.5,
         valgrind: bool = False,
-        env: dict | None = None) -> RunResult:
+        env: dict | None = None,
+        fsw: str = "host") -> RunResult:
     """One SIL run of `scenario` into `out_dir` (see the module docstring).
 
     speed: None -> lockstep, N -> paced at N simulated seconds per wall second.
@@ -213,6 +214,8 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     logger: "udp" (the harness's socket logger, default) or "lcm-logger" (ctfsil.netns).
     faults, restart_*, valgrind: see the module docstring. env: extra environment of the
     flight software (e.g. LD_PRELOAD of a test build).
+    fsw: "host" (`ctf-fsw run`) or "pil" (`ctf-pil run`: the same node with the updates on the
+      Cortex-M7 target in QEMU, docs/pil.md; the readiness wait covers the emulator's boot).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -223,6 +226,12 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     log_p = out / "run.lcmlog"
     sim_bin, fsw_bin = str(binary("ctf-sim")), str(binary("ctf-fsw"))
     fsw_argv = [fsw_bin, "run", "--table", str(table_p), "--lcm-url", "{LCM_URL}"]
+    if fsw == "pil":
+        fsw_argv = [str(binary("ctf-pil")), "run", "--image",
+                    str(build_dir() / "arm" / "ctf-fsw-cm7.elf")] + fsw_argv[2:]
+        fsw_ready_s = max(fsw_ready_s, 3.0)
+    elif fsw != "host":
+        raise ValueError(f"fsw: expected 'host' or 'pil', got {fsw!r}")
     sim_argv = [sim_bin, "run", "--scenario", str(scenario), "--lcm-url", "{LCM_URL}",
                 "--progress"]
     if speed is not None:

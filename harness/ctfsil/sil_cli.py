@@ -68,6 +68,9 @@ def _add_node_args(p: argparse.ArgumentParser) -> None:
                    help="extra argument for ctf-sim run (repeatable)")
     p.add_argument("--fsw-arg", action="append", default=[], metavar="ARG",
                    help="extra argument for ctf-fsw run (repeatable)")
+    p.add_argument("--fsw", choices=("host", "pil"), default="host",
+                   help="flight node: ctf-fsw on the host, or ctf-pil (the Cortex-M7 target in "
+                        "QEMU, docs/pil.md)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--echo", action="store_true", help="copy the nodes' stderr to ours")
     p.add_argument("--logger", choices=("udp", "lcm-logger"), default="udp",
@@ -106,7 +109,8 @@ def _sil_run(a: argparse.Namespace, out: Path):
                       faults=_faults_arg(getattr(a, "faults", None)),
                       restart_fsw_at_step=getattr(a, "restart_fsw_at", None),
                       restart_sim_at_step=getattr(a, "restart_sim_at", None),
-                      valgrind=getattr(a, "valgrind", False))
+                      valgrind=getattr(a, "valgrind", False),
+                      fsw=getattr(a, "fsw", "host"))
     finally:
         if bar is not None:
             bar.close()
