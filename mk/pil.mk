@@ -47,10 +47,12 @@ $(BUILD)/bin/ctf-pil: $(call obj,$(wildcard fsw/pil/*.c) $(LINK_SRC)) \
 
 pil-deps: $(BUILD)/qemu-apt/.stamp-apt $(ARM_ELF) $(BUILD)/bin/ctf-pil
 all: $(BUILD)/bin/ctf-pil
+# the PIL test of make test (tests/py/test_pil.py) needs the emulator and the image
+pytest: pil-deps
 LINT_SRC += $(wildcard fsw/pil/*.c) $(LINK_SRC)
 
 # --- make pil (not part of make test): a day of paper-tuned.json in the loop, against SIL -----
 PIL_ARGS ?=
-pil: deps all pil-deps
+pil: deps all pil-deps fsw-arm
 	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil pil $(PIL_ARGS)
 .PHONY: pil pil-deps

@@ -394,6 +394,9 @@ SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Han
     "study": ("the paper study of make run: paper.json and paper-tuned.json over LCM, the "
               "sweep and the controller comparison (docs/design.md)",
               lambda p: _study().args_study(p), lambda a: _study().cmd_study(a)),
+    "pil": ("processor-in-the-loop: a scenario with the flight software on the Cortex-M7 "
+            "target in QEMU against its host SIL run; runs/pil-<UTC time>/summary.json "
+            "(docs/pil.md)", lambda p: _pil().args_pil(p), lambda a: _pil().cmd_pil(a)),
     "campaign": ("a Monte Carlo campaign of dispersed ctf-batch runs on Dask; `campaign rerun "
                  "RESULTS_DIR RUN_ID` re-runs one run alone (docs/montecarlo.md)",
                  lambda p: _campaign().args_campaign(p), lambda a: _campaign().cmd_campaign(a)),
@@ -430,6 +433,12 @@ def _campaign():
     from . import campaign  # noqa: PLC0415
 
     return campaign
+
+
+def _pil():
+    from . import pil  # noqa: PLC0415
+
+    return pil
 
 
 def _guarded(fn: Handler) -> Handler:
