@@ -49,7 +49,7 @@ MODULES := fsw/core sim config sim/run fsw/ground lcm_types fsw/app sim/app batc
            fsw/link fsw/target fsw/pil
 # tests, tools and benchmarks see every module
 INC_ALL := -Ilcm_types -Isim -Isim/run -Isim/app -Iconfig -Iconfig/sil -Ifsw/core -Ifsw/ground -Ifsw/app \
-           -Ifsw/link -Ifsw/pil -Ibatch -Itests/unit -Itests/oracle $(GEN_INC)
+           -Ifsw/link -Ifsw/pil -Ifsw/target -Ibatch -Itests/unit -Itests/oracle $(GEN_INC)
 module_inc = $(if $(filter $(1),$(MODULES)),$(INC_$(1)),$(INC_ALL))
 src_inc = $(call module_inc,$(patsubst %/,%,$(dir $(1))))
 CPPFLAGS := $(CPPDEFS) $(INC_ALL)

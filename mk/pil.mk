@@ -49,7 +49,7 @@ pil-deps: $(BUILD)/qemu-apt/.stamp-apt $(ARM_ELF) $(BUILD)/bin/ctf-pil
 all: $(BUILD)/bin/ctf-pil
 # the PIL test of make test (tests/py/test_pil.py) needs the emulator and the image
 pytest: pil-deps
-LINT_SRC += $(wildcard fsw/pil/*.c) $(LINK_SRC)
+LINT_SRC += $(wildcard fsw/pil/*.c) $(LINK_SRC) $(TARGET_SRC)
 
 # --- make pil (not part of make test): a day of paper-tuned.json in the loop, against SIL -----
 PIL_ARGS ?=

@@ -225,6 +225,7 @@ static void step_and_publish(const ctf_state_t *m)
     if (g_node.stepper->step(g_node.stepper->ctx, &in, r) != 0) {
         g_node.target_failed = 1; /* no command: the plant re-sends, then stops */
         g_node.error = 1;
+        g_node.end = 1; /* ends the wait of either mode (the exit status is the target's) */
         return;
     }
     const ctf_app_output_t res = r->out;

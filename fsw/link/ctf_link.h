@@ -32,6 +32,10 @@
 #define CTF_LINK_PAYLOAD_MAX 224u /* the largest payload, COMMAND (220 B), rounded up */
 #define CTF_LINK_FRAME_MAX (CTF_LINK_HEADER_BYTES + CTF_LINK_PAYLOAD_MAX + CTF_LINK_CRC_BYTES)
 
+/* Where the target reads its parameter table: a flash region of its own (fsw/target/
+ * mps2_an500.ld, region TABLE) that the loader fills from the table file (docs/pil.md §2). */
+#define CTF_LINK_TABLE_ADDR 0x000F0000u
+
 #define CTF_LINK_T_INIT 1u    /* host -> target: ctf_app_config_t */
 #define CTF_LINK_T_READY 2u   /* target -> host: init status, table address */
 #define CTF_LINK_T_STATE 3u   /* host -> target: ctf_app_input_t */

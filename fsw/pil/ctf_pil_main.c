@@ -57,6 +57,8 @@ int main(int argc, char **argv)
     g_target.boot_timeout_s = CTF_PIL_BOOT_TIMEOUT_S_DEFAULT;
     for (int i = 2; i < argc; ++i) {
         const char *a = argv[i];
+        if (a == NULL)
+            break;
         const char *val = i + 1 < argc ? argv[i + 1] : NULL;
         int ours = strcmp(a, "--image") == 0 || strcmp(a, "--qemu") == 0 ||
                    strcmp(a, "--link-timeout-s") == 0 || strcmp(a, "--boot-timeout-s") == 0 ||

@@ -143,7 +143,7 @@ static int spawn(ctf_pil_target_t *t)
     }
     snprintf(icount, sizeof icount, "shift=%d,sleep=off", t->icount_shift);
     snprintf(loader, sizeof loader, "loader,file=%s,addr=0x%08X,force-raw=on", t->table,
-             (unsigned)CTF_PIL_TABLE_ADDR);
+             (unsigned)CTF_LINK_TABLE_ADDR);
     char *argv[] = { (char *)t->qemu,  "-nodefaults", "-M",      "mps2-an500", "-cpu",
                      "cortex-m7",      "-display",    "none",    "-nic",       "none",
                      "-serial",        "stdio",       "-icount", icount,       "-kernel",
@@ -209,6 +209,15 @@ int ctf_pil_start(void *ctx, const ctf_app_config_t *cfg)
         return -1;
     }
     t->seq++;
+    if (ready.table_addr != CTF_LINK_TABLE_ADDR || ready.table_len != CTF_TABLE_BYTES) {
+        fprintf(stderr,
+                "ctf-pil: image %s reads its table at 0x%08X (%u bytes), not where it was "
+                "loaded (0x%08X, %u bytes)\n",
+                t->image, (unsigned)ready.table_addr, (unsigned)ready.table_len,
+                (unsigned)CTF_LINK_TABLE_ADDR, (unsigned)CTF_TABLE_BYTES);
+        ctf_pil_stop(t);
+        return -1;
+    }
     if (ready.status != CTF_OK) {
         fprintf(stderr, "ctf-pil: the target rejected table %s at 0x%08X (%u bytes): %s\n",
                 t->table, (unsigned)ready.table_addr, (unsigned)ready.table_len,

@@ -19,12 +19,11 @@
 #define CTF_PIL_ICOUNT_SHIFT_DEFAULT 6 /* 64 ns of virtual time per instruction */
 #define CTF_PIL_LINK_TIMEOUT_S_DEFAULT 5.0
 #define CTF_PIL_BOOT_TIMEOUT_S_DEFAULT 30.0
-#define CTF_PIL_TABLE_ADDR 0x000F0000u /* fsw/target/mps2_an500.ld, region TABLE */
 
 typedef struct {
     const char *qemu;  /* the emulator executable */
     const char *image; /* the target ELF */
-    const char *table; /* the table file, loaded at CTF_PIL_TABLE_ADDR */
+    const char *table; /* the table file, loaded at CTF_LINK_TABLE_ADDR */
     int icount_shift;
     double link_timeout_s; /* an answer to a state within this, else the target hung */
     double boot_timeout_s; /* READY within this after the start */

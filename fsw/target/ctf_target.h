@@ -11,10 +11,6 @@
 #include "ctf_status.h"
 #include "ctf_table.h"
 
-/* The table's flash region (mps2_an500.ld, region TABLE): the PIL node loads the table file
- * there (docs/pil.md §2). */
-#define CTF_TARGET_TABLE_ADDR 0x000F0000u
-
 /* CMSDK APB UART0 of the AN500 memory map */
 #define CTF_UART0_BASE 0x40004000u
 #define CTF_UART_DATA 0x00u
@@ -33,7 +29,7 @@
 #define CTF_SYST_CVR 0xE000E018u
 #define CTF_SYST_MASK 0x00FFFFFFu
 
-/* The table in flash (ctf_target_table.c): CTF_TABLE_BYTES at CTF_TARGET_TABLE_ADDR. */
+/* The table in flash (ctf_target_table.c): CTF_TABLE_BYTES at CTF_LINK_TABLE_ADDR. */
 extern const uint8_t ctf_target_table[CTF_TABLE_BYTES];
 
 /* UART0 on, at the smallest divisor the CMSDK UART accepts. */

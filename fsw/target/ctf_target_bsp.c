@@ -3,7 +3,10 @@
  */
 #include "ctf_target.h"
 
+/* a memory-mapped register: an integer address made a pointer, what MMIO is */
 #define REG(addr) (*(volatile uint32_t *)(uintptr_t)(addr))
+
+/* NOLINTBEGIN(performance-no-int-to-ptr) */
 
 ctf_status_t ctf_uart_init(void)
 {
@@ -58,3 +61,4 @@ uint32_t ctf_timer_elapsed(uint32_t t0, uint32_t t1)
 {
     return (t0 - t1) & CTF_SYST_MASK; /* a down counter */
 }
+/* NOLINTEND(performance-no-int-to-ptr) */

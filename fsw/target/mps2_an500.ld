@@ -1,7 +1,7 @@
 /* mps2_an500.ld - memory map of the flight target (docs/pil.md §2): the Cortex-M7 of the
  * MPS2 AN500 board (QEMU machine mps2-an500). Code and constants in SSRAM1 at 0 (the
  * board's boot memory; the vector table is at address 0), used as flash; the parameter
- * table in its own flash region TABLE at 0x000F0000 (CTF_TARGET_TABLE_ADDR, ctf_target.h),
+ * table in its own flash region TABLE at 0x000F0000 (CTF_LINK_TABLE_ADDR, fsw/link/ctf_link.h),
  * written by the loader (QEMU: -device loader) and never by the image; 128 KiB of RAM at
  * 0x20000000 (SSRAM2/3; an STM32F7/H7-class DTCM size). The stack is the top of RAM. */
 MEMORY

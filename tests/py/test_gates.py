@@ -2,7 +2,8 @@
 
 - Entry-point gate: no product object outside fsw/core references the controller step
   (ctf_fsw_step, ctf_fsw_init, ctf_thetad_step): the LCM node, `ctf-fsw eval`, `ctf-batch`, the
-  Cortex-M7 image and the ground tool fly the flight software through ctf_app_update only.
+  Cortex-M7 target image (and ctf-pil, which flies it) and the ground tool fly the flight
+  software through ctf_app_update only; the target's objects reference no allocator.
   Checked on the compiled objects (`nm -u`), so a call through a macro or another name of the
   same symbol is caught too; the gate itself is shown to fail on a probe object that calls
   the step.
@@ -22,8 +23,13 @@ import pytest
 # the controller step and its initialisation: only fsw/core's application may call them
 FORBIDDEN = ("ctf_fsw_step", "ctf_fsw_init", "ctf_thetad_step")
 # product objects outside fsw/core (tests, the oracle and benchmarks may call the step)
-PRODUCT_DIRS = ("fsw/app", "fsw/ground", "sim/app", "sim/run", "sim", "config", "batch",
-                "faults", "lcm_types")
+PRODUCT_DIRS = ("fsw/app", "fsw/pil", "fsw/link", "fsw/ground", "sim/app", "sim/run", "sim",
+                "config", "batch", "faults", "lcm_types")
+# the flight target's own objects in the Cortex-M7 build (mk/pil.mk: build/arm/)
+TARGET_OBJS = ("ctf_target_main.o", "ctf_target_bsp.o", "ctf_target_startup.o",
+               "ctf_target_table.o", "ctf_link.o")
+ALLOCATOR = ("malloc", "calloc", "realloc", "free", "_sbrk", "_malloc_r", "_free_r",
+             "_realloc_r", "_calloc_r", "_sbrk_r", "sbrk")
 
 
 def _undefined(obj: Path) -> set[str]:
@@ -64,6 +70,21 @@ def test_no_product_code_calls_the_controller_step(build_dir: Path) -> None:
           f"{', '.join(FORBIDDEN)}; ctf_app_update called from {', '.join(sorted(uses))}")
 
 
+def test_target_image_flies_through_the_entry_point_without_a_heap(build_dir: Path) -> None:
+    """The Cortex-M7 target (fsw/target, fsw/link; docs/pil.md): its objects call
+    ctf_app_update, never the step, and reference no allocator (the linked image is checked
+    for heap symbols by bench/arm/footprint.py in make fsw-arm too)."""
+    objs = [build_dir / "arm" / n for n in TARGET_OBJS]
+    missing = [str(o) for o in objs if not o.is_file()]
+    assert not missing, f"target objects missing (make pil-deps): {missing}"
+    assert _offenders(objs) == {}
+    heap = {str(o): sorted(_undefined(o) & set(ALLOCATOR)) for o in objs}
+    assert all(not v for v in heap.values()), heap
+    assert "ctf_app_update" in _undefined(build_dir / "arm" / "ctf_target_main.o")
+    print(f"[ figure ] target gate: {len(objs)} target objects, ctf_app_update only, no "
+          f"allocator")
+
+
 def test_entry_point_gate_catches_a_direct_call(tmp_path: Path, repo_root: Path) -> None:
     """The gate can fail: an object that calls ctf_fsw_step is reported."""
     src = tmp_path / "probe.c"
@@ -100,6 +121,12 @@ BOUNDARIES = {
                                     "ctf_run.h"]),
     "sim/app": ("ctf_lcmio.h", ["ctf_fsw.h", "ctf_app.h", "ctf_ground.h"]),
     "batch": ("ctf_app.h", ["ctf_lcmio.h", "ctf_state_t.h"]),
+    "fsw/link": ("ctf_app.h", ["ctf_lcmio.h", "ctf_state_t.h", "ctf_fsw_node.h",
+                               "ctf_target.h", "ctf_plant.h"]),
+    "fsw/target": ("ctf_link.h", ["ctf_lcmio.h", "ctf_fsw_node.h", "ctf_pil_target.h",
+                                  "ctf_plant.h", "ctf_scenario.h"]),
+    "fsw/pil": ("ctf_pil_target.h", ["ctf_target.h", "ctf_plant.h", "ctf_scenario.h",
+                                     "ctf_ground.h", "ctf_run.h"]),
 }
 
 
