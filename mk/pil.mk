@@ -56,3 +56,6 @@ PIL_ARGS ?=
 pil: deps all pil-deps fsw-arm
 	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil pil $(PIL_ARGS)
 .PHONY: pil pil-deps
+
+# the link's unit test (tests/unit/test_link.c) links the link's sanitizer object
+$(BUILD)/tests/test_link: $(call san,$(LINK_SRC))
