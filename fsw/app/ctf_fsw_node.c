@@ -72,8 +72,8 @@ typedef struct {
 static node_t g_node;
 
 /* the measured instruction counts, for the health statistics: the first INSN_SAMPLES steps
- * (the maximum counts every step) */
-#define INSN_SAMPLES (1L << 20)
+ * (30 simulated days at a 10 s period; the maximum counts every step) */
+#define INSN_SAMPLES (1L << 18)
 static int64_t g_insn[INSN_SAMPLES];
 static int64_t g_insn_sorted[INSN_SAMPLES];
 static long g_insn_n;
