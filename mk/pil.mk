@@ -54,7 +54,7 @@ LINT_SRC += $(wildcard fsw/pil/*.c) $(LINK_SRC) $(TARGET_SRC)
 # --- make pil (not part of make test): a day of paper-tuned.json in the loop, against SIL -----
 PIL_ARGS ?=
 pil: deps all pil-deps fsw-arm
-	@PYTHONPATH=harness:$(BUILD)/gen/py CTF_BUILD=$(BUILD) $(PY) -m ctfsil pil $(PIL_ARGS)
+	@CTF_BUILD=$(BUILD) $(PY) -m ctfsil pil $(PIL_ARGS)
 .PHONY: pil pil-deps
 
 # the link's unit test (tests/unit/test_link.c) links the link's sanitizer object

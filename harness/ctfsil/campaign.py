@@ -41,8 +41,12 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from . import batch, report
 from .codes import FLAG_INPUT_ERROR, FLAG_STALE_INPUT, MODE_HOLD, MODE_SAFE
-from .scenario import ScenarioError
+from .design import apply_overrides
+from .paths import binary as _binary
+from .progress import ProgressBar
+from .scenario import ScenarioError, validate_scenario
 
 __all__ = ["CampaignError", "Spec", "Dispersion", "load_spec", "parse_spec", "draw", "run_one",
            "run_campaign", "rerun", "summarize", "main"]
@@ -309,9 +313,6 @@ def load_spec(path: str | os.PathLike) -> Spec:
 def scenario_of(spec: Spec, applied: Mapping[str, Any]):
     """The validated scenario (ctfsil.scenario.Scenario) of the base with the fixed overrides
     and `applied` values; raises CampaignError naming the campaign for a bad fixed value."""
-    from .design import apply_overrides  # noqa: PLC0415
-    from .scenario import validate_scenario  # noqa: PLC0415
-
     doc = apply_overrides(spec.base_doc(), {**spec.overrides, **applied})
     try:
         return validate_scenario(doc, spec.scenario)
@@ -372,17 +373,15 @@ def set_args(spec: Spec, applied: Mapping[str, Any]) -> list[str]:
 
 def metric_names() -> list[str]:
     """Every metric a run can have, in table order."""
-    from . import report  # noqa: PLC0415
-
     t = np.array([0.0, 1.0])
     z = np.zeros(2)
     h = {"t_days": t, "pos_err_km": z, "alpha": z, "beta": z, "Ld_m": z + 35.0,
          "thrust_N": np.zeros((2, 3)), "transverse_N": np.zeros((2, 2)), "coulomb_N": z,
          "q1_C": z}
     names = list(BATCH_KEYS) + ["final_angle_rad"] + list(report.metrics(h))
-    names += ["mode_changes", "safe_entries", "safe_steps_hist", "stale_steps",
-              "input_error_steps", "claims_reproduced", "claims_evaluated", "batch_wall_s",
-              "wall_s"]
+    names += ["mode_changes", "safe_entries", "safe_steps_hist", "hold_steps_hist",
+              "stale_steps", "input_error_steps", "claims_reproduced", "claims_evaluated",
+              "batch_wall_s", "wall_s"]
     return names
 
 
@@ -410,8 +409,6 @@ def run_one(task: Mapping[str, Any]) -> dict[str, Any]:
     metrics. Never raises: a failure is a result with status invalid/guard/timeout/error.
     task: run_id, scenario, sets, applied, binary, history_every, timeout_s, spec (the
     campaign document, for scenario_of), base_dir. Returns the result record."""
-    from . import batch, report  # noqa: PLC0415
-
     rid = int(task["run_id"])
     rec: dict[str, Any] = {"run_id": rid, "status": "error", "exit_status": None, "reason": "",
                            "applied": task["applied"], "sets": list(task["sets"]),
@@ -544,8 +541,6 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
 
     from distributed import as_completed  # noqa: PLC0415
 
-    from .sil import binary as _binary  # noqa: PLC0415
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     exe = Path(binary) if binary is not None else _binary("ctf-batch")
@@ -561,8 +556,6 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
     client, cluster = _client(scheduler, workers)
     try:
         if progress:
-            from .netns import ProgressBar  # noqa: PLC0415
-
             bar = ProgressBar(f"campaign {spec.name}")
         nworkers = len(client.scheduler_info()["workers"]) if scheduler else workers
         t0 = time.perf_counter()
@@ -603,14 +596,15 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
         write_histories(out / "histories.npz", hists, n)
     summ = summarize(recs, spec)
     per_run = [r["wall_s"] for r in recs if _is_num(r.get("wall_s"))]
-    info = {"name": spec.name, "file": spec.file, "spec": spec.doc, "scenario": spec.scenario,
+    info = {"name": spec.name, "file": spec.file, "spec": spec.doc,
+            "scenario": _repo_rel(spec.scenario),
             "seed": spec.seed, "runs": n, "runs_in_spec": spec.runs,
             "workers": nworkers, "scheduler": scheduler or "LocalCluster (processes, 1 thread "
                                                          "each)",
             "wall_s": wall, "setup_s": t0 - t_setup, "throughput_runs_per_s": n / wall,
             "per_run_wall_s": {"mean": float(np.mean(per_run)) if per_run else None,
                                "median": float(np.median(per_run)) if per_run else None},
-            "results": table.name, "versions": _versions(), "binary": str(exe),
+            "results": table.name, "versions": _versions(), "binary": _repo_rel(exe),
             "scenario_sha256": _sha256(spec.scenario),
             "host": {"cpus": os.cpu_count(), "load_avg_at_end": list(os.getloadavg())},
             "utc_end": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
@@ -619,6 +613,14 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
     figs = make_plots(out, recs, spec, hists) if plots else []
     (out / "summary.md").write_text(summary_markdown(info, summ, spec, figs))
     return info
+
+
+def _repo_rel(path: str | os.PathLike) -> str:
+    """A path inside the checkout relative to its root (a record names no other checkout's
+    folders); other paths as given."""
+    root = Path(__file__).resolve().parents[2]
+    p = Path(path).resolve()
+    return str(p.relative_to(root)) if p.is_relative_to(root) else str(path)
 
 
 def _sha256(path: str | os.PathLike) -> str:
@@ -892,7 +894,7 @@ def summary_markdown(info: Mapping[str, Any], summ: Mapping[str, Any], spec: Spe
     L = [f"# Campaign {spec.name}", ""]
     if spec.description:
         L += [spec.description, ""]
-    L += [f"- file: `{spec.file}`; base scenario `{spec.scenario}`; seed {spec.seed}",
+    L += [f"- file: `{spec.file}`; base scenario `{_repo_rel(spec.scenario)}`; seed {spec.seed}",
           f"- runs: {info['runs']} (of {info['runs_in_spec']} in the file) on "
           f"{info['workers']} workers ({info['scheduler']})",
           f"- wall time {info['wall_s']:.1f} s (+ {info['setup_s']:.1f} s cluster start), "
@@ -937,8 +939,6 @@ def rerun(folder: str | os.PathLike, run_id: int, *,
     """Runs one run of a campaign folder alone from its recorded --set strings (results
     table) and the campaign.json spec; returns (the new record, the kept metrics that differ
     from the recorded ones, compared exactly: bit-for-bit, NaN equal to NaN)."""
-    from .sil import binary as _binary  # noqa: PLC0415
-
     folder = Path(folder)
     info = json.loads((folder / "campaign.json").read_text())
     # the base scenario at its recorded absolute path, unchanged since the campaign

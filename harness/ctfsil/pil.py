@@ -32,6 +32,8 @@ import numpy as np
 
 from . import sil
 from .logio import read_log
+from .pipeline import bar
+from .scenario import load_scenario
 
 # the command fields compared (command_t): reals, and the discrete ones that must agree
 REAL_FIELDS = ("u", "thrust_N", "torque_Nm", "coulomb_N", "q_C")
@@ -119,8 +121,6 @@ def qemu_version(qemu: str = "qemu-system-arm") -> str:
 
 def _period_s(scenario: str) -> float:
     """The control period of the scenario (the table's period_s)."""
-    from .scenario import load_scenario  # noqa: PLC0415
-
     return float(load_scenario(scenario).control.period_s)
 
 
@@ -132,15 +132,14 @@ def args_pil(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def _run(label: str, scenario: str, out: Path, steps: int, fsw: str, quiet: bool):
-    from .sil_cli import _bar  # noqa: PLC0415
-
-    bar = _bar(label, quiet)
+def _run(label: str, scenario: str, out: Path, steps: int, fsw: str,
+         quiet: bool) -> sil.RunResult:
+    b = bar(label, quiet)
     try:
-        return sil.run(scenario, out, steps=steps, progress=bar, fsw=fsw)
+        return sil.run(scenario, out, steps=steps, progress=b, fsw=fsw)
     finally:
-        if bar is not None:
-            bar.close()
+        if b is not None:
+            b.close()
 
 
 def cmd_pil(a: argparse.Namespace) -> int:
