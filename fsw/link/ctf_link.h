@@ -46,6 +46,13 @@
 #define CTF_LINK_READY_BYTES (4u + 4u + 4u)
 #define CTF_LINK_STATE_BYTES (1u + 1u + 8u + 8u + 8u * CTF_NX)
 #define CTF_LINK_COMMAND_BYTES (8u * 15u + 4u * 5u + 8u * 9u + 4u + 4u)
+/* the sizes docs/pil.md §3 states, and every payload fits a frame */
+CTF_STATIC_ASSERT(CTF_LINK_INIT_BYTES == 32u, link_init_bytes);
+CTF_STATIC_ASSERT(CTF_LINK_READY_BYTES == 12u, link_ready_bytes);
+CTF_STATIC_ASSERT(CTF_LINK_STATE_BYTES == 114u, link_state_bytes);
+CTF_STATIC_ASSERT(CTF_LINK_COMMAND_BYTES == 220u, link_command_bytes);
+CTF_STATIC_ASSERT(CTF_LINK_COMMAND_BYTES <= CTF_LINK_PAYLOAD_MAX, link_payload_max);
+CTF_STATIC_ASSERT(CTF_LINK_PAYLOAD_MAX <= 0xFFFFu, link_length_field);
 
 /* The target's answer to one state. */
 typedef struct {
