@@ -18,10 +18,13 @@ import json
 import math
 import time
 
-import ctf
 import lcm
 
+from ctfsil import lcmtypes
 from ctfsil.logio import seal
+
+# the generated LCM types of the build (CTF_BUILD), found without PYTHONPATH
+ctf = lcmtypes.load()
 
 
 def _num(v) -> float:
