@@ -43,8 +43,9 @@ def sil_run(scenario: str, out: Path, *, quiet: bool = False, speed: float | Non
             fsw_args: Sequence[str] = (), timeout_s: float | None = None, echo: bool = False,
             logger: str = "udp", faults: Mapping[str, Any] | None = None,
             restart_fsw_at: int | None = None, restart_sim_at: int | None = None,
-            valgrind: bool = False) -> sil.RunResult:
-    """One SIL run (ctfsil.sil.run) with a progress bar unless quiet."""
+            valgrind: bool = False, fsw: str = "host") -> sil.RunResult:
+    """One SIL run (ctfsil.sil.run) with a progress bar unless quiet; fsw: the flight node
+    (ctfsil.sil.run)."""
     b = bar("SIL", quiet)
     try:
         return sil.run(scenario, out, speed=speed, lcm_url=lcm_url, steps=steps,
@@ -53,7 +54,7 @@ def sil_run(scenario: str, out: Path, *, quiet: bool = False, speed: float | Non
                        timeout_s=timeout_s, echo_stderr=echo, logger=logger,
                        faults=dict(faults) if faults is not None else None,
                        restart_fsw_at_step=restart_fsw_at, restart_sim_at_step=restart_sim_at,
-                       valgrind=valgrind)
+                       valgrind=valgrind, fsw=fsw)
     finally:
         if b is not None:
             b.close()

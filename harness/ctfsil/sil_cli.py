@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 from typing import Callable, Sequence
 
-from . import campaign, design, logio, pipeline, report, study
+from . import campaign, design, logio, pil, pipeline, report, study
 from .closedloop import ClosedLoopResult
 from .netns import NetnsError
 from .scenario import ScenarioError, load_scenario
@@ -65,6 +65,9 @@ def _add_node_args(p: argparse.ArgumentParser) -> None:
                    help="extra argument for ctf-sim run (repeatable)")
     p.add_argument("--fsw-arg", action="append", default=[], metavar="ARG",
                    help="extra argument for ctf-fsw run (repeatable)")
+    p.add_argument("--fsw", choices=("host", "pil"), default="host",
+                   help="flight node: ctf-fsw on the host, or ctf-pil (the Cortex-M7 target in "
+                        "QEMU, docs/pil.md)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--echo", action="store_true", help="copy the nodes' stderr to ours")
     p.add_argument("--logger", choices=("udp", "lcm-logger"), default="udp",
@@ -87,7 +90,7 @@ def _sil_run(a: argparse.Namespace, out: Path):
                             timeout_s=a.timeout_s, echo=a.echo, logger=a.logger,
                             faults=pipeline.faults_arg(a.faults),
                             restart_fsw_at=a.restart_fsw_at, restart_sim_at=a.restart_sim_at,
-                            valgrind=a.valgrind)
+                            valgrind=a.valgrind, fsw=a.fsw)
 
 
 def cmd_run(a: argparse.Namespace) -> int:
@@ -310,6 +313,9 @@ SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Han
     "campaign": ("a Monte Carlo campaign of dispersed ctf-batch runs on Dask; `campaign rerun "
                  "RESULTS_DIR RUN_ID` re-runs one run alone (docs/montecarlo.md)",
                  campaign.args_campaign, campaign.cmd_campaign),
+    "pil": ("processor-in-the-loop: a scenario with the flight software on the Cortex-M7 "
+            "target in QEMU against its host SIL run; runs/pil-<UTC time>/summary.json "
+            "(docs/pil.md)", pil.args_pil, pil.cmd_pil),
 }
 
 

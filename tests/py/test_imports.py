@@ -21,7 +21,7 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("run machinery", {"netns", "logio", "sil", "batch"}),
     ("analysis", {"design", "report"}),
     ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
-                   "study"}),
+                   "study", "pil"}),
     ("command line", {"sil_cli", "__main__"}),
 ]
 # no intra-package import inside a function, except these (module -> reason)
