@@ -18,7 +18,7 @@ PKG = Path(__file__).resolve().parents[2] / "harness" / "ctfsil"
 LAYERS: list[tuple[str, set[str]]] = [
     ("base", {"paths", "progress", "scenario", "lcmtypes", "codes"}),
     ("reference model", {"model", "control", "sdc_oracle", "closedloop"}),
-    ("run machinery", {"netns", "logio", "sil", "batch"}),
+    ("run machinery", {"netns", "netns_supervisor", "udplogger", "logio", "sil", "batch"}),
     ("analysis", {"design", "report"}),
     ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
                    "study", "pil"}),

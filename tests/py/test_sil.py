@@ -36,7 +36,9 @@ from ctfsil.netns import Proc, run_processes
 REPO = Path(__file__).resolve().parents[2]
 PAPER = REPO / "harness" / "scenarios" / "paper.json"
 PY = sys.executable
-NODE_NAMES = ("ctf-sim", "ctf-fsw", "lcm-logger", "ctfsil.netns")
+NODE_NAMES = ("ctf-sim", "ctf-fsw", "lcm-logger", "ctfsil.netns", "ctfsil.udplogger",
+              "netns_doubles")
+DOUBLES = str(Path(__file__).resolve().parent / "netns_doubles.py")  # the dummy LCM processes
 
 # --- helpers ----------------------------------------------------------------------------------
 
@@ -133,10 +135,10 @@ def stable_scenario(path: Path, days: float = 2.0) -> Path:
 
 def dummy_pair(n: int, *, kill_echo_at: int | None = None, sleep_ms: float = 0.0,
                timeout_ms: int = 100, retries: int = 3) -> list[Proc]:
-    echo = Proc("echo", [PY, "-m", "ctfsil.netns", "dummy-echo", "--lcm-url", "{LCM_URL}"],
+    echo = Proc("echo", [PY, DOUBLES, "dummy-echo", "--lcm-url", "{LCM_URL}"],
                 ready={"channel": "DUMMY_READY", "timeout_s": 10.0},
                 kill_at_progress=kill_echo_at, grace_s=5.0)
-    drv = Proc("driver", [PY, "-m", "ctfsil.netns", "dummy-driver", "--lcm-url", "{LCM_URL}",
+    drv = Proc("driver", [PY, DOUBLES, "dummy-driver", "--lcm-url", "{LCM_URL}",
                           "--n", str(n), "--timeout-ms", str(timeout_ms), "--retries",
                           str(retries), "--sleep-ms", str(sleep_ms)], main=True)
     return [echo, drv]
@@ -171,7 +173,8 @@ def test_netns_with_lcm_logger(tmp_path, no_leftovers):
 
 
 def test_netns_inside_sees_only_loopback(tmp_path, no_leftovers):
-    out = run_processes([Proc("links", [PY, "-m", "ctfsil.netns", "links"], main=True)],
+    probe = Proc("links", [PY, "-m", "ctfsil.netns_supervisor", "links"], main=True)
+    out = run_processes([probe],
                         tmp_path, log_path=None, timeout_s=30)
     no_leftovers.append(out)
     links = json.loads(Path(out.procs["links"].stdout_path).read_text())

@@ -1,0 +1,139 @@
+"""The default logger of a SIL run: the LCM multicast group read with a plain socket with a large
+receive buffer, written as an LCM event log (`python -m ctfsil.udplogger --out LOG`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import struct
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+
+from .netns import NETNS_LCM_URL
+
+
+def _parse_udpm(url: str) -> tuple[str, int]:
+    rest = url.split("://", 1)[1]
+    hostport = rest.split("?", 1)[0]
+    host, _, port = hostport.partition(":")
+    return host or "239.255.76.67", int(port or 7667)
+
+
+LOG_MAGIC = 0xEDA1DA01  # LCM event-log sync word
+
+
+def run(args: argparse.Namespace) -> int:
+    """A logger that reads the LCM multicast group with a plain socket (receive buffer forced
+    to --rcvbuf bytes as root) and writes an LCM event log (the lcm-logger format): a slow
+    moment of this process is absorbed by the kernel buffer instead of losing messages.
+    LCM short and fragmented messages; event timestamp = receive wall clock [us]. Counts
+    gaps in each sender's LCM sequence numbers (kernel-level loss) and reports them on
+    stderr at the end. Writes --ready-file once it is a member of the group. Ends on SIGINT
+    or SIGTERM after draining what is queued (flushes and closes)."""
+    import socket  # noqa: PLC0415
+
+    host, port = _parse_udpm(args.lcm_url)
+    sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
+    sk.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    if hasattr(socket, "SO_REUSEPORT"):
+        sk.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    try:
+        sk.setsockopt(socket.SOL_SOCKET, 33, args.rcvbuf)  # SO_RCVBUFFORCE (needs root)
+    except OSError:
+        sk.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, args.rcvbuf)
+    sk.bind(("", port))
+    mreq = struct.pack("=4s4s", socket.inet_aton(host), socket.inet_aton("0.0.0.0"))
+    sk.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, mreq)
+    sk.settimeout(0.1)
+    fh = open(args.out, "wb")
+    stop: list[int] = []
+
+    def on_sig(signum, frame):  # noqa: ARG001
+        stop.append(signum)
+
+    signal.signal(signal.SIGINT, on_sig)
+    signal.signal(signal.SIGTERM, on_sig)
+    if args.ready_file:
+        Path(args.ready_file).write_text(str(os.getpid()))
+    frags: dict = {}
+    last_seq: dict = {}
+    gaps = 0
+    n = 0
+    hdr = struct.Struct(">Iqqii")
+    last_flush = time.monotonic()
+
+    def write(ts: int, ch: bytes, payload: bytes) -> None:
+        nonlocal n
+        fh.write(hdr.pack(LOG_MAGIC, n, ts, len(ch), len(payload)))
+        fh.write(ch)
+        fh.write(payload)
+        n += 1
+
+    while True:
+        try:
+            data, src = sk.recvfrom(65536)
+        except socket.timeout:
+            if stop:
+                break
+            fh.flush()
+            continue
+        now = time.time_ns() // 1000
+        if len(data) < 8:
+            continue
+        magic = data[:4]
+        seqno = struct.unpack(">I", data[4:8])[0]
+        if magic == b"LC02":
+            prev = last_seq.get(src)
+            if prev is not None and seqno != (prev + 1) & 0xFFFFFFFF:
+                gaps += 1
+            last_seq[src] = seqno
+            z = data.index(b"\0", 8)
+            write(now, data[8:z], data[z + 1:])
+        elif magic == b"LC03" and len(data) >= 20:
+            size, off, fno, nf = struct.unpack(">IIHH", data[8:20])
+            body = data[20:]
+            key = (src, seqno)
+            if fno == 0:
+                prev = last_seq.get(src)
+                if prev is not None and seqno != (prev + 1) & 0xFFFFFFFF:
+                    gaps += 1
+                last_seq[src] = seqno
+                z = body.index(b"\0")
+                frags[key] = [body[:z], bytearray(size), nf, now]
+                body = body[z + 1:]
+            ent = frags.get(key)
+            if ent is None:
+                continue
+            ent[1][off:off + len(body)] = body
+            ent[2] -= 1
+            if ent[2] == 0:
+                write(ent[3], ent[0], bytes(ent[1]))
+                del frags[key]
+        if time.monotonic() - last_flush > 0.1:
+            fh.flush()
+            last_flush = time.monotonic()
+        if stop:
+            sk.settimeout(0.05)
+    fh.close()
+    sys.stderr.write(f"udp-logger: {n} messages, {gaps} sequence gaps, "
+                     f"{len(frags)} incomplete\n")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m ctfsil.udplogger",
+                                 description="LCM logger on a plain socket with a large buffer")
+    ap.add_argument("--lcm-url", default=NETNS_LCM_URL)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--rcvbuf", type=int, default=256 * 1024 * 1024)
+    ap.add_argument("--ready-file", default=None)
+    return run(ap.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
