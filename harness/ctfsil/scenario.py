@@ -52,6 +52,9 @@ __all__ = [
 ]
 
 NX = 12  # state size (docs/model.md §3): the harness's one definition (= CTF_NX, state_t.x)
+# the names of the state components, in the order of X (docs/model.md §3)
+STATE_NAMES = ("x", "y", "z", "alpha", "beta", "eps", "x'", "y'", "z'", "alpha'", "beta'",
+               "eps'")
 NU = 6  # real controls
 ANGLE_BOUND = 1.5707963  # |alpha|, |beta| < this [rad] (90 deg rounded down, as in the C loader)
 STEP_RATIO_RTOL = 1e-9  # period_s / rk4_step_s must be an integer to this relative accuracy

@@ -1,4 +1,4 @@
-"""report.metrics, report._settle_day, the NaN rule of the claims and the orbital period, on
+"""report.metrics, claims._settle_day, the NaN rule of the claims and the orbital period, on
 synthetic histories whose answers are known by construction or in closed form.
 
 The histories are piecewise constant on a grid of 1/64 day (exact in binary), so that every
@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ctfsil import report
+from ctfsil import claims, report
 from ctfsil.report import CRITERIA, PERIOD_DAYS, evaluate_claims
 
 REPO = Path(__file__).resolve().parents[2]
@@ -144,21 +144,21 @@ def test_settle_day_of_an_exponential_decay_is_the_closed_form():
     # 100 exp(-t/5) < 1 for t > 5 ln 100: the first grid point after it
     t = grid()
     k = math.floor(5.0 * math.log(100.0) / DT) + 1
-    assert report._settle_day(t, 100.0 * np.exp(-t / 5.0), 1.0) == k * DT
+    assert claims._settle_day(t, 100.0 * np.exp(-t / 5.0), 1.0) == k * DT
     assert k * DT == pytest.approx(23.03125)
 
 
 def test_settle_day_edge_cases():
     t = grid(10.0)
     err = np.full(len(t), 0.5)
-    assert report._settle_day(t, err, 1.0) == 0.0  # below from the start
+    assert claims._settle_day(t, err, 1.0) == 0.0  # below from the start
     err[at(t, 4.0)] = 1.0  # not < tol: the tolerance is strict
-    assert report._settle_day(t, err, 1.0) == 4.0 + DT
+    assert claims._settle_day(t, err, 1.0) == 4.0 + DT
     err[at(t, 6.0)] = np.nan  # a NaN sample is not settled
-    assert report._settle_day(t, err, 1.0) == 6.0 + DT
+    assert claims._settle_day(t, err, 1.0) == 6.0 + DT
     err[-1] = 2.0  # over at the last sample: never settled
-    assert math.isnan(report._settle_day(t, err, 1.0))
-    assert math.isnan(report._settle_day(t[:0], err[:0], 1.0))
+    assert math.isnan(claims._settle_day(t, err, 1.0))
+    assert math.isnan(claims._settle_day(t[:0], err[:0], 1.0))
 
 
 # --- NaN and infinite samples in a claim's window ---------------------------------------------
