@@ -150,7 +150,7 @@ def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 3) 
                       "pingpong_hz": ppj["rate_hz"], "ratio": steps / wall / ppj["rate_hz"],
                       "sil_isolated": res.isolated, "pingpong_isolated": iso,
                       "links": res.links})
-    med = lambda k: float(np.median([p[k] for p in pairs]))  # noqa: E731
+    med = lambda k: float(np.median([p[k] for p in pairs]))  # noqa: E731 - a one-line local formula
     return {"sil_steps": steps, "pingpong_round_trips": pp_n, "pairs": pairs,
             "sil_steps_per_s": med("sil_steps_per_s"), "sil_wall_s": med("sil_wall_s"),
             "pingpong_hz": med("pingpong_hz"), "sil_over_pingpong": med("ratio"),

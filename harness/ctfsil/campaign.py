@@ -29,6 +29,7 @@ module runs them on Dask and holds rerun, scaling and the command line.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -36,15 +37,38 @@ import platform
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .campaign_results import (PCTS, _jdefault, _kept, is_success, make_plots, read_results,
-                               summarize, summary_markdown, write_histories, write_results)
-from .campaign_spec import (BATCH_KEYS, TIMING_KEYS, CampaignError, Dispersion, Spec, _is_num,
-                            draw, load_spec, metric_names, parse_spec, scenario_of, set_args)
+from .campaign_results import (
+    PCTS,
+    _jdefault,
+    _kept,
+    is_success,
+    make_plots,
+    read_results,
+    summarize,
+    summary_markdown,
+    write_histories,
+    write_results,
+)
+from .campaign_spec import (
+    BATCH_KEYS,
+    TIMING_KEYS,
+    CampaignError,
+    Dispersion,
+    Spec,
+    _is_num,
+    draw,
+    load_spec,
+    metric_names,
+    parse_spec,
+    scenario_of,
+    set_args,
+)
 from .campaign_task import _nan_metrics, mode_counts, run_one
 from .paths import binary as _binary
 from .paths import repo_relative
@@ -72,8 +96,11 @@ def _tasks(spec: Spec, binary: Path, applied: Sequence[Mapping[str, Any]],
 def _client(scheduler: str | None, workers: int):
     """(client, cluster or None): a LocalCluster of `workers` processes with one thread each,
     or a client of the scheduler at `scheduler`."""
-    import dask  # noqa: PLC0415
-    from distributed import Client, LocalCluster  # noqa: PLC0415
+    import dask  # noqa: PLC0415 - Dask is slow to import and only a campaign needs it
+    from distributed import (  # noqa: PLC0415 - Dask is slow to import and only a campaign needs it
+        Client,
+        LocalCluster,
+    )
 
     # the workers import ctfsil: put its folder on their path
     here = str(Path(__file__).resolve().parents[1])
@@ -92,13 +119,13 @@ def _client(scheduler: str | None, workers: int):
 
 
 def _versions() -> dict[str, str]:
-    import dask  # noqa: PLC0415
-    import distributed  # noqa: PLC0415
+    import dask  # noqa: PLC0415 - Dask is slow to import and only a campaign needs it
+    import distributed  # noqa: PLC0415 - Dask is slow to import and only a campaign needs it
 
     v = {"python": platform.python_version(), "numpy": np.__version__,
          "dask": dask.__version__, "distributed": distributed.__version__}
     try:
-        import pyarrow  # noqa: PLC0415
+        import pyarrow  # noqa: PLC0415 - pyarrow is optional (results.csv without it)
 
         v["pyarrow"] = pyarrow.__version__
     except ImportError:
@@ -120,9 +147,10 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
     """Runs the campaign (the first `max_runs` runs of it when given: the same draws) on Dask
     and writes the outputs into `out`; returns campaign.json's content. task_fn: the
     function run per task (default run_one; the tests give one that fails)."""
-    import uuid  # noqa: PLC0415
 
-    from distributed import as_completed  # noqa: PLC0415
+    from distributed import (
+        as_completed,  # noqa: PLC0415 - Dask is slow to import and only a campaign needs it
+    )
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -199,7 +227,6 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
 
 
 def _sha256(path: str | os.PathLike) -> str:
-    import hashlib  # noqa: PLC0415
 
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 

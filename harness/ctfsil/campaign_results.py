@@ -4,9 +4,11 @@ summary.md."""
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
+import warnings
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -54,10 +56,9 @@ def write_results(out: Path, recs: Sequence[Mapping[str, Any]], spec: Spec) -> P
     """results.parquet (pyarrow) or results.csv: one row per run."""
     rows = _rows(recs, spec)
     try:
-        import pyarrow as pa  # noqa: PLC0415
-        import pyarrow.parquet as pq  # noqa: PLC0415
+        import pyarrow as pa  # noqa: PLC0415 - pyarrow is optional (results.csv without it)
+        import pyarrow.parquet as pq  # noqa: PLC0415 - pyarrow is optional (results.csv without it)
     except ImportError:
-        import csv  # noqa: PLC0415
 
         p = out / "results.csv"
         with p.open("w", newline="") as f:
@@ -75,10 +76,9 @@ def read_results(folder: str | os.PathLike) -> list[dict[str, Any]]:
     """The rows of results.parquet or results.csv of a campaign folder."""
     folder = Path(folder)
     if (folder / "results.parquet").exists():
-        import pyarrow.parquet as pq  # noqa: PLC0415
+        import pyarrow.parquet as pq  # noqa: PLC0415 - pyarrow is optional (results.csv without it)
 
         return pq.read_table(folder / "results.parquet").to_pylist()
-    import csv  # noqa: PLC0415
 
     with (folder / "results.csv").open() as f:
         rows = list(csv.DictReader(f))
@@ -170,10 +170,10 @@ SCATTER_PLOT = ("final_pos_err_m", "final_ld_err_m", "final_angle_rad")
 
 
 def _plt():
-    import matplotlib  # noqa: PLC0415
+    import matplotlib  # noqa: PLC0415 - matplotlib is slow to import and only the figures need it
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt  # noqa: PLC0415 - matplotlib is slow to import and only the figures need it
 
     return plt
 
@@ -248,7 +248,6 @@ def make_plots(out: Path, recs: Sequence[Mapping[str, Any]], spec: Spec,
             for j, i in enumerate(ids):
                 a[j, :len(hists[i][k])] = hists[i][k]
             with np.errstate(all="ignore"):
-                import warnings  # noqa: PLC0415
 
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", RuntimeWarning)

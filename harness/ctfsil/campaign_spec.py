@@ -17,7 +17,6 @@ from . import report
 from .design import apply_overrides
 from .scenario import ScenarioError, validate_scenario
 
-
 DISTS = ("uniform", "normal", "list", "choice", "same_as")
 APPLY = ("value", "offset", "scale")
 # the time histories kept per run (report.histories keys) and the envelope plot's panels

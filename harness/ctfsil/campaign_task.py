@@ -19,9 +19,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import batch, report
-from .codes import FLAG_INPUT_ERROR, FLAG_STALE_INPUT, MODE_HOLD, MODE_SAFE
 from .campaign_spec import BATCH_KEYS, HIST_KEYS, _is_num, metric_names, scenario_of
-
+from .codes import FLAG_INPUT_ERROR, FLAG_STALE_INPUT, MODE_HOLD, MODE_SAFE
 
 # --- one run (on a worker) --------------------------------------------------------------------
 

@@ -16,7 +16,6 @@ import numpy as np
 from . import design
 from .scenario import NX
 
-
 _PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper.json"
 
 

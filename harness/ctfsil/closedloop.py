@@ -31,6 +31,7 @@ window (the report's default: the first 2 simulated days, 17 280 steps).
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -43,7 +44,6 @@ from . import codes, control, model
 from .scenario import NX, Scenario, load_scenario
 from .scenario import steps as scenario_steps
 from .scenario import substeps as scenario_substeps
-
 
 # Divergence guards (docs/sil.md "Divergence guard"): the plant node's own rules, read from
 # config/sil/ctf_sil_rules.h (|thrust| > factor x limits.thrust_N, |q| > factor x limits.charge_C).
@@ -270,7 +270,6 @@ class ClosedLoopResult:
         for attr in ("state", "command", "truth"):
             for k, v in getattr(self, attr).items():
                 arrays[f"{attr}.{k}"] = v
-        import json  # noqa: PLC0415
 
         arrays["meta.json"] = np.asarray(json.dumps({
             "status": self.status, "guard": self.guard, "steps": self.steps,
@@ -280,7 +279,6 @@ class ClosedLoopResult:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "ClosedLoopResult":
-        import json  # noqa: PLC0415
 
         parts: dict[str, dict[str, np.ndarray]] = {"state": {}, "command": {}, "truth": {}}
         meta: dict = {}
@@ -445,7 +443,9 @@ def _guard_state(p: model.PlantParams, X: np.ndarray) -> str | None:
 
 
 def _dop853_period(p, c, plant, tau_k, period_tau, X, u, thrust, torque, q, rtol):
-    from scipy.integrate import solve_ivp  # noqa: PLC0415
+    from scipy.integrate import (
+        solve_ivp,  # noqa: PLC0415 - scipy.integrate only for the DOP853 reference integrator
+    )
 
     org = np.zeros(NX)
     org[0] = p.x_l2

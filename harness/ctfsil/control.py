@@ -34,11 +34,17 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from .codes import (FLAG_INPUT_ERROR, FLAG_LIMIT_CHARGE, FLAG_LIMIT_THRUST,  # noqa: F401
-                    FLAG_LIMIT_TORQUE, FLAG_SAFE, FLAG_STALE_INPUT)
+from .codes import (  # noqa: F401
+    FLAG_INPUT_ERROR,
+    FLAG_LIMIT_CHARGE,
+    FLAG_LIMIT_THRUST,
+    FLAG_LIMIT_TORQUE,
+    FLAG_SAFE,
+    FLAG_STALE_INPUT,
+)
 from .model import x_l2
-
 from .scenario import NX  # noqa: E402 - the state size, defined once in scenario.py
+
 NU = 6  # real controls
 NV = 12  # auxiliary controls of the indirect robust design
 NM = NU + NV  # M = [U; v]
@@ -281,8 +287,8 @@ def drift_parts(X: np.ndarray, p: Any) -> tuple[np.ndarray, np.ndarray]:
 
     d11, d21 = dot(rv1, u1), dot(rv2, u1)
     cc1, cc2 = d11 / r1, d21 / r2
-    P2 = lambda cc: (3.0 * cc**2 - 1.0) / 2.0  # noqa: E731
-    S2 = lambda cc: 1.5 * (5.0 * cc**2 - 1.0)  # noqa: E731
+    P2 = lambda cc: (3.0 * cc**2 - 1.0) / 2.0  # noqa: E731 - a one-line local formula
+    S2 = lambda cc: 1.5 * (5.0 * cc**2 - 1.0)  # noqa: E731 - a one-line local formula
     mu1, mu2 = 1.0 - nu, nu
     # gravity-gradient force on C, all three components at once
     G = (mu1 / r1[..., None] ** 5 * (3.0 * d11[..., None] * u1 - rv1 * S2(cc1)[..., None])
@@ -759,8 +765,8 @@ def series_ratios(ctrl: ReferenceController, X: np.ndarray, tau: float = math.in
     zeta = 1 (tau -> infinity), the size of the corrections once fully blended in."""
     T1, T2 = ctrl.series(tau, X)
     T0 = ctrl.d.T0
-    n2 = lambda A: float(np.linalg.norm(A, 2))  # noqa: E731
-    nf = lambda A: float(np.linalg.norm(A))  # noqa: E731
+    n2 = lambda A: float(np.linalg.norm(A, 2))  # noqa: E731 - a one-line local formula
+    nf = lambda A: float(np.linalg.norm(A))  # noqa: E731 - a one-line local formula
     return {"T1/T0": n2(T1) / n2(T0), "T2/T0": n2(T2) / n2(T0),
             "T1/T0_fro": nf(T1) / nf(T0), "T2/T0_fro": nf(T2) / nf(T0),
             "eps_rate_ratio": float(X[11] / X[5])}

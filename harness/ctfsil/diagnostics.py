@@ -9,8 +9,6 @@ import numpy as np
 
 from . import control, model
 
-
-
 # ---------------------------------------------------------------------------------------------
 # diagnostics of a diverged run
 
@@ -24,7 +22,7 @@ def divergence_diagnostics(scenario: Any, taus: np.ndarray | None = None,
     out: dict[str, Any] = {}
     try:
         ctrl = control.ReferenceController(scenario)
-    except Exception as e:  # noqa: BLE001
+    except Exception as e:  # noqa: BLE001 - any failure is reported, not raised
         return {"error": f"reference controller unavailable: {type(e).__name__}: {e}"}
     p = model.PlantParams.from_scenario(scenario)
     d = ctrl.d
@@ -36,7 +34,7 @@ def divergence_diagnostics(scenario: Any, taus: np.ndarray | None = None,
         out["tconst_fastest_s"] = float(dg["tconst_fastest_s"])
         out["tconst_slowest_s"] = float(dg["tconst_slowest_s"])
         out["care_residual"] = float(dg["care_residual"])
-    except Exception as e:  # noqa: BLE001
+    except Exception as e:  # noqa: BLE001 - any failure is reported, not raised
         ev = np.linalg.eigvals(d.Acl)
         out["eig_Acl"] = [[float(z.real), float(z.imag)] for z in sorted(ev, key=lambda z: z.real)]
         out["diagnostics_error"] = str(e)

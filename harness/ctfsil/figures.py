@@ -8,18 +8,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
-
-
-
 # ---------------------------------------------------------------------------------------------
 # figures
 
 
 def _plt():
-    import matplotlib  # noqa: PLC0415
+    import matplotlib  # noqa: PLC0415 - matplotlib is slow to import and only the figures need it
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt  # noqa: PLC0415 - matplotlib is slow to import and only the figures need it
 
     return plt
 

@@ -156,7 +156,7 @@ def _verify_dtype(type_name: str, dt: np.dtype, fields) -> None:
 def read_raw(path: str | os.PathLike, channels: Iterable[str] | None = None
              ) -> dict[str, tuple[list[bytes], np.ndarray]]:
     """{channel: (list of message bytes in log order, logger timestamps [us])}."""
-    import lcm  # noqa: PLC0415
+    import lcm  # noqa: PLC0415 - the LCM bindings are needed only by the processes that talk LCM
 
     want = set(channels) if channels is not None else None
     data: dict[str, list[bytes]] = {}

@@ -63,6 +63,7 @@ __all__ = [
 ]
 
 from .scenario import NX  # noqa: E402 - the state size, defined once in scenario.py
+
 ROW_NAMES = ("x", "y", "z", "alpha", "beta", "eps",
              "x'", "y'", "z'", "alpha'", "beta'", "eps'")
 Array = NDArray[np.float64]

@@ -22,7 +22,6 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Callable, Sequence
 
-
 from .netns import PR_SET_PDEATHSIG, PROBE_CHANNEL, PROGRESS_RE, STDERR_TAIL_LINES, ProcResult
 
 # ---------------------------------------------------------------------------------------------
@@ -274,7 +273,7 @@ def supervise(spec: dict) -> dict:
     url = spec["lcm_url"]
     echo = bool(spec.get("echo_stderr", False))
 
-    def on_signal(signum, frame):  # noqa: ARG001
+    def on_signal(signum, frame):  # noqa: ARG001 - the signature the caller requires
         raise _Stop(signal.Signals(signum).name)
 
     for s in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
@@ -290,7 +289,7 @@ def supervise(spec: dict) -> dict:
         need_lcm = (lg is not None and not lg.get("ready_file")) or any(
             (p.get("ready") or {}).get("channel") for p in spec["procs"])
         if need_lcm:
-            import lcm  # noqa: PLC0415
+            import lcm  # noqa: PLC0415 - the LCM bindings are needed only by the processes that talk LCM
 
             lc = lcm.LCM(url)
         if lg is not None:

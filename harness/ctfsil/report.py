@@ -38,10 +38,19 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from . import design, logio, model
+from .claims import (
+    CRITERIA,
+    PERIOD_DAYS,
+    Claim,
+    claim_dict,
+    claims_rows,
+    evaluate_claims,
+    hold_histories,
+    metrics,
+    orbital_period_days,
+    scenario_limits,
+)
 from .closedloop import ClosedLoopResult, trajectory
-from .claims import (CRITERIA, PERIOD_DAYS, Claim, claim_dict, claims_rows,
-                     evaluate_claims, hold_histories, metrics, orbital_period_days,
-                     scenario_limits)
 from .diagnostics import divergence_diagnostics
 from .figures import figures
 from .runstats import ACCURACY_TOL, accuracy, timing

@@ -12,7 +12,6 @@ from . import model
 from .closedloop import trajectory
 from .scenario import NX, STATE_NAMES
 
-
 ACCURACY_TOL = 1e-6  # SIL vs reference, relative to each component's scale
 
 

@@ -264,11 +264,11 @@ def _failure_block(fails: Sequence[str]) -> str:
 
 def _figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
     try:
-        import matplotlib  # noqa: PLC0415
+        import matplotlib  # noqa: PLC0415 - matplotlib is slow to import and only the figures need it
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt  # noqa: PLC0415
-    except Exception:  # noqa: BLE001
+        import matplotlib.pyplot as plt  # noqa: PLC0415 - matplotlib is slow to import and only the figures need it
+    except Exception:  # noqa: BLE001 - any failure is reported, not raised
         return None
     fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
     for r in rows:

@@ -7,12 +7,12 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import socket
 import struct
 import sys
 import time
 from pathlib import Path
 from typing import Sequence
-
 
 from .netns import NETNS_LCM_URL
 
@@ -35,7 +35,6 @@ def run(args: argparse.Namespace) -> int:
     gaps in each sender's LCM sequence numbers (kernel-level loss) and reports them on
     stderr at the end. Writes --ready-file once it is a member of the group. Ends on SIGINT
     or SIGTERM after draining what is queued (flushes and closes)."""
-    import socket  # noqa: PLC0415
 
     host, port = _parse_udpm(args.lcm_url)
     sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
@@ -53,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     fh = open(args.out, "wb")
     stop: list[int] = []
 
-    def on_sig(signum, frame):  # noqa: ARG001
+    def on_sig(signum, frame):  # noqa: ARG001 - the signature the caller requires
         stop.append(signum)
 
     signal.signal(signal.SIGINT, on_sig)

@@ -63,7 +63,7 @@ def _dummy_echo(args: argparse.Namespace) -> int:
     lc = lcm.LCM(args.lcm_url)
     done = []
 
-    def on_ping(ch, data):  # noqa: ARG001
+    def on_ping(ch, data):  # noqa: ARG001 - the signature the caller requires
         k = struct.unpack(">q", data[:8])[0]
         if k < 0:
             done.append(True)

@@ -20,8 +20,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import stat
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -339,9 +341,9 @@ def test_campaign_run_equals_the_reference_closed_loop(tmp_path, tuned, exe):
     thrust saturates at 10 mN: the final errors from the reference's final state, the maxima
     and the impulse sum |T_i| dt from its commands, within 1e-6 of each scale (docs/sil.md's
     SIL-against-reference tolerance)."""
-    from ctfsil import codes, model  # noqa: PLC0415
-    from ctfsil.closedloop import run_closed_loop  # noqa: PLC0415
-    from ctfsil.scenario import load_scenario  # noqa: PLC0415
+    from ctfsil import codes, model  # noqa: PLC0415 - the test needs it only here
+    from ctfsil.closedloop import run_closed_loop  # noqa: PLC0415 - the test needs it only here
+    from ctfsil.scenario import load_scenario  # noqa: PLC0415 - the test needs it only here
 
     n = 600
     spec = _spec(tmp_path, tuned, {"runs": 1, "seed": 1})
@@ -492,8 +494,8 @@ def test_dispersed_campaign_outputs_and_rerun(tmp_path, tuned, exe, scheduler,
         assert diff == [], (i, diff)
         assert rec["final_pos_err_m"] == rows[i]["final_pos_err_m"]
     # the comparison can fail: a record changed by one ulp is detected
-    import pyarrow as pa  # noqa: PLC0415
-    import pyarrow.parquet as pq  # noqa: PLC0415
+    import pyarrow as pa  # noqa: PLC0415 - pyarrow is optional (results.csv without it)
+    import pyarrow.parquet as pq  # noqa: PLC0415 - pyarrow is optional (results.csv without it)
 
     bad = campaign.read_results(out)
     j = next(k for k, r in enumerate(bad) if r["run_id"] == 5)
@@ -527,8 +529,6 @@ def test_failures_are_results(tmp_path, tuned, tuned_dict, exe, scheduler):
 
 def test_cli_campaign_and_rerun(tmp_path, tuned, exe, repo_root, build_dir):
     """The command line end to end on its own LocalCluster (1 worker)."""
-    import os  # noqa: PLC0415
-    import subprocess  # noqa: PLC0415
 
 
     p = tmp_path / "cli.json"

@@ -124,7 +124,7 @@ def _lagrangian(q: np.ndarray, qd: np.ndarray, nu: float, b: float) -> complex:
     r1 = np.sqrt(r1v @ r1v)
     r2 = np.sqrt(r2v @ r2v)
     c1, c2 = (r1v @ u1) / r1, (r2v @ u1) / r2
-    P2 = lambda c: (3.0 * c * c - 1.0) / 2.0  # noqa: E731
+    P2 = lambda c: (3.0 * c * c - 1.0) / 2.0  # noqa: E731 - a one-line local formula
     T = (0.5 * (xd**2 + yd**2 + zd**2)
          + 0.5 * b * ep**2 * (bed**2 + (1.0 + ald) ** 2 * np.cos(be) ** 2) + 0.5 * b * epd**2
          + (x * yd - y * xd) + 0.5 * ((x + 1.0 - nu) ** 2 + y**2))

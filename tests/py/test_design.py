@@ -100,7 +100,7 @@ def test_rho_makes_v_inert(tuned):
     doc = json.loads(TUNED.read_text())
     doc["control"]["rho"] *= 100.0
     big = control.ReferenceController(doc)
-    K = lambda c: (c.d.Rinv[:6, None] * (c.d.Bm0[:, :6].T @ c.d.T0))  # noqa: E731
+    K = lambda c: (c.d.Rinv[:6, None] * (c.d.Bm0[:, :6].T @ c.d.T0))  # noqa: E731 - a one-line local formula
     ctl0 = control.ReferenceController(tuned)
     assert np.max(np.abs(K(big) - K(ctl0))) <= 1e-6 * np.max(np.abs(K(ctl0)))
 

@@ -243,7 +243,7 @@ def test_run_harness_errors(tmp_path, fake_sil, capsys, exc, rc):
 
 @pytest.fixture(scope="module")
 def ref_npz(tmp_path_factory) -> Path:
-    from ctfsil.closedloop import run_closed_loop  # noqa: PLC0415
+    from ctfsil.closedloop import run_closed_loop  # noqa: PLC0415 - the test needs it only here
 
     p = tmp_path_factory.mktemp("ref") / "reference.npz"
     run_closed_loop(TUNED, steps=20).save(p)
