@@ -243,7 +243,7 @@ int main(int argc, char **argv)
                 (void)ctf_thetad_step(&g_table.ctl, &g_tw, in.tau, in.X, U);
                 sink += U[0];
             } else if (what != NULL && strcmp(what, "dense") == 0) {
-                (void)ctf_tref_thetad_step(&g_table.ctl, &g_dense, in.tau, in.X, U);
+                (void)ctf_tref_thetad_step(&g_table.ctl, g_table.Q, &g_dense, in.tau, in.X, U);
                 sink += U[0];
             } else {
                 (void)ctf_app_update(&g_app, &in, &out);
@@ -296,7 +296,7 @@ int main(int argc, char **argv)
                 } else if (which == 1) {
                     st = ctf_thetad_step(&g_table.ctl, &g_tw, in.tau, in.X, U);
                 } else {
-                    st = ctf_tref_thetad_step(&g_table.ctl, &g_dense, in.tau, in.X, U);
+                    st = ctf_tref_thetad_step(&g_table.ctl, g_table.Q, &g_dense, in.tau, in.X, U);
                 }
                 double dt = now_us() - t0;
                 bad += st != CTF_OK;

@@ -63,9 +63,9 @@ typedef struct {
 
 /* Scratch and last intermediate results of one step, in the Schur coordinates of Acl
  * (D^-1 Acl D = Z S Z^T; a matrix M there is Z^T M Z). 6464 bytes (the dense reference's,
- * ctf_tref_work_t in tests/oracle/ctf_oracle_thetad.h, is 19936), about the size of the table
- * validation's scratch it shares memory with (ctf_fsw.h): the fast path needs no 12 x 18
- * matrix and no second Lyapunov workspace (docs/performance.md). */
+ * ctf_tref_work_t in tests/oracle/ctf_oracle_thetad.h, is about three times that), about the
+ * size of the table validation's scratch it shares memory with (ctf_fsw.h): the fast path
+ * needs no 12 x 18 matrix and no second Lyapunov workspace (docs/performance.md). */
 typedef struct {
     /* F(X), the design matrix (its ONE call site is in ctf_thetad.c); after (F - A0) Z is
      * formed, the second-order right-hand side Z^T C2 Z, solved in place into

@@ -6,6 +6,11 @@
   Checked on the compiled objects (`nm -u`), so a call through a macro or another name of the
   same symbol is caught too; the gate itself is shown to fail on a probe object that calls
   the step.
+- Oracle gate: the dense theta-D reference (tests/oracle, libctforacle) calls no function of
+  the product: no symbol defined by an object of fsw/ is undefined in the oracle's objects
+  (it takes types and sizes from fsw/core's headers and the table's data only; its solves
+  are LAPACKE's). Compiled here from the sources with the module's own flags, so it does not
+  depend on which targets were built; shown to fail on a probe that calls ctf_sdc_F.
 - Include gate: each module is compiled with the include paths of its own dependencies only
   (Makefile INC_*); a deliberate wrong-way include (a probe) fails to compile, a right-way one
   compiles.
@@ -75,6 +80,81 @@ def test_entry_point_gate_catches_a_direct_call(tmp_path: Path, repo_root: Path)
     subprocess.run(["gcc", "-std=c99", f"-I{repo_root / 'fsw/core'}", "-c", str(src), "-o",
                     str(obj)], check=True)
     assert _offenders([obj]) == {str(obj): ["ctf_fsw_step"]}
+
+
+
+def _defined(obj: Path) -> set[str]:
+    r = subprocess.run(["nm", "--defined-only", "-g", str(obj)], capture_output=True,
+                       text=True, check=True)
+    return {ln.split()[-1] for ln in r.stdout.splitlines() if len(ln.split()) >= 3}
+
+
+def _fsw_symbols(build_dir: Path) -> set[str]:
+    objs = sorted((build_dir / "obj" / "fsw").rglob("*.o"))
+    dirs = {o.parent.relative_to(build_dir / "obj").as_posix() for o in objs}
+    assert {"fsw/core", "fsw/ground", "fsw/app"} <= dirs, \
+        f"objects of fsw/ missing in {build_dir}/obj ({sorted(dirs)}): build first (make all)"
+    syms: set[str] = set()
+    for o in objs:
+        syms |= _defined(o)
+    assert {"ctf_sdc_F", "ctf_sdc_Bm", "ctf_lyap_solve", "ctf_sdc_check_state",
+            "ctf_thetad_step"} <= syms
+    return syms
+
+
+def _oracle_objects(repo_root: Path, build_dir: Path, tmp_path: Path,
+                    extra: dict[str, str] | None = None) -> list[Path]:
+    flags = _module_flags(repo_root, build_dir, "tests/oracle")
+    srcs = sorted((repo_root / "tests" / "oracle").glob("*.c"))
+    assert srcs, "no sources in tests/oracle"
+    for name, text in (extra or {}).items():
+        (tmp_path / name).write_text(text)
+        srcs.append(tmp_path / name)
+    objs = []
+    for src in srcs:
+        obj = tmp_path / (src.stem + ".o")
+        r = subprocess.run(["gcc", "-std=c99", "-O1", *flags, "-c", str(src), "-o", str(obj)],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        objs.append(obj)
+    return objs
+
+
+def _oracle_offenders(objs: list[Path], product: set[str]) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for o in objs:
+        bad = sorted(_undefined(o) & product)
+        if bad:
+            out[o.name] = bad
+    return out
+
+
+def test_oracle_calls_no_product_function(repo_root: Path, build_dir: Path,
+                                          tmp_path: Path) -> None:
+    product = _fsw_symbols(build_dir)
+    objs = _oracle_objects(repo_root, build_dir, tmp_path)
+    bad = _oracle_offenders(objs, product)
+    assert not bad, f"the dense theta-D oracle calls product code: {bad}"
+    und: set[str] = set()
+    for o in objs:
+        und |= _undefined(o)
+    # no project symbol at all, and its Lyapunov solves are LAPACKE's
+    assert not {u for u in und if u.startswith("ctf_")}, und
+    assert {"LAPACKE_dgees", "LAPACKE_dtrsyl"} <= und, und
+    print(f"[ figure ] oracle gate: {len(objs)} oracle object(s), none of {len(product)} "
+          f"symbols defined in fsw/ referenced; external: {', '.join(sorted(und))}")
+
+
+def test_oracle_gate_catches_a_product_call(repo_root: Path, build_dir: Path,
+                                            tmp_path: Path) -> None:
+    """The gate can fail: an oracle source that calls the product's F(X) is reported."""
+    probe = ('#include "ctf_sdc.h"\n'
+             "int ctf_oracle_probe(const ctf_sdc_params_t *p, const double *X, ctf_mat_t *F);\n"
+             "int ctf_oracle_probe(const ctf_sdc_params_t *p, const double *X, ctf_mat_t *F)\n"
+             "{ return (int)ctf_sdc_F(p, X, F); }\n")
+    objs = _oracle_objects(repo_root, build_dir, tmp_path, {"probe_oracle.c": probe})
+    assert _oracle_offenders(objs, _fsw_symbols(build_dir)) == \
+        {"probe_oracle.o": ["ctf_sdc_F"]}
 
 
 def _module_flags(repo_root: Path, build_dir: Path, module: str) -> list[str]:

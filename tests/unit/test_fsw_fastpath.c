@@ -1,13 +1,15 @@
 /*
  * test_fsw_fastpath.c - the structure-exploiting theta-D step (fsw/core/ctf_thetad.c)
- * against the straightforward dense reference (ctf_oracle_thetad.c: dense
- * products, full G1/G2, two dense Lyapunov solves, P = T0 + T1 + T2):
- *  - on two tables (paper.json and the stable Bryson-weight variant of tests/py/test_sil.py,
- *    whose T0 spans 12 decades), at 2000 states spread from 1e-4 to 1 of a mixed
- *    perturbation of X0 and at times tau from 0 to 100: P agrees to 1e-12 relative, U to
- *    1e-11 both of the size of its terms (R^-1 |B| |P| |e|) and of max|U| (measured: about
- *    1e-12; two roundings of a sum with cancellation near the target), T1 and T2 to 1e-10
- *    of their norms;
+ * against the dense reference of its own (tests/oracle/ctf_oracle_thetad.c: no product
+ * function, its own F(X) / F_e(X), Bm(X) and state check from the docs, dense products, two
+ * Lyapunov solves by LAPACKE dgees + dtrsyl on its own Schur form, P = T0 + T1 + T2):
+ *  - on three tables (paper.json; the stable Bryson-weight variant of tests/py/test_sil.py,
+ *    whose T0 spans 12 decades; the default design paper-tuned.json with F_e), at 2000 states
+ *    spread from 1e-4 to 1 of a mixed perturbation of X0 and at times tau from 0 to 100:
+ *    U agrees to 1e-13 of the size of its terms (R^-1 |B| |P| |e|) and of max|U| on the
+ *    tables with the closed-form F(X); with F_e to 1e-11, the rounding of the divided
+ *    differences (see U_TOL_FE); P to 1e-12 relative; T1 and T2 to 1e-8 of their norms (see
+ *    T_TOL);
  *  - the LQR design agrees exactly in structure (P = T0);
  *  - rejected inputs give the same status and U = 0;
  *  - the structure the fast path relies on is enforced by the table validation: a Bm0
@@ -30,6 +32,21 @@
 
 #define N CTF_NX
 #define TOL 1e-12
+/* U against the reference, relative to the size of its terms, with the closed-form F(X): two
+ * roundings of the same sums (n eps of the terms, n = 12..18) */
+#define U_TOL 1e-13
+/* With F_e (docs/design.md §3) each column is a difference of accelerations whose terms are
+ * O(1) divided by the offset X_j - Xr_j: two independent evaluations of a(X) that differ by
+ * one rounding of those terms (2.2e-16) give columns that differ by 2.2e-16 / |X_j - Xr_j|,
+ * 2e-12 for the smallest long offsets of paper-tuned.json (x', y': 1e-4); the same relative
+ * size reaches U through T1. The flight code's own F_e carries this rounding, so no
+ * independent reference can agree more closely. */
+#define U_TOL_FE 1e-11
+/* T1 and T2 of two backward-stable Lyapunov solvers in different Schur bases (the table's
+ * Z, S against the reference's own dgees): the closed loop is far from normal (eigenvalues
+ * from -3.4 to -9e3 with weights over 12 to 40 decades), so the operator's condition number
+ * times the rounding of its entries is well above n eps; what flies, U, is held above. */
+#define T_TOL 1e-8
 #define NSTATES 2000
 
 static ctf_table_t g_paper, g_stable, g_tuned;
@@ -143,7 +160,7 @@ static double u_err(const ctf_thetad_config_t *c, const double *Uf, const double
 }
 
 /* Fast vs dense at NSTATES states of table t; returns the worst relative differences. */
-static void compare_on(const ctf_table_t *t, const char *name)
+static void compare_on(const ctf_table_t *t, const char *name, double utol)
 {
     static const double taus[] = { 0.0, 1e-3, 0.05, 0.3, 1.0, 100.0 };
     const double e0 = t->X0[CTF_IX_EPS];
@@ -161,7 +178,7 @@ static void compare_on(const ctf_table_t *t, const char *name)
             X[i] = t->X0[i] + delta * scale[i] * ctf_tf_uniform(&rng, -1.0, 1.0);
         }
         assert_int_equal(ctf_thetad_step(&t->ctl, &g_fast, tau, X, Uf), CTF_OK);
-        assert_int_equal(ctf_tref_thetad_step(&t->ctl, &g_ref, tau, X, Ur), CTF_OK);
+        assert_int_equal(ctf_tref_thetad_step(&t->ctl, t->Q, &g_ref, tau, X, Ur), CTF_OK);
         assert_int_equal(ctf_thetad_diag(&t->ctl, &g_fast, &g_diag), CTF_OK);
         wu = fmax(wu, u_err(&t->ctl, Uf, Ur));
         wur = fmax(wur, rel(Uf, Ur, CTF_NU));
@@ -175,30 +192,30 @@ static void compare_on(const ctf_table_t *t, const char *name)
     print_message("[ figure ] fast vs dense (%s, %d states): U %.3e of its terms (%.3e of max|U|), "
                   "P %.3e, T1 %.3e, T2 %.3e (max relative)\n",
                   name, NSTATES, wu, wur, wp, wt1, wt2);
-    assert_true(wu <= 10.0 * TOL);
-    assert_true(wur <= 10.0 * TOL);
+    assert_true(wu <= utol);
+    assert_true(wur <= utol);
     assert_true(wp <= TOL);
-    assert_true(wt1 <= 1e-10); /* relative to ||T1||, which is ~1e-3 ||T0|| or less */
-    assert_true(wt2 <= 1e-10);
+    assert_true(wt1 <= T_TOL); /* relative to ||T1||, which is ~1e-3 ||T0|| or less */
+    assert_true(wt2 <= T_TOL);
 }
 
 static void test_paper_table(void **state)
 {
     (void)state;
-    compare_on(&g_paper, "paper.json");
+    compare_on(&g_paper, "paper.json", U_TOL);
 }
 
 static void test_tuned_table(void **state)
 {
     (void)state;
     assert_int_equal((int)g_tuned.ctl.sdc, (int)CTF_FSW_SDC_TARGET);
-    compare_on(&g_tuned, "paper-tuned.json (F_e)");
+    compare_on(&g_tuned, "paper-tuned.json (F_e)", U_TOL_FE);
 }
 
 static void test_stable_table(void **state)
 {
     (void)state;
-    compare_on(&g_stable, "stable Bryson weights");
+    compare_on(&g_stable, "stable Bryson weights", U_TOL);
 }
 
 static void test_lqr_design(void **state)
@@ -212,8 +229,8 @@ static void test_lqr_design(void **state)
         X[i] = g_paper.X0[i] * (1.0 + 1e-3 * (double)(i + 1));
     }
     assert_int_equal(ctf_thetad_step(&lqr, &g_fast, 5.0, X, Uf), CTF_OK);
-    assert_int_equal(ctf_tref_thetad_step(&lqr, &g_ref, 5.0, X, Ur), CTF_OK);
-    assert_true(rel(Uf, Ur, CTF_NU) <= TOL);
+    assert_int_equal(ctf_tref_thetad_step(&lqr, g_paper.Q, &g_ref, 5.0, X, Ur), CTF_OK);
+    assert_true(rel(Uf, Ur, CTF_NU) <= U_TOL);
     assert_int_equal(ctf_thetad_diag(&lqr, &g_fast, &g_diag), CTF_OK);
     assert_true(ctf_la_maxabs(&g_diag.T1) <= 0.0 && ctf_la_maxabs(&g_diag.T2) <= 0.0);
 }
@@ -227,15 +244,18 @@ static void test_rejections_match(void **state)
     memcpy(X, g_paper.X0, sizeof X);
     X[CTF_IX_EPS] = -1e-8;
     assert_int_equal(ctf_thetad_step(&g_paper.ctl, &g_fast, 1.0, X, Uf),
-                     ctf_tref_thetad_step(&g_paper.ctl, &g_ref, 1.0, X, Ur));
+                     ctf_tref_thetad_step(&g_paper.ctl, g_paper.Q, &g_ref, 1.0, X, Ur));
     X[CTF_IX_EPS] = NAN;
     assert_int_equal(ctf_thetad_step(&g_paper.ctl, &g_fast, 1.0, X, Uf), CTF_E_INPUT_NONFINITE);
     memcpy(X, g_paper.X0, sizeof X);
     assert_int_equal(ctf_thetad_step(&g_paper.ctl, &g_fast, -1.0, X, Uf), CTF_E_INPUT_DOMAIN);
-    /* a non-Hurwitz S (a zero diagonal entry: s_ii + s_ii = 0) is a numeric failure */
+    /* a non-Hurwitz closed loop is a numeric failure: the flight step solves with the
+     * table's S (a zero diagonal entry: s_ii + s_ii = 0), the reference with its own Schur
+     * form of the table's Acl (here the zero matrix) */
     bad.S.m[N - 1][N - 1] = 0.0;
     assert_int_equal(ctf_thetad_step(&bad, &g_fast, 1.0, X, Uf), CTF_E_NUMERIC);
-    assert_int_equal(ctf_tref_thetad_step(&bad, &g_ref, 1.0, X, Ur), CTF_E_NUMERIC);
+    memset(&bad.Acl, 0, sizeof bad.Acl);
+    assert_int_equal(ctf_tref_thetad_step(&bad, g_paper.Q, &g_ref, 1.0, X, Ur), CTF_E_NUMERIC);
     for (i = 0; i < CTF_NU; ++i) {
         assert_true(fabs(Uf[i]) <= 0.0);
     }
