@@ -6,6 +6,7 @@
 #                   one scenario alone)
 #   make test       every test: C unit tests under ASan+UBSan, the allocation gate, pytest
 #   make lint       cppcheck and clang-tidy on fsw/ and sim/
+#   make mutate     the mutation check (not in make test; docs/testing.md)
 #   make clean      remove build/ (the venv in .venv stays; `make distclean` removes it too)
 #
 # Layout of build/: bin/ programs, lib/ static libraries, obj/ objects, san/ sanitizer
@@ -242,3 +243,4 @@ distclean: clean
 .PHONY: clean distclean
 include mk/bench.mk
 include mk/campaign.mk
+include mk/mutate.mk
