@@ -328,7 +328,9 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     results: list[Result] = []
     tmp = Path(tempfile.mkdtemp(prefix="ctf-mutate-"))
-    old_term = signal.signal(signal.SIGTERM, _interrupt)
+    # SIGINT and SIGTERM end the run the same way (also where SIGINT was ignored at start,
+    # as for a background job): the test's process group is killed, the copy removed
+    old = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         print(f"mutate: copying the tree into {tmp}", flush=True)
         copy_tree(tmp, a.build if a.build.is_absolute() else REPO / a.build)
@@ -348,7 +350,8 @@ def main(argv: list[str] | None = None) -> int:
         print("mutate: interrupted; the working tree was never modified", file=sys.stderr)
         return 130
     finally:
-        signal.signal(signal.SIGTERM, old_term)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
         shutil.rmtree(tmp, ignore_errors=True)
     doc = write_report(results, a.out, time.monotonic() - t0)
     s = doc["score"]
