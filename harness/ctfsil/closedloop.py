@@ -39,12 +39,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import codes, model
-from .scenario import Scenario, load_scenario
+from . import codes, control, model
+from .scenario import NX, Scenario, load_scenario
 from .scenario import steps as scenario_steps
 from .scenario import substeps as scenario_substeps
 
-from .scenario import NX  # noqa: E402 - the state size, defined once in scenario.py
 
 # Divergence guards (docs/sil.md "Divergence guard"): the plant node's own rules, read from
 # config/sil/ctf_sil_rules.h (|thrust| > factor x limits.thrust_N, |q| > factor x limits.charge_C).
@@ -192,7 +191,8 @@ def fast_rk4_period(c: _Consts, tau_k: float, h: float, n: int, X: Sequence[floa
 def check_fast_deriv(p: model.PlantParams, states: np.ndarray, taus: np.ndarray | None = None,
                      rng: np.random.Generator | None = None, n_inputs: int = 3) -> float:
     """Largest difference between fast_deriv and model.deriv over the given states (with a
-    few random inputs), per row relative to that row's largest additive term; returns it."""
+    few random inputs), per row relative to that row's largest additive term; returns it
+    (NaN when any difference is NaN: a NaN must fail a `<= tol` check, not be dropped)."""
     rng = rng if rng is not None else np.random.default_rng(1)
     states = np.atleast_2d(np.asarray(states, dtype=float))
     taus = np.zeros(len(states)) if taus is None else np.asarray(taus, dtype=float)
@@ -206,7 +206,7 @@ def check_fast_deriv(p: model.PlantParams, states: np.ndarray, taus: np.ndarray 
             ref, scale = model.deriv_and_scale(p, tau, X, thr, tq, q)
             got = np.array(fast_deriv(c, float(tau), X.tolist(), _inputs(c, thr, tq, q)))
             rel = np.abs(got - ref) / np.maximum(scale, 1e-300)
-            worst = max(worst, float(np.max(rel)))
+            worst = float(np.max(np.r_[worst, rel]))  # np.max keeps a NaN (max() drops it)
     return worst
 
 
@@ -304,8 +304,6 @@ def run_closed_loop(scenario: Scenario | str | os.PathLike, *, steps: int | None
                     check: bool = True) -> ClosedLoopResult:
     """The reference closed loop of `scenario` over `steps` control steps (default: the
     scenario's whole run). See the module docstring for integrator and plant."""
-    from . import control  # noqa: PLC0415 - the reference controller, used only here
-
     s = _scenario(scenario)
     if integrator not in ("rk4", "dop853"):
         raise ValueError(f"integrator {integrator!r}: expected 'rk4' or 'dop853'")
@@ -325,7 +323,7 @@ def run_closed_loop(scenario: Scenario | str | os.PathLike, *, steps: int | None
         probe = np.array([X, model.target_state(p, s)])
         probe[1, 6:] = X[6:] * 0.1
         fcheck = check_fast_deriv(p, probe)
-        if fcheck > 1e-12:
+        if not fcheck <= 1e-12:  # a NaN fails too
             raise RuntimeError(f"closedloop: fast_deriv differs from model.deriv by {fcheck:.3g} "
                                f"(relative to the row's largest term): fix fast_deriv")
     thr_g = guard_limit_factor * s.limits.thrust_N

@@ -7,7 +7,7 @@ Implements docs/control.md independently of the C flight software in fsw/:
   §3 (without U and d), so that the identity F(X) X = f(X) is a real check;
 - F_e(X) about the target (docs/control.md §8, control.sdc "target") by the flight
   software's rule (`sdc_target_matrix`) or, as the independent oracle of that rule, by the
-  integrated Jacobian of ctfsil.sdc_oracle (`ReferenceController(..., fe="integrated")`);
+  integrated Jacobian of ctfsil.sdc_oracle (`ReferenceController(..., fe=fe_integrated)`);
 - B(X), B^+(X), Bm(X) (docs/control.md §1) and the weights of §2;
 - the theta-D law of §4 (T0 from the algebraic Riccati equation at X0, online T1 and T2
   from two Lyapunov equations, zeta_i(tau) = 1 - k_i exp(-c_i tau)), its LQR part (design
@@ -29,7 +29,7 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -108,7 +108,8 @@ def _unpack(X: np.ndarray) -> list[np.ndarray]:
 
 
 def sdc_matrix(X: np.ndarray, p: Any) -> np.ndarray:
-    """The SDC matrix F(X) (12x12) of docs/control.md §3, exactly as printed there.
+    """The SDC matrix F(X) (12x12) of docs/control.md §3 (Eq. 33, Appendix A), exactly as printed
+    there.
 
     X: (..., 12); returns (..., 12, 12). Requires x != 0, eps != 0, cos beta != 0.
     """
@@ -240,7 +241,7 @@ def sdc_target_matrix(X: np.ndarray, Xr: np.ndarray, p: Any) -> np.ndarray:
 
 
 def drift(X: np.ndarray, p: Any) -> np.ndarray:
-    """f(X): the right-hand side of docs/model.md §3 without U and d, written independently
+    """f(X): the right-hand side of docs/model.md §3 (Eqs. 18-23) without U and d, written independently
     of F(X) (vector form: r1, r2, u1, u2, u3 and their dot products). X: (..., 12)."""
     out, gg = drift_parts(X, p)
     out[..., 6:9] += gg
@@ -311,7 +312,7 @@ f = drift
 
 
 def B(X: np.ndarray, p: Any) -> np.ndarray:
-    """B(X) (12x6) of docs/control.md §1. X: (..., 12) -> (..., 12, 6)."""
+    """B(X) (12x6) of docs/control.md §1 (Eq. 33). X: (..., 12) -> (..., 12, 6)."""
     c = _const(p)
     X = np.asarray(X, dtype=float)
     ep, be = X[..., 5], X[..., 4]
@@ -337,7 +338,7 @@ def B_pinv(X: np.ndarray, p: Any) -> np.ndarray:
 
 
 def Bm(X: np.ndarray, p: Any) -> np.ndarray:
-    """Bm(X) = [B(X), I12 - B(X) B^+(X)] (12x18); I - B B^+ = diag(I6, 0).
+    """Bm(X) = [B(X), I12 - B(X) B^+(X)] (12x18, Eq. 53); I - B B^+ = diag(I6, 0).
     X: (..., 12) -> (..., 12, 18)."""
     Bx = B(X, p)
     out = np.zeros(Bx.shape[:-2] + (NX, NM))
@@ -501,15 +502,17 @@ class ReferenceController:
     design: "theta_d" (paper: P = T0 + T1 + T2), "lqr" (P = T0) or "sdre" (P from the Riccati
     equation of F(X), Bm(X) at every step); default from the scenario's control.design.
     fe: the construction of F_e when control.sdc is "target" (docs/control.md §8): "path"
-    (default; the flight software's divided differences, `sdc_target_matrix`) or
-    "integrated" (the oracle int_0^1 J(Xr + s (X - Xr)) ds, `ctfsil.sdc_oracle.fe_integrated`
-    with fe_nodes Gauss-Legendre nodes; docs/control.md). Both factor the same error
-    dynamics, so the two controllers differ only by the choice of factorization.
+    (default; the flight software's divided differences, `sdc_target_matrix`) or a function
+    fe(X, Xr, p) -> F_e(X) (12x12) of another construction, e.g. the oracle
+    `ctfsil.sdc_oracle.fe_integrated` (int_0^1 J(Xr + s (X - Xr)) ds; docs/control.md §10).
+    Both factor the same error dynamics, so the two controllers differ only by the choice of
+    factorization. The oracle is passed in rather than imported: it is built on this module.
     """
 
     def __init__(self, scenario: Any, design: str | None = None,
                  feedforward: bool | None = None, newton_steps: int = 2,
-                 fe: str = "path", fe_nodes: int | None = None) -> None:
+                 fe: str | Callable[[np.ndarray, np.ndarray, Any], np.ndarray] = "path"
+                 ) -> None:
         s = _load_scenario(scenario)
         self.scenario = s
         self.nu = float(_get(s, "nu"))
@@ -529,19 +532,13 @@ class ReferenceController:
         self.sdc = _enum_name(_get(s, "control.sdc"), "moon")
         if self.sdc not in ("moon", "target"):
             raise ValueError(f"unknown control.sdc {self.sdc!r}: expected 'moon' or 'target'")
-        if fe not in ("path", "integrated"):
-            raise ValueError(f"unknown fe {fe!r}: expected 'path' or 'integrated'")
-        if fe == "integrated" and self.sdc != "target":
+        if fe != "path" and not callable(fe):
+            raise ValueError(f"unknown fe {fe!r}: expected 'path' or a function (X, Xr, p)")
+        if callable(fe) and self.sdc != "target":
             # F(X) from the Moon integrated along the segment from 0 would cross x = 0
-            raise ValueError("fe='integrated' is a construction of F_e: it needs "
+            raise ValueError("an fe function is a construction of F_e: it needs "
                              "control.sdc = 'target'")
         self.fe = fe
-        self.fe_nodes: int | None = None
-        if fe == "integrated":
-            from . import sdc_oracle  # noqa: PLC0415 - sdc_oracle imports this module
-
-            self._fe_integrated = sdc_oracle.fe_integrated
-            self.fe_nodes = sdc_oracle.FE_NODES if fe_nodes is None else int(fe_nodes)
         ff = _get(s, "control.feedforward", False) if feedforward is None else feedforward
         self.feedforward = bool(ff)
         self.thrust_max = float(_get(s, "limits.thrust_N"))
@@ -603,8 +600,8 @@ class ReferenceController:
         """The SDC matrix of the scenario's control.sdc: F(X) ("moon", f(X) = F(X) X) or F_e(X)
         about the target ("target", f(X) - f(Xr) = F_e(X)(X - Xr)), built as `fe` says."""
         if self.sdc == "target":
-            if self.fe == "integrated":
-                return self._fe_integrated(X, self._Xr_design, self.p, self.fe_nodes)
+            if callable(self.fe):
+                return self.fe(X, self._Xr_design, self.p)
             return sdc_target_matrix(X, self._Xr_design, self.p)
         return F(X, self.p)
 
@@ -628,7 +625,7 @@ class ReferenceController:
 
     def series(self, tau: float, X: np.ndarray, zeta: Sequence[float] | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
-        """T1, T2 of the theta-D series at (tau, X) (docs/control.md §4)."""
+        """T1, T2 of the theta-D series at (tau, X) (docs/control.md §4, Eqs. B.9-B.12)."""
         d = self.d
         z1, z2 = self.zeta(tau) if zeta is None else zeta
         Ad = self.design_matrix(X) - d.A0
@@ -673,7 +670,7 @@ class ReferenceController:
         return self.d.T0 + T1 + T2
 
     def M(self, tau: float, X: np.ndarray) -> np.ndarray:
-        """M = -R^-1 Bm(X)^T P e (18), feedback only."""
+        """M = -R^-1 Bm(X)^T P e (18, Eq. 63), feedback only."""
         X = np.asarray(X, dtype=float)
         e = X - self.d.Xr
         P = self.gain_matrix(tau, X)
@@ -699,7 +696,7 @@ class ReferenceController:
         return True
 
     def physical(self, U: np.ndarray, X: np.ndarray) -> PhysicalCommand:
-        """Physical commands, limits and the charge law from U (docs/control.md §6)."""
+        """Physical commands, limits and the charge law (Eqs. 26-28) from U (docs/control.md §6)."""
         U = np.asarray(U, dtype=float)
         flags = 0
         T = self.scale_thrust * U[0:3]

@@ -39,18 +39,18 @@ def staircase() -> dict[str, np.ndarray]:
     """A 60-day history with known metrics (docs/design.md §6, §7 tables), see KNOWN."""
     t = grid()
     pe = np.where(t < 15.0, 500.0, np.where(t < 45.0, 0.5, 0.3))
-    pe[at(t, 33.0)] = 2.0  # one excursion over 1 km at day 33
-    alpha = np.where(t < 10.0, 0.2, 0.004)
-    beta = np.where(t < 10.0, -0.3, -0.002)
-    beta[(t >= 50.0) & (t < 51.0)] = -0.006
+    pe[at(t, 33.0)] = 5.0  # one excursion over the 2.9 km of CRITERIA at day 33
+    alpha = np.where(t < 10.0, 0.2, 0.0004)
+    beta = np.where(t < 10.0, -0.3, -0.0002)
+    beta[(t >= 50.0) & (t < 51.0)] = -0.0006
     Ld = np.where(t < 20.0, 25.0, np.where(t < 50.0, 35.05, 34.98))
     T = np.full((len(t), 3), 1e-4)
     T[0, 0], T[1, 1] = 2e-3, -2.5e-3
-    T[at(t, 5.0), 2] = -0.4e-3  # on the first day of the "from day 5 on" window
+    T[at(t, 5.0), 2] = -0.14e-3  # on the first day of the "from day 5 on" window
     tr = np.c_[np.where(t < 5.0, 50e-6, 1e-6), np.where(t < 5.0, 50e-6, 1e-6)]
-    tr[at(t, 7.0), 1] = -7e-6
+    tr[at(t, 7.0), 1] = -3.1e-6
     cf = np.where(t < 5.0, 20e-6, 2e-6)
-    cf[at(t, 8.0)] = 3e-6
+    cf[at(t, 8.0)] = 2.5e-6
     q1 = np.full(len(t), 1e-6)
     q1[at(t, 3.0)] = -2.3e-6
     return {"t_days": t, "pos_err_km": pe, "alpha": alpha, "beta": beta, "Ld_m": Ld,
@@ -59,16 +59,16 @@ def staircase() -> dict[str, np.ndarray]:
 
 KNOWN = {
     "t_end_days": 60.0,
-    "settle_pos_days": 33.0 + DT,  # the sample after the last excursion over 1 km
-    "settle_angles_days": 10.0,  # max(|alpha|, |beta|) < 0.01 rad from day 10
+    "settle_pos_days": 33.0 + DT,  # the sample after the last excursion over 2.9 km
+    "settle_angles_days": 10.0,  # max(|alpha|, |beta|) < 0.001 rad from day 10
     "settle_length_days": 20.0,  # |Ld - 35| < 0.1 m from day 20
-    "pos_err_after30_km": 2.0,
-    "angle_after_period_rad": 0.006,  # beta on day 50
+    "pos_err_after30_km": 5.0,
+    "angle_after_period_rad": 0.0006,  # beta on day 50
     "length_err_after_period_m": 0.05,
     "thrust_peak_mN": 2.5,
-    "thrust_after5_mN": 0.4,
-    "transverse_after5_uN": 7.0,
-    "coulomb_after5_uN": 3.0,
+    "thrust_after5_mN": 0.14,
+    "transverse_after5_uN": 3.1,
+    "coulomb_after5_uN": 2.5,
     "charge_peak_uC": 2.3,
 }
 
@@ -88,11 +88,53 @@ def test_metrics_of_an_empty_history_are_empty():
 def test_metrics_one_period_windows_follow_the_scenario_period():
     # with a 52-day period the day-50 excursion of beta and the 35.05 m stretch are before it
     m = report.metrics(staircase(), period_days=52.0)
-    assert m["angle_after_period_rad"] == pytest.approx(0.004, rel=1e-12)
+    assert m["angle_after_period_rad"] == pytest.approx(0.0004, rel=1e-12)
     assert m["length_err_after_period_m"] == pytest.approx(0.02, rel=1e-9)
     h = staircase()
     h["period_days"] = np.asarray(52.0)  # as histories() gives it
-    assert report.metrics(h)["angle_after_period_rad"] == pytest.approx(0.004, rel=1e-12)
+    assert report.metrics(h)["angle_after_period_rad"] == pytest.approx(0.0004, rel=1e-12)
+
+
+@pytest.mark.parametrize("key, day, col, changed", [
+    # a NaN after day 30 in the position error: its late maximum is unknown (NaN, not the
+    # 0.5 km of the other samples) and the error is settled only after the NaN sample
+    ("pos_err_km", 40.0, None, {"pos_err_after30_km": None, "settle_pos_days": 40.0 + DT}),
+    # a NaN in beta on day 12: the angles settle after it; the one-period maximum is kept
+    ("beta", 12.0, None, {"settle_angles_days": 12.0 + DT}),
+    # a NaN in alpha on day 55: after one period, so that maximum is unknown too
+    ("alpha", 55.0, None, {"settle_angles_days": 55.0 + DT, "angle_after_period_rad": None}),
+    ("Ld_m", 59.0, None, {"settle_length_days": 59.0 + DT, "length_err_after_period_m": None}),
+    # a NaN thrust sample on day 2 (one axis): the peak is unknown, the from-day-5 max is not
+    ("thrust_N", 2.0, 1, {"thrust_peak_mN": None}),
+    ("thrust_N", 6.0, 0, {"thrust_peak_mN": None, "thrust_after5_mN": None}),
+    ("transverse_N", 6.0, 1, {"transverse_after5_uN": None}),
+    ("coulomb_N", 6.0, None, {"coulomb_after5_uN": None}),
+    ("q1_C", 59.0, None, {"charge_peak_uC": None}),
+])
+def test_metrics_keep_a_nan_sample(key, day, col, changed):
+    """A NaN sample is never dropped: a maximum over a window holding it is NaN (None
+    below), a settling time is after it; every other metric keeps its known value."""
+    h = staircase()
+    k = at(h["t_days"], day)
+    if col is None:
+        h[key][k] = np.nan
+    else:
+        h[key][k, col] = np.nan
+    m = report.metrics(h)
+    for name, v in KNOWN.items():
+        want = changed.get(name, v)
+        if want is None:
+            assert math.isnan(m[name]), name
+        else:
+            assert m[name] == pytest.approx(want, rel=1e-12), name
+
+
+def test_a_nan_at_the_last_sample_never_settles():
+    h = staircase()
+    h["pos_err_km"][-1] = np.nan
+    m = report.metrics(h)
+    assert math.isnan(m["settle_pos_days"]) and math.isnan(m["pos_err_after30_km"])
+    assert m["settle_angles_days"] == KNOWN["settle_angles_days"]
 
 
 # --- _settle_day -----------------------------------------------------------------------------
