@@ -11,7 +11,7 @@
  *  - F(X) of docs/control.md §3 (sdc "moon") or F_e(X) by the path-wise divided differences
  *    of docs/design.md §3 (sdc "target") of the accelerations of docs/model.md §3;
  *  - B(X) and Bm(X) = [B, I - B B^+] of docs/control.md §1;
- *  - the dense right-hand sides of Eqs. B.9-B.12 (docs/control.md §4) by full 12 x 12 and
+ *  - the dense right-hand sides of the theta-D series (docs/control.md §4) by full 12 x 12 and
  *    12 x 18 products;
  *  - the two Lyapunov equations Acl^T T + T Acl = C solved by LAPACKE: the table's Acl
  *    scaled, Ab = E^-1 Acl E with E = diag(Q)^-1/2 (docs/control.md §5.2), its own real
