@@ -302,6 +302,9 @@ SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Han
     "study": ("the paper study of make run: paper.json and paper-tuned.json over LCM, the "
               "sweep and the controller comparison (docs/design.md)",
               study.args_study, study.cmd_study),
+    "robustness": ("the tuning and held-out robustness sets alone (batch closed loops; the "
+                   "study's exit status for them, docs/design.md)", study.args_robustness,
+                   study.cmd_robustness),
     "claims": ("one ctf-batch closed loop of a scenario and its claims table, strict and "
                "physical verdicts (docs/claims.md)", study.args_claims, study.cmd_claims),
     "campaign": ("a Monte Carlo campaign of dispersed ctf-batch runs on Dask; `campaign rerun "

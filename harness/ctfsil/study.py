@@ -5,17 +5,20 @@
 2. The paper-literal scenario (paper.json) the same way: it stops at its divergence guard,
    and its report shows why (the diagnostics of docs/control.md §8).
 3. The default scenario with a 30 m Debye length (plant and charge law), also over LCM.
-4. The sweep of ctfsil.design.SWEEP (the same weights on nearby plants) and the controller
-   comparison of ctfsil.design.COMPARE (theta-D, its LQR part, SDRE), each a batch closed
-   loop (`ctf-batch`: the same plant and flight-software code without LCM; bit-identical to
-   the lockstep SIL run, tests/py/test_sil.py).
+4. The tuning set ctfsil.design.SWEEP (the cases the weights were chosen on), the held-out
+   robustness set ctfsil.design.HELDOUT (model errors and conditions not used for tuning) and
+   the controller comparison of ctfsil.design.COMPARE (theta-D, its LQR part, SDRE), each a
+   batch closed loop (`ctf-batch`: the same plant and flight-software code without LCM;
+   bit-identical to the lockstep SIL run, tests/py/test_sil.py).
 5. study.md and study.json in the study folder: the claims of both scenarios side by side,
-   the sweep table and the comparison table, with a figure of the comparison.
+   the tuning and held-out tables and the comparison table, with a figure of the comparison.
 
-Exit status (docs/claims.md §1): 0 iff every sweep case converged and, unless --skip-sil,
-every claim of the default scenario's SIL run has the physical verdict "reproduced" ("not
-evaluated" and "not physically possible" are not passes; the strict verdicts are reported
-beside them, not required); else 1.
+Exit status of `cmd_study` (`make run`), docs/claims.md §1 (`exit_status`): 0 iff (a) every
+claim of the default scenario's SIL run (unless --skip-sil) has the physical verdict
+"reproduced" ("not evaluated" and "not physically possible" are not passes; the strict
+verdicts are reported beside them, not required), and (b) no case of the tuning or held-out
+set loses a convergence claim (`CONVERGENCE_KEYS`) that the nominal case reproduces, nor stops
+early; else 1, after a block listing every failure. `cmd_robustness` applies (b) alone.
 """
 
 from __future__ import annotations
@@ -23,8 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shutil
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
@@ -41,6 +42,11 @@ SCN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 DEFAULT = SCN_DIR / "paper-tuned.json"
 PAPER = SCN_DIR / "paper.json"
 HISTORY_EVERY = 1  # the claims need every step (peaks)
+# "converged": these claims of report.evaluate_claims all "reproduced" (report.CRITERIA) and
+# the run not stopped early; "not evaluated" is not a pass
+CONVERGENCE_KEYS = ("position", "attitude", "length")
+NOMINAL = "nominal"  # the name of the tuning set's nominal case starts so (design.SWEEP)
+TUNED_SIL = "paper-tuned.json (Debye 20 m)"  # the default design's SIL run in study.json
 
 # metrics of the sweep / comparison tables: key, column title, format (the tolerances are
 # the claims' strict ones, report.CRITERIA)
@@ -102,10 +108,9 @@ def _batch_case(scn_doc: Mapping[str, Any], name: str, overrides: Mapping[str, A
             limits=report.scenario_limits(s))
         out["metrics"] = report.metrics(h, target_Ld_m=s.target.Ld_m)
         out["claims"] = [report.claim_dict(c) for c in claims]
-        # "not evaluated" is not a pass (docs/claims.md §1)
-        out["converged"] = bool(stopped is None and all(
-            c.physical_verdict == "reproduced" for c in claims
-            if c.key in ("position", "attitude", "length")))
+        # all three convergence claims reproduced (physical verdicts; "not evaluated" is not a
+        # pass, docs/claims.md §1)
+        out["converged"] = not case_failures(out)
         out["series"] = {"t_days": h["t_days"][::60].tolist(),
                          "pos_err_km": h["pos_err_km"][::60].tolist(),
                          "angle_rad": np.maximum(np.abs(h["alpha"]), np.abs(h["beta"]))[::60]
@@ -144,9 +149,11 @@ def _claims_table(cols: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
     return L
 
 
-def _metrics_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    L = ["| case | end | converged | " + " | ".join(t for _k, t, _f in COLUMNS) + " |",
-         "|---|---|---|" + "---|" * len(COLUMNS)]
+def _metrics_table(rows: Sequence[Mapping[str, Any]], what: bool = False) -> list[str]:
+    """Markdown: one row per case; `what`: a column with the case's overrides."""
+    w = "what differs | " if what else ""
+    L = ["| case | " + w + "end | converged | holds | " + " | ".join(t for _k, t, _f in COLUMNS)
+         + " |", "|---|" + ("---|" if what else "") + "---|---|---|" + "---|" * len(COLUMNS)]
     for r in rows:
         m = r.get("metrics") or {}
         cells = []
@@ -156,9 +163,103 @@ def _metrics_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
         end = r.get("exit") or "?"
         if end != "ok":
             end += f" ({r.get('reason')})"
-        L.append(f"| {r['name']} | {end} | {'yes' if r.get('converged') else 'NO'} | "
-                 + " | ".join(cells) + " |")
+        wc = f"{design.describe_overrides(r.get('overrides') or {})} | " if what else ""
+        holds = "n/a" if "holds" not in r else ("yes" if r["holds"] else "NO")
+        L.append(f"| {r['name']} | {wc}{end} | {'yes' if r.get('converged') else 'NO'} | "
+                 f"{holds} | " + " | ".join(cells) + " |")
     return L
+
+
+def _converged_text() -> str:
+    """What "converged" means, from report.CRITERIA (the paper's three convergence claims)."""
+    c = report.CRITERIA
+    return (f"Converged: the run ends normally and the paper's three convergence claims have "
+            f"the physical verdict reproduced (report.CRITERIA, docs/claims.md): position "
+            f"within {c['position']['max_km']:g} km from day {c['position']['from_day']:g} on, "
+            f"both angles within {c['attitude']['max_rad']:g} rad and Ld within "
+            f"{c['length']['tol_m']:g} m of the target after one period "
+            f"({c['attitude']['from_day']:.1f} days); a claim not evaluated does not count as "
+            f"reproduced. Holds: the run ends normally and keeps every convergence claim the "
+            f"nominal case reproduces (what a model error must not take away; the nominal "
+            f"case's own misses are the default design's, reported in the claims table). The "
+            f"exit status counts holds.")
+
+
+def _physical(c: Mapping[str, Any]) -> str:
+    return str(c.get("physical_verdict", c.get("verdict")))
+
+
+def case_failures(r: Mapping[str, Any], keys: Sequence[str] = CONVERGENCE_KEYS) -> list[str]:
+    """Why a batch case did not converge in the claims `keys`: one line per such claim whose
+    physical verdict is not "reproduced" (value vs criterion), or the early stop; [] when all
+    hold. Computed from the run's end and its claims (report.evaluate_claims), so a row's
+    flags cannot disagree with it."""
+    if r.get("exit") != "ok":
+        return [f"run stopped: {r.get('exit')} ({r.get('reason')})"]
+    claims = {c.get("key"): c for c in r.get("claims") or []}
+    out = []
+    for k in keys:
+        c = claims.get(k)
+        if c is None:
+            out.append(f"{k}: not evaluated")
+        elif _physical(c) != "reproduced":
+            crit = c.get("physical_criterion") or c.get("criterion")
+            out.append(f"{k}: {c.get('ours')} vs {crit} ({_physical(c)})")
+    return out
+
+
+def nominal_keys(js: Mapping[str, Any]) -> tuple[str, ...]:
+    """The convergence claims the nominal case of the tuning set reproduces (physical
+    verdicts): what every other case must keep to hold (docs/claims.md §1). Without a nominal
+    case, or when it stopped early, all of CONVERGENCE_KEYS."""
+    for r in js.get("sweep") or []:
+        if str(r.get("name", "")).startswith(NOMINAL):
+            why = case_failures(r)
+            if any(line.startswith("run stopped") for line in why):
+                return CONVERGENCE_KEYS
+            bad = {line.split(":")[0] for line in why}
+            return tuple(k for k in CONVERGENCE_KEYS if k not in bad)
+    return CONVERGENCE_KEYS
+
+
+def exit_status(js: Mapping[str, Any], *, need_sil: bool = False) -> tuple[int, list[str]]:
+    """(exit status, failure lines) of a study.json (docs/claims.md §1): 1 when a claim of
+    the default design's SIL run does not have the physical verdict "reproduced" (need_sil:
+    also when that run is missing or has no claims), or a case of the tuning set ("sweep") or
+    of the held-out set ("heldout") stopped early or lost a convergence claim the nominal
+    case reproduces (`nominal_keys`); else 0. A study without cases fails."""
+    fails: list[str] = []
+    tuned = (js.get("sil") or {}).get(TUNED_SIL)
+    if tuned is not None or need_sil:
+        claims = (tuned or {}).get("claims") or []
+        if not claims_pass(claims):
+            fails += [f"SIL paper-tuned.json: {c.get('key')}: {c.get('ours')} vs "
+                      f"{c.get('physical_criterion') or c.get('criterion')} ({_physical(c)})"
+                      for c in claims if _physical(c) != "reproduced"] or \
+                ["SIL paper-tuned.json: no claims (the SIL run is missing or failed)"]
+    keys = nominal_keys(js)
+    cases = 0
+    for label, key in (("tuning set", "sweep"), ("held-out", "heldout")):
+        for r in js.get(key) or []:
+            cases += 1
+            fails += [f"{label}: {r.get('name')}: {why}" for why in case_failures(r, keys)]
+    if cases == 0:
+        fails.append("no tuning or held-out case was run")
+    return (1 if fails else 0), fails
+
+
+EXIT_TEXT = ("exit status 0: every claim of the default design is reproduced (physical "
+             "reading) and no tuning or held-out case loses a claim the nominal case "
+             "reproduces; 1: at least one failure (listed above; docs/claims.md §1)")
+
+
+def _failure_block(fails: Sequence[str]) -> str:
+    bar = "=" * 78
+    if not fails:
+        return "\n".join([bar, "ALL PASSED: no failure in the tuning set, the held-out set "
+                          "or the SIL claims", EXIT_TEXT, bar])
+    return "\n".join([bar, f"FAILURES ({len(fails)}):"] + [f"  - {f}" for f in fails]
+                     + [EXIT_TEXT, bar])
 
 
 def _figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
@@ -194,7 +295,10 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
 
 
 def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool = False,
-              skip_sil: bool = False) -> Path:
+              skip_sil: bool = False, robustness_only: bool = False) -> Path:
+    """The study into `out`; robustness_only: the tuning and held-out sets alone (no SIL, no
+    controller comparison), written as robustness.md."""
+    skip_sil = skip_sil or robustness_only
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.monotonic()
     doc = json.loads(DEFAULT.read_text())
@@ -203,7 +307,7 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         # the long SDRE batch first, in the background, while the SIL runs go
         futs_cmp = {n: pool.submit(_batch_case, doc, n, ov, out / "compare")
-                    for n, ov in design.COMPARE.items()}
+                    for n, ov in design.COMPARE.items() if not robustness_only}
         sil: dict[str, dict[str, Any]] = {}
         if not skip_sil:
             _log("SIL: paper-tuned.json (lockstep over LCM, private namespace)")
@@ -220,29 +324,37 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
                                                                 window_days, quiet)
         futs_sw = {n: pool.submit(_batch_case, doc, n, ov, out / "sweep")
                    for n, ov in design.SWEEP.items()}
-        futs_mm = {n: pool.submit(_batch_case, doc, n, ov, out / "mismatch")
-                   for n, ov in design.MISMATCH.items()}
+        futs_ho = {n: pool.submit(_batch_case, doc, n, ov, out / "heldout")
+                   for n, ov in design.HELDOUT.items()}
         sweep = [futs_sw[n].result() for n in design.SWEEP]
-        mismatch = [futs_mm[n].result() for n in design.MISMATCH]
-        compare = [futs_cmp[n].result() for n in design.COMPARE]
+        heldout = [futs_ho[n].result() for n in design.HELDOUT]
+        compare = [futs_cmp[n].result() for n in futs_cmp]
+    keys = nominal_keys({"sweep": sweep})
+    for r in sweep + heldout:
+        r["holds"] = not case_failures(r, keys)
 
     bound = design.thrust_lower_bound(load_scenario(DEFAULT))
     result.update({"sil": {k: {kk: v.get(kk) for kk in ("run_dir", "status", "claims",
                                                         "metrics", "accuracy", "rc")}
                            for k, v in sil.items()},
-                   "sweep": sweep, "mismatch": mismatch, "compare": compare,
+                   "sweep": sweep, "heldout": heldout, "compare": compare,
                    "thrust_bound": asdict(bound),
                    "bryson_scales": design.BRYSON_SCALES,
                    "wall_s": time.monotonic() - t_start})
-    fig = _figure(compare, out / "compare.png")
+    fig = _figure(compare, out / "compare.png") if compare else None
     (out / "study.json").write_text(json.dumps(result, indent=1, default=report._json_default))
 
-    L = ["# Paper study: the printed design and the sound default design", ""]
-    L.append(f"Made by `python -m ctfsil study` (`make run`) in {result['wall_s']:.0f} s; "
-             f"folder `{out}`. Design: docs/design.md.")
-    L.append("")
-    L.append("## Claims side by side (SIL over LCM, lockstep)")
-    L.append("")
+    if robustness_only:
+        L = ["# Robustness: the tuning set and the held-out set (batch closed loop)", "",
+             f"Made by `python -m ctfsil robustness` in {result['wall_s']:.0f} s; folder "
+             f"`{out}`. Method: docs/design.md §6.", ""]
+    else:
+        L = ["# Paper study: the printed design and the sound default design", ""]
+        L.append(f"Made by `python -m ctfsil study` (`make run`) in {result['wall_s']:.0f} s; "
+                 f"folder `{out}`. Design: docs/design.md.")
+        L.append("")
+        L.append("## Claims side by side (SIL over LCM, lockstep)")
+        L.append("")
     if sil:
         order = ["paper.json (printed weights)", "paper-tuned.json (Debye 20 m)",
                  "paper-tuned.json (Debye 30 m)"]
@@ -262,35 +374,49 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
         for k, v in sil.items():
             L.append(f"- {k}: report `{v['run_dir']}/report.md`, status {v['status']}")
         L.append("")
-    L.append("## Sweep: the default weights on nearby plants (batch closed loop)")
+    L.append("## Tuning set: the cases the weights were chosen on (batch closed loop)")
     L.append("")
-    L.append(f"Converged: the physical verdicts of the paper's three convergence claims "
-             f"(docs/claims.md): position within {_C['position']['max_km']:.3g} km from day 30 "
-             f"on, both angles within {_C['attitude']['max_rad']:g} rad and Ld within "
-             f"{_C['length']['tol_m']:g} m of 35 m after one period. "
-             "The Debye length is set in the plant and in the flight software's charge law.")
+    L.append("These are the cases on which the Bryson scales were set (ctfsil.design.SWEEP): "
+             "they show the design works where it was tuned, not that it is robust. "
+             + _converged_text() + " The Debye length is set in the plant and in the flight "
+             "software's charge law.")
     L.append("")
     L += _metrics_table(sweep)
     L.append("")
-    L.append(f"All converging: **{'yes' if all(r.get('converged') for r in sweep) else 'NO'}**")
+    L.append(f"Tuning set holding: **{sum(1 for r in sweep if r.get('holds'))} of {len(sweep)}**"
+             f" (nominal reproduces: {', '.join(keys) or 'none'} of the convergence claims)")
     L.append("")
-    L.append("For information, a model error of the charge law (plant Debye length differs from "
-             "the assumed 20 m): the Coulomb force is off by the ratio of the Debye factors, "
-             "the length loop's stiffness with it, so the SRP length response scales.")
+    L.append("## Robustness (held-out set)")
     L.append("")
-    L += _metrics_table(mismatch)
+    L.append("Cases not used for tuning (ctfsil.design.HELDOUT), fixed before they were run: "
+             "model errors the flight software does not know (its table is generated from the "
+             "nominal scenario; the plant_errors section and the plant-only keys of "
+             "docs/model.md §11) and other conditions. They count in the exit status. "
+             + _converged_text())
     L.append("")
-    L.append("## theta-D against its LQR part and SDRE (paper-tuned.json, batch closed loop)")
+    L += _metrics_table(heldout, what=True)
     L.append("")
-    L += _metrics_table(compare)
+    n_ok = sum(1 for r in heldout if r.get("holds"))
+    L.append(f"Held-out holding: **{n_ok} of {len(heldout)}**")
+    _code, fails = exit_status(result)
+    if fails:
+        L.append("")
+        L.append("Failures (case, claim, value vs criterion):")
+        L.append("")
+        L += [f"- {f}" for f in fails]
     L.append("")
+    if compare:
+        L.append("## theta-D against its LQR part and SDRE (paper-tuned.json, batch closed loop)")
+        L.append("")
+        L += _metrics_table(compare)
+        L.append("")
     for r in compare:
         L.append(f"- {r['name']}: {r['wall_s']:.1f} s wall for {r.get('steps')} steps")
     if fig is not None:
         L.append("")
         L.append(f"![comparison]({fig.name})")
     L.append("")
-    p = out / "study.md"
+    p = out / ("robustness.md" if robustness_only else "study.md")
     p.write_text("\n".join(L))
     return p
 
@@ -302,12 +428,30 @@ def cmd_study(a: argparse.Namespace) -> int:
                   skip_sil=a.skip_sil)
     print(p.read_text())
     print(f"study: {p}")
-    js = json.loads((out / "study.json").read_text())
-    ok = all(r.get("converged") for r in js["sweep"])
-    tuned = js["sil"].get("paper-tuned.json (Debye 20 m)")
-    if tuned or not a.skip_sil:  # the claims of the default scenario (docs/claims.md §1)
-        ok = ok and claims_pass((tuned or {}).get("claims") or [])
-    return 0 if ok else 1
+    code, fails = exit_status(json.loads((out / "study.json").read_text()),
+                              need_sil=not a.skip_sil)
+    print(_failure_block(fails))
+    return code
+
+
+def cmd_robustness(a: argparse.Namespace) -> int:
+    """`python -m ctfsil robustness`: the tuning and held-out sets alone (batch), with the
+    exit status of cmd_study restricted to them."""
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    out = Path(a.out) if a.out else Path(a.runs_dir) / f"robustness-{stamp}"
+    p = run_study(out, jobs=a.jobs, quiet=True, robustness_only=True)
+    print(p.read_text())
+    print(f"robustness: {p}")
+    code, fails = exit_status(json.loads((out / "study.json").read_text()))
+    print(_failure_block(fails))
+    return code
+
+
+def args_robustness(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--runs-dir", default="runs", help="parent folder (default runs)")
+    p.add_argument("--out", default=None,
+                   help="output folder (default RUNS_DIR/robustness-<UTC>)")
+    p.add_argument("--jobs", type=int, default=2, help="batch runs at once (default 2)")
 
 
 def cmd_claims(a: argparse.Namespace) -> int:

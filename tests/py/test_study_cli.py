@@ -40,8 +40,12 @@ PAPER_KEY = "paper.json (printed weights)"
 
 
 def _claims(*verdicts: str) -> list[dict[str, Any]]:
+    """Claims with the given physical verdicts (what the exit status reads, docs/claims.md
+    §1); the strict verdict is set to "NOT reproduced" whatever the physical one, so that a
+    status reading the strict verdict instead would be caught."""
     return [{"key": f"c{i}", "claim": f"claim {i}", "paper": "", "ours": "", "reason": "",
-             "verdict": v} for i, v in enumerate(verdicts)]
+             "verdict": "NOT reproduced", "physical_verdict": v}
+            for i, v in enumerate(verdicts)]
 
 
 ALL_REPRODUCED = ("reproduced",) * 7
@@ -60,8 +64,11 @@ def study_doc(*, sweep: tuple[bool | None, ...] = (True,) * 7,
         out = []
         for i, c in enumerate(conv):
             r: dict[str, Any] = {"name": f"{what} {i}", "exit": "ok", "metrics": {}}
-            if c is not None:
-                r["converged"] = c
+            if c is not None:  # the three convergence claims, all reproduced or one not
+                r["claims"] = _claims(*(("reproduced",) * 3 if c else
+                                        ("NOT reproduced", "reproduced", "reproduced")))
+                for cl, k in zip(r["claims"], study.CONVERGENCE_KEYS, strict=True):
+                    cl["key"] = k
             out.append(r)
         return out
 
@@ -70,7 +77,7 @@ def study_doc(*, sweep: tuple[bool | None, ...] = (True,) * 7,
         sil_part[TUNED_KEY] = {"status": "ok", "claims": _claims(*tuned), "rc": 0}
     if paper is not None:
         sil_part[PAPER_KEY] = {"status": "guard", "claims": _claims(*paper), "rc": 0}
-    return {"sil": sil_part, "sweep": rows(sweep, "sweep"), "mismatch": rows(mismatch, "mm"),
+    return {"sil": sil_part, "sweep": rows(sweep, "sweep"), "heldout": rows(mismatch, "mm"),
             "compare": [], **{k: rows(v, k) for k, v in sections.items()}}
 
 
@@ -85,6 +92,11 @@ STUDY_CASES: list[tuple[str, dict[str, Any], int]] = [
      study_doc(sweep=(True, None) + (True,) * 5), 1),
     ("one default claim NOT reproduced",
      study_doc(tuned=("reproduced",) * 6 + ("NOT reproduced",)), 1),
+    ("one default claim not evaluated", study_doc(tuned=("reproduced",) * 6 + ("not evaluated",)),
+     1),
+    ("one default claim not physically possible",
+     study_doc(tuned=("reproduced",) * 6 + ("not physically possible",)), 1),
+    ("SIL run but no claims", study_doc(tuned=()), 1),
     ("SIL skipped and one sweep case does not converge",
      study_doc(tuned=None, paper=None, sweep=(False,) + (True,) * 6), 1),
 ]
