@@ -283,7 +283,9 @@ def test_docs_are_method_not_diary(repo_root: Path) -> None:
     The patterns are shown to catch probes first."""
     import re
 
-    head = subprocess.run(["git", "rev-parse", "--short=7", "HEAD"], cwd=repo_root,
+    # the full hash: a 7-digit abbreviation can be all decimal digits, which the pattern
+    # (a hex word with a letter) rightly does not take for a commit
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo_root,
                           capture_output=True, text=True, check=True).stdout.strip()
     parent = str(repo_root.resolve().parent)
     date = re.compile(r"\b20\d\d-[01]\d-[0-3]\d\b|\b\d{1,2} (?:January|February|March|April|"
