@@ -217,7 +217,8 @@ def render(res: dict) -> str:
         L.append(f"| `ctf_thetad_step`'s own code and the rest of its callees | {own:.0f} | "
                  f"{100 * own / fs:.1f} % |")
         L.append(f"| outside `ctf_thetad_step` (checks, modes, limits, charges, health) | "
-                 f"{fs - sp['ctf_thetad_step']:.0f} | {100 * (fs - sp['ctf_thetad_step']) / fs:.1f} % |")
+                 f"{fs - sp['ctf_thetad_step']:.0f} | "
+                 f"{100 * (fs - sp['ctf_thetad_step']) / fs:.1f} % |")
         L.append("")
     bp, b2, sl = res["batch_paper_length"], res["batch_2days"], res["sil"]
     L += ["## Closed loop", "", "| figure | value |", "|---|---|",
@@ -231,7 +232,7 @@ def render(res: dict) -> str:
           f"{sl['sil_steps_per_s']:.0f} steps/s, real-time factor {sl['real_time_factor']:.3g} |",
           f"| raw LCM round trip (ctf-lcm-pingpong, same namespace and logger) | "
           f"{sl['pingpong_hz']:.0f} /s |",
-          f"| SIL / raw round trip (median of the pair ratios: "
+          "| SIL / raw round trip (median of the pair ratios: "
           + ", ".join(f"{100 * p['ratio']:.0f} %" for p in sl["pairs"]) + f") | "
           f"{100 * sl['sil_over_pingpong']:.0f} % |", "",
           "## Targets", "", "| target | result |", "|---|---|"]
@@ -280,7 +281,8 @@ def main(argv: list[str] | None = None) -> int:
     c = run_json([str(b / "ctf-bench"), "steps", "--scenario", str(scn), "--history",
                   str(hist_p), "--sdre-n", str(a.sdre_n), "--plant-n", "100000"])
     for k in ("fsw_step", "thetad_step", "dense_thetad_step", "fsw_step_min_of_reps",
-              "thetad_step_min_of_reps", "dense_thetad_step_min_of_reps", "sdre_step", "sdre_min_step", "plant_rk4", "sdre_newton_steps_mean",
+              "thetad_step_min_of_reps", "dense_thetad_step_min_of_reps", "sdre_step",
+              "sdre_min_step", "plant_rk4", "sdre_newton_steps_mean",
               "sdre_min_residual_max", "sdre_min_residual_mean", "sdre_min_vs_refined_U_rel_max"):
         res[k] = c[k]
     # 3. Python reference
@@ -290,7 +292,8 @@ def main(argv: list[str] | None = None) -> int:
                      "sdre_refined_over_fsw_median": res["sdre_step"]["median_us"] / fm,
                      "python_over_fsw_median": res["python_step"]["median_us"] / fm}
     # 4. callgrind
-    res["callgrind_fsw"] = callgrind(b / "ctf-bench", "fsw", scn, hist_p, a.cg_n, "ctf_app_update", work)
+    res["callgrind_fsw"] = callgrind(b / "ctf-bench", "fsw", scn, hist_p, a.cg_n,
+                                     "ctf_app_update", work)
     res["callgrind_fsw_split"] = callgrind_split(Path(res["callgrind_fsw"]["out"]), a.cg_n)
     res["callgrind_dense"] = callgrind(b / "ctf-bench", "dense", scn, hist_p, a.cg_n,
                                        "ctf_tref_thetad_step", work)

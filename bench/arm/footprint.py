@@ -123,7 +123,8 @@ def compiler_graph(objdir: Path) -> tuple[dict, dict]:
             frames[name] = max(frames.get(name, 0), int(size))
     for ci in objdir.glob("*.ci"):
         txt = ci.read_text()
-        for m in re.finditer(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"', txt):
+        for m in re.finditer(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*'
+                             r'targetname:\s*"([^"]+)"', txt):
             s = m.group(1).split(":")[-1]
             t = m.group(2).split(":")[-1]
             calls.setdefault(s, set()).add(t)
@@ -174,16 +175,20 @@ def main() -> int:
     print(f"Cortex-M7 image {a.elf}")
     print(f"  .text {text} B (with vectors, exidx), .rodata {rodata} B (with the table's "
           f"{sec.get('.table', 0)} B), .data {data} B, .bss {bss} B")
-    print(f"  .text + .rodata = {text + rodata} B ({(text + rodata) / 1024:.1f} KiB, target <= 64 KiB)")
-    print(f"  .data + .bss   = {data + bss} B ({(data + bss) / 1024:.2f} KiB, target <= 16 KiB)")
-    print(f"  worst-case stack from main: {stack} B (target <= 4096 B); -fstack-usage/-fcallgraph-info "
-          f"{cd} B, objdump {od} B")
+    print(f"  .text + .rodata = {text + rodata} B ({(text + rodata) / 1024:.1f} KiB, "
+          f"target <= 64 KiB)")
+    print(f"  .data + .bss   = {data + bss} B ({(data + bss) / 1024:.2f} KiB, "
+          f"target <= 16 KiB)")
+    print(f"  worst-case stack from main: {stack} B (target <= 4096 B); "
+          f"-fstack-usage/-fcallgraph-info {cd} B, objdump {od} B")
     print(f"    path: {' -> '.join(opath if (od or 0) >= (cd or 0) else cpath)}")
-    print(f"    below ctf_app_init {res['stack_init_bytes']} B, below ctf_app_update {res['stack_step_bytes']} B "
+    print(f"    below ctf_app_init {res['stack_init_bytes']} B, "
+          f"below ctf_app_update {res['stack_step_bytes']} B "
           f"(frames from .su, library frames from objdump)")
     print(f"  heap symbols linked: {', '.join(heap) if heap else 'none'}")
     print("  largest frames: " + ", ".join(f"{k} {v} B" for v, k in res["largest_frames"]))
-    print("  targets: " + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in res["targets"].items()))
+    print("  targets: " + ", ".join(f"{k} {'met' if v else 'NOT met'}"
+                                    for k, v in res["targets"].items()))
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=1) + "\n")
     return 1 if heap or stack is None else 0

@@ -280,7 +280,8 @@ def summary_markdown(info: Mapping[str, Any], summ: Mapping[str, Any], spec: Spe
     L = [f"# Campaign {spec.name}", ""]
     if spec.description:
         L += [spec.description, ""]
-    L += [f"- file: `{spec.file}`; base scenario `{repo_relative(spec.scenario)}`; seed {spec.seed}",
+    L += [f"- file: `{spec.file}`; base scenario `{repo_relative(spec.scenario)}`; "
+          f"seed {spec.seed}",
           f"- runs: {info['runs']} (of {info['runs_in_spec']} in the file) on "
           f"{info['workers']} workers ({info['scheduler']})",
           f"- wall time {info['wall_s']:.1f} s (+ {info['setup_s']:.1f} s cluster start), "

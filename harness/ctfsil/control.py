@@ -247,8 +247,8 @@ def sdc_target_matrix(X: np.ndarray, Xr: np.ndarray, p: Any) -> np.ndarray:
 
 
 def drift(X: np.ndarray, p: Any) -> np.ndarray:
-    """f(X): the right-hand side of docs/model.md §3 (Eqs. 18-23) without U and d, written independently
-    of F(X) (vector form: r1, r2, u1, u2, u3 and their dot products). X: (..., 12)."""
+    """f(X): the right-hand side of docs/model.md §3 (Eqs. 18-23) without U and d, written
+    independently of F(X) (vector form: r1, r2, u1, u2, u3 and their dot products). X: (..., 12)."""
     out, gg = drift_parts(X, p)
     out[..., 6:9] += gg
     return out
@@ -444,7 +444,7 @@ def _load_scenario(scenario: Any) -> Any:
         scn_mod = None
     if isinstance(scenario, (str, os.PathLike)):
         if scn_mod is not None:
-            loader = getattr(scn_mod, "load", None) or getattr(scn_mod, "load_scenario")
+            loader = getattr(scn_mod, "load", None) or scn_mod.load_scenario
             return loader(scenario)
         with open(scenario, encoding="utf-8") as fh:  # pragma: no cover
             return json.load(fh)

@@ -111,6 +111,8 @@ def divergence_diagnostics(scenario: Any, taus: np.ndarray | None = None,
         arr = np.array(rows)
         out["series"] = {"t_days": arr[:, 0].tolist(), "T1/T0": arr[:, 1].tolist(),
                          "T2/T0": arr[:, 2].tolist(), "eps_rate_ratio": arr[:, 3].tolist(),
-                         "max_T1/T0": float(np.nanmax(arr[:, 1])) if np.isfinite(arr[:, 1]).any() else None,
-                         "max_T2/T0": float(np.nanmax(arr[:, 2])) if np.isfinite(arr[:, 2]).any() else None}
+                         "max_T1/T0": (float(np.nanmax(arr[:, 1]))
+                                       if np.isfinite(arr[:, 1]).any() else None),
+                         "max_T2/T0": (float(np.nanmax(arr[:, 2]))
+                                       if np.isfinite(arr[:, 2]).any() else None)}
     return out

@@ -141,7 +141,7 @@ def _verify_dtype(type_name: str, dt: np.dtype, fields) -> None:
         raise RuntimeError(f"logio: lcm_types/{type_name}.lcm gives {dt.itemsize} bytes, the "
                            f"generated class encodes {len(data)}: regenerate (make) or fix")
     rec = np.frombuffer(data, dtype=dt)[0]
-    for name, typ, dims in fields:
+    for name, _typ, _dims in fields:
         got = np.asarray(rec[name]).ravel()
         want = np.asarray(getattr(msg, name), dtype=float).ravel()
         if not np.array_equal(got.astype(float), want):

@@ -220,7 +220,8 @@ def coulomb_force(p: PlantParams, Ld_m: ArrayLike, q1: ArrayLike, q2: ArrayLike)
 
 
 def srp_forces(p: PlantParams, tau: ArrayLike, shape: tuple[int, ...] = ()) -> tuple[Array, Array]:
-    """SRP force on each satellite [N], rotating frame (docs/model.md §5, Eqs. 29-30), shape (..., 3).
+    """SRP force on each satellite [N], rotating frame (docs/model.md §5, Eqs. 29-30),
+    shape (..., 3).
 
     Both satellites have the same cone and clock angles; only the areas differ.
     """
@@ -236,7 +237,8 @@ def srp_forces(p: PlantParams, tau: ArrayLike, shape: tuple[int, ...] = ()) -> t
 
 
 def srp_generalised(p: PlantParams, tau: ArrayLike, X: ArrayLike) -> Array:
-    """d7..d12 (docs/model.md §5, Eqs. 31-32 corrected in §8: virtual-work mapping), shape (..., 6)."""
+    """d7..d12 (docs/model.md §5, Eqs. 31-32 corrected in §8: virtual-work mapping),
+    shape (..., 6)."""
     X = np.asarray(X, dtype=float)
     F1, F2 = srp_forces(p, tau, X.shape[:-1])
     alpha, beta, eps = X[..., 3], X[..., 4], X[..., 5]
@@ -405,7 +407,8 @@ class Jet:
     # helpers
     def _unary(self, f0: Array, f1: Array, f2: Array) -> "Jet":
         g = f1[:, None] * self.g
-        H = f1[:, None, None] * self.H + f2[:, None, None] * (self.g[:, :, None] * self.g[:, None, :])
+        H = (f1[:, None, None] * self.H
+             + f2[:, None, None] * (self.g[:, :, None] * self.g[:, None, :]))
         return Jet(f0, g, H)
 
     def __add__(self, o: Any) -> "Jet":
@@ -484,7 +487,8 @@ def _P2(c: Any) -> Any:
 
 
 def kinetic_energy(p: PlantParams, q: Sequence[Any], qd: Sequence[Any]) -> Any:
-    """T of docs/model.md §2 (Eqs. 3, 5: per unit m omega^2 l^2); works on floats, arrays and Jets."""
+    """T of docs/model.md §2 (Eqs. 3, 5: per unit m omega^2 l^2); works on floats, arrays
+    and Jets."""
     x, y, z, alpha, beta, eps = q
     xp, yp, zp, ap, bp, ep = qd
     cb = beta.cos() if isinstance(beta, Jet) else np.cos(beta)
@@ -497,7 +501,8 @@ def kinetic_energy(p: PlantParams, q: Sequence[Any], qd: Sequence[Any]) -> Any:
 
 
 def potential_energy(p: PlantParams, q: Sequence[Any]) -> Any:
-    """V of docs/model.md §2 (Eqs. 7, 13, 24: gravity to the second Legendre term), per unit m omega^2 l^2."""
+    """V of docs/model.md §2 (Eqs. 7, 13, 24: gravity to the second Legendre term), per unit
+    m omega^2 l^2."""
     return _potential(p, q, monopole=True)
 
 
@@ -610,16 +615,17 @@ def deriv_lagrange(p: PlantParams, tau: ArrayLike, X: ArrayLike, thrust_N: Array
 
 
 def jacobi_integral(p: PlantParams, X: ArrayLike, q_C: ArrayLike = 0.0) -> Array:
-    """h = sum q' dL/dq' - L + V_c (V_c of Eq. 14) (per unit m omega^2 l^2): conserved without SRP, thrust or
-    torques and with constant charges. V_c = kc q1 q2 exp(-Ld/lambda)/Ld (Coulomb, Eq. 14)."""
+    """h = sum q' dL/dq' - L + V_c (V_c of Eq. 14) (per unit m omega^2 l^2): conserved without
+    SRP, thrust or torques and with constant charges. V_c = kc q1 q2 exp(-Ld/lambda)/Ld (Coulomb,
+    Eq. 14)."""
     X = np.asarray(X, dtype=float)
     x, y, z, alpha, beta, eps = (X[..., i] for i in range(6))
     xp, yp, zp, ap, bp, ep = (X[..., i] for i in range(6, 12))
     qC = np.broadcast_to(np.asarray(q_C, float), X.shape[:-1] + (2,))
     cb = np.cos(beta)
     # quadratic part T2 minus the velocity-free part T0 of T (T1 drops out of h)
-    T2 = 0.5 * (xp * xp + yp * yp + zp * zp) + 0.5 * p.b * eps * eps * (bp * bp + ap * ap * cb * cb) \
-        + 0.5 * p.b * ep * ep
+    T2 = 0.5 * (xp * xp + yp * yp + zp * zp) \
+        + 0.5 * p.b * eps * eps * (bp * bp + ap * ap * cb * cb) + 0.5 * p.b * ep * ep
     T0 = 0.5 * p.b * eps * eps * cb * cb + 0.5 * ((x + 1.0 - p.nu) ** 2 + y * y)
     V = potential_energy(p, [x, y, z, alpha, beta, eps])
     Ld = eps * p.l

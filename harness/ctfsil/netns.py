@@ -300,7 +300,7 @@ def run_processes(procs: Sequence[Proc], run_dir: str | os.PathLike, *,
                 if progress is not None:
                     try:
                         progress(int(m.group(1)), int(m.group(2)))
-                    except Exception:  # a broken callback must not stop the run
+                    except Exception:  # noqa: BLE001 - a broken callback must not stop the run
                         pass
                 continue
             sup_err.append(line.rstrip("\n"))

@@ -262,7 +262,9 @@ def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
              f"ctf-sim exit {sm.get('sim_rc')}, ctf-fsw exit {sm.get('fsw_rc')}")
     L.append(f"- steps: {sm['steps']} of {sm['planned_steps']} planned "
              f"({sm['t_end_days']:.6g} of {s.sim.duration_days:g} days)")
-    L.append(f"- network: {'private namespace, links ' + str(sm.get('links')) if sm.get('isolated') else 'current namespace (explicit LCM URL)'}")
+    net = ("private namespace, links " + str(sm.get("links")) if sm.get("isolated")
+           else "current namespace (explicit LCM URL)")
+    L.append(f"- network: {net}")
     L.append("")
     L.append("## (a) The paper's claims (docs/claims.md)")
     L.append("")
@@ -338,7 +340,8 @@ def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
                  f"{a['steps']} steps. Scale of a component: its largest excursion from the "
                  f"target over the window. Tolerance {a['tol']:g}: "
                  f"**{'met' if a['within_tol'] else 'NOT met'}** (max {a['max_rel']:.3g}"
-                 + (f", first over at step {a['first_step_over_tol']}" if a.get('first_step_over_tol') is not None else "")
+                 + (f", first over at step {a['first_step_over_tol']}"
+                    if a.get('first_step_over_tol') is not None else "")
                  + ").")
         if sm.get("status") == "guard":
             L.append("")
@@ -386,7 +389,8 @@ def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
                          f"{w['M_R_M']:.3g}")
             c0 = d.get("command_at_X0")
             if c0:
-                L.append(f"- command at X0: thrust {np.round(np.array(c0['thrust_N']), 6).tolist()} N, "
+                L.append(f"- command at X0: thrust "
+                         f"{np.round(np.array(c0['thrust_N']), 6).tolist()} N, "
                          f"torques {[f'{v:.3g}' for v in c0['torque_Nm']]} N m, T_L "
                          f"{c0['coulomb_N']:.3g} N, q {[f'{v:.3g}' for v in c0['q_C']]} C, "
                          f"flags {c0['flags']}")

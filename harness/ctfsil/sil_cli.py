@@ -192,7 +192,8 @@ def cmd_compare(a: argparse.Namespace) -> int:
         print(f"no comparison: {acc.get('note')}")
         return 1
     print(f"SIL vs reference over {acc['steps']} steps: max relative difference "
-          f"{acc['max_rel']:.3g} (tolerance {a.tol:g}: {'met' if acc['within_tol'] else 'NOT met'})")
+          f"{acc['max_rel']:.3g} (tolerance {a.tol:g}: "
+          f"{'met' if acc['within_tol'] else 'NOT met'})")
     for k, v in acc["components"].items():
         print(f"  {k:7s} max |diff| {v['max_abs']:.3g}  scale {v['scale']:.3g}  "
               f"rel {v['max_rel']:.3g} at step {v['at_step']}")
@@ -349,7 +350,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ctfsil.sil_cli", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m ctfsil.sil_cli",
+                                 description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
     add_commands(sub)
     a = ap.parse_args(argv)

@@ -106,7 +106,8 @@ def test_sdc_factorization_reproduces_drift(ctl: C.ReferenceController,
         rhs = C.f(X, ctl.p)
         size = np.einsum("kij,kj->ki", np.abs(Fx), np.abs(X)) + np.abs(rhs)
         rel = np.abs(lhs - rhs) / size
-        assert np.max(rel) < 1e-12, f"max rel error {np.max(rel):.3g} at row {np.argmax(np.max(rel, axis=0))}"
+        assert np.max(rel) < 1e-12, (f"max rel error {np.max(rel):.3g} at row "
+                                     f"{np.argmax(np.max(rel, axis=0))}")
     # the stacked and single-state evaluations agree, and the beta -> 0 limit is finite
     assert np.array_equal(C.F(X[3], ctl.p), Fx[3])
     Xb = ctl.X0.copy()
@@ -291,7 +292,8 @@ def test_series_approaches_sdre_third_order(ctl: C.ReferenceController,
 
 
 def test_feedforward_holds_the_target(scn: S.Scenario) -> None:
-    """With the feed-forward at e = 0 the design model's acceleration vanishes (docs/control.md §7)."""
+    """With the feed-forward at e = 0 the design model's acceleration vanishes
+    (docs/control.md §7)."""
     ff = C.ReferenceController(_with(scn, control={"feedforward": True}))
     Xr = ff.Xr
     U = ff.control(2.0, Xr)
@@ -329,7 +331,8 @@ def test_physical_commands_and_charge_law(ctl: C.ReferenceController,
         q1, q2 = cmd.q_C
         assert abs(q1) == abs(q2) and q1 >= 0.0 and (q1 * q2 >= 0.0) == (TL >= 0.0)
         force = 8.99e9 * q1 * q2 / Ld**2 * math.exp(-Ld / lam) * (1.0 + Ld / lam)
-        assert force == pytest.approx(TL, rel=1e-13) and cmd.coulomb_N == pytest.approx(TL, rel=1e-13)
+        assert force == pytest.approx(TL, rel=1e-13)
+        assert cmd.coulomb_N == pytest.approx(TL, rel=1e-13)
         assert cmd.flags == 0
 
 
@@ -394,7 +397,8 @@ def _binaries() -> tuple[Path, Path]:
     missing = [str(p) for p in (gen, fsw) if not os.access(p, os.X_OK)]
     if missing:
         pytest.fail(f"C programs missing: {', '.join(missing)} (CTF_BUILD={bdir}); build them "
-                    f"with `make BUILD={bdir.name} {bdir.name}/bin/ctf-gen {bdir.name}/bin/ctf-fsw`",
+                    f"with `make BUILD={bdir.name} {bdir.name}/bin/ctf-gen "
+                    f"{bdir.name}/bin/ctf-fsw`",
                     pytrace=False)
     return gen, fsw
 

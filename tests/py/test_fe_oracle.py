@@ -291,7 +291,8 @@ def test_closed_loop_integrated_fe_same_claims(loops, tuned, ctl):
     controlled one by about rho of that excursion, grown at most by the unstable L2 mode
     over the window (exp(lambda T) = 1.64 for lambda = 2.16 and one day) and passed between
     the channels (the angle rates drive eps'' through eps (1 + alpha')^2 cos^2 beta):
-    KAPPA = 3 covers these (measured: 1.16 rho at most, on alpha'). States: |X_int - X_path| <= KAPPA rho * excursion, per component. C and
+    KAPPA = 3 covers these (measured: 1.16 rho at most, on alpha'). States:
+    |X_int - X_path| <= KAPPA rho * excursion, per component. C and
     the path-wise reference agree to 1e-6 (tests/py/test_design.py), added to the bound
     against C. Metrics: a peak of commands moves by at most KAPPA rho of itself; a settling
     time moves by at most the bound on its error signal divided by that signal's rate of

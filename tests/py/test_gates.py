@@ -212,7 +212,8 @@ BOUNDARIES = {
 
 def _compiles(flags: list[str], header: str, tmp_path: Path) -> tuple[bool, str]:
     src = tmp_path / "probe.c"
-    src.write_text(f'#include "{header}"\nint ctf_probe(void);\nint ctf_probe(void) {{ return 0; }}\n')
+    src.write_text(f'#include "{header}"\nint ctf_probe(void);\n'
+                   'int ctf_probe(void) { return 0; }\n')
     r = subprocess.run(["gcc", "-std=c99", "-fsyntax-only", *flags, str(src)],
                        capture_output=True, text=True, timeout=60)
     return r.returncode == 0, r.stderr
@@ -248,8 +249,9 @@ def test_no_relative_include_escapes_a_module(repo_root: Path) -> None:
 def test_no_reference_outside_the_repository(repo_root: Path) -> None:
     """The product is self-contained: no tracked file refers to the specification folder that
     once lay beside the repository (a "shared" folder one level up, with a "spec" folder in it)
-    or names its files (the upper-case MODEL, CONTROL, SIL and NAV notes, .md) as a path. The specification is docs/model.md,
-    docs/control.md and docs/sil.md, cited as `docs/model.md §N`.
+    or names its files (the upper-case MODEL, CONTROL, SIL and NAV notes, .md) as a path.
+    The specification is docs/model.md, docs/control.md and docs/sil.md, cited as
+    `docs/model.md §N`.
 
     Every file of `git ls-files` is read (binary files, those with a NUL byte, are skipped;
     a tracked symbolic link is checked by its target). The patterns are written so that this

@@ -30,7 +30,7 @@ def _num(v: float) -> float | str:
     return v if math.isfinite(v) else repr(v)  # "nan", "inf" for the driver
 
 
-def test_batch_modes_equal_the_lcm_nodes(tmp_path: Path, no_leftovers) -> None:
+def test_batch_modes_equal_the_lcm_nodes(tmp_path: Path, no_leftovers) -> None:  # noqa: F811 - the pytest fixture of test_sil, imported to be used
     scn = stable_scenario(tmp_path / "stable.json")
     table = sil.make_table(scn, tmp_path / "table.bin")
     hist = tmp_path / "h.bin"

@@ -188,7 +188,8 @@ def test_link_frames_timer_and_crc_with_an_independent_codec(tmp_path, build_dir
     assert image.is_file(), f"{image} missing: make pil-deps"
     table = sil.make_table(SCENARIO, tmp_path / "table.bin")
     x0 = _x0(table)
-    ev = Program(build_dir / "bin" / "ctf-fsw").run(["eval", "--table", table], stdin=" ".join(map(repr, [0.0] + x0)) + "\n")
+    ev = Program(build_dir / "bin" / "ctf-fsw").run(
+        ["eval", "--table", table], stdin=" ".join(map(repr, [0.0] + x0)) + "\n")
     assert ev.returncode == 0, ev.stderr
     host = [float(v) for v in ev.stdout.split()]
     insn = {}

@@ -256,8 +256,8 @@ def test_jacobi_integral_conserved_by_reference_integration(paper_scenario: Path
 def test_deriv_sample_covers_every_term(paper_scenario: Path) -> None:
     """The random states of the C comparison can detect an error in any term: for every
     additive term of every row there are states where it is a sizeable share of the row's
-    largest term, at least 1e-6 (so an error of that term of relative size 1e-12/share fails the 1e-12
-    test). The exception is the gravity-gradient force on C (eps^2 b G, ~1e-13 of the x, y, z
+    largest term, at least 1e-6 (so an error of that term of relative size 1e-12/share fails the
+    1e-12 test). The exception is the gravity-gradient force on C (eps^2 b G, ~1e-13 of the x, y, z
     rows): only an error of it larger than ~10x is visible there (the printed paper's eps b
     instead of eps^2 b is 1e7x); it is checked in the reference by
     test_gravity_gradient_force_is_minus_grad_of_potential."""

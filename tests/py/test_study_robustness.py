@@ -51,7 +51,8 @@ def test_all_converged_is_exit_0() -> None:
 
 
 def test_a_failing_heldout_case_is_exit_1_and_named() -> None:
-    js = _study([_case("nominal")], [_case("a"), _case("plant Debye 10 m", length="NOT reproduced")])
+    js = _study([_case("nominal")],
+                [_case("a"), _case("plant Debye 10 m", length="NOT reproduced")])
     code, fails = study.exit_status(js)
     assert code == 1 and len(fails) == 1
     f = fails[0]
