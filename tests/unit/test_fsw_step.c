@@ -107,44 +107,62 @@ static void test_nominal_conversion(void **state)
                   o.coulomb_N, o.q_C[0]);
 }
 
+/* v clipped to [-lim, lim] with its sign (docs/control.md §6); *hit set if it was. */
+static double clip(double v, double lim, int *hit)
+{
+    if (fabs(v) > lim) {
+        *hit = 1;
+        return v > 0.0 ? lim : -lim;
+    }
+    return v;
+}
+
 static void test_limits(void **state)
 {
     static ctf_table_t t;
     ctf_fsw_input_t in;
-    ctf_fsw_output_t o;
+    ctf_fsw_output_t o, free_o;
     double l = g_table.ctl.model.l, Ld, f;
+    int i, hit_t = 0, hit_q = 0, hit_c = 0, want = 0;
     (void)state;
-    t = g_table;
-    t.thrust_N = 0.05;
-    t.torque_Nm = 1e-13;
-    t.charge_C = 1e-5;
-    init_with(&t);
     x0_at_rest(in.X);
     in.tau = 0.0;
+    /* the unlimited command of the paper table (limits far above it) ... */
+    init_with(&g_table);
+    assert_int_equal(ctf_fsw_step(&g_ws, &in, &free_o), CTF_OK);
+    assert_int_equal(free_o.flags, 0);
+    /* ... and limits at a fraction of it: each axis must come out as the clip of its
+     * unlimited value, flagged exactly when one of its axes was clipped */
+    t = g_table;
+    t.thrust_N = 0.5 * fmax(fabs(free_o.thrust_N[0]), fabs(free_o.thrust_N[2]));
+    t.torque_Nm = 0.5 * fabs(free_o.torque_Nm[1]);
+    t.charge_C = 0.5 * fabs(free_o.q_C[0]);
+    init_with(&t);
     assert_int_equal(ctf_fsw_step(&g_ws, &in, &o), CTF_OK);
-    /* at X0 at rest: T = (0.082, 0.0026, -0.60) N, |T_beta| ~ 2e-12: X and Z limited */
-    assert_int_equal(o.flags,
-                     CTF_FLAG_LIMIT_THRUST | CTF_FLAG_LIMIT_TORQUE | CTF_FLAG_LIMIT_CHARGE);
-    assert_true(fabs(o.thrust_N[0] - 0.05) <= 0.0);
-    assert_true(fabs(o.thrust_N[2] + 0.05) <= 0.0);
-    assert_true(fabs(o.thrust_N[1]) < 0.05);
-    assert_true(fabs(fabs(o.torque_Nm[1]) - 1e-13) <= 0.0);
-    assert_true(fabs(o.q_C[0] - 1e-5) <= 0.0 && fabs(fabs(o.q_C[1]) - 1e-5) <= 0.0);
+    for (i = 0; i < 3; ++i) {
+        close_rel(o.thrust_N[i], clip(free_o.thrust_N[i], t.thrust_N, &hit_t), 0.0);
+    }
+    for (i = 0; i < 2; ++i) {
+        close_rel(o.torque_Nm[i], clip(free_o.torque_Nm[i], t.torque_Nm, &hit_q), 0.0);
+    }
+    /* charges: both clipped to the limit with the unlimited charges' signs */
+    for (i = 0; i < 2; ++i) {
+        close_rel(o.q_C[i], clip(free_o.q_C[i], t.charge_C, &hit_c), 0.0);
+    }
+    assert_true(hit_t && hit_q && hit_c); /* the limits above were active */
+    want = CTF_FLAG_LIMIT_THRUST * hit_t + CTF_FLAG_LIMIT_TORQUE * hit_q +
+           CTF_FLAG_LIMIT_CHARGE * hit_c;
+    assert_int_equal(o.flags, want);
     /* coulomb_N is what the limited charges give (assumed Debye length) */
     Ld = in.X[CTF_IX_EPS] * l;
     f = 8.99e9 * o.q_C[0] * o.q_C[1] * exp(-Ld / 20.0) * (1.0 + Ld / 20.0) / (Ld * Ld);
     close_rel(o.coulomb_N, f, 1e-14);
     assert_true(fabs(o.coulomb_cmd_N) > fabs(o.coulomb_N));
-    /* u is before limits: m omega^2 l u1 is the thrust the unlimited table commands */
-    {
-        ctf_fsw_output_t free_o;
-        init_with(&g_table);
-        assert_int_equal(ctf_fsw_step(&g_ws, &in, &free_o), CTF_OK);
-        assert_true(fabs(free_o.thrust_N[0]) > 0.05); /* the limit above was active */
-        close_rel(o.u[0] * g_table.m * g_table.omega * g_table.omega * l, free_o.thrust_N[0],
-                  1e-14);
-        close_rel(o.u[0], free_o.u[0], 0.0);
+    /* u is before limits: the same as the unlimited step's */
+    for (i = 0; i < CTF_NU; ++i) {
+        close_rel(o.u[i], free_o.u[i], 0.0);
     }
+    close_rel(o.u[0] * g_table.m * g_table.omega * g_table.omega * l, free_o.thrust_N[0], 1e-14);
 }
 
 static void test_feedforward(void **state)

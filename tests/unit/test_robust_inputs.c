@@ -11,7 +11,9 @@
  *                                            -> HOLD: the last valid command, reason
  *   no state for more than hold_steps steps  -> SAFE, CTF_E_INPUT_TIMEOUT
  *   a state so large the controller overflows -> SAFE, CTF_E_NUMERIC
- *   a corrupted T1 in the workspace          -> the residual check fails (CTF_E_RESIDUAL)
+ *   a Schur block corrupted after the load   -> the step's own T1, T2 are wrong, its
+ *                                               residual check fails: SAFE, CTF_E_RESIDUAL
+ *                                               (lyap_res recomputed here independently)
  *   recovery: SAFE until recover_steps valid states, NOMINAL on that step
  *   a bad mode configuration                 -> CTF_E_ARG
  * Messages (lcm_types/ctf_msgcheck.c): one byte too many, truncated, one bit flipped, a
@@ -35,6 +37,7 @@
 #include "ctf_app.h"
 #include "ctf_fsw.h"
 #include "ctf_msgcheck.h"
+#include "ctf_oracle_thetad.h"
 #include "ctf_scenario.h"
 #include "ctf_test_fsw.h"
 
@@ -339,50 +342,207 @@ static void test_numeric_overflow_is_safe(void **s)
     assert_zero(&o);
 }
 
+/* Plain dense products for the independent residual below (no product code). */
+static void mat_mul(const ctf_mat_t *A, int ta, const ctf_mat_t *B, int tb, ctf_mat_t *C)
+{
+    int i, j, k;
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            double acc = 0.0;
+            for (k = 0; k < CTF_NX; ++k) {
+                acc += (ta ? A->m[k][i] : A->m[i][k]) * (tb ? B->m[j][k] : B->m[k][j]);
+            }
+            C->m[i][j] = acc;
+        }
+    }
+}
+
+/* C' = Z^T D C D Z: a right-hand side in the scaled Schur coordinates the step solves in
+ * (ctf_thetad.h, ctf_thetad_scaling). */
+static void to_schur(const ctf_thetad_config_t *c, const ctf_mat_t *C, ctf_mat_t *Cp)
+{
+    static ctf_mat_t DCD, t;
+    int i, j;
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            DCD.m[i][j] = c->D[i] * C->m[i][j] * c->D[j];
+        }
+    }
+    mat_mul(&c->Z, 1, &DCD, 0, &t);
+    mat_mul(&t, 0, &c->Z, 0, Cp);
+}
+
+/* The probe residual of S^T Y + Y S = C as ctf_thetad.h defines it, formed differently from
+ * the step: the residual matrix R = S^T Y + Y S - C first, then R v, against
+ * (|S|^T |Y| + |Y| |S|) v + |C v| row by row. */
+static double probe_residual_dense(const ctf_mat_t *S, const ctf_mat_t *Y, const ctf_mat_t *C)
+{
+    static ctf_mat_t StY, YS, aS, aY, aStaY, aYaS;
+    double worst = 0.0, v[CTF_NX];
+    int i, j;
+    for (i = 0; i < CTF_NX; ++i) {
+        v[i] = 1.0 + 0.1 * (double)i;
+        for (j = 0; j < CTF_NX; ++j) {
+            aS.m[i][j] = fabs(S->m[i][j]);
+            aY.m[i][j] = fabs(Y->m[i][j]);
+        }
+    }
+    mat_mul(S, 1, Y, 0, &StY);
+    mat_mul(Y, 0, S, 0, &YS);
+    mat_mul(&aS, 1, &aY, 0, &aStaY);
+    mat_mul(&aY, 0, &aS, 0, &aYaS);
+    for (i = 0; i < CTF_NX; ++i) {
+        double r = 0.0, d = 0.0, cv = 0.0;
+        for (j = 0; j < CTF_NX; ++j) {
+            r += (StY.m[i][j] + YS.m[i][j] - C->m[i][j]) * v[j];
+            d += (aStaY.m[i][j] + aYaS.m[i][j]) * v[j];
+            cv += C->m[i][j] * v[j];
+        }
+        worst = fmax(worst, fabs(r) / (d + fabs(cv)));
+    }
+    return worst;
+}
+
+/* The two right-hand sides of the step just run by g_app, in the Schur coordinates:
+ * C1 from the dense reference (tests/oracle) on the uncorrupted table (C1 does not depend
+ * on S); C2 of ctf_thetad.h formed here by dense products with the step's own T1, so that a
+ * wrong T1 gives the C2 the step really solved. C2 is formed in the scaled state
+ * (T -> D T D, Ad -> D^-1 Ad D, G -> D^-1 G D^-1, the same equation: ctf_thetad_scaling),
+ * where the step's D T1 D = Z Y1 Z^T needs no unscaling: in the original state the
+ * entries span many decades and the product loses the digits of the small ones. */
+static void rhs_of_step(const ctf_app_input_t *in, ctf_mat_t *C1p, ctf_mat_t *C2p)
+{
+    static ctf_tref_work_t ref;
+    static ctf_mat_t T1, T0, Ad, G0, G1, G2, t, a, b, C2;
+    const ctf_thetad_config_t *c = &g_app.fsw.table.ctl;
+    const ctf_thetad_work_t *w = &g_app.fsw.scratch.ctl;
+    double U[CTF_NU];
+    int i, j;
+    assert_int_equal(ctf_tref_thetad_step(&g_table.ctl, &ref, in->tau, in->X, U), CTF_OK);
+    to_schur(c, &ref.C1, C1p);
+    mat_mul(&c->Z, 0, &w->Y1, 0, &t); /* D T1 D = Z Y1 Z^T */
+    mat_mul(&t, 0, &c->Z, 1, &T1);
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            const double dd = c->D[i] * c->D[j];
+            T0.m[i][j] = c->T0.m[i][j] * dd;
+            Ad.m[i][j] = ref.Ad.m[i][j] * c->D[j] / c->D[i];
+            G0.m[i][j] = c->G0.m[i][j] / dd;
+            G1.m[i][j] = ref.G1.m[i][j] / dd;
+            G2.m[i][j] = ref.G2.m[i][j] / dd;
+        }
+    }
+    /* C2 / zeta2 = -T1 Ad - Ad^T T1 + T1 G0 T1 + T1 G1 T0 + T0 G1 T1 + T0 G2 T0 */
+    mat_mul(&T1, 0, &Ad, 0, &a);
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            C2.m[i][j] = -a.m[i][j] - a.m[j][i];
+        }
+    }
+    mat_mul(&T1, 0, &G0, 0, &a);
+    mat_mul(&a, 0, &T1, 0, &b);
+    mat_mul(&T1, 0, &G1, 0, &a);
+    mat_mul(&a, 0, &T0, 0, &t);
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            C2.m[i][j] += b.m[i][j] + t.m[i][j] + t.m[j][i]; /* T0 G1 T1 = (T1 G1 T0)^T */
+        }
+    }
+    mat_mul(&T0, 0, &G2, 0, &a);
+    mat_mul(&a, 0, &T0, 0, &b);
+    for (i = 0; i < CTF_NX; ++i) {
+        for (j = 0; j < CTF_NX; ++j) {
+            C2.m[i][j] = (C2.m[i][j] + b.m[i][j]) * ref.zeta[1];
+        }
+    }
+    mat_mul(&c->Z, 1, &C2, 0, &t);
+    mat_mul(&t, 0, &c->Z, 0, C2p);
+}
+
+/* The residual check driven by the step itself. A 2x2 diagonal block of S in a form dgees
+ * never returns: real eigenvalues -1 +- sqrt(eta) (Hurwitz, nearly defective) with
+ * s00 = +1, so that P0 = S_II^T + s00 I of the 2x2-by-2x2 elimination (ctf_lyap.c, solve22)
+ * has determinant -eta: the solve of that block loses about log10(1/eta) digits while every
+ * block system stays above the solver's singularity threshold (|det| > eps * terms). The
+ * table check at load (Z S Z^T = Acl) would reject such an S; written into the loaded table,
+ * as a memory upset after the load would, only the residual check can catch it. */
+static void corrupt_schur_block(ctf_mat_t *S, double eta)
+{
+    /* rows 5..6 hold a 2x2 block of the paper table's S (S[5][4] = S[7][6] = 0) */
+    assert_true(fabs(S->m[6][5]) > 0.0 && !(fabs(S->m[5][4]) > 0.0) && !(fabs(S->m[7][6]) > 0.0));
+    S->m[5][5] = 1.0;
+    S->m[6][6] = -3.0; /* trace -2, det(S_II) = 1 - eta, det(S_II + I) = -eta */
+    S->m[5][6] = 2.0;
+    S->m[6][5] = -2.0 + 0.5 * eta;
+}
+
 static void test_residual_check(void **s)
 {
     ctf_app_input_t in;
     ctf_fsw_output_t o;
-    double d;
+    static ctf_mat_t C1p, C2p;
+    const ctf_thetad_work_t *w = &g_app.fsw.scratch.ctl;
+    double r0, r1;
     (void)s;
+    /* a normal step: the step's lyap_res is at rounding level, and the residual recomputed
+     * here from its Y1, Y2 is far below the 1e-8 check. The recomputed one is limited by
+     * the rounding of C2 itself: its terms (T1 Ad, T1 G0 T1, ...) are larger than C2 in
+     * some rows and the probe's denominator does not include them, so it is bounded at
+     * tol / 100, not at a few eps */
     fresh(5u, 3u);
     good_input(&in, 0);
     in.tau = 1.0; /* zeta well away from 0: T1, T2 not negligible */
+    in.X[CTF_IX_ALPHAD] = 1e-3;
     assert_int_equal(step(&in, &o), CTF_OK);
-    assert_int_equal(ctf_app_residual_check(&g_app), CTF_OK);
-    assert_true(g_app.fsw.scratch.ctl.lyap_res[0] < 1e-12 &&
-                g_app.fsw.scratch.ctl.lyap_res[1] < 1e-12);
-    g_app.fsw.scratch.ctl.lyap_res[1] = 1e-6;
-    assert_int_equal(ctf_app_residual_check(&g_app), CTF_E_RESIDUAL);
-    g_app.fsw.scratch.ctl.lyap_res[1] = NAN;
-    assert_int_equal(ctf_app_residual_check(&g_app), CTF_E_NUMERIC);
-    /* the probe catches a wrong solution: Y and C = S^T Y + Y S formed here */
+    assert_int_equal(g_app.mode, CTF_MODE_NOMINAL);
+    rhs_of_step(&in, &C1p, &C2p);
+    r0 = probe_residual_dense(&g_app.fsw.table.ctl.S, &w->Y1, &C1p);
+    r1 = probe_residual_dense(&g_app.fsw.table.ctl.S, &w->FY2, &C2p);
+    assert_true(r0 < 1e-2 * CTF_APP_TOL_RESIDUAL && r1 < 1e-2 * CTF_APP_TOL_RESIDUAL);
+    assert_true(w->lyap_res[0] < 1e-13 && w->lyap_res[1] < 1e-13);
+    /* a corrupted Schur block: the step's own T1 and T2 are wrong, its residuals exceed the
+     * 1e-8 tolerance, and the application goes to SAFE with CTF_E_RESIDUAL, zero command */
+    fresh(5u, 3u);
+    corrupt_schur_block(&g_app.fsw.table.ctl.S, 1e-14);
+    assert_int_equal(step(&in, &o), CTF_E_RESIDUAL);
+    assert_int_equal(g_app.mode, CTF_MODE_SAFE);
+    assert_int_equal(g_app.reason, CTF_E_RESIDUAL);
+    assert_int_equal((int)g_app.health.numeric_errors, 1);
+    assert_zero(&o);
+    /* and lyap_res is the residual of what the step solved: the same value recomputed here
+     * (far above rounding, so the two constructions must agree to many digits) */
+    rhs_of_step(&in, &C1p, &C2p);
+    r0 = probe_residual_dense(&g_app.fsw.table.ctl.S, &w->Y1, &C1p);
+    r1 = probe_residual_dense(&g_app.fsw.table.ctl.S, &w->FY2, &C2p);
+    assert_true(fmax(w->lyap_res[0], w->lyap_res[1]) > CTF_APP_TOL_RESIDUAL);
+    assert_true(fabs(r0 - w->lyap_res[0]) <= 1e-6 * w->lyap_res[0] + 1e-14);
+    assert_true(fabs(r1 - w->lyap_res[1]) <= 1e-6 * w->lyap_res[1] + 1e-14);
+    /* the same state with the table as loaded passes: the failure is the corrupted block's */
+    fresh(5u, 3u);
+    assert_int_equal(step(&in, &o), CTF_OK);
+    /* the probe itself on a constructed exact solution: Y and C = S^T Y + Y S formed here */
     {
         static ctf_mat_t Y, C;
         double cv[CTF_NX];
-        int i, j, k;
+        int i, j;
         const ctf_mat_t *S = &g_table.ctl.S;
         for (i = 0; i < CTF_NX; ++i) {
             for (j = 0; j < CTF_NX; ++j) {
                 Y.m[i][j] = 1.0 / (1.0 + (double)(i + j)); /* a symmetric Hilbert-like Y */
             }
         }
+        mat_mul(S, 1, &Y, 0, &C);
+        mat_mul(&Y, 0, S, 0, &C1p);
         for (i = 0; i < CTF_NX; ++i) {
             for (j = 0; j < CTF_NX; ++j) {
-                double acc = 0.0;
-                for (k = 0; k < CTF_NX; ++k) {
-                    acc += S->m[k][i] * Y.m[k][j] + Y.m[i][k] * S->m[k][j];
-                }
-                C.m[i][j] = acc;
+                C.m[i][j] += C1p.m[i][j];
             }
         }
         ctf_thetad_probe_rhs(&C, cv);
-        d = ctf_thetad_probe_residual(S, &Y, cv);
-        assert_true(d < 1e-14);
+        assert_true(ctf_thetad_probe_residual(S, &Y, cv) < 1e-14);
         Y.m[5][5] += 1e-4; /* 5e-5 of ||Y||: a backward error far above rounding */
-        print_message("[ figure ] probe residual: exact Y %.3e, perturbed %.3e\n", d,
-                      ctf_thetad_probe_residual(S, &Y, cv));
         assert_true(ctf_thetad_probe_residual(S, &Y, cv) > 1e-8);
+        assert_true(probe_residual_dense(S, &Y, &C) > 1e-8);
     }
 }
 
