@@ -6,7 +6,8 @@
 #                             tests/fuzz/regress/TARGET/ and the target fails
 #   make fuzz-regress         (part of make test) replays tests/fuzz/seeds and
 #                             tests/fuzz/regress through each target built with gcc and
-#                             ASan+UBSan, without libFuzzer
+#                             ASan+UBSan, without libFuzzer; fails if a target gets no
+#                             input or accepts none (FUZZ_SEEDS=DIR replays DIR/TARGET)
 #
 # Targets: state, command, truth, health (lcm_types/ctf_msgcheck.c, the state also through
 # fsw/core/ctf_mode.c with the paper table), scenario (config/ctf_scenario.c), table
@@ -15,6 +16,8 @@
 FUZZ_CC ?= clang-14
 FUZZ_RUNS ?= 1000000
 FUZZ_DIR := $(BUILD)/fuzz
+# the seed folders of make fuzz-regress (another folder: to see the checks below fail)
+FUZZ_SEEDS ?= tests/fuzz/seeds
 FUZZ_MSG_TARGETS := state command truth health
 FUZZ_TARGETS := $(FUZZ_MSG_TARGETS) scenario table
 FUZZ_FLAGS := -std=c99 -g -O1 -w -D_DEFAULT_SOURCE -fsanitize=fuzzer,address,undefined \
@@ -100,12 +103,21 @@ $(FUZZ_DIR)/replay_table: tests/fuzz/fuzz_table.c tests/fuzz/fuzz_replay_main.c 
 	$(CC) $(CPPFLAGS) $(FUZZ_REPLAY_CFLAGS) -o $@ tests/fuzz/fuzz_replay_main.c \
 	  tests/fuzz/fuzz_table.c $(BUILD)/san/lib/libctffsw.a -lm
 
-fuzz-regress: $(addprefix $(FUZZ_DIR)/replay_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/seeds/table/.stamp
+# Every target must get inputs (a missing or empty seed folder is an error, not a pass) and
+# accept at least one of them through its whole path (fuzz_common.h, fuzz_counts_t: for the
+# state target a NOMINAL command from the flight application with the paper table): a seed
+# set that stops reaching the code behind the checks fails. The state target aborts without
+# a valid $CTF_FUZZ_TABLE; the rule always passes the paper table, a prerequisite.
+fuzz-regress: $(addprefix $(FUZZ_DIR)/replay_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/table.bin \
+    $(FUZZ_DIR)/seeds/table/.stamp
 	@set -e; for t in $(FUZZ_TARGETS); do \
-	  seeds=tests/fuzz/seeds/$$t; [ $$t = table ] && seeds=$(FUZZ_DIR)/seeds/table; \
+	  seeds=$(FUZZ_SEEDS)/$$t; [ $$t = table ] && seeds=$(FUZZ_DIR)/seeds/table; \
+	  nseeds=$$(find $$seeds -type f ! -name '.*' ! -name '*.md' 2>/dev/null | wc -l); \
+	  if [ "$$nseeds" -eq 0 ]; then echo "fuzz-regress $$t: no seed in $$seeds: FAILED"; exit 1; fi; \
 	  files=$$(find $$seeds tests/fuzz/regress/$$t -type f ! -name '.*' ! -name '*.md' 2>/dev/null | sort); \
 	  printf 'fuzz-regress %s: ' $$t; \
-	  CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin ASAN_OPTIONS=detect_leaks=1 $(FUZZ_DIR)/replay_$$t $$files; \
+	  CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin ASAN_OPTIONS=detect_leaks=1 $(FUZZ_DIR)/replay_$$t \
+	    --min-accepted 1 --min-nominal 1 $$files; \
 	done
 
 test: fuzz-regress

@@ -27,4 +27,19 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
+/* What a target accepted, counted by each target (one definition per target file) and
+ * reported by the replay (fuzz_replay_main.c; make fuzz-regress requires at least one of
+ * each for every target, so that a seed set that no longer reaches the code behind the
+ * checks fails instead of passing without testing anything):
+ *   accepted  inputs that passed the target's check (message integrity, scenario
+ *             validation, table load);
+ *   nominal   accepted inputs that went through the whole path: for states a NOMINAL
+ *             command from the flight application, for tables a controller step with
+ *             CTF_OK; for the other targets equal to accepted. */
+typedef struct {
+    long accepted;
+    long nominal;
+} fuzz_counts_t;
+extern fuzz_counts_t fuzz_counts;
+
 #endif /* FUZZ_COMMON_H */

@@ -23,6 +23,8 @@
 #define CHECK CAT(ctf_msg_check_, FUZZ_TYPE)
 #define ENCODE CAT(MSG_T, _encode)
 
+fuzz_counts_t fuzz_counts;
+
 #if FUZZ_IS_STATE
 static ctf_app_t g_app;
 static uint8_t g_table[CTF_TABLE_BYTES + 1];
@@ -78,6 +80,8 @@ static void state_through_modes(const ctf_state_t *m)
     FUZZ_REQUIRE(res.mode == g_app.mode && res.reason == g_app.reason);
     if (res.mode == CTF_MODE_SAFE)
         FUZZ_REQUIRE((res.cmd.flags & CTF_FLAG_SAFE) != 0);
+    if (res.mode == CTF_MODE_NOMINAL)
+        fuzz_counts.nominal++;
 }
 #endif
 
@@ -102,8 +106,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     FUZZ_REQUIRE(k == (int)n);
     FUZZ_REQUIRE(memcmp(again, buf, n) == 0);
     FUZZ_REQUIRE(m.seq >= 0);
+    fuzz_counts.accepted++;
 #if FUZZ_IS_STATE
     state_through_modes(&m);
+#else
+    fuzz_counts.nominal++;
 #endif
     return 0;
 }

@@ -11,6 +11,8 @@
 #include "ctf_scenario.h"
 #include "fuzz_common.h"
 
+fuzz_counts_t fuzz_counts;
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     static char text[1 << 16];
@@ -31,5 +33,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     FUZZ_REQUIRE(ctf_scenario_substeps(&s) >= 1);
     FUZZ_REQUIRE(ctf_scenario_steps(&s) >= 0);
     FUZZ_REQUIRE(s.initial.Ld_m > 0.0 && s.target.Ld_m > 0.0);
+    fuzz_counts.accepted++;
+    fuzz_counts.nominal++;
     return 0;
 }

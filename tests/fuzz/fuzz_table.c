@@ -11,6 +11,8 @@
 #include "ctf_fsw.h"
 #include "fuzz_common.h"
 
+fuzz_counts_t fuzz_counts;
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     static uint8_t buf[CTF_TABLE_BYTES + 64];
@@ -29,11 +31,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                  (st >= CTF_E_TABLE_SIZE && st <= CTF_E_UNSUPPORTED));
     if (st != CTF_OK)
         return 0;
+    fuzz_counts.accepted++;
     ctf_fsw_input_t in;
     ctf_fsw_output_t o;
     in.tau = 0.5;
     memcpy(in.X, ws.table.X0, sizeof in.X);
-    (void)ctf_fsw_step(&ws, &in, &o);
+    if (ctf_fsw_step(&ws, &in, &o) == CTF_OK)
+        fuzz_counts.nominal++;
     for (int i = 0; i < 3; ++i)
         FUZZ_REQUIRE(isfinite(o.thrust_N[i]));
     for (int i = 0; i < 2; ++i)
