@@ -22,6 +22,14 @@ Robustness options (docs/robustness.md):
   "dup", "reorder", "corrupt", a "delay_ms" and a "cut" [first, last) message-index range.
 - restart_fsw_at_step / restart_sim_at_step: SIGKILL the node when the plant reports that
   progress, restart it `restart_delay_s` later (the plant with --resume-log on the run log).
+- realtime=PRIO: both nodes (and the fault proxy, in the data path) under SCHED_FIFO
+  priority PRIO (`chrt -f PRIO`, needs root or
+  CAP_SYS_NICE; RuntimeError if the system refuses it). The paced tests use it: a paced run
+  measures the flight software's timing, and on a shared machine an ordinary-priority node
+  waits behind every other runnable process for up to the scheduler's latency (tens of ms
+  under a CPU hog, more than a period at 1000x); a SCHED_FIFO node preempts them at once
+  (docs/sil.md §3.2). The logger stays at ordinary priority: it only records, and its
+  receive buffer absorbs its delays (its losses are reported, check_log).
 - valgrind=True: both nodes under valgrind memcheck (logs OUT/valgrind-{sim,fsw}.log; exit
   status 99 on an error or a definite leak; tests/valgrind/lcm.supp suppresses one leak
   inside LCM/GLib).
@@ -55,7 +63,8 @@ SIM_EXIT = {0: "normal end", 2: "bad input", 3: "lost commands after the re-send
 REPO = Path(__file__).resolve().parents[2]
 
 __all__ = ["RunResult", "run", "build_dir", "binary", "make_table", "SIM_EXIT", "NetnsError",
-           "parse_sim_stderr", "check_log"]
+           "parse_sim_stderr", "parse_fsw_stderr", "check_log", "LogIncomplete",
+           "require_complete_log", "realtime_prefix"]
 
 
 def build_dir() -> Path:
@@ -104,6 +113,7 @@ class RunResult:
     guard: dict | None = None  # {"step": k, "t_days": t, "reason": ...} when a guard tripped
     lost: dict | None = None  # {"seq": k, "resends": n, "line": ...} when commands were lost
     sim_summary: dict | None = None  # from the plant's last stderr line
+    fsw_summary: dict | None = None  # from the flight software's last stderr line
     sim_stderr_tail: list[str] = field(default_factory=list)
     fsw_stderr_tail: list[str] = field(default_factory=list)
     logger_stderr_tail: list[str] = field(default_factory=list)
@@ -117,6 +127,7 @@ class RunResult:
     log_check: dict | None = None  # completeness of the log (check_log)
     faults: dict | None = None  # the proxy's counts per channel (parse_proxy_stderr)
     restarted: list[str] = field(default_factory=list)  # processes restarted mid-run
+    realtime: int | None = None  # SCHED_FIFO priority of both nodes (None: ordinary)
 
     @property
     def ok(self) -> bool:
@@ -164,6 +175,35 @@ def parse_sim_stderr(lines: Sequence[str]) -> dict:
     return out
 
 
+_FSW_SUMMARY_RE = re.compile(r"ctf-fsw: (\d+) steps, (\d+) duplicates answered, (\d+) rejected, "
+                             r"(\d+) overruns, (\d+) deadline slips, (\d+) stale inputs")
+
+
+def parse_fsw_stderr(lines: Sequence[str]) -> dict | None:
+    """The flight software's own counts from its last stderr line (ctf_fsw_node.c): steps
+    (= commands published, one per step), duplicates answered (commands re-published from
+    the cache), overruns, deadline slips, stale inputs. None without that line."""
+    out = None
+    for line in lines:
+        m = _FSW_SUMMARY_RE.search(line.strip())
+        if m:
+            out = dict(zip(("steps", "duplicates", "rejected", "overruns", "deadline_slips",
+                            "stale_inputs"), map(int, m.groups())))
+    return out
+
+
+def realtime_prefix(prio: int | None) -> list[str]:
+    """`chrt -f PRIO` (SCHED_FIFO) if prio is given; RuntimeError if the system refuses it."""
+    if prio is None:
+        return []
+    argv = ["chrt", "-f", str(int(prio))]
+    r = subprocess.run(argv + ["true"], capture_output=True, text=True, timeout=10)
+    if r.returncode != 0:
+        raise RuntimeError(f"realtime={prio}: SCHED_FIFO refused ({r.stderr.strip()}); the paced "
+                           f"timing tests need root or CAP_SYS_NICE")
+    return argv
+
+
 def _read_lines(path: str | None) -> list[str]:
     if not path:
         return []
@@ -195,6 +235,7 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         restart_sim_at_step: int | None = None,
         restart_delay_s: float = 0.5,
         valgrind: bool = False,
+        realtime: int | None = None,
         env: dict | None = None) -> RunResult:
     """One SIL run of `scenario` into `out_dir` (see the module docstring).
 
@@ -211,7 +252,7 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     kill_fsw_at_step: fault injection: SIGKILL ctf-fsw when the plant reports progress >= k.
     table: an existing parameter table (skip ctf-gen).
     logger: "udp" (the harness's socket logger, default) or "lcm-logger" (ctfsil.netns).
-    faults, restart_*, valgrind: see the module docstring. env: extra environment of the
+    faults, restart_*, valgrind, realtime: see the module docstring. env: extra environment of the
     flight software (e.g. LD_PRELOAD of a test build).
     """
     out = Path(out_dir)
@@ -239,8 +280,9 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     fsw_argv += list(fsw_args)
     sim_argv += list(sim_args)
     procs: list[Proc] = []
-    if faults is not None:
-        procs.append(Proc("faultproxy", fault_proxy_argv(faults), ready={"delay_s": 0.3},
+    rt = realtime_prefix(realtime)
+    if faults is not None:  # in the data path: at the nodes' priority
+        procs.append(Proc("faultproxy", rt + fault_proxy_argv(faults), ready={"delay_s": 0.3},
                           grace_s=0.5))
         fsw_argv += ["--state-chan", "CTF_STATE_FI"]
         sim_argv += ["--command-chan", "CTF_COMMAND_FI"]
@@ -250,6 +292,7 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
               f"--suppressions={REPO / 'tests' / 'valgrind' / 'lcm.supp'}"]
         fsw_argv = vg + [f"--log-file={out / 'valgrind-fsw.log'}"] + fsw_argv
         sim_argv = vg + [f"--log-file={out / 'valgrind-sim.log'}"] + sim_argv
+    fsw_argv, sim_argv = rt + fsw_argv, rt + sim_argv
     fsw = Proc("fsw", fsw_argv, ready={"channel": "CTF_HEALTH", "timeout_s": fsw_ready_s},
                grace_s=15.0, env=dict(env or {}))
     if kill_fsw_at_step is not None:
@@ -269,6 +312,7 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
                                         echo_stderr=echo_stderr, logger=logger)
     res = _result(outcome, out, scenario, table_p, log_p, speed, steps, sim_argv, fsw_argv,
                   time.monotonic() - t0)
+    res.realtime = realtime
     if write_npz and log_p.exists():
         try:
             log = logio.read_log(log_p)
@@ -321,12 +365,24 @@ def parse_proxy_stderr(lines: Sequence[str]) -> dict:
     return out
 
 
+class LogIncomplete(AssertionError):
+    """The logger lost messages: a test that needs the complete log cannot judge the run."""
+
+
+_UDP_LOGGER_RE = re.compile(r"udp-logger: (\d+) messages, (\d+) sequence gaps")
+
+
 def check_log(log: logio.LogData, res: "RunResult | None" = None) -> dict:
-    """Whether the log holds every step: truth seqs 0..K-1, the first transmission of every
-    state 0..K (K = the plant's step count, or the largest truth seq + 1) and, in lockstep
-    mode, a command for each state 0..K-1. The logger listens on UDP like the nodes; a
-    dropped datagram there (a busy logger) loses a message from the log but not from the run.
-    """
+    """Whether the log holds every message the nodes say they sent. The logger listens on
+    UDP like the nodes; a datagram dropped there (a busy logger) loses a message from the
+    log but not from the run, so the log is checked against the nodes' own counts:
+    - truth seqs 0..K-1 and the first transmission of every state 0..K (K = the plant's
+      step count from its summary line, or the largest truth seq + 1);
+    - commands: the flight software's own count (its summary line: one command per step
+      plus one per duplicate answered) against the CTF_COMMAND messages in the log; without
+      that line (a killed node), in lockstep mode, a command for each state 0..K-1;
+    - the udp-logger's sequence gaps (LCM's per-sender sequence numbers) as a cross-check.
+    `lost` is the number of messages missing from the log by these counts."""
     tr = np.asarray(log.truth.get("seq", []))
     st = np.asarray(log.state.get("seq", []))
     cm = np.asarray(log.command.get("state_seq", []))
@@ -338,10 +394,42 @@ def check_log(log: logio.LogData, res: "RunResult | None" = None) -> dict:
     miss_truth = int(K - np.unique(tr[(tr >= 0) & (tr < K)]).size)
     miss_state = int(K + 1 - np.unique(st[(st >= 0) & (st <= K)]).size) if st.size else K + 1
     lockstep = res is None or res.mode == "lockstep"
-    miss_cmd = int(K - np.unique(cm[(cm >= 0) & (cm < K)]).size) if lockstep else None
-    complete = miss_truth == 0 and miss_state == 0 and (not lockstep or miss_cmd == 0)
+    fsw = getattr(res, "fsw_summary", None) if res is not None else None
+    restarted = bool(getattr(res, "restarted", None)) if res is not None else False
+    if fsw is not None and not restarted:
+        miss_cmd: int | None = max(0, int(fsw["steps"] + fsw["duplicates"] - cm.size))
+    elif lockstep:
+        miss_cmd = int(K - np.unique(cm[(cm >= 0) & (cm < K)]).size)
+    else:
+        miss_cmd = None
+    gaps = None
+    for line in (getattr(res, "logger_stderr_tail", None) or []) if res is not None else []:
+        m = _UDP_LOGGER_RE.search(line)
+        if m:
+            gaps = int(m.group(2))
+    lost = miss_truth + miss_state + (miss_cmd or 0)
+    complete = lost == 0
     return {"steps": K, "missing_truth": miss_truth, "missing_states": miss_state,
-            "missing_commands": miss_cmd, "complete": bool(complete)}
+            "missing_commands": miss_cmd, "logger_sequence_gaps": gaps, "lost": int(lost),
+            "complete": bool(complete)}
+
+
+def require_complete_log(res: "RunResult", log: logio.LogData | None = None) -> dict:
+    """check_log of a run; raises LogIncomplete "logger lost N messages (...)" if the log
+    misses any message the nodes sent, so that a test needing the whole log reports the
+    logger's loss as such and not as a wrong result."""
+    if log is None:
+        if not res.npz:
+            raise LogIncomplete(f"no log was read ({res.error or 'no npz'})")
+        log = logio.load_npz(res.npz)
+    c = check_log(log, res)
+    if not c["complete"]:
+        raise LogIncomplete(
+            f"logger lost {c['lost']} messages (truth {c['missing_truth']}, states "
+            f"{c['missing_states']}, commands {c['missing_commands']}; logger sequence gaps "
+            f"{c['logger_sequence_gaps']}): the log cannot judge this run "
+            f"(logger: {' '.join(getattr(res, 'logger_stderr_tail', None) or [])[-200:]})")
+    return c
 
 
 def _result(o: RunOutcome, out: Path, scenario: Path, table: Path, log: Path,
@@ -385,6 +473,7 @@ def _result(o: RunOutcome, out: Path, scenario: Path, table: Path, log: Path,
         sim_rc=sim_rc, fsw_rc=fsw_rc, status=status, message=msg, wall_s=wall,
         isolated=o.isolated, lcm_url=o.lcm_url, links=o.links, guard=info["guard"],
         lost=info["lost"], sim_summary=info["summary"],
+        fsw_summary=parse_fsw_stderr(_read_lines(fsw.stderr_path if fsw else None)),
         sim_stderr_tail=sim.stderr_tail if sim else [],
         fsw_stderr_tail=fsw.stderr_tail if fsw else [], killed=killed,
         logger_stderr_tail=logger_tail,

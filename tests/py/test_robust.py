@@ -6,9 +6,11 @@ restarts, memory checks. Every run is in a private network namespace (ctfsil.sil
   the re-sends counted by the plant and visible in the log;
 - 5 % single-bit corruption on both links: every corrupted message is rejected by its
   receiver's CRC check (the counts equal the proxy's), and the run is still exact;
-- paced at 1000x with the state link cut for 50 periods (hold_steps = 5): HOLD for exactly
-  hold_steps steps, then SAFE (reason timeout, zero commands), then after the restore SAFE
-  until recover_steps valid inputs, then NOMINAL; all in the command log;
+- paced at 1000x with the state link cut for 50 periods (hold_steps = 5), both nodes at
+  SCHED_FIFO priority: NOMINAL, then HOLD for exactly hold_steps steps, then SAFE (reason
+  timeout, zero commands), then after the restore SAFE until recover_steps valid inputs,
+  then NOMINAL, and nothing else; the plant applied exactly the SAFE steps' zero commands;
+  all in the command log;
 - the flight software, then the plant, killed mid-run and restarted: the run completes, the
   truth log has every step once in content, identical to the clean run's;
 - valgrind memcheck of a short run of both nodes: no error, no definite leak (one LCM/GLib
@@ -40,7 +42,8 @@ from ctfsil.codes import MODE_HOLD, MODE_NOMINAL, MODE_SAFE
 from ctfsil.netns import Proc, run_processes
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_sil import no_leftovers, stable_scenario  # noqa: E402,F401 - shared fixture
+from test_sil import (RT_PRIO, no_leftovers, paced_timing,  # noqa: E402,F401 - shared
+                      stable_scenario)
 
 E_INPUT_STALE, E_INPUT_TIMEOUT = 16, 17
 CLEAN_STEPS = 1500
@@ -164,29 +167,35 @@ def _runs(a: np.ndarray) -> list[tuple[int, int, int]]:
 
 
 def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
+    """Criteria from the pacing (test_sil.paced_timing): a 10 ms period, the flight software
+    steps 5 ms after each state's phase and the plant's states are late by about 1 ms (the
+    integration of a period); both nodes at SCHED_FIFO priority, so that outside the cut
+    every state is new at its step (checked: margin < 1) and the plant applies at step k the
+    command of the flight software's step k. Then the mode history is exactly NOMINAL,
+    HOLD (hold_steps), SAFE, NOMINAL, and the plant's zero-command steps are exactly the
+    SAFE steps."""
     scn = stable_scenario(tmp_path / "stable.json")
     hold, recover, cut = 5, 10, (100, 150)
     res = sil.run(scn, tmp_path / "cut", speed=1000.0, steps=300, timeout_s=120,
-                  faults={"seed": 3, "state": {"cut": list(cut)}},
+                  faults={"seed": 3, "state": {"cut": list(cut)}}, realtime=RT_PRIO,
                   fsw_args=["--hold-steps", str(hold), "--recover-steps", str(recover)])
     no_leftovers.append(res)
     assert res.status == "ok" and res.fsw_rc == 0, (res.message, res.fsw_stderr_tail)
     assert res.faults["CTF_STATE"]["cut"] == cut[1] - cut[0]
+    sil.require_complete_log(res)
     log = logio.load_npz(res.npz)
+    pt = paced_timing(res, log)
+    assert pt["margin"] < 1.0, pt  # the precondition: every state new at its step
+    assert pt["applied_other"] == [], pt
     c = log.command
+    assert np.array_equal(c["seq"], np.arange(c["seq"].size))  # command seq = step index
     _assert_commands_finite(log)
     runs = _runs(c["mode"].astype(int))
-    # exactly one SAFE period, preceded by a HOLD period and followed by NOMINAL; elsewhere
-    # only NOMINAL, or a short HOLD when a state arrived late (paced-mode jitter)
-    safe = [j for j, r in enumerate(runs) if r[0] == MODE_SAFE]
-    assert len(safe) == 1 and 0 < safe[0] < len(runs) - 1, runs
-    j = safe[0]
-    assert runs[j - 1][0] == MODE_HOLD and runs[j + 1][0] == MODE_NOMINAL, runs
-    for r in runs[:j - 1] + runs[j + 2:]:
-        assert r[0] == MODE_NOMINAL or (r[0] == MODE_HOLD and r[2] < hold), runs
-    (_, i_hold, n_hold), (_, i_safe, n_safe), (_, i_nom, _) = runs[j - 1], runs[j], runs[j + 1]
-    # HOLD: exactly hold_steps steps, holding the last command computed (state cut[0] - 1)
-    assert n_hold == hold
+    assert [r[0] for r in runs] == [MODE_NOMINAL, MODE_HOLD, MODE_SAFE, MODE_NOMINAL], runs
+    (_, i_hold, n_hold), (_, i_safe, n_safe), (_, i_nom, _) = runs[1:]
+    # HOLD: exactly hold_steps steps, holding the last command computed (state cut[0] - 1),
+    # starting at the first step without a new state
+    assert n_hold == hold and i_hold == cut[0]
     assert np.all(c["state_seq"][i_hold:i_safe] == cut[0] - 1)
     assert np.all(c["reason"][i_hold:i_safe] == E_INPUT_STALE)
     last = i_hold - 1
@@ -196,32 +205,32 @@ def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
     assert np.all(c["reason"][i_safe:i_nom] == E_INPUT_TIMEOUT)
     for f in ("thrust_N", "torque_Nm", "q_C", "u"):
         assert not np.any(c[f][i_safe:i_nom]), f
-    # back to NOMINAL on the recover_steps-th valid state after the restore
-    # (recover_steps consecutive new states: the last recover - 1 SAFE commands answer
-    # consecutive seqs up to the first NOMINAL one; a late state would restart the count)
+    # back to NOMINAL on the recover_steps-th valid state after the restore: every state is
+    # new at its step, so that is state cut[1] + recover - 1, and the recover - 1 SAFE
+    # commands before it answer the consecutive states from cut[1]
     first_nominal_seq = int(c["state_seq"][i_nom])
-    assert first_nominal_seq >= cut[1] + recover - 1
+    assert first_nominal_seq == cut[1] + recover - 1
     tail = c["state_seq"][i_nom - (recover - 1):i_nom + 1].astype(int)
-    assert np.array_equal(tail, np.arange(first_nominal_seq - recover + 1,
-                                          first_nominal_seq + 1)), tail
-    # the plant applied the SAFE commands: zero thrust, torque and charges held over about
-    # as many periods as the flight software was in SAFE (one period of lag at each end)
+    assert np.array_equal(tail, np.arange(cut[1], first_nominal_seq + 1)), tail
+    # the plant applied the SAFE commands: zero thrust, torque and charges at exactly the
+    # SAFE steps (it applies step k's command at step k: applied_other is empty)
     tr = log.truth
     zero = ~np.any(tr["thrust_N"], axis=1) & ~np.any(tr["torque_Nm"], axis=1) & \
         ~np.any(tr["q_C"], axis=1)
     zruns = [r for r in _runs(zero.astype(int)) if r[0] == 1]
-    assert len(zruns) == 1 and abs(zruns[0][2] - n_safe) <= 2, (zruns, n_safe)
+    assert zruns == [(1, i_safe, n_safe)], (zruns, i_safe, n_safe)
     # health: the same story in the counters
     h = log.health
-    jitter_holds = sum(r[2] for r in runs if r[0] == MODE_HOLD) - hold
-    assert int(h["hold_steps"][-1]) == hold + jitter_holds
+    assert int(h["hold_steps"][-1]) == hold
     assert int(h["transitions"][-1]) == len(runs) - 1
     assert int(h["safe_steps"][-1]) == n_safe and int(h["mode"][-1]) == MODE_NOMINAL
+    # stale inputs: the steps without a new state, i.e. the cut's steps up to the restore
+    assert int(h["stale_inputs"][-1]) == pt["stale_in_commands"]
     print(f"[ figure ] paced 1000x, states {cut[0]}..{cut[1] - 1} cut: HOLD {n_hold} steps "
           f"(from command {i_hold}), SAFE {n_safe} steps (from command {i_safe}), NOMINAL again "
           f"on state {first_nominal_seq} (= cut end + {first_nominal_seq - cut[1]}); plant "
-          f"held zero commands for {zruns[0][2]} periods (truth {zruns[0][1]}..); other "
-          f"short HOLDs (late states) {jitter_holds} steps")
+          f"held zero commands for {zruns[0][2]} periods (truth {zruns[0][1]}..); states late "
+          f"by at most {pt['late_ms']:.2f} ms of the {pt['P_ns'] * 0.5e-6:.1f} ms half period")
 
 
 @pytest.mark.parametrize("node", ["fsw", "sim"])

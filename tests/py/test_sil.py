@@ -7,8 +7,14 @@
   1e-6 (relative to each state component's scale) at every step, and the reference itself
   matches the oracle model.deriv step by step;
 - (ii) two identical lockstep runs give identical logs (ignoring wall_ns, compute_ns);
-- (iii) a paced run at 1000x has no overruns and no stale inputs; at 2000x with --slow-us
-  above the period the overruns show in the health messages and in the report;
+- (iii) paced runs, both nodes at SCHED_FIFO priority (sil.run(realtime=...), docs/sil.md
+  §3.2): at 250x (a 40 ms period) no overruns, no deadline slips, no stale inputs, one step
+  per state, the plant applying at step k the command of the flight software's step k, so
+  that the run equals the lockstep run bit for bit and the reference closed loop to 1e-6;
+  at 2000x with --slow-us above the period every step overruns and the deadline slips make
+  up the periods the steps could not use, as the pacing predicts, in the health messages,
+  the commands and the report. The criteria are derived from the pacing (paced_timing);
+  tests/stress_paced.sh runs them 20 times beside a CPU hog (docs/sil.md §3.2);
 - (iv) killing the flight software mid-run: the plant re-sends, then exits 3 naming the
   state seq it got no answer for.
 
@@ -20,6 +26,7 @@ The C programs come from $CTF_BUILD/bin (make BUILD=... all).
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import sys
@@ -269,6 +276,80 @@ def test_logio_dtype_matches_generated_decoder():
     assert d["compute_ns"][0] == 123456789
 
 
+def test_check_log_reports_logger_loss(tmp_path):
+    """A log with one command and one truth message dropped (as a busy logger drops a
+    datagram): check_log counts them against the nodes' own counts and require_complete_log
+    fails with "logger lost 2 messages", not with a wrong result; the complete log passes."""
+    import ctf
+    import lcm
+    from types import SimpleNamespace
+
+    def write(path: Path, drop: set[tuple[str, int]]) -> None:
+        log = lcm.EventLog(str(path), "w", overwrite=True)
+        for k in range(21):
+            s = ctf.state_t()
+            s.seq, s.flags = k, (1 if k == 20 else 0)
+            log.write_event(1000 * k, "CTF_STATE", s.encode())
+            if k == 20:
+                break
+            for ch, m in (("CTF_COMMAND", ctf.command_t()), ("CTF_TRUTH", ctf.truth_t())):
+                if ch == "CTF_COMMAND":
+                    m.seq, m.state_seq = k, k
+                else:
+                    m.seq = k
+                if (ch, k) not in drop:
+                    log.write_event(1000 * k + 5, ch, m.encode())
+        log.close()
+
+    # what the nodes say they sent: 20 steps (plant), 20 steps and 0 duplicates (fsw)
+    res = SimpleNamespace(mode="paced", sim_summary={"steps": 20}, restarted=[],
+                          fsw_summary={"steps": 20, "duplicates": 0}, npz=None,
+                          logger_stderr_tail=["udp-logger: 59 messages, 2 sequence gaps, "
+                                              "0 incomplete"])
+    write(tmp_path / "full.lcmlog", set())
+    write(tmp_path / "lossy.lcmlog", {("CTF_COMMAND", 7), ("CTF_TRUTH", 12)})
+    full, lossy = logio.read_log(tmp_path / "full.lcmlog"), logio.read_log(tmp_path / "lossy.lcmlog")
+    assert sil.check_log(full, res)["complete"]
+    sil.require_complete_log(res, full)
+    c = sil.check_log(lossy, res)
+    assert (c["lost"], c["missing_commands"], c["missing_truth"], c["missing_states"]) == (2, 1, 1, 0)
+    with pytest.raises(sil.LogIncomplete, match=r"^logger lost 2 messages \(truth 1, states 0, "
+                       r"commands 1; logger sequence gaps 2\)"):
+        sil.require_complete_log(res, lossy)
+
+
+def test_timing_report_jitter_fields():
+    """report.timing's paced fields on a synthetic log with known answers: commands at
+    k P + an offset pattern (0, +30, -20 us repeating), states at k P + 7 us every 5th."""
+    P_us, n, speed, period_s = 4000.0, 61, 2500.0, 10.0
+    off = np.array([0.0, 30.0, -20.0] * 21)[:n]
+    c_us = np.arange(n) * P_us + 500.0 + off
+    s_late = np.where(np.arange(n) % 5 == 4, 7.0, 0.0)
+    s_ns = (np.arange(n) * P_us + s_late) * 1e3
+    log = logio.LogData(
+        state={"seq": np.arange(n), "flags": np.zeros(n, int), "resend": np.zeros(n, int),
+               "wall_ns": s_ns.astype(np.int64), "log_us": np.arange(n) * P_us + 100.0},
+        command={"seq": np.arange(n), "state_seq": np.arange(n), "log_us": c_us,
+                 "compute_ns": np.full(n, 25_000), "flags": np.zeros(n, int)})
+    t = report.timing(log, {"mode": "paced", "speed": speed}, period_s)
+    assert t["nominal_period_us"] == pytest.approx(P_us)
+    # intervals: differences of consecutive offsets (+30, -50, +20 repeating) about P
+    iv = np.diff(off)
+    assert t["command_interval_us"]["n"] == n - 1
+    assert t["command_interval_us"]["max"] == pytest.approx(P_us + 30.0)
+    assert t["command_interval_us"]["mean"] == pytest.approx(P_us + iv.mean())
+    assert t["command_jitter_us"]["max"] == pytest.approx(50.0)
+    assert t["command_jitter_us"]["median"] == pytest.approx(30.0)
+    assert t["command_jitter_us"]["mean"] == pytest.approx(np.mean(np.abs(iv)))
+    # the plant's publish intervals: P, except P + 7 into and P - 7 out of every 5th state
+    sp = t["state_publish_interval_us"]
+    assert sp["max"] == pytest.approx(P_us + 7.0) and sp["median"] == pytest.approx(P_us)
+    assert t["latency_state_to_command_us"]["median"] == pytest.approx(400.0)
+    assert t["compute_us"]["max"] == pytest.approx(25.0)
+    # lockstep runs report no paced jitter
+    assert "command_jitter_us" not in report.timing(log, {"mode": "lockstep"}, period_s)
+
+
 # --- SIL runs ----------------------------------------------------------------------------------
 
 STEPS_2_DAYS = 17280
@@ -404,45 +485,129 @@ def _health(res) -> dict:
                                       "rejected", "duplicates", "flags")}
 
 
+# SCHED_FIFO priority of both nodes in the paced tests (sil.run(realtime=...)): above every
+# ordinary process, so that a CPU hog beside the test cannot delay them (docs/sil.md §3.2)
+RT_PRIO = 50
+
+
+def paced_timing(res, log) -> dict:
+    """What the pacing and the scheduler did in a paced run, from the log (docs/sil.md §3.2).
+
+    P = period_s / speed. The plant publishes state k at t0 + k P (its CLOCK_MONOTONIC
+    wall_ns): `late_ms` is the largest delay of a state behind that schedule (for k >= 1 it
+    includes the integration of the previous period). The flight software steps at
+    deadlines half a period after state 0's arrival; state k is new at its step k as long as
+    it is late by less than P/2, so `margin` = late / (P/2) < 1 is the precondition of the
+    no-stale-input criteria. The plant integrates period k with the newest command received
+    by t0 + (k + 1) P, which is the flight software's step k (its command seq k) when that
+    step's command is in time: `applied_other` lists the truth steps that applied any other
+    command (the relation paced = lockstep rests on it being empty)."""
+    P_ns = 10.0 / float(res.speed) * 1e9
+    st, cm, tr = log.state, log.command, log.truth
+    normal = (st["flags"] & 1) == 0
+    w = st["wall_ns"][normal & (st["resend"] == 0)].astype(float)
+    late = w - w[0] - np.arange(w.size) * P_ns
+    by_seq = {int(q): i for i, q in enumerate(cm["seq"])}
+    other = []
+    for j, k in enumerate(tr["seq"].astype(int)):
+        i = by_seq.get(k)
+        if i is None or not all(np.array_equal(tr[f][j], cm[f][i])
+                                for f in ("thrust_N", "torque_Nm", "q_C")):
+            other.append(k)
+    return {"P_ns": P_ns, "late_ms": float(late.max() * 1e-6),
+            "margin": float(late.max() / (0.5 * P_ns)), "applied_other": other,
+            "overruns_in_commands": int(np.sum(cm["compute_ns"] > P_ns)),
+            "stale_in_commands": int(np.sum((cm["flags"] & 8) != 0)),
+            "commands": int(cm["seq"].size), "compute_min_ns": float(cm["compute_ns"].min()),
+            "compute_max_ns": float(cm["compute_ns"].max())}
+
+
 def test_iii_paced_run_has_no_overruns(tmp_path, no_leftovers):
+    """250x: a 40 ms period; the flight software steps 20 ms after each state's arrival
+    phase. Criteria from the pacing: a step computes in well under a millisecond (compute_ns)
+    and the plant's states are late by the integration of a period (about 1 ms, paced_timing)
+    against the 20 ms half period, so with both nodes at SCHED_FIFO priority nothing the
+    scheduler does to ordinary processes can make an overrun, a slip or a stale input: all
+    are 0, the flight software steps once per state (steps = K), and the plant applies at
+    every step k the command of step k. The run therefore equals the lockstep run of the
+    same scenario bit for bit (same plant, same commands at the same steps) and the
+    reference closed loop to the 1e-6 of test (i)."""
     scn = stable_scenario(tmp_path / "stable.json")
-    # 250x: a 40 ms period, the flight software steps 20 ms after each state's arrival
-    # phase; at 1000x (5 ms margin) and 2000x (2.5 ms) a loaded 2-core machine showed
-    # single stale inputs (a scheduling delay, not the software): this test is about the
-    # paced mode working, the overrun detection is the next test's
-    res = sil.run(scn, tmp_path / "paced", speed=250.0, steps=300, timeout_s=120)
+    K = 300
+    res = sil.run(scn, tmp_path / "paced", speed=250.0, steps=K, timeout_s=120,
+                  realtime=RT_PRIO)
     no_leftovers.append(res)
     assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
     assert res.fsw_rc == 0, res.fsw_stderr_tail
+    sil.require_complete_log(res)
+    log = logio.load_npz(res.npz)
+    pt = paced_timing(res, log)
+    assert pt["margin"] < 1.0, pt  # the precondition: every state new at its step
     h = _health(res)
     assert h["flags"] & 1, h  # the final health message
-    assert h["overruns"] == 0 and h["stale_inputs"] == 0, h
-    assert h["steps"] >= 290, h
-    sm_path = report.make_report(res.out_dir, reference=None)
+    # the counters against the commands' own compute times and flags (other messages)
+    assert h["overruns"] == pt["overruns_in_commands"] == 0, (h, pt)
+    assert h["stale_inputs"] == pt["stale_in_commands"] == 0, (h, pt)
+    assert h["deadline_slips"] == 0 and h["steps"] == pt["commands"] == K, (h, pt)
+    assert pt["applied_other"] == [], pt
+    # paced = lockstep, bit for bit (deterministic fields), and = the reference to 1e-6
+    lock = sil.run(scn, tmp_path / "lockstep", steps=K, timeout_s=120)
+    no_leftovers.append(lock)
+    assert lock.status == "ok", lock.message
+    sil.require_complete_log(lock)
+    for ch in ("CTF_TRUTH",):
+        a = logio._zeroed("truth_t", list(logio.read_raw(res.log, [ch])[ch][0]),
+                          logio.IGNORED_FIELDS)
+        b = logio._zeroed("truth_t", list(logio.read_raw(lock.log, [ch])[ch][0]),
+                          logio.IGNORED_FIELDS)
+        assert a.shape == b.shape == (K,) and np.array_equal(a, b), ch
+    from ctfsil.scenario import load_scenario
+
+    ref = run_closed_loop(scn, steps=K)
+    assert report.accuracy(log, ref, load_scenario(scn))["max_rel"] <= 1e-6
+    report.make_report(res.out_dir, reference=None)
     sm = json.loads((Path(res.out_dir) / "summary.json").read_text())
-    assert sm["timing"]["health"]["overruns"] == 0
     assert sm["timing"]["mode"] == "paced"
-    assert sm_path.exists()
+    assert sm["timing"]["health"]["overruns"] == pt["overruns_in_commands"]
+    assert sm["timing"]["nominal_period_us"] == pytest.approx(pt["P_ns"] * 1e-3)
 
 
 def test_iii_slow_flight_software_shows_overruns(tmp_path, no_leftovers):
+    """2000x: a 5 ms period; the step is made to take 8 ms (--slow-us, a busy wait inside
+    the timed step). Every step overruns (compute > P). A step starts at most one period
+    after its deadline (later deadlines are skipped and counted as slips), so steps + slips
+    is the number of periods from the first deadline to the END_OF_RUN: K, less at most
+    ceil(c_max / P) + 1 periods for the step in progress when the END arrives (c_max the
+    longest compute time). A compute-bound node cannot step more often than once per c_min:
+    steps <= K P / c_min + 1, the rest are slips. Steps come more than a period apart, so
+    every step has a new state: no stale input."""
     scn = stable_scenario(tmp_path / "stable.json")
-    # period 10 s / 2000 = 5 ms; the step is made to take 8 ms
-    res = sil.run(scn, tmp_path / "slow", speed=2000.0, steps=200, slow_us=8000, timeout_s=120)
+    K = 200
+    res = sil.run(scn, tmp_path / "slow", speed=2000.0, steps=K, slow_us=8000, timeout_s=120,
+                  realtime=RT_PRIO)
     no_leftovers.append(res)
     assert res.sim_rc == 0, (res.message, res.sim_stderr_tail)
     # an overrunning flight software still sees the END_OF_RUN and answers it
     assert res.fsw_rc == 0 and "fsw" not in res.killed, (res.fsw_rc, res.killed,
                                                          res.sim_stderr_tail[-3:])
+    sil.require_complete_log(res)
+    log = logio.load_npz(res.npz)
+    pt = paced_timing(res, log)
     h = _health(res)
     assert h["flags"] & 1, h  # the final health message
-    assert h["overruns"] > 0, h
+    assert pt["compute_min_ns"] >= 8e6 > pt["P_ns"], pt
+    assert h["overruns"] == pt["overruns_in_commands"] == pt["commands"] == h["steps"], (h, pt)
+    lost_at_end = math.ceil(pt["compute_max_ns"] / pt["P_ns"]) + 1
+    assert K - lost_at_end <= h["steps"] + h["deadline_slips"] <= K, (h, pt, lost_at_end)
+    assert h["steps"] <= K * pt["P_ns"] / pt["compute_min_ns"] + 1, (h, pt)
+    assert h["stale_inputs"] == pt["stale_in_commands"] == 0, (h, pt)
     report.make_report(res.out_dir, reference=None)
     sm = json.loads((Path(res.out_dir) / "summary.json").read_text())
-    assert sm["timing"]["health"]["overruns"] == h["overruns"]
+    assert sm["timing"]["health"]["overruns"] == pt["overruns_in_commands"]
+    assert sm["timing"]["health"]["deadline_slips"] == h["deadline_slips"]
     assert sm["timing"]["compute_us"]["median"] >= 8000.0
     md = (Path(res.out_dir) / "report.md").read_text()
-    assert f"overruns {h['overruns']}" in md
+    assert f"overruns {pt['overruns_in_commands']}" in md
 
 
 def test_iv_killed_flight_software_stops_the_plant(tmp_path, no_leftovers):
