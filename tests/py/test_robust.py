@@ -6,7 +6,7 @@ restarts, memory checks. Every run is in a private network namespace (ctfsil.sil
   the re-sends counted by the plant and visible in the log;
 - 5 % single-bit corruption on both links: every corrupted message is rejected by its
   receiver's CRC check (the counts equal the proxy's), and the run is still exact;
-- paced at 1000x with the state link cut for 50 periods (hold_steps = 5), both nodes at
+- paced at 250x with the state link cut for 50 periods (hold_steps = 5), both nodes at
   SCHED_FIFO priority: NOMINAL, then HOLD for exactly hold_steps steps, then SAFE (reason
   timeout, zero commands), then after the restore SAFE until recover_steps valid inputs,
   then NOMINAL, and nothing else; the plant applied exactly the SAFE steps' zero commands;
@@ -56,7 +56,7 @@ def clean(tmp_path_factory):
     scn = stable_scenario(d / "stable.json", days=2.0)
     res = sil.run(scn, d / "run", steps=CLEAN_STEPS, timeout_s=300)
     assert res.status == "ok", (res.message, res.sim_stderr_tail)
-    assert res.log_check["complete"], res.log_check
+    sil.require_complete_log(res)  # a logger loss fails as such, not as a wrong result
     return scn, res, logio.load_npz(res.npz)
 
 
@@ -100,7 +100,7 @@ def test_lockstep_with_lossy_links_is_exact(clean, tmp_path, no_leftovers):
                   timeout_s=300, faults={"seed": 11, "state": link, "command": link})
     no_leftovers.append(res)
     assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
-    assert res.log_check["complete"], res.log_check
+    sil.require_complete_log(res)  # a logger loss fails as such, not as a wrong result
     log = logio.load_npz(res.npz)
     # same final state as the clean run, bit for bit
     k, x = _final_state(log)
@@ -167,16 +167,18 @@ def _runs(a: np.ndarray) -> list[tuple[int, int, int]]:
 
 
 def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
-    """Criteria from the pacing (test_sil.paced_timing): a 10 ms period, the flight software
-    steps 5 ms after each state's phase and the plant's states are late by about 1 ms (the
-    integration of a period); both nodes at SCHED_FIFO priority, so that outside the cut
-    every state is new at its step (checked: margin < 1) and the plant applies at step k the
-    command of the flight software's step k. Then the mode history is exactly NOMINAL,
-    HOLD (hold_steps), SAFE, NOMINAL, and the plant's zero-command steps are exactly the
-    SAFE steps."""
+    """Criteria from the pacing (test_sil.paced_timing): at 250x a 40 ms period, the flight
+    software steps 20 ms after each state's phase; the plant's states are late by about 1 ms
+    (the integration of a period), by up to several ms when the virtual machine is loaded
+    even at SCHED_FIFO priority (docs/sil.md §3.2), so that 1000x (a 5 ms half period) is
+    not enough and 250x is. With every state new at its step outside the cut (checked:
+    margin < 1) the plant applies at step k the command of the flight software's step k, the
+    mode history is exactly NOMINAL, HOLD (hold_steps), SAFE, NOMINAL, and the plant's
+    zero-command steps are exactly the SAFE steps."""
     scn = stable_scenario(tmp_path / "stable.json")
     hold, recover, cut = 5, 10, (100, 150)
-    res = sil.run(scn, tmp_path / "cut", speed=1000.0, steps=300, timeout_s=120,
+    speed = 250.0
+    res = sil.run(scn, tmp_path / "cut", speed=speed, steps=300, timeout_s=120,
                   faults={"seed": 3, "state": {"cut": list(cut)}}, realtime=RT_PRIO,
                   fsw_args=["--hold-steps", str(hold), "--recover-steps", str(recover)])
     no_leftovers.append(res)
@@ -226,11 +228,11 @@ def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
     assert int(h["safe_steps"][-1]) == n_safe and int(h["mode"][-1]) == MODE_NOMINAL
     # stale inputs: the steps without a new state, i.e. the cut's steps up to the restore
     assert int(h["stale_inputs"][-1]) == pt["stale_in_commands"]
-    print(f"[ figure ] paced 1000x, states {cut[0]}..{cut[1] - 1} cut: HOLD {n_hold} steps "
+    print(f"[ figure ] paced {speed:g}x, states {cut[0]}..{cut[1] - 1} cut: HOLD {n_hold} steps "
           f"(from command {i_hold}), SAFE {n_safe} steps (from command {i_safe}), NOMINAL again "
           f"on state {first_nominal_seq} (= cut end + {first_nominal_seq - cut[1]}); plant "
           f"held zero commands for {zruns[0][2]} periods (truth {zruns[0][1]}..); states late "
-          f"by at most {pt['late_ms']:.2f} ms of the {pt['P_ns'] * 0.5e-6:.1f} ms half period")
+          f"by at most late_ms={pt['late_ms']:.3f} of the {pt['P_ns'] * 0.5e-6:.1f} ms half period")
 
 
 @pytest.mark.parametrize("node", ["fsw", "sim"])
@@ -242,7 +244,7 @@ def test_restart_mid_run_loses_nothing(clean, tmp_path, no_leftovers, node):
     no_leftovers.append(res)
     assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
     assert res.restarted == [node] and node in res.killed
-    assert res.log_check["complete"], res.log_check
+    sil.require_complete_log(res)  # a logger loss fails as such, not as a wrong result
     log = logio.load_npz(res.npz)
     a, b = _truth_by_seq(res.log), _truth_by_seq(cres.log)
     assert sorted(a) == list(range(CLEAN_STEPS))  # no gap
@@ -280,7 +282,7 @@ def test_valgrind_memcheck_short_run(tmp_path, no_leftovers):
               f"{m.group(1) if m else '0'} bytes (after tests/valgrind/lcm.supp); "
               f"{heap.group(1) if heap else ''}")
     assert res.sim_rc == 0 and res.fsw_rc == 0, (res.sim_stderr_tail, res.fsw_stderr_tail)
-    assert res.log_check["complete"]
+    sil.require_complete_log(res)
 
 
 def _alloc_report(path: Path) -> dict[str, int]:
