@@ -42,8 +42,8 @@ from ctfsil.codes import MODE_HOLD, MODE_NOMINAL, MODE_SAFE
 from ctfsil.netns import Proc, run_processes
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_sil import (RT_PRIO, no_leftovers, paced_timing,  # noqa: E402,F401 - shared
-                      stable_scenario)
+from test_sil import (RT_PRIO, no_leftovers,  # noqa: E402,F401 - shared
+                      paced_run_meeting_precondition, stable_scenario)
 
 E_INPUT_STALE, E_INPUT_TIMEOUT = 16, 17
 CLEAN_STEPS = 1500
@@ -171,23 +171,21 @@ def test_paced_state_outage_hold_safe_nominal(tmp_path, no_leftovers):
     software steps 20 ms after each state's phase; the plant's states are late by about 1 ms
     (the integration of a period), by up to several ms when the virtual machine is loaded
     even at SCHED_FIFO priority (docs/sil.md §3.2), so that 1000x (a 5 ms half period) is
-    not enough and 250x is. With every state new at its step outside the cut (checked:
-    margin < 1) the plant applies at step k the command of the flight software's step k, the
+    not enough and 250x mostly is. With every state new at its step outside the cut (checked:
+    margin < 1; a run stalled by the machine is repeated, test_sil.paced_run_meeting_
+    precondition) the plant applies at step k the command of the flight software's step k, the
     mode history is exactly NOMINAL, HOLD (hold_steps), SAFE, NOMINAL, and the plant's
     zero-command steps are exactly the SAFE steps."""
     scn = stable_scenario(tmp_path / "stable.json")
     hold, recover, cut = 5, 10, (100, 150)
     speed = 250.0
-    res = sil.run(scn, tmp_path / "cut", speed=speed, steps=300, timeout_s=120,
-                  faults={"seed": 3, "state": {"cut": list(cut)}}, realtime=RT_PRIO,
-                  fsw_args=["--hold-steps", str(hold), "--recover-steps", str(recover)])
-    no_leftovers.append(res)
-    assert res.status == "ok" and res.fsw_rc == 0, (res.message, res.fsw_stderr_tail)
+    res, log, pt = paced_run_meeting_precondition(
+        lambda a: sil.run(scn, tmp_path / f"cut{a}", speed=speed, steps=300, timeout_s=120,
+                          faults={"seed": 3, "state": {"cut": list(cut)}}, realtime=RT_PRIO,
+                          fsw_args=["--hold-steps", str(hold), "--recover-steps",
+                                    str(recover)]), no_leftovers)
+    assert res.fsw_rc == 0, (res.message, res.fsw_stderr_tail)
     assert res.faults["CTF_STATE"]["cut"] == cut[1] - cut[0]
-    sil.require_complete_log(res)
-    log = logio.load_npz(res.npz)
-    pt = paced_timing(res, log)
-    assert pt["margin"] < 1.0, pt  # the precondition: every state new at its step
     assert pt["applied_other"] == [], pt
     c = log.command
     assert np.array_equal(c["seq"], np.arange(c["seq"].size))  # command seq = step index

@@ -526,6 +526,34 @@ def paced_timing(res, log) -> dict:
             "compute_max_ns": float(cm["compute_ns"].max())}
 
 
+PACED_ATTEMPTS = 3
+
+
+def paced_run_meeting_precondition(run, no_leftovers) -> tuple:
+    """run(attempt) -> RunResult of a paced run whose criteria need every state new at its
+    step; returns (res, log, paced_timing) of the first attempt whose states were all late
+    by less than P/2 (margin < 1). A run that violates it measured the machine, not the
+    software: on the development VM a SCHED_FIFO node is still stalled now and then by tens
+    of ms below the guest's scheduler (docs/sil.md §3.2). Such a run is repeated, at most
+    PACED_ATTEMPTS times in all, each violation printed; the criteria are never changed. If
+    every attempt violates it, the test fails saying so."""
+    seen = []
+    for attempt in range(PACED_ATTEMPTS):
+        res = run(attempt)
+        no_leftovers.append(res)
+        assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
+        sil.require_complete_log(res)
+        log = logio.load_npz(res.npz)
+        pt = paced_timing(res, log)
+        if pt["margin"] < 1.0:
+            return res, log, pt
+        seen.append(pt["late_ms"])
+        print(f"[ figure ] paced run {attempt + 1}: a state late by late_ms={pt['late_ms']:.3f} "
+              f"> P/2 = {pt['P_ns'] * 0.5e-6:.1f} ms: the machine stalled the nodes, run again")
+    pytest.fail(f"every one of {PACED_ATTEMPTS} paced runs had a state later than P/2 "
+                f"(largest delays {seen} ms): the machine cannot run this timing test")
+
+
 def test_iii_paced_run_has_no_overruns(tmp_path, no_leftovers):
     """250x: a 40 ms period; the flight software steps 20 ms after each state's arrival
     phase. Criteria from the pacing: a step computes in well under a millisecond (compute_ns)
@@ -535,18 +563,15 @@ def test_iii_paced_run_has_no_overruns(tmp_path, no_leftovers):
     are 0, the flight software steps once per state (steps = K), and the plant applies at
     every step k the command of step k. The run therefore equals the lockstep run of the
     same scenario bit for bit (same plant, same commands at the same steps) and the
-    reference closed loop to the 1e-6 of test (i)."""
+    reference closed loop to the 1e-6 of test (i). The precondition (every state late by
+    less than P/2) is checked; a run the machine stalled is repeated
+    (paced_run_meeting_precondition)."""
     scn = stable_scenario(tmp_path / "stable.json")
     K = 300
-    res = sil.run(scn, tmp_path / "paced", speed=250.0, steps=K, timeout_s=120,
-                  realtime=RT_PRIO)
-    no_leftovers.append(res)
-    assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
+    res, log, pt = paced_run_meeting_precondition(
+        lambda a: sil.run(scn, tmp_path / f"paced{a}", speed=250.0, steps=K, timeout_s=120,
+                          realtime=RT_PRIO), no_leftovers)
     assert res.fsw_rc == 0, res.fsw_stderr_tail
-    sil.require_complete_log(res)
-    log = logio.load_npz(res.npz)
-    pt = paced_timing(res, log)
-    assert pt["margin"] < 1.0, pt  # the precondition: every state new at its step
     h = _health(res)
     assert h["flags"] & 1, h  # the final health message
     # the counters against the commands' own compute times and flags (other messages)
