@@ -308,11 +308,13 @@ def test_check_log_reports_logger_loss(tmp_path):
                                               "0 incomplete"])
     write(tmp_path / "full.lcmlog", set())
     write(tmp_path / "lossy.lcmlog", {("CTF_COMMAND", 7), ("CTF_TRUTH", 12)})
-    full, lossy = logio.read_log(tmp_path / "full.lcmlog"), logio.read_log(tmp_path / "lossy.lcmlog")
+    full = logio.read_log(tmp_path / "full.lcmlog")
+    lossy = logio.read_log(tmp_path / "lossy.lcmlog")
     assert sil.check_log(full, res)["complete"]
     sil.require_complete_log(res, full)
     c = sil.check_log(lossy, res)
-    assert (c["lost"], c["missing_commands"], c["missing_truth"], c["missing_states"]) == (2, 1, 1, 0)
+    assert (c["lost"], c["missing_commands"], c["missing_truth"],
+            c["missing_states"]) == (2, 1, 1, 0)
     with pytest.raises(sil.LogIncomplete, match=r"^logger lost 2 messages \(truth 1, states 0, "
                        r"commands 1; logger sequence gaps 2\)"):
         sil.require_complete_log(res, lossy)
@@ -600,7 +602,8 @@ def test_iii_paced_run_has_no_overruns(tmp_path, no_leftovers):
     assert sm["timing"]["health"]["overruns"] == pt["overruns_in_commands"]
     assert sm["timing"]["nominal_period_us"] == pytest.approx(pt["P_ns"] * 1e-3)
     print(f"[ figure ] paced 250x: states late by at most late_ms={pt['late_ms']:.3f} of the "
-          f"{pt['P_ns'] * 0.5e-6:.1f} ms half period; compute max {pt['compute_max_ns'] * 1e-3:.0f} us")
+          f"{pt['P_ns'] * 0.5e-6:.1f} ms half period; compute max "
+          f"{pt['compute_max_ns'] * 1e-3:.0f} us")
 
 
 def test_iii_slow_flight_software_shows_overruns(tmp_path, no_leftovers):
