@@ -44,8 +44,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "py"))
 
-from ctfsil import batch, sil  # noqa: E402
-from ctfsil.netns import Proc, run_processes  # noqa: E402
+from ctfsil import batch, sil  # noqa: E402 - after the sys.path set-up
+from ctfsil.netns import Proc, run_processes  # noqa: E402 - after the sys.path set-up
 
 PAPER_DAYS = 54.6372
 

@@ -34,13 +34,12 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from .codes import (  # noqa: F401
+from .codes import (
     FLAG_INPUT_ERROR,
     FLAG_LIMIT_CHARGE,
     FLAG_LIMIT_THRUST,
     FLAG_LIMIT_TORQUE,
     FLAG_SAFE,
-    FLAG_STALE_INPUT,
 )
 from .model import x_l2
 from .scenario import NX  # noqa: E402 - the state size, defined once in scenario.py

@@ -16,12 +16,15 @@ from __future__ import annotations
 import copy
 import json
 import os
+import signal
+import time
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import pytest
+from procs import alive, procs_mentioning
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -130,3 +133,41 @@ def write_scenario(tmp_path: Path) -> ScenarioWriter:
         return path
 
     return write
+
+
+# --- processes a test started must not outlive it ---------------------------------------------
+
+# the programs of a SIL run, as they appear on a command line
+NODE_NAMES = ("ctf-sim", "ctf-fsw", "ctf-pil", "qemu-system-arm", "lcm-logger", "ctfsil.netns",
+              "ctfsil.udplogger", "netns_doubles")
+
+
+@pytest.fixture
+def no_leftovers(tmp_path):
+    """Yields a list to which a test appends its RunOutcome/RunResult objects; afterwards
+    asserts that no process started by the test (run folder = tmp_path on its command
+    line, or a PID the supervisor reported) is alive, and kills any it finds."""
+    outcomes: list = []
+    yield outcomes
+    pids = set()
+    for o in outcomes:
+        procs = getattr(o, "procs", None)
+        if procs:
+            pids.update(p.pid for p in list(procs.values()) + [o.logger] if p and p.pid)
+        pids.update(v for v in (getattr(o, "pids", None) or {}).values() if v)
+    deadline = time.monotonic() + 5.0
+    left: list = []
+    while time.monotonic() < deadline:
+        left = [p for p in procs_mentioning(str(tmp_path))
+                if any(n in p[1] for n in NODE_NAMES)]
+        left += [(pid, "(reported pid)") for pid in pids if alive(pid)
+                 and pid not in [q[0] for q in left]]
+        if not left:
+            break
+        time.sleep(0.1)
+    for pid, _ in left:  # clean up whatever a failing test left, then fail it
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert not left, f"processes left behind: {left}"

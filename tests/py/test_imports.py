@@ -8,6 +8,7 @@ at any depth, so an import hidden in a function counts), not by importing the pa
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -100,3 +101,22 @@ def test_imports_at_module_top() -> None:
     inner = [f"{m} imports {d} inside a function" for m, deps in sorted(g.items())
              for d, top in sorted(deps.items()) if not top and m not in INNER_ALLOWED]
     assert not inner, "; ".join(inner)
+
+
+NOQA = re.compile(r"#\s*noqa\b(.*)$")
+
+
+def test_every_noqa_names_its_codes_and_reason() -> None:
+    """A "noqa" suppression names its codes and a reason (CODE[,CODE] - reason) everywhere
+    the Python is linted (make lint runs ruff on harness, tests/py, bench and tests/mutate):
+    a bare or unexplained suppression fails."""
+    assert NOQA.search("x = 1  # noqa: E731 - a formula").group(1) == ": E731 - a formula"
+    root = PKG.parents[1]
+    bad = []
+    for folder in ("harness", "tests/py", "bench", "tests/mutate"):
+        for f in sorted((root / folder).rglob("*.py")):
+            for n, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1):
+                m = NOQA.search(line)
+                if m and not re.match(r":\s*[A-Z]+\d+(,\s*[A-Z]+\d+)*\s+-\s+\S", m.group(1)):
+                    bad.append(f"{f.relative_to(root)}:{n}: {line.strip()}")
+    assert not bad, "noqa without codes and a reason:\n" + "\n".join(bad)

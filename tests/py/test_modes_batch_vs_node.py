@@ -19,7 +19,7 @@ import numpy as np
 
 from ctfsil import batch, codes, sil
 from test_robust import drive_fsw_node
-from test_sil import no_leftovers, stable_scenario  # noqa: F401 - shared fixture
+from test_sil import stable_scenario
 
 STEPS = 40
 INJECT = {10: (5, float("nan")), 25: (4, 1.6), 37: (0, 0.0)}  # step: (state index, value)
@@ -30,7 +30,7 @@ def _num(v: float) -> float | str:
     return v if math.isfinite(v) else repr(v)  # "nan", "inf" for the driver
 
 
-def test_batch_modes_equal_the_lcm_nodes(tmp_path: Path, no_leftovers) -> None:  # noqa: F811 - the pytest fixture of test_sil, imported to be used
+def test_batch_modes_equal_the_lcm_nodes(tmp_path: Path, no_leftovers) -> None:
     scn = stable_scenario(tmp_path / "stable.json")
     table = sil.make_table(scn, tmp_path / "table.bin")
     hist = tmp_path / "h.bin"

@@ -27,6 +27,7 @@ import zlib
 from pathlib import Path
 
 import pytest
+from procs import alive, procs_mentioning
 
 from conftest import Program
 from ctfsil import pil, sil
@@ -44,25 +45,11 @@ TABLE_ADDR = 0x000F0000
 SYSCLK_HZ = 25e6  # the mps2 boards' system clock (docs/pil.md §4)
 
 
-def _procs_mentioning(text: str) -> list[tuple[int, str]]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
-            continue
-        if text in cmd and "pytest" not in cmd:
-            out.append((int(d.name), cmd))
-    return out
-
-
 def _assert_nothing_left(folder: Path) -> None:
     left: list[tuple[int, str]] = []
     deadline = time.monotonic() + 5.0
     while time.monotonic() < deadline:
-        left = _procs_mentioning(str(folder))
+        left = [p for p in procs_mentioning(str(folder)) if "pytest" not in p[1]]
         if not left:
             return
         time.sleep(0.1)
@@ -72,17 +59,6 @@ def _assert_nothing_left(folder: Path) -> None:
         except ProcessLookupError:
             pass
     pytest.fail(f"processes left behind: {left}")
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie is not alive
-        return (Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0]) != "Z"
-    except (OSError, IndexError):
-        return False
 
 
 @pytest.fixture(scope="module")
@@ -257,6 +233,6 @@ def test_a_target_that_dies_or_hangs_is_reported_and_nothing_is_left(tmp_path, h
     assert r.status != "ok" and r.fsw_rc == 6, (r.status, r.message, r.fsw_rc)
     want = "the target died" if how == "dies" else "(hung)"
     assert want in err, err
-    assert not _alive(pid), f"the emulator (pid {pid}) is still there"
+    assert not alive(pid), f"the emulator (pid {pid}) is still there"
     _assert_nothing_left(tmp_path)
     print(f"[ figure ] target {how}: ctf-pil exit {r.fsw_rc}, plant: {r.status} ({r.message})")

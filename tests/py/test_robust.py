@@ -42,7 +42,7 @@ from ctfsil.codes import MODE_HOLD, MODE_NOMINAL, MODE_SAFE
 from ctfsil.netns import Proc, run_processes
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_sil import (RT_PRIO, no_leftovers,  # noqa: E402,F401 - shared
+from test_sil import (RT_PRIO,  # noqa: E402 - after the sys.path set-up
                       paced_run_meeting_precondition, stable_scenario)
 
 E_INPUT_STALE, E_INPUT_TIMEOUT = 16, 17

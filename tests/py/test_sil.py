@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
 import sys
 import time
@@ -43,67 +42,9 @@ from ctfsil.netns import Proc, run_processes
 REPO = Path(__file__).resolve().parents[2]
 PAPER = REPO / "harness" / "scenarios" / "paper.json"
 PY = sys.executable
-NODE_NAMES = ("ctf-sim", "ctf-fsw", "lcm-logger", "ctfsil.netns", "ctfsil.udplogger",
-              "netns_doubles")
 DOUBLES = str(Path(__file__).resolve().parent / "netns_doubles.py")  # the dummy LCM processes
 
 # --- helpers ----------------------------------------------------------------------------------
-
-
-def _procs_mentioning(text: str) -> list[tuple[int, str]]:
-    """Live processes whose command line contains `text` (zombies excluded)."""
-    out = []
-    me = os.getpid()
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit() or int(d.name) == me:
-            continue
-        try:
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            stat = (d / "stat").read_text()
-        except OSError:
-            continue
-        if text in cmd and ") Z " not in stat:
-            out.append((int(d.name), cmd.strip()))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return ") Z " not in stat
-
-
-@pytest.fixture
-def no_leftovers(tmp_path):
-    """Yields a list to which a test appends its RunOutcome/RunResult objects; afterwards
-    asserts that no process started by the test (run folder = tmp_path on its command
-    line, or a PID the supervisor reported) is alive, and kills any it finds."""
-    outcomes: list = []
-    yield outcomes
-    pids = set()
-    for o in outcomes:
-        procs = getattr(o, "procs", None)
-        if procs:
-            pids.update(p.pid for p in list(procs.values()) + [o.logger] if p and p.pid)
-        pids.update(v for v in (getattr(o, "pids", None) or {}).values() if v)
-    deadline = time.monotonic() + 5.0
-    left: list = []
-    while time.monotonic() < deadline:
-        left = [p for p in _procs_mentioning(str(tmp_path))
-                if any(n in p[1] for n in NODE_NAMES)]
-        left += [(pid, "(reported pid)") for pid in pids if _alive(pid)
-                 and pid not in [q[0] for q in left]]
-        if not left:
-            break
-        time.sleep(0.1)
-    for pid, _ in left:  # clean up whatever a failing test left, then fail it
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-    assert not left, f"processes left behind: {left}"
 
 
 def stable_scenario(path: Path, days: float = 2.0) -> Path:
@@ -212,7 +153,7 @@ def test_netns_timeout_kills_everything(tmp_path, no_leftovers):
 def test_netns_outer_interrupt_leaves_nothing(tmp_path, no_leftovers):
     """An exception in the progress callback path is swallowed; a KeyboardInterrupt in the
     caller (simulated by a SIGALRM handler raising it) ends the supervisor and its children."""
-    def raise_interrupt(signum, frame):  # noqa: ARG001
+    def raise_interrupt(signum, frame):  # noqa: ARG001 - the signature signal handlers have
         raise KeyboardInterrupt
 
     old = signal.signal(signal.SIGALRM, raise_interrupt)
