@@ -418,7 +418,8 @@ static void rhs_of_step(const ctf_app_input_t *in, ctf_mat_t *C1p, ctf_mat_t *C2
     const ctf_thetad_work_t *w = &g_app.fsw.scratch.ctl;
     double U[CTF_NU];
     int i, j;
-    assert_int_equal(ctf_tref_thetad_step(&g_table.ctl, &ref, in->tau, in->X, U), CTF_OK);
+    assert_int_equal(ctf_tref_thetad_step(&g_table.ctl, g_table.Q, &ref, in->tau, in->X, U),
+                     CTF_OK);
     to_schur(c, &ref.C1, C1p);
     mat_mul(&c->Z, 0, &w->Y1, 0, &t); /* D T1 D = Z Y1 Z^T */
     mat_mul(&t, 0, &c->Z, 1, &T1);
