@@ -308,7 +308,8 @@ def test_docs_are_method_not_diary(repo_root: Path) -> None:
     """docs/ and README.md describe method; measured figures live in files that commands write.
     No doc names a commit of this repository (7 to 40 hex digits that `git cat-file` resolves
     to a commit), a calendar date, an issue number, or an absolute path of a checkout; no
-    record under docs/ (JSON) holds an absolute path under the checkout's parent folder.
+    record under docs/ (JSON) holds an absolute path into a checkout (a path that ends in one of
+    the repository's top folders, e.g. /work/other/harness/..., whatever the checkout's place).
     The patterns are shown to catch probes first."""
     import re
 
@@ -317,6 +318,9 @@ def test_docs_are_method_not_diary(repo_root: Path) -> None:
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo_root,
                           capture_output=True, text=True, check=True).stdout.strip()
     parent = str(repo_root.resolve().parent)
+    tops = sorted(p.name for p in repo_root.iterdir() if p.is_dir() and not p.name.startswith("."))
+    into_checkout = re.compile(r"(?<![\w.~-])/(?:[\w.-]+/)+(?:" + "|".join(map(re.escape, tops))
+                               + r")/")
     date = re.compile(r"\b20\d\d-[01]\d-[0-3]\d\b|\b\d{1,2} (?:January|February|March|April|"
                       r"May|June|July|August|September|October|November|December) 20\d\d\b")
     issue = re.compile(r"\bissues? #?\d+\b", re.I)
@@ -331,14 +335,14 @@ def test_docs_are_method_not_diary(repo_root: Path) -> None:
         out = [m.group(0) for m in date.finditer(text)]
         out += [m.group(0) for m in issue.finditer(text)]
         out += [h for h in set(hexw.findall(text)) if re.search(r"[a-f]", h) and is_commit(h)]
-        if parent != "/" and parent + "/" in text:
-            out.append(parent + "/...")
+        out += [m.group(0) + "..." for m in into_checkout.finditer(text)]
         return out
 
     probes = [f"measured at {head}", "run on 12 December 2026", "on 2026-12-12",
-              "(issue 8)", f"{parent}/other-checkout/build"]
+              "(issue 8)", f"{parent}/other-checkout/harness/x.json"]
     assert all(problems(p) for p in probes), [p for p in probes if not problems(p)]
-    assert not problems("docs/model.md §3, 9 332 bytes, seed 20261212, 0x40004000")
+    assert not problems("docs/model.md §3, 9 332 bytes, seed 20261212, 0x40004000, --out "
+                        "/tmp/paper.tbl, runs/study-<UTC>/study.md")
 
     docs = sorted((repo_root / "docs").rglob("*.md")) + [repo_root / "README.md"]
     records = sorted((repo_root / "docs").rglob("*.json"))
@@ -347,7 +351,6 @@ def test_docs_are_method_not_diary(repo_root: Path) -> None:
         bad += [f"{f.relative_to(repo_root)}: {p}" for p in problems(f.read_text("utf-8"))]
     for f in records:
         t = f.read_text("utf-8")
-        if parent != "/" and parent + "/" in t:
-            bad.append(f"{f.relative_to(repo_root)}: an absolute path under {parent}/")
+        bad += [f"{f.relative_to(repo_root)}: {m.group(0)}..." for m in into_checkout.finditer(t)]
     assert not bad, "docs with commit hashes, dates, issue numbers or absolute paths:\n" + \
         "\n".join(bad)

@@ -16,19 +16,19 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ctfsil import report
+from ctfsil import report, runstats
 
 
 def test_stats_of_a_sample_by_hand() -> None:
     a = np.r_[np.arange(1.0, 101.0), np.nan, np.inf, -np.inf]
-    s = report._stats(a)
+    s = runstats._stats(a)
     assert s is not None
     assert s["n"] == 100  # NaN and the infinities are not samples
     assert s["median"] == pytest.approx(50.5, rel=1e-15)
     assert s["p99"] == pytest.approx(99.01, rel=1e-12)  # 1 + 0.99 * 99 = 99.01
     assert s["max"] == 100.0 and s["mean"] == pytest.approx(50.5, rel=1e-15)
-    assert report._stats(np.array([np.nan])) is None
-    assert report._stats(np.array([2.0, 4.0]), 1e-3)["mean"] == pytest.approx(3e-3)
+    assert runstats._stats(np.array([np.nan])) is None
+    assert runstats._stats(np.array([2.0, 4.0]), 1e-3)["mean"] == pytest.approx(3e-3)
 
 
 def _log(n: int, cmd_log_us: np.ndarray, cmd_state_seq: np.ndarray) -> SimpleNamespace:
