@@ -135,7 +135,11 @@ def _claims_table(cols: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
          + " | ".join(n for n, _ in cols) + " |",
          "|---|---|---|---|" + "---|" * len(cols)]
     first = cols[0][1]["claims"]
-    for i, c in enumerate(first):
+    for i, c0 in enumerate(first):
+        # the criteria's text from a run whose data-dependent bounds exist (a run stopped
+        # early has none: "nan")
+        c = next((sm["claims"][i] for _n, sm in cols
+                  if "nan" not in str(sm["claims"][i].get("physical_criterion", ""))), c0)
         cells = []
         for _n, sm in cols:
             ci = sm["claims"][i]
@@ -189,6 +193,12 @@ def _physical(c: Mapping[str, Any]) -> str:
     return str(c.get("physical_verdict", c.get("verdict")))
 
 
+def _criterion(c: Mapping[str, Any]) -> str:
+    """The criterion the physical verdict was taken on (the strict one where they agree)."""
+    pc = c.get("physical_criterion")
+    return str(c.get("criterion") if not pc or pc == "as strict" else pc)
+
+
 def case_failures(r: Mapping[str, Any], keys: Sequence[str] = CONVERGENCE_KEYS) -> list[str]:
     """Why a batch case did not converge in the claims `keys`: one line per such claim whose
     physical verdict is not "reproduced" (value vs criterion), or the early stop; [] when all
@@ -203,7 +213,7 @@ def case_failures(r: Mapping[str, Any], keys: Sequence[str] = CONVERGENCE_KEYS) 
         if c is None:
             out.append(f"{k}: not evaluated")
         elif _physical(c) != "reproduced":
-            crit = c.get("physical_criterion") or c.get("criterion")
+            crit = _criterion(c)
             out.append(f"{k}: {c.get('ours')} vs {crit} ({_physical(c)})")
     return out
 
@@ -234,7 +244,7 @@ def exit_status(js: Mapping[str, Any], *, need_sil: bool = False) -> tuple[int, 
         claims = (tuned or {}).get("claims") or []
         if not claims_pass(claims):
             fails += [f"SIL paper-tuned.json: {c.get('key')}: {c.get('ours')} vs "
-                      f"{c.get('physical_criterion') or c.get('criterion')} ({_physical(c)})"
+                      f"{_criterion(c)} ({_physical(c)})"
                       for c in claims if _physical(c) != "reproduced"] or \
                 ["SIL paper-tuned.json: no claims (the SIL run is missing or failed)"]
     keys = nominal_keys(js)
