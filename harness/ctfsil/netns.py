@@ -30,7 +30,8 @@ supervisor, inside the namespace:
 
 Lines of the main process's stderr of the form `progress K N` are forwarded to the
 supervisor's stderr, where `run_processes` turns them into a progress callback (see
-`ProgressBar`). Every process's stdout and stderr also go to files in the run folder.
+`ctfsil.progress.ProgressBar`). Every process's stdout and stderr also go to files in the run
+folder.
 
 On any exception, SIGTERM, SIGINT or SIGHUP the supervisor kills every process group it
 created (SIGTERM, then SIGKILL) and still reports. On the outer side, `run_processes` ends the
@@ -60,7 +61,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
-from .progress import ProgressBar
 
 NETNS_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 PROBE_CHANNEL = "SIL_PROBE"
@@ -74,7 +74,6 @@ __all__ = [
     "Proc",
     "ProcResult",
     "RunOutcome",
-    "ProgressBar",
     "netns_available",
     "unshare_argv",
     "run_processes",

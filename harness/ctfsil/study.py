@@ -121,11 +121,17 @@ def _batch_case(scn_doc: Mapping[str, Any], name: str, overrides: Mapping[str, A
     return out
 
 
+def _physical(c: Mapping[str, Any]) -> str:
+    """A claim's physical verdict (report.claim_dict writes it; a claim without one is "not
+    evaluated", never a pass)."""
+    return str(c.get("physical_verdict", "not evaluated"))
+
+
 def claims_pass(claims: Sequence[Mapping[str, Any]]) -> bool:
     """The claims part of `make run`'s exit status (docs/claims.md §1): every claim's
     physical verdict is "reproduced". "not evaluated" and "not physically possible" are not
     passes; the strict verdicts are reported, not required. No claims: not a pass."""
-    return bool(claims) and all(c.get("physical_verdict") == "reproduced" for c in claims)
+    return bool(claims) and all(_physical(c) == "reproduced" for c in claims)
 
 
 def _claims_table(cols: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
@@ -147,7 +153,7 @@ def _claims_table(cols: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
             pwhy = f" ({ci['physical_reason']})" if ci.get("physical_reason") else ""
             lim = f"; through a chosen limit: {ci['limit']}" if ci.get("limit") else ""
             cells.append(f"{ci['ours']} — strict **{ci['verdict']}**{why}; physical "
-                         f"**{ci.get('physical_verdict', 'not evaluated')}**{pwhy}{lim}")
+                         f"**{_physical(ci)}**{pwhy}{lim}")
         L.append(f"| {c['claim']} | {c['paper']} ({c.get('ref', '')}) | {c['criterion']} | "
                  f"{c.get('physical_criterion', '')} | " + " | ".join(cells) + " |")
     return L
@@ -187,10 +193,6 @@ def _converged_text() -> str:
             f"nominal case reproduces (what a model error must not take away; the nominal "
             f"case's own misses are the default design's, reported in the claims table). The "
             f"exit status counts holds.")
-
-
-def _physical(c: Mapping[str, Any]) -> str:
-    return str(c.get("physical_verdict", c.get("verdict")))
 
 
 def _criterion(c: Mapping[str, Any]) -> str:
