@@ -29,16 +29,6 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static int parse_num(const char *s, double *out)
-{
-    char *end = NULL;
-    double v = strtod(s, &end);
-    if (end == s || *end != '\0' || !isfinite(v))
-        return -1;
-    *out = v;
-    return 0;
-}
-
 /* "K:NAME=VALUE" (VALUE may be nan or inf) into injection i; 0 or -1 with a message. */
 static int parse_inject(const char *val, ctf_batch_opts_t *o, char *err, size_t errlen)
 {
@@ -114,13 +104,13 @@ int ctf_batch_parse(int argc, char **argv, ctf_batch_opts_t *o, char *err, size_
             if (parse_inject(val, o, err, errlen) != 0)
                 return -1;
         } else if (strcmp(a, "--guard-ld-m") == 0) {
-            if (i + 1 >= argc || parse_num(val, &o->guard.ld_min_m) != 0 ||
-                parse_num(argv[i + 1], &o->guard.ld_max_m) != 0) {
+            if (i + 1 >= argc || ctf_run_parse_number(val, &o->guard.ld_min_m) != 0 ||
+                ctf_run_parse_number(argv[i + 1], &o->guard.ld_max_m) != 0) {
                 (void)snprintf(err, errlen, "--guard-ld-m: expected two numbers MIN MAX");
                 return -1;
             }
             ++i;
-        } else if (parse_num(val, &v) == 0 && v >= 0.0 &&
+        } else if (ctf_run_parse_number(val, &v) == 0 && v >= 0.0 &&
                    (strcmp(a, "--every") == 0 || strcmp(a, "--steps") == 0 ||
                     strcmp(a, "--guard-thrust-n") == 0 || strcmp(a, "--guard-charge-c") == 0 ||
                     strcmp(a, "--guard-beta-rad") == 0 || strcmp(a, "--guard-pos-km") == 0)) {

@@ -116,22 +116,6 @@ static const char *status_text(ctf_sim_status_t st)
     }
 }
 
-/* A finite number filling the whole of s. */
-static int parse_number(const char *s, double *out)
-{
-    char *end = NULL;
-    double v;
-    if (s == NULL || *s == '\0') {
-        return 0;
-    }
-    v = strtod(s, &end);
-    if (end == s || *end != '\0' || !isfinite(v)) {
-        return 0;
-    }
-    *out = v;
-    return 1;
-}
-
 /* argv[0] is the sub-command. allow_time: --duration-s and --step-s are accepted. */
 static int parse_opts(int argc, char **argv, int allow_time, sim_opts_t *o)
 {
@@ -145,14 +129,14 @@ static int parse_opts(int argc, char **argv, int allow_time, sim_opts_t *o)
         } else if (strcmp(a, "--no-srp") == 0) {
             o->no_srp = 1;
         } else if (allow_time && strcmp(a, "--duration-s") == 0 && has_value) {
-            if (!parse_number(argv[++i], &o->duration_s) || o->duration_s < 0.0) {
+            if (ctf_run_parse_number(argv[++i], &o->duration_s) != 0 || o->duration_s < 0.0) {
                 (void)fprintf(stderr, "ctf-sim: --duration-s %s: expected a finite number >= 0\n",
                               argv[i]);
                 return 0;
             }
             o->have_duration = 1;
         } else if (allow_time && strcmp(a, "--step-s") == 0 && has_value) {
-            if (!parse_number(argv[++i], &o->step_s) || !(o->step_s > 0.0)) {
+            if (ctf_run_parse_number(argv[++i], &o->step_s) != 0 || !(o->step_s > 0.0)) {
                 (void)fprintf(stderr, "ctf-sim: --step-s %s: expected a finite number > 0\n",
                               argv[i]);
                 return 0;
@@ -240,7 +224,7 @@ static line_kind_t parse_line(char *line, double v[DERIV_FIELDS], int *count, ch
         }
         save = *p;
         *p = '\0';
-        if (!parse_number(start, &x)) {
+        if (ctf_run_parse_number(start, &x) != 0) {
             /* inf/nan spelled out are numbers for the count but not finite: report them
              * the same way as any other token that is not a finite number */
             (void)snprintf(bad, bad_len, "%.*s", TOKEN_SHOW_MAX, start);

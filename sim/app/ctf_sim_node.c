@@ -102,16 +102,6 @@ static void usage(void)
             "  lockstep by default; --speed N paces the plant at N simulated s per wall s.\n");
 }
 
-static int parse_double(const char *s, double *out)
-{
-    char *end = NULL;
-    double v = strtod(s, &end);
-    if (end == s || *end != '\0' || !isfinite(v))
-        return -1;
-    *out = v;
-    return 0;
-}
-
 static int parse_opts(int argc, char **argv, node_opts_t *o)
 {
     memset(o, 0, sizeof *o);
@@ -137,13 +127,13 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
         } else if (strcmp(a, "--progress") == 0) {
             o->progress = 1;
         } else if (strcmp(a, "--guard-ld-m") == 0 && i + 2 < argc) {
-            if (parse_double(argv[i + 1], &o->guard.ld_min_m) != 0 ||
-                parse_double(argv[i + 2], &o->guard.ld_max_m) != 0) {
+            if (ctf_run_parse_number(argv[i + 1], &o->guard.ld_min_m) != 0 ||
+                ctf_run_parse_number(argv[i + 2], &o->guard.ld_max_m) != 0) {
                 fprintf(stderr, "ctf-sim run: --guard-ld-m: expected two numbers\n");
                 return -1;
             }
             i += 2;
-        } else if (more && parse_double(argv[i + 1], &v) == 0 &&
+        } else if (more && ctf_run_parse_number(argv[i + 1], &v) == 0 &&
                    (strcmp(a, "--timeout-ms") == 0 || strcmp(a, "--retries") == 0 ||
                     strcmp(a, "--speed") == 0 || strcmp(a, "--steps") == 0 ||
                     strcmp(a, "--guard-thrust-n") == 0 || strcmp(a, "--guard-charge-c") == 0 ||

@@ -5,6 +5,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "ctf_l2.h"
@@ -182,4 +183,17 @@ ctf_sim_status_t ctf_run_initial_state(const ctf_plant_params_t *p, const ctf_sc
     }
     memcpy(X0, X, sizeof X);
     return CTF_SIM_OK;
+}
+
+int ctf_run_parse_number(const char *s, double *out)
+{
+    char *end = NULL;
+    double v;
+    if (s == NULL || *s == '\0' || out == NULL)
+        return -1;
+    v = strtod(s, &end);
+    if (end == s || *end != '\0' || !isfinite(v))
+        return -1;
+    *out = v;
+    return 0;
 }

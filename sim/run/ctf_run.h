@@ -27,6 +27,10 @@ typedef struct {
  * from the scenario (a caller may clear it). The plant_errors section (docs/model.md §11)
  * scales m1, m2 and sets the input errors (input_errors = 0 when all are nominal).
  * CTF_SIM_EARG for NULL or a bad set. */
+/* A finite number filling the whole of s (an option value of ctf-sim and ctf-batch):
+ * 0 with *out set, or -1 (NULL, empty, trailing characters, not finite). */
+int ctf_run_parse_number(const char *s, double *out);
+
 ctf_sim_status_t ctf_run_plant_params(const ctf_scenario_t *s, ctf_plant_params_t *p);
 
 /* The initial state of the scenario (docs/model.md §7): C offset from L2 by
