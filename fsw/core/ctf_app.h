@@ -44,6 +44,7 @@
 #include <stdint.h>
 
 #include "ctf_fsw.h"
+#include "ctf_meas.h"
 #include "ctf_status.h"
 
 #define CTF_APP_HOLD_STEPS_DEFAULT 5u
@@ -70,7 +71,10 @@ typedef struct {
     int resync;
     int64_t seq;
     double tau;       /* non-dimensional time since the maneuver start */
-    double X[CTF_NX]; /* measured state (docs/model.md §3, paper Eq. 33) */
+    double X[CTF_NX]; /* the perfect state (measured = 0; docs/model.md §3, paper Eq. 33) */
+    int measured;     /* 1: X is not given; meas carries the sensors' measurements, which
+                         the navigation filter turns into the state (docs/navigation.md) */
+    ctf_meas_t meas;  /* measured = 1 only */
 } ctf_app_input_t;
 
 typedef struct {
