@@ -2,6 +2,8 @@
 #include "ctf_lcmio.h"
 
 #include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
 #include <time.h>
 
 #include "ctf_msgcheck.h"
@@ -61,4 +63,35 @@ void ctf_lcmio_sleep_until(int64_t deadline_ns)
     ts.tv_nsec = (long)(deadline_ns % 1000000000LL);
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR) {
     }
+}
+
+int ctf_lcmio_new_run_id(int64_t *id)
+{
+    uint8_t b[8];
+    FILE *fp = fopen("/dev/urandom", "rb");
+    if (fp == NULL)
+        return -1;
+    size_t n = fread(b, 1, sizeof b, fp);
+    (void)fclose(fp);
+    if (n != sizeof b)
+        return -1;
+    uint64_t v = 0;
+    for (size_t i = 0; i < sizeof b; ++i)
+        v = (v << 8) | b[i];
+    v &= 0x7FFFFFFFFFFFFFFFull; /* positive as an int64 */
+    *id = v == 0 ? 1 : (int64_t)v;
+    return 0;
+}
+
+int ctf_lcmio_parse_run_id(const char *s, int64_t *id)
+{
+    if (s == NULL || *s < '0' || *s > '9')
+        return -1;
+    char *end = NULL;
+    errno = 0;
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno != 0 || *end != '\0' || v == 0 || v > 0x7FFFFFFFFFFFFFFFull)
+        return -1;
+    *id = (int64_t)v;
+    return 0;
 }

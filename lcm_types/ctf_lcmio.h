@@ -35,6 +35,14 @@ int ctf_lcmio_publish_health(lcm_t *lc, const char *chan, const ctf_health_t *m)
 /* CLOCK_MONOTONIC in nanoseconds. */
 int64_t ctf_lcmio_now_ns(void);
 
+/* A new run identity (docs/sil.md §2.3): 63 random bits from /dev/urandom, never 0 (0 means
+ * "no run"). 0 on success, -1 if the random source cannot be read. */
+int ctf_lcmio_new_run_id(int64_t *id);
+
+/* A run identity given on a command line: a decimal integer in [1, 2^63 - 1] filling the
+ * whole of s. 0 with *id set, or -1. */
+int ctf_lcmio_parse_run_id(const char *s, int64_t *id);
+
 /* Dispatches incoming messages until deadline_ns (CLOCK_MONOTONIC) or until *done becomes
  * non-zero (set by a handler). Returns 1 if *done, 0 at the deadline, -1 on an LCM error.
  * Called after its deadline it still handles the messages already queued, without blocking. */

@@ -50,7 +50,8 @@ static int all_finite(const double *v, int n)
 static int state_fields_ok(const ctf_state_t *m)
 {
     return m->seq >= 0 && m->resend >= 0 &&
-           (m->flags & ~(CTF_STATE_T_FLAG_END_OF_RUN | CTF_STATE_T_FLAG_RESYNC)) == 0;
+           (m->flags &
+            ~(CTF_STATE_T_FLAG_END_OF_RUN | CTF_STATE_T_FLAG_RESYNC | CTF_STATE_T_FLAG_START)) == 0;
 }
 
 static int command_fields_ok(const ctf_command_t *m)

@@ -16,6 +16,12 @@
  * Restart: the node keeps no state across processes; a restarted node re-synchronises on
  * the next state it receives (its own command seq starts at that state's seq), and a state
  * flagged RESYNC (the plant resumed from its log) is accepted whatever its seq.
+ * Run identity (docs/sil.md §2.3): the node flies one run at a time. With --run-id it takes
+ * only that run's states; without, it locks onto the run of the first state it receives
+ * and takes another run only through an explicit start (a state flagged START or RESYNC of
+ * that run: a new or resumed plant), which resets its sequence history. Every other run's
+ * states are counted (health other_run) and ignored, END_OF_RUN included, so messages a
+ * stale process or a log player leaves on the bus never drive it.
  * The updates run on the host, or on a flight target through a stepper (ctf_fsw_node.h;
  * `ctf-pil`, docs/pil.md): everything above is the same for both, and a step that measured
  * its instruction count adds it to the statistics in health (insn_*).
@@ -41,6 +47,7 @@ typedef struct {
     long health_every;      /* health message every N steps */
     double idle_s;          /* exit if no state arrives for this long */
     const char *state_chan; /* channel the states arrive on (default CTF_STATE) */
+    int64_t run_id;         /* --run-id: the only run taken; 0: lock onto the first */
     ctf_app_config_t app;   /* --hold-steps, --recover-steps */
 } node_opts_t;
 
@@ -67,6 +74,9 @@ typedef struct {
     ctf_fsw_step_result_t last; /* the last update's result (health, mode) */
     int target_failed;          /* the stepper failed: exit CTF_FSW_EXIT_TARGET */
     int64_t insn_max;
+    int64_t run_id;       /* the run locked onto (0: none yet) */
+    int64_t other_run;    /* states of another run, ignored */
+    int64_t run_switches; /* explicit starts of another run taken */
 } node_t;
 
 static node_t g_node;
@@ -114,7 +124,7 @@ static void usage(void)
 {
     fprintf(stderr, "usage: ctf-fsw run --table TABLE [--lcm-url URL] [--speed N] [--slow-us US]\n"
                     "                   [--health-every N] [--idle-timeout-s S] [--state-chan C]\n"
-                    "                   [--hold-steps N] [--recover-steps N]\n"
+                    "                   [--hold-steps N] [--recover-steps N] [--run-id ID]\n"
                     "  lockstep by default; --speed N runs the step at the table's period / N.\n");
 }
 
@@ -142,6 +152,16 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
         }
         if (strcmp(a, "--state-chan") == 0) {
             o->state_chan = val;
+            continue;
+        }
+        if (strcmp(a, "--run-id") == 0) {
+            if (ctf_lcmio_parse_run_id(val, &o->run_id) != 0) {
+                fprintf(stderr,
+                        "ctf-fsw run: --run-id: value '%s': expected an integer in "
+                        "[1, 9223372036854775807]\n",
+                        val);
+                return -1;
+            }
             continue;
         }
         char *end = NULL;
@@ -194,6 +214,9 @@ static void publish_health(int final)
     /* in lockstep the node itself drops old seqs before the core sees them */
     h->rejected_sequence = g_node.old_seqs + (int64_t)a->rejected_sequence;
     h->rejected_corrupt = g_node.corrupt;
+    h->run_id = g_node.run_id;
+    h->other_run = g_node.other_run;
+    h->run_switches = g_node.run_switches;
     h->rejected = h->rejected_sequence + h->rejected_time + h->rejected_state + h->rejected_corrupt;
     if (ctf_lcmio_publish_health(g_node.lc, CTF_CHAN_HEALTH, h) != 0)
         g_node.error = 1;
@@ -244,6 +267,7 @@ static void step_and_publish(const ctf_state_t *m)
     ctf_command_t *c = &g_node.cached;
     memset(c, 0, sizeof *c);
     c->seq = g_node.cmd_seq++;
+    c->run_id = g_node.run_id;
     c->state_seq = in.seq; /* no new state: the last one received */
     c->tau = in.tau;
     memcpy(c->u, out->u, sizeof c->u);
@@ -269,6 +293,34 @@ static void step_and_publish(const ctf_state_t *m)
         publish_health(0);
 }
 
+/* 1 if state m belongs to the run the node flies (taking a new run on an explicit start
+ * when no --run-id was given), 0 if it is another run's (counted). */
+static int run_accept(const ctf_state_t *m)
+{
+    if (g_node.o.run_id != 0 || (g_node.run_id != 0 && m->run_id == g_node.run_id)) {
+        if (m->run_id == g_node.run_id)
+            return 1;
+        g_node.other_run++;
+        return 0;
+    }
+    if (g_node.run_id == 0) { /* the first state: lock onto its run */
+        g_node.run_id = m->run_id;
+        return 1;
+    }
+    if ((m->flags & (CTF_STATE_T_FLAG_START | CTF_STATE_T_FLAG_RESYNC)) == 0) {
+        g_node.other_run++;
+        return 0;
+    }
+    /* an explicit start of another run: forget this run's sequence history */
+    g_node.run_id = m->run_id;
+    g_node.run_switches++;
+    g_node.synced = 0;
+    g_node.last_seq = -1;
+    g_node.resync_next = 1;
+    g_node.have_state = 0;
+    return 1;
+}
+
 static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
 {
     (void)chan;
@@ -278,6 +330,8 @@ static void on_state(const lcm_recv_buf_t *rb, const char *chan, void *user)
         g_node.corrupt++;
         return;
     }
+    if (!run_accept(&m))
+        return;
     g_node.last_rx_ns = ctf_lcmio_now_ns();
     g_node.any_state = 1;
     if (m.flags & CTF_STATE_T_FLAG_END_OF_RUN) {
@@ -395,6 +449,7 @@ int ctf_fsw_node_run(int argc, char **argv, const ctf_fsw_stepper_t *stepper)
     g_node.last.out.mode = g_ctf_fsw_app.mode;
     g_node.last.out.reason = g_ctf_fsw_app.reason;
     g_node.last_seq = -1;
+    g_node.run_id = g_node.o.run_id;
     if (g_node.stepper->start != NULL &&
         g_node.stepper->start(g_node.stepper->ctx, &g_node.o.app) != 0)
         return CTF_FSW_EXIT_TARGET;
@@ -416,12 +471,14 @@ int ctf_fsw_node_run(int argc, char **argv, const ctf_fsw_stepper_t *stepper)
         publish_health(1); /* answers END_OF_RUN: the plant may exit */
     fprintf(stderr,
             "ctf-fsw: %llu steps, %lld duplicates answered, %lld rejected, %lld overruns, "
-            "%lld deadline slips, %lld stale inputs, %llu hold, %llu safe, %lld corrupt\n",
+            "%lld deadline slips, %lld stale inputs, %llu hold, %llu safe, %lld corrupt, "
+            "%lld of another run, %lld run switches; run id %lld\n",
             (unsigned long long)g_node.last.health.steps, (long long)g_node.health.duplicates,
             (long long)g_node.health.rejected, (long long)g_node.health.overruns,
             (long long)g_node.health.deadline_slips, (long long)g_node.health.stale_inputs,
             (unsigned long long)g_node.last.health.hold_steps,
-            (unsigned long long)g_node.last.health.safe_steps, (long long)g_node.corrupt);
+            (unsigned long long)g_node.last.health.safe_steps, (long long)g_node.corrupt,
+            (long long)g_node.other_run, (long long)g_node.run_switches, (long long)g_node.run_id);
     if (g_insn_n > 0) {
         ctf_health_t h;
         memset(&h, 0, sizeof h);

@@ -42,9 +42,10 @@ CHANNELS: dict[str, str] = {
 ATTR = {"CTF_STATE": "state", "CTF_COMMAND": "command", "CTF_TRUTH": "truth",
         "CTF_HEALTH": "health"}
 WALL_CLOCK_FIELDS = ("wall_ns", "compute_ns")
-# fields ignored by the log comparison: the wall-clock ones, and the message CRC (it covers
-# them; lcm_types/ctf_msgcheck.h)
-IGNORED_FIELDS = WALL_CLOCK_FIELDS + ("crc",)
+# fields ignored by the log comparison: the wall-clock ones, the run identity (random per run,
+# docs/sil.md §2.3: two runs of the same scenario differ in it and nowhere else), and the
+# message CRC (it covers them; lcm_types/ctf_msgcheck.h)
+IGNORED_FIELDS = WALL_CLOCK_FIELDS + ("run_id", "crc")
 
 _LCM_PRIM = {
     "int8_t": "i1", "byte": "u1", "boolean": "i1", "int16_t": "i2", "int32_t": "i4",
@@ -213,17 +214,31 @@ class LogData:
     truth: dict[str, np.ndarray] = field(default_factory=dict)
     health: dict[str, np.ndarray] = field(default_factory=dict)
     other_channels: dict[str, int] = field(default_factory=dict)  # channel -> message count
+    other_run: dict[str, int] = field(default_factory=dict)  # channel -> messages of other runs
 
     def channel(self, ch: str) -> dict[str, np.ndarray]:
         return getattr(self, ATTR[ch])
+
+    def only_run(self, run_id: int) -> "LogData":
+        """The messages of one run (field run_id, docs/sil.md §2.3); the others are counted
+        per channel in other_run. A stale process or a log player may leave another run's
+        messages on the bus, and the logger records all it hears."""
+        out = LogData(other_channels=dict(self.other_channels))
+        for ch in CHANNELS:
+            d = self.channel(ch)
+            keep = np.asarray(d["run_id"]) == run_id
+            setattr(out, ATTR[ch], {k: v[keep] for k, v in d.items()})
+            out.other_run[ch] = int(self.other_run.get(ch, 0) + np.count_nonzero(~keep))
+        return out
 
     def counts(self) -> dict[str, int]:
         return {ch: int(len(self.channel(ch).get("log_us", []))) for ch in CHANNELS}
 
 
-def read_log(path: str | os.PathLike) -> LogData:
+def read_log(path: str | os.PathLike, run_id: int | None = None) -> LogData:
     """Reads a SIL event log into numpy arrays per channel (CTF_STATE, CTF_COMMAND, CTF_TRUTH,
-    CTF_HEALTH); other channels are only counted."""
+    CTF_HEALTH); other channels are only counted. run_id: keep only that run's messages
+    (LogData.only_run)."""
     raw = read_raw(path)
     out = LogData()
     for ch, (msgs, ts) in raw.items():
@@ -238,7 +253,7 @@ def read_log(path: str | os.PathLike) -> LogData:
             d = decode_messages(CHANNELS[ch], [])
             d["log_us"] = np.zeros(0, dtype=np.int64)
             setattr(out, ATTR[ch], d)
-    return out
+    return out if run_id is None else out.only_run(run_id)
 
 
 def save_npz(log: LogData, path: str | os.PathLike) -> None:
@@ -249,6 +264,8 @@ def save_npz(log: LogData, path: str | os.PathLike) -> None:
             arrays[f"{attr}.{k}"] = v
     for ch, n in log.other_channels.items():
         arrays[f"other.{ch}"] = np.asarray(n)
+    for ch, n in log.other_run.items():
+        arrays[f"other_run.{ch}"] = np.asarray(n)
     np.savez_compressed(path, **arrays)
 
 
@@ -259,6 +276,8 @@ def load_npz(path: str | os.PathLike) -> LogData:
             attr, _, name = key.partition(".")
             if attr == "other":
                 out.other_channels[name] = int(z[key])
+            elif attr == "other_run":
+                out.other_run[name] = int(z[key])
             elif attr in ATTR.values():
                 getattr(out, attr)[name] = z[key]
     return out

@@ -46,6 +46,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import secrets
 import subprocess
 import time
 from dataclasses import asdict, dataclass, field
@@ -113,6 +114,8 @@ class RunResult:
     faults: dict | None = None  # the proxy's counts per channel (parse_proxy_stderr)
     restarted: list[str] = field(default_factory=list)  # processes restarted mid-run
     realtime: int | None = None  # SCHED_FIFO priority of both nodes (None: ordinary)
+    run_id: int | None = None  # the run's identity, given to both nodes (docs/sil.md §2.3)
+    other_run: dict | None = None  # messages of other runs in the log, per channel (ignored)
 
     @property
     def ok(self) -> bool:
@@ -137,7 +140,7 @@ _GUARD_RE = re.compile(r"ctf-sim: stopped at the divergence guard at step (\d+) 
                        r"\(t = ([0-9.eE+-]+) days\): (.*)$")
 _LOST_RE = re.compile(r"ctf-sim: no command for state seq (\d+) after (\d+) re-sends(.*)$")
 _SUMMARY_RE = re.compile(r"ctf-sim: (\d+) steps, ([0-9.]+) s wall, (\d+) re-sends, (\d+) commands "
-                         r"received, (\d+) undecodable")
+                         r"received, (\d+) undecodable(?:, (\d+) of another run)?")
 
 
 def parse_sim_stderr(lines: Sequence[str]) -> dict:
@@ -156,12 +159,14 @@ def parse_sim_stderr(lines: Sequence[str]) -> dict:
         if m:
             out["summary"] = {"steps": int(m.group(1)), "wall_s": float(m.group(2)),
                               "resends": int(m.group(3)), "commands": int(m.group(4)),
-                              "undecodable": int(m.group(5))}
+                              "undecodable": int(m.group(5)),
+                              "other_run": int(m.group(6) or 0)}
     return out
 
 
 _FSW_SUMMARY_RE = re.compile(r"ctf-fsw: (\d+) steps, (\d+) duplicates answered, (\d+) rejected, "
-                             r"(\d+) overruns, (\d+) deadline slips, (\d+) stale inputs")
+                             r"(\d+) overruns, (\d+) deadline slips, (\d+) stale inputs"
+                             r"(?:.*?, (\d+) of another run, (\d+) run switches)?")
 
 
 def parse_fsw_stderr(lines: Sequence[str]) -> dict | None:
@@ -173,7 +178,8 @@ def parse_fsw_stderr(lines: Sequence[str]) -> dict | None:
         m = _FSW_SUMMARY_RE.search(line.strip())
         if m:
             out = dict(zip(("steps", "duplicates", "rejected", "overruns", "deadline_slips",
-                            "stale_inputs"), map(int, m.groups())))
+                            "stale_inputs", "other_run", "run_switches"),
+                           (int(g or 0) for g in m.groups())))
     return out
 
 
@@ -222,7 +228,10 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         valgrind: bool = False,
         realtime: int | None = None,
         env: dict | None = None,
-        fsw: str = "host") -> RunResult:
+        fsw: str = "host",
+        run_id: int | None = None,
+        lock_fsw: bool = True,
+        extra: Sequence[Proc] = ()) -> RunResult:
     """One SIL run of `scenario` into `out_dir` (see the module docstring).
 
     speed: None -> lockstep, N -> paced at N simulated seconds per wall second.
@@ -242,6 +251,12 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     flight software (e.g. LD_PRELOAD of a test build).
     fsw: "host" (`ctf-fsw run`) or "pil" (`ctf-pil run`: the same node with the updates on the
       Cortex-M7 target in QEMU, docs/pil.md; the readiness wait covers the emulator's boot).
+    run_id: the run's identity (docs/sil.md §2.3), given to both nodes with --run-id (None: a
+      random one); the log is read keeping only this run's messages (the others are counted
+      in RunResult.other_run). lock_fsw=False: the flight node is not given it and locks onto
+      the first run it hears (tests of that fallback).
+    extra: further processes started in the namespace before the nodes (e.g. a test's log
+      player of another run).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -250,6 +265,8 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     table_p = Path(table).resolve() if table is not None else make_table(scenario,
                                                                          out / "table.bin")
     log_p = out / "run.lcmlog"
+    if run_id is None:
+        run_id = secrets.randbits(63) or 1
     sim_bin, fsw_bin = str(binary("ctf-sim")), str(binary("ctf-fsw"))
     fsw_argv = [fsw_bin, "run", "--table", str(table_p), "--lcm-url", "{LCM_URL}"]
     if fsw == "pil":
@@ -271,9 +288,9 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         sim_argv += ["--timeout-ms", str(int(timeout_ms))]
     if retries is not None:
         sim_argv += ["--retries", str(int(retries))]
-    fsw_argv += list(fsw_args)
-    sim_argv += list(sim_args)
-    procs: list[Proc] = []
+    fsw_argv += (["--run-id", str(run_id)] if lock_fsw else []) + list(fsw_args)
+    sim_argv += ["--run-id", str(run_id)] + list(sim_args)
+    procs: list[Proc] = list(extra)
     rt = realtime_prefix(realtime)
     if faults is not None:  # in the data path: at the nodes' priority
         procs.append(Proc("faultproxy", rt + fault_proxy_argv(faults), ready={"delay_s": 0.3},
@@ -307,9 +324,11 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     res = _result(outcome, out, scenario, table_p, log_p, speed, steps, sim_argv, fsw_argv,
                   time.monotonic() - t0)
     res.realtime = realtime
+    res.run_id = run_id
     if write_npz and log_p.exists():
         try:
-            log = logio.read_log(log_p)
+            log = logio.read_log(log_p, run_id=run_id)
+            res.other_run = dict(log.other_run)
             logio.save_npz(log, out / "run.npz")
             res.npz = str(out / "run.npz")
             res.counts = log.counts()

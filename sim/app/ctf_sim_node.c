@@ -7,6 +7,11 @@
  * Paced (--speed N): publish state k at wall time k dt / N, integrate each period with the
  * latest command received by its end; never wait for the flight software.
  *
+ * Run identity (docs/sil.md §2.3): the plant picks a random run_id at its start (or takes
+ * --run-id), puts it in every state and truth message, flags the first state of a fresh run
+ * START, and takes only commands of its own run (others are counted and ignored): messages
+ * left on the bus by another run never drive it.
+ *
  * All I/O of the plant lives here; the model is sim/ctf_plant.c.
  */
 #include "ctf_sim_node.h"
@@ -30,6 +35,7 @@ typedef struct {
     int timeout_ms;
     int retries;
     double speed;      /* 0: lockstep */
+    int64_t run_id;    /* --run-id; 0: a new random one */
     long steps;        /* 0: the scenario's */
     int progress;      /* print "progress k K" lines on stderr */
     ctf_guard_t guard; /* thrust_N, charge_C <= 0: the defaults (ctf_run.h) */
@@ -44,6 +50,8 @@ typedef struct {
     int paced;               /* paced: hold the newest command (by its own seq) */
     ctf_command_t cmd;
     long commands, bad_decodes;
+    long other_run; /* valid commands of another run (ignored) */
+    int64_t run_id;
 } node_io_t;
 
 /* A C99 compile-time assertion: the message arrays have the plant's sizes. */
@@ -61,6 +69,10 @@ static void on_command(const lcm_recv_buf_t *rb, const char *chan, void *user)
     ctf_command_t m;
     if (ctf_msg_check_command(rb->data, rb->data_size, &m) != CTF_MSG_OK) {
         g_io.bad_decodes++;
+        return;
+    }
+    if (m.run_id != g_io.run_id) {
+        g_io.other_run++;
         return;
     }
     g_io.commands++;
@@ -98,7 +110,7 @@ static void usage(void)
             "                   [--speed N] [--steps K] [--progress]\n"
             "                   [--guard-thrust-n F] [--guard-charge-c Q] [--guard-ld-m MIN MAX]\n"
             "                   [--guard-beta-rad B] [--guard-pos-km D] [--command-chan C]\n"
-            "                   [--resume-log LOG]\n"
+            "                   [--resume-log LOG] [--run-id ID]\n"
             "  lockstep by default; --speed N paces the plant at N simulated s per wall s.\n");
 }
 
@@ -124,6 +136,14 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
             o->command_chan = argv[++i];
         } else if (strcmp(a, "--resume-log") == 0 && more) {
             o->resume_log = argv[++i];
+        } else if (strcmp(a, "--run-id") == 0 && more) {
+            if (ctf_lcmio_parse_run_id(argv[++i], &o->run_id) != 0) {
+                fprintf(stderr,
+                        "ctf-sim run: --run-id: value '%s': expected an integer in "
+                        "[1, 9223372036854775807]\n",
+                        argv[i]);
+                return -1;
+            }
         } else if (strcmp(a, "--progress") == 0) {
             o->progress = 1;
         } else if (strcmp(a, "--guard-ld-m") == 0 && i + 2 < argc) {
@@ -185,6 +205,7 @@ static void fill_state(ctf_state_t *m, long k, const ctf_plant_params_t *p, doub
 {
     memset(m, 0, sizeof *m);
     m->seq = k;
+    m->run_id = g_io.run_id;
     m->t_s = (double)k * period_s;
     m->tau = m->t_s * p->omega;
     memcpy(m->x, X, sizeof m->x);
@@ -199,6 +220,7 @@ static int publish_truth(lcm_t *lc, long k, const ctf_plant_params_t *p, double 
     memset(&t, 0, sizeof t);
     memset(&aux, 0, sizeof aux);
     t.seq = k;
+    t.run_id = g_io.run_id;
     t.t_s = (double)k * period_s;
     t.tau = t.t_s * p->omega;
     memcpy(t.x, X, sizeof t.x);
@@ -324,6 +346,12 @@ int ctf_sim_node_main(int argc, char **argv)
     }
     memset(&g_io, 0, sizeof g_io);
     g_io.paced = o.speed > 0.0;
+    g_io.run_id = o.run_id;
+    if (g_io.run_id == 0 && ctf_lcmio_new_run_id(&g_io.run_id) != 0) {
+        fprintf(stderr, "ctf-sim: cannot read /dev/urandom for a run id (give --run-id)\n");
+        lcm_destroy(lc);
+        return CTF_SIM_EXIT_INTERNAL;
+    }
     (void)lcm_subscribe(lc, o.command_chan, on_command, NULL);
     (void)lcm_subscribe(lc, CTF_CHAN_HEALTH, on_health, NULL);
 
@@ -353,6 +381,8 @@ int ctf_sim_node_main(int argc, char **argv)
         fill_state(&m, k, &p, period_s, X);
         if (o.resume_log != NULL && k == k0)
             m.flags = CTF_STATE_T_FLAG_RESYNC;
+        else if (o.resume_log == NULL && k == 0)
+            m.flags = CTF_STATE_T_FLAG_START;
         g_io.expect_seq = k;
         g_io.got = 0;
         if (o.speed > 0.0) {
@@ -435,8 +465,10 @@ int ctf_sim_node_main(int argc, char **argv)
     double wall_s = (double)(ctf_lcmio_now_ns() - t0) * 1e-9;
     fprintf(
         stderr,
-        "ctf-sim: %ld steps, %.3f s wall, %ld re-sends, %ld commands received, %ld undecodable\n",
-        k, wall_s, resends, g_io.commands, g_io.bad_decodes);
+        "ctf-sim: %ld steps, %.3f s wall, %ld re-sends, %ld commands received, %ld undecodable, "
+        "%ld of another run; run id %lld\n",
+        k, wall_s, resends, g_io.commands, g_io.bad_decodes, g_io.other_run,
+        (long long)g_io.run_id);
     lcm_destroy(lc);
     return status;
 }
