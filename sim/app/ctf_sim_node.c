@@ -2,8 +2,9 @@
  * ctf_sim_node.c - `ctf-sim run`: the plant as an LCM node (docs/sil.md).
  *
  * Lockstep (default): publish state k, wait for the command answering k (re-send on
- * timeout, bounded), hold it over one control period while RK4 integrates, publish truth k,
- * repeat; end with an END_OF_RUN state answered by the flight software's final health.
+ * timeout, bounded), hold it over one control period while RK4 integrates, publish state
+ * k+1 and then truth k (truth is for the log only: published after the next state, it is off
+ * the loop's critical path, docs/sil.md §3.1), repeat; end with an END_OF_RUN state answered by the flight software's final health.
  * Paced (--speed N): publish state k at wall time k dt / N, integrate each period with the
  * latest command received by its end; never wait for the flight software.
  *
@@ -373,6 +374,12 @@ int ctf_sim_node_main(int argc, char **argv)
         fprintf(stderr, "ctf-sim: resuming at step %ld from %s\n", k0, o.resume_log);
     }
     const int64_t wall_period = o.speed > 0.0 ? (int64_t)(period_s / o.speed * 1e9) : 0;
+    /* truth k waits until state k+1 is out (or the loop ends) */
+    int truth_pending = 0, truth_failed = 0;
+    long truth_k = 0;
+    double truth_X[CTF_SIM_NX];
+    ctf_plant_input_t truth_in;
+    memset(&truth_in, 0, sizeof truth_in);
     const int64_t t0 = ctf_lcmio_now_ns();
 
     for (k = k0; k < n; ++k) {
@@ -394,6 +401,14 @@ int ctf_sim_node_main(int argc, char **argv)
                 why = "lcm_publish failed";
                 break;
             }
+            if (truth_pending) {
+                truth_pending = 0;
+                if (publish_truth(lc, truth_k, &p, period_s, truth_X, &truth_in) != 0) {
+                    status = CTF_SIM_EXIT_INTERNAL;
+                    why = "truth message failed (model or LCM)";
+                    break;
+                }
+            }
             static const int never = 0;
             if (ctf_lcmio_wait(lc, t0 + (int64_t)(k - k0 + 1) * wall_period, &never) < 0) {
                 status = CTF_SIM_EXIT_INTERNAL;
@@ -411,9 +426,21 @@ int ctf_sim_node_main(int argc, char **argv)
                     break;
                 if (attempt > 0)
                     resends++;
+                if (truth_pending) {
+                    truth_pending = 0;
+                    if (publish_truth(lc, truth_k, &p, period_s, truth_X, &truth_in) != 0) {
+                        truth_failed = 1;
+                        break;
+                    }
+                }
                 if (ctf_lcmio_wait(lc, m.wall_ns + (int64_t)o.timeout_ms * 1000000LL, &g_io.got) <
                     0)
                     break;
+            }
+            if (truth_failed) {
+                status = CTF_SIM_EXIT_INTERNAL;
+                why = "truth message failed (model or LCM)";
+                break;
             }
             if (!g_io.got) {
                 fprintf(
@@ -431,11 +458,10 @@ int ctf_sim_node_main(int argc, char **argv)
             status = CTF_SIM_EXIT_GUARD;
             break;
         }
-        if (publish_truth(lc, k, &p, period_s, X, &in) != 0) {
-            status = CTF_SIM_EXIT_INTERNAL;
-            why = "truth message failed (model or LCM)";
-            break;
-        }
+        truth_pending = 1;
+        truth_k = k;
+        memcpy(truth_X, X, sizeof truth_X);
+        truth_in = in;
         ctf_sim_status_t st = ctf_run_period(&p, k, period_s, substeps, &in, X);
         if (st != CTF_SIM_OK) {
             why = st == CTF_SIM_EDOMAIN ? "state left the model's domain" : "non-finite state";
@@ -449,6 +475,11 @@ int ctf_sim_node_main(int argc, char **argv)
             ++k;
             break;
         }
+    }
+    if (truth_pending && publish_truth(lc, truth_k, &p, period_s, truth_X, &truth_in) != 0 &&
+        status == CTF_SIM_EXIT_OK) {
+        status = CTF_SIM_EXIT_INTERNAL;
+        why = "truth message failed (model or LCM)";
     }
     if (status == CTF_SIM_EXIT_OK || status == CTF_SIM_EXIT_GUARD) {
         finish(lc, &o, k, &p, period_s, X);
