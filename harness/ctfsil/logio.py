@@ -64,9 +64,13 @@ __all__ = [
     "read_raw",
     "read_log",
     "decode_messages",
+    "valid_messages",
     "save_npz",
     "load_npz",
     "compare_logs",
+    "payload",
+    "first_content_difference",
+    "first_per_seq",
     "compare_raw",
 ]
 
@@ -215,6 +219,7 @@ class LogData:
     health: dict[str, np.ndarray] = field(default_factory=dict)
     other_channels: dict[str, int] = field(default_factory=dict)  # channel -> message count
     other_run: dict[str, int] = field(default_factory=dict)  # channel -> messages of other runs
+    corrupt: dict[str, int] = field(default_factory=dict)  # channel -> messages failing checks
 
     def channel(self, ch: str) -> dict[str, np.ndarray]:
         return getattr(self, ATTR[ch])
@@ -223,7 +228,7 @@ class LogData:
         """The messages of one run (field run_id, docs/sil.md §2.3); the others are counted
         per channel in other_run. A stale process or a log player may leave another run's
         messages on the bus, and the logger records all it hears."""
-        out = LogData(other_channels=dict(self.other_channels))
+        out = LogData(other_channels=dict(self.other_channels), corrupt=dict(self.corrupt))
         for ch in CHANNELS:
             d = self.channel(ch)
             keep = np.asarray(d["run_id"]) == run_id
@@ -235,16 +240,49 @@ class LogData:
         return {ch: int(len(self.channel(ch).get("log_us", []))) for ch in CHANNELS}
 
 
+def _crc32c_rows(rows: np.ndarray) -> np.ndarray:
+    """CRC-32C of each row of a (N, L) uint8 array, vectorised over the rows (crc32c)."""
+    if not _CRC32C_TABLE:
+        crc32c(b"")
+    table = np.asarray(_CRC32C_TABLE, dtype=np.uint32)
+    c = np.full(rows.shape[0], 0xFFFFFFFF, dtype=np.uint32)
+    for j in range(rows.shape[1]):
+        c = (c >> np.uint32(8)) ^ table[(c ^ rows[:, j]) & np.uint32(0xFF)]
+    return c ^ np.uint32(0xFFFFFFFF)
+
+
+def valid_messages(type_name: str, msgs: list[bytes]) -> np.ndarray:
+    """Which raw messages pass the receivers' integrity check (lcm_types/ctf_msgcheck.h): the
+    type's size, its fingerprint, and the CRC-32C of the bytes before the `crc` field. The
+    logger records whatever is on the bus, a load test's garbage included."""
+    dt = message_dtype(type_name)
+    ok = np.array([len(m) == dt.itemsize for m in msgs], dtype=bool)
+    idx = np.nonzero(ok)[0]
+    if idx.size:
+        rows = np.frombuffer(b"".join(msgs[i] for i in idx), dtype=np.uint8).reshape(
+            idx.size, dt.itemsize)
+        fp = np.frombuffer(_lcm_class(type_name)._get_packed_fingerprint(), dtype=np.uint8)
+        good = np.all(rows[:, :8] == fp, axis=1)
+        crc = rows[:, -4:].astype(np.uint32)
+        crc = (crc[:, 0] << 24) | (crc[:, 1] << 16) | (crc[:, 2] << 8) | crc[:, 3]
+        good &= _crc32c_rows(rows[:, :-4]) == crc
+        ok[idx] = good
+    return ok
+
+
 def read_log(path: str | os.PathLike, run_id: int | None = None) -> LogData:
     """Reads a SIL event log into numpy arrays per channel (CTF_STATE, CTF_COMMAND, CTF_TRUTH,
-    CTF_HEALTH); other channels are only counted. run_id: keep only that run's messages
-    (LogData.only_run)."""
+    CTF_HEALTH); other channels are only counted. Messages failing the integrity check
+    (valid_messages) are dropped and counted per channel in LogData.corrupt. run_id: keep
+    only that run's messages (LogData.only_run)."""
     raw = read_raw(path)
     out = LogData()
     for ch, (msgs, ts) in raw.items():
         if ch in CHANNELS:
-            d = decode_messages(CHANNELS[ch], msgs)
-            d["log_us"] = ts
+            ok = valid_messages(CHANNELS[ch], msgs)
+            out.corrupt[ch] = int(np.count_nonzero(~ok))
+            d = decode_messages(CHANNELS[ch], [m for m, g in zip(msgs, ok) if g])
+            d["log_us"] = ts[ok]
             setattr(out, ATTR[ch], d)
         else:
             out.other_channels[ch] = len(msgs)
@@ -266,6 +304,8 @@ def save_npz(log: LogData, path: str | os.PathLike) -> None:
         arrays[f"other.{ch}"] = np.asarray(n)
     for ch, n in log.other_run.items():
         arrays[f"other_run.{ch}"] = np.asarray(n)
+    for ch, n in log.corrupt.items():
+        arrays[f"corrupt.{ch}"] = np.asarray(n)
     np.savez_compressed(path, **arrays)
 
 
@@ -278,6 +318,8 @@ def load_npz(path: str | os.PathLike) -> LogData:
                 out.other_channels[name] = int(z[key])
             elif attr == "other_run":
                 out.other_run[name] = int(z[key])
+            elif attr == "corrupt":
+                out.corrupt[name] = int(z[key])
             elif attr in ATTR.values():
                 getattr(out, attr)[name] = z[key]
     return out
@@ -345,6 +387,45 @@ def compare_raw(ra: Mapping[str, tuple[list[bytes], np.ndarray]],
 def _py(v: Any) -> Any:
     a = np.asarray(v)
     return a.item() if a.ndim == 0 else a.tolist()
+
+
+def payload(log: LogData, ch: str) -> dict[str, np.ndarray]:
+    """A channel's fields that a run's content consists of: all but IGNORED_FIELDS (clocks,
+    run identity, CRC) and the logger's receive time."""
+    return {k: v for k, v in log.channel(ch).items()
+            if k not in IGNORED_FIELDS and k != "log_us"}
+
+
+def first_per_seq(log: LogData, ch: str) -> dict[str, np.ndarray]:
+    """A channel's messages, keeping the first one of each sequence number (in log order): what
+    the sender published first. Later ones with the same seq are its re-sends and duplicate
+    answers, or a stale or hostile sender's copies (a valid message of an old seq)."""
+    d = log.channel(ch)
+    seq = np.asarray(d.get("seq", []))
+    _, first = np.unique(seq, return_index=True)
+    keep = np.sort(first)
+    return {k: v[keep] for k, v in d.items()}
+
+
+def first_content_difference(a: LogData, b: LogData,
+                             channels: Iterable[str] = ("CTF_STATE", "CTF_COMMAND", "CTF_TRUTH")
+                             ) -> str | None:
+    """None if two runs carry the same messages on `channels`, else "CHANNEL.FIELD differs
+    (first at message i)" or the two counts. Per channel the first message of each sequence
+    number (first_per_seq) is compared, payload fields only (payload)."""
+    for ch in channels:
+        pa = {k: v for k, v in first_per_seq(a, ch).items() if k not in IGNORED_FIELDS
+              and k != "log_us"}
+        pb = {k: v for k, v in first_per_seq(b, ch).items() if k not in IGNORED_FIELDS
+              and k != "log_us"}
+        for k in pa:
+            va, vb = pa[k], pb[k]
+            if va.shape[0] != vb.shape[0]:
+                return f"{ch}: {va.shape[0]} messages against {vb.shape[0]}"
+            neq = np.nonzero(~np.all((va == vb).reshape(va.shape[0], -1), axis=1))[0]
+            if neq.size:
+                return f"{ch}.{k} differs (first at message {int(neq[0])})"
+    return None
 
 
 def compare_logs(path_a: str | os.PathLike, path_b: str | os.PathLike,

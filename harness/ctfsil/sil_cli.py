@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 from typing import Callable, Sequence
 
-from . import campaign, design, logio, pil, pipeline, report, study
+from . import campaign, design, flood, logio, pil, pipeline, report, study
 from .closedloop import ClosedLoopResult
 from .netns import NetnsError
 from .scenario import ScenarioError, load_scenario
@@ -317,6 +317,9 @@ SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Han
     "pil": ("processor-in-the-loop: a scenario with the flight software on the Cortex-M7 "
             "target in QEMU against its host SIL run; runs/pil-<UTC time>/summary.json "
             "(docs/pil.md)", pil.args_pil, pil.cmd_pil),
+    "flood": ("the load test: lockstep and paced runs with a flooder of garbage on the bus "
+              "(docs/robustness.md, Load); OUT/flood.json, flood.md", flood.args_flood,
+              flood.cmd_flood),
 }
 
 

@@ -19,10 +19,11 @@ PKG = Path(__file__).resolve().parents[2] / "harness" / "ctfsil"
 LAYERS: list[tuple[str, set[str]]] = [
     ("base", {"paths", "progress", "scenario", "lcmtypes", "codes"}),
     ("reference model", {"model", "control", "sdc_oracle", "closedloop"}),
-    ("run machinery", {"netns", "netns_supervisor", "udplogger", "logio", "sil", "batch"}),
+    ("run machinery", {"netns", "netns_supervisor", "udplogger", "logio", "sil", "batch",
+                       "flooder"}),
     ("analysis", {"design", "claims", "runstats", "diagnostics", "figures", "report"}),
     ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
-                   "study", "pil"}),
+                   "study", "pil", "flood"}),
     ("command line", {"sil_cli", "__main__"}),
 ]
 # no intra-package import inside a function, except these (module -> reason)
