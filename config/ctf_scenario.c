@@ -7,6 +7,7 @@
  * and reports the first problem as one line naming the file, the key path and the value.
  */
 #include "ctf_scenario.h"
+#include "ctf_nav_defaults.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -18,7 +19,7 @@
 
 #define SCN_MAX_BYTES (1L << 20) /* a scenario is small; refuse anything larger */
 
-typedef enum { K_NUM, K_BOOL, K_OBJ, K_ENUM } kind_t;
+typedef enum { K_NUM, K_BOOL, K_OBJ, K_ENUM, K_INT } kind_t;
 
 /* Range of a number: lo/hi with open/closed ends; -HUGE_VAL/HUGE_VAL for no bound. */
 typedef struct {
@@ -30,9 +31,9 @@ typedef struct {
 typedef struct field {
     const char *name;
     kind_t kind;
-    size_t off;                   /* offset into ctf_scenario_t (K_NUM: double, else int) */
-    int count;                    /* 0: scalar, n > 0: array of exactly n numbers */
-    range_t range;                /* K_NUM only */
+    size_t off;    /* offset into ctf_scenario_t (K_NUM: double, K_INT: int64_t, else int) */
+    int count;     /* 0: scalar, n > 0: array of exactly n numbers */
+    range_t range; /* K_NUM only */
     const struct field *children; /* K_OBJ only, terminated by name == NULL */
     const char *const *enums;     /* K_ENUM only, terminated by NULL; stored as index */
     int optional;                 /* may be absent (keeps the default set by the loader) */
@@ -74,6 +75,14 @@ typedef struct field {
 #define OPT_NUM(n, m, r)                                                                           \
     {                                                                                              \
         n, K_NUM, OFF(m), 0, r, NULL, NULL, 1                                                      \
+    }
+#define OPT_BOOL(n, m)                                                                             \
+    {                                                                                              \
+        n, K_BOOL, OFF(m), 0, R_NONE, NULL, NULL, 1                                                \
+    }
+#define OPT_INT(n, m, r)                                                                           \
+    {                                                                                              \
+        n, K_INT, OFF(m), 0, r, NULL, NULL, 1                                                      \
     }
 #define OPT_OBJ(n, ch)                                                                             \
     {                                                                                              \
@@ -144,6 +153,37 @@ static const field_t kPlantErrors[] = {
     END
 };
 
+/* docs/navigation.md §2: one table per group (the arrays have the group's size). */
+#define R_PROB RANGE(0.0, 1.0, 0, 1, "a probability in [0, 1)")
+#define SENSOR_GROUP(g, m)                                                                         \
+    {                                                                                              \
+        OPT_BOOL("enabled", sensors.group[g].enabled),                                             \
+            OPT_ARR("sigma", sensors.group[g].sigma, m, R_POS),                                    \
+            OPT_ARR("bias", sensors.group[g].bias, m, R_ANY),                                      \
+            OPT_NUM("interval_s", sensors.group[g].interval_s, R_POS),                             \
+            OPT_NUM("latency_s", sensors.group[g].latency_s, R_NONNEG),                            \
+            OPT_NUM("dropout", sensors.group[g].dropout, R_PROB), END                              \
+    }
+static const field_t kSensorOd[] = SENSOR_GROUP(CTF_SCN_SENSOR_OD, 6);
+static const field_t kSensorRange[] = SENSOR_GROUP(CTF_SCN_SENSOR_RANGE, 1);
+static const field_t kSensorAngles[] = SENSOR_GROUP(CTF_SCN_SENSOR_ANGLES, 2);
+static const field_t kSensors[] = {
+    OPT_INT("seed", sensors.seed, RANGE(0.0, CTF_SCN_SEED_MAX, 0, 1, "an integer in [0, 2^53)")),
+    OPT_OBJ("od", kSensorOd), OPT_OBJ("range", kSensorRange), OPT_OBJ("angles", kSensorAngles), END
+};
+
+/* docs/navigation.md §3.5 */
+#define R_REJECT RANGE(1.0, (double)CTF_NAVDEF_REJECT_MAX, 0, 0, "an integer in [1, 1000000]")
+static const field_t kNav[] = { OPT_ARR("p0_sigma", nav.p0_sigma, CTF_SCN_NAV_NXI, R_POS),
+                                OPT_NUM("tau_a_s", nav.tau_a_s, R_POS),
+                                OPT_ARR("sigma_a", nav.sigma_a, CTF_SCN_NAV_NA, R_NONNEG),
+                                OPT_ARR("q", nav.q, CTF_SCN_NAV_NA, R_NONNEG),
+                                OPT_ARR("bias_sigma", nav.bias_sigma, CTF_SCN_NAV_NZ, R_NONNEG),
+                                OPT_ARR("gate", nav.gate, CTF_SCN_SENSOR_GROUPS, R_POS),
+                                OPT_INT("reject_hold", nav.reject_hold, R_REJECT),
+                                OPT_INT("reject_safe", nav.reject_safe, R_REJECT),
+                                END };
+
 static const field_t kSchema[] = { NUM("nu", nu, RANGE(0.0, 0.5, 1, 1, "a number in (0, 0.5)")),
                                    NUM("l_m", l_m, R_POS),
                                    NUM("omega", omega, R_POS),
@@ -162,6 +202,8 @@ static const field_t kSchema[] = { NUM("nu", nu, RANGE(0.0, 0.5, 1, 1, "a number
                                    OBJ("limits", kLimits),
                                    OBJ("sim", kSim),
                                    OPT_OBJ("plant_errors", kPlantErrors),
+                                   OPT_OBJ("sensors", kSensors),
+                                   OPT_OBJ("nav", kNav),
                                    END };
 
 /* ---------------------------------------------------------------------------------------- */
@@ -297,6 +339,19 @@ static ctf_scn_status_t parse_field(const ctx_t *c, const cJSON *item, const fie
             }
             return fail(c, CTF_SCN_ETYPE, path, val, exp);
         }
+        case K_INT: {
+            double v = 0.0;
+            ctf_scn_status_t st = check_number(c, item, &f->range, path, &v);
+            if (st != CTF_SCN_OK)
+                return st;
+            if (floor(v) < v) { /* in range, so finite: a fraction is not an integer */
+                char num[40];
+                (void)snprintf(num, sizeof num, "%.17g", v);
+                return fail(c, CTF_SCN_ERANGE, path, num, f->range.expect);
+            }
+            *(int64_t *)(void *)(base + f->off) = (int64_t)v;
+            return CTF_SCN_OK;
+        }
         case K_NUM:
         default:
             break;
@@ -399,7 +454,109 @@ static ctf_scn_status_t cross_check(const ctx_t *c, const ctf_scenario_t *s)
         return fail(c, CTF_SCN_ERANGE, "sim.duration_days", val,
                     "a duration of 1 to 1e9 control periods");
     }
+    /* docs/navigation.md §2: a group measures every N_g steps and delivers L_g steps later,
+     * both whole numbers of control periods, L_g < N_g (at most one in flight) */
+    static const char *const kGroupNames[CTF_SCN_SENSOR_GROUPS] = { "od", "range", "angles" };
+    for (int g = 0; g < CTF_SCN_SENSOR_GROUPS; ++g) {
+        char path[48];
+        double iv = s->sensors.group[g].interval_s, lat = s->sensors.group[g].latency_s;
+        double n = iv / s->control.period_s, l = lat / s->control.period_s;
+        double nw = floor(n + 0.5), lw = floor(l + 0.5);
+        if (nw < 1.0 || fabs(n - nw) > 1e-9 * nw) {
+            (void)snprintf(path, sizeof path, "sensors.%s.interval_s", kGroupNames[g]);
+            (void)snprintf(val, sizeof val, "%.17g", iv);
+            return fail(c, CTF_SCN_ERANGE, path, val,
+                        "a whole multiple (>= 1) of control.period_s");
+        }
+        if (fabs(l - lw) > 1e-9 * (lw > 1.0 ? lw : 1.0)) {
+            (void)snprintf(path, sizeof path, "sensors.%s.latency_s", kGroupNames[g]);
+            (void)snprintf(val, sizeof val, "%.17g", lat);
+            return fail(c, CTF_SCN_ERANGE, path, val,
+                        "a whole multiple (>= 0) of control.period_s");
+        }
+        if (lw >= nw) {
+            (void)snprintf(path, sizeof path, "sensors.%s.latency_s", kGroupNames[g]);
+            (void)snprintf(val, sizeof val, "%.17g", lat);
+            return fail(c, CTF_SCN_ERANGE, path, val, "a latency below the group's interval_s");
+        }
+    }
+    if (s->nav.reject_hold >= s->nav.reject_safe) {
+        (void)snprintf(val, sizeof val, "%lld", (long long)s->nav.reject_hold);
+        return fail(c, CTF_SCN_ERANGE, "nav.reject_hold", val, "an integer below nav.reject_safe");
+    }
     return CTF_SCN_OK;
+}
+
+/* The defaults of the sensors and nav sections (ctf_nav_defaults.h); the range and angle
+ * intervals are filled in after the walk (one control period), marked -1 until then. */
+static void sensor_defaults(ctf_scenario_t *s)
+{
+    s->sensors.seed = CTF_NAVDEF_SEED;
+    for (int g = 0; g < CTF_SCN_SENSOR_GROUPS; ++g) {
+        s->sensors.group[g].enabled = 1;
+        for (int j = 0; j < CTF_SCN_SENSOR_M_MAX; ++j) {
+            s->sensors.group[g].sigma[j] = 0.0;
+            s->sensors.group[g].bias[j] = 0.0;
+        }
+        s->sensors.group[g].dropout = CTF_NAVDEF_DROPOUT;
+    }
+    for (int j = 0; j < 3; ++j) {
+        s->sensors.group[CTF_SCN_SENSOR_OD].sigma[j] = CTF_NAVDEF_OD_SIGMA_POS_M;
+        s->sensors.group[CTF_SCN_SENSOR_OD].sigma[3 + j] = CTF_NAVDEF_OD_SIGMA_VEL_MPS;
+        s->sensors.group[CTF_SCN_SENSOR_OD].bias[j] = CTF_NAVDEF_BIAS;
+        s->sensors.group[CTF_SCN_SENSOR_OD].bias[3 + j] = CTF_NAVDEF_BIAS;
+    }
+    s->sensors.group[CTF_SCN_SENSOR_OD].interval_s = CTF_NAVDEF_OD_INTERVAL_S;
+    s->sensors.group[CTF_SCN_SENSOR_OD].latency_s = CTF_NAVDEF_OD_LATENCY_S;
+    s->sensors.group[CTF_SCN_SENSOR_RANGE].sigma[0] = CTF_NAVDEF_RANGE_SIGMA_M;
+    s->sensors.group[CTF_SCN_SENSOR_RANGE].bias[0] = CTF_NAVDEF_BIAS;
+    s->sensors.group[CTF_SCN_SENSOR_RANGE].interval_s = -1.0;
+    s->sensors.group[CTF_SCN_SENSOR_RANGE].latency_s = CTF_NAVDEF_RANGE_LATENCY_S;
+    for (int j = 0; j < 2; ++j) {
+        s->sensors.group[CTF_SCN_SENSOR_ANGLES].sigma[j] = CTF_NAVDEF_ANGLES_SIGMA_RAD;
+        s->sensors.group[CTF_SCN_SENSOR_ANGLES].bias[j] = CTF_NAVDEF_BIAS;
+    }
+    s->sensors.group[CTF_SCN_SENSOR_ANGLES].interval_s = -1.0;
+    s->sensors.group[CTF_SCN_SENSOR_ANGLES].latency_s = CTF_NAVDEF_ANGLES_LATENCY_S;
+
+    for (int i = 0; i < 3; ++i) {
+        s->nav.p0_sigma[i] = CTF_NAVDEF_P0_POS_M;
+        s->nav.p0_sigma[6 + i] = CTF_NAVDEF_P0_VEL_MPS;
+        s->nav.sigma_a[i] = CTF_NAVDEF_SIGMA_A_POS_MPS2;
+        s->nav.q[i] = CTF_NAVDEF_Q_POS;
+    }
+    for (int i = 3; i < 5; ++i) {
+        s->nav.p0_sigma[i] = CTF_NAVDEF_P0_ANGLE_RAD;
+        s->nav.p0_sigma[6 + i] = CTF_NAVDEF_P0_ANGLE_RATE_RPS;
+        s->nav.sigma_a[i] = CTF_NAVDEF_SIGMA_A_ANGLE_RPS2;
+        s->nav.q[i] = CTF_NAVDEF_Q_ANGLE;
+    }
+    s->nav.p0_sigma[5] = CTF_NAVDEF_P0_EPS_M;
+    s->nav.p0_sigma[11] = CTF_NAVDEF_P0_EPS_RATE_MPS;
+    s->nav.sigma_a[5] = CTF_NAVDEF_SIGMA_A_EPS_MPS2;
+    s->nav.q[5] = CTF_NAVDEF_Q_EPS;
+    /* the accelerations' scales are their steady-state sigmas (docs/navigation.md §3.5) */
+    for (int i = 0; i < CTF_SCN_NAV_NA; ++i)
+        s->nav.p0_sigma[12 + i] = s->nav.sigma_a[i];
+    s->nav.tau_a_s = CTF_NAVDEF_TAU_A_S;
+    for (int i = 0; i < CTF_SCN_NAV_NZ; ++i)
+        s->nav.bias_sigma[i] = CTF_NAVDEF_BIAS_SIGMA;
+    s->nav.gate[CTF_SCN_SENSOR_OD] = CTF_NAVDEF_GATE_OD;
+    s->nav.gate[CTF_SCN_SENSOR_RANGE] = CTF_NAVDEF_GATE_RANGE;
+    s->nav.gate[CTF_SCN_SENSOR_ANGLES] = CTF_NAVDEF_GATE_ANGLES;
+    s->nav.reject_hold = CTF_NAVDEF_REJECT_HOLD;
+    s->nav.reject_safe = CTF_NAVDEF_REJECT_SAFE;
+}
+
+/* After the walk: intervals left at their default take one control period. */
+static void sensor_period_defaults(ctf_scenario_t *s)
+{
+    if (s->sensors.group[CTF_SCN_SENSOR_RANGE].interval_s < 0.0)
+        s->sensors.group[CTF_SCN_SENSOR_RANGE].interval_s =
+            CTF_NAVDEF_RANGE_INTERVAL_PERIODS * s->control.period_s;
+    if (s->sensors.group[CTF_SCN_SENSOR_ANGLES].interval_s < 0.0)
+        s->sensors.group[CTF_SCN_SENSOR_ANGLES].interval_s =
+            CTF_NAVDEF_ANGLES_INTERVAL_PERIODS * s->control.period_s;
 }
 
 /* Finds (or, for the last segment, creates) the item that one override "a.b[i].c=value"
@@ -500,6 +657,7 @@ static ctf_scn_status_t parse_text(const char *json, const char *name, const cha
         s.plant_errors.thrust_scale[i] = 1.0;
     s.plant_errors.torque_scale[0] = s.plant_errors.torque_scale[1] = 1.0;
     s.plant_errors.coulomb_scale = 1.0;
+    sensor_defaults(&s);
 
     const char *end = NULL;
     cJSON *root = cJSON_ParseWithOpts(json, &end, 1);
@@ -535,6 +693,8 @@ static ctf_scn_status_t parse_text(const char *json, const char *name, const cha
         if (st == CTF_SCN_OK)
             st = walk(&c, root, kSchema, "", &s);
         s.plant_errors.present = cJSON_GetObjectItemCaseSensitive(root, "plant_errors") != NULL;
+        s.has_sensors = cJSON_GetObjectItemCaseSensitive(root, "sensors") != NULL;
+        sensor_period_defaults(&s);
     }
     cJSON_Delete(root);
     if (st == CTF_SCN_OK)
@@ -598,6 +758,20 @@ ctf_scn_status_t ctf_scenario_load_overrides(const char *path, const char *const
 long ctf_scenario_substeps(const ctf_scenario_t *s)
 {
     return (long)floor(s->control.period_s / s->sim.rk4_step_s + 0.5);
+}
+
+long ctf_scenario_sensor_interval_steps(const ctf_scenario_t *s, int g)
+{
+    if (g < 0 || g >= CTF_SCN_SENSOR_GROUPS)
+        return 0;
+    return (long)floor(s->sensors.group[g].interval_s / s->control.period_s + 0.5);
+}
+
+long ctf_scenario_sensor_latency_steps(const ctf_scenario_t *s, int g)
+{
+    if (g < 0 || g >= CTF_SCN_SENSOR_GROUPS)
+        return 0;
+    return (long)floor(s->sensors.group[g].latency_s / s->control.period_s + 0.5);
 }
 
 long ctf_scenario_steps(const ctf_scenario_t *s)

@@ -15,11 +15,24 @@
 #define CTF_SCENARIO_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 #define CTF_SCN_NX 12      /* state size (docs/model.md §1, Eq. 33) */
 #define CTF_SCN_NU 6       /* real controls */
 #define CTF_SCN_ERRLEN 512 /* room for one error line */
 #define CTF_SCN_PATHLEN 256
+
+/* Sensor groups of the `sensors` section (docs/navigation.md §2), in the filter's order;
+ * the same ids as fsw/core/ctf_meas.h (config includes nothing of the project). */
+#define CTF_SCN_SENSOR_OD 0
+#define CTF_SCN_SENSOR_RANGE 1
+#define CTF_SCN_SENSOR_ANGLES 2
+#define CTF_SCN_SENSOR_GROUPS 3
+#define CTF_SCN_SENSOR_M_MAX 6 /* components of the largest group (OD) */
+#define CTF_SCN_NAV_NXI 18     /* filter state: X (12) and the empirical accelerations (6) */
+#define CTF_SCN_NAV_NA 6       /* empirical accelerations, one per axis */
+#define CTF_SCN_NAV_NZ 9       /* measured components: OD 6, range 1, angles 2 */
+#define CTF_SCN_SEED_MAX 9007199254740992.0 /* 2^53: every seed below is exact in a double */
 
 typedef enum {
     CTF_SCN_OK = 0,
@@ -117,6 +130,40 @@ typedef struct {
         double torque_scale[2];   /* T_alpha, T_beta */
         double coulomb_scale;     /* on the Coulomb force the charges produce */
     } plant_errors;
+
+    /* Optional: the sensors the plant flies (docs/navigation.md §2). has_sensors = 0 (no
+     * section): the state message carries the perfect state and the fields below hold the
+     * defaults. Physical units: OD sigma and bias in m (x y z) and m/s (x' y' z'), range in
+     * m, angles in rad. Groups: sensors.group[CTF_SCN_SENSOR_*]; sigma and bias use their
+     * first m entries (6, 1, 2), the rest are zero. Every key is optional; the defaults are
+     * ctf_nav_defaults.h's (range and angles every control period). */
+    int has_sensors;
+    struct {
+        int64_t seed; /* integer in [0, 2^53) */
+        struct {
+            int enabled;
+            double sigma[CTF_SCN_SENSOR_M_MAX]; /* > 0 */
+            double bias[CTF_SCN_SENSOR_M_MAX];
+            double interval_s; /* a whole multiple of control.period_s */
+            double latency_s;  /* a whole multiple of control.period_s, < interval_s */
+            double dropout;    /* probability a measurement is lost, in [0, 1) */
+        } group[CTF_SCN_SENSOR_GROUPS];
+    } sensors;
+
+    /* Optional: the navigation filter's tuning (docs/navigation.md §3.5), physical units;
+     * absent keys (or the whole section) take ctf_nav_defaults.h's values. The ground tool
+     * writes it into the table when has_sensors is set. */
+    struct {
+        double p0_sigma[CTF_SCN_NAV_NXI];   /* > 0: m x3, rad x2, m; m/s x3, rad/s x2, m/s;
+                                           * then the 6 accelerations as sigma_a */
+        double tau_a_s;                     /* > 0 */
+        double sigma_a[CTF_SCN_NAV_NA];     /* >= 0: m/s^2 x3, rad/s^2 x2, m/s^2 */
+        double q[CTF_SCN_NAV_NA];           /* >= 0: m^2/s^3 x3, rad^2/s^3 x2, m^2/s^3 */
+        double bias_sigma[CTF_SCN_NAV_NZ];  /* >= 0: OD 6 (m, m/s), range (m), angles (rad) */
+        double gate[CTF_SCN_SENSOR_GROUPS]; /* > 0: NIS gate per group */
+        int64_t reject_hold;                /* 1 <= reject_hold < reject_safe <= 1e6 */
+        int64_t reject_safe;
+    } nav;
 } ctf_scenario_t;
 
 /* Reads and validates FILE. On failure returns the status and writes one line into err
@@ -142,5 +189,11 @@ ctf_scn_status_t ctf_scenario_parse(const char *json, const char *name, ctf_scen
  * and number of control steps in the run (rounded to the nearest whole period). */
 long ctf_scenario_substeps(const ctf_scenario_t *s);
 long ctf_scenario_steps(const ctf_scenario_t *s);
+
+/* Sensor group g (CTF_SCN_SENSOR_*) in control steps: it measures every N_g steps and
+ * delivers L_g steps after the epoch (docs/navigation.md §2; validated whole numbers,
+ * 0 <= L_g < N_g). 0 for a bad g. */
+long ctf_scenario_sensor_interval_steps(const ctf_scenario_t *s, int g);
+long ctf_scenario_sensor_latency_steps(const ctf_scenario_t *s, int g);
 
 #endif /* CTF_SCENARIO_H */

@@ -25,11 +25,15 @@ byte-order mark is ignored.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
+
+from .paths import REPO
 
 __all__ = [
     "ScenarioError",
@@ -41,6 +45,13 @@ __all__ = [
     "Limits",
     "SimSettings",
     "PlantErrors",
+    "SensorGroup",
+    "Sensors",
+    "Nav",
+    "SENSOR_GROUPS",
+    "NAV_DEFAULTS_HEADER",
+    "nav_defaults",
+    "sensor_steps",
     "RULES",
     "DESIGNS",
     "SDCS",
@@ -60,6 +71,70 @@ ANGLE_BOUND = 1.5707963  # |alpha|, |beta| < this [rad] (90 deg rounded down, as
 STEP_RATIO_RTOL = 1e-9  # period_s / rk4_step_s must be an integer to this relative accuracy
 DESIGNS = ("theta_d", "lqr", "sdre")
 SDCS = ("moon", "target")
+# sensor groups of the `sensors` section (docs/navigation.md §2): name -> (id, components);
+# the ids are the flight software's (fsw/core/ctf_meas.h) and the RNG's group numbers
+SENSOR_GROUPS: dict[str, tuple[int, int]] = {"od": (0, 6), "range": (1, 1), "angles": (2, 2)}
+NAV_NXI = 18  # filter state: X and the six empirical accelerations (docs/navigation.md §3.1)
+NAV_NA = 6
+NAV_NZ = 9  # measured components, OD 6, range 1, angles 2
+SEED_MAX = 2 ** 53  # a seed is an integer in [0, 2^53)
+REJECT_MAX = 1_000_000  # bound of nav.reject_hold and nav.reject_safe
+
+# The defaults of `sensors` and `nav` are defined once, in this C header; read from it here.
+NAV_DEFAULTS_HEADER = REPO / "config" / "ctf_nav_defaults.h"
+_NAVDEF = re.compile(r"^#define\s+CTF_NAVDEF_(\w+)\s+([-+0-9.eE]+)\s*(?:/\*.*)?$")
+
+
+@functools.cache
+def nav_defaults() -> dict[str, float]:
+    """The #defines of config/ctf_nav_defaults.h: name without CTF_NAVDEF_ -> value."""
+    out: dict[str, float] = {}
+    for line in NAV_DEFAULTS_HEADER.read_text().splitlines():
+        m = _NAVDEF.match(line.strip())
+        if m:
+            out[m.group(1)] = float(m.group(2))
+    if not out:
+        raise RuntimeError(f"{NAV_DEFAULTS_HEADER}: no CTF_NAVDEF_* definitions found")
+    return out
+
+
+def _sensor_default(group: str, key: str) -> Any:
+    d = nav_defaults()
+    if key == "enabled":
+        return True
+    if key == "bias":
+        return (d["BIAS"],) * SENSOR_GROUPS[group][1]
+    if key == "dropout":
+        return d["DROPOUT"]
+    if key == "sigma":
+        if group == "od":
+            return (d["OD_SIGMA_POS_M"],) * 3 + (d["OD_SIGMA_VEL_MPS"],) * 3
+        if group == "range":
+            return (d["RANGE_SIGMA_M"],)
+        return (d["ANGLES_SIGMA_RAD"],) * 2
+    if key == "interval_s":  # range and angles: a whole number of control periods (None)
+        return d["OD_INTERVAL_S"] if group == "od" else None
+    if key == "latency_s":
+        return d[f"{group.upper()}_LATENCY_S"]
+    raise KeyError(key)
+
+
+def _nav_default(key: str) -> Any:
+    d = nav_defaults()
+    sigma_a = (d["SIGMA_A_POS_MPS2"],) * 3 + (d["SIGMA_A_ANGLE_RPS2"],) * 2 + \
+        (d["SIGMA_A_EPS_MPS2"],)
+    return {
+        "p0_sigma": (d["P0_POS_M"],) * 3 + (d["P0_ANGLE_RAD"],) * 2 + (d["P0_EPS_M"],)
+        + (d["P0_VEL_MPS"],) * 3 + (d["P0_ANGLE_RATE_RPS"],) * 2 + (d["P0_EPS_RATE_MPS"],)
+        + sigma_a,
+        "tau_a_s": d["TAU_A_S"],
+        "sigma_a": sigma_a,
+        "q": (d["Q_POS"],) * 3 + (d["Q_ANGLE"],) * 2 + (d["Q_EPS"],),
+        "bias_sigma": (d["BIAS_SIGMA"],) * NAV_NZ,
+        "gate": (d["GATE_OD"], d["GATE_RANGE"], d["GATE_ANGLES"]),
+        "reject_hold": int(d["REJECT_HOLD"]),
+        "reject_safe": int(d["REJECT_SAFE"]),
+    }[key]
 
 
 class ScenarioError(ValueError):
@@ -83,8 +158,8 @@ class Rule:
     """One key of the format.
 
     kind: "object" (a nested object; its keys are the rules whose path starts with it),
-    "number", "bool", "enum" (a string of `choices`), "array" (of `length` numbers, each
-    checked by `ok`).  `ok` is the range predicate of a number (or of each array element),
+    "number", "int" (a number with an integer value, checked by `ok`), "bool", "enum" (a
+    string of `choices`), "array" (of `length` numbers, each checked by `ok`).  `ok` is the range predicate of a number (or of each array element),
     `expected` its text in messages.
     """
 
@@ -116,6 +191,54 @@ def _num(path: str, ok: Pred, expected: str) -> Rule:
 
 def _arr(path: str, length: int, ok: Pred, expected: str) -> Rule:
     return Rule(path, "array", expected, ok, length=length)
+
+
+def _sensor_rules() -> tuple[Rule, ...]:
+    """The optional `sensors` section (docs/navigation.md §2); every key optional."""
+    out: list[Rule] = [
+        Rule("sensors", "object", "an object", optional=True),
+        Rule("sensors.seed", "int", "an integer in [0, 2^53)", lambda v: 0 <= v < SEED_MAX,
+             optional=True, default=int(nav_defaults()["SEED"])),
+    ]
+    for g, (_gid, m) in SENSOR_GROUPS.items():
+        p = f"sensors.{g}"
+        out += [
+            Rule(p, "object", "an object", optional=True),
+            Rule(f"{p}.enabled", "bool", "true or false", optional=True,
+                 default=_sensor_default(g, "enabled")),
+            Rule(f"{p}.sigma", "array", "a finite number > 0", _gt0, length=m, optional=True,
+                 default=_sensor_default(g, "sigma")),
+            Rule(f"{p}.bias", "array", "a finite number", _any, length=m, optional=True,
+                 default=_sensor_default(g, "bias")),
+            Rule(f"{p}.interval_s", "number", "a finite number > 0", _gt0, optional=True,
+                 default=_sensor_default(g, "interval_s")),
+            Rule(f"{p}.latency_s", "number", "a finite number >= 0", _ge0, optional=True,
+                 default=_sensor_default(g, "latency_s")),
+            Rule(f"{p}.dropout", "number", "a probability in [0, 1)", lambda v: 0.0 <= v < 1.0,
+                 optional=True, default=_sensor_default(g, "dropout")),
+        ]
+    return tuple(out)
+
+
+def _nav_rules() -> tuple[Rule, ...]:
+    """The optional `nav` section: the filter's tuning (docs/navigation.md §3.5)."""
+    def opt(path: str, kind: str, expected: str, ok: Pred, length: int = 0) -> Rule:
+        return Rule(path, kind, expected, ok, length=length, optional=True,
+                    default=_nav_default(path.split(".")[1]))
+
+    return (
+        Rule("nav", "object", "an object", optional=True),
+        opt("nav.p0_sigma", "array", "a finite number > 0", _gt0, NAV_NXI),
+        opt("nav.tau_a_s", "number", "a finite number > 0", _gt0),
+        opt("nav.sigma_a", "array", "a finite number >= 0", _ge0, NAV_NA),
+        opt("nav.q", "array", "a finite number >= 0", _ge0, NAV_NA),
+        opt("nav.bias_sigma", "array", "a finite number >= 0", _ge0, NAV_NZ),
+        opt("nav.gate", "array", "a finite number > 0", _gt0, len(SENSOR_GROUPS)),
+        opt("nav.reject_hold", "int", "an integer in [1, 1000000]",
+            lambda v: 1 <= v <= REJECT_MAX),
+        opt("nav.reject_safe", "int", "an integer in [1, 1000000]",
+            lambda v: 1 <= v <= REJECT_MAX),
+    )
 
 
 # The table. Order = the order in which keys are checked (and documented).
@@ -180,6 +303,8 @@ RULES: tuple[Rule, ...] = (
          length=2, optional=True, default=(1.0, 1.0)),
     Rule("plant_errors.coulomb_scale", "number", "a number in [0, 2]", lambda v: 0.0 <= v <= 2.0,
          optional=True, default=1.0),
+    *_sensor_rules(),
+    *_nav_rules(),
 )
 
 _RULE_BY_PATH: dict[str, Rule] = {r.path: r for r in RULES}
@@ -264,6 +389,47 @@ class PlantErrors:
 
 
 @dataclass(frozen=True)
+class SensorGroup:
+    """One sensor group (docs/navigation.md §2), physical units: OD sigma and bias in m
+    (x y z) and m/s (x' y' z'), range in m, angles in rad; intervals and latency in s."""
+
+    enabled: bool
+    sigma: tuple[float, ...]
+    bias: tuple[float, ...]
+    interval_s: float
+    latency_s: float
+    dropout: float
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """The `sensors` section: the RNG's seed and the groups by name (SENSOR_GROUPS)."""
+
+    seed: int
+    od: SensorGroup
+    range: SensorGroup
+    angles: SensorGroup
+
+    def group(self, name: str) -> SensorGroup:
+        return {"od": self.od, "range": self.range, "angles": self.angles}[name]
+
+
+@dataclass(frozen=True)
+class Nav:
+    """The `nav` section, the filter's tuning in physical units (docs/navigation.md §3.5);
+    the defaults of config/ctf_nav_defaults.h for absent keys."""
+
+    p0_sigma: tuple[float, ...] = field(default_factory=lambda: _nav_default("p0_sigma"))
+    tau_a_s: float = field(default_factory=lambda: _nav_default("tau_a_s"))
+    sigma_a: tuple[float, ...] = field(default_factory=lambda: _nav_default("sigma_a"))
+    q: tuple[float, ...] = field(default_factory=lambda: _nav_default("q"))
+    bias_sigma: tuple[float, ...] = field(default_factory=lambda: _nav_default("bias_sigma"))
+    gate: tuple[float, ...] = field(default_factory=lambda: _nav_default("gate"))
+    reject_hold: int = field(default_factory=lambda: _nav_default("reject_hold"))
+    reject_safe: int = field(default_factory=lambda: _nav_default("reject_safe"))
+
+
+@dataclass(frozen=True)
 class Scenario:
     path: str  # the file it came from (or the name given to parse_scenario)
     nu: float
@@ -284,6 +450,13 @@ class Scenario:
     limits: Limits
     sim: SimSettings
     plant_errors: PlantErrors = PlantErrors()
+    # the sensors the plant flies (None: no `sensors` section, the perfect state is sent)
+    sensors: Sensors | None = None
+    nav: Nav = field(default_factory=Nav)
+
+    @property
+    def has_sensors(self) -> bool:
+        return self.sensors is not None
 
 
 # --- parsing -----------------------------------------------------------------------------------
@@ -417,6 +590,12 @@ def _check_value(name: str, rule: Rule, v: Any) -> Any:
         if not rule.ok(f):
             raise ScenarioError(name, rule.path, _show(v), rule.expected)
         return f
+    if rule.kind == "int":
+        f = _as_finite(name, rule.path, v, rule.expected)
+        assert rule.ok is not None
+        if not rule.ok(f) or not f.is_integer():
+            raise ScenarioError(name, rule.path, _show(v), rule.expected)
+        return int(f)
     if rule.kind == "bool":
         if not isinstance(v, bool):
             raise ScenarioError(name, rule.path, _show(v), rule.expected)
@@ -494,6 +673,38 @@ def validate_scenario(doc: Any, name: str = "(memory)") -> Scenario:
         x = v[p]
         return float(x) if isinstance(x, float) else x
 
+    # docs/navigation.md §2: intervals and latencies are whole numbers of control periods,
+    # 0 <= latency < interval (at most one measurement of a group in flight)
+    groups: dict[str, SensorGroup] = {}
+    for g in SENSOR_GROUPS:
+        p = f"sensors.{g}"
+        iv = v[f"{p}.interval_s"]
+        if iv is None:  # range and angles: one control period
+            iv = nav_defaults()[f"{g.upper()}_INTERVAL_PERIODS"] * period
+        lat = v[f"{p}.latency_s"]
+        n, nl = iv / period, lat / period
+        nw, lw = round(n), round(nl)
+        if nw < 1 or abs(n - nw) > STEP_RATIO_RTOL * nw:
+            raise ScenarioError(name, f"{p}.interval_s", _show(iv),
+                                f"a whole multiple (>= 1) of control.period_s ({_show(period)})")
+        if abs(nl - lw) > STEP_RATIO_RTOL * max(lw, 1):
+            raise ScenarioError(name, f"{p}.latency_s", _show(lat),
+                                f"a whole multiple (>= 0) of control.period_s ({_show(period)})")
+        if lw >= nw:
+            raise ScenarioError(name, f"{p}.latency_s", _show(lat),
+                                f"a latency below the group's interval_s ({_show(iv)})")
+        groups[g] = SensorGroup(enabled=v[f"{p}.enabled"], sigma=tuple(v[f"{p}.sigma"]),
+                                bias=tuple(v[f"{p}.bias"]), interval_s=float(iv),
+                                latency_s=float(lat), dropout=float(v[f"{p}.dropout"]))
+    if v["nav.reject_hold"] >= v["nav.reject_safe"]:
+        raise ScenarioError(name, "nav.reject_hold", _show(v["nav.reject_hold"]),
+                            f"an integer below nav.reject_safe ({v['nav.reject_safe']})")
+    sensors = Sensors(seed=v["sensors.seed"], **groups) if "sensors" in doc else None
+    nav = Nav(p0_sigma=tuple(v["nav.p0_sigma"]), tau_a_s=f("nav.tau_a_s"),
+              sigma_a=tuple(v["nav.sigma_a"]), q=tuple(v["nav.q"]),
+              bias_sigma=tuple(v["nav.bias_sigma"]), gate=tuple(v["nav.gate"]),
+              reject_hold=v["nav.reject_hold"], reject_safe=v["nav.reject_safe"])
+
     return Scenario(
         path=name,
         nu=f("nu"), l_m=f("l_m"), omega=f("omega"), omega_B=f("omega_B"),
@@ -520,6 +731,8 @@ def validate_scenario(doc: Any, name: str = "(memory)") -> Scenario:
             thrust_rot_rad=tuple(v["plant_errors.thrust_rot_rad"]),
             torque_scale=tuple(v["plant_errors.torque_scale"]),
             coulomb_scale=f("plant_errors.coulomb_scale")),
+        sensors=sensors,
+        nav=nav,
     )
 
 
@@ -542,6 +755,15 @@ def steps(s: Scenario) -> int:
     return int(round(s.sim.duration_days * 86400.0 / s.control.period_s))
 
 
+def sensor_steps(s: Scenario, group: str) -> tuple[int, int]:
+    """(N_g, L_g): group `group` measures every N_g control steps and delivers L_g steps
+    after the epoch (docs/navigation.md §2)."""
+    assert s.sensors is not None
+    g = s.sensors.group(group)
+    return (int(round(g.interval_s / s.control.period_s)),
+            int(round(g.latency_s / s.control.period_s)))
+
+
 def rule(path: str) -> Rule:
     """The rule of a key path (array paths without the index)."""
     return _RULE_BY_PATH[path]
@@ -553,6 +775,8 @@ def as_mapping(s: Scenario) -> Mapping[str, Any]:
 
     d = asdict(s)
     d.pop("path")
+    if d["sensors"] is None:
+        d.pop("sensors")
 
     def fix(o: Any) -> Any:
         if isinstance(o, dict):

@@ -119,8 +119,63 @@ KEYED: list[tuple[str, Any, str]] = [
      "plant_errors.torque_scale[1]"),
     ("coulomb-scale-string", _set("plant_errors", {"coulomb_scale": "1"}),
      "plant_errors.coulomb_scale"),
+    # the optional sensors and nav sections (docs/navigation.md §2, §3.5)
+    ("sensors-number", _set("sensors", 1.0), "sensors"),
+    ("sensors-unknown", _set("sensors", {"gps": {}}), "sensors.gps"),
+    ("seed-fraction", _set("sensors", {"seed": 1.5}), "sensors.seed"),
+    ("seed-negative", _set("sensors", {"seed": -1}), "sensors.seed"),
+    ("seed-2^53", _set("sensors", {"seed": 2 ** 53}), "sensors.seed"),
+    ("seed-string", _set("sensors", {"seed": "1"}), "sensors.seed"),
+    ("od-array", _set("sensors", {"od": [1.0]}), "sensors.od"),
+    ("od-enabled-number", _set("sensors", {"od": {"enabled": 0}}), "sensors.od.enabled"),
+    ("od-sigma-short", _set("sensors", {"od": {"sigma": [100.0] * 5}}), "sensors.od.sigma"),
+    ("od-sigma-zero", _set("sensors", {"od": {"sigma": [100.0, 100.0, 0.0, 1e-3, 1e-3, 1e-3]}}),
+     "sensors.od.sigma[2]"),
+    ("od-interval-not-multiple", _set("sensors", {"od": {"interval_s": 86405.0}}),
+     "sensors.od.interval_s"),
+    ("od-latency-not-multiple", _set("sensors", {"od": {"latency_s": 14401.0}}),
+     "sensors.od.latency_s"),
+    ("od-latency-at-interval", _set("sensors", {"od": {"latency_s": 86400.0}}),
+     "sensors.od.latency_s"),
+    ("range-sigma-negative", _set("sensors", {"range": {"sigma": [-0.01]}}),
+     "sensors.range.sigma[0]"),
+    ("range-sigma-scalar", _set("sensors", {"range": {"sigma": 0.01}}), "sensors.range.sigma"),
+    ("range-bias-string", _set("sensors", {"range": {"bias": ["0"]}}), "sensors.range.bias[0]"),
+    ("range-interval-zero", _set("sensors", {"range": {"interval_s": 0.0}}),
+     "sensors.range.interval_s"),
+    ("range-latency-default-interval", _set("sensors", {"range": {"latency_s": 10.0}}),
+     "sensors.range.latency_s"),
+    ("range-latency-negative", _set("sensors", {"range": {"latency_s": -10.0}}),
+     "sensors.range.latency_s"),
+    ("angles-dropout-one", _set("sensors", {"angles": {"dropout": 1.0}}),
+     "sensors.angles.dropout"),
+    ("angles-dropout-negative", _set("sensors", {"angles": {"dropout": -0.1}}),
+     "sensors.angles.dropout"),
+    ("angles-bias-nan", _text('"sim": {', '"sensors": {"angles": {"bias": [0, NaN]}}, "sim": {'),
+     "sensors.angles.bias[1]"),
+    ("angles-interval-below-period", _set("sensors", {"angles": {"interval_s": 5.0}}),
+     "sensors.angles.interval_s"),
+    ("angles-unknown", _set("sensors", {"angles": {"sigmas": [1.0, 1.0]}}),
+     "sensors.angles.sigmas"),
+    ("range-object-array", _set("sensors", {"range": []}), "sensors.range"),
+    ("angles-object-string", _set("sensors", {"angles": "on"}), "sensors.angles"),
+    ("nav-number", _set("nav", 1.0), "nav"),
+    ("nav-unknown", _set("nav", {"R": [1.0]}), "nav.R"),
+    ("nav-p0-short", _set("nav", {"p0_sigma": [1.0] * 12}), "nav.p0_sigma"),
+    ("nav-p0-zero", _set("nav", {"p0_sigma": [1.0] * 17 + [0.0]}), "nav.p0_sigma[17]"),
+    ("nav-tau-zero", _set("nav", {"tau_a_s": 0.0}), "nav.tau_a_s"),
+    ("nav-sigma-a-negative", _set("nav", {"sigma_a": [0.0] * 5 + [-1e-8]}), "nav.sigma_a[5]"),
+    ("nav-q-negative", _set("nav", {"q": [-1e-14] + [0.0] * 5}), "nav.q[0]"),
+    ("nav-bias-sigma-long", _set("nav", {"bias_sigma": [0.0] * 10}), "nav.bias_sigma"),
+    ("nav-gate-zero", _set("nav", {"gate": [22.458, 0.0, 13.816]}), "nav.gate[1]"),
+    ("nav-hold-zero", _set("nav", {"reject_hold": 0}), "nav.reject_hold"),
+    ("nav-hold-fraction", _set("nav", {"reject_hold": 2.5}), "nav.reject_hold"),
+    ("nav-safe-too-large", _set("nav", {"reject_safe": 1000001}), "nav.reject_safe"),
+    ("nav-hold-at-safe", _set("nav", {"reject_hold": 360}), "nav.reject_hold"),
+    ("nav-hold-above-safe", _set("nav", {"reject_hold": 20, "reject_safe": 10}),
+     "nav.reject_hold"),
 ]
-NOT_JSON_LITERALS = {"nan-literal", "infinity-literal"}
+NOT_JSON_LITERALS = {"nan-literal", "infinity-literal", "angles-bias-nan"}
 WHOLE_FILE: list[tuple[str, Any]] = [
     ("not-json", "this is not JSON\n"),
     ("truncated", None),  # paper.json cut in the middle (filled in below)
@@ -237,7 +292,7 @@ def test_every_rule_is_exercised() -> None:
     # every object and every kind of rule appears; ranges are sampled, not exhaustive
     assert objects - named <= {"initial", "target", "control", "sim"}
     kinds = {r.kind for r in RULES if r.path in named}
-    assert kinds == {"object", "number", "bool", "enum", "array"}
+    assert kinds == {"object", "number", "int", "bool", "enum", "array"}
     assert len(named & numbers) >= 20
 
 

@@ -102,6 +102,95 @@ static void test_plant_errors_partial(void **state)
     free(txt);
 }
 
+/* docs/navigation.md §1-§2 and §3.5: without the sections nothing is flown and the defaults
+ * are those of the tables (numbers written here from the document); given keys replace
+ * them one by one, and a --set override reaches a key of the section. */
+static void test_sensors_section(void **state)
+{
+    (void)state;
+    ctf_scenario_t s;
+    char err[CTF_SCN_ERRLEN];
+    assert_int_equal(ctf_scenario_load(PAPER, &s, err, sizeof err), CTF_SCN_OK);
+    assert_int_equal(s.has_sensors, 0);
+
+    char *txt = variant("\"sim\": {", "\"sensors\": {}, \"sim\": {");
+    assert_int_equal(ctf_scenario_parse(txt, "s.json", &s, err, sizeof err), CTF_SCN_OK);
+    free(txt);
+    assert_int_equal(s.has_sensors, 1);
+    assert_true(s.sensors.seed == 1);
+    static const double od_sigma[6] = { 100.0, 100.0, 100.0, 1e-3, 1e-3, 1e-3 };
+    for (int j = 0; j < 6; ++j) {
+        assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_OD].sigma[j] - od_sigma[j]) <= 0.0);
+        assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_OD].bias[j]) <= 0.0);
+    }
+    assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_OD].interval_s - 86400.0) <= 0.0);
+    assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_OD].latency_s - 14400.0) <= 0.0);
+    assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_RANGE].sigma[0] - 0.01) <= 0.0);
+    assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_ANGLES].sigma[1] - 3e-5) <= 0.0);
+    for (int g = 0; g < CTF_SCN_SENSOR_GROUPS; ++g) {
+        assert_int_equal(s.sensors.group[g].enabled, 1);
+        assert_true(fabs(s.sensors.group[g].dropout) <= 0.0);
+    }
+    /* range and angles every control period (paper.json: 10 s) */
+    assert_int_equal(ctf_scenario_sensor_interval_steps(&s, CTF_SCN_SENSOR_RANGE), 1);
+    assert_int_equal(ctf_scenario_sensor_interval_steps(&s, CTF_SCN_SENSOR_ANGLES), 1);
+    assert_int_equal(ctf_scenario_sensor_interval_steps(&s, CTF_SCN_SENSOR_OD), 8640);
+    assert_int_equal(ctf_scenario_sensor_latency_steps(&s, CTF_SCN_SENSOR_OD), 1440);
+    assert_int_equal(ctf_scenario_sensor_latency_steps(&s, CTF_SCN_SENSOR_RANGE), 0);
+    assert_int_equal(ctf_scenario_sensor_interval_steps(&s, 3), 0);
+    static const double p0[18] = { 1e3,  1e3,  1e3,  1e-3,   1e-3,   1e-2,   1e-3,   1e-3,   1e-3,
+                                   1e-6, 1e-6, 1e-3, 7.6e-8, 7.6e-8, 7.6e-8, 1.2e-9, 1.2e-9, 4e-8 };
+    for (int i = 0; i < 18; ++i)
+        assert_true(fabs(s.nav.p0_sigma[i] - p0[i]) <= 1e-15 * p0[i]);
+    static const double q[6] = { 1e-14, 1e-14, 1e-14, 1e-22, 1e-22, 1e-15 };
+    for (int i = 0; i < 6; ++i) {
+        assert_true(fabs(s.nav.q[i] - q[i]) <= 0.0);
+        assert_true(fabs(s.nav.sigma_a[i] - p0[12 + i]) <= 0.0);
+    }
+    assert_true(fabs(s.nav.tau_a_s - 86400.0) <= 0.0);
+    assert_true(fabs(s.nav.gate[0] - 22.458) <= 0.0 && fabs(s.nav.gate[1] - 10.828) <= 0.0 &&
+                fabs(s.nav.gate[2] - 13.816) <= 0.0);
+    for (int i = 0; i < 9; ++i)
+        assert_true(fabs(s.nav.bias_sigma[i]) <= 0.0);
+    assert_true(s.nav.reject_hold == 30 && s.nav.reject_safe == 360);
+
+    txt = variant("\"sim\": {",
+                  "\"sensors\": {\"seed\": 42, \"range\": {\"sigma\": [0.02], \"interval_s\": 30, "
+                  "\"latency_s\": 20, \"dropout\": 0.25}, \"od\": {\"enabled\": false}}, "
+                  "\"nav\": {\"reject_hold\": 5, \"gate\": [1, 2, 3]}, \"sim\": {");
+    assert_int_equal(ctf_scenario_parse(txt, "s.json", &s, err, sizeof err), CTF_SCN_OK);
+    free(txt);
+    assert_true(s.sensors.seed == 42);
+    assert_int_equal(s.sensors.group[CTF_SCN_SENSOR_OD].enabled, 0);
+    assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_RANGE].sigma[0] - 0.02) <= 0.0);
+    assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_RANGE].dropout - 0.25) <= 0.0);
+    assert_int_equal(ctf_scenario_sensor_interval_steps(&s, CTF_SCN_SENSOR_RANGE), 3);
+    assert_int_equal(ctf_scenario_sensor_latency_steps(&s, CTF_SCN_SENSOR_RANGE), 2);
+    assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_ANGLES].sigma[0] - 3e-5) <= 0.0);
+    assert_true(s.nav.reject_hold == 5 && s.nav.reject_safe == 360);
+    assert_true(fabs(s.nav.gate[1] - 2.0) <= 0.0);
+
+    /* an override into the section, checked like a value of the file */
+    FILE *fp = fopen("build/tests/sensors_override.json", "wb");
+    assert_non_null(fp);
+    txt = variant("\"sim\": {", "\"sensors\": {\"range\": {\"sigma\": [0.01]}}, \"sim\": {");
+    assert_true(fputs(txt, fp) >= 0);
+    assert_int_equal(fclose(fp), 0);
+    free(txt);
+    const char *sets[] = { "sensors.range.sigma=[0.05]", "sensors.seed=9" };
+    assert_int_equal(ctf_scenario_load_overrides("build/tests/sensors_override.json", sets, 2, &s,
+                                                 err, sizeof err),
+                     CTF_SCN_OK);
+    assert_true(fabs(s.sensors.group[CTF_SCN_SENSOR_RANGE].sigma[0] - 0.05) <= 0.0);
+    assert_true(s.sensors.seed == 9);
+    const char *bad[] = { "sensors.range.sigma[0]=-1" };
+    assert_int_equal(ctf_scenario_load_overrides("build/tests/sensors_override.json", bad, 1, &s,
+                                                 err, sizeof err),
+                     CTF_SCN_ERANGE);
+    assert_non_null(strstr(err, "key sensors.range.sigma[0]:"));
+    (void)remove("build/tests/sensors_override.json");
+}
+
 typedef struct {
     const char *from, *to;
     ctf_scn_status_t status;
@@ -143,6 +232,21 @@ static const bad_case_t kBad[] = {
       "plant_errors.torque_scale[1]" },
     { "\"sim\": {", "\"plant_errors\": {\"coulomb_scale\": \"1\"}, \"sim\": {", CTF_SCN_ETYPE,
       "plant_errors.coulomb_scale" },
+    { "\"sim\": {", "\"sensors\": {\"seed\": 0.5}, \"sim\": {", CTF_SCN_ERANGE, "sensors.seed" },
+    { "\"sim\": {", "\"sensors\": {\"seed\": 9007199254740992}, \"sim\": {", CTF_SCN_ERANGE,
+      "sensors.seed" },
+    { "\"sim\": {", "\"sensors\": {\"od\": {\"sigma\": [1, 1, 1, 1, 1, 0]}}, \"sim\": {",
+      CTF_SCN_ERANGE, "sensors.od.sigma[5]" },
+    { "\"sim\": {", "\"sensors\": {\"range\": {\"latency_s\": 10}}, \"sim\": {", CTF_SCN_ERANGE,
+      "sensors.range.latency_s" },
+    { "\"sim\": {", "\"sensors\": {\"od\": {\"interval_s\": 86401}}, \"sim\": {", CTF_SCN_ERANGE,
+      "sensors.od.interval_s" },
+    { "\"sim\": {", "\"sensors\": {\"angles\": {\"dropout\": 1}}, \"sim\": {", CTF_SCN_ERANGE,
+      "sensors.angles.dropout" },
+    { "\"sim\": {", "\"nav\": {\"reject_hold\": 360}, \"sim\": {", CTF_SCN_ERANGE,
+      "nav.reject_hold" },
+    { "\"sim\": {", "\"nav\": {\"reject_safe\": 1.5}, \"sim\": {", CTF_SCN_ERANGE,
+      "nav.reject_safe" },
 };
 
 static void test_bad_files(void **state)
@@ -180,10 +284,9 @@ static void test_not_a_file(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_paper_loads),
-        cmocka_unit_test(test_bad_files),
-        cmocka_unit_test(test_plant_errors_partial),
-        cmocka_unit_test(test_not_a_file),
+        cmocka_unit_test(test_paper_loads),          cmocka_unit_test(test_bad_files),
+        cmocka_unit_test(test_plant_errors_partial), cmocka_unit_test(test_not_a_file),
+        cmocka_unit_test(test_sensors_section),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
