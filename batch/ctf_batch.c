@@ -9,8 +9,17 @@
 #include <string.h>
 #include <time.h>
 
+#include "ctf_meas.h"
 #include "ctf_plant.h"
+#include "ctf_run_sensors.h"
 #include "ctf_table.h"
+
+/* The plant's measurement bits are the flight input's (docs/navigation.md §2). */
+typedef char ctf_batch_assert_valid[(CTF_RUN_VALID_OD == CTF_MEAS_VALID_OD &&
+                                     CTF_RUN_VALID_RANGE == CTF_MEAS_VALID_RANGE &&
+                                     CTF_RUN_VALID_ANGLES == CTF_MEAS_VALID_ANGLES)
+                                        ? 1
+                                        : -1];
 
 /* the plant's, the scenario's and the flight software's state sizes are one size */
 CTF_STATIC_ASSERT(CTF_SIM_NX == CTF_NX, sim_nx);
@@ -259,6 +268,14 @@ static int setup(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_plant_params_t *
                        o->scenario);
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
+    if (s->has_sensors && s->control.design == CTF_DESIGN_SDRE) {
+        (void)snprintf(err, sizeof err,
+                       "scenario %s: key control.design: value \"sdre\": expected "
+                       "theta_d or lqr with a sensors section (the SDRE baseline has no "
+                       "navigation filter)",
+                       o->scenario);
+        return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
+    }
     if (o->table != NULL && s->control.design == CTF_DESIGN_SDRE) {
         (void)snprintf(err, sizeof err,
                        "scenario %s: key control.design: value \"sdre\": expected "
@@ -311,6 +328,21 @@ static void final_metrics(const ctf_scenario_t *s, const ctf_plant_params_t *p,
     r->final_beta = r->X[4];
 }
 
+/* With sensors (docs/navigation.md §2): the flight input of step k carries the
+ * measurements delivered at k and no state, exactly as the plant node's state message. */
+static void measured_input(const ctf_run_meas_t *m, ctf_app_input_t *in)
+{
+    memset(in->X, 0, sizeof in->X);
+    in->measured = 1;
+    in->meas.valid = m->valid;
+    in->meas.od_tau = m->od_tau;
+    memcpy(in->meas.od, m->od, sizeof in->meas.od);
+    in->meas.range_tau = m->range_tau;
+    in->meas.eps = m->range_eps;
+    in->meas.angles_tau = m->angles_tau;
+    memcpy(in->meas.angles, m->angles, sizeof in->meas.angles);
+}
+
 /* The state the flight software is given at step k: the truth with the injections. */
 static void measured_state(const ctf_batch_opts_t *o, long k, const double X[CTF_SIM_NX],
                            double Xm[CTF_SIM_NX])
@@ -358,6 +390,15 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
     const double period_s = sp->control.period_s;
     const long substeps = ctf_scenario_substeps(sp);
     const long n = o->steps > 0 ? o->steps : ctf_scenario_steps(sp);
+    ctf_sensors_config_t sc;
+    ctf_run_sensors_t rs;
+    ctf_run_sensors_reset(&rs);
+    if (sp->has_sensors && ctf_run_sensors_config(sp, &sc) != CTF_SIM_OK) {
+        char msg[CTF_BATCH_ERRLEN];
+        (void)snprintf(msg, sizeof msg, "scenario %s: the sensors cannot be set up from it",
+                       o->scenario);
+        return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", msg);
+    }
     const long every = o->every >= 1 ? o->every : 1;
     r->steps_requested = n;
 
@@ -383,11 +424,22 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
         const ctf_fsw_output_t *cmd = &res.cmd;
         ctf_plant_input_t pin;
         const double t_s = (double)k * period_s;
+        memset(&in, 0, sizeof in);
         in.has_state = 1;
         in.resync = 0;
         in.seq = k; /* as the plant's state message: seq k, tau = t_s omega */
         in.tau = t_s * p.omega;
-        measured_state(o, k, X, in.X);
+        if (sp->has_sensors) {
+            ctf_run_meas_t meas;
+            if (ctf_run_sensors_step(&sc, &rs, k, in.tau, X, &meas) != CTF_SIM_OK) {
+                why = "sensor model failed (non-finite measurement)";
+                status = CTF_BATCH_EXIT_INTERNAL;
+                break;
+            }
+            measured_input(&meas, &in);
+        } else {
+            measured_state(o, k, X, in.X);
+        }
         if (b->sdre_on) {
             char serr[CTF_BATCH_ERRLEN];
             ctf_gen_status_t gs =
@@ -470,6 +522,11 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
         char msg[CTF_BATCH_ERRLEN];
         (void)snprintf(msg, sizeof msg, "history %s: write error", o->history);
         return finish_err(r, CTF_BATCH_EXIT_INTERNAL, "internal", msg);
+    }
+    if (status == CTF_BATCH_EXIT_INTERNAL) {
+        char msg[CTF_BATCH_ERRLEN];
+        (void)snprintf(msg, sizeof msg, "step %ld: %s", k, why);
+        return finish_err(r, status, "internal", msg);
     }
     if (status == CTF_BATCH_EXIT_GUARD) {
         char msg[CTF_BATCH_ERRLEN];

@@ -46,11 +46,34 @@ static int all_finite(const double *v, int n)
     return 1;
 }
 
+/* The measurements (docs/navigation.md §2): valid bits only with FLAG_MEASURED, only the
+ * three groups', and the epoch and values of each valid group finite. A group without its
+ * bit is not read, so its fields are not checked. */
+static int state_meas_ok(const ctf_state_t *m)
+{
+    const int valid = m->valid;
+    const int all = CTF_STATE_T_VALID_OD | CTF_STATE_T_VALID_RANGE | CTF_STATE_T_VALID_ANGLES;
+    if ((valid & ~all) != 0)
+        return 0;
+    if (valid != 0 && (m->flags & CTF_STATE_T_FLAG_MEASURED) == 0)
+        return 0;
+    if ((valid & CTF_STATE_T_VALID_OD) && !(isfinite(m->od_tau) && all_finite(m->od, 6)))
+        return 0;
+    if ((valid & CTF_STATE_T_VALID_RANGE) && !(isfinite(m->range_tau) && isfinite(m->range_eps)))
+        return 0;
+    if ((valid & CTF_STATE_T_VALID_ANGLES) &&
+        !(isfinite(m->angles_tau) && all_finite(m->angles, 2)))
+        return 0;
+    return 1;
+}
+
 /* structural checks per type (ctf_msgcheck.h) */
 static int state_fields_ok(const ctf_state_t *m)
 {
     return m->seq >= 0 && m->resend >= 0 &&
-           (m->flags & ~(CTF_STATE_T_FLAG_END_OF_RUN | CTF_STATE_T_FLAG_RESYNC)) == 0;
+           (m->flags & ~(CTF_STATE_T_FLAG_END_OF_RUN | CTF_STATE_T_FLAG_RESYNC |
+                         CTF_STATE_T_FLAG_MEASURED)) == 0 &&
+           state_meas_ok(m);
 }
 
 static int command_fields_ok(const ctf_command_t *m)

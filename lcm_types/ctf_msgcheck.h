@@ -12,7 +12,9 @@
  * A message is accepted when: its length is exactly the fixed encoded size of its type,
  * the CRC matches, lcm-gen's decoder accepts it (fingerprint), and its structural fields
  * are sane (sequence numbers >= 0, known flag bits, mode in range; for commands every real
- * finite). The physical plausibility of a state (finite, inside the model's range,
+ * finite; for states the measurement valid bits known and only with FLAG_MEASURED, and the
+ * epoch and values of every valid measurement finite, docs/navigation.md §2: a measurement
+ * is not a state the mode logic can judge, so a corrupt one is dropped with its message). The physical plausibility of a state (finite, inside the model's range,
  * sequence and time monotonic) is the flight core's check (fsw/core/ctf_mode.h), so that a
  * bad state drives the mode logic rather than vanishing.
  */

@@ -206,6 +206,33 @@ static void busy_wait_us(double us)
     }
 }
 
+/* The state bits and sizes are the flight input's (docs/navigation.md §2, ctf_meas.h). */
+typedef char
+    ctf_node_assert_meas[(CTF_STATE_T_VALID_OD == CTF_MEAS_VALID_OD &&
+                          CTF_STATE_T_VALID_RANGE == CTF_MEAS_VALID_RANGE &&
+                          CTF_STATE_T_VALID_ANGLES == CTF_MEAS_VALID_ANGLES &&
+                          sizeof(((ctf_state_t *)0)->od) == sizeof(((ctf_meas_t *)0)->od) &&
+                          sizeof(((ctf_state_t *)0)->angles) == sizeof(((ctf_meas_t *)0)->angles))
+                             ? 1
+                             : -1];
+
+/* FLAG_MEASURED: the plant flies its sensors and x[] is not a state; the measurements of
+ * the valid groups go to the application (its filter estimates the state). */
+static void decode_meas(const ctf_state_t *m, ctf_app_input_t *in)
+{
+    in->measured = (m->flags & CTF_STATE_T_FLAG_MEASURED) != 0;
+    memset(&in->meas, 0, sizeof in->meas);
+    if (!in->measured)
+        return;
+    in->meas.valid = (uint32_t)(uint8_t)m->valid & CTF_MEAS_VALID_ALL;
+    in->meas.od_tau = m->od_tau;
+    memcpy(in->meas.od, m->od, sizeof in->meas.od);
+    in->meas.range_tau = m->range_tau;
+    in->meas.eps = m->range_eps;
+    in->meas.angles_tau = m->angles_tau;
+    memcpy(in->meas.angles, m->angles, sizeof in->meas.angles);
+}
+
 /* One controller step through the mode logic on state m (NULL: no new state this step);
  * publishes the command and, every N steps, health. */
 static void step_and_publish(const ctf_state_t *m)
@@ -213,12 +240,14 @@ static void step_and_publish(const ctf_state_t *m)
     static ctf_app_input_t in;
     in.has_state = m != NULL;
     in.resync = 0;
+    in.meas.valid = 0u; /* a measurement is given once, with its message */
     if (m != NULL) {
         in.seq = m->seq;
         in.tau = m->tau;
         memcpy(in.X, m->x, sizeof in.X);
         in.resync = g_node.resync_next;
         g_node.resync_next = 0;
+        decode_meas(m, &in);
     }
     int64_t t0 = ctf_lcmio_now_ns();
     ctf_fsw_step_result_t *r = &g_node.last;

@@ -265,6 +265,18 @@ ctf_status_t ctf_link_pack_state(const ctf_app_input_t *in, uint8_t *buf, size_t
     for (k = 0; k < CTF_NX; ++k) {
         put_f64(&w, in->X[k]);
     }
+    buf[w.n++] = (uint8_t)(in->measured != 0);
+    put_u32(&w, in->meas.valid);
+    put_f64(&w, in->meas.od_tau);
+    for (k = 0; k < CTF_MEAS_OD_M; ++k) {
+        put_f64(&w, in->meas.od[k]);
+    }
+    put_f64(&w, in->meas.range_tau);
+    put_f64(&w, in->meas.eps);
+    put_f64(&w, in->meas.angles_tau);
+    for (k = 0; k < CTF_MEAS_ANGLES_M; ++k) {
+        put_f64(&w, in->meas.angles[k]);
+    }
     *n = w.n;
     return CTF_OK;
 }
@@ -289,6 +301,18 @@ ctf_status_t ctf_link_unpack_state(const uint8_t *buf, size_t n, ctf_app_input_t
     in->tau = get_f64(&r);
     for (k = 0; k < CTF_NX; ++k) {
         in->X[k] = get_f64(&r);
+    }
+    in->measured = r.p[r.n++] != 0u;
+    in->meas.valid = get_u32(&r);
+    in->meas.od_tau = get_f64(&r);
+    for (k = 0; k < CTF_MEAS_OD_M; ++k) {
+        in->meas.od[k] = get_f64(&r);
+    }
+    in->meas.range_tau = get_f64(&r);
+    in->meas.eps = get_f64(&r);
+    in->meas.angles_tau = get_f64(&r);
+    for (k = 0; k < CTF_MEAS_ANGLES_M; ++k) {
+        in->meas.angles[k] = get_f64(&r);
     }
     return CTF_OK;
 }

@@ -44,12 +44,18 @@
 /* payload sizes */
 #define CTF_LINK_INIT_BYTES (4u + 4u + 3u * 8u)
 #define CTF_LINK_READY_BYTES (4u + 4u + 4u)
-#define CTF_LINK_STATE_BYTES (1u + 1u + 8u + 8u + 8u * CTF_NX)
+/* STATE: has_state, resync, seq, tau, X; then measured (u8), valid (u32) and the
+ * measurement record (docs/navigation.md §2): od_tau, od[6], range_tau, eps, angles_tau,
+ * angles[2] */
+#define CTF_LINK_STATE_BYTES                                                                       \
+    (1u + 1u + 8u + 8u + 8u * CTF_NX + 1u + 4u +                                                   \
+     8u * (1u + CTF_MEAS_OD_M + 2u + 1u + CTF_MEAS_ANGLES_M))
 #define CTF_LINK_COMMAND_BYTES (8u * 15u + 4u * 5u + 8u * 9u + 4u + 4u)
 /* the sizes docs/pil.md §3 states, and every payload fits a frame */
 CTF_STATIC_ASSERT(CTF_LINK_INIT_BYTES == 32u, link_init_bytes);
 CTF_STATIC_ASSERT(CTF_LINK_READY_BYTES == 12u, link_ready_bytes);
-CTF_STATIC_ASSERT(CTF_LINK_STATE_BYTES == 114u, link_state_bytes);
+CTF_STATIC_ASSERT(CTF_LINK_STATE_BYTES == 215u, link_state_bytes);
+CTF_STATIC_ASSERT(CTF_LINK_STATE_BYTES <= CTF_LINK_PAYLOAD_MAX, link_state_fits);
 CTF_STATIC_ASSERT(CTF_LINK_COMMAND_BYTES == 220u, link_command_bytes);
 CTF_STATIC_ASSERT(CTF_LINK_COMMAND_BYTES <= CTF_LINK_PAYLOAD_MAX, link_payload_max);
 CTF_STATIC_ASSERT(CTF_LINK_PAYLOAD_MAX <= 0xFFFFu, link_length_field);

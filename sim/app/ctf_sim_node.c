@@ -20,6 +20,7 @@
 #include "ctf_msgcheck.h"
 #include "ctf_plant.h"
 #include "ctf_run.h"
+#include "ctf_run_sensors.h"
 #include "ctf_scenario.h"
 
 typedef struct {
@@ -51,6 +52,13 @@ typedef char
     ctf_sim_assert_state_x[(sizeof(((ctf_state_t *)0)->x) == CTF_SIM_NX * sizeof(double)) ? 1 : -1];
 typedef char
     ctf_sim_assert_truth_x[(sizeof(((ctf_truth_t *)0)->x) == CTF_SIM_NX * sizeof(double)) ? 1 : -1];
+
+/* The measurement valid bits are the message's (docs/navigation.md §2). */
+typedef char ctf_sim_assert_valid[(CTF_RUN_VALID_OD == (uint32_t)CTF_STATE_T_VALID_OD &&
+                                   CTF_RUN_VALID_RANGE == (uint32_t)CTF_STATE_T_VALID_RANGE &&
+                                   CTF_RUN_VALID_ANGLES == (uint32_t)CTF_STATE_T_VALID_ANGLES)
+                                      ? 1
+                                      : -1];
 
 static node_io_t g_io;
 
@@ -180,14 +188,27 @@ static void input_from_command(const ctf_command_t *c, ctf_plant_input_t *in)
     memcpy(in->q_C, c->q_C, sizeof in->q_C);
 }
 
+/* The state message of step k: the perfect state X, or with sensors (meas != NULL,
+ * docs/navigation.md §2) FLAG_MEASURED, x[] zero and the measurements delivered at k. */
 static void fill_state(ctf_state_t *m, long k, const ctf_plant_params_t *p, double period_s,
-                       const double X[CTF_SIM_NX])
+                       const double X[CTF_SIM_NX], const ctf_run_meas_t *meas)
 {
     memset(m, 0, sizeof *m);
     m->seq = k;
     m->t_s = (double)k * period_s;
     m->tau = m->t_s * p->omega;
-    memcpy(m->x, X, sizeof m->x);
+    if (meas == NULL) {
+        memcpy(m->x, X, sizeof m->x);
+        return;
+    }
+    m->flags = CTF_STATE_T_FLAG_MEASURED;
+    m->valid = (int8_t)meas->valid;
+    m->od_tau = meas->od_tau;
+    memcpy(m->od, meas->od, sizeof m->od);
+    m->range_tau = meas->range_tau;
+    m->range_eps = meas->range_eps;
+    m->angles_tau = meas->angles_tau;
+    memcpy(m->angles, meas->angles, sizeof m->angles);
 }
 
 static int publish_truth(lcm_t *lc, long k, const ctf_plant_params_t *p, double period_s,
@@ -217,11 +238,12 @@ static int publish_truth(lcm_t *lc, long k, const ctf_plant_params_t *p, double 
 
 /* End of run: publish END_OF_RUN until the flight software's final health arrives. */
 static void finish(lcm_t *lc, const node_opts_t *o, long k, const ctf_plant_params_t *p,
-                   double period_s, const double X[CTF_SIM_NX])
+                   double period_s, const double X[CTF_SIM_NX], int measured)
 {
     ctf_state_t m;
-    fill_state(&m, k, p, period_s, X);
-    m.flags = CTF_STATE_T_FLAG_END_OF_RUN;
+    static const ctf_run_meas_t none; /* with sensors: no truth, no measurement */
+    fill_state(&m, k, p, period_s, X, measured ? &none : NULL);
+    m.flags = (int8_t)(m.flags | CTF_STATE_T_FLAG_END_OF_RUN);
     g_io.expect_seq = k;
     for (int attempt = 0; attempt <= o->retries && !g_io.got_health; ++attempt) {
         m.resend = attempt;
@@ -243,8 +265,14 @@ static void finish(lcm_t *lc, const node_opts_t *o, long k, const ctf_plant_para
  * same as an uninterrupted one. Returns k >= 0, or -1 if the log holds no usable state.
  * LCM event-log record: int32 sync 0xEDA1DA01, int64 event number, int64 timestamp, int32
  * channel length, int32 data length, channel, data (all big-endian). */
-static long resume_from_log(const char *path, double X[CTF_SIM_NX])
+static long resume_from_log(const char *path, double X[CTF_SIM_NX], const ctf_sensors_config_t *sc,
+                            ctf_run_sensors_t *rs, const ctf_plant_params_t *p, double period_s)
 {
+    /* with sensors the state messages carry no state: resume from the truth of the last
+     * step instead, and take again (from the logged truth at their epochs, the same
+     * numbers) the measurements still in flight there */
+    double ep_X[CTF_SENSORS_NGROUPS][CTF_SIM_NX];
+    long ep_k[CTF_SENSORS_NGROUPS] = { -1, -1, -1 };
     static uint8_t data[4096];
     char chan[256];
     uint8_t hdr[28];
@@ -264,6 +292,21 @@ static long resume_from_log(const char *path, double X[CTF_SIM_NX])
         if (fread(chan, 1, clen, fp) != clen || fread(data, 1, dlen, fp) != dlen)
             break;
         chan[clen] = '\0';
+        if (sc != NULL) {
+            ctf_truth_t t;
+            if (strcmp(chan, CTF_CHAN_TRUTH) != 0 ||
+                ctf_msg_check_truth(data, dlen, &t) != CTF_MSG_OK || (long)t.seq <= best)
+                continue;
+            best = (long)t.seq;
+            memcpy(X, t.x, sizeof t.x);
+            for (int g = 0; g < CTF_SENSORS_NGROUPS; ++g) {
+                if (ctf_sensors_is_epoch(sc, g, t.seq)) {
+                    ep_k[g] = (long)t.seq;
+                    memcpy(ep_X[g], t.x, sizeof t.x);
+                }
+            }
+            continue;
+        }
         ctf_state_t m;
         if (strcmp(chan, CTF_CHAN_STATE) != 0 ||
             ctf_msg_check_state(data, dlen, &m) != CTF_MSG_OK ||
@@ -274,6 +317,19 @@ static long resume_from_log(const char *path, double X[CTF_SIM_NX])
         memcpy(X, m.x, sizeof m.x);
     }
     (void)fclose(fp);
+    if (sc != NULL && best >= 0) {
+        ctf_run_sensors_reset(rs);
+        for (int g = 0; g < CTF_SENSORS_NGROUPS; ++g) {
+            if (ep_k[g] < 0 || ep_k[g] >= best)
+                continue; /* the epoch at the resumed step itself is taken in the loop */
+            ctf_sensor_meas_t ms;
+            double tau = (double)ep_k[g] * period_s * p->omega; /* as fill_state's */
+            if (ctf_sensors_measure(sc, g, ep_k[g], tau, ep_X[g], &ms) == CTF_SIM_OK && ms.valid &&
+                ms.deliver_k >= best) {
+                rs->pending[g] = ms;
+            }
+        }
+    }
     return best;
 }
 
@@ -315,6 +371,15 @@ int ctf_sim_node_main(int argc, char **argv)
     }
     const double period_s = s.control.period_s;
     const long substeps = ctf_scenario_substeps(&s);
+    /* docs/navigation.md §2: with a sensors section the plant sends measurements only */
+    static ctf_sensors_config_t sc;
+    static ctf_run_sensors_t rs;
+    ctf_run_sensors_reset(&rs);
+    if (s.has_sensors && ctf_run_sensors_config(&s, &sc) != CTF_SIM_OK) {
+        fprintf(stderr, "ctf-sim: scenario %s: the sensors cannot be set up from it\n", o.scenario);
+        return CTF_SIM_EXIT_USAGE;
+    }
+    const ctf_sensors_config_t *scp = s.has_sensors ? &sc : NULL;
     const long n = o.steps > 0 ? o.steps : ctf_scenario_steps(&s);
 
     lcm_t *lc = lcm_create(o.lcm_url);
@@ -335,7 +400,7 @@ int ctf_sim_node_main(int argc, char **argv)
     long k0 = 0;
     long resends = 0;
     if (o.resume_log != NULL) {
-        k0 = resume_from_log(o.resume_log, X);
+        k0 = resume_from_log(o.resume_log, X, scp, &rs, &p, period_s);
         if (k0 < 0) {
             fprintf(stderr, "ctf-sim: --resume-log %s: no state message to resume from\n",
                     o.resume_log);
@@ -350,9 +415,19 @@ int ctf_sim_node_main(int argc, char **argv)
     for (k = k0; k < n; ++k) {
         progress(&o, k, n);
         ctf_state_t m;
-        fill_state(&m, k, &p, period_s, X);
+        ctf_run_meas_t meas;
+        if (scp != NULL) {
+            /* measured once per step: a re-sent message carries the same measurements */
+            if (ctf_run_sensors_step(scp, &rs, k, (double)k * period_s * p.omega, X, &meas) !=
+                CTF_SIM_OK) {
+                status = CTF_SIM_EXIT_INTERNAL;
+                why = "sensor model failed (non-finite measurement)";
+                break;
+            }
+        }
+        fill_state(&m, k, &p, period_s, X, scp != NULL ? &meas : NULL);
         if (o.resume_log != NULL && k == k0)
-            m.flags = CTF_STATE_T_FLAG_RESYNC;
+            m.flags = (int8_t)(m.flags | CTF_STATE_T_FLAG_RESYNC);
         g_io.expect_seq = k;
         g_io.got = 0;
         if (o.speed > 0.0) {
@@ -421,7 +496,7 @@ int ctf_sim_node_main(int argc, char **argv)
         }
     }
     if (status == CTF_SIM_EXIT_OK || status == CTF_SIM_EXIT_GUARD) {
-        finish(lc, &o, k, &p, period_s, X);
+        finish(lc, &o, k, &p, period_s, X, scp != NULL);
         progress(&o, k, n);
     }
     if (status == CTF_SIM_EXIT_GUARD) {

@@ -85,6 +85,17 @@ static void test_receiver_hunts_rejects_and_recovers(void **state)
     in.tau = 0.125;
     for (int k = 0; k < CTF_NX; ++k)
         in.X[k] = (double)k - 5.5;
+    /* the measurement record travels bit for bit too (docs/navigation.md §2) */
+    in.measured = 1;
+    in.meas.valid = CTF_MEAS_VALID_OD | CTF_MEAS_VALID_ANGLES;
+    in.meas.od_tau = 0.0625;
+    for (int k = 0; k < CTF_MEAS_OD_M; ++k)
+        in.meas.od[k] = 1.0 / (double)(k + 3);
+    in.meas.range_tau = -0.0;
+    in.meas.eps = 9.25e-8;
+    in.meas.angles_tau = 0.1;
+    in.meas.angles[0] = -3e-5;
+    in.meas.angles[1] = 0.7;
     assert_int_equal(ctf_link_pack_state(&in, payload, &n), CTF_OK);
     assert_int_equal(n, CTF_LINK_STATE_BYTES);
     assert_int_equal(ctf_link_encode(CTF_LINK_T_STATE, 9, payload, n, frame, sizeof frame, &len),
@@ -103,6 +114,14 @@ static void test_receiver_hunts_rejects_and_recovers(void **state)
     assert_int_equal(out.seq, 42);
     assert_true(out.has_state == 1 && out.resync == 0);
     assert_memory_equal(out.X, in.X, sizeof in.X);
+    assert_int_equal(out.measured, 1);
+    assert_int_equal(out.meas.valid, in.meas.valid);
+    assert_memory_equal(&out.meas.od_tau, &in.meas.od_tau, sizeof in.meas.od_tau);
+    assert_memory_equal(out.meas.od, in.meas.od, sizeof in.meas.od);
+    assert_memory_equal(&out.meas.range_tau, &in.meas.range_tau, sizeof in.meas.range_tau);
+    assert_memory_equal(&out.meas.eps, &in.meas.eps, sizeof in.meas.eps);
+    assert_memory_equal(&out.meas.angles_tau, &in.meas.angles_tau, sizeof in.meas.angles_tau);
+    assert_memory_equal(out.meas.angles, in.meas.angles, sizeof in.meas.angles);
     /* one flipped payload bit: rejected; the next good frame is received */
     frame[30] ^= 0x10;
     push_all(&rx, frame, len, &frames, &f, &corrupt);

@@ -604,9 +604,48 @@ static void test_message_checks(void **s)
     n = encode_state(&m, buf, sizeof buf);
     assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_EFIELD);
     m.seq = 1;
-    m.flags = 4;
+    m.flags = 8;
     n = encode_state(&m, buf, sizeof buf);
     assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_EFIELD);
+    /* measurements (docs/navigation.md §2): valid bits only with FLAG_MEASURED, only the
+     * three groups', a valid group's epoch and values finite; an invalid group is not read */
+    memset(&m, 0, sizeof m);
+    m.seq = 3;
+    m.tau = 0.25;
+    m.flags = CTF_STATE_T_FLAG_MEASURED;
+    m.valid = CTF_STATE_T_VALID_OD | CTF_STATE_T_VALID_RANGE | CTF_STATE_T_VALID_ANGLES;
+    m.od[0] = 1.0;
+    m.range_eps = 9e-8;
+    m.angles[1] = 0.1;
+    n = encode_state(&m, buf, sizeof buf);
+    assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_OK);
+    assert_int_equal(got.valid, m.valid);
+    assert_true(got.range_eps > 8.9e-8 && got.range_eps < 9.1e-8);
+    m.flags = 0; /* valid bits without FLAG_MEASURED */
+    n = encode_state(&m, buf, sizeof buf);
+    assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_EFIELD);
+    m.flags = CTF_STATE_T_FLAG_MEASURED;
+    m.valid = 8; /* an unknown group */
+    n = encode_state(&m, buf, sizeof buf);
+    assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_EFIELD);
+    m.valid = CTF_STATE_T_VALID_OD;
+    m.od[4] = NAN;
+    n = encode_state(&m, buf, sizeof buf);
+    assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_EFIELD);
+    m.valid = CTF_STATE_T_VALID_RANGE | CTF_STATE_T_VALID_ANGLES; /* od not valid: not read */
+    n = encode_state(&m, buf, sizeof buf);
+    assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_OK);
+    m.range_tau = INFINITY;
+    n = encode_state(&m, buf, sizeof buf);
+    assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_EFIELD);
+    m.range_tau = 0.0;
+    m.angles[0] = NAN;
+    n = encode_state(&m, buf, sizeof buf);
+    assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_EFIELD);
+    m.valid = CTF_STATE_T_VALID_RANGE;
+    m.angles_tau = NAN;
+    n = encode_state(&m, buf, sizeof buf);
+    assert_int_equal(ctf_msg_check_state(buf, n, &got), CTF_MSG_OK);
 }
 
 static void test_command_nan_is_rejected(void **s)
