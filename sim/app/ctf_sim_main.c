@@ -21,6 +21,8 @@
  * domain, a read or write error); 2 usage errors, unreadable or invalid scenarios, bad
  * stdin lines. Messages go to stderr, one line each, prefixed "ctf-sim: ".
  *
+ *   ctf-sim sensors / ctf-sim measure: the sensor models (sim/app/ctf_sim_meas.c).
+ *
  * Sub-commands are looked up in kSubcommands; the LCM node (`run`) is added there.
  */
 #include <math.h>
@@ -33,6 +35,7 @@
 #include "ctf_run.h"
 #include "ctf_sil_rules.h"
 #include "ctf_scenario.h"
+#include "ctf_sim_meas.h"
 #include "ctf_sim_node.h"
 
 #define EXIT_RUNTIME 1
@@ -75,6 +78,10 @@ static const subcmd_t kSubcommands[] = {
       "propagate --scenario FILE --duration-s T [--no-srp] [--step-s H]" },
     { "constants", cmd_constants,
       "constants [--nu NU]   the SIL rules and x_L2 of NU (config/ctf_l2.h) as JSON" },
+    { "sensors", ctf_sim_sensors_main,
+      "sensors --scenario FILE [--set K=V ...]   the sensors and nav sections as JSON" },
+    { "measure", ctf_sim_measure_main,
+      "measure --scenario FILE [--set K=V ...]   (stdin 'k X[12]' -> measurements)" },
     { "run", ctf_sim_node_main,
       "run --scenario FILE [--lcm-url URL] [--speed N] ...   (the LCM node, docs/sil.md)" },
 };
