@@ -68,6 +68,18 @@ static void state_through_modes(const ctf_state_t *m)
     in.seq = m->seq;
     in.tau = m->tau;
     memcpy(in.X, m->x, sizeof in.X);
+    /* the measurements as the flight node decodes them (docs/navigation.md §2) */
+    memset(&in.meas, 0, sizeof in.meas);
+    in.measured = (m->flags & CTF_STATE_T_FLAG_MEASURED) != 0;
+    if (in.measured) {
+        in.meas.valid = (uint32_t)(uint8_t)m->valid & CTF_MEAS_VALID_ALL;
+        in.meas.od_tau = m->od_tau;
+        memcpy(in.meas.od, m->od, sizeof in.meas.od);
+        in.meas.range_tau = m->range_tau;
+        in.meas.eps = m->range_eps;
+        in.meas.angles_tau = m->angles_tau;
+        memcpy(in.meas.angles, m->angles, sizeof in.meas.angles);
+    }
     (void)ctf_app_update(&g_app, &in, &res);
     for (int i = 0; i < CTF_NU; ++i)
         FUZZ_REQUIRE(isfinite(res.cmd.u[i]));

@@ -33,6 +33,20 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     FUZZ_REQUIRE(ctf_scenario_substeps(&s) >= 1);
     FUZZ_REQUIRE(ctf_scenario_steps(&s) >= 0);
     FUZZ_REQUIRE(s.initial.Ld_m > 0.0 && s.target.Ld_m > 0.0);
+    /* docs/navigation.md §2 and §3.5: the schedule and the tuning are usable */
+    for (int g = 0; g < CTF_SCN_SENSOR_GROUPS; ++g) {
+        long n = ctf_scenario_sensor_interval_steps(&s, g);
+        long l = ctf_scenario_sensor_latency_steps(&s, g);
+        FUZZ_REQUIRE(n >= 1 && l >= 0 && l < n);
+        FUZZ_REQUIRE(s.sensors.group[g].dropout >= 0.0 && s.sensors.group[g].dropout < 1.0);
+        for (int j = 0; j < CTF_SCN_SENSOR_M_MAX; ++j)
+            FUZZ_REQUIRE(isfinite(s.sensors.group[g].bias[j]) &&
+                         s.sensors.group[g].sigma[j] >= 0.0);
+    }
+    FUZZ_REQUIRE(s.sensors.seed >= 0);
+    FUZZ_REQUIRE(s.nav.reject_hold >= 1 && s.nav.reject_hold < s.nav.reject_safe);
+    for (int i = 0; i < CTF_SCN_NAV_NXI; ++i)
+        FUZZ_REQUIRE(isfinite(s.nav.p0_sigma[i]) && s.nav.p0_sigma[i] > 0.0);
     fuzz_counts.accepted++;
     fuzz_counts.nominal++;
     return 0;
