@@ -155,18 +155,33 @@ static const field_t kPlantErrors[] = {
 
 /* docs/navigation.md §2: one table per group (the arrays have the group's size). */
 #define R_PROB RANGE(0.0, 1.0, 0, 1, "a probability in [0, 1)")
-#define SENSOR_GROUP(g, m)                                                                         \
-    {                                                                                              \
-        OPT_BOOL("enabled", sensors.group[g].enabled),                                             \
-            OPT_ARR("sigma", sensors.group[g].sigma, m, R_POS),                                    \
-            OPT_ARR("bias", sensors.group[g].bias, m, R_ANY),                                      \
-            OPT_NUM("interval_s", sensors.group[g].interval_s, R_POS),                             \
-            OPT_NUM("latency_s", sensors.group[g].latency_s, R_NONNEG),                            \
-            OPT_NUM("dropout", sensors.group[g].dropout, R_PROB), END                              \
-    }
-static const field_t kSensorOd[] = SENSOR_GROUP(CTF_SCN_SENSOR_OD, 6);
-static const field_t kSensorRange[] = SENSOR_GROUP(CTF_SCN_SENSOR_RANGE, 1);
-static const field_t kSensorAngles[] = SENSOR_GROUP(CTF_SCN_SENSOR_ANGLES, 2);
+static const field_t kSensorOd[] = {
+    OPT_BOOL("enabled", sensors.group[CTF_SCN_SENSOR_OD].enabled),
+    OPT_ARR("sigma", sensors.group[CTF_SCN_SENSOR_OD].sigma, 6, R_POS),
+    OPT_ARR("bias", sensors.group[CTF_SCN_SENSOR_OD].bias, 6, R_ANY),
+    OPT_NUM("interval_s", sensors.group[CTF_SCN_SENSOR_OD].interval_s, R_POS),
+    OPT_NUM("latency_s", sensors.group[CTF_SCN_SENSOR_OD].latency_s, R_NONNEG),
+    OPT_NUM("dropout", sensors.group[CTF_SCN_SENSOR_OD].dropout, R_PROB),
+    END
+};
+static const field_t kSensorRange[] = {
+    OPT_BOOL("enabled", sensors.group[CTF_SCN_SENSOR_RANGE].enabled),
+    OPT_ARR("sigma", sensors.group[CTF_SCN_SENSOR_RANGE].sigma, 1, R_POS),
+    OPT_ARR("bias", sensors.group[CTF_SCN_SENSOR_RANGE].bias, 1, R_ANY),
+    OPT_NUM("interval_s", sensors.group[CTF_SCN_SENSOR_RANGE].interval_s, R_POS),
+    OPT_NUM("latency_s", sensors.group[CTF_SCN_SENSOR_RANGE].latency_s, R_NONNEG),
+    OPT_NUM("dropout", sensors.group[CTF_SCN_SENSOR_RANGE].dropout, R_PROB),
+    END
+};
+static const field_t kSensorAngles[] = {
+    OPT_BOOL("enabled", sensors.group[CTF_SCN_SENSOR_ANGLES].enabled),
+    OPT_ARR("sigma", sensors.group[CTF_SCN_SENSOR_ANGLES].sigma, 2, R_POS),
+    OPT_ARR("bias", sensors.group[CTF_SCN_SENSOR_ANGLES].bias, 2, R_ANY),
+    OPT_NUM("interval_s", sensors.group[CTF_SCN_SENSOR_ANGLES].interval_s, R_POS),
+    OPT_NUM("latency_s", sensors.group[CTF_SCN_SENSOR_ANGLES].latency_s, R_NONNEG),
+    OPT_NUM("dropout", sensors.group[CTF_SCN_SENSOR_ANGLES].dropout, R_PROB),
+    END
+};
 static const field_t kSensors[] = {
     OPT_INT("seed", sensors.seed, RANGE(0.0, CTF_SCN_SEED_MAX, 0, 1, "an integer in [0, 2^53)")),
     OPT_OBJ("od", kSensorOd), OPT_OBJ("range", kSensorRange), OPT_OBJ("angles", kSensorAngles), END

@@ -51,7 +51,7 @@ static int all_finite(const double *v, int n)
  * bit is not read, so its fields are not checked. */
 static int state_meas_ok(const ctf_state_t *m)
 {
-    const int valid = m->valid;
+    const int valid = (uint8_t)m->valid;
     const int all = CTF_STATE_T_VALID_OD | CTF_STATE_T_VALID_RANGE | CTF_STATE_T_VALID_ANGLES;
     if ((valid & ~all) != 0)
         return 0;

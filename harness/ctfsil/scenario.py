@@ -159,8 +159,8 @@ class Rule:
 
     kind: "object" (a nested object; its keys are the rules whose path starts with it),
     "number", "int" (a number with an integer value, checked by `ok`), "bool", "enum" (a
-    string of `choices`), "array" (of `length` numbers, each checked by `ok`).  `ok` is the range predicate of a number (or of each array element),
-    `expected` its text in messages.
+    string of `choices`), "array" (of `length` numbers, each checked by `ok`).  `ok` is the
+    range predicate of a number (or of each array element), `expected` its text in messages.
     """
 
     path: str

@@ -159,7 +159,8 @@ def test_set_overrides_reach_the_section(tmp_path: Path) -> None:
     assert f"scenario {NAV_SCENARIO}: key sensors.range.sigma[0]: value " in r.stderr
     # ctf-batch takes the same overrides
     out = batch.run(NAV_SCENARIO, steps=2, sets=["sensors.range.latency_s=10"])
-    assert out["returncode"] == 2 and "sensors.range.latency_s" in out["stderr"] + json.dumps(out), out
+    assert out["returncode"] == 2, out
+    assert "key sensors.range.latency_s: value 10" in out["stderr"] + json.dumps(out), out
 
 
 # --- the generator and the measurements ----------------------------------------------------
