@@ -9,7 +9,7 @@
 #define TWO_PI 6.283185307179586476925286766559
 #define TWO_POW_M53 1.1102230246251565404236316680908e-16 /* 2^-53 */
 
-/* Components measured by each group, as indices of X (docs/model.md §1, Eq. 33), and whether
+/* Components measured by each group, as indices of X (docs/model.md §1), and whether
  * each is a length (unit l), a rate of a length (l omega) or an angle (1). */
 typedef enum { U_LENGTH, U_RATE, U_ANGLE } unit_kind_t;
 static const int kSize[CTF_SENSORS_NGROUPS] = { 6, 1, 2 };

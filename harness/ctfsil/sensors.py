@@ -24,7 +24,7 @@ __all__ = ["GROUP_IDS", "X_INDEX", "DROPOUT_J", "mix", "key", "uniform", "normal
 
 # docs/navigation.md §1: the group ids the generator is keyed with (1 OD, 2 range, 3 angles)
 GROUP_IDS: dict[str, int] = {"od": 1, "range": 2, "angles": 3}
-# the components of X each group measures (docs/navigation.md §1; X of paper Eq. 33)
+# the components of X each group measures (docs/navigation.md §1; X as docs/model.md §1)
 X_INDEX: dict[str, tuple[int, ...]] = {"od": (0, 1, 2, 6, 7, 8), "range": (5,), "angles": (3, 4)}
 # the state message's valid bits (lcm_types/state_t.lcm VALID_*)
 VALID_BITS: dict[str, int] = {"od": 1, "range": 2, "angles": 4}

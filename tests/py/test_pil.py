@@ -177,7 +177,10 @@ def test_link_frames_timer_and_crc_with_an_independent_codec(tmp_path, build_dir
             assert r is not None and r[0] == T_READY and r[1] == 7
             status, addr, length = struct.unpack("<iII", r[2])
             assert (status, addr, length) == (0, TABLE_ADDR, table.stat().st_size)
-            state = struct.pack("<BBqd12d", 1, 0, 0, 0.0, *x0)
+            # has_state, resync, seq, tau, X; measured, valid and the measurement record
+            # (od_tau, od[6], range_tau, eps, angles_tau, angles[2]: docs/pil.md §3)
+            state = struct.pack("<BBqd12dBI12d", 1, 0, 0, 0.0, *x0, 0, 0, *([0.0] * 12))
+            assert len(state) == 215
             bad = bytearray(_frame(T_STATE, 8, state))
             bad[20] ^= 0x40  # one payload bit: the CRC fails, the frame is dropped
             t.send(bytes(bad))
