@@ -13,21 +13,30 @@ Units: states are the model's (docs/model.md §1); the scenario's sigma and bias
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import lcmtypes
 from .scenario import SENSOR_GROUPS, Scenario, sensor_steps
 
 __all__ = ["GROUP_IDS", "X_INDEX", "DROPOUT_J", "mix", "key", "uniform", "normal", "units",
-           "Measurements", "measure", "epochs", "expected_messages", "VALID_BITS"]
+           "Measurements", "measure", "epochs", "expected_messages", "valid_bits"]
 
 # docs/navigation.md §1: the group ids the generator is keyed with (1 OD, 2 range, 3 angles)
 GROUP_IDS: dict[str, int] = {"od": 1, "range": 2, "angles": 3}
 # the components of X each group measures (docs/navigation.md §1; X as docs/model.md §1)
 X_INDEX: dict[str, tuple[int, ...]] = {"od": (0, 1, 2, 6, 7, 8), "range": (5,), "angles": (3, 4)}
-# the state message's valid bits (lcm_types/state_t.lcm VALID_*)
-VALID_BITS: dict[str, int] = {"od": 1, "range": 2, "angles": 4}
+
+
+@functools.cache
+def valid_bits() -> dict[str, int]:
+    """The state message's valid bit of each group (state_t.VALID_*, the generated type)."""
+    st = lcmtypes.load().state_t
+    return {"od": int(st.VALID_OD), "range": int(st.VALID_RANGE),
+            "angles": int(st.VALID_ANGLES)}
+
 DROPOUT_J = 1000  # the component number of the dropout draw
 
 _M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
@@ -139,7 +148,7 @@ def expected_messages(s: Scenario, X: np.ndarray) -> dict[str, np.ndarray]:
         mm = measure(s, g, ks, X[ks])
         ok = mm.valid & (mm.deliver < K)
         d = mm.deliver[ok]
-        out["valid"][d] |= VALID_BITS[g]
+        out["valid"][d] |= valid_bits()[g]
         tau_name, val_name = names[g]
         out[tau_name][d] = mm.tau[ok]
         out[val_name][d] = mm.z[ok] if out[val_name].ndim == 2 else mm.z[ok, 0]

@@ -54,7 +54,7 @@ def main() -> None:
         m = _msg(5, ctf.state_t.FLAG_MEASURED, 0.01, 40.0, np.zeros(12))
         for g in gs:
             mm = meas[g]
-            m.valid |= sensors.VALID_BITS[g]
+            m.valid |= sensors.valid_bits()[g]
             if g == "od":
                 m.od_tau, m.od = float(mm.tau[0]), [float(v) for v in mm.z[0]]
             elif g == "range":
