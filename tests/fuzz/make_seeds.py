@@ -1,5 +1,6 @@
-"""Writes the message seeds of the fuzz targets (tests/fuzz/seeds/{state,command,truth,health})
-from the generated LCM types, so a change of a message layout re-makes them with one command:
+"""Writes the message seeds of the fuzz targets (tests/fuzz/seeds/{state,command,truth,health};
+the state seeds by make_state_seeds.py) from the generated LCM types, so a change of a message
+layout re-makes them with one command:
 
     PYTHONPATH=harness:build/gen/py python tests/fuzz/make_seeds.py
 
@@ -10,11 +11,15 @@ fuzz-regress requires the seeds to be accepted (they reach the code behind the c
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any, Callable
 
 from ctfsil import lcmtypes
 from ctfsil.logio import seal
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import make_state_seeds  # noqa: E402 - the state target's seeds, from this folder
 
 ctf = lcmtypes.load()
 SEEDS = Path(__file__).resolve().parent / "seeds"
@@ -28,22 +33,12 @@ def _set(msg: Any, **kw: Any) -> Any:
     return msg
 
 
-def _state(**kw: Any) -> Any:
-    return _set(ctf.state_t(), **{"seq": 5, "run_id": 7, "tau": 0.01, "t_s": 40.0, "x": X, **kw})
-
-
 def _command(**kw: Any) -> Any:
     return _set(ctf.command_t(), **{"seq": 3, "run_id": 7, "state_seq": 3,
                                    "thrust_N": [1e-4, -2e-4, 0.0], "q_C": [1e-7, 1e-7], **kw})
 
 
 CASES: dict[str, dict[str, Callable[[], Any]]] = {
-    "state": {
-        "nominal": lambda: _state(),
-        "end": lambda: _state(flags=ctf.state_t.FLAG_END_OF_RUN),
-        "resync": lambda: _state(seq=0, flags=ctf.state_t.FLAG_RESYNC),
-        "start": lambda: _state(seq=0, flags=ctf.state_t.FLAG_START),
-    },
     "command": {
         "nominal": lambda: _command(),
         "safe": lambda: _command(thrust_N=[0.0] * 3, q_C=[0.0, 0.0], mode=2, flags=16,
@@ -65,6 +60,7 @@ def main() -> int:
             msg = seal(make().encode())
             (d / f"{name}-sealed").write_bytes(b"\x00" + msg)
             (d / f"{name}-reseal").write_bytes(b"\x01" + msg)
+    make_state_seeds.main()
     print(f"seeds written under {SEEDS}")
     return 0
 
