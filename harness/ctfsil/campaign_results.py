@@ -14,7 +14,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .campaign_spec import HIST_KEYS, STATUSES, Spec, _is_num, metric_names
+from . import transient
+from .campaign_spec import HIST_KEYS, STATUSES, Spec, _is_num, metric_names, scenario_of
+from .figures import hours, log_time
 from .paths import repo_relative
 
 
@@ -165,7 +167,7 @@ def summarize(recs: Sequence[Mapping[str, Any]], spec: Spec) -> dict[str, Any]:
 
 HIST_PLOT = ("final_pos_err_m", "final_ld_err_m", "final_angle_rad", "max_thrust_N",
              "impulse_Ns", "max_torque_Nm", "settle_angles_days", "settle_length_days",
-             "limited_steps")
+             "limited_steps", "Ld_overshoot_m", "alpha_peak_rad", "beta_peak_rad")
 SCATTER_PLOT = ("final_pos_err_m", "final_ld_err_m", "final_angle_rad")
 
 
@@ -179,12 +181,18 @@ def _plt():
 
 
 def make_plots(out: Path, recs: Sequence[Mapping[str, Any]], spec: Spec,
-               hists: Mapping[int, Mapping[str, np.ndarray]]) -> list[tuple[str, str]]:
+               hists: Mapping[int, Mapping[str, np.ndarray]],
+               target_Ld_m: float | None = None) -> list[tuple[str, str]]:
     """histograms.png, scatter_<metric>.png (final errors against each dispersed parameter
-    component), envelope.png (percentile bands of the kept time histories). Returns
-    (file, caption) pairs."""
+    component), envelope.png (percentile bands of the kept time histories on the log-time
+    axis, with the target length when given). Returns (file, caption) pairs."""
     plt = _plt()
     figs: list[tuple[str, str]] = []
+    if target_Ld_m is None:
+        try:
+            target_Ld_m = float(scenario_of(spec, {}).target.Ld_m)
+        except Exception:  # noqa: BLE001 - the envelope is drawn without the target line
+            target_Ld_m = None
     done = [r for r in recs if r.get("status") in ("ok", "guard")]
     kept = _kept(spec)
     hm = [m for m in HIST_PLOT if m in kept]
@@ -252,11 +260,15 @@ def make_plots(out: Path, recs: Sequence[Mapping[str, Any]], spec: Spec,
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", RuntimeWarning)
                     lo, p5, p50, p95, hi = np.nanpercentile(a, [0, 5, 50, 95, 100], axis=0)
-            ax.fill_between(t, lo, hi, color="C0", alpha=0.15, label="min-max")
-            ax.fill_between(t, p5, p95, color="C0", alpha=0.35, label="5-95 %")
-            ax.plot(t, p50, color="C0", lw=1.2, label="median")
+            th = hours(t)  # the log-time axis of every time history (figures.log_time)
+            ax.fill_between(th, lo, hi, color="C0", alpha=0.15, label="min-max")
+            ax.fill_between(th, p5, p95, color="C0", alpha=0.35, label="5-95 %")
+            ax.plot(th, p50, color="C0", lw=1.2, label="median")
+            if k == "Ld_m" and _is_num(target_Ld_m):
+                ax.axhline(float(target_Ld_m), color="k", lw=0.6, ls=":", label="target")
             ax.set_title(f"{k} [{units[k]}]", fontsize=9)
-            ax.set_xlabel("t [days]", fontsize=8)
+            log_time(ax, th)
+            ax.xaxis.label.set_fontsize(8)
             ax.tick_params(labelsize=7)
             if k == "pos_err_km":
                 ax.set_yscale("log")
@@ -267,8 +279,28 @@ def make_plots(out: Path, recs: Sequence[Mapping[str, Any]], spec: Spec,
         fig.savefig(out / "envelope.png", dpi=90)
         plt.close(fig)
         figs.append(("envelope.png", "envelope of the time histories (position error from L2, "
-                     "alpha, beta, Ld): median, 5-95 % band, min-max band"))
+                     "alpha, beta, Ld) on a log-time axis (the transient in the first hours): "
+                     "median, 5-95 % band, min-max band"))
     return figs
+
+
+def transient_markdown(summ: Mapping[str, Any]) -> list[str]:
+    """The transient metrics' distributions (ctfsil.transient, docs/claims.md §9): the
+    length overshoot, the angle peaks, the settling times and the first-day peaks."""
+    rows = [(m, summ["metrics"][m]) for m in transient.KEYS
+            if m in summ.get("metrics", {}) and summ["metrics"][m].get("n")]
+    if not rows:
+        return []
+    L = ["## Transient (ctfsil.transient, docs/claims.md §9)", "",
+         "The reconfiguration's first hours over the runs that ran (ok or guard): Ld's extremes "
+         "and overshoot over the target, the angles' peaks after the start, the settling times "
+         "to the claims' strict bands (hours from the start; n counts the runs that settle) "
+         "and the first day's peaks.", "",
+         "| metric | n | p50 | p95 | p99 | max |", "|---|---|---|---|---|---|"]
+    for m, s in rows:
+        L.append(f"| {m} | {s['n']} | " + " | ".join(_g(s[k]) for k in ("p50", "p95", "p99",
+                                                                       "max")) + " |")
+    return L + [""]
 
 
 def _g(v: Any) -> str:
@@ -305,6 +337,7 @@ def summary_markdown(info: Mapping[str, Any], summ: Mapping[str, Any], spec: Spe
         L.append(f"| {m} | {s['n']} | " + " | ".join(
             _g(s[k]) for k in ("mean", "min", "p1", "p5", "p50", "p95", "p99", "max")) + " |")
     L.append("")
+    L += transient_markdown(summ)
     for f, cap in figs:
         L += [f"![{f}]({f})", "", f"*{cap}*", ""]
     return "\n".join(L) + "\n"

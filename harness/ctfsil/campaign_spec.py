@@ -13,7 +13,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import report
+from . import report, transient
 from .design import apply_overrides
 from .scenario import ScenarioError, validate_scenario
 
@@ -341,6 +341,7 @@ def metric_names() -> list[str]:
          "thrust_N": np.zeros((2, 3)), "transverse_N": np.zeros((2, 2)), "coulomb_N": z,
          "q1_C": z}
     names = list(BATCH_KEYS) + ["final_angle_rad"] + list(report.metrics(h))
+    names += list(transient.KEYS)
     names += ["mode_changes", "safe_entries", "safe_steps_hist", "hold_steps_hist",
               "stale_steps", "input_error_steps", "claims_reproduced", "claims_evaluated",
               "batch_wall_s", "wall_s"]

@@ -1,6 +1,6 @@
 """One campaign run, the task a Dask worker executes (`run_one`): one `ctf-batch run` in a
 temporary folder, whose history gives the report's metrics (ctfsil.report.histories + metrics +
-evaluate_claims), to which the batch runner's own summary and the mode-change counts of the
+evaluate_claims) and the transient metrics (ctfsil.transient), to which the batch runner's own summary and the mode-change counts of the
 history are added. A run that fails (bad value, guard stop, timeout, exception) is a result
 with its status, never a crash."""
 
@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from . import batch, report
+from . import batch, report, transient
 from .campaign_spec import BATCH_KEYS, HIST_KEYS, _is_num, metric_names, scenario_of
 from .codes import FLAG_INPUT_ERROR, FLAG_STALE_INPUT, MODE_HOLD, MODE_SAFE
 
@@ -95,6 +95,7 @@ def run_one(task: Mapping[str, Any]) -> dict[str, Any]:
         log = batch.HistoryLog(hraw)
         h = report.histories(log, scn)
         rec.update(report.metrics(h, target_Ld_m=scn.target.Ld_m))
+        rec.update(transient.metrics(h, target_Ld_m=scn.target.Ld_m))
         rec.update(mode_counts(hraw["mode"], hraw["flags"]))
         claims = report.evaluate_claims(h, target_Ld_m=scn.target.Ld_m,
                                         stopped=rec["reason"] if rec["status"] == "guard"

@@ -1,4 +1,11 @@
-"""The paper's Figs. 4-12 from a run's histories (matplotlib, Agg)."""
+"""The paper's Figs. 4-12 from a run's histories (matplotlib, Agg), and the time axis every
+time-history figure of the harness uses (`log_time`).
+
+Time axis: the reconfiguration happens in the first hours and the run lasts 54.6 days, so on a
+linear axis in days the transient is a vertical line. Every time history is drawn against the
+time since the first sample in hours on a symmetric-log axis: linear from 0 to one sample
+step (so t = 0 is on the axis), logarithmic beyond, with ticks labelled in seconds, minutes,
+hours and days (docs/claims.md §9)."""
 
 from __future__ import annotations
 
@@ -7,6 +14,40 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+
+# ---------------------------------------------------------------------------------------------
+# the time axis
+
+HOURS_PER_DAY = 24.0
+# (hours, label) of the time axis' ticks
+TIME_TICKS_H: tuple[tuple[float, str], ...] = (
+    (1.0 / 360.0, "10 s"), (1.0 / 60.0, "1 min"), (1.0 / 6.0, "10 min"), (1.0, "1 h"),
+    (6.0, "6 h"), (24.0, "1 d"), (240.0, "10 d"), (24.0 * 30.0, "30 d"), (24.0 * 100.0, "100 d"))
+TIME_LABEL = "t since start [log scale]"
+
+
+def hours(t_days: Any) -> np.ndarray:
+    """Time since the first sample [h] of a series of times [days]."""
+    t = np.asarray(t_days, dtype=float).reshape(-1)
+    return (t - t[0]) * HOURS_PER_DAY if t.size else t
+
+
+def log_time(ax: Any, t_h: Any, label: bool = True) -> None:
+    """A symmetric-log time axis for x values `t_h` (hours since the first sample, `hours`):
+    linear up to the first positive step, logarithmic beyond, ticks of TIME_TICKS_H within the
+    data's span."""
+    t = np.asarray(t_h, dtype=float).reshape(-1)
+    pos = t[np.isfinite(t) & (t > 0)]
+    lin = float(np.min(pos)) if pos.size else 1.0 / 360.0
+    ax.set_xscale("symlog", linthresh=lin, linscale=0.5)
+    top = float(np.max(pos)) if pos.size else 1.0
+    ticks = [(0.0, "0")] + [(v, s) for v, s in TIME_TICKS_H if lin <= v <= 1.5 * top]
+    ax.set_xticks([v for v, _ in ticks])
+    ax.set_xticklabels([s for _, s in ticks])
+    ax.set_xlim(0.0, max(top, lin))
+    if label:
+        ax.set_xlabel(TIME_LABEL)
+
 
 # ---------------------------------------------------------------------------------------------
 # figures
@@ -27,7 +68,9 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
     """The paper's Figs. 4-12 as PNG files (and fig13_series.png for a diverged run)."""
     plt = _plt()
     out = Path(out_dir)
-    t = h["t_days"]
+    t0_days = float(np.asarray(h["t_days"], dtype=float).reshape(-1)[0]) if len(h["t_days"]) \
+        else 0.0
+    t = hours(h["t_days"])  # hours since the first sample, on the log-time axis (log_time)
     files: list[Path] = []
 
     def save(fig, name):
@@ -39,7 +82,8 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
 
     def refplot(ax, key, fn, label="reference"):
         if ref is not None and key in ref and len(ref["t_days"]):
-            ax.plot(ref["t_days"], fn(ref[key]), "k--", lw=0.8, label=label)
+            tr = (np.asarray(ref["t_days"], dtype=float) - t0_days) * HOURS_PER_DAY
+            ax.plot(tr, fn(ref[key]), "k--", lw=0.8, label=label)
 
     # Fig 4: SRP forces
     fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True, constrained_layout=True)
@@ -50,8 +94,8 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
     ax[0].set_ylabel("SRP sat. 1 [uN]")
     ax[1].set_ylabel("SRP sat. 2 [uN]")
     ax[2].set_ylabel("differential (m2 F1 - m1 F2)/m [uN]")
-    ax[2].set_xlabel("t [days]")
     for a in ax:
+        log_time(a, t, label=a is ax[2])
         a.legend(fontsize=7)
         a.grid(alpha=0.3)
     save(fig, "fig04_srp.png")
@@ -78,13 +122,17 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
             a.legend(fontsize=7)
     save(fig, "fig05_trajectory.png")
 
-    def history_fig(name, series, ylabel, ref_key, ref_label="reference"):
-        """One panel: SIL histories against days, with the reference's ref_key dashed."""
+    def history_fig(name, series, ylabel, ref_key, ref_label="reference", hlines=()):
+        """One panel: SIL histories on the log-time axis, with the reference's ref_key dashed
+        and horizontal lines (value, style, label)."""
         fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
         for label, y in series:
             ax.plot(t, y, label=label)
         refplot(ax, ref_key, lambda v: v, ref_label)
-        ax.set(xlabel="t [days]", ylabel=ylabel)
+        for v, ls, lab in hlines:
+            ax.axhline(v, color="k", lw=0.6, ls=ls, label=lab)
+        log_time(ax, t)
+        ax.set(ylabel=ylabel)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         save(fig, name)
@@ -94,7 +142,9 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
                 "pos_err_km")
     history_fig("fig07_libration.png", [("alpha", h["alpha"]), ("beta", h["beta"])], "[rad]",
                 "alpha", "reference alpha")
-    history_fig("fig08_length.png", [("SIL", h["Ld_m"])], "Ld [m]", "Ld_m")
+    tgt = h.get("target_Ld_m")
+    history_fig("fig08_length.png", [("SIL", h["Ld_m"])], "Ld [m]", "Ld_m",
+                hlines=((float(tgt), ":", "target"),) if tgt is not None else ())
 
     # Fig 9: thrust
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
@@ -102,7 +152,8 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
         ax.plot(t, h["thrust_N"][:, i] * 1e3, label=f"T_{c}")
     ax.axhline(1.5, color="r", lw=0.6, ls=":")
     ax.axhline(-1.5, color="r", lw=0.6, ls=":", label="+-1.5 mN (paper)")
-    ax.set(xlabel="t [days]", ylabel="thrust [mN]")
+    log_time(ax, t)
+    ax.set(ylabel="thrust [mN]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     save(fig, "fig09_thrust.png")
@@ -115,8 +166,8 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
     ax[1].plot(t, h["transverse_N"][:, 0] * 1e6, label="T_alpha/(Ld/2)")
     ax[1].plot(t, h["transverse_N"][:, 1] * 1e6, label="T_beta/(Ld/2)")
     ax[1].set_ylabel("transverse force [uN]")
-    ax[1].set_xlabel("t [days]")
     for a in ax:
+        log_time(a, t, label=a is ax[1])
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
     save(fig, "fig10_libration_control.png")
@@ -124,7 +175,8 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
     # Fig 11: Coulomb force
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
     ax.plot(t, h["coulomb_N"] * 1e6, label="applied (plant, true Debye length)")
-    ax.set(xlabel="t [days]", ylabel="Coulomb force T_L [uN]")
+    log_time(ax, t)
+    ax.set(ylabel="Coulomb force T_L [uN]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     save(fig, "fig11_coulomb.png")
@@ -132,7 +184,8 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
     # Fig 12: charge
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
     ax.plot(t, h["q1_C"] * 1e6, label="q1")
-    ax.set(xlabel="t [days]", ylabel="q1 [uC]")
+    log_time(ax, t)
+    ax.set(ylabel="q1 [uC]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     save(fig, "fig12_charge.png")
@@ -140,9 +193,11 @@ def figures(h: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str 
     if diag and diag.get("series"):
         s = diag["series"]
         fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
-        ax.semilogy(s["t_days"], s["T1/T0"], ".-", label="||T1||/||T0||")
-        ax.semilogy(s["t_days"], s["T2/T0"], ".-", label="||T2||/||T0||")
-        ax.set(xlabel="t [days]", ylabel="ratio (spectral norm)")
+        ts = (np.asarray(s["t_days"], dtype=float) - t0_days) * HOURS_PER_DAY
+        ax.semilogy(ts, s["T1/T0"], ".-", label="||T1||/||T0||")
+        ax.semilogy(ts, s["T2/T0"], ".-", label="||T2||/||T0||")
+        log_time(ax, ts)
+        ax.set(ylabel="ratio (spectral norm)")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
         save(fig, "fig13_series.png")

@@ -37,7 +37,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import design, logio, model
+from . import design, logio, model, transient
 from .claims import (
     CRITERIA,
     PERIOD_DAYS,
@@ -72,7 +72,8 @@ def histories(src: Any, scenario: Any) -> dict[str, np.ndarray]:
     (K, 3: C from L2), pos_err_km, alpha, beta, Ld_m, thrust_N (K, 3), torque_Nm (K, 2),
     transverse_N (K, 2: T_alpha/(Ld/2) cos beta... see below), coulomb_N, q1_C, q2_C,
     srp1_N, srp2_N, srp_diff_N (K, 3), period_days (one orbital period 2 pi / omega of the
-    scenario, docs/model.md §7) and x_final/t_final_days (the END_OF_RUN state)."""
+    scenario, docs/model.md §7), target_Ld_m (the scenario's target length) and
+    x_final/t_final_days (the END_OF_RUN state)."""
     p = model.PlantParams.from_scenario(scenario)
     tr = src.truth
     t_s = np.asarray(tr["t_s"], dtype=float)
@@ -80,6 +81,7 @@ def histories(src: Any, scenario: Any) -> dict[str, np.ndarray]:
     h: dict[str, np.ndarray] = {}
     h["t_days"] = t_s / 86400.0
     h["period_days"] = np.asarray(orbital_period_days(p.omega))
+    h["target_Ld_m"] = np.asarray(float(scenario.target.Ld_m))
     h["X"] = X
     pos = np.c_[X[:, 0] - p.x_l2, X[:, 1], X[:, 2]] * p.l / 1e3
     h["pos_km"] = pos
@@ -238,6 +240,7 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
         "isolated": run.get("isolated"), "links": run.get("links"),
         "claims": [claim_dict(c) for c in claims],
         "metrics": metrics(h, target_Ld_m=s.target.Ld_m),
+        "transient": transient.metrics(h, target_Ld_m=s.target.Ld_m),
         "thrust_bound": asdict(bound) if bound else None,
         "thrust_bound_unavailable": bound_unavailable,
         "criteria": CRITERIA, "timing": tim, "accuracy": acc, "diagnostics": diag,
@@ -248,6 +251,38 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
     p = rd / "report.md"
     p.write_text(md)
     return p
+
+
+def _transient_rows(tr: Mapping[str, Any], s: Any) -> list[str]:
+    """The transient (ctfsil.transient, docs/claims.md §9) as a table, times in hours."""
+    if not tr:
+        return []
+    c = CRITERIA
+
+    def g(k: str, nd: int = 4) -> str:
+        return _fmt(tr.get(k), nd)
+
+    L = ["### The transient (docs/claims.md §9)", "",
+         "The first hours of the reconfiguration: the length's extremes until it settles, the "
+         "angles' peaks after the start, the settling times to the claims' strict bands (the "
+         "error stays inside from then on; '-' or nan: not within the run) and the first "
+         "day's peaks. Times in hours from the first sample.", "",
+         "| quantity | value | at [h] |", "|---|---|---|",
+         f"| Ld max during the reconfiguration [m] | {g('Ld_max_m')} | {g('Ld_max_t_h')} |",
+         f"| Ld min during the reconfiguration [m] | {g('Ld_min_m')} | |",
+         f"| Ld overshoot over the {s.target.Ld_m:g} m target [m] | {g('Ld_overshoot_m')} "
+         f"({g('Ld_overshoot_pct', 3)} % of the change) | |",
+         f"| peak abs(alpha) after the start [rad] | {g('alpha_peak_rad')} | "
+         f"{g('alpha_peak_t_h')} |",
+         f"| peak abs(beta) after the start [rad] | {g('beta_peak_rad')} | {g('beta_peak_t_h')} |",
+         f"| position settles within {c['position']['max_km']:.4g} km [h] | "
+         f"{g('settle_pos_h')} | |",
+         f"| angles settle within {c['attitude']['max_rad']:g} rad [h] | "
+         f"{g('settle_angles_h')} | |",
+         f"| Ld settles within {c['length']['tol_m']:g} m [h] | {g('settle_length_h')} | |",
+         f"| peak thrust (largest axis), first day [mN] | {g('thrust_peak_day1_mN')} | |",
+         f"| peak abs(q1), first day [uC] | {g('charge_peak_day1_uC')} | |", ""]
+    return L
 
 
 def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
@@ -283,6 +318,7 @@ def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
         L.append(f"- thrust bound (docs/design.md §4): not available "
                  f"({sm.get('thrust_bound_unavailable')})")
     L.append("")
+    L += _transient_rows(sm.get("transient") or {}, s)
     t = sm["timing"]
     L.append("## (b) Timing")
     L.append("")

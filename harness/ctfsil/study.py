@@ -35,7 +35,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import batch, design, pipeline, report
+from . import batch, design, figures, pipeline, report, transient
 from .scenario import load_scenario
 
 SCN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -58,6 +58,11 @@ COLUMNS: list[tuple[str, str, str]] = [
     ("angle_after_period_rad", "max angle after 27.3 d [rad]", "{:.4f}"),
     ("settle_length_days", f"Ld within {_C['length']['tol_m']:g} m from [d]", "{:.2f}"),
     ("length_err_after_period_m", "max Ld err after 27.3 d [m]", "{:.3f}"),
+    ("Ld_max_m", "Ld max [m]", "{:.2f}"),
+    ("Ld_overshoot_m", "Ld overshoot [m]", "{:.2f}"),
+    ("alpha_peak_rad", "peak abs(alpha) [rad]", "{:.3f}"),
+    ("beta_peak_rad", "peak abs(beta) [rad]", "{:.3f}"),
+    ("settle_length_h", "Ld settles [h]", "{:.1f}"),
     ("thrust_peak_mN", "thrust peak [mN]", "{:.2f}"),
     ("thrust_after5_mN", "thrust after 5 d [mN]", "{:.3f}"),
     ("transverse_after5_uN", "transverse after 5 d [uN]", "{:.2f}"),
@@ -106,16 +111,20 @@ def _batch_case(scn_doc: Mapping[str, Any], name: str, overrides: Mapping[str, A
             planned_days=s.sim.duration_days, thrust_bound_N=bound.per_axis_N,
             thrust_catch_N=bound.catch_N(report.CRITERIA["thrust_max"]["catch_days"]),
             limits=report.scenario_limits(s))
-        out["metrics"] = report.metrics(h, target_Ld_m=s.target.Ld_m)
+        out["metrics"] = (report.metrics(h, target_Ld_m=s.target.Ld_m)
+                          | transient.metrics(h, target_Ld_m=s.target.Ld_m))
         out["claims"] = [report.claim_dict(c) for c in claims]
         # all three convergence claims reproduced (physical verdicts; "not evaluated" is not a
         # pass, docs/claims.md §1)
         out["converged"] = not case_failures(out)
-        out["series"] = {"t_days": h["t_days"][::60].tolist(),
-                         "pos_err_km": h["pos_err_km"][::60].tolist(),
-                         "angle_rad": np.maximum(np.abs(h["alpha"]), np.abs(h["beta"]))[::60]
+        # every 60th step, and every step of the first 360 (the transient, drawn on the
+        # log-time axis of the comparison figure)
+        k = np.union1d(np.arange(min(360, h["t_days"].size)), np.arange(0, h["t_days"].size, 60))
+        out["series"] = {"t_days": h["t_days"][k].tolist(),
+                         "pos_err_km": h["pos_err_km"][k].tolist(),
+                         "angle_rad": np.maximum(np.abs(h["alpha"]), np.abs(h["beta"]))[k]
                          .tolist(),
-                         "Ld_err_m": (h["Ld_m"] - s.target.Ld_m)[::60].tolist()}
+                         "Ld_err_m": (h["Ld_m"] - s.target.Ld_m)[k].tolist()}
         hp.unlink()  # ~90 MB each; the metrics and the decimated series are kept
     _log(f"batch {name}: {out['exit']} in {wall:.1f} s")
     return out
@@ -287,7 +296,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
         s = r.get("series")
         if not s:
             continue
-        t = np.asarray(s["t_days"])
+        t = figures.hours(s["t_days"])  # the log-time axis (figures.log_time)
         ax[0].semilogy(t, np.maximum(np.asarray(s["pos_err_km"]), 1e-6), label=r["name"])
         ax[1].semilogy(t, np.maximum(np.asarray(s["angle_rad"]), 1e-9), label=r["name"])
         ax[2].semilogy(t, np.maximum(np.abs(np.asarray(s["Ld_err_m"])), 1e-6), label=r["name"])
@@ -297,7 +306,9 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
     ax[0].set_ylabel("|r - r_L2| [km]")
     ax[1].set_ylabel("max(|alpha|, |beta|) [rad]")
     ax[2].set_ylabel("|Ld - 35 m| [m]")
-    ax[2].set_xlabel("t [days]")
+    ts = [figures.hours(r["series"]["t_days"]) for r in rows if r.get("series")]
+    for a in ax:
+        figures.log_time(a, np.concatenate(ts) if ts else np.zeros(1), label=a is ax[2])
     ax[0].legend(fontsize=8)
     ax[0].set_title("paper-tuned.json: theta-D against its LQR part and SDRE (batch closed loop)")
     fig.tight_layout()

@@ -20,7 +20,7 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("base", {"paths", "progress", "scenario", "lcmtypes", "codes"}),
     ("reference model", {"model", "control", "sdc_oracle", "closedloop"}),
     ("run machinery", {"netns", "netns_supervisor", "udplogger", "logio", "sil", "batch"}),
-    ("analysis", {"design", "claims", "runstats", "diagnostics", "figures", "report"}),
+    ("analysis", {"design", "claims", "runstats", "transient", "diagnostics", "figures", "report"}),
     ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
                    "study", "pil"}),
     ("command line", {"sil_cli", "__main__"}),
