@@ -1,8 +1,8 @@
 """One campaign run, the task a Dask worker executes (`run_one`): one `ctf-batch run` in a
 temporary folder, whose history gives the report's metrics (ctfsil.report.histories + metrics +
-evaluate_claims) and the transient metrics (ctfsil.transient), to which the batch runner's own summary and the mode-change counts of the
-history are added. A run that fails (bad value, guard stop, timeout, exception) is a result
-with its status, never a crash."""
+evaluate_claims) and the transient metrics (ctfsil.transient), to which the batch runner's own
+summary and the mode-change counts of the history are added. A run that fails (bad value,
+guard stop, timeout, exception) is a result with its status, never a crash."""
 
 from __future__ import annotations
 
