@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 from typing import Callable, Sequence
 
-from . import campaign, design, logio, pil, pipeline, report, study
+from . import campaign, design, logio, pil, pipeline, report, robust_condition, study
 from .closedloop import ClosedLoopResult
 from .netns import NetnsError
 from .scenario import ScenarioError, load_scenario
@@ -311,6 +311,9 @@ SUBCOMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Han
                    study.cmd_robustness),
     "claims": ("one ctf-batch closed loop of a scenario and its claims table, strict and "
                "physical verdicts (docs/claims.md)", study.args_claims, study.cmd_claims),
+    "eq40": ("the paper's robustness condition (Eq. 40) along a scenario's batch closed loop "
+             "(or --run-dir / --history): eq40_<scenario>.json, .md, .png "
+             "(docs/control.md §14)", robust_condition.args, robust_condition.cmd),
     "campaign": ("a Monte Carlo campaign of dispersed ctf-batch runs on Dask; `campaign rerun "
                  "RESULTS_DIR RUN_ID` re-runs one run alone (docs/montecarlo.md)",
                  campaign.args_campaign, campaign.cmd_campaign),

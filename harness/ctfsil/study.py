@@ -35,7 +35,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import batch, design, figures, pipeline, report, transient
+from . import batch, design, figures, pipeline, report, robust_condition, transient
 from .scenario import load_scenario
 
 SCN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -47,6 +47,8 @@ HISTORY_EVERY = 1  # the claims need every step (peaks)
 CONVERGENCE_KEYS = ("position", "attitude", "length")
 NOMINAL = "nominal"  # the name of the tuning set's nominal case starts so (design.SWEEP)
 TUNED_SIL = "paper-tuned.json (Debye 20 m)"  # the default design's SIL run in study.json
+# the scenarios whose runs the Eq. 40 section evaluates (docs/control.md §14), those present
+EQ40_SCENARIOS = ("paper.json", "paper-tuned.json", "paper-tuned-nav.json")
 
 # metrics of the sweep / comparison tables: key, column title, format (the tolerances are
 # the claims' strict ones, report.CRITERIA)
@@ -428,6 +430,9 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
         L.append("")
         L += [f"- {f}" for f in fails]
     L.append("")
+    if not robustness_only:
+        L += robust_condition.study_section(
+            out, [(n, SCN_DIR / n, None) for n in EQ40_SCENARIOS if (SCN_DIR / n).exists()])
     if compare:
         L.append("## theta-D against its LQR part and SDRE (paper-tuned.json, batch closed loop)")
         L.append("")
