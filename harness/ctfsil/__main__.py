@@ -17,7 +17,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import model, sil_cli
+from . import figures, model, sil_cli
 from .model import PlantParams
 from .scenario import ScenarioError, load_scenario
 
@@ -84,22 +84,25 @@ def _plot_trajectory(p: object, tau: np.ndarray, Y: np.ndarray, path: str, title
 
 
     assert isinstance(p, PlantParams)
-    days = tau / p.omega / 86400.0
+    t_h = figures.hours(tau / p.omega / 86400.0)  # the log-time axis (figures.log_time)
     fig, ax = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
     km = p.l / 1e3
     for i, lab in enumerate(("X - X_L2", "Y", "Z")):
-        ax[0, 0].plot(days, (Y[i] - (p.x_l2 if i == 0 else 0.0)) * km, label=lab)
-    ax[0, 0].set(xlabel="t [days]", ylabel="position of C from L2 [km]")
+        ax[0, 0].plot(t_h, (Y[i] - (p.x_l2 if i == 0 else 0.0)) * km, label=lab)
+    figures.log_time(ax[0, 0], t_h)
+    ax[0, 0].set(ylabel="position of C from L2 [km]")
     ax[0, 0].legend()
     ax[0, 1].plot((Y[0] - p.x_l2) * km, Y[1] * km)
     ax[0, 1].plot([0.0], [0.0], "k+")
     ax[0, 1].set(xlabel="X - X_L2 [km]", ylabel="Y [km]", title="C in the XY plane")
-    ax[1, 0].plot(days, Y[3], label="alpha")
-    ax[1, 0].plot(days, Y[4], label="beta")
-    ax[1, 0].set(xlabel="t [days]", ylabel="[rad]")
+    ax[1, 0].plot(t_h, Y[3], label="alpha")
+    ax[1, 0].plot(t_h, Y[4], label="beta")
+    figures.log_time(ax[1, 0], t_h)
+    ax[1, 0].set(ylabel="[rad]")
     ax[1, 0].legend()
-    ax[1, 1].plot(days, Y[5] * p.l)
-    ax[1, 1].set(xlabel="t [days]", ylabel="Ld [m]")
+    ax[1, 1].plot(t_h, Y[5] * p.l)
+    figures.log_time(ax[1, 1], t_h)
+    ax[1, 1].set(ylabel="Ld [m]")
     fig.suptitle(title)
     fig.savefig(path, dpi=110)
     plt.close(fig)

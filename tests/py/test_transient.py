@@ -261,3 +261,19 @@ def test_study_comparison_figure_has_log_time_axes(tmp_path, saved) -> None:
     assert p is not None and p.exists()
     for a in saved["compare.png"].axes:
         assert a.get_xscale() == "symlog"
+
+
+def test_propagate_plot_has_log_time_axes(tmp_path, saved) -> None:
+    from pathlib import Path
+
+    from ctfsil.__main__ import main
+
+    paper = Path(__file__).resolve().parents[2] / "harness" / "scenarios" / "paper.json"
+    png = tmp_path / "prop.png"
+    assert main(["propagate", "--scenario", str(paper), "--duration-s", "3600",
+                 "--plot", str(png)]) == 0
+    assert png.exists()
+    axes = saved["prop.png"].axes
+    scales = [a.get_xscale() for a in axes]
+    assert scales.count("symlog") == 3  # the three time histories; the XY panel stays linear
+    assert axes[1].get_xscale() == "linear"
