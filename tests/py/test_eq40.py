@@ -6,7 +6,8 @@
   + Qt, R = blkdiag(2 Rt^T Rt, rho^2 I12). Along X' = A e + B U* + d the derivative of V is
   computed directly and compared with the identity of Eq. 45 (to rounding), the bound of
   §14.3 (any d with ||d|| <= g_max) and the matched bound of §14.5 (d in the range of B).
-- The margin at X = Xr in closed form; ||Rt B+|| against the spectral norm of the matrix
+- The margin at X = Xr in closed form (with the bound g_max of Eqs. 49-51 on e and on X);
+  ||Rt B+|| against the spectral norm of the matrix
   control.B_pinv; the disturbance against the SRP in closed form (docs/model.md §5).
 - The command line on paper.json (needs ctf-batch: a 135-step run).
 """
