@@ -287,8 +287,7 @@ def make_plots(out: Path, recs: Sequence[Mapping[str, Any]], spec: Spec,
 def transient_markdown(summ: Mapping[str, Any]) -> list[str]:
     """The transient metrics' distributions (ctfsil.transient, docs/claims.md §9): the
     length overshoot, the angle peaks, the settling times and the first-day peaks."""
-    rows = [(m, summ["metrics"][m]) for m in transient.KEYS
-            if m in summ.get("metrics", {}) and summ["metrics"][m].get("n")]
+    rows = [(m, summ["metrics"][m]) for m in transient.KEYS if m in summ.get("metrics", {})]
     if not rows:
         return []
     L = ["## Transient (ctfsil.transient, docs/claims.md §9)", "",
@@ -298,8 +297,8 @@ def transient_markdown(summ: Mapping[str, Any]) -> list[str]:
          "and the first day's peaks.", "",
          "| metric | n | p50 | p95 | p99 | max |", "|---|---|---|---|---|---|"]
     for m, s in rows:
-        L.append(f"| {m} | {s['n']} | " + " | ".join(_g(s[k]) for k in ("p50", "p95", "p99",
-                                                                       "max")) + " |")
+        L.append(f"| {m} | {s.get('n', 0)} | " + " | ".join(
+            _g(s.get(k)) for k in ("p50", "p95", "p99", "max")) + " |")
     return L + [""]
 
 

@@ -251,6 +251,13 @@ def test_campaign_summary_lists_the_transient_distributions() -> None:
     row = [ln for ln in L if ln.startswith("| Ld_overshoot_m |")]
     # n 2, p50 3, p95 = 2 + 0.95 * 2, p99 = 2 + 0.99 * 2, max 4 (linear interpolation)
     assert row == ["| Ld_overshoot_m | 2 | 3 | 3.9 | 3.98 | 4 |"]
+    # a kept metric with no finite value (e.g. a settling time no run reaches) is listed, n 0
+    sp2 = campaign.Spec(file="t.json", name="t", scenario="/nonexistent.json", runs=2, seed=0,
+                        overrides={}, dispersions=[], history_every=0,
+                        metrics=["settle_pos_h"], success={}, timeout_s=1.0)
+    recs2 = [{"run_id": i, "status": "ok", "settle_pos_h": float("nan")} for i in range(2)]
+    L2 = campaign_results.transient_markdown(campaign.summarize(recs2, sp2))
+    assert "| settle_pos_h | 0 | n/a | n/a | n/a | n/a |" in L2
 
 
 def test_study_comparison_figure_has_log_time_axes(tmp_path, saved) -> None:
