@@ -275,6 +275,8 @@ def _transient_rows(tr: Mapping[str, Any], s: Any) -> list[str]:
          f"| peak abs(alpha) after the start [rad] | {g('alpha_peak_rad')} | "
          f"{g('alpha_peak_t_h')} |",
          f"| peak abs(beta) after the start [rad] | {g('beta_peak_rad')} | {g('beta_peak_t_h')} |",
+         f"| swing of alpha, beta past zero [rad] | {g('alpha_swing_rad')}, "
+         f"{g('beta_swing_rad')} | |",
          f"| position settles within {c['position']['max_km']:.4g} km [h] | "
          f"{g('settle_pos_h')} | |",
          f"| angles settle within {c['attitude']['max_rad']:g} rad [h] | "

@@ -64,6 +64,8 @@ COLUMNS: list[tuple[str, str, str]] = [
     ("Ld_overshoot_m", "Ld overshoot [m]", "{:.2f}"),
     ("alpha_peak_rad", "peak abs(alpha) [rad]", "{:.3f}"),
     ("beta_peak_rad", "peak abs(beta) [rad]", "{:.3f}"),
+    ("alpha_swing_rad", "alpha swing past 0 [rad]", "{:.4f}"),
+    ("beta_swing_rad", "beta swing past 0 [rad]", "{:.4f}"),
     ("settle_length_h", "Ld settles [h]", "{:.1f}"),
     ("thrust_peak_mN", "thrust peak [mN]", "{:.2f}"),
     ("thrust_after5_mN", "thrust after 5 d [mN]", "{:.3f}"),

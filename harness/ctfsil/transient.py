@@ -26,7 +26,7 @@ HOURS_PER_DAY = 24.0
 # the keys of `metrics`, in table order (the campaign's metric names and the study's columns)
 KEYS = ("Ld_max_m", "Ld_min_m", "Ld_overshoot_m", "Ld_overshoot_pct", "Ld_max_t_h",
         "alpha_peak_rad", "alpha_peak_t_h", "beta_peak_rad", "beta_peak_t_h",
-        "settle_pos_h", "settle_angles_h", "settle_length_h",
+        "alpha_swing_rad", "beta_swing_rad", "settle_pos_h", "settle_angles_h", "settle_length_h",
         "thrust_peak_day1_mN", "charge_peak_day1_uC")
 
 
@@ -43,6 +43,18 @@ def _peak(t_h: np.ndarray, a: np.ndarray, mask: np.ndarray) -> tuple[float, floa
     return float(abs(a[k])), float(t_h[k])
 
 
+def _swing(a: np.ndarray) -> float:
+    """The largest |a| after a first changes sign from a[0] (the swing past zero); 0 if it
+    never does (nan: no finite start)."""
+    if a.size == 0 or not math.isfinite(float(a[0])):
+        return float("nan")
+    s0 = np.sign(a[0])
+    cross = np.flatnonzero(np.sign(a) == -s0) if s0 != 0 else np.zeros(0, dtype=int)
+    if cross.size == 0:
+        return 0.0
+    return float(np.nanmax(np.abs(a[cross[0]:])))
+
+
 def metrics(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0) -> dict[str, float]:
     """The transient metrics of histories `h` (module doc):
 
@@ -53,7 +65,9 @@ def metrics(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0) -> dict[s
       expansion passes it upward), 0 if it never does; Ld_overshoot_pct: the same in per cent
       of the commanded change |target - Ld(0)|;
     - alpha_peak_rad, beta_peak_rad: the largest |alpha|, |beta| after the start (the
-      samples after the first) and their times *_peak_t_h;
+      samples after the first) and their times *_peak_t_h; alpha_swing_rad, beta_swing_rad:
+      the largest |angle| after the angle first changes sign (the overshoot past zero of an
+      angle that starts off zero; 0 if it never changes sign);
     - settle_pos_h, settle_angles_h, settle_length_h: the settling times to the claims'
       strict bands (position: max_km, angles: max_rad on max(|alpha|, |beta|), length:
       tol_m), nan when the error does not stay inside its band to the end;
@@ -90,6 +104,8 @@ def metrics(h: Mapping[str, np.ndarray], *, target_Ld_m: float = 35.0) -> dict[s
     after = np.arange(t.size) > 0
     out["alpha_peak_rad"], out["alpha_peak_t_h"] = _peak(t_h, al, after)
     out["beta_peak_rad"], out["beta_peak_t_h"] = _peak(t_h, be, after)
+    out["alpha_swing_rad"] = _swing(al)
+    out["beta_swing_rad"] = _swing(be)
     day1 = t_h <= FIRST_DAY_DAYS * HOURS_PER_DAY
     T = np.abs(np.asarray(h["thrust_N"], dtype=float).reshape(t.size, -1)).max(axis=1)
     q = np.abs(np.asarray(h["q1_C"], dtype=float).reshape(-1))

@@ -76,6 +76,19 @@ def test_length_step_response_overshoot_peak_time_and_settling(zeta: float) -> N
     assert K * math.pi / wd < m["settle_length_h"] <= (K + 1) * math.pi / wd + DT_H
 
 
+@pytest.mark.parametrize("zeta", [0.2, 0.5])
+def test_angle_swing_past_zero_is_the_step_response_overshoot(zeta: float) -> None:
+    """alpha = 0.1 (1 - y) decays from 0.1 rad, crosses zero and swings to -0.1 Mp at pi/wd."""
+    t = t_hours()
+    y = step_response(t, zeta, 1.0)
+    Mp = math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta * zeta))
+    m = transient.metrics(history(t, alpha=0.1 * (1.0 - y), beta=-0.05 * (1.0 - y)))
+    assert m["alpha_swing_rad"] == pytest.approx(0.1 * Mp, abs=0.1 * DT_H**2)
+    assert m["beta_swing_rad"] == pytest.approx(0.05 * Mp, abs=0.05 * DT_H**2)
+    mono = transient.metrics(history(t, alpha=0.1 * np.exp(-t)))
+    assert mono["alpha_swing_rad"] == 0.0  # never changes sign
+
+
 def test_contraction_overshoots_downward() -> None:
     t = t_hours()
     y = step_response(t, 0.3, 1.0)
