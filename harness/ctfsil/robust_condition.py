@@ -288,7 +288,7 @@ def _g(v: Any) -> str:
     if v is None:
         return "-"
     if isinstance(v, float):
-        return f"{v:.3g}" if math.isfinite(v) else str(v)
+        return f"{v:.4g}" if math.isfinite(v) else str(v)
     return str(v)
 
 
@@ -305,7 +305,7 @@ def markdown(name: str, res: Mapping[str, Any], fig: str | None = None) -> list[
          "first violation [h] | least ratio | at [h] | largest ratio | at [h] |",
          "|---|---|---|---|---|---|---|---|---|"]
     for q, r in res["readings"].items():
-        for key, what in (("srp", "the SRP ||d||"), ("paper_error", "g_max on e"),
+        for key, what in (("srp", "the SRP ‖d‖"), ("paper_error", "g_max on e"),
                           ("paper_state", "g_max on X")):
             c = r[key]
             L.append(f"| {q} | {_g(r['xi2'])} | {what} | {_g(c['fraction_of_time'])} | "
@@ -314,13 +314,13 @@ def markdown(name: str, res: Mapping[str, Any], fig: str | None = None) -> list[
                      f"{_g(c['ratio_max_at_h'])} |")
     m = res.get("matched")
     if m:
-        L += ["", f"Matched form (docs/control.md §14.5: rho^2 ||v||^2 + 2 ||Rt B+ d||^2 < "
+        L += ["", f"Matched form (docs/control.md §14.5: rho^2 ‖v‖^2 + 2 ‖Rt B+ d‖^2 < "
               f"e^T Q e with the SRP d): holds for a time share {_g(m['fraction_of_time'])}, "
               f"first violation {_g(m['first_violation_h'])} h, ratio from "
               f"{_g(m['ratio_min'])} (at {_g(m['ratio_min_at_h'])} h) to "
               f"{_g(m['ratio_max'])} (at {_g(m['ratio_max_at_h'])} h)."]
-    L += ["", "| assumption ||d|| <= g_max | holds (time share) | first violation [h] | "
-          "least g_max^2 / ||d||^2 |", "|---|---|---|---|"]
+    L += ["", "| assumption ‖d‖ <= g_max | holds (time share) | first violation [h] | "
+          "least g_max^2 / ‖d‖^2 |", "|---|---|---|---|"]
     for g, c in res["bound"].items():
         L.append(f"| g_max on {'e' if g == 'error' else 'X'} | {_g(c['fraction_of_time'])} | "
                  f"{_g(c['first_violation_h'])} | {_g(c['ratio_min'])} |")
