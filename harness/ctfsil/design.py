@@ -236,6 +236,16 @@ def describe_overrides(overrides: Mapping[str, Any]) -> str:
 
 
 # The controllers compared on the default scenario (docs/design.md Sec. 7).
+# The sensor-noise sweep of the navigation scenario (paper-tuned-nav.json, docs/navigation.md
+# §5): every sensor's sigma scaled by K; the filter's R is made from the same sigmas by the
+# ground tool, so the filter knows the noise it flies on. Reported with the claims each case
+# keeps, not part of the exit status.
+NOISE_FACTORS = (0.5, 1.0, 3.0, 10.0)
+NOISE_SWEEP: dict[str, dict[str, Any]] = {
+    f"noise x{k:g}": {f"sensors.{g}.sigma": f"scale:{k:g}" for g in ("od", "range", "angles")}
+    for k in NOISE_FACTORS
+}
+
 COMPARE: dict[str, dict[str, Any]] = {
     "theta-D (T0 + T1 + T2)": {},
     "LQR part only (T0)": {"control.design": "lqr"},

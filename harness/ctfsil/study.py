@@ -41,6 +41,8 @@ from .scenario import load_scenario
 SCN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 DEFAULT = SCN_DIR / "paper-tuned.json"
 PAPER = SCN_DIR / "paper.json"
+NAV = SCN_DIR / "paper-tuned-nav.json"  # the default design flying on the default sensors
+NAV_SIL = "paper-tuned-nav.json (sensors + filter)"  # its SIL run in study.json
 HISTORY_EVERY = 1  # the claims need every step (peaks)
 # "converged": these claims of report.evaluate_claims all "reproduced" (report.CRITERIA) and
 # the run not stopped early; "not evaluated" is not a pass
@@ -193,6 +195,36 @@ def _metrics_table(rows: Sequence[Mapping[str, Any]], what: bool = False) -> lis
     return L
 
 
+def _noise_section(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Markdown: the sensor-noise sweep, one row per factor, per claim its physical verdict and
+    value (docs/navigation.md §5)."""
+    L = ["## Sensor noise sweep (paper-tuned-nav.json, batch closed loop)", "",
+         "Every sensor's sigma scaled by the factor (ctfsil.design.NOISE_SWEEP); the filter is "
+         "made for the same sigmas. Per claim the physical verdict (same criteria as above) and "
+         "our value. Reported, not part of the exit status.", ""]
+    first = next((r.get("claims") for r in rows if r.get("claims")), None)
+    if not first:
+        return L + ["(no case produced claims)", ""]
+    keys = [c["key"] for c in first]
+    L.append("| case | end | " + " | ".join(c["claim"] for c in first) + " |")
+    L.append("|---|---|" + "---|" * len(keys))
+    for r in rows:
+        cl = {c["key"]: c for c in r.get("claims") or []}
+        end = r.get("exit") or "?"
+        if end != "ok":
+            end += f" ({r.get('reason')})"
+        cells = []
+        for k in keys:
+            c = cl.get(k)
+            cells.append("n/a" if c is None else
+                         f"{'yes' if _physical(c) == 'reproduced' else 'NO'}: {c.get('ours')}")
+        L.append(f"| {r['name']} | {end} | " + " | ".join(cells) + " |")
+    held = [r["name"] for r in rows if r.get("holds")]
+    L += ["", f"Cases keeping every convergence claim the nominal perfect-state case "
+          f"reproduces: {', '.join(held) or 'none'}.", ""]
+    return L
+
+
 def _converged_text() -> str:
     """What "converged" means, from report.CRITERIA (the paper's three convergence claims)."""
     c = report.CRITERIA
@@ -335,6 +367,9 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
         # the long SDRE batch first, in the background, while the SIL runs go
         futs_cmp = {n: pool.submit(_batch_case, doc, n, ov, out / "compare")
                     for n, ov in design.COMPARE.items() if not robustness_only}
+        nav_doc = json.loads(NAV.read_text())
+        futs_nz = {n: pool.submit(_batch_case, nav_doc, n, ov, out / "noise")
+                   for n, ov in design.NOISE_SWEEP.items() if not robustness_only}
         sil: dict[str, dict[str, Any]] = {}
         if not skip_sil:
             _log("SIL: paper-tuned.json (lockstep over LCM, private namespace)")
@@ -349,6 +384,8 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
             _log("SIL: paper-tuned.json with a 30 m Debye length")
             sil["paper-tuned.json (Debye 30 m)"] = _sil_default(d30, out / "paper-tuned-debye30",
                                                                 window_days, quiet)
+            _log("SIL: paper-tuned-nav.json (flying on the sensors through the onboard filter)")
+            sil[NAV_SIL] = _sil_default(NAV, out / "paper-tuned-nav", window_days, quiet)
         futs_sw = {n: pool.submit(_batch_case, doc, n, ov, out / "sweep")
                    for n, ov in design.SWEEP.items()}
         futs_ho = {n: pool.submit(_batch_case, doc, n, ov, out / "heldout")
@@ -356,15 +393,16 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
         sweep = [futs_sw[n].result() for n in design.SWEEP]
         heldout = [futs_ho[n].result() for n in design.HELDOUT]
         compare = [futs_cmp[n].result() for n in futs_cmp]
+        noise = [futs_nz[n].result() for n in futs_nz]
     keys = nominal_keys({"sweep": sweep})
-    for r in sweep + heldout:
+    for r in sweep + heldout + noise:
         r["holds"] = not case_failures(r, keys)
 
     bound = design.thrust_lower_bound(load_scenario(DEFAULT))
     result.update({"sil": {k: {kk: v.get(kk) for kk in ("run_dir", "status", "claims",
                                                         "metrics", "accuracy", "rc")}
                            for k, v in sil.items()},
-                   "sweep": sweep, "heldout": heldout, "compare": compare,
+                   "sweep": sweep, "heldout": heldout, "compare": compare, "noise": noise,
                    "thrust_bound": asdict(bound),
                    "bryson_scales": design.BRYSON_SCALES,
                    "wall_s": time.monotonic() - t_start})
@@ -384,7 +422,7 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
         L.append("")
     if sil:
         order = ["paper.json (printed weights)", "paper-tuned.json (Debye 20 m)",
-                 "paper-tuned.json (Debye 30 m)"]
+                 "paper-tuned.json (Debye 30 m)", NAV_SIL]
         L += _claims_table([(k, sil[k]) for k in order if k in sil])
         L.append("")
         tuned = sil.get("paper-tuned.json (Debye 20 m)")
@@ -392,6 +430,11 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
                  f"paper-tuned.json (Debye 20 m) reproduced: "
                  f"**{'yes' if tuned and claims_pass(tuned['claims']) else 'NO'}**; the strict "
                  f"verdicts are reported, not required.")
+        L.append("")
+        L.append(f"The column {NAV_SIL} flies the default design on measurements (the default "
+                 f"sensor suite and the onboard filter, docs/navigation.md) with the same "
+                 f"criteria; it is reported, not part of the exit status (the navigation "
+                 f"section of its report has the estimation errors and the filter's checks).")
         L.append("")
         L.append(f"The thrust bound: from this start the unstable L2 mode (eigenvalue "
                  f"{bound.lam:.4f} per unit time, doubling in {bound.doubling_days:.2f} days) "
@@ -432,6 +475,8 @@ def run_study(out: Path, *, window_days: float = 2.0, jobs: int = 2, quiet: bool
         L.append("")
         L += [f"- {f}" for f in fails]
     L.append("")
+    if noise:
+        L += _noise_section(noise)
     if not robustness_only:
         L += robust_condition.study_section(
             out, [(n, SCN_DIR / n, None) for n in EQ40_SCENARIOS if (SCN_DIR / n).exists()])

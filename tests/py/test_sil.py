@@ -178,12 +178,12 @@ def _write_log(path: Path, n: int, wall: int, tweak: int | None = None) -> None:
     for k in range(n):
         s = ctf.state_t()
         s.seq, s.tau, s.x, s.wall_ns = k, 0.1 * k, [k + 0.25 * i for i in range(12)], wall + k
-        log.write_event(1000 * k, "CTF_STATE", s.encode())
+        log.write_event(1000 * k, "CTF_STATE", logio.seal(s.encode()))
         c = ctf.command_t()
         c.state_seq, c.thrust_N, c.compute_ns = k, [1e-3, -2e-3, 1e-4 * k], wall * 7 + k
         if tweak is not None and k == tweak:
             c.thrust_N = [1e-3, -2e-3, float(np.nextafter(1e-4 * k, 1.0))]  # one ulp
-        log.write_event(1000 * k + 5, "CTF_COMMAND", c.encode())
+        log.write_event(1000 * k + 5, "CTF_COMMAND", logio.seal(c.encode()))
     log.close()
 
 
@@ -233,7 +233,7 @@ def test_check_log_reports_logger_loss(tmp_path):
         for k in range(21):
             s = ctf.state_t()
             s.seq, s.flags = k, (1 if k == 20 else 0)
-            log.write_event(1000 * k, "CTF_STATE", s.encode())
+            log.write_event(1000 * k, "CTF_STATE", logio.seal(s.encode()))
             if k == 20:
                 break
             for ch, m in (("CTF_COMMAND", ctf.command_t()), ("CTF_TRUTH", ctf.truth_t())):
@@ -242,7 +242,7 @@ def test_check_log_reports_logger_loss(tmp_path):
                 else:
                     m.seq = k
                 if (ch, k) not in drop:
-                    log.write_event(1000 * k + 5, ch, m.encode())
+                    log.write_event(1000 * k + 5, ch, logio.seal(m.encode()))
         log.close()
 
     # what the nodes say they sent: 20 steps (plant), 20 steps and 0 duplicates (fsw)
