@@ -22,6 +22,19 @@
  *       Blank lines are skipped. A malformed line: "ctf-fsw: stdin line N: ..." on stderr,
  *       exit 2.
  *
+ *   ctf-fsw eval --table TABLE --full-input [--independent] [--hold-steps N] [--recover-steps N]
+ *       The same with every field of the flight input ctf_app_input_t on a line (what
+ *       `python -m ctfsil replay` feeds back from a recorded state stream, docs/tools.md §4):
+ *       30 fields
+ *           seq has_state resync measured tau X(12) valid od_tau od(6) range_tau eps
+ *           angles_tau alpha_m beta_m
+ *       seq: int64; has_state, resync, measured: 0 or 1; valid: CTF_MEAS_VALID_* bits
+ *       (0..7); the others reals (state_t's fields of the same names, docs/navigation.md §2).
+ *       has_state = 0 is a step without a new state (the node's paced stale step): the
+ *       other fields are passed as given. The output line has one more field, the status
+ *       ctf_app_update returned (command_t.status):
+ *           u1 .. u6 TX TY TZ Talpha Tbeta TL q1 q2 flags mode reason status
+ *
  *   ctf-fsw constants
  *       The codes of the flight software (ctf_status.h) and its mode defaults as one JSON
  *       object (modes, flags, statuses with names and descriptions): what the harness
@@ -40,6 +53,23 @@
 #include "ctf_fsw_node.h"
 
 #define EVAL_NFIELDS 13
+/* --full-input: seq has_state resync measured tau X(12) valid od_tau od(6) range_tau eps
+ * angles_tau angles(2) */
+#define FULL_NFIELDS (5 + CTF_NX + 2 + CTF_MEAS_OD_M + 2 + 1 + CTF_MEAS_ANGLES_M)
+#define FULL_I_SEQ 0
+#define FULL_I_HAS_STATE 1
+#define FULL_I_RESYNC 2
+#define FULL_I_MEASURED 3
+#define FULL_I_TAU 4
+#define FULL_I_X 5
+#define FULL_I_VALID (FULL_I_X + CTF_NX)
+#define FULL_I_OD_TAU (FULL_I_VALID + 1)
+#define FULL_I_OD (FULL_I_OD_TAU + 1)
+#define FULL_I_RANGE_TAU (FULL_I_OD + CTF_MEAS_OD_M)
+#define FULL_I_EPS (FULL_I_RANGE_TAU + 1)
+#define FULL_I_ANGLES_TAU (FULL_I_EPS + 1)
+#define FULL_I_ANGLES (FULL_I_ANGLES_TAU + 1)
+#define EVAL_NFIELDS_MAX FULL_NFIELDS
 #define LINE_MAX_CHARS 8192
 
 typedef int (*cmd_fn_t)(int argc, char **argv);
@@ -56,7 +86,7 @@ static int cmd_help(int argc, char **argv);
 
 static const cmd_t k_commands[] = {
     { "eval", cmd_eval,
-      "eval --table TABLE [--independent] [--hold-steps N] [--recover-steps N]\n"
+      "eval --table TABLE [--full-input] [--independent] [--hold-steps N] [--recover-steps N]\n"
       "                       commands, modes and reasons for states read from stdin" },
     { "constants", cmd_constants, "constants            modes, flags and status codes as JSON" },
     { "run", ctf_fsw_node_main,
@@ -93,40 +123,107 @@ static int is_blank(const char *s)
     return 1;
 }
 
-/* Parses exactly EVAL_NFIELDS numbers separated by white space. Returns 0, or -1 with a
- * message in msg. NaN and Inf spellings are numbers (the controller rejects them). */
-static int parse_line(const char *line, double v[EVAL_NFIELDS], char *msg, size_t msglen)
+static int is_space_char(char c)
+{
+    return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f';
+}
+
+/* Parses exactly nfields numbers separated by white space into v. Returns 0, or -1 with a
+ * message in msg. NaN and Inf spellings are numbers (the controller rejects them). The
+ * fields whose index has is_int[k] != 0 are integers in [int_lo[k], int_hi[k]] (decimal,
+ * read with strtoll so that a 64-bit sequence number is exact); they are stored in iv[k]. */
+static int parse_fields(const char *line, int nfields, const unsigned char *is_int,
+                        const long long *int_lo, const long long *int_hi, double *v, long long *iv,
+                        char *msg, size_t msglen)
 {
     const char *p = line;
     int k;
-    for (k = 0; k < EVAL_NFIELDS; ++k) {
+    for (k = 0; k < nfields; ++k) {
         char *end = NULL;
-        while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\v' || *p == '\f') {
+        while (*p != '\0' && *p != '\n' && is_space_char(*p)) {
             ++p;
         }
         if (*p == '\0' || *p == '\n') {
-            snprintf(msg, msglen, "expected %d numbers, got %d", EVAL_NFIELDS, k);
+            snprintf(msg, msglen, "expected %d numbers, got %d", nfields, k);
             return -1;
         }
         errno = 0;
-        v[k] = strtod(p, &end);
-        if (end == p || (*end != '\0' && *end != ' ' && *end != '\t' && *end != '\r' &&
-                         *end != '\n' && *end != '\v' && *end != '\f')) {
+        if (is_int != NULL && is_int[k]) {
+            iv[k] = strtoll(p, &end, 10);
+            v[k] = 0.0;
+        } else {
+            v[k] = strtod(p, &end);
+        }
+        if (end == p || (*end != '\0' && !is_space_char(*end))) {
             const char *q = p;
             int n = 0;
-            while (q[n] != '\0' && q[n] != ' ' && q[n] != '\t' && q[n] != '\n' && n < 40) {
+            while (q[n] != '\0' && !is_space_char(q[n]) && n < 40) {
                 ++n;
             }
-            snprintf(msg, msglen, "field %d: not a number: '%.*s'", k + 1, n, p);
+            snprintf(msg, msglen, "field %d: not %s: '%.*s'", k + 1,
+                     (is_int != NULL && is_int[k]) ? "an integer" : "a number", n, p);
+            return -1;
+        }
+        if (is_int != NULL && is_int[k] && (errno != 0 || iv[k] < int_lo[k] || iv[k] > int_hi[k])) {
+            snprintf(msg, msglen, "field %d: %lld: expected an integer in [%lld, %lld]", k + 1,
+                     iv[k], int_lo[k], int_hi[k]);
             return -1;
         }
         p = end;
     }
     if (!is_blank(p)) {
-        snprintf(msg, msglen, "expected %d numbers, got more", EVAL_NFIELDS);
+        snprintf(msg, msglen, "expected %d numbers, got more", nfields);
         return -1;
     }
     return 0;
+}
+
+/* The integer fields of a --full-input line and their ranges. */
+static void full_int_fields(unsigned char is_int[FULL_NFIELDS], long long lo[FULL_NFIELDS],
+                            long long hi[FULL_NFIELDS])
+{
+    int k;
+    for (k = 0; k < FULL_NFIELDS; ++k) {
+        is_int[k] = 0;
+        lo[k] = 0;
+        hi[k] = 0;
+    }
+    is_int[FULL_I_SEQ] = 1;
+    lo[FULL_I_SEQ] = INT64_MIN;
+    hi[FULL_I_SEQ] = INT64_MAX;
+    is_int[FULL_I_HAS_STATE] = 1;
+    hi[FULL_I_HAS_STATE] = 1;
+    is_int[FULL_I_RESYNC] = 1;
+    hi[FULL_I_RESYNC] = 1;
+    is_int[FULL_I_MEASURED] = 1;
+    hi[FULL_I_MEASURED] = 1;
+    is_int[FULL_I_VALID] = 1;
+    hi[FULL_I_VALID] = (long long)CTF_MEAS_VALID_ALL;
+}
+
+/* The flight input of one --full-input line (fields parsed by parse_fields). */
+static void full_input(const double *v, const long long *iv, ctf_app_input_t *in)
+{
+    int k;
+    in->seq = (int64_t)iv[FULL_I_SEQ];
+    in->has_state = iv[FULL_I_HAS_STATE] != 0;
+    in->resync = iv[FULL_I_RESYNC] != 0;
+    in->measured = iv[FULL_I_MEASURED] != 0;
+    in->tau = v[FULL_I_TAU];
+    for (k = 0; k < CTF_NX; ++k) {
+        in->X[k] = v[FULL_I_X + k];
+    }
+    in->meas.valid = (uint32_t)iv[FULL_I_VALID];
+    in->meas.od_tau = v[FULL_I_OD_TAU];
+    for (k = 0; k < CTF_MEAS_OD_M; ++k) {
+        in->meas.od[k] = v[FULL_I_OD + k];
+    }
+    in->meas.range_tau = v[FULL_I_RANGE_TAU];
+    in->meas.eps = v[FULL_I_EPS];
+    in->meas.angles_tau = v[FULL_I_ANGLES_TAU];
+    for (k = 0; k < CTF_MEAS_ANGLES_M; ++k) {
+        in->meas.angles[k] = v[FULL_I_ANGLES + k];
+    }
 }
 
 /* A count option's value: an integer in [lo, hi]; -1 with a message otherwise. */
@@ -152,6 +249,10 @@ static int cmd_eval(int argc, char **argv)
     const char *table = NULL;
     ctf_app_config_t cfg;
     int independent = 0;
+    int full = 0;
+    unsigned char is_int[FULL_NFIELDS];
+    long long int_lo[FULL_NFIELDS];
+    long long int_hi[FULL_NFIELDS];
     long lineno = 0;
     int64_t seq = 0;
     int i;
@@ -162,6 +263,8 @@ static int cmd_eval(int argc, char **argv)
             table = argv[++i];
         } else if (strcmp(argv[i], "--independent") == 0) {
             independent = 1;
+        } else if (strcmp(argv[i], "--full-input") == 0) {
+            full = 1;
         } else if (strcmp(argv[i], "--hold-steps") == 0 && i + 1 < argc) {
             if (parse_count(argv[i], argv[i + 1], 0ul, CTF_APP_STEPS_MAX, &cfg.hold_steps) != 0) {
                 return 2;
@@ -185,12 +288,15 @@ static int cmd_eval(int argc, char **argv)
     if (ctf_fsw_app_load(table, &cfg) != 0) {
         return 2;
     }
+    full_int_fields(is_int, int_lo, int_hi);
     while (fgets(line, sizeof line, stdin) != NULL) {
-        double v[EVAL_NFIELDS];
+        double v[EVAL_NFIELDS_MAX];
+        long long iv[EVAL_NFIELDS_MAX];
         char msg[160];
         ctf_app_input_t in;
         ctf_app_output_t res;
         const ctf_fsw_output_t *out = &res.cmd;
+        ctf_status_t st;
         size_t n = strlen(line);
         int k;
 
@@ -203,28 +309,40 @@ static int cmd_eval(int argc, char **argv)
         if (is_blank(line)) {
             continue;
         }
-        if (parse_line(line, v, msg, sizeof msg) != 0) {
+        if (parse_fields(line, full ? FULL_NFIELDS : EVAL_NFIELDS, full ? is_int : NULL, int_lo,
+                         int_hi, v, iv, msg, sizeof msg) != 0) {
             fprintf(stderr, "ctf-fsw: stdin line %ld: %s\n", lineno, msg);
             return 2;
         }
-        in.has_state = 1;
-        in.resync = 0;
-        in.seq = seq++;
-        in.tau = v[0];
-        for (k = 0; k < CTF_NX; ++k) {
-            in.X[k] = v[1 + k];
+        memset(&in, 0, sizeof in);
+        if (full) {
+            full_input(v, iv, &in);
+        } else {
+            in.has_state = 1;
+            in.resync = 0;
+            in.measured = 0;
+            in.seq = seq++;
+            in.tau = v[0];
+            for (k = 0; k < CTF_NX; ++k) {
+                in.X[k] = v[1 + k];
+            }
         }
         if (independent && ctf_app_reset(&g_ctf_fsw_app) != CTF_OK) {
             fprintf(stderr, "ctf-fsw: internal error: reset failed\n");
             return 2;
         }
-        (void)ctf_app_update(&g_ctf_fsw_app, &in, &res); /* the outcome is in flags, mode, reason */
+        /* the outcome is in flags, mode, reason (and the status, printed with --full-input) */
+        st = ctf_app_update(&g_ctf_fsw_app, &in, &res);
         printf("%.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g "
-               "%.17g %.17g %ld %d %d\n",
+               "%.17g %.17g %ld %d %d",
                out->u[0], out->u[1], out->u[2], out->u[3], out->u[4], out->u[5], out->thrust_N[0],
                out->thrust_N[1], out->thrust_N[2], out->torque_Nm[0], out->torque_Nm[1],
                out->coulomb_N, out->q_C[0], out->q_C[1], (long)out->flags, (int)res.mode,
                (int)res.reason);
+        if (full) {
+            printf(" %d", (int)st);
+        }
+        putchar('\n');
     }
     if (ferror(stdin)) {
         fprintf(stderr, "ctf-fsw: stdin line %ld: read error\n", lineno + 1);

@@ -7,6 +7,10 @@ scenario error (one line on stderr), as for the C programs.
     propagate   the reference plant (docs/model.md) integrated with DOP853 from a scenario's
                 initial state, zero thrust, torques and charges; prints `tau` and the 12
                 states (%.17g) at the end (and every --every-s seconds), optionally plots.
+    replay      a run's recorded states through the current flight software, every command
+                and mode diffed against the recorded ones (ctfsil.replay, docs/tools.md §4).
+    export-mcap a run's LCM log as RUN_DIR/run.mcap for Foxglove (ctfsil.mcap_export,
+                docs/tools.md §3).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import model, sil_cli
+from . import model, replay, sil_cli
 from .model import PlantParams
 from .scenario import ScenarioError, load_scenario
 
@@ -103,6 +107,33 @@ def _plot_trajectory(p: object, tau: np.ndarray, Y: np.ndarray, path: str, title
     fig.suptitle(title)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# --- replay, export-mcap (docs/tools.md) ---------------------------------------------------------
+
+
+@command("replay", "replay a run's recorded states through the current flight software and "
+         "diff every command and mode (exit 0 identical, 1 different, 2 bad input)",
+         replay.add_arguments)
+def _replay(a: argparse.Namespace) -> int:
+    return replay.main(a)
+
+
+def _export_mcap_args(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (run.lcmlog)")
+    ap.add_argument("--out", default=None, help="output file (default RUN_DIR/run.mcap)")
+    ap.add_argument("--scenario", default=None,
+                    help="the run's scenario, for the physical-units channel (default: "
+                         "run.json's)")
+
+
+@command("export-mcap", "write a run's LCM log as RUN_DIR/run.mcap (JSON messages with "
+         "schemas, for Foxglove)", _export_mcap_args)
+def _export_mcap(a: argparse.Namespace) -> int:
+    # imported here: the one command that needs the mcap package
+    from . import mcap_export  # noqa: PLC0415
+
+    return mcap_export.main(a)
 
 
 # --- dispatch ----------------------------------------------------------------------------------
