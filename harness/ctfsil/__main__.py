@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import model, replay, sil_cli
+from . import mcap_export, model, replay, sil_cli
 from .model import PlantParams
 from .scenario import ScenarioError, load_scenario
 
@@ -130,9 +130,6 @@ def _export_mcap_args(ap: argparse.ArgumentParser) -> None:
 @command("export-mcap", "write a run's LCM log as RUN_DIR/run.mcap (JSON messages with "
          "schemas, for Foxglove)", _export_mcap_args)
 def _export_mcap(a: argparse.Namespace) -> int:
-    # imported here: the one command that needs the mcap package
-    from . import mcap_export  # noqa: PLC0415
-
     return mcap_export.main(a)
 
 
