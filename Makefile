@@ -251,3 +251,4 @@ distclean: clean
 include mk/pil.mk mk/bench.mk
 include mk/campaign.mk
 include mk/mutate.mk
+include mk/spy.mk

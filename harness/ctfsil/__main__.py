@@ -11,6 +11,8 @@ scenario error (one line on stderr), as for the C programs.
                 and mode diffed against the recorded ones (ctfsil.replay, docs/tools.md §4).
     export-mcap a run's LCM log as RUN_DIR/run.mcap for Foxglove (ctfsil.mcap_export,
                 docs/tools.md §3).
+    spy         lcm-spy with the project's types on a paced run in a private network
+                namespace, or on a given LCM URL (ctfsil.spy, docs/tools.md §1; make spy).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import mcap_export, model, replay, sil_cli
+from . import mcap_export, model, replay, sil_cli, spy
 from .model import PlantParams
 from .scenario import ScenarioError, load_scenario
 
@@ -131,6 +133,12 @@ def _export_mcap_args(ap: argparse.ArgumentParser) -> None:
          "schemas, for Foxglove)", _export_mcap_args)
 def _export_mcap(a: argparse.Namespace) -> int:
     return mcap_export.main(a)
+
+
+@command("spy", "lcm-spy with the project's types: on a paced run in a private network "
+         "namespace, or on --lcm-url URL (make spy)", spy.add_arguments)
+def _spy(a: argparse.Namespace) -> int:
+    return spy.main(a)
 
 
 # --- dispatch ----------------------------------------------------------------------------------

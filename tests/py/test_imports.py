@@ -22,7 +22,7 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("run machinery", {"netns", "netns_supervisor", "udplogger", "logio", "sil", "batch"}),
     ("analysis", {"design", "claims", "runstats", "diagnostics", "figures", "report"}),
     ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
-                   "study", "pil", "replay", "mcap_export"}),
+                   "study", "pil", "replay", "mcap_export", "spy"}),
     ("command line", {"sil_cli", "__main__"}),
 ]
 # no intra-package import inside a function, except these (module -> reason)
