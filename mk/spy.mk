@@ -3,6 +3,9 @@
 #   make spy                 a paced run of SPY_SCENARIO (default paper-tuned.json) at SPY_SPEED
 #                            (default 100x) in a private network namespace, lcm-spy in the same
 #                            namespace on the run's bus; closing lcm-spy ends the run
+#   make spy LOG=FILE        FILE (a run's run.lcmlog) played back by lcm-logplayer at LOG_SPEED
+#                            (default 1) times the recorded pace in a private network namespace,
+#                            lcm-spy in the same namespace
 #   make spy LCM_URL=URL     lcm-spy alone on that bus (in the current network namespace)
 #   make spy-jar             only build/java/ctf_types.jar: lcm-gen --java of lcm_types/*.lcm,
 #                            compiled with javac against the lcm.jar that the pinned lcm Python
@@ -18,6 +21,8 @@ APT_PKGS += openjdk-17-jdk-headless libjchart2d-java
 SPY_SCENARIO ?= harness/scenarios/paper-tuned.json
 SPY_SPEED ?= 100
 LCM_URL ?=
+LOG ?=
+LOG_SPEED ?= 1
 JAVA_DIR := $(BUILD)/java
 CTF_TYPES_JAR := $(JAVA_DIR)/ctf_types.jar
 LCM_JAR_CMD = $(PY) -c 'import lcm, pathlib; print(pathlib.Path(lcm.__file__).resolve().parents[1] / "share" / "java" / "lcm.jar")'
@@ -36,6 +41,9 @@ spy-jar: $(CTF_TYPES_JAR)
 spy: deps all $(CTF_TYPES_JAR)
 	@if [ -n "$(LCM_URL)" ]; then \
 	  PYTHONPATH=harness CTF_BUILD=$(BUILD) $(PY) -m ctfsil spy --lcm-url '$(LCM_URL)'; \
+	elif [ -n "$(LOG)" ]; then \
+	  PYTHONPATH=harness CTF_BUILD=$(BUILD) $(PY) -m ctfsil spy --log '$(LOG)' \
+	    --log-speed $(LOG_SPEED); \
 	else \
 	  PYTHONPATH=harness CTF_BUILD=$(BUILD) $(PY) -m ctfsil spy --scenario $(SPY_SCENARIO) \
 	    --speed $(SPY_SPEED); \

@@ -4,6 +4,9 @@
         a paced run of S inside a private network namespace (ctfsil.netns) and lcm-spy in
         the same namespace, on the run's LCM URL; the run folder is runs/spy-<UTC time>/
         (its log is recorded as for any run). Closing lcm-spy ends the run.
+    python -m ctfsil spy --log RUN_DIR/run.lcmlog [--log-speed N]   (make spy LOG=...)
+        a recorded log played back by lcm-logplayer inside a private network namespace, at
+        N times the recorded pace, and lcm-spy in the same namespace.
     python -m ctfsil spy --lcm-url URL                              (make spy LCM_URL=URL)
         lcm-spy alone on that bus, in the current namespace.
 
@@ -39,7 +42,8 @@ SPY_MAIN = "lcm.spy.Spy"
 # xmlgraphics-commons)
 JCHART2D_JAR = Path("/usr/share/java/jchart2d.jar")
 
-__all__ = ["lcm_jar", "types_jar", "classpath", "spy_argv", "live", "add_arguments", "main"]
+__all__ = ["lcm_jar", "types_jar", "classpath", "spy_argv", "live", "playback",
+           "add_arguments", "main"]
 
 
 def lcm_jar() -> Path:
@@ -96,10 +100,32 @@ def live(scenario: str | os.PathLike, out_dir: str | os.PathLike, *, speed: floa
                          timeout_s=viewer_timeout_s)
 
 
+def playback(log: str | os.PathLike, out_dir: str | os.PathLike, *, speed: float = 1.0,
+             viewer: Sequence[str] | None = None,
+             viewer_timeout_s: float | None = None) -> RunOutcome:
+    """The LCM log played back by lcm-logplayer (at `speed` times the recorded pace) in a
+    private network namespace, the viewer (lcm-spy by default) in the same one; the viewer
+    is the main process. NetnsError if no namespace can be made."""
+    log_p = Path(log).resolve()
+    if not log_p.is_file():
+        raise FileNotFoundError(f"{log_p}: no such LCM log")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    view = list(viewer) if viewer is not None else spy_argv("{LCM_URL}")
+    player = ["lcm-logplayer", f"--speed={speed:.17g}", "--lcm-url={LCM_URL}", str(log_p)]
+    procs = [Proc("viewer", view, ready={"delay_s": 1.0}, main=True),
+             Proc("player", player, grace_s=2.0)]
+    return run_processes(procs, out, log_path=None, lcm_url=None, timeout_s=viewer_timeout_s)
+
+
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--lcm-url", default=None,
                     help="watch this bus (no run is started); default: start a paced run in "
                          "a private network namespace and watch it")
+    ap.add_argument("--log", default=None,
+                    help="play this LCM log back (lcm-logplayer) instead of starting a run")
+    ap.add_argument("--log-speed", type=float, default=1.0,
+                    help="playback pace, times the recorded one (with --log)")
     ap.add_argument("--scenario", default=str(REPO / "harness" / "scenarios" /
                                               "paper-tuned.json"), help="scenario of the run")
     ap.add_argument("--speed", type=float, default=100.0,
@@ -113,13 +139,18 @@ def main(a: argparse.Namespace) -> int:
         if a.lcm_url:
             argv = spy_argv(a.lcm_url)
             os.execvp(argv[0], argv)  # lcm-spy in this process: its exit status is ours
-        if not a.speed > 0:
-            raise ValueError(f"--speed {a.speed}: expected a pace > 0")
+        if not a.speed > 0 or not a.log_speed > 0:
+            raise ValueError(f"--speed {a.speed}, --log-speed {a.log_speed}: expected > 0")
         stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         out = Path(a.out) if a.out else REPO / "runs" / f"spy-{stamp}"
-        print(f"spy: paced run of {a.scenario} at {a.speed:g}x in {out}; close lcm-spy to end",
-              file=sys.stderr)
-        o = live(a.scenario, out, speed=a.speed, steps=a.steps)
+        if a.log:
+            print(f"spy: {a.log} played back at {a.log_speed:g}x; close lcm-spy to end "
+                  f"(process logs in {out})", file=sys.stderr)
+            o = playback(a.log, out, speed=a.log_speed)
+        else:
+            print(f"spy: paced run of {a.scenario} at {a.speed:g}x in {out}; close lcm-spy to "
+                  f"end", file=sys.stderr)
+            o = live(a.scenario, out, speed=a.speed, steps=a.steps)
     except (FileNotFoundError, RuntimeError) as e:
         print(f"ctfsil spy: {e}", file=sys.stderr)
         return 2

@@ -4,8 +4,9 @@
  *
  *   java -cp lcm.jar:ctf_types.jar ctftools.CtfDump log FILE TYPE...
  *       every event of the LCM log FILE (read with lcm.jar's log reader, lcm.logging.Log)
- *   java -cp lcm.jar:ctf_types.jar ctftools.CtfDump live URL COUNT SECONDS TYPE...
- *       the first COUNT messages on the bus URL, at most SECONDS seconds (exit 3 if fewer)
+ *   java -cp lcm.jar:ctf_types.jar ctftools.CtfDump live URL REGEX COUNT SECONDS TYPE...
+ *       the first COUNT messages on the bus URL of the channels matching the regular
+ *       expression REGEX (LCM's subscribe), at most SECONDS seconds (exit 3 if fewer)
  *
  * TYPE: the simple names of the generated classes of package ctf (state_t, command_t, ...). An
  * event's type is found by its 8-byte fingerprint (LCM_FINGERPRINT of each class); an event of
@@ -134,11 +135,12 @@ public final class CtfDump {
         return 0;
     }
 
-    private int dumpLive(String url, int count, double seconds) throws IOException, InterruptedException {
+    private int dumpLive(String url, String regex, int count, double seconds)
+            throws IOException, InterruptedException {
         final List<String> out = new ArrayList<>();
         final Object lock = new Object();
         LCM lc = new LCM(url);
-        lc.subscribe(".*", new LCMSubscriber() {
+        lc.subscribe(regex, new LCMSubscriber() {
             @Override
             public void messageReceived(LCM l, String channel, LCMDataInputStream ins) {
                 try {
@@ -178,11 +180,11 @@ public final class CtfDump {
         int rc;
         if (args.length >= 3 && args[0].equals("log")) {
             rc = new CtfDump(args, 2).dumpLog(args[1]);
-        } else if (args.length >= 5 && args[0].equals("live")) {
-            rc = new CtfDump(args, 4).dumpLive(args[1], Integer.parseInt(args[2]),
-                    Double.parseDouble(args[3]));
+        } else if (args.length >= 6 && args[0].equals("live")) {
+            rc = new CtfDump(args, 5).dumpLive(args[1], args[2], Integer.parseInt(args[3]),
+                    Double.parseDouble(args[4]));
         } else {
-            System.err.println("usage: CtfDump log FILE TYPE... | CtfDump live URL COUNT SECONDS TYPE...");
+            System.err.println("usage: CtfDump log FILE TYPE... | CtfDump live URL REGEX COUNT SECONDS TYPE...");
             rc = 2;
         }
         System.exit(rc);

@@ -8,7 +8,9 @@
   distinct value in every field, NaN and -0.0 among them;
 - on the bus of a paced run inside its private network namespace (ctfsil.spy.live, the
   wiring of `make spy` with the headless decoder in lcm-spy's place), the decoder receives
-  the run's messages, each equal to the recorded one.
+  the run's messages, each equal to the recorded one;
+- a recorded log played back by lcm-logplayer in a private namespace (`make spy LOG=...`):
+  the decoder receives every CTF_* message of the log, in order, equal to the recorded one.
 """
 
 from __future__ import annotations
@@ -159,7 +161,7 @@ def test_live_bus_of_a_paced_run(types_jar: Path, tmp_path: Path) -> None:
     out = tmp_path / "live"
     n = 40
     viewer = ["java", "-Djava.net.preferIPv4Stack=true", "-cp", spy.classpath(),
-              "ctftools.CtfDump", "live", "{LCM_URL}", str(n), "30", *TYPES]
+              "ctftools.CtfDump", "live", "{LCM_URL}", "CTF_.*", str(n), "30", *TYPES]
     try:
         o = spy.live(SCENARIO, out, speed=200.0, steps=30, viewer=viewer, viewer_timeout_s=90)
         assert o.ok and o.isolated, o.error
@@ -182,6 +184,30 @@ def test_live_bus_of_a_paced_run(types_jar: Path, tmp_path: Path) -> None:
                        for m in cands), j
             seen.add(j["channel"])
         assert {"CTF_STATE", "CTF_COMMAND", "CTF_TRUTH"} <= seen, seen
+    finally:
+        left = procs_mentioning(str(out))
+        assert not left, f"processes left behind: {left}"
+
+
+def test_playback_of_a_recorded_log(types_jar: Path, recorded: Path, tmp_path: Path) -> None:
+    """`make spy LOG=...`'s wiring: lcm-logplayer in a private namespace, the decoder on its
+    bus receives every message of the log, equal to the recorded one, in the log's order."""
+    out = tmp_path / "play"
+    want = [(ch, data) for ch, _ts, data in _python_events(recorded) if ch in RECORDED]
+    viewer = ["java", "-Djava.net.preferIPv4Stack=true", "-cp", spy.classpath(),
+              "ctftools.CtfDump", "live", "{LCM_URL}", "CTF_.*", str(len(want)), "30",
+              *TYPES]
+    try:
+        o = spy.playback(recorded, out, speed=20.0, viewer=viewer, viewer_timeout_s=90)
+        assert o.ok and o.isolated and o.links == ["lo"], o.error
+        v = o.procs["viewer"]
+        assert v.rc == 0, v.stderr_tail
+        got = [json.loads(line) for line in Path(v.stdout_path).read_text().splitlines()]
+        assert [j["channel"] for j in got] == [ch for ch, _d in want]
+        for j, (ch, data) in zip(got, want):
+            m = getattr(ctf, RECORDED[ch]).decode(data)
+            bad = [f for f in m.__slots__ if not _same(getattr(m, f), j["fields"][f])]
+            assert not bad, (ch, m.seq, bad)
     finally:
         left = procs_mentioning(str(out))
         assert not left, f"processes left behind: {left}"
