@@ -25,13 +25,14 @@ docs/foxglove-layout.json plots it beside the commands and charges.
 from __future__ import annotations
 
 import argparse
+import heapq
 import json
 import math
 import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 from mcap.well_known import MessageEncoding, SchemaEncoding
@@ -173,17 +174,28 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
-def _rows(cols: dict[str, np.ndarray], names: list[str]) -> list[dict[str, Any]]:
+def _iter_rows(cols: dict[str, np.ndarray], names: list[str]) -> Iterator[dict[str, Any]]:
     """One dict per message from the decoded columns (numpy -> Python per column)."""
     lists = {n: np.asarray(cols[n]).tolist() for n in names}
     nonfinite = {n for n in names if np.asarray(cols[n]).dtype.kind == "f"
                  and not np.all(np.isfinite(cols[n]))}
     n_msgs = len(lists[names[0]]) if names else 0
-    out = []
     for i in range(n_msgs):
-        out.append({n: (_jsonable(lists[n][i]) if n in nonfinite else lists[n][i])
-                    for n in names})
-    return out
+        yield {n: (_jsonable(lists[n][i]) if n in nonfinite else lists[n][i]) for n in names}
+
+
+def _rows(cols: dict[str, np.ndarray], names: list[str]) -> list[dict[str, Any]]:
+    return list(_iter_rows(cols, names))
+
+
+Event = tuple[int, int, int, bytes]  # (log time ns, channel id, sequence, JSON bytes)
+
+
+def _events(cid: int, cols: dict[str, np.ndarray], names: list[str],
+            times: list[int]) -> Iterator[Event]:
+    """The messages of one channel, in the log's order (its receive-time order)."""
+    for k, (row, tns) in enumerate(zip(_iter_rows(cols, names), times)):
+        yield (tns, cid, k, json.dumps(row, allow_nan=False).encode())
 
 
 @dataclass
@@ -231,8 +243,8 @@ def export(run_dir: str | Path, out: str | Path | None = None,
         schema_ids = {t: w.register_schema(name=f"ctf.{t}", encoding=SchemaEncoding.JSONSchema,
                                            data=json.dumps(json_schema(t)).encode())
                       for t in sorted(set(typed.values()))}
-        # (message log time, channel id, sequence, bytes): written in log-time order
-        events: list[tuple[int, int, int, bytes]] = []
+        # every channel's messages, merged into log-time order as they are written
+        streams: list[Iterator[Event]] = []
         for ch in sorted(typed):
             t = typed[ch]
             cid = w.register_channel(topic=ch, message_encoding=MessageEncoding.JSON,
@@ -242,21 +254,19 @@ def export(run_dir: str | Path, out: str | Path | None = None,
             cols = logio.decode_messages(t, msgs)
             names = [fd.name for fd in lcm_field_docs(t).fields]
             times = (np.asarray(ts, dtype=np.int64) * 1000).tolist()
-            for k, (row, tns) in enumerate(zip(_rows(cols, names), times)):
-                events.append((tns, cid, k, json.dumps(row, allow_nan=False).encode()))
+            streams.append(_events(cid, cols, names, times))
             counts[ch] = len(msgs)
             if ch == "CTF_TRUTH" and scn is not None and len(msgs):
-                events += _physical_events(w, cols, times, scn)
+                streams.append(_physical_events(w, cols, times, scn))
                 counts[PHYSICAL_CHANNEL] = len(msgs)
-        events.sort(key=lambda e: (e[0], e[1], e[2]))
-        for tns, cid, k, data in events:
+        for tns, cid, k, data in heapq.merge(*streams):
             w.add_message(channel_id=cid, log_time=tns, data=data, publish_time=tns, sequence=k)
         w.finish()
     return ExportResult(str(out_p), counts, skipped)
 
 
 def _physical_events(w: Writer, cols: dict[str, np.ndarray], times: list[int],
-                     scn: Any) -> list[tuple[int, int, int, bytes]]:
+                     scn: Any) -> Iterator[Event]:
     sid = w.register_schema(name="ctf.truth_physical", encoding=SchemaEncoding.JSONSchema,
                             data=json.dumps(physical_schema()).encode())
     cid = w.register_channel(topic=PHYSICAL_CHANNEL, message_encoding=MessageEncoding.JSON,
@@ -266,9 +276,7 @@ def _physical_events(w: Writer, cols: dict[str, np.ndarray], times: list[int],
     phys = {"seq": np.asarray(cols["seq"]), "t_days": h["t_days"], "pos_km": h["pos_km"],
             "pos_err_km": h["pos_err_km"], "alpha_rad": h["alpha"], "beta_rad": h["beta"],
             "Ld_m": h["Ld_m"], "Ld_error_m": h["Ld_m"] - float(scn.target.Ld_m)}
-    names = [n for n, *_ in _PHYSICAL_FIELDS]
-    return [(tns, cid, k, json.dumps(row, allow_nan=False).encode())
-            for k, (row, tns) in enumerate(zip(_rows(phys, names), times))]
+    return _events(cid, phys, [n for n, *_ in _PHYSICAL_FIELDS], times)
 
 
 def main(a: argparse.Namespace) -> int:

@@ -173,23 +173,40 @@ def input_lines(inputs: dict[str, np.ndarray]) -> np.ndarray:
 def run_eval(table: str | Path, inputs: dict[str, np.ndarray],
              eval_args: list[str] | None = None) -> np.ndarray:
     """The flight software's outputs (steps x NOUT, float64; the integers exact) for the
-    inputs, from `ctf-fsw eval --full-input` (one process: the steps are one stream)."""
+    inputs, from `ctf-fsw eval --full-input` (one process: the steps are one stream). The
+    output is read in blocks of lines, so that a 54-day run does not hold its text at once."""
     fmt = " ".join(f for _name, k, f in INPUT_COLUMNS for _j in range(k))
     argv = [str(binary("ctf-fsw")), "eval", "--table", str(table), "--full-input",
             *(eval_args or [])]
-    with tempfile.TemporaryFile("w+") as fin:
+    n = len(inputs["seq"])
+    out = np.empty((n, NOUT))
+    got = 0
+    with tempfile.TemporaryFile("w+") as fin, tempfile.TemporaryFile("w+") as ferr:
         np.savetxt(fin, input_lines(inputs), fmt=fmt)
         fin.seek(0)
-        r = subprocess.run(argv, stdin=fin, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise ReplayError(f"ctf-fsw eval failed with status {r.returncode}: "
-                          f"{r.stderr.strip()}")
-    vals = np.array(r.stdout.split(), dtype=np.float64)
-    n = len(inputs["seq"])
-    if vals.size != n * NOUT:
-        raise ReplayError(f"ctf-fsw eval gave {vals.size} numbers for {n} steps, expected "
-                          f"{n * NOUT}")
-    return vals.reshape(n, NOUT)
+        with subprocess.Popen(argv, stdin=fin, stdout=subprocess.PIPE, stderr=ferr,
+                              text=True) as p:
+            assert p.stdout is not None
+            while True:
+                block = p.stdout.readlines(1 << 22)
+                if not block:
+                    break
+                vals = np.array(" ".join(block).split(), dtype=np.float64)
+                rows = len(block)
+                if vals.size != rows * NOUT or got + rows > n:
+                    p.kill()
+                    raise ReplayError(f"ctf-fsw eval: output line {got + 1}..: expected "
+                                      f"{NOUT} numbers a line for {n} steps")
+                out[got:got + rows] = vals.reshape(rows, NOUT)
+                got += rows
+            rc = p.wait()
+        ferr.seek(0)
+        err = ferr.read().strip()
+    if rc != 0:
+        raise ReplayError(f"ctf-fsw eval failed with status {rc}: {err}")
+    if got != n:
+        raise ReplayError(f"ctf-fsw eval gave {got} lines for {n} steps")
+    return out
 
 
 def _recorded_matrix(rec: dict[str, np.ndarray]) -> np.ndarray:
