@@ -9,12 +9,17 @@
 - the stream semantics of --full-input against ctf_app.h's transitions (no new state ->
   HOLD with the last command and FLAG_STALE_INPUT, then SAFE with E_INPUT_TIMEOUT; an old
   seq counts as no new state; resync accepts it);
+- runs whose step stream is not one state per step replay identically too: a paced run
+  with lost states (the node's stale steps in HOLD: as many steps without a new state as the
+  node counted stale inputs) and a lockstep run with dropped, duplicated, reordered and
+  corrupted messages (re-sends answered from the cache, corrupt states rejected);
 - how steps follow from a log (re-sent commands, paced stale steps, resync) on a synthetic
   log; bad input (exit 2).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import re
 import subprocess
@@ -140,6 +145,46 @@ def test_replay_with_one_weight_changed_names_the_first_difference(recorded: Pat
     assert abs(got_rep - pred_value) <= C_RTOL * abs(pred_value), (got_rep, pred_value)
 
 
+def test_replay_of_a_paced_run_with_lost_states(tmp_path: Path) -> None:
+    out = tmp_path / "paced"
+    res = sil.run(SCENARIO, out, steps=200, speed=500.0,
+                  faults={"seed": 3, "state": {"drop": 0.3}})
+    try:
+        assert res.status == "ok", res.message
+        sil.require_complete_log(res)
+        inputs, rec = replay.steps_from_log(logio.read_log(out / "run.lcmlog"))
+        stale = int(np.sum(inputs["has_state"] == 0))
+        # the replay's steps without a new state are the node's own stale inputs
+        assert stale == res.fsw_summary["stale_inputs"] > 0, (stale, res.fsw_summary)
+        assert len(rec["seq"]) == res.fsw_summary["steps"]
+        assert np.any(rec["mode"] == codes.MODE_HOLD)
+        r = _cli("replay", str(out))
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert f"replay: {len(rec['seq'])} steps" in r.stdout
+    finally:
+        left = procs_mentioning(str(out))
+        assert not left, f"processes left behind: {left}"
+
+
+def test_replay_of_a_lockstep_run_with_faults(tmp_path: Path) -> None:
+    out = tmp_path / "faults"
+    res = sil.run(SCENARIO, out, steps=200, timeout_ms=100,
+                  faults={"seed": 5, "state": {"drop": 0.1, "dup": 0.1, "reorder": 0.1,
+                                               "corrupt": 0.05},
+                          "command": {"drop": 0.1, "dup": 0.1}})
+    try:
+        assert res.status == "ok", res.message
+        sil.require_complete_log(res)
+        fs = res.fsw_summary
+        assert fs["duplicates"] > 0 and fs["rejected"] > 0, fs  # the faults were exercised
+        r = _cli("replay", str(out))
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert f"replay: {fs['steps']} steps" in r.stdout and "identical" in r.stdout
+    finally:
+        left = procs_mentioning(str(out))
+        assert not left, f"processes left behind: {left}"
+
+
 # --- ctf-fsw eval --full-input: the stream semantics of ctf_app.h ------------------------------
 
 
@@ -258,15 +303,24 @@ def test_steps_from_log_rejects_gaps() -> None:
         replay.steps_from_log(log)
 
 
-def test_replay_bad_input(recorded: Path, tmp_path: Path) -> None:
-    r = _cli("replay", str(tmp_path / "nothing"))
+def _main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str]:
+    """replay.main in this process (the CLI's handler): (exit status, stderr)."""
+    ap = argparse.ArgumentParser()
+    replay.add_arguments(ap)
+    rc = replay.main(ap.parse_args(list(args)))
+    return rc, capsys.readouterr().err
+
+
+def test_replay_bad_input(recorded: Path, tmp_path: Path,
+                          capsys: pytest.CaptureFixture[str]) -> None:
+    r = _cli("replay", str(tmp_path / "nothing"))  # the command line's exit status
     assert r.returncode == 2 and "not a run folder" in r.stderr, r.stderr
-    r = _cli("replay", str(tmp_path))
-    assert r.returncode == 2 and "run.lcmlog: no such log" in r.stderr, r.stderr
+    rc, err = _main(capsys, str(tmp_path))
+    assert rc == 2 and "run.lcmlog: no such log" in err, err
     bad = tmp_path / "bad.bin"
     bad.write_bytes((recorded / "table.bin").read_bytes()[:100])
-    r = _cli("replay", str(recorded), "--table", str(bad))
-    assert r.returncode == 2 and "ctf-fsw eval failed with status 2" in r.stderr, r.stderr
+    rc, err = _main(capsys, str(recorded), "--table", str(bad))
+    assert rc == 2 and "ctf-fsw eval failed with status 2" in err, err
     # a log that lost one command: refused (not reported as a difference)
     d = tmp_path / "lossy"
     d.mkdir()
@@ -282,5 +336,11 @@ def test_replay_bad_input(recorded: Path, tmp_path: Path) -> None:
         dst.write_event(e.timestamp, e.channel, e.data)
     src.close()
     dst.close()
-    r = _cli("replay", str(d))
-    assert r.returncode == 2 and "command seq 3 is followed by 5" in r.stderr, r.stderr
+    rc, err = _main(capsys, str(d))
+    assert rc == 2 and "command seq 3 is followed by 5" in err, err
+    # a run whose flight software was restarted
+    meta = json.loads((recorded / "run.json").read_text())
+    meta["restarted"] = ["fsw"]
+    (d / "run.json").write_text(json.dumps(meta))
+    rc, err = _main(capsys, str(d))
+    assert rc == 2 and "flight software was restarted" in err, err
