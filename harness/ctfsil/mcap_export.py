@@ -42,7 +42,8 @@ from . import lcmtypes, logio, report
 from .scenario import ScenarioError, load_scenario
 
 PHYSICAL_CHANNEL = "CTF_TRUTH_PHYSICAL"
-TYPES = ("state_t", "command_t", "truth_t", "health_t")  # lcm_types/*.lcm, package ctf
+# the message types: every lcm_types/*.lcm (package ctf); a new .lcm file is exported as is
+TYPES = tuple(sorted(p.stem for p in logio._lcm_types_dir().glob("*.lcm")))  # noqa: SLF001 - the one place that knows the folder
 
 _JSON_TYPE = {"int8_t": "integer", "byte": "integer", "boolean": "integer",
               "int16_t": "integer", "int32_t": "integer", "int64_t": "integer",

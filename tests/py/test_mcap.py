@@ -108,9 +108,12 @@ def test_counts_values_and_times_match_the_lcm_log(exported: Path) -> None:
 
 def test_schemas_have_every_field_with_comment_and_unit(exported: Path) -> None:
     chans, _ = _mcap(exported / "run.mcap")
+    assert list(mcap_export.TYPES) == TYPES
+    in_file = {name: schema for name, _enc, schema, _menc in chans.values()}
     for t in TYPES:
-        ch = next(c for c, tt in CHANNEL_TYPE.items() if tt == t)
-        schema = chans[ch][2]
+        schema = mcap_export.json_schema(t)
+        if f"ctf.{t}" in in_file:  # the file carries the same schema
+            assert in_file[f"ctf.{t}"] == schema, t
         text = (REPO / "lcm_types" / f"{t}.lcm").read_text()
         # the fields: every non-const declaration of the .lcm file
         decl = re.findall(r"^\s*(?!const)(?:int8_t|int16_t|int32_t|int64_t|double|float|byte|"
@@ -123,14 +126,15 @@ def test_schemas_have_every_field_with_comment_and_unit(exported: Path) -> None:
                 assert p["type"] == "array" and p["minItems"] == p["maxItems"] == int(dim)
             if comment:
                 assert comment.strip() in p["description"], (t, name)
+    for t in CHANNEL_TYPE.values():
+        assert f"ctf.{t}" in in_file, t
     units = {("command_t", "thrust_N"): "N", ("command_t", "torque_Nm"): "N m",
              ("command_t", "q_C"): "C", ("command_t", "coulomb_N"): "N",
              ("truth_t", "srp1_N"): "N", ("state_t", "t_s"): "s", ("state_t", "angles"): "rad",
              ("state_t", "tau"): "1", ("command_t", "u"): "1", ("state_t", "wall_ns"): "ns"}
     for (t, f), unit in units.items():
-        ch = next(c for c, tt in CHANNEL_TYPE.items() if tt == t)
-        assert chans[ch][2]["properties"][f].get("unit") == unit, (t, f)
-    flags = chans["CTF_COMMAND"][2]["properties"]["flags"]["description"]
+        assert in_file[f"ctf.{t}"]["properties"][f].get("unit") == unit, (t, f)
+    flags = in_file["ctf.command_t"]["properties"]["flags"]["description"]
     assert "FLAG_SAFE = 16" in flags and "FLAG_INPUT_ERROR = 32" in flags
 
 
