@@ -42,9 +42,10 @@ CHANNELS: dict[str, str] = {
 ATTR = {"CTF_STATE": "state", "CTF_COMMAND": "command", "CTF_TRUTH": "truth",
         "CTF_HEALTH": "health"}
 WALL_CLOCK_FIELDS = ("wall_ns", "compute_ns")
-# fields ignored by the log comparison: the wall-clock ones, and the message CRC (it covers
-# them; lcm_types/ctf_msgcheck.h)
-IGNORED_FIELDS = WALL_CLOCK_FIELDS + ("crc",)
+# fields ignored by the log comparison: the wall-clock ones, the run identity (random per run,
+# docs/sil.md §2.3: two runs of the same scenario differ in it and nowhere else), and the
+# message CRC (it covers them; lcm_types/ctf_msgcheck.h)
+IGNORED_FIELDS = WALL_CLOCK_FIELDS + ("run_id", "crc")
 
 _LCM_PRIM = {
     "int8_t": "i1", "byte": "u1", "boolean": "i1", "int16_t": "i2", "int32_t": "i4",
@@ -63,9 +64,13 @@ __all__ = [
     "read_raw",
     "read_log",
     "decode_messages",
+    "valid_messages",
     "save_npz",
     "load_npz",
     "compare_logs",
+    "payload",
+    "first_content_difference",
+    "first_per_seq",
     "compare_raw",
 ]
 
@@ -213,23 +218,71 @@ class LogData:
     truth: dict[str, np.ndarray] = field(default_factory=dict)
     health: dict[str, np.ndarray] = field(default_factory=dict)
     other_channels: dict[str, int] = field(default_factory=dict)  # channel -> message count
+    other_run: dict[str, int] = field(default_factory=dict)  # channel -> messages of other runs
+    corrupt: dict[str, int] = field(default_factory=dict)  # channel -> messages failing checks
 
     def channel(self, ch: str) -> dict[str, np.ndarray]:
         return getattr(self, ATTR[ch])
+
+    def only_run(self, run_id: int) -> "LogData":
+        """The messages of one run (field run_id, docs/sil.md §2.3); the others are counted
+        per channel in other_run. A stale process or a log player may leave another run's
+        messages on the bus, and the logger records all it hears."""
+        out = LogData(other_channels=dict(self.other_channels), corrupt=dict(self.corrupt))
+        for ch in CHANNELS:
+            d = self.channel(ch)
+            keep = np.asarray(d["run_id"]) == run_id
+            setattr(out, ATTR[ch], {k: v[keep] for k, v in d.items()})
+            out.other_run[ch] = int(self.other_run.get(ch, 0) + np.count_nonzero(~keep))
+        return out
 
     def counts(self) -> dict[str, int]:
         return {ch: int(len(self.channel(ch).get("log_us", []))) for ch in CHANNELS}
 
 
-def read_log(path: str | os.PathLike) -> LogData:
+def _crc32c_rows(rows: np.ndarray) -> np.ndarray:
+    """CRC-32C of each row of a (N, L) uint8 array, vectorised over the rows (crc32c)."""
+    if not _CRC32C_TABLE:
+        crc32c(b"")
+    table = np.asarray(_CRC32C_TABLE, dtype=np.uint32)
+    c = np.full(rows.shape[0], 0xFFFFFFFF, dtype=np.uint32)
+    for j in range(rows.shape[1]):
+        c = (c >> np.uint32(8)) ^ table[(c ^ rows[:, j]) & np.uint32(0xFF)]
+    return c ^ np.uint32(0xFFFFFFFF)
+
+
+def valid_messages(type_name: str, msgs: list[bytes]) -> np.ndarray:
+    """Which raw messages pass the receivers' integrity check (lcm_types/ctf_msgcheck.h): the
+    type's size, its fingerprint, and the CRC-32C of the bytes before the `crc` field. The
+    logger records whatever is on the bus, a load test's garbage included."""
+    dt = message_dtype(type_name)
+    ok = np.array([len(m) == dt.itemsize for m in msgs], dtype=bool)
+    idx = np.nonzero(ok)[0]
+    if idx.size:
+        rows = np.frombuffer(b"".join(msgs[i] for i in idx), dtype=np.uint8).reshape(
+            idx.size, dt.itemsize)
+        fp = np.frombuffer(_lcm_class(type_name)._get_packed_fingerprint(), dtype=np.uint8)
+        good = np.all(rows[:, :8] == fp, axis=1)
+        crc = rows[:, -4:].astype(np.uint32)
+        crc = (crc[:, 0] << 24) | (crc[:, 1] << 16) | (crc[:, 2] << 8) | crc[:, 3]
+        good &= _crc32c_rows(rows[:, :-4]) == crc
+        ok[idx] = good
+    return ok
+
+
+def read_log(path: str | os.PathLike, run_id: int | None = None) -> LogData:
     """Reads a SIL event log into numpy arrays per channel (CTF_STATE, CTF_COMMAND, CTF_TRUTH,
-    CTF_HEALTH); other channels are only counted."""
+    CTF_HEALTH); other channels are only counted. Messages failing the integrity check
+    (valid_messages) are dropped and counted per channel in LogData.corrupt. run_id: keep
+    only that run's messages (LogData.only_run)."""
     raw = read_raw(path)
     out = LogData()
     for ch, (msgs, ts) in raw.items():
         if ch in CHANNELS:
-            d = decode_messages(CHANNELS[ch], msgs)
-            d["log_us"] = ts
+            ok = valid_messages(CHANNELS[ch], msgs)
+            out.corrupt[ch] = int(np.count_nonzero(~ok))
+            d = decode_messages(CHANNELS[ch], [m for m, g in zip(msgs, ok) if g])
+            d["log_us"] = ts[ok]
             setattr(out, ATTR[ch], d)
         else:
             out.other_channels[ch] = len(msgs)
@@ -238,7 +291,7 @@ def read_log(path: str | os.PathLike) -> LogData:
             d = decode_messages(CHANNELS[ch], [])
             d["log_us"] = np.zeros(0, dtype=np.int64)
             setattr(out, ATTR[ch], d)
-    return out
+    return out if run_id is None else out.only_run(run_id)
 
 
 def save_npz(log: LogData, path: str | os.PathLike) -> None:
@@ -249,6 +302,10 @@ def save_npz(log: LogData, path: str | os.PathLike) -> None:
             arrays[f"{attr}.{k}"] = v
     for ch, n in log.other_channels.items():
         arrays[f"other.{ch}"] = np.asarray(n)
+    for ch, n in log.other_run.items():
+        arrays[f"other_run.{ch}"] = np.asarray(n)
+    for ch, n in log.corrupt.items():
+        arrays[f"corrupt.{ch}"] = np.asarray(n)
     np.savez_compressed(path, **arrays)
 
 
@@ -259,6 +316,10 @@ def load_npz(path: str | os.PathLike) -> LogData:
             attr, _, name = key.partition(".")
             if attr == "other":
                 out.other_channels[name] = int(z[key])
+            elif attr == "other_run":
+                out.other_run[name] = int(z[key])
+            elif attr == "corrupt":
+                out.corrupt[name] = int(z[key])
             elif attr in ATTR.values():
                 getattr(out, attr)[name] = z[key]
     return out
@@ -326,6 +387,45 @@ def compare_raw(ra: Mapping[str, tuple[list[bytes], np.ndarray]],
 def _py(v: Any) -> Any:
     a = np.asarray(v)
     return a.item() if a.ndim == 0 else a.tolist()
+
+
+def payload(log: LogData, ch: str) -> dict[str, np.ndarray]:
+    """A channel's fields that a run's content consists of: all but IGNORED_FIELDS (clocks,
+    run identity, CRC) and the logger's receive time."""
+    return {k: v for k, v in log.channel(ch).items()
+            if k not in IGNORED_FIELDS and k != "log_us"}
+
+
+def first_per_seq(log: LogData, ch: str) -> dict[str, np.ndarray]:
+    """A channel's messages, keeping the first one of each sequence number (in log order): what
+    the sender published first. Later ones with the same seq are its re-sends and duplicate
+    answers, or a stale or hostile sender's copies (a valid message of an old seq)."""
+    d = log.channel(ch)
+    seq = np.asarray(d.get("seq", []))
+    _, first = np.unique(seq, return_index=True)
+    keep = np.sort(first)
+    return {k: v[keep] for k, v in d.items()}
+
+
+def first_content_difference(a: LogData, b: LogData,
+                             channels: Iterable[str] = ("CTF_STATE", "CTF_COMMAND", "CTF_TRUTH")
+                             ) -> str | None:
+    """None if two runs carry the same messages on `channels`, else "CHANNEL.FIELD differs
+    (first at message i)" or the two counts. Per channel the first message of each sequence
+    number (first_per_seq) is compared, payload fields only (payload)."""
+    for ch in channels:
+        pa = {k: v for k, v in first_per_seq(a, ch).items() if k not in IGNORED_FIELDS
+              and k != "log_us"}
+        pb = {k: v for k, v in first_per_seq(b, ch).items() if k not in IGNORED_FIELDS
+              and k != "log_us"}
+        for k in pa:
+            va, vb = pa[k], pb[k]
+            if va.shape[0] != vb.shape[0]:
+                return f"{ch}: {va.shape[0]} messages against {vb.shape[0]}"
+            neq = np.nonzero(~np.all((va == vb).reshape(va.shape[0], -1), axis=1))[0]
+            if neq.size:
+                return f"{ch}.{k} differs (first at message {int(neq[0])})"
+    return None
 
 
 def compare_logs(path_a: str | os.PathLike, path_b: str | os.PathLike,
