@@ -16,7 +16,8 @@ the state whose seq is the command's `state_seq`; a step whose state_seq is that
 before had no new state (the paced node's stale step, has_state = 0, docs/sil.md §3.2). The
 input of a step is the recorded state message of that seq, as the node builds it
 (fsw/app/ctf_fsw_node.c): resync = the message's FLAG_RESYNC, measured = its FLAG_MEASURED,
-meas = its valid / od / range / angles fields (docs/navigation.md §2).
+meas = its valid / od / range / angles fields when measured (zero otherwise; valid masked to
+the three groups; docs/navigation.md §2).
 
 Exit status: 0 when every command and mode is identical; 1 with the first differing step and
 field; 2 on bad input (no run folder, no log, no table, a log without commands, a log that
@@ -67,6 +68,8 @@ INPUT_COLUMNS: tuple[tuple[str, int, str], ...] = (
     ("od", 6, "%.17g"), ("range_tau", 1, "%.17g"), ("range_eps", 1, "%.17g"),
     ("angles_tau", 1, "%.17g"), ("angles", 2, "%.17g"))
 NIN = sum(n for _f, n, _fmt in INPUT_COLUMNS)  # 30
+MEAS_COLUMNS = ("od_tau", "od", "range_tau", "range_eps", "angles_tau", "angles")
+VALID_ALL = 7  # state_t VALID_OD | VALID_RANGE | VALID_ANGLES
 
 __all__ = ["ReplayError", "Difference", "ReplayResult", "steps_from_log", "input_lines",
            "run_eval", "first_difference", "replay", "add_arguments", "main"]
@@ -152,6 +155,13 @@ def steps_from_log(log: logio.LogData) -> tuple[dict[str, np.ndarray], dict[str,
     }
     for name, _n, _fmt in INPUT_COLUMNS[4:]:
         inputs[name] = np.asarray(st[name])[row]
+    # as the node decodes a state: the measurement fields only with FLAG_MEASURED (else
+    # zero), the valid bits masked to the groups there are (ctf_meas.h CTF_MEAS_VALID_ALL)
+    meas = inputs["measured"] != 0
+    for name in MEAS_COLUMNS:
+        a = np.asarray(inputs[name])
+        inputs[name] = np.where(meas.reshape((-1,) + (1,) * (a.ndim - 1)), a, np.zeros_like(a))
+    inputs["valid"] = (np.asarray(inputs["valid"]).astype(np.int64) & VALID_ALL) * meas
     return inputs, rec
 
 

@@ -272,8 +272,8 @@ def _synthetic_log() -> logio.LogData:
                             replay.FLAG_END_OF_RUN])
     st["tau"] = st["seq"] * 0.1
     st["x"] = st["seq"][:, None] + np.arange(12)[None, :] * 0.01
-    st["valid"] = np.array([0, 0, 0, 0, 7, 0])
-    st["range_eps"] = np.array([0, 0, 0, 0, 3e-8, 0])
+    st["valid"] = np.array([0, 5, 0, 0, 7 | 8, 0])  # state 1's bits without FLAG_MEASURED
+    st["range_eps"] = np.array([0, 1.0, 0, 0, 3e-8, 0])
     cm = {"seq": np.array([0, 1, 2, 3, 3]), "state_seq": np.array([0, 1, 1, 3, 3]),
           "tau": np.array([0.0, 0.1, 0.1, 0.3, 0.3])}
     return logio.LogData(state=st, command=cm)
@@ -286,8 +286,9 @@ def test_steps_from_log_stale_resend_resync() -> None:
     assert inputs["has_state"].tolist() == [1, 1, 0, 1]  # the paced stale step
     assert inputs["resync"].tolist() == [0, 0, 0, 1]
     assert inputs["measured"].tolist() == [0, 0, 0, 1]
+    # the measurement fields only with FLAG_MEASURED, valid masked to the three groups
     assert inputs["valid"].tolist() == [0, 0, 0, 7]
-    assert inputs["range_eps"][3] == 3e-8
+    assert inputs["range_eps"].tolist() == [0.0, 0.0, 0.0, 3e-8]
     np.testing.assert_array_equal(inputs["x"][2], inputs["x"][1])
 
 
