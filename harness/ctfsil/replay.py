@@ -69,7 +69,8 @@ INPUT_COLUMNS: tuple[tuple[str, int, str], ...] = (
     ("angles_tau", 1, "%.17g"), ("angles", 2, "%.17g"))
 NIN = sum(n for _f, n, _fmt in INPUT_COLUMNS)  # 30
 MEAS_COLUMNS = ("od_tau", "od", "range_tau", "range_eps", "angles_tau", "angles")
-VALID_ALL = 7  # state_t VALID_OD | VALID_RANGE | VALID_ANGLES
+VALID_OD, VALID_RANGE, VALID_ANGLES = 1, 2, 4  # state_t VALID_* (lcm_types/state_t.lcm)
+VALID_ALL = VALID_OD | VALID_RANGE | VALID_ANGLES
 
 __all__ = ["ReplayError", "Difference", "ReplayResult", "steps_from_log", "input_lines",
            "run_eval", "first_difference", "replay", "add_arguments", "main"]
