@@ -314,7 +314,7 @@ static int cmd_eval(int argc, char **argv)
             fprintf(stderr, "ctf-fsw: stdin line %ld: %s\n", lineno, msg);
             return 2;
         }
-        memset(&in, 0, sizeof in);
+        memset(&in, 0, sizeof in); /* --full-input: every field given; else a perfect state */
         if (full) {
             full_input(v, iv, &in);
         } else {
