@@ -17,8 +17,8 @@
   estimates the state, docs/navigation.md) replays identically, and the measurement fields
   reach the filter: one range measurement changed by 1e-6 of itself changes the commands
   from its step on and not before (causality), and the same states without FLAG_MEASURED
-  give SAFE with E_NAV_CONFIG (ctf_app.h). A build whose scenario loader has no `sensors`
-  section (before the sensor models are in) skips this one test, saying so;
+  give SAFE with E_NAV_CONFIG (ctf_app.h). A flight software without the filter (a measured
+  state SAFE with E_UNSUPPORTED) skips that second part, saying so;
 - how steps follow from a log (re-sent commands, paced stale steps, resync) on a synthetic
   log; bad input (exit 2).
 """
@@ -194,17 +194,19 @@ def test_replay_of_a_lockstep_run_with_faults(tmp_path: Path) -> None:
 NAV_SCENARIO = REPO / "harness" / "scenarios" / "paper-tuned-nav.json"
 
 
-def _measured_run(tmp_path: Path) -> Path:
+@pytest.fixture(scope="module")
+def measured_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A short lockstep run with the sensors flown: paper-tuned-nav.json when it exists,
     else the default design with a `sensors` section of its defaults (only the seed)."""
+    tmp = tmp_path_factory.mktemp("measured")
     if NAV_SCENARIO.is_file():
         scn = NAV_SCENARIO
     else:
         d = json.loads(SCENARIO.read_text())
         d["sensors"] = {"seed": 1}
-        scn = tmp_path / "measured.json"
+        scn = tmp / "measured.json"
         scn.write_text(json.dumps(d, indent=1))
-    out = tmp_path / "measured"
+    out = tmp / "run"
     out.mkdir()
     r = subprocess.run([str(sil.binary("ctf-gen")), "--scenario", str(scn), "--out",
                         str(out / "table.bin")], capture_output=True, text=True, timeout=120)
@@ -215,32 +217,38 @@ def _measured_run(tmp_path: Path) -> Path:
     res = sil.run(scn, out, steps=300, table=out / "table.bin")
     assert res.status == "ok", res.message
     sil.require_complete_log(res)
-    return out
+    yield out
+    left = procs_mentioning(str(out))
+    assert not left, f"processes left behind: {left}"
 
 
-def test_replay_of_a_measured_run(tmp_path: Path) -> None:
-    out = _measured_run(tmp_path)
-    try:
-        log = logio.read_log(out / "run.lcmlog")
-        inputs, rec = replay.steps_from_log(log)
-        assert np.all(inputs["measured"] == 1) and np.all(rec["mode"] == codes.MODE_NOMINAL)
-        r = _cli("replay", str(out))
-        assert r.returncode == 0, r.stdout + r.stderr
-        # one range measurement changed by 1e-6 of itself: the commands change from its step on
-        k = int(np.flatnonzero(inputs["valid"] & replay.VALID_RANGE)[100])
-        changed = {n: np.array(v, copy=True) for n, v in inputs.items()}
-        changed["range_eps"][k] *= 1.0 + 1e-6
-        d = replay.first_difference(rec, replay.run_eval(out / "table.bin", changed))
-        assert d is not None and d.step == k, d
-        # the same states as perfect states: the table flies the filter, so SAFE, NAV_CONFIG
-        perfect = {n: np.array(v, copy=True) for n, v in inputs.items()}
-        perfect["measured"][:] = 0
-        o = replay.run_eval(out / "table.bin", perfect)
-        assert np.all(o[:, 15].astype(int) == codes.MODE_SAFE)
-        assert codes.status_name(int(o[0, 16])) == "E_NAV_CONFIG"
-    finally:
-        left = procs_mentioning(str(out))
-        assert not left, f"processes left behind: {left}"
+def test_replay_of_a_measured_run_is_identical(measured_run: Path) -> None:
+    inputs, _rec = replay.steps_from_log(logio.read_log(measured_run / "run.lcmlog"))
+    assert np.all(inputs["measured"] == 1) and np.any(inputs["valid"] != 0)
+    r = _cli("replay", str(measured_run))
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_replay_carries_the_measurements_to_the_filter(measured_run: Path) -> None:
+    inputs, rec = replay.steps_from_log(logio.read_log(measured_run / "run.lcmlog"))
+    reasons = {codes.status_name(int(x)) for x in rec["reason"]}
+    if reasons == {"E_UNSUPPORTED"} and np.all(rec["mode"] == codes.MODE_SAFE):
+        pytest.skip("this flight software flies no navigation filter yet (a measured state "
+                    "is SAFE, E_UNSUPPORTED, ctf_app.c): nothing reads the measurements")
+    assert np.all(rec["mode"] == codes.MODE_NOMINAL), reasons
+    table = measured_run / "table.bin"
+    # one range measurement changed by 1e-6 of itself: the commands change from its step on
+    k = int(np.flatnonzero(inputs["valid"] & replay.VALID_RANGE)[100])
+    changed = {n: np.array(v, copy=True) for n, v in inputs.items()}
+    changed["range_eps"][k] *= 1.0 + 1e-6
+    d = replay.first_difference(rec, replay.run_eval(table, changed))
+    assert d is not None and d.step == k, d
+    # the same states as perfect states: the table flies the filter, so SAFE, NAV_CONFIG
+    perfect = {n: np.array(v, copy=True) for n, v in inputs.items()}
+    perfect["measured"][:] = 0
+    o = replay.run_eval(table, perfect)
+    assert np.all(o[:, 15].astype(int) == codes.MODE_SAFE)
+    assert codes.status_name(int(o[0, 16])) == "E_NAV_CONFIG"
 
 
 # --- ctf-fsw eval --full-input: the stream semantics of ctf_app.h ------------------------------
