@@ -24,7 +24,7 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("analysis", {"design", "claims", "runstats", "transient", "diagnostics", "figures", "report",
                   "robust_condition"}),
     ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
-                   "study", "pil", "flood"}),
+                   "study", "pil", "flood", "replay", "mcap_export", "spy"}),
     ("command line", {"sil_cli", "__main__"}),
 ]
 # no intra-package import inside a function, except these (module -> reason)
