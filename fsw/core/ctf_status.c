@@ -31,6 +31,9 @@ static const struct {
     { "E_INPUT_TIME", "state time not increasing" },
     { "E_INPUT_CORRUPT", "message integrity check failed" },
     { "E_RESIDUAL", "Lyapunov residual check failed" },
+    { "E_NAV_REJECT", "navigation updates rejected persistently: last command held" },
+    { "E_NAV_LOST", "navigation updates rejected too long: safe mode" },
+    { "E_NAV_CONFIG", "measured input and table navigation setting disagree" },
 };
 
 const char *ctf_status_str(ctf_status_t s)

@@ -39,10 +39,15 @@ typedef enum {
     CTF_E_INPUT_SEQUENCE = 18, /* state sequence number not newer than the last accepted */
     CTF_E_INPUT_TIME = 19,     /* state time not increasing with its sequence number */
     CTF_E_INPUT_CORRUPT = 20,  /* message failed the integrity check (size, CRC, decode) */
-    CTF_E_RESIDUAL = 21        /* Lyapunov residual of T1 or T2 above its tolerance */
+    CTF_E_RESIDUAL = 21,       /* Lyapunov residual of T1 or T2 above its tolerance */
+    CTF_E_NAV_REJECT = 22,     /* a sensor group's updates rejected reject_hold times in a
+                                  row: last command held (HOLD, docs/navigation.md §3.4) */
+    CTF_E_NAV_LOST = 23,       /* rejected reject_safe times in a row (SAFE) */
+    CTF_E_NAV_CONFIG = 24      /* a measured state with a table without the filter, or a
+                                  perfect state with a table that flies it (SAFE) */
 } ctf_status_t;
 
-#define CTF_STATUS_COUNT 22
+#define CTF_STATUS_COUNT 25
 
 /* Modes (command_t.MODE_*, docs/robustness.md; transitions: ctf_app.h). */
 #define CTF_MODE_NOMINAL 0
