@@ -11,6 +11,45 @@
 
 static const ctf_app_health_t k_health_zero; /* all counters 0 */
 
+static void nav_cmd_zero(ctf_nav_cmd_t *c)
+{
+    int i;
+    for (i = 0; i < 3; ++i) {
+        c->thrust_N[i] = 0.0;
+    }
+    c->torque_Nm[0] = c->torque_Nm[1] = 0.0;
+    c->q_C[0] = c->q_C[1] = 0.0;
+}
+
+/* The measured groups' epochs and values are finite (only those whose bit is set). */
+static int meas_finite(const ctf_meas_t *m)
+{
+    if ((m->valid & ~CTF_MEAS_VALID_ALL) != 0u) {
+        return 0;
+    }
+    if ((m->valid & CTF_MEAS_VALID_OD) != 0u &&
+        (!ctf_la_isfinite(m->od_tau) || !ctf_la_vec_finite(m->od, CTF_MEAS_OD_M))) {
+        return 0;
+    }
+    if ((m->valid & CTF_MEAS_VALID_RANGE) != 0u &&
+        (!ctf_la_isfinite(m->range_tau) || !ctf_la_isfinite(m->eps))) {
+        return 0;
+    }
+    if ((m->valid & CTF_MEAS_VALID_ANGLES) != 0u &&
+        (!ctf_la_isfinite(m->angles_tau) || !ctf_la_vec_finite(m->angles, CTF_MEAS_ANGLES_M))) {
+        return 0;
+    }
+    return 1;
+}
+
+/* The design model's domain with the configured margins (docs/control.md §3: 1/eps,
+ * tan beta, 1/x in F), for the given state or the filter's estimate. */
+static int in_domain(const ctf_app_t *app, const double X[CTF_NX])
+{
+    return X[CTF_IX_EPS] > app->cfg.eps_min && fabs(X[CTF_IX_BETA]) < app->cfg.beta_max &&
+           fabs(X[CTF_IX_X]) >= app->cfg.x_min;
+}
+
 ctf_status_t ctf_app_config_default(ctf_app_config_t *cfg)
 {
     if (cfg == 0) {
@@ -48,6 +87,26 @@ ctf_status_t ctf_app_reset(ctf_app_t *app)
     ctf_fsw_safe_command(&app->last_cmd, 0, CTF_OK);
     app->health = k_health_zero;
     app->health.last_error = app->fsw.initialized ? CTF_OK : CTF_E_NOT_INIT;
+    app->nav_enabled = app->fsw.initialized && app->fsw.table.nav.enabled > 0.0;
+    nav_cmd_zero(&app->nav_cmd);
+    if (app->nav_enabled) {
+        const ctf_table_t *t = &app->fsw.table;
+        int i;
+        app->navcfg.tab = t->nav;
+        app->navcfg.model = t->ctl.model;
+        app->navcfg.m = t->m;
+        app->navcfg.omega = t->omega;
+        app->navcfg.period = t->period_s * t->omega;
+        app->navcfg.charge = t->charge;
+        for (i = 0; i < CTF_NX; ++i) {
+            app->navcfg.X0[i] = t->X0[i];
+        }
+        if (ctf_nav_init(&app->navcfg, &app->nav) != CTF_OK) {
+            app->nav_enabled = 0; /* not reached: the table's nav block was validated */
+            app->fsw.initialized = 0;
+            app->health.last_error = CTF_E_TABLE_VALUE;
+        }
+    }
     return CTF_OK;
 }
 
@@ -80,13 +139,17 @@ ctf_status_t ctf_app_check(const ctf_app_t *app, const ctf_app_input_t *in)
     if (app->have_last && !(in->tau > app->last_tau)) {
         return CTF_E_INPUT_TIME; /* also a NaN tau after a valid one */
     }
-    if (!ctf_la_isfinite(in->tau) || !ctf_la_vec_finite(X, CTF_NX)) {
+    if (in->measured) { /* X is not given: the measurements are (docs/navigation.md §2) */
+        if (!ctf_la_isfinite(in->tau) || !meas_finite(&in->meas)) {
+            return CTF_E_INPUT_NONFINITE;
+        }
+    } else if (!ctf_la_isfinite(in->tau) || !ctf_la_vec_finite(X, CTF_NX)) {
         return CTF_E_INPUT_NONFINITE;
     }
-    /* the design model's domain (docs/control.md §3: 1/eps, tan beta, 1/x in F) with the
-     * configured margins */
-    if (!(in->tau >= 0.0) || !(X[CTF_IX_EPS] > app->cfg.eps_min) ||
-        !(fabs(X[CTF_IX_BETA]) < app->cfg.beta_max) || !(fabs(X[CTF_IX_X]) >= app->cfg.x_min)) {
+    if ((in->measured != 0) != (app->nav_enabled != 0)) {
+        return CTF_E_NAV_CONFIG;
+    }
+    if (!(in->tau >= 0.0) || (!in->measured && !in_domain(app, X))) {
         return CTF_E_INPUT_DOMAIN;
     }
     return CTF_OK;
@@ -157,12 +220,42 @@ static ctf_status_t no_state(ctf_app_t *app, ctf_status_t why, ctf_fsw_output_t 
 
 static int is_input_error(ctf_status_t st)
 {
-    return st == CTF_E_INPUT_DOMAIN || st == CTF_E_INPUT_NONFINITE;
+    return st == CTF_E_INPUT_DOMAIN || st == CTF_E_INPUT_NONFINITE || st == CTF_E_NAV_CONFIG;
+}
+
+static void nav_health(ctf_app_t *app)
+{
+    int g;
+    for (g = 0; g < CTF_MEAS_NGROUPS; ++g) {
+        app->health.nav_accepted[g] = app->nav.accepted[g];
+        app->health.nav_rejected[g] = app->nav.rejected[g];
+    }
+    app->health.nav_unmatched_od = app->nav.unmatched[CTF_MEAS_OD];
+    app->health.nav_resets = app->nav.resets;
+}
+
+/* Persistent rejection (docs/navigation.md §3.4): the last valid command held while the
+ * run lasts (SAFE if there is none, or already SAFE). */
+static ctf_status_t nav_hold(ctf_app_t *app, ctf_fsw_output_t *cmd)
+{
+    app->good = 0u;
+    if (app->mode != CTF_MODE_SAFE && app->have_cmd) {
+        *cmd = app->last_cmd;
+        cmd->flags |= CTF_FLAG_STALE_INPUT;
+        cmd->status = CTF_E_NAV_REJECT;
+        set_mode(app, CTF_MODE_HOLD, CTF_E_NAV_REJECT);
+        app->health.hold_steps++;
+        return CTF_E_NAV_REJECT;
+    }
+    return go_safe(
+        app, (app->mode == CTF_MODE_SAFE && app->reason != CTF_OK) ? app->reason : CTF_E_NAV_REJECT,
+        CTF_FLAG_STALE_INPUT, cmd);
 }
 
 /* The update without the bookkeeping common to every outcome. */
-static ctf_status_t update(ctf_app_t *app, const ctf_app_input_t *in, ctf_fsw_output_t *cmd)
+static ctf_status_t update(ctf_app_t *app, const ctf_app_input_t *in, ctf_app_output_t *out)
 {
+    ctf_fsw_output_t *cmd = &out->cmd;
     ctf_fsw_input_t fin;
     ctf_status_t st;
     int i;
@@ -193,6 +286,28 @@ static ctf_status_t update(ctf_app_t *app, const ctf_app_input_t *in, ctf_fsw_ou
     fin.tau = in->tau;
     for (i = 0; i < CTF_NX; ++i) {
         fin.X[i] = in->X[i];
+    }
+    if (in->measured) { /* the filter gives the state (docs/navigation.md §3) */
+        st = ctf_nav_step(&app->navcfg, &app->nav, in->tau, &in->meas, &app->nav_cmd, &out->nav);
+        out->has_nav = 1;
+        nav_health(app);
+        if (st == CTF_E_NAV_LOST) {
+            return go_safe(app, st, 0, cmd);
+        }
+        if (st != CTF_OK && st != CTF_E_NAV_REJECT) {
+            app->health.numeric_errors++;
+            return go_safe(app, st, 0, cmd);
+        }
+        for (i = 0; i < CTF_NX; ++i) {
+            fin.X[i] = out->nav.xhat[i];
+        }
+        if (!in_domain(app, fin.X)) { /* the estimate is checked as a given state is */
+            app->health.rejected_state++;
+            return go_safe(app, CTF_E_INPUT_DOMAIN, CTF_FLAG_INPUT_ERROR, cmd);
+        }
+        if (st == CTF_E_NAV_REJECT) {
+            return nav_hold(app, cmd);
+        }
     }
     st = ctf_fsw_step(&app->fsw, &fin, cmd);
     if (st == CTF_OK) {
@@ -226,6 +341,7 @@ static ctf_status_t update(ctf_app_t *app, const ctf_app_input_t *in, ctf_fsw_ou
 ctf_status_t ctf_app_update(ctf_app_t *app, const ctf_app_input_t *in, ctf_app_output_t *out)
 {
     ctf_status_t st;
+    int i;
     if (out == 0) {
         return CTF_E_ARG;
     }
@@ -239,7 +355,17 @@ ctf_status_t ctf_app_update(ctf_app_t *app, const ctf_app_input_t *in, ctf_app_o
     if (in->has_state && in->resync) {
         app->have_last = 0; /* the sender restarted: forget the seq/time history */
     }
-    st = update(app, in, &out->cmd);
+    out->has_nav = 0;
+    st = update(app, in, out);
+    /* the command the plant flies until the next step: the filter's next prediction holds
+     * it (docs/navigation.md §3.3) */
+    for (i = 0; i < 3; ++i) {
+        app->nav_cmd.thrust_N[i] = out->cmd.thrust_N[i];
+    }
+    app->nav_cmd.torque_Nm[0] = out->cmd.torque_Nm[0];
+    app->nav_cmd.torque_Nm[1] = out->cmd.torque_Nm[1];
+    app->nav_cmd.q_C[0] = out->cmd.q_C[0];
+    app->nav_cmd.q_C[1] = out->cmd.q_C[1];
     out->cmd.status = st;
     out->mode = app->mode;
     out->reason = app->reason;

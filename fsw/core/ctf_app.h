@@ -12,9 +12,19 @@
  *   2. checks of the new state (first failure wins):
  *        sequence  seq > the last accepted seq           else CTF_E_INPUT_SEQUENCE
  *        time      tau > the last accepted tau           else CTF_E_INPUT_TIME
- *        finite    tau and every X entry finite          else CTF_E_INPUT_NONFINITE
- *        range     tau >= 0, eps > eps_min, |beta| < beta_max, |x| >= x_min
- *                                                        else CTF_E_INPUT_DOMAIN
+ *        finite    tau and every X entry finite (perfect state), or tau and the epoch
+ *                  and values of every group whose valid bit is set (measured = 1)
+ *                                                        else CTF_E_INPUT_NONFINITE
+ *        setting   measured = 1 exactly when the table flies the filter
+ *                                                        else CTF_E_NAV_CONFIG
+ *        range     tau >= 0, and (perfect state) eps > eps_min, |beta| < beta_max,
+ *                  |x| >= x_min                          else CTF_E_INPUT_DOMAIN
+ *   2a. measured = 1: the navigation filter (ctf_nav_step, docs/navigation.md §3): the
+ *      prediction from the previous accepted state with the command output last (whatever
+ *      the mode), the clone, the updates; its estimate X = xhat[0..11] replaces the state
+ *      and passes the range check above (else CTF_E_INPUT_DOMAIN). Persistent rejection
+ *      (a group's consecutive rejections >= reject_hold): CTF_E_NAV_REJECT; >= reject_safe:
+ *      CTF_E_NAV_LOST; a numeric failure of the filter: CTF_E_NUMERIC.
  *   3. the controller and the command (ctf_fsw_step: theta-D law, feed-forward, limits,
  *      charges; docs/control.md §4-§7) and the Lyapunov residual check of its two online
  *      solves (ctf_app_residual_check; paper Appendix B, Eqs. B.9-B.12): a failure there is
@@ -27,6 +37,13 @@
  *                                      CTF_E_INPUT_TIMEOUT (also SAFE at once if there is
  *                                      no valid command to hold yet)
  *   non-finite / out-of-range state    SAFE at once (FLAG_INPUT_ERROR)
+ *   measured state, filter not in the  SAFE at once, CTF_E_NAV_CONFIG (FLAG_INPUT_ERROR)
+ *   table (or the reverse)
+ *   filter: persistent rejection       HOLD (last valid command, reason CTF_E_NAV_REJECT;
+ *                                      SAFE if there is none) while the run lasts; the
+ *                                      filter keeps running; NOMINAL once an update of the
+ *                                      group is accepted
+ *   filter: rejection too long         SAFE, CTF_E_NAV_LOST (recovery as below)
  *   numeric or residual failure        SAFE at once
  *   no valid table (init failed)       SAFE, CTF_E_NOT_INIT, on every update
  *   valid state, mode NOMINAL or HOLD  NOMINAL
@@ -45,6 +62,7 @@
 
 #include "ctf_fsw.h"
 #include "ctf_meas.h"
+#include "ctf_nav.h"
 #include "ctf_status.h"
 
 #define CTF_APP_HOLD_STEPS_DEFAULT 5u
@@ -81,6 +99,8 @@ typedef struct {
     ctf_fsw_output_t cmd; /* the command (always finite); cmd.status = the step's status */
     int32_t mode;         /* CTF_MODE_* after this step */
     ctf_status_t reason;  /* why mode != NOMINAL (CTF_OK in NOMINAL) */
+    int has_nav;          /* 1: the filter ran this step (a measured state was accepted) */
+    ctf_nav_output_t nav; /* its output (nav_t, docs/navigation.md §3.6); has_nav = 1 only */
 } ctf_app_output_t;
 
 /* The one set of health counters of the flight software (health_t carries them). */
@@ -95,6 +115,10 @@ typedef struct {
     uint64_t safe_steps;        /* steps in SAFE */
     uint64_t transitions;       /* mode changes */
     ctf_status_t last_error;    /* the last non-OK status of an update (CTF_OK: none yet) */
+    uint64_t nav_accepted[CTF_MEAS_NGROUPS]; /* filter updates applied, per sensor group */
+    uint64_t nav_rejected[CTF_MEAS_NGROUPS]; /* rejected by the gate, per group */
+    uint64_t nav_unmatched_od;               /* OD products without a clone at their epoch */
+    uint64_t nav_resets; /* filter re-initialisations (a gap, a numeric failure) */
 } ctf_app_health_t;
 
 typedef struct {
@@ -110,6 +134,11 @@ typedef struct {
     int have_cmd;    /* last_cmd holds a valid nominal command */
     ctf_fsw_output_t last_cmd;
     ctf_app_health_t health;
+    int nav_enabled;         /* the table flies the filter (table.nav.enabled) */
+    ctf_nav_config_t navcfg; /* built from the table at init */
+    ctf_nav_t nav;           /* the filter's state and scratch */
+    ctf_nav_cmd_t nav_cmd;   /* the command output last (whatever the mode): the filter's
+                                prediction holds it */
 } ctf_app_t;
 
 /* The default configuration. */

@@ -60,6 +60,19 @@ static const ctf_table_field_t k_fields[] = {
     FLD("Acl", ctl.Acl, CTF_NX *CTF_NX, CTF_NX),
     FLD("Z", ctl.Z, CTF_NX *CTF_NX, CTF_NX),
     FLD("S", ctl.S, CTF_NX *CTF_NX, CTF_NX),
+    /* the navigation filter (version 3; docs/navigation.md §3.5), non-dimensional */
+    FLD("nav.enabled", nav.enabled, 1u, 1u),
+    FLD("nav.od_interval", nav.od_interval, 1u, 1u),
+    FLD("nav.latency_max", nav.latency_max, CTF_MEAS_NGROUPS, 1u),
+    FLD("nav.p0_sigma", nav.p0_sigma, CTF_NAV_NXI, 1u),
+    FLD("nav.tau_a", nav.tau_a, 1u, 1u),
+    FLD("nav.sigma_a", nav.sigma_a, CTF_NAV_NA, 1u),
+    FLD("nav.q", nav.q, CTF_NAV_NA, 1u),
+    FLD("nav.r_sigma", nav.r_sigma, CTF_MEAS_NZ, 1u),
+    FLD("nav.bias_sigma", nav.bias_sigma, CTF_MEAS_NZ, 1u),
+    FLD("nav.gate", nav.gate, CTF_MEAS_NGROUPS, 1u),
+    FLD("nav.reject_hold", nav.reject_hold, 1u, 1u),
+    FLD("nav.reject_safe", nav.reject_safe, 1u, 1u),
 };
 
 #define NFIELDS ((uint32_t)(sizeof k_fields / sizeof k_fields[0]))
@@ -441,6 +454,9 @@ static ctf_status_t validate_values(const ctf_table_t *t)
         }
     }
     if (ctf_sdc_check_state(t->X0) != CTF_OK || ctf_sdc_check_state(c->Xr) != CTF_OK) {
+        return CTF_E_TABLE_VALUE;
+    }
+    if (ctf_nav_table_check(&t->nav) != CTF_OK) {
         return CTF_E_TABLE_VALUE;
     }
     return CTF_OK;

@@ -5,7 +5,7 @@
  * The ground tool (fsw/ground, ctf-gen) computes the table from a scenario; the flight
  * software loads and validates it once at start-up and then only reads it.
  *
- * Binary format, version 2. Every integer is an unsigned 32-bit little-endian word; every
+ * Binary format, version 3. Every integer is an unsigned 32-bit little-endian word; every
  * real is an IEEE-754 binary64 stored little-endian (byte 0 = least significant byte of
  * the 64-bit pattern). The bytes are assembled explicitly, so a table written on any host
  * loads on a big- or little-endian target (whose double and uint64 byte orders agree).
@@ -27,7 +27,12 @@
  *   48+8N   4     CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320, initial value and
  *                 final XOR 0xFFFFFFFF) of bytes [0, 48 + 8N)
  *
- * In version 2 the matrices Z, S are the real Schur factors of the scaled closed loop,
+ * Version 3 appends the navigation filter's block (ctf_nav_table_t, CTF_NAV_TABLE_NREAL reals,
+ * docs/navigation.md §3.5, docs/control.md §11): all zeros when the scenario has no
+ * `sensors` (the filter does not fly), else its non-dimensional constants; a version-2
+ * table is refused (CTF_E_TABLE_VERSION).
+ *
+ * Since version 2 the matrices Z, S are the real Schur factors of the scaled closed loop,
  * Z S Z^T = D^-1 Acl D with D = diag(Q)^-1/2 (1 where Q_ii is not positive,
  * ctf_thetad_scaling): the coordinates in which the step solves its Lyapunov equations
  * (ctf_thetad.h). D is not stored; decode derives it from Q. A version-1 table (Z, S the
@@ -46,14 +51,16 @@
 #include "ctf_charge.h"
 #include "ctf_dims.h"
 #include "ctf_linalg.h"
+#include "ctf_nav.h"
 #include "ctf_status.h"
 #include "ctf_thetad.h"
 
-#define CTF_TABLE_VERSION 2u /* 2: Z, S are the Schur factors of D^-1 Acl D */
+#define CTF_TABLE_VERSION 3u /* 2: Z, S are the Schur factors of D^-1 Acl D; 3: the nav block */
 #define CTF_TABLE_HEADER_BYTES 48u
-#define CTF_TABLE_NREAL 1160u /* 20 scalars + 60 vector entries + 1080 matrix entries */
-#define CTF_TABLE_BYTES (CTF_TABLE_HEADER_BYTES + 8u * CTF_TABLE_NREAL + 4u) /* 9332 */
-CTF_STATIC_ASSERT(CTF_TABLE_BYTES == 9332u, table_bytes);
+/* 20 scalars + 60 vector entries + 1080 matrix entries + the nav block */
+#define CTF_TABLE_NREAL (1160u + CTF_NAV_TABLE_NREAL)
+#define CTF_TABLE_BYTES (CTF_TABLE_HEADER_BYTES + 8u * CTF_TABLE_NREAL + 4u) /* 9804 */
+CTF_STATIC_ASSERT(CTF_TABLE_BYTES == 9804u, table_bytes);
 
 /* Validation tolerances (relative; see ctf_table_validate). */
 #define CTF_TABLE_TOL_SYM 1e-12     /* |T0 - T0^T|, |G0 - G0^T| vs max |entry| */
@@ -81,6 +88,7 @@ typedef struct {
     double Uff[CTF_NU];         /* -B^+(Xr) f(Xr) (non-dimensional) */
     ctf_charge_config_t charge; /* kc and the ASSUMED Debye length */
     ctf_thetad_config_t ctl;    /* controller: model constants, design, T0, Schur, ... */
+    ctf_nav_table_t nav;        /* navigation filter (zeros, enabled = 0: not flown) */
 } ctf_table_t;
 
 /* Scratch of the validation (part of the application's workspace; no statics). */
@@ -125,6 +133,8 @@ ctf_status_t ctf_table_decode(const uint8_t *buf, size_t len, ctf_table_t *t);
  *  - A0 = F(X0), Bm0 = Bm(X0), G0 = Bm0 R^-1 Bm0^T, Acl = A0 - G0 T0, T0 positive
  *    definite, small Riccati residual, U_ff = -B^+(Xr) f(Xr) when used
  *    (CTF_E_TABLE_MODEL);
+ *  - the nav block (ctf_nav_table_check: zeros when disabled; positive sigmas and gates,
+ *    integer reject_hold < reject_safe, ...; CTF_E_TABLE_VALUE);
  *  - Bm0 with exactly the pattern of Bm(X), G0 exactly diagonal (ctf_thetad_check_structure,
  *    CTF_E_TABLE_MODEL). */
 ctf_status_t ctf_table_validate(const ctf_table_t *t, ctf_table_work_t *w);

@@ -166,6 +166,91 @@ ctf_gen_status_t ctf_gen_check(const ctf_table_t *t, ctf_gen_report_t *rep, char
     return CTF_GEN_OK;
 }
 
+/* The filter's table block from the scenario's `sensors` and `nav` sections (physical
+ * units) in the model's units (docs/model.md §1; docs/navigation.md §3.3, §3.5): lengths
+ * (x y z eps) divided by l, rates by l omega, accelerations by l omega^2, angles kept, their
+ * rates divided by omega and accelerations by omega^2, times multiplied by omega; the white
+ * acceleration density q_nd = q_phys c^2 / omega^3 (c = 1/l for a length, 1 for an angle).
+ * Without `sensors` every entry is zero (the filter does not fly). */
+ctf_gen_status_t ctf_gen_nav(const ctf_scenario_t *s, ctf_nav_table_t *nav)
+{
+    const double l = s->l_m, w = s->omega;
+    /* per axis i = 0..5 (x y z alpha beta eps): the length factor c_i */
+    double c[CTF_NAV_NA];
+    int i, g;
+
+    memset(nav, 0, sizeof *nav);
+    if (!s->has_sensors) {
+        return CTF_GEN_OK;
+    }
+    for (i = 0; i < CTF_NAV_NA; ++i) {
+        c[i] = (i == CTF_IX_ALPHA || i == CTF_IX_BETA) ? 1.0 : 1.0 / l;
+    }
+    nav->enabled = 1.0;
+    nav->od_interval = s->sensors.group[CTF_SCN_SENSOR_OD].interval_s * w;
+    for (g = 0; g < CTF_MEAS_NGROUPS; ++g) {
+        nav->latency_max[g] = s->sensors.group[g].latency_s * w;
+    }
+    for (i = 0; i < CTF_NAV_NA; ++i) {
+        nav->p0_sigma[i] = s->nav.p0_sigma[i] * c[i];
+        nav->p0_sigma[CTF_NU + i] = s->nav.p0_sigma[CTF_NU + i] * c[i] / w;
+        nav->p0_sigma[CTF_NAV_IA + i] = s->nav.p0_sigma[CTF_NAV_IA + i] * c[i] / (w * w);
+        nav->sigma_a[i] = s->nav.sigma_a[i] * c[i] / (w * w);
+        nav->q[i] = s->nav.q[i] * c[i] * c[i] / (w * w * w);
+    }
+    nav->tau_a = s->nav.tau_a_s * w;
+    /* the measured components: OD x y z (m), x' y' z' (m/s), range (m), angles (rad) */
+    for (i = 0; i < CTF_MEAS_NZ; ++i) {
+        double f = 1.0;
+        const double *sig = (i < 6)   ? &s->sensors.group[CTF_SCN_SENSOR_OD].sigma[i]
+                            : (i < 7) ? &s->sensors.group[CTF_SCN_SENSOR_RANGE].sigma[0]
+                                      : &s->sensors.group[CTF_SCN_SENSOR_ANGLES].sigma[i - 7];
+        if (i < 3 || i == 6) {
+            f = 1.0 / l;
+        } else if (i < 6) {
+            f = 1.0 / (l * w);
+        }
+        nav->r_sigma[i] = *sig * f;
+        nav->bias_sigma[i] = s->nav.bias_sigma[i] * f;
+    }
+    for (g = 0; g < CTF_MEAS_NGROUPS; ++g) {
+        nav->gate[g] = s->nav.gate[g];
+    }
+    nav->reject_hold = (double)s->nav.reject_hold;
+    nav->reject_safe = (double)s->nav.reject_safe;
+    return CTF_GEN_OK;
+}
+
+/* Prints the nav block as one JSON object (the fields nav.* of the table's field list, by
+ * name without the prefix; reals in %.17g). */
+void ctf_gen_nav_json(FILE *f, const ctf_table_t *t)
+{
+    const unsigned char *base = (const unsigned char *)t;
+    uint32_t i, k;
+    int first = 1;
+    fputc('{', f);
+    for (i = 0; i < ctf_table_field_count(); ++i) {
+        const ctf_table_field_t *fd = ctf_table_field(i);
+        if (strncmp(fd->name, "nav.", 4) != 0) {
+            continue;
+        }
+        fprintf(f, "%s\"%s\": ", first ? "" : ", ", fd->name + 4);
+        first = 0;
+        if (fd->count > 1u) {
+            fputc('[', f);
+        }
+        for (k = 0; k < fd->count; ++k) {
+            double v;
+            memcpy(&v, base + fd->offset + k * sizeof(double), sizeof v);
+            fprintf(f, "%s%.17g", k ? ", " : "", v);
+        }
+        if (fd->count > 1u) {
+            fputc(']', f);
+        }
+    }
+    fputs("}\n", f);
+}
+
 ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_report_t *rep,
                                char *err, size_t errlen)
 {
@@ -211,6 +296,7 @@ ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_
     }
     t->thrust_N = s->limits.thrust_N;
     t->torque_Nm = s->limits.torque_Nm;
+    (void)ctf_gen_nav(s, &t->nav);
     t->charge_C = s->limits.charge_C;
     if (ctf_l2_x(s->nu, &t->x_l2) != CTF_SCN_OK) {
         snprintf(msg, sizeof msg, "scenario %s: key nu: value %.17g: no L2 found", s->path, s->nu);

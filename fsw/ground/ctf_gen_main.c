@@ -3,6 +3,7 @@
  *
  *   ctf-gen --scenario FILE --out TABLE [--quiet]
  *   ctf-gen --dump TABLE [--full]
+ *   ctf-gen --scenario FILE --nav-json     the table's navigation block as JSON (stdout)
  *
  * Exit status: 0 ok; 2 usage, scenario, table file or I/O error; 3 a numerical check of
  * the result failed (the message says which and by how much).
@@ -16,10 +17,11 @@
 static void usage(FILE *f)
 {
     fprintf(f, "usage: ctf-gen --scenario FILE --out TABLE [--quiet]\n"
-               "       ctf-gen --dump TABLE [--full]\n");
+               "       ctf-gen --dump TABLE [--full]\n"
+               "       ctf-gen --scenario FILE --nav-json\n");
 }
 
-static int cmd_build(const char *scn_path, const char *out_path, int quiet)
+static int cmd_build(const char *scn_path, const char *out_path, int quiet, int nav_json)
 {
     static ctf_scenario_t scn;
     static ctf_table_t table;
@@ -41,6 +43,10 @@ static int cmd_build(const char *scn_path, const char *out_path, int quiet)
             fprintf(stderr, "ctf-gen: %s: %s\n", scn_path, err);
         }
         return (int)gs;
+    }
+    if (nav_json) {
+        ctf_gen_nav_json(stdout, &table);
+        return 0;
     }
     gs = ctf_gen_write(out_path, &table, err, sizeof err);
     if (gs != CTF_GEN_OK) {
@@ -78,7 +84,7 @@ static int cmd_dump(const char *path, int full)
 int main(int argc, char **argv)
 {
     const char *scn = NULL, *out = NULL, *dump = NULL;
-    int full = 0, quiet = 0, i;
+    int full = 0, quiet = 0, nav_json = 0, i;
 
     for (i = 1; i < argc; ++i) {
         if (strcmp(argv[i], "--scenario") == 0 && i + 1 < argc) {
@@ -89,6 +95,8 @@ int main(int argc, char **argv)
             dump = argv[++i];
         } else if (strcmp(argv[i], "--full") == 0) {
             full = 1;
+        } else if (strcmp(argv[i], "--nav-json") == 0) {
+            nav_json = 1;
         } else if (strcmp(argv[i], "--quiet") == 0) {
             quiet = 1;
         } else if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
@@ -103,8 +111,11 @@ int main(int argc, char **argv)
     if (dump != NULL && scn == NULL && out == NULL) {
         return cmd_dump(dump, full);
     }
-    if (dump == NULL && scn != NULL && out != NULL && !full) {
-        return cmd_build(scn, out, quiet);
+    if (dump == NULL && scn != NULL && out == NULL && nav_json && !full) {
+        return cmd_build(scn, NULL, 1, 1);
+    }
+    if (dump == NULL && scn != NULL && out != NULL && !full && !nav_json) {
+        return cmd_build(scn, out, quiet, 0);
     }
     usage(stderr);
     return 2;

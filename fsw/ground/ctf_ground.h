@@ -90,6 +90,15 @@ typedef struct {
 ctf_gen_status_t ctf_gen_build(const ctf_scenario_t *s, ctf_table_t *t, ctf_gen_report_t *rep,
                                char *err, size_t errlen);
 
+/* The navigation filter's table block from the scenario's `sensors` and `nav` (physical
+ * units) in the model's units (docs/navigation.md §3.5): all zeros without `sensors`.
+ * ctf_gen_build calls it. */
+ctf_gen_status_t ctf_gen_nav(const ctf_scenario_t *s, ctf_nav_table_t *nav);
+
+/* The nav block of t as one JSON object on f (`ctf-gen --scenario FILE --nav-json`): the
+ * table's nav.* fields by name, for the Python side to test its own derivation. */
+void ctf_gen_nav_json(FILE *f, const ctf_table_t *t);
+
 /* Re-runs the checks of ctf_gen_build on a table (rep filled). */
 ctf_gen_status_t ctf_gen_check(const ctf_table_t *t, ctf_gen_report_t *rep, char *err,
                                size_t errlen);

@@ -62,7 +62,7 @@ static void test_layout_and_round_trip(void **state)
     uint32_t i;
     (void)state;
     assert_int_equal(g_len, CTF_TABLE_BYTES);
-    assert_int_equal(CTF_TABLE_BYTES, 9332);
+    assert_int_equal(CTF_TABLE_BYTES, 9804);
     for (i = 0; i < ctf_table_field_count(); ++i) {
         total += ctf_table_field(i)->count;
     }
@@ -97,11 +97,11 @@ static void test_layout_and_round_trip(void **state)
     assert_memory_equal(g_buf, "CTF-PTBL", 8);
     assert_int_equal(g_buf[8], CTF_TABLE_VERSION);
     assert_int_equal(g_buf[9] | g_buf[10] | g_buf[11], 0);
-    assert_int_equal(g_buf[12] | (g_buf[13] << 8), 9332);
+    assert_int_equal(g_buf[12] | (g_buf[13] << 8), 9804);
     assert_int_equal(g_buf[16], 12);
     assert_int_equal(g_buf[20], 6);
     assert_int_equal(g_buf[24], 12);
-    assert_int_equal(g_buf[28] | (g_buf[29] << 8), 1160);
+    assert_int_equal(g_buf[28] | (g_buf[29] << 8), 1219);
     /* nu = 0.012150585 at byte 48 */
     {
         double nu = 0.012150585;
