@@ -101,6 +101,8 @@ int ctf_batch_parse(int argc, char **argv, ctf_batch_opts_t *o, char *err, size_
             o->table = val;
         } else if (strcmp(a, "--history") == 0) {
             o->history = val;
+        } else if (strcmp(a, "--nav-history") == 0) {
+            o->nav_history = val;
         } else if (strcmp(a, "--metrics-json") == 0) {
             o->metrics_json = val;
         } else if (strcmp(a, "--set") == 0) {
@@ -178,20 +180,60 @@ static void put_f64(uint8_t *b, double d)
     put_u64(b, v);
 }
 
-static void hist_header(uint8_t h[CTF_BATCH_HIST_HEADER], long every, uint64_t nrec,
-                        double period_s, double omega, double l)
+static void hist_header_of(uint8_t h[CTF_BATCH_HIST_HEADER], const uint8_t magic[8],
+                           uint32_t version, uint32_t fields, long every, uint64_t nrec,
+                           double period_s, double omega, double l)
 {
     memset(h, 0, CTF_BATCH_HIST_HEADER);
-    static const uint8_t magic[8] = { 'C', 'T', 'F', 'H', 'I', 'S', 'T', '1' };
-    memcpy(h, magic, sizeof magic);
-    put_u32(h + 8, CTF_BATCH_HIST_VERSION);
+    memcpy(h, magic, 8);
+    put_u32(h + 8, version);
     put_u32(h + 12, CTF_BATCH_HIST_HEADER);
-    put_u32(h + 16, CTF_BATCH_HIST_FIELDS);
+    put_u32(h + 16, fields);
     put_u32(h + 20, (uint32_t)every);
     put_u64(h + 24, nrec);
     put_f64(h + 32, period_s);
     put_f64(h + 40, omega);
     put_f64(h + 48, l);
+}
+
+static void hist_header(uint8_t h[CTF_BATCH_HIST_HEADER], long every, uint64_t nrec,
+                        double period_s, double omega, double l)
+{
+    static const uint8_t magic[8] = { 'C', 'T', 'F', 'H', 'I', 'S', 'T', '1' };
+    hist_header_of(h, magic, CTF_BATCH_HIST_VERSION, CTF_BATCH_HIST_FIELDS, every, nrec, period_s,
+                   omega, l);
+}
+
+static void navh_header(uint8_t h[CTF_BATCH_HIST_HEADER], long every, uint64_t nrec,
+                        double period_s, double omega, double l)
+{
+    static const uint8_t magic[8] = { 'C', 'T', 'F', 'N', 'A', 'V', 'H', '1' };
+    hist_header_of(h, magic, CTF_BATCH_NAVH_VERSION, CTF_BATCH_NAVH_FIELDS, every, nrec, period_s,
+                   omega, l);
+}
+
+/* One --nav-history record (ctf_batch.h). */
+static int navh_record(FILE *f, const ctf_nav_output_t *nv)
+{
+    double v[CTF_BATCH_NAVH_FIELDS];
+    uint8_t b[8u * CTF_BATCH_NAVH_FIELDS] = { 0 };
+    size_t n = 0;
+    v[n++] = nv->tau;
+    for (int i = 0; i < CTF_NAV_NXI; ++i)
+        v[n++] = nv->xhat[i];
+    for (int i = 0; i < CTF_NAV_NP; ++i)
+        v[n++] = nv->p[i];
+    for (int i = 0; i < CTF_MEAS_NGROUPS; ++i)
+        v[n++] = (double)nv->status[i];
+    for (int i = 0; i < CTF_MEAS_NGROUPS; ++i)
+        v[n++] = nv->nis[i];
+    for (int i = 0; i < CTF_MEAS_NZ; ++i)
+        v[n++] = nv->innov[i];
+    for (int i = 0; i < CTF_MEAS_NZ; ++i)
+        v[n++] = nv->innov_sigma[i];
+    for (size_t i = 0; i < n; ++i)
+        put_f64(b + 8u * i, v[i]);
+    return (n == CTF_BATCH_NAVH_FIELDS && fwrite(b, 8u, n, f) == n) ? 0 : -1;
 }
 
 static int hist_record(FILE *f, double tau, double t_s, const double X[CTF_SIM_NX],
@@ -361,6 +403,8 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
     ctf_guard_t g;
     double X[CTF_SIM_NX];
     FILE *hist = NULL;
+    FILE *navh = NULL;
+    uint64_t nnav = 0u;
     uint64_t nrec = 0;
     uint8_t hdr[CTF_BATCH_HIST_HEADER];
 
@@ -402,6 +446,18 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
     const long every = o->every >= 1 ? o->every : 1;
     r->steps_requested = n;
 
+    if (o->nav_history != NULL) {
+        navh = fopen(o->nav_history, "wb");
+        if (navh == NULL) {
+            char msg[CTF_BATCH_ERRLEN];
+            (void)snprintf(msg, sizeof msg, "nav history %s: cannot open for writing",
+                           o->nav_history);
+            return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", msg);
+        }
+        navh_header(hdr, every, 0u, period_s, p.omega, p.l);
+        if (fwrite(hdr, 1, sizeof hdr, navh) != sizeof hdr)
+            rc = -1;
+    }
     if (o->history != NULL) {
         hist = fopen(o->history, "wb");
         if (hist == NULL) {
@@ -477,6 +533,13 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
             if (fabs(pin.q_C[i]) > r->max_charge_C)
                 r->max_charge_C = fabs(pin.q_C[i]);
         }
+        if (navh != NULL && k % every == 0 && !b->sdre_on && res.has_nav) {
+            if (navh_record(navh, &res.nav) != 0) {
+                rc = -1;
+                break;
+            }
+            nnav++;
+        }
         if (hist != NULL && k % every == 0) {
             double tl = 0.0;
             if (ctf_plant_coulomb(&p, X[5] * p.l, pin.q_C[0], pin.q_C[1], &tl) != CTF_SIM_OK)
@@ -510,6 +573,14 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
     memcpy(r->X, X, sizeof r->X);
     r->mode_transitions = b->sdre_on ? 0 : (long)b->app.health.transitions;
     final_metrics(sp, &p, r);
+    if (navh != NULL) {
+        navh_header(hdr, every, nnav, period_s, p.omega, p.l);
+        if (rc == 0 &&
+            (fseek(navh, 0L, SEEK_SET) != 0 || fwrite(hdr, 1, sizeof hdr, navh) != sizeof hdr))
+            rc = -1;
+        if (fclose(navh) != 0)
+            rc = -1;
+    }
     if (hist != NULL) {
         hist_header(hdr, every, nrec, period_s, p.omega, p.l);
         if (rc == 0 &&

@@ -40,6 +40,16 @@
  *                Coulomb force the plant applies at the step's start, true Debye length),
  *                q1, q2 [C], mode (CTF_MODE_*), flags (CTF_FLAG_*), reason (a ctf_status_t,
  *                0 in NOMINAL) (fsw/core/ctf_status.h, lcm_types/command_t.lcm).
+ *
+ * Navigation history file (--nav-history, a scenario with `sensors`), little-endian, the
+ * same header layout with magic "CTFNAVH1", version CTF_BATCH_NAVH_VERSION = 1 and
+ * CTF_BATCH_NAVH_FIELDS = 214 float64 per record; a record for every step k = 0, N, 2N, ...
+ * at which the filter ran (docs/navigation.md §3.6, the filter's output after the updates):
+ *                tau, xhat[18], the scaled covariance P of xhat (upper triangle of 18 x 18,
+ *                row-major: 171; P_phys = D P D with D = the table's nav.p0_sigma),
+ *                status[3] (0 none, 1 accepted, 2 rejected, 3 unmatched; OD, range,
+ *                angles), nis[3], innov[9] and innov_sigma[9] (OD 6, range, angles 2; model
+ *                units). The true state of the same step is the --history record.
  */
 #ifndef CTF_BATCH_H
 #define CTF_BATCH_H
@@ -61,6 +71,8 @@
 #define CTF_BATCH_HIST_VERSION 2u
 #define CTF_BATCH_HIST_HEADER 64u
 #define CTF_BATCH_HIST_FIELDS 25u
+#define CTF_BATCH_NAVH_VERSION 1u
+#define CTF_BATCH_NAVH_FIELDS 214u /* 1 + 18 + 171 + 3 + 3 + 9 + 9 */
 
 /* Exit statuses (the same meaning as `ctf-sim run`'s). */
 #define CTF_BATCH_EXIT_OK 0       /* the scenario's end (or --steps) was reached */
@@ -74,6 +86,7 @@ typedef struct {
     const char *sets[CTF_BATCH_MAX_SETS]; /* "key.path=value" scenario overrides */
     int nsets;
     const char *history;      /* NULL: none */
+    const char *nav_history;  /* NULL: none (--nav-history) */
     long every;               /* history decimation, >= 1 */
     const char *metrics_json; /* NULL: none */
     long steps;               /* 0: the scenario's */

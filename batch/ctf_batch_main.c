@@ -13,7 +13,8 @@ static void usage(FILE *f)
 {
     fputs(
         "usage: ctf-batch run --scenario FILE [--table FILE] [--set key.path=value ...]\n"
-        "                     [--history OUT] [--every N] [--metrics-json OUT] [--steps K]\n"
+        "                     [--history OUT] [--nav-history OUT] [--every N]\n"
+        "                     [--metrics-json OUT] [--steps K]\n"
         "                     [--guard-thrust-n F] [--guard-charge-c Q] [--guard-ld-m MIN MAX]\n"
         "                     [--guard-beta-rad B] [--guard-pos-km D]\n"
         "                     [--inject-state K:NAME=VALUE ...]\n"
@@ -37,6 +38,10 @@ static void usage(FILE *f)
         "                        X[12] (truth), thrust_N[3], torque_Nm[2], coulomb_N, q1, q2,\n"
         "                        mode (0 nominal, 1 hold, 2 safe), flags (CTF_FLAG_*), reason\n"
         "                        (ctf_status_t, 0 in nominal)\n"
+        "  --nav-history OUT     the navigation filter's output (a scenario with sensors):\n"
+        "                        the same header with magic \"CTFNAVH1\", u32 version 1, 214\n"
+        "                        fields: tau, xhat[18], scaled P upper triangle (171),\n"
+        "                        status[3], nis[3], innov[9], innov_sigma[9] (batch/ctf_batch.h)\n"
         "  --every N             record every N-th control step (default 1)\n"
         "  --metrics-json OUT    one JSON object: final errors, maxima, impulse, counts\n"
         "  --steps K             run K control steps (default: sim.duration_days)\n"

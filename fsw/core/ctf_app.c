@@ -266,9 +266,6 @@ static ctf_status_t update(ctf_app_t *app, const ctf_app_input_t *in, ctf_app_ou
     if (!in->has_state) {
         return no_state(app, CTF_E_INPUT_STALE, cmd);
     }
-    if (in->measured) { /* no navigation filter yet (docs/navigation.md §3): never fly on X = 0 */
-        return go_safe(app, CTF_E_UNSUPPORTED, 0, cmd);
-    }
     st = ctf_app_check(app, in);
     if (st == CTF_E_INPUT_SEQUENCE) {
         app->health.rejected_sequence++;

@@ -1,7 +1,8 @@
 """The batch closed loop `ctf-batch` (batch/, docs/performance.md) from Python.
 
 `run(...)` runs `ctf-batch run` and returns its one-line JSON summary (plus the exit
-status); `read_history(path)` reads the binary time history of --history (the format is
+status); `read_history(path)` reads the binary time history of --history and
+`read_nav_history(path)` the navigation filter's output of --nav-history (the formats are
 documented in batch/ctf_batch.h and `ctf-batch --help`).
 """
 
@@ -52,8 +53,50 @@ def read_history(path: str | os.PathLike) -> dict:
     return out
 
 
+NAVH_MAGIC = b"CTFNAVH1"
+NAVH_VERSION = 1
+NAVH_NXI = 18
+NAVH_FIELDS = 214
+# record layout (batch/ctf_batch.h, docs/navigation.md §3.6): name -> (first column, width)
+NAVH_COLUMNS = {"tau": (0, 1), "xhat": (1, 18), "p_upper": (19, 171), "status": (190, 3),
+                "nis": (193, 3), "innov": (196, 9), "innov_sigma": (205, 9)}
+
+
+def read_nav_history(path: str | os.PathLike) -> dict:
+    """The --nav-history file as a dict: header fields (version, every, records, period_s,
+    omega, l_m), one array per column of NAVH_COLUMNS, and "P": the scaled 18 x 18
+    covariance of each record rebuilt symmetric from its upper triangle (records x 18 x 18;
+    the physical one is D P D with D the table's nav.p0_sigma), "status" as int."""
+    raw = Path(path).read_bytes()
+    if len(raw) < HIST_HEADER or raw[:8] != NAVH_MAGIC:
+        raise ValueError(f"{path}: not a ctf-batch nav history (magic {raw[:8]!r})")
+    version, hsize, nfields, every = struct.unpack_from("<4I", raw, 8)
+    (nrec,) = struct.unpack_from("<Q", raw, 24)
+    period_s, omega, l_m = struct.unpack_from("<3d", raw, 32)
+    if version != NAVH_VERSION or hsize != HIST_HEADER or nfields != NAVH_FIELDS:
+        raise ValueError(f"{path}: unsupported nav history (version {version}, header {hsize}, "
+                         f"fields {nfields}; expected version {NAVH_VERSION}, header "
+                         f"{HIST_HEADER}, fields {NAVH_FIELDS})")
+    body = np.frombuffer(raw, dtype="<f8", offset=HIST_HEADER)
+    if body.size != nrec * NAVH_FIELDS:
+        raise ValueError(f"{path}: {body.size} reals for {nrec} records of {NAVH_FIELDS}")
+    rec = body.reshape(nrec, NAVH_FIELDS)
+    out: dict = {"version": version, "every": every, "records": nrec, "period_s": period_s,
+                 "omega": omega, "l_m": l_m}
+    for name, (c, w) in NAVH_COLUMNS.items():
+        out[name] = rec[:, c] if w == 1 else rec[:, c:c + w]
+    iu, ju = np.triu_indices(NAVH_NXI)
+    P = np.zeros((int(nrec), NAVH_NXI, NAVH_NXI))
+    P[:, iu, ju] = out["p_upper"]
+    P[:, ju, iu] = out["p_upper"]
+    out["P"] = P
+    out["status"] = out["status"].astype(np.int64)
+    return out
+
+
 def run(scenario: str | os.PathLike, *, table: str | os.PathLike | None = None,
         sets: Sequence[str] = (), history: str | os.PathLike | None = None, every: int = 1,
+        nav_history: str | os.PathLike | None = None,
         metrics_json: str | os.PathLike | None = None, steps: int | None = None,
         extra: Sequence[str] = (), timeout_s: float | None = 600.0) -> dict:
     """Runs `ctf-batch run` and returns its JSON summary with "returncode" and "stderr"."""
@@ -63,7 +106,11 @@ def run(scenario: str | os.PathLike, *, table: str | os.PathLike | None = None,
     for s in sets:
         argv += ["--set", s]
     if history is not None:
-        argv += ["--history", str(history), "--every", str(int(every))]
+        argv += ["--history", str(history)]
+    if nav_history is not None:
+        argv += ["--nav-history", str(nav_history)]
+    if history is not None or nav_history is not None:
+        argv += ["--every", str(int(every))]
     if metrics_json is not None:
         argv += ["--metrics-json", str(metrics_json)]
     if steps is not None:
