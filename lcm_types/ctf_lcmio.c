@@ -6,7 +6,7 @@
 
 #include "ctf_msgcheck.h"
 
-#define CTF_LCMIO_BUF 1024      /* every ctf message is a few hundred bytes */
+#define CTF_LCMIO_BUF 4096      /* every ctf message is a few hundred bytes, nav_t about 2 kB */
 #define CTF_LCMIO_DRAIN_MAX 256 /* messages handled at most by one late wait */
 
 /* One static buffer per message type: encode, then lcm_publish (no allocation). */
@@ -24,6 +24,7 @@ CTF_LCMIO_PUBLISHER(state)
 CTF_LCMIO_PUBLISHER(command)
 CTF_LCMIO_PUBLISHER(truth)
 CTF_LCMIO_PUBLISHER(health)
+CTF_LCMIO_PUBLISHER(nav)
 
 int64_t ctf_lcmio_now_ns(void)
 {

@@ -15,6 +15,7 @@
 
 #include "ctf_command_t.h"
 #include "ctf_health_t.h"
+#include "ctf_nav_t.h"
 #include "ctf_state_t.h"
 #include "ctf_truth_t.h"
 
@@ -22,6 +23,7 @@
 #define CTF_CHAN_COMMAND "CTF_COMMAND"
 #define CTF_CHAN_TRUTH "CTF_TRUTH"
 #define CTF_CHAN_HEALTH "CTF_HEALTH"
+#define CTF_CHAN_NAV "CTF_NAV"
 
 /* The isolated default for a run inside a private network namespace (docs/sil.md). */
 #define CTF_LCM_URL_NETNS "udpm://239.255.76.67:7667?ttl=0"
@@ -31,6 +33,7 @@ int ctf_lcmio_publish_state(lcm_t *lc, const char *chan, const ctf_state_t *m);
 int ctf_lcmio_publish_command(lcm_t *lc, const char *chan, const ctf_command_t *m);
 int ctf_lcmio_publish_truth(lcm_t *lc, const char *chan, const ctf_truth_t *m);
 int ctf_lcmio_publish_health(lcm_t *lc, const char *chan, const ctf_health_t *m);
+int ctf_lcmio_publish_nav(lcm_t *lc, const char *chan, const ctf_nav_t *m);
 
 /* CLOCK_MONOTONIC in nanoseconds. */
 int64_t ctf_lcmio_now_ns(void);

@@ -95,6 +95,19 @@ static int health_fields_ok(const ctf_health_t *m)
            m->mode >= CTF_COMMAND_T_MODE_NOMINAL && m->mode <= CTF_COMMAND_T_MODE_SAFE;
 }
 
+static int nav_fields_ok(const ctf_nav_t *m)
+{
+    int g;
+    for (g = 0; g < 3; ++g) {
+        if (m->status[g] < CTF_NAV_T_STATUS_NONE || m->status[g] > CTF_NAV_T_STATUS_UNMATCHED ||
+            m->reject_run[g] < 0)
+            return 0;
+    }
+    return m->seq >= 0 && m->state_seq >= 0 && m->resets >= 0 && isfinite(m->tau) &&
+           all_finite(m->xhat, 18) && all_finite(m->p, 171) && all_finite(m->scale, 18) &&
+           all_finite(m->nis, 3) && all_finite(m->innov, 9) && all_finite(m->innov_sigma, 9);
+}
+
 /* size, CRC, decode, fields: the same sequence for every type; *m only on success */
 #define CTF_MSG_CHECKER(type)                                                                      \
     ctf_msg_status_t ctf_msg_check_##type(const void *buf, size_t len, ctf_##type##_t *m)          \
@@ -119,6 +132,7 @@ CTF_MSG_CHECKER(state)
 CTF_MSG_CHECKER(command)
 CTF_MSG_CHECKER(truth)
 CTF_MSG_CHECKER(health)
+CTF_MSG_CHECKER(nav)
 
 const char *ctf_msg_status_str(ctf_msg_status_t s)
 {

@@ -26,6 +26,7 @@
 
 #include "ctf_command_t.h"
 #include "ctf_health_t.h"
+#include "ctf_nav_t.h"
 #include "ctf_state_t.h"
 #include "ctf_truth_t.h"
 
@@ -52,6 +53,7 @@ ctf_msg_status_t ctf_msg_check_state(const void *buf, size_t len, ctf_state_t *m
 ctf_msg_status_t ctf_msg_check_command(const void *buf, size_t len, ctf_command_t *m);
 ctf_msg_status_t ctf_msg_check_truth(const void *buf, size_t len, ctf_truth_t *m);
 ctf_msg_status_t ctf_msg_check_health(const void *buf, size_t len, ctf_health_t *m);
+ctf_msg_status_t ctf_msg_check_nav(const void *buf, size_t len, ctf_nav_t *m);
 
 /* A short constant description of s. */
 const char *ctf_msg_status_str(ctf_msg_status_t s);

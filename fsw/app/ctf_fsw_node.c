@@ -57,6 +57,7 @@ typedef struct {
     int64_t cmd_seq;    /* own sequence numbers */
     int synced;         /* cmd_seq has been set from the first state */
     int64_t health_seq;
+    int64_t nav_seq;
     ctf_command_t cached; /* the command answering last_seq */
     ctf_health_t health;
     int error;        /* an LCM publish failed */
@@ -195,6 +196,12 @@ static void publish_health(int final)
     h->rejected_sequence = g_node.old_seqs + (int64_t)a->rejected_sequence;
     h->rejected_corrupt = g_node.corrupt;
     h->rejected = h->rejected_sequence + h->rejected_time + h->rejected_state + h->rejected_corrupt;
+    for (int g = 0; g < CTF_MEAS_NGROUPS; ++g) {
+        h->nav_accepted[g] = (int64_t)a->nav_accepted[g];
+        h->nav_rejected[g] = (int64_t)a->nav_rejected[g];
+    }
+    h->nav_unmatched_od = (int64_t)a->nav_unmatched_od;
+    h->nav_resets = (int64_t)a->nav_resets;
     if (ctf_lcmio_publish_health(g_node.lc, CTF_CHAN_HEALTH, h) != 0)
         g_node.error = 1;
 }
@@ -231,6 +238,44 @@ static void decode_meas(const ctf_state_t *m, ctf_app_input_t *in)
     in->meas.eps = m->range_eps;
     in->meas.angles_tau = m->angles_tau;
     memcpy(in->meas.angles, m->angles, sizeof in->meas.angles);
+}
+
+/* nav_t's arrays are the filter's output (docs/navigation.md §3.6, ctf_nav.h). */
+typedef char
+    ctf_node_assert_nav[(sizeof(((ctf_nav_t *)0)->xhat) == sizeof(double) * CTF_NAV_NXI &&
+                         sizeof(((ctf_nav_t *)0)->p) == sizeof(double) * CTF_NAV_NP &&
+                         sizeof(((ctf_nav_t *)0)->scale) == sizeof(double) * CTF_NAV_NXI &&
+                         sizeof(((ctf_nav_t *)0)->status) == CTF_MEAS_NGROUPS &&
+                         sizeof(((ctf_nav_t *)0)->nis) == sizeof(double) * CTF_MEAS_NGROUPS &&
+                         sizeof(((ctf_nav_t *)0)->innov) == sizeof(double) * CTF_MEAS_NZ &&
+                         sizeof(((ctf_nav_t *)0)->innov_sigma) == sizeof(double) * CTF_MEAS_NZ &&
+                         CTF_NAV_T_STATUS_ACCEPTED == CTF_NAV_GROUP_ACCEPTED &&
+                         CTF_NAV_T_STATUS_REJECTED == CTF_NAV_GROUP_REJECTED &&
+                         CTF_NAV_T_STATUS_UNMATCHED == CTF_NAV_GROUP_UNMATCHED)
+                            ? 1
+                            : -1];
+
+/* The filter's output of the step just run on state seq (one nav_t per measured state). */
+static void publish_nav(int64_t state_seq, const ctf_nav_output_t *nv)
+{
+    static ctf_nav_t n;
+    memset(&n, 0, sizeof n);
+    n.seq = g_node.nav_seq++;
+    n.state_seq = state_seq;
+    n.tau = nv->tau;
+    memcpy(n.xhat, nv->xhat, sizeof n.xhat);
+    memcpy(n.p, nv->p, sizeof n.p);
+    memcpy(n.scale, nv->scale, sizeof n.scale);
+    for (int g = 0; g < CTF_MEAS_NGROUPS; ++g) {
+        n.status[g] = (int8_t)nv->status[g];
+        n.reject_run[g] = (int32_t)nv->reject_run[g];
+    }
+    memcpy(n.nis, nv->nis, sizeof n.nis);
+    memcpy(n.innov, nv->innov, sizeof n.innov);
+    memcpy(n.innov_sigma, nv->innov_sigma, sizeof n.innov_sigma);
+    n.resets = (int32_t)nv->resets;
+    if (ctf_lcmio_publish_nav(g_node.lc, CTF_CHAN_NAV, &n) != 0)
+        g_node.error = 1;
 }
 
 /* One controller step through the mode logic on state m (NULL: no new state this step);
@@ -294,6 +339,8 @@ static void step_and_publish(const ctf_state_t *m)
     }
     if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, c) != 0)
         g_node.error = 1;
+    if (m != NULL && res.has_nav)
+        publish_nav(m->seq, &res.nav);
     if ((long)r->health.steps % g_node.o.health_every == 0)
         publish_health(0);
 }

@@ -136,7 +136,7 @@ typedef struct {
     ctf_app_health_t health;
     int nav_enabled;         /* the table flies the filter (table.nav.enabled) */
     ctf_nav_config_t navcfg; /* built from the table at init */
-    ctf_nav_t nav;           /* the filter's state and scratch */
+    ctf_nav_filter_t nav;    /* the filter's state and scratch */
     ctf_nav_cmd_t nav_cmd;   /* the command output last (whatever the mode): the filter's
                                 prediction holds it */
 } ctf_app_t;

@@ -104,7 +104,7 @@ static int config_ok(const ctf_nav_config_t *cfg)
     return 1;
 }
 
-ctf_status_t ctf_nav_init(const ctf_nav_config_t *cfg, ctf_nav_t *nav)
+ctf_status_t ctf_nav_init(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav)
 {
     int i, j;
     if (cfg == 0 || nav == 0 || !config_ok(cfg)) {
@@ -138,7 +138,7 @@ ctf_status_t ctf_nav_init(const ctf_nav_config_t *cfg, ctf_nav_t *nav)
 
 /* §3.2: xi = [X0; 0], P = I (the clone block too, uncorrelated: it is not used until a
  * clone is taken, which overwrites its rows and columns), no clone. */
-static void start(const ctf_nav_config_t *cfg, ctf_nav_t *nav, double tau)
+static void start(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav, double tau)
 {
     int i, j;
     for (i = 0; i < NN; ++i) {
@@ -453,8 +453,8 @@ static ctf_status_t rk4(const ctf_nav_config_t *cfg, const ctf_nav_u_t *u, doubl
 
 /* One substep of h from xi at its start: Phi_s from J there, the mean by RK4, and
  * P = Phi_s P Phi_s^T + Qd_s (the clone block of Phi the identity). */
-static ctf_status_t substep(const ctf_nav_config_t *cfg, ctf_nav_t *nav, const ctf_nav_u_t *u,
-                            double h)
+static ctf_status_t substep(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav,
+                            const ctf_nav_u_t *u, double h)
 {
     const ctf_nav_table_t *t = &cfg->tab;
     const double *D = nav->D;
@@ -527,8 +527,8 @@ static ctf_status_t substep(const ctf_nav_config_t *cfg, ctf_nav_t *nav, const c
     return CTF_OK;
 }
 
-static ctf_status_t predict(const ctf_nav_config_t *cfg, ctf_nav_t *nav, const ctf_nav_cmd_t *cmd,
-                            double tau, ctf_nav_output_t *out)
+static ctf_status_t predict(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav,
+                            const ctf_nav_cmd_t *cmd, double tau, ctf_nav_output_t *out)
 {
     const double T = cfg->period;
     const double delta = tau - nav->tau;
@@ -562,7 +562,7 @@ static ctf_status_t predict(const ctf_nav_config_t *cfg, ctf_nav_t *nav, const c
 
 /* ---- clone and updates (§3.4) --------------------------------------------------------- */
 
-static void take_clone(ctf_nav_t *nav, double tau)
+static void take_clone(ctf_nav_filter_t *nav, double tau)
 {
     int i, j;
     for (i = 0; i < CTF_NAV_NC; ++i) {
@@ -631,7 +631,7 @@ static void chol_solve(int m, const double L[MMAX][MMAX], double b[MMAX])
 
 /* The measurement of group g: m, H_s (into nav->Hs), r and R. 0 if the group has nothing
  * to apply (status set to UNMATCHED). */
-static int measurement(const ctf_nav_config_t *cfg, ctf_nav_t *nav, int g, double tau,
+static int measurement(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav, int g, double tau,
                        const ctf_meas_t *meas, double r[MMAX], double R[MMAX])
 {
     const double T = cfg->period;
@@ -682,8 +682,8 @@ static int measurement(const ctf_nav_config_t *cfg, ctf_nav_t *nav, int g, doubl
 }
 
 /* One group's update: gate, Joseph form (§3.4). */
-static ctf_status_t update_group(const ctf_nav_config_t *cfg, ctf_nav_t *nav, int g, double tau,
-                                 const ctf_meas_t *meas, ctf_nav_output_t *out)
+static ctf_status_t update_group(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav, int g,
+                                 double tau, const ctf_meas_t *meas, ctf_nav_output_t *out)
 {
     const int m = k_zm[g], z0 = k_z0[g];
     double r[MMAX], R[MMAX], y[MMAX], nis = 0.0;
@@ -806,7 +806,7 @@ static ctf_status_t update_group(const ctf_nav_config_t *cfg, ctf_nav_t *nav, in
     return CTF_OK;
 }
 
-static void output(const ctf_nav_t *nav, ctf_nav_output_t *out)
+static void output(const ctf_nav_filter_t *nav, ctf_nav_output_t *out)
 {
     int i, j, k = 0;
     out->tau = nav->tau;
@@ -840,7 +840,7 @@ static void clear_output(ctf_nav_output_t *out)
 static const uint32_t k_valid_bit[CTF_MEAS_NGROUPS] = { CTF_MEAS_VALID_OD, CTF_MEAS_VALID_RANGE,
                                                         CTF_MEAS_VALID_ANGLES };
 
-ctf_status_t ctf_nav_step(const ctf_nav_config_t *cfg, ctf_nav_t *nav, double tau,
+ctf_status_t ctf_nav_step(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav, double tau,
                           const ctf_meas_t *meas, const ctf_nav_cmd_t *cmd, ctf_nav_output_t *out)
 {
     ctf_status_t st = CTF_OK;

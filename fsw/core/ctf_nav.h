@@ -142,7 +142,7 @@ typedef struct {
     double K[CTF_NAV_N][CTF_MEAS_M_MAX];
     double C[CTF_MEAS_M_MAX][CTF_MEAS_M_MAX];
     double L[CTF_MEAS_M_MAX][CTF_MEAS_M_MAX];
-} ctf_nav_t;
+} ctf_nav_filter_t;
 
 /* Checks a table nav block: enabled 0 with every other entry 0, or enabled 1 with
  * od_interval > 0, latency_max >= 0, p0_sigma > 0, tau_a > 0, sigma_a >= 0, q >= 0,
@@ -153,7 +153,7 @@ ctf_status_t ctf_nav_table_check(const ctf_nav_table_t *t);
 
 /* Resets the filter (no estimate, counters zero). cfg->tab must pass ctf_nav_table_check
  * with enabled = 1 and the model constants must be valid (CTF_E_ARG otherwise). */
-ctf_status_t ctf_nav_init(const ctf_nav_config_t *cfg, ctf_nav_t *nav);
+ctf_status_t ctf_nav_init(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav);
 
 /* The held command in model units (ctf_nav_u_t). */
 ctf_status_t ctf_nav_inputs(const ctf_nav_config_t *cfg, const ctf_nav_cmd_t *cmd, ctf_nav_u_t *u);
@@ -174,7 +174,7 @@ ctf_status_t ctf_nav_jacobian(const ctf_nav_config_t *cfg, const ctf_nav_u_t *u,
  * application flies HOLD), CTF_E_NAV_LOST when at least reject_safe (SAFE); CTF_E_NUMERIC
  * for a non-finite or indefinite intermediate, or a domain error of the design model on
  * the estimate (the filter is then re-initialised at its next step). CTF_E_ARG for NULL. */
-ctf_status_t ctf_nav_step(const ctf_nav_config_t *cfg, ctf_nav_t *nav, double tau,
+ctf_status_t ctf_nav_step(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav, double tau,
                           const ctf_meas_t *meas, const ctf_nav_cmd_t *cmd, ctf_nav_output_t *out);
 
 #endif /* CTF_NAV_H */

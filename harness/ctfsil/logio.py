@@ -38,9 +38,10 @@ CHANNELS: dict[str, str] = {
     "CTF_COMMAND": "command_t",
     "CTF_TRUTH": "truth_t",
     "CTF_HEALTH": "health_t",
+    "CTF_NAV": "nav_t",  # the flight filter's output, with sensors (docs/navigation.md §3.6)
 }
 ATTR = {"CTF_STATE": "state", "CTF_COMMAND": "command", "CTF_TRUTH": "truth",
-        "CTF_HEALTH": "health"}
+        "CTF_HEALTH": "health", "CTF_NAV": "nav"}
 WALL_CLOCK_FIELDS = ("wall_ns", "compute_ns")
 # fields ignored by the log comparison: the wall-clock ones, and the message CRC (it covers
 # them; lcm_types/ctf_msgcheck.h)
@@ -212,6 +213,7 @@ class LogData:
     command: dict[str, np.ndarray] = field(default_factory=dict)
     truth: dict[str, np.ndarray] = field(default_factory=dict)
     health: dict[str, np.ndarray] = field(default_factory=dict)
+    nav: dict[str, np.ndarray] = field(default_factory=dict)
     other_channels: dict[str, int] = field(default_factory=dict)  # channel -> message count
 
     def channel(self, ch: str) -> dict[str, np.ndarray]:
@@ -223,7 +225,7 @@ class LogData:
 
 def read_log(path: str | os.PathLike) -> LogData:
     """Reads a SIL event log into numpy arrays per channel (CTF_STATE, CTF_COMMAND, CTF_TRUTH,
-    CTF_HEALTH); other channels are only counted."""
+    CTF_HEALTH, CTF_NAV); other channels are only counted."""
     raw = read_raw(path)
     out = LogData()
     for ch, (msgs, ts) in raw.items():

@@ -39,7 +39,7 @@
 
 static ctf_table_t g_tab;
 static ctf_nav_config_t g_cfg;
-static ctf_nav_t g_nav, g_nav2;
+static ctf_nav_filter_t g_nav, g_nav2;
 
 /* The nav block from the physical defaults of docs/navigation.md §1 and §3.5, converted
  * here (lengths / l, rates / (l omega), accelerations / (l omega^2), time * omega). */
