@@ -533,8 +533,8 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
             if (fabs(pin.q_C[i]) > r->max_charge_C)
                 r->max_charge_C = fabs(pin.q_C[i]);
         }
-        if (navh != NULL && k % every == 0 && !b->sdre_on && res.has_nav) {
-            if (navh_record(navh, &res.nav) != 0) {
+        if (navh != NULL && k % every == 0 && !b->sdre_on && res.has_nav && res.nav != NULL) {
+            if (navh_record(navh, res.nav) != 0) {
                 rc = -1;
                 break;
             }

@@ -339,8 +339,8 @@ static void step_and_publish(const ctf_state_t *m)
     }
     if (ctf_lcmio_publish_command(g_node.lc, CTF_CHAN_COMMAND, c) != 0)
         g_node.error = 1;
-    if (m != NULL && res.has_nav)
-        publish_nav(m->seq, &res.nav);
+    if (m != NULL && res.has_nav && res.nav != NULL)
+        publish_nav(m->seq, res.nav);
     if ((long)r->health.steps % g_node.o.health_every == 0)
         publish_health(0);
 }

@@ -288,8 +288,10 @@ static ctf_status_t update(ctf_app_t *app, const ctf_app_input_t *in, ctf_app_ou
         fin.X[i] = in->X[i];
     }
     if (in->measured) { /* the filter gives the state (docs/navigation.md §3) */
-        st = ctf_nav_step(&app->navcfg, &app->nav, in->tau, &in->meas, &app->nav_cmd, &out->nav);
+        st =
+            ctf_nav_step(&app->navcfg, &app->nav, in->tau, &in->meas, &app->nav_cmd, &app->nav_out);
         out->has_nav = 1;
+        out->nav = &app->nav_out;
         nav_health(app);
         if (st == CTF_E_NAV_LOST) {
             return go_safe(app, st, 0, cmd);
@@ -299,7 +301,7 @@ static ctf_status_t update(ctf_app_t *app, const ctf_app_input_t *in, ctf_app_ou
             return go_safe(app, st, 0, cmd);
         }
         for (i = 0; i < CTF_NX; ++i) {
-            fin.X[i] = out->nav.xhat[i];
+            fin.X[i] = app->nav_out.xhat[i];
         }
         if (!in_domain(app, fin.X)) { /* the estimate is checked as a given state is */
             app->health.rejected_state++;
@@ -356,6 +358,7 @@ ctf_status_t ctf_app_update(ctf_app_t *app, const ctf_app_input_t *in, ctf_app_o
         app->have_last = 0; /* the sender restarted: forget the seq/time history */
     }
     out->has_nav = 0;
+    out->nav = 0;
     st = update(app, in, out);
     /* the command the plant flies until the next step: the filter's next prediction holds
      * it (docs/navigation.md §3.3) */

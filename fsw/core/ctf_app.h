@@ -96,11 +96,13 @@ typedef struct {
 } ctf_app_input_t;
 
 typedef struct {
-    ctf_fsw_output_t cmd; /* the command (always finite); cmd.status = the step's status */
-    int32_t mode;         /* CTF_MODE_* after this step */
-    ctf_status_t reason;  /* why mode != NOMINAL (CTF_OK in NOMINAL) */
-    int has_nav;          /* 1: the filter ran this step (a measured state was accepted) */
-    ctf_nav_output_t nav; /* its output (nav_t, docs/navigation.md §3.6); has_nav = 1 only */
+    ctf_fsw_output_t cmd;        /* the command (always finite); cmd.status = the step's status */
+    int32_t mode;                /* CTF_MODE_* after this step */
+    ctf_status_t reason;         /* why mode != NOMINAL (CTF_OK in NOMINAL) */
+    int has_nav;                 /* 1: the filter ran this step (a measured state accepted) */
+    const ctf_nav_output_t *nav; /* its output (nav_t, docs/navigation.md §3.6), inside the
+                                    application struct, valid until the next update; NULL
+                                    when has_nav = 0 */
 } ctf_app_output_t;
 
 /* The one set of health counters of the flight software (health_t carries them). */
@@ -134,10 +136,11 @@ typedef struct {
     int have_cmd;    /* last_cmd holds a valid nominal command */
     ctf_fsw_output_t last_cmd;
     ctf_app_health_t health;
-    int nav_enabled;         /* the table flies the filter (table.nav.enabled) */
-    ctf_nav_config_t navcfg; /* built from the table at init */
-    ctf_nav_filter_t nav;    /* the filter's state and scratch */
-    ctf_nav_cmd_t nav_cmd;   /* the command output last (whatever the mode): the filter's
+    int nav_enabled;          /* the table flies the filter (table.nav.enabled) */
+    ctf_nav_config_t navcfg;  /* built from the table at init */
+    ctf_nav_filter_t nav;     /* the filter's state and scratch */
+    ctf_nav_output_t nav_out; /* the filter's output of the last update that ran it */
+    ctf_nav_cmd_t nav_cmd;    /* the command output last (whatever the mode): the filter's
                                 prediction holds it */
 } ctf_app_t;
 

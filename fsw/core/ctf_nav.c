@@ -461,14 +461,14 @@ static ctf_status_t substep(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav,
     ctf_status_t st;
     int i, j, k;
 
-    st = ctf_nav_jacobian(cfg, u, nav->x, nav->J);
+    st = ctf_nav_jacobian(cfg, u, nav->x, nav->w.pred.A);
     if (st != CTF_OK) {
         return st;
     }
-    /* A = J_s h = D^-1 J D h (18 x 18, in the top-left of A) */
+    /* A = J_s h = D^-1 J D h, in place */
     for (i = 0; i < NXI; ++i) {
         for (j = 0; j < NXI; ++j) {
-            nav->A[i][j] = nav->J[i][j] * D[j] / D[i] * h;
+            nav->w.pred.A[i][j] *= D[j] / D[i] * h;
         }
     }
     /* Phi_s = I + A + A^2 / 2 */
@@ -476,41 +476,38 @@ static ctf_status_t substep(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav,
         for (j = 0; j < NXI; ++j) {
             double s = 0.0;
             for (k = 0; k < NXI; ++k) {
-                s += nav->A[i][k] * nav->A[k][j];
+                s += nav->w.pred.A[i][k] * nav->w.pred.A[k][j];
             }
-            nav->Phi[i][j] = ((i == j) ? 1.0 : 0.0) + nav->A[i][j] + 0.5 * s;
+            nav->w.pred.Phi[i][j] = ((i == j) ? 1.0 : 0.0) + nav->w.pred.A[i][j] + 0.5 * s;
         }
     }
     st = rk4(cfg, u, h, nav->x);
     if (st != CTF_OK) {
         return st;
     }
-    /* T = Phi_full P: rows 0..17 Phi P, rows 18..23 unchanged */
-    for (i = 0; i < NN; ++i) {
+    /* T = rows 0..17 of Phi_full P (Phi_full = diag(Phi_s, I6): the clone rows stay P's) */
+    for (i = 0; i < NXI; ++i) {
         for (j = 0; j < NN; ++j) {
-            if (i < NXI) {
-                double s = 0.0;
-                for (k = 0; k < NXI; ++k) {
-                    s += nav->Phi[i][k] * nav->P[k][j];
-                }
-                nav->T[i][j] = s;
-            } else {
-                nav->T[i][j] = nav->P[i][j];
+            double s = 0.0;
+            for (k = 0; k < NXI; ++k) {
+                s += nav->w.pred.Phi[i][k] * nav->P[k][j];
             }
+            nav->w.pred.T[i][j] = s;
         }
     }
-    /* P = T Phi_full^T */
-    for (i = 0; i < NN; ++i) {
-        for (j = 0; j < NN; ++j) {
-            if (j < NXI) {
-                double s = 0.0;
-                for (k = 0; k < NXI; ++k) {
-                    s += nav->T[i][k] * nav->Phi[j][k];
-                }
-                nav->P[i][j] = s;
-            } else {
-                nav->P[i][j] = nav->T[i][j];
+    /* P = Phi_full P Phi_full^T: the xi block T Phi_s^T, the xi-clone block T's clone
+     * columns and its transpose; the clone block unchanged */
+    for (i = 0; i < NXI; ++i) {
+        for (j = 0; j < NXI; ++j) {
+            double s = 0.0;
+            for (k = 0; k < NXI; ++k) {
+                s += nav->w.pred.T[i][k] * nav->w.pred.Phi[j][k];
             }
+            nav->P[i][j] = s;
+        }
+        for (j = NXI; j < NN; ++j) {
+            nav->P[i][j] = nav->w.pred.T[i][j];
+            nav->P[j][i] = nav->w.pred.T[i][j];
         }
     }
     /* Qd, physical, scaled by D^-1 . D^-1 (§3.3 item 3) */
@@ -629,7 +626,7 @@ static void chol_solve(int m, const double L[MMAX][MMAX], double b[MMAX])
     }
 }
 
-/* The measurement of group g: m, H_s (into nav->Hs), r and R. 0 if the group has nothing
+/* The measurement of group g: m, H_s (into nav->w.upd.Hs), r and R. 0 if the group has nothing
  * to apply (status set to UNMATCHED). */
 static int measurement(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav, int g, double tau,
                        const ctf_meas_t *meas, double r[MMAX], double R[MMAX])
@@ -642,7 +639,7 @@ static int measurement(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav, int g
 
     for (i = 0; i < MMAX; ++i) {
         for (j = 0; j < NN; ++j) {
-            nav->Hs[i][j] = 0.0;
+            nav->w.upd.Hs[i][j] = 0.0;
         }
         r[i] = 0.0;
         R[i] = 0.0;
@@ -657,7 +654,7 @@ static int measurement(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav, int g
             return 0;
         }
         for (i = 0; i < m; ++i) {
-            nav->Hs[i][CTF_NAV_IC + i] = D[CTF_NAV_IC + i];
+            nav->w.upd.Hs[i][CTF_NAV_IC + i] = D[CTF_NAV_IC + i];
             r[i] = meas->od[i] - nav->x[CTF_NAV_IC + i];
         }
         return 1;
@@ -674,8 +671,8 @@ static int measurement(const ctf_nav_config_t *cfg, ctf_nav_filter_t *nav, int g
         /* z_hat = q - dl q' (first-order back-propagation) */
         const int q = (g == CTF_MEAS_RANGE) ? CTF_IX_EPS : CTF_IX_ALPHA + i;
         const double z = (g == CTF_MEAS_RANGE) ? meas->eps : meas->angles[i];
-        nav->Hs[i][q] = D[q];
-        nav->Hs[i][CTF_NU + q] = -dl * D[CTF_NU + q];
+        nav->w.upd.Hs[i][q] = D[q];
+        nav->w.upd.Hs[i][CTF_NU + q] = -dl * D[CTF_NU + q];
         r[i] = z - (nav->x[q] - dl * nav->x[CTF_NU + q]);
     }
     return 1;
@@ -699,32 +696,32 @@ static ctf_status_t update_group(const ctf_nav_config_t *cfg, ctf_nav_filter_t *
         for (j = 0; j < m; ++j) {
             double s = 0.0;
             for (k = 0; k < NN; ++k) {
-                s += nav->P[i][k] * nav->Hs[j][k];
+                s += nav->P[i][k] * nav->w.upd.Hs[j][k];
             }
-            nav->PHt[i][j] = s;
+            nav->w.upd.PHt[i][j] = s;
         }
     }
     for (i = 0; i < m; ++i) {
         for (j = 0; j < m; ++j) {
             double s = 0.0;
             for (k = 0; k < NN; ++k) {
-                s += nav->Hs[i][k] * nav->PHt[k][j];
+                s += nav->w.upd.Hs[i][k] * nav->w.upd.PHt[k][j];
             }
-            nav->C[i][j] = s + ((i == j) ? R[i] : 0.0);
+            nav->w.upd.C[i][j] = s + ((i == j) ? R[i] : 0.0);
         }
     }
     /* symmetric by construction up to rounding: use its lower triangle */
-    if (!cholesky(m, (const double(*)[MMAX])nav->C, nav->L)) {
+    if (!cholesky(m, (const double(*)[MMAX])nav->w.upd.C, nav->w.upd.L)) {
         return CTF_E_NUMERIC;
     }
     for (i = 0; i < m; ++i) {
         y[i] = r[i];
     }
-    chol_solve(m, (const double(*)[MMAX])nav->L, y);
+    chol_solve(m, (const double(*)[MMAX])nav->w.upd.L, y);
     for (i = 0; i < m; ++i) {
         nis += r[i] * y[i];
         out->innov[z0 + i] = r[i];
-        out->innov_sigma[z0 + i] = sqrt(nav->C[i][i]);
+        out->innov_sigma[z0 + i] = sqrt(nav->w.upd.C[i][i]);
     }
     out->nis[g] = nis;
     if (!ctf_la_isfinite(nis)) {
@@ -747,50 +744,49 @@ static ctf_status_t update_group(const ctf_nav_config_t *cfg, ctf_nav_filter_t *
     for (i = 0; i < NN; ++i) {
         double b[MMAX];
         for (j = 0; j < MMAX; ++j) {
-            b[j] = (j < m) ? nav->PHt[i][j] : 0.0;
+            b[j] = (j < m) ? nav->w.upd.PHt[i][j] : 0.0;
         }
-        chol_solve(m, (const double(*)[MMAX])nav->L, b);
+        chol_solve(m, (const double(*)[MMAX])nav->w.upd.L, b);
         for (j = 0; j < m; ++j) {
-            nav->K[i][j] = b[j];
+            nav->w.upd.K[i][j] = b[j];
         }
     }
     /* [xi; c] += D K_s r */
     for (i = 0; i < NN; ++i) {
         double s = 0.0;
         for (j = 0; j < m; ++j) {
-            s += nav->K[i][j] * r[j];
+            s += nav->w.upd.K[i][j] * r[j];
         }
         nav->x[i] += nav->D[i] * s;
     }
-    /* Joseph form: A = I - K_s H_s, P = A P A^T + K_s R K_s^T */
+    /* Joseph form P = (I - K_s H_s) P (I - K_s H_s)^T + K_s R K_s^T, factor by factor
+     * without forming I - K_s H_s (O(N^2 m)): P <- P - K_s (P H_s^T)^T = (I - K_s H_s) P
+     * (H_s P = (P H_s^T)^T, P symmetric), U = P H_s^T of that, P <- P - U K_s^T + K_s R K_s^T */
     for (i = 0; i < NN; ++i) {
         for (j = 0; j < NN; ++j) {
             double s = 0.0;
             for (k = 0; k < m; ++k) {
-                s += nav->K[i][k] * nav->Hs[k][j];
+                s += nav->w.upd.K[i][k] * nav->w.upd.PHt[j][k];
             }
-            nav->A[i][j] = ((i == j) ? 1.0 : 0.0) - s;
+            nav->P[i][j] -= s;
         }
     }
-    for (i = 0; i < NN; ++i) { /* T = A P */
-        for (j = 0; j < NN; ++j) {
+    for (i = 0; i < NN; ++i) {
+        for (j = 0; j < m; ++j) {
             double s = 0.0;
             for (k = 0; k < NN; ++k) {
-                s += nav->A[i][k] * nav->P[k][j];
+                s += nav->P[i][k] * nav->w.upd.Hs[j][k];
             }
-            nav->T[i][j] = s;
+            nav->w.upd.U[i][j] = s;
         }
     }
-    for (i = 0; i < NN; ++i) { /* P = T A^T + K R K^T */
+    for (i = 0; i < NN; ++i) {
         for (j = 0; j < NN; ++j) {
             double s = 0.0;
-            for (k = 0; k < NN; ++k) {
-                s += nav->T[i][k] * nav->A[j][k];
-            }
             for (k = 0; k < m; ++k) {
-                s += nav->K[i][k] * R[k] * nav->K[j][k];
+                s += nav->w.upd.K[j][k] * (R[k] * nav->w.upd.K[i][k] - nav->w.upd.U[i][k]);
             }
-            nav->P[i][j] = s;
+            nav->P[i][j] += s;
         }
     }
     for (i = 0; i < NN; ++i) { /* P = (P + P^T) / 2 */

@@ -132,16 +132,23 @@ typedef struct {
     uint64_t accepted[CTF_MEAS_NGROUPS]; /* counters since init */
     uint64_t rejected[CTF_MEAS_NGROUPS];
     uint64_t unmatched[CTF_MEAS_NGROUPS];
-    /* scratch of one step (no meaning between steps) */
-    double J[CTF_NAV_NXI][CTF_NAV_NXI];
-    double Phi[CTF_NAV_NXI][CTF_NAV_NXI];
-    double T[CTF_NAV_N][CTF_NAV_N];
-    double A[CTF_NAV_N][CTF_NAV_N];
-    double Hs[CTF_MEAS_M_MAX][CTF_NAV_N];
-    double PHt[CTF_NAV_N][CTF_MEAS_M_MAX];
-    double K[CTF_NAV_N][CTF_MEAS_M_MAX];
-    double C[CTF_MEAS_M_MAX][CTF_MEAS_M_MAX];
-    double L[CTF_MEAS_M_MAX][CTF_MEAS_M_MAX];
+    /* scratch of one step (no meaning between steps): the prediction's and the updates'
+     * never in use at the same time (the RAM of a flight target is small) */
+    union {
+        struct {
+            double A[CTF_NAV_NXI][CTF_NAV_NXI];   /* J, then J_s h in place */
+            double Phi[CTF_NAV_NXI][CTF_NAV_NXI]; /* Phi_s */
+            double T[CTF_NAV_NXI][CTF_NAV_N];     /* rows 0..17 of Phi_s P */
+        } pred;
+        struct {
+            double Hs[CTF_MEAS_M_MAX][CTF_NAV_N];  /* H D */
+            double PHt[CTF_NAV_N][CTF_MEAS_M_MAX]; /* P H_s^T */
+            double K[CTF_NAV_N][CTF_MEAS_M_MAX];   /* K_s */
+            double U[CTF_NAV_N][CTF_MEAS_M_MAX];   /* (I - K_s H_s) P H_s^T */
+            double C[CTF_MEAS_M_MAX][CTF_MEAS_M_MAX];
+            double L[CTF_MEAS_M_MAX][CTF_MEAS_M_MAX]; /* Cholesky of C */
+        } upd;
+    } w;
 } ctf_nav_filter_t;
 
 /* Checks a table nav block: enabled 0 with every other entry 0, or enabled 1 with

@@ -252,6 +252,7 @@ int ctf_pil_step(void *ctx, const ctf_app_input_t *in, ctf_fsw_step_result_t *r)
     t->seq++;
     r->out = c.out;
     r->out.has_nav = 0; /* the link carries the command, not the filter's output (no nav_t) */
+    r->out.nav = NULL;
     r->ret = c.ret;
     r->health = c.health;
     r->insn = ctf_pil_ticks_to_insn(c.ticks, t->icount_shift);

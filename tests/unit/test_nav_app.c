@@ -129,12 +129,12 @@ static void test_estimate_tracks_truth(void **state)
     }
     for (i = 0; i < CTF_NX; ++i) {
         const int idx = i * CTF_NAV_NXI - i * (i - 1) / 2;
-        const double sig = sqrt(out.nav.p[idx]) * out.nav.scale[i];
-        if (!(fabs(out.nav.xhat[i] - Xk[i]) <= 5.0 * sig)) {
-            fprintf(stderr, "component %d: error %.3e, sigma %.3e\n", i, out.nav.xhat[i] - Xk[i],
+        const double sig = sqrt(out.nav->p[idx]) * out.nav->scale[i];
+        if (!(fabs(out.nav->xhat[i] - Xk[i]) <= 5.0 * sig)) {
+            fprintf(stderr, "component %d: error %.3e, sigma %.3e\n", i, out.nav->xhat[i] - Xk[i],
                     sig);
         }
-        assert_true(fabs(out.nav.xhat[i] - Xk[i]) <= 5.0 * sig);
+        assert_true(fabs(out.nav->xhat[i] - Xk[i]) <= 5.0 * sig);
     }
 }
 
@@ -162,8 +162,8 @@ static void test_persistent_rejection_hold_then_safe(void **state)
         ctf_status_t st;
         measured_in(k, X, 10.0 / g_tab.ctl.model.l, &in);
         st = ctf_app_update(&g_app, &in, &out);
-        assert_int_equal(out.nav.status[CTF_MEAS_RANGE], CTF_NAV_GROUP_REJECTED);
-        assert_int_equal(out.nav.reject_run[CTF_MEAS_RANGE], (uint32_t)n);
+        assert_int_equal(out.nav->status[CTF_MEAS_RANGE], CTF_NAV_GROUP_REJECTED);
+        assert_int_equal(out.nav->reject_run[CTF_MEAS_RANGE], (uint32_t)n);
         if (n < hold) {
             assert_int_equal(st, CTF_OK);
             assert_int_equal(out.mode, CTF_MODE_NOMINAL);
@@ -210,7 +210,7 @@ static void test_hold_back_to_nominal(void **state)
     /* P += I at reject_hold widened the gate: the true range is accepted again */
     measured_in(k, X, 0.0, &in);
     assert_int_equal(ctf_app_update(&g_app, &in, &out), CTF_OK);
-    assert_int_equal(out.nav.status[CTF_MEAS_RANGE], CTF_NAV_GROUP_ACCEPTED);
+    assert_int_equal(out.nav->status[CTF_MEAS_RANGE], CTF_NAV_GROUP_ACCEPTED);
     assert_int_equal(out.mode, CTF_MODE_NOMINAL);
 }
 
