@@ -29,6 +29,7 @@
 #ifndef CTF_NAV_H
 #define CTF_NAV_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "ctf_charge.h"
@@ -73,7 +74,7 @@ typedef struct {
     double reject_safe;             /* -> SAFE (integer, reject_hold < reject_safe <= MAX) */
 } ctf_nav_table_t;
 #define CTF_NAV_TABLE_NREAL 59u
-CTF_STATIC_ASSERT(sizeof(ctf_nav_table_t) == 8u * CTF_NAV_TABLE_NREAL, nav_table_bytes);
+CTF_STATIC_ASSERT(sizeof(ctf_nav_table_t) == (size_t)8 * CTF_NAV_TABLE_NREAL, nav_table_bytes);
 
 /* Everything the filter needs: the table's nav block and the design model's constants
  * (the rest of the table: ctf_app builds it at init). */
