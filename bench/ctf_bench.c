@@ -226,6 +226,7 @@ int main(int argc, char **argv)
             ctf_app_input_t in;
             ctf_app_output_t out;
             double U[CTF_NU];
+            memset(&in, 0, sizeof in); /* a perfect state: measured = 0 */
             in.has_state = 1;
             in.resync = 0;
             in.seq = k;
@@ -284,6 +285,7 @@ int main(int argc, char **argv)
                 ctf_app_output_t out;
                 double U[CTF_NU];
                 ctf_status_t st;
+                memset(&in, 0, sizeof in); /* a perfect state: measured = 0 */
                 in.has_state = 1;
                 in.resync = k == 0; /* each pass is a new stream of states */
                 in.seq = k;

@@ -207,6 +207,7 @@ static int cmd_eval(int argc, char **argv)
             fprintf(stderr, "ctf-fsw: stdin line %ld: %s\n", lineno, msg);
             return 2;
         }
+        memset(&in, 0, sizeof in); /* a perfect state: measured = 0, no measurements */
         in.has_state = 1;
         in.resync = 0;
         in.seq = seq++;
