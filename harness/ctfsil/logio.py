@@ -38,9 +38,10 @@ CHANNELS: dict[str, str] = {
     "CTF_COMMAND": "command_t",
     "CTF_TRUTH": "truth_t",
     "CTF_HEALTH": "health_t",
+    "CTF_NAV": "nav_t",  # the flight filter's output, with sensors (docs/navigation.md §3.6)
 }
 ATTR = {"CTF_STATE": "state", "CTF_COMMAND": "command", "CTF_TRUTH": "truth",
-        "CTF_HEALTH": "health"}
+        "CTF_HEALTH": "health", "CTF_NAV": "nav"}
 WALL_CLOCK_FIELDS = ("wall_ns", "compute_ns")
 # fields ignored by the log comparison: the wall-clock ones, the run identity (random per run,
 # docs/sil.md §2.3: two runs of the same scenario differ in it and nowhere else), and the
@@ -217,6 +218,7 @@ class LogData:
     command: dict[str, np.ndarray] = field(default_factory=dict)
     truth: dict[str, np.ndarray] = field(default_factory=dict)
     health: dict[str, np.ndarray] = field(default_factory=dict)
+    nav: dict[str, np.ndarray] = field(default_factory=dict)
     other_channels: dict[str, int] = field(default_factory=dict)  # channel -> message count
     other_run: dict[str, int] = field(default_factory=dict)  # channel -> messages of other runs
     corrupt: dict[str, int] = field(default_factory=dict)  # channel -> messages failing checks
@@ -272,7 +274,7 @@ def valid_messages(type_name: str, msgs: list[bytes]) -> np.ndarray:
 
 def read_log(path: str | os.PathLike, run_id: int | None = None) -> LogData:
     """Reads a SIL event log into numpy arrays per channel (CTF_STATE, CTF_COMMAND, CTF_TRUTH,
-    CTF_HEALTH); other channels are only counted. Messages failing the integrity check
+    CTF_HEALTH, CTF_NAV); other channels are only counted. Messages failing the integrity check
     (valid_messages) are dropped and counted per channel in LogData.corrupt. run_id: keep
     only that run's messages (LogData.only_run)."""
     raw = read_raw(path)
