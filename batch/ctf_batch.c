@@ -9,8 +9,17 @@
 #include <string.h>
 #include <time.h>
 
+#include "ctf_meas.h"
 #include "ctf_plant.h"
+#include "ctf_run_sensors.h"
 #include "ctf_table.h"
+
+/* The plant's measurement bits are the flight input's (docs/navigation.md §2). */
+typedef char ctf_batch_assert_valid[(CTF_RUN_VALID_OD == CTF_MEAS_VALID_OD &&
+                                     CTF_RUN_VALID_RANGE == CTF_MEAS_VALID_RANGE &&
+                                     CTF_RUN_VALID_ANGLES == CTF_MEAS_VALID_ANGLES)
+                                        ? 1
+                                        : -1];
 
 /* the plant's, the scenario's and the flight software's state sizes are one size */
 CTF_STATIC_ASSERT(CTF_SIM_NX == CTF_NX, sim_nx);
@@ -92,6 +101,8 @@ int ctf_batch_parse(int argc, char **argv, ctf_batch_opts_t *o, char *err, size_
             o->table = val;
         } else if (strcmp(a, "--history") == 0) {
             o->history = val;
+        } else if (strcmp(a, "--nav-history") == 0) {
+            o->nav_history = val;
         } else if (strcmp(a, "--metrics-json") == 0) {
             o->metrics_json = val;
         } else if (strcmp(a, "--set") == 0) {
@@ -169,20 +180,60 @@ static void put_f64(uint8_t *b, double d)
     put_u64(b, v);
 }
 
-static void hist_header(uint8_t h[CTF_BATCH_HIST_HEADER], long every, uint64_t nrec,
-                        double period_s, double omega, double l)
+static void hist_header_of(uint8_t h[CTF_BATCH_HIST_HEADER], const uint8_t magic[8],
+                           uint32_t version, uint32_t fields, long every, uint64_t nrec,
+                           double period_s, double omega, double l)
 {
     memset(h, 0, CTF_BATCH_HIST_HEADER);
-    static const uint8_t magic[8] = { 'C', 'T', 'F', 'H', 'I', 'S', 'T', '1' };
-    memcpy(h, magic, sizeof magic);
-    put_u32(h + 8, CTF_BATCH_HIST_VERSION);
+    memcpy(h, magic, 8);
+    put_u32(h + 8, version);
     put_u32(h + 12, CTF_BATCH_HIST_HEADER);
-    put_u32(h + 16, CTF_BATCH_HIST_FIELDS);
+    put_u32(h + 16, fields);
     put_u32(h + 20, (uint32_t)every);
     put_u64(h + 24, nrec);
     put_f64(h + 32, period_s);
     put_f64(h + 40, omega);
     put_f64(h + 48, l);
+}
+
+static void hist_header(uint8_t h[CTF_BATCH_HIST_HEADER], long every, uint64_t nrec,
+                        double period_s, double omega, double l)
+{
+    static const uint8_t magic[8] = { 'C', 'T', 'F', 'H', 'I', 'S', 'T', '1' };
+    hist_header_of(h, magic, CTF_BATCH_HIST_VERSION, CTF_BATCH_HIST_FIELDS, every, nrec, period_s,
+                   omega, l);
+}
+
+static void navh_header(uint8_t h[CTF_BATCH_HIST_HEADER], long every, uint64_t nrec,
+                        double period_s, double omega, double l)
+{
+    static const uint8_t magic[8] = { 'C', 'T', 'F', 'N', 'A', 'V', 'H', '1' };
+    hist_header_of(h, magic, CTF_BATCH_NAVH_VERSION, CTF_BATCH_NAVH_FIELDS, every, nrec, period_s,
+                   omega, l);
+}
+
+/* One --nav-history record (ctf_batch.h). */
+static int navh_record(FILE *f, const ctf_nav_output_t *nv)
+{
+    double v[CTF_BATCH_NAVH_FIELDS];
+    uint8_t b[8u * CTF_BATCH_NAVH_FIELDS] = { 0 };
+    size_t n = 0;
+    v[n++] = nv->tau;
+    for (int i = 0; i < CTF_NAV_NXI; ++i)
+        v[n++] = nv->xhat[i];
+    for (int i = 0; i < CTF_NAV_NP; ++i)
+        v[n++] = nv->p[i];
+    for (int i = 0; i < CTF_MEAS_NGROUPS; ++i)
+        v[n++] = (double)nv->status[i];
+    for (int i = 0; i < CTF_MEAS_NGROUPS; ++i)
+        v[n++] = nv->nis[i];
+    for (int i = 0; i < CTF_MEAS_NZ; ++i)
+        v[n++] = nv->innov[i];
+    for (int i = 0; i < CTF_MEAS_NZ; ++i)
+        v[n++] = nv->innov_sigma[i];
+    for (size_t i = 0; i < n; ++i)
+        put_f64(b + 8u * i, v[i]);
+    return (n == CTF_BATCH_NAVH_FIELDS && fwrite(b, 8u, n, f) == n) ? 0 : -1;
 }
 
 static int hist_record(FILE *f, double tau, double t_s, const double X[CTF_SIM_NX],
@@ -259,6 +310,14 @@ static int setup(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_plant_params_t *
                        o->scenario);
         return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
     }
+    if (s->has_sensors && s->control.design == CTF_DESIGN_SDRE) {
+        (void)snprintf(err, sizeof err,
+                       "scenario %s: key control.design: value \"sdre\": expected "
+                       "theta_d or lqr with a sensors section (the SDRE baseline has no "
+                       "navigation filter)",
+                       o->scenario);
+        return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", err);
+    }
     if (o->table != NULL && s->control.design == CTF_DESIGN_SDRE) {
         (void)snprintf(err, sizeof err,
                        "scenario %s: key control.design: value \"sdre\": expected "
@@ -311,6 +370,21 @@ static void final_metrics(const ctf_scenario_t *s, const ctf_plant_params_t *p,
     r->final_beta = r->X[4];
 }
 
+/* With sensors (docs/navigation.md §2): the flight input of step k carries the
+ * measurements delivered at k and no state, exactly as the plant node's state message. */
+static void measured_input(const ctf_run_meas_t *m, ctf_app_input_t *in)
+{
+    memset(in->X, 0, sizeof in->X);
+    in->measured = 1;
+    in->meas.valid = m->valid;
+    in->meas.od_tau = m->od_tau;
+    memcpy(in->meas.od, m->od, sizeof in->meas.od);
+    in->meas.range_tau = m->range_tau;
+    in->meas.eps = m->range_eps;
+    in->meas.angles_tau = m->angles_tau;
+    memcpy(in->meas.angles, m->angles, sizeof in->meas.angles);
+}
+
 /* The state the flight software is given at step k: the truth with the injections. */
 static void measured_state(const ctf_batch_opts_t *o, long k, const double X[CTF_SIM_NX],
                            double Xm[CTF_SIM_NX])
@@ -329,6 +403,8 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
     ctf_guard_t g;
     double X[CTF_SIM_NX];
     FILE *hist = NULL;
+    FILE *navh = NULL;
+    uint64_t nnav = 0u;
     uint64_t nrec = 0;
     uint8_t hdr[CTF_BATCH_HIST_HEADER];
 
@@ -358,9 +434,30 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
     const double period_s = sp->control.period_s;
     const long substeps = ctf_scenario_substeps(sp);
     const long n = o->steps > 0 ? o->steps : ctf_scenario_steps(sp);
+    ctf_sensors_config_t sc;
+    ctf_run_sensors_t rs;
+    ctf_run_sensors_reset(&rs);
+    if (sp->has_sensors && ctf_run_sensors_config(sp, &sc) != CTF_SIM_OK) {
+        char msg[CTF_BATCH_ERRLEN];
+        (void)snprintf(msg, sizeof msg, "scenario %s: the sensors cannot be set up from it",
+                       o->scenario);
+        return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", msg);
+    }
     const long every = o->every >= 1 ? o->every : 1;
     r->steps_requested = n;
 
+    if (o->nav_history != NULL) {
+        navh = fopen(o->nav_history, "wb");
+        if (navh == NULL) {
+            char msg[CTF_BATCH_ERRLEN];
+            (void)snprintf(msg, sizeof msg, "nav history %s: cannot open for writing",
+                           o->nav_history);
+            return finish_err(r, CTF_BATCH_EXIT_USAGE, "usage", msg);
+        }
+        navh_header(hdr, every, 0u, period_s, p.omega, p.l);
+        if (fwrite(hdr, 1, sizeof hdr, navh) != sizeof hdr)
+            rc = -1;
+    }
     if (o->history != NULL) {
         hist = fopen(o->history, "wb");
         if (hist == NULL) {
@@ -383,11 +480,22 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
         const ctf_fsw_output_t *cmd = &res.cmd;
         ctf_plant_input_t pin;
         const double t_s = (double)k * period_s;
+        memset(&in, 0, sizeof in);
         in.has_state = 1;
         in.resync = 0;
         in.seq = k; /* as the plant's state message: seq k, tau = t_s omega */
         in.tau = t_s * p.omega;
-        measured_state(o, k, X, in.X);
+        if (sp->has_sensors) {
+            ctf_run_meas_t meas;
+            if (ctf_run_sensors_step(&sc, &rs, k, in.tau, X, &meas) != CTF_SIM_OK) {
+                why = "sensor model failed (non-finite measurement)";
+                status = CTF_BATCH_EXIT_INTERNAL;
+                break;
+            }
+            measured_input(&meas, &in);
+        } else {
+            measured_state(o, k, X, in.X);
+        }
         if (b->sdre_on) {
             char serr[CTF_BATCH_ERRLEN];
             ctf_gen_status_t gs =
@@ -425,6 +533,13 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
             if (fabs(pin.q_C[i]) > r->max_charge_C)
                 r->max_charge_C = fabs(pin.q_C[i]);
         }
+        if (navh != NULL && k % every == 0 && !b->sdre_on && res.has_nav) {
+            if (navh_record(navh, &res.nav) != 0) {
+                rc = -1;
+                break;
+            }
+            nnav++;
+        }
         if (hist != NULL && k % every == 0) {
             double tl = 0.0;
             if (ctf_plant_coulomb(&p, X[5] * p.l, pin.q_C[0], pin.q_C[1], &tl) != CTF_SIM_OK)
@@ -458,6 +573,14 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
     memcpy(r->X, X, sizeof r->X);
     r->mode_transitions = b->sdre_on ? 0 : (long)b->app.health.transitions;
     final_metrics(sp, &p, r);
+    if (navh != NULL) {
+        navh_header(hdr, every, nnav, period_s, p.omega, p.l);
+        if (rc == 0 &&
+            (fseek(navh, 0L, SEEK_SET) != 0 || fwrite(hdr, 1, sizeof hdr, navh) != sizeof hdr))
+            rc = -1;
+        if (fclose(navh) != 0)
+            rc = -1;
+    }
     if (hist != NULL) {
         hist_header(hdr, every, nrec, period_s, p.omega, p.l);
         if (rc == 0 &&
@@ -470,6 +593,11 @@ int ctf_batch_run(ctf_batch_t *b, const ctf_batch_opts_t *o, ctf_batch_result_t 
         char msg[CTF_BATCH_ERRLEN];
         (void)snprintf(msg, sizeof msg, "history %s: write error", o->history);
         return finish_err(r, CTF_BATCH_EXIT_INTERNAL, "internal", msg);
+    }
+    if (status == CTF_BATCH_EXIT_INTERNAL) {
+        char msg[CTF_BATCH_ERRLEN];
+        (void)snprintf(msg, sizeof msg, "step %ld: %s", k, why);
+        return finish_err(r, status, "internal", msg);
     }
     if (status == CTF_BATCH_EXIT_GUARD) {
         char msg[CTF_BATCH_ERRLEN];
