@@ -201,8 +201,9 @@ class NavParams:
     tau_a: float
     sigma_a: tuple[float, ...]  # (6) model units
     q: tuple[float, ...]  # (6) white acceleration densities, model units
-    r_sigma: tuple[float, ...]  # (9) sqrt(sigma^2 + bias_sigma^2) / c
-    sensor_sigma: tuple[float, ...]  # (9) sigma / c (the sensors' own, for the generator)
+    r_sigma: tuple[float, ...]  # (9) sqrt(sigma^2 + bias_sigma^2) / c: R's diagonal, rooted
+    sensor_sigma: tuple[float, ...]  # (9) sigma / c (the table's sensor sigmas)
+    bias_sigma: tuple[float, ...]  # (9) bias_sigma / c (the filter's assumed bias sigmas)
     sensor_bias: tuple[float, ...]  # (9) bias / c
     gate: tuple[float, float, float]
     enabled: tuple[bool, bool, bool]
@@ -219,9 +220,10 @@ class NavParams:
     def from_scenario(cls, s: Scenario, sensors: Mapping[str, Any] | Any = None,
                       nav: Mapping[str, Any] | Any = None) -> "NavParams":
         """From the scenario's nominal values (what the ground tool puts in the table: m1,
-        m2, control.debye_m, control.period_s, initial) and its `sensors` and `nav` sections
-        (mappings in the file's format, or the loader's parsed sections; None: the
-        scenario's own, else the defaults)."""
+        m2, control.debye_m, control.period_s, initial) and its `sensors` and `nav` sections:
+        the loader's parsed sections (ctfsil.scenario, with config/ctf_nav_defaults.h for
+        absent keys), or, when given here, mappings in the file's format whose absent keys
+        take docs/navigation.md's defaults (the synthetic cases of the tests)."""
         sec_s = _as_mapping(sensors if sensors is not None else _section(s, "sensors"))
         sec_n = _as_mapping(nav if nav is not None else _section(s, "nav"))
         period_s = s.control.period_s
@@ -256,6 +258,7 @@ class NavParams:
             q=tuple(float(v) for v in q_nd),
             r_sigma=tuple(float(v) for v in np.sqrt(sig**2 + bsig**2) / cz),
             sensor_sigma=tuple(float(v) for v in sig / cz),
+            bias_sigma=tuple(float(v) for v in bsig / cz),
             sensor_bias=tuple(float(v) for v in bias / cz),
             gate=nc.gate, enabled=tuple(g.enabled for g in sc.groups()),  # type: ignore[arg-type]
             interval_steps=tuple(int(round(g.interval_s / per)) for g in sc.groups()),  # type: ignore[arg-type]
