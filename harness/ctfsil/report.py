@@ -37,7 +37,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import design, logio, model
+from . import design, logio, model, navstats
 from .claims import (
     CRITERIA,
     PERIOD_DAYS,
@@ -53,6 +53,7 @@ from .claims import (
 from .closedloop import ClosedLoopResult, trajectory
 from .diagnostics import divergence_diagnostics
 from .figures import figures
+from .navfigures import navigation_section
 from .runstats import ACCURACY_TOL, accuracy, timing
 from .scenario import NX, STATE_NAMES, load_scenario
 
@@ -226,6 +227,8 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
         diag = divergence_diagnostics(s, taus, Xs)
     title = f"{Path(scn_path).name}: {run.get('mode', '?')} SIL, {status}"
     figs = figures(h, rd, title=title, ref=href, diag=diag)
+    # a run with sensors: the navigation section (docs/navigation.md §4)
+    nav = navigation_section(log, s, rd, title) if navstats.has_nav(log) else None
 
     summary = {
         "run_dir": str(rd), "scenario": str(scn_path), "status": status,
@@ -241,7 +244,7 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
         "thrust_bound": asdict(bound) if bound else None,
         "thrust_bound_unavailable": bound_unavailable,
         "criteria": CRITERIA, "timing": tim, "accuracy": acc, "diagnostics": diag,
-        "figures": [f.name for f in figs],
+        "figures": [f.name for f in figs], "navigation": nav,
     }
     (rd / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     md = _markdown(summary, claims, s)
@@ -410,9 +413,11 @@ def _markdown(sm: Mapping[str, Any], claims: Sequence[Claim], s: Any) -> str:
                          f"at the last state: {_fmt(se['T1/T0'][-1])}, {_fmt(se['T2/T0'][-1])}, "
                          f"eps'/eps = {_fmt(se['eps_rate_ratio'][-1])}")
         L.append("")
+    if sm.get("navigation"):
+        L += navstats.markdown(sm["navigation"])
     L.append("## Figures")
     L.append("")
-    for f in sm.get("figures", []):
+    for f in sm.get("figures", []) + (sm.get("navigation") or {}).get("figures", []):
         L.append(f"![{f}]({f})")
         L.append("")
     return "\n".join(L) + "\n"

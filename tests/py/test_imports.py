@@ -18,9 +18,11 @@ PKG = Path(__file__).resolve().parents[2] / "harness" / "ctfsil"
 # bottom to top: a module may import modules of its own or a lower layer only
 LAYERS: list[tuple[str, set[str]]] = [
     ("base", {"paths", "progress", "scenario", "lcmtypes", "codes"}),
-    ("reference model", {"model", "control", "sdc_oracle", "closedloop", "sensors"}),
+    ("reference model", {"model", "control", "sdc_oracle", "closedloop", "sensors",
+                         "navfilter"}),
     ("run machinery", {"netns", "netns_supervisor", "udplogger", "logio", "sil", "batch"}),
-    ("analysis", {"design", "claims", "runstats", "diagnostics", "figures", "report"}),
+    ("analysis", {"design", "claims", "runstats", "diagnostics", "figures", "report",
+                  "navstats", "navfigures"}),
     ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
                    "study", "pil"}),
     ("command line", {"sil_cli", "__main__"}),
