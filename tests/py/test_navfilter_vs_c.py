@@ -133,3 +133,22 @@ def test_own_generator_is_the_sensor_model(paper) -> None:
     assert np.all(np.abs(g.od[0] - m["od"]) <= 1e-12 * D[list(nf.CLONE_IDX)])
     assert np.all(np.abs(g.range_eps[0] - m["range_eps"]) <= 1e-12 * D[5])
     assert np.all(np.abs(g.angles[0] - m["angles"]) <= 1e-12 * D[3])
+
+
+def test_flight_filter_matches_python_through_persistent_rejection(tmp_path: Path) -> None:
+    """A range bias of 0.5 m (50 sigma) that the filter does not know: the range updates are
+    rejected in a row, the scaled initial uncertainty is added at reject_hold (with a clone
+    in P: the OD products every 2 h, applied at steps 360 and 1080, use it afterwards), the
+    flight software flies HOLD then SAFE; the two filters still agree everywhere."""
+    doc = json.loads(NAV_SCENARIO.read_text())
+    doc["sensors"]["range"].update(bias=[0.5])
+    doc["sensors"]["od"].update(interval_s=7200, latency_s=3600)
+    path = tmp_path / "bias.json"
+    path.write_text(json.dumps(doc))
+    h, res, n, _m = _compare(path, 1200, tmp_path)
+    s = load_scenario(path)
+    run = res.reject_run[0, :, 1]
+    assert run.max() >= s.nav.reject_safe  # both thresholds crossed
+    assert np.any(h["mode"] == 1) and np.any(h["mode"] == 2)  # HOLD, SAFE
+    assert np.flatnonzero(n["status"][:, 0] == nf.STATUS_ACCEPTED).tolist() == [360, 1080]
+    _assert_agree(res, n)
