@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
+from . import sensors
 from .navfilter import (
     GROUP_M,
     GROUPS,
@@ -24,12 +25,14 @@ from .navfilter import (
     STATUS_REJECTED,
     STATUS_UNMATCHED,
     Z_SLICES,
+    NavInput,
     NavResult,
     component_units,
 )
-from .scenario import NX, STATE_NAMES
+from .scenario import NX, STATE_NAMES, Scenario
 
 __all__ = ["NavHistory", "from_result", "from_records", "has_nav", "from_log", "transient_end",
+           "first_records", "held_commands", "input_from_log", "input_from_history",
            "upper_to_full", "chi2_band", "nees", "nees_summary", "nis_summary", "autocorr",
            "whiteness_arrays", "whiteness",
            "error_summary", "gate_summary", "PHYS_UNITS", "INNOV_NAMES", "nav_summary",
@@ -127,19 +130,65 @@ def has_nav(log: Any) -> bool:
 def from_log(log: Any) -> tuple[NavHistory, Array]:
     """The nav_t records of a SIL log (the first of each state_seq, in order) and the true
     state of each: the truth_t record of the same seq (the state at that step's start)."""
-    nav = log.nav
-    seq = np.asarray(nav["state_seq"]).astype(np.int64)
-    _u, first = np.unique(seq, return_index=True)
-    keep = np.sort(first)
-    rec = {k: np.asarray(v)[keep] for k, v in nav.items() if k != "log_us"}
+    rec = {k: v for k, v in first_records(log.nav, "state_seq").items() if k != "log_us"}
+    seq = np.asarray(rec["state_seq"]).astype(np.int64)
     tseq = np.asarray(log.truth["seq"]).astype(np.int64)
     tu, tfirst = np.unique(tseq, return_index=True)
-    pos = np.searchsorted(tu, seq[keep])
-    if np.any(pos >= tu.size) or np.any(tu[np.minimum(pos, tu.size - 1)] != seq[keep]):
-        missing = seq[keep][(pos >= tu.size) | (tu[np.minimum(pos, tu.size - 1)] != seq[keep])]
+    pos = np.minimum(np.searchsorted(tu, seq), tu.size - 1)
+    if tu.size == 0 or np.any(tu[pos] != seq):
+        missing = seq if tu.size == 0 else seq[tu[pos] != seq]
         raise ValueError(f"nav records without a truth record: state_seq {missing[:5]}")
     X = np.asarray(log.truth["x"], float).reshape(-1, NX)[tfirst[pos]]
     return from_records(rec), X
+
+
+def first_records(d: Mapping[str, Any], seq_key: str) -> dict[str, Array]:
+    """The first record of each sequence number (re-sends dropped), in order of arrival."""
+    seq = np.asarray(d[seq_key]).astype(np.int64)
+    _u, first = np.unique(seq, return_index=True)
+    keep = np.sort(first)
+    return {k: np.asarray(v)[keep] for k, v in d.items()}
+
+
+def held_commands(cmd: Array) -> Array:
+    """The filter's input convention (ctfsil.navfilter.NavInput): row k holds the command
+    sent at step k - 1, the one held over (tau_{k-1}, tau_k]; row 0 is not used."""
+    cmd = np.asarray(cmd, float)
+    out = np.zeros_like(cmd)
+    out[1:] = cmd[:-1]
+    return out
+
+
+def input_from_log(log: Any, steps: int | None = None) -> NavInput:
+    """The Python filter's input from a SIL log: the measurements of the state messages
+    (first transmission of each seq) and the commands that answered them (command_t, by
+    state_seq), for the steps 0..K-1 that have both."""
+    st = first_records(log.state, "seq")
+    cm = first_records(log.command, "state_seq")
+    K = min(st["seq"].size, cm["state_seq"].size) if steps is None else int(steps)
+    if not (np.array_equal(st["seq"][:K], np.arange(K))
+            and np.array_equal(cm["state_seq"][:K], np.arange(K))):
+        raise ValueError("input_from_log: the log's states or commands are not steps 0..K-1")
+    return NavInput(tau=st["tau"][:K], valid=st["valid"][:K], od_tau=st["od_tau"][:K],
+                    od=st["od"][:K], range_tau=st["range_tau"][:K],
+                    range_eps=st["range_eps"][:K], angles_tau=st["angles_tau"][:K],
+                    angles=st["angles"][:K], thrust_N=held_commands(cm["thrust_N"][:K]),
+                    torque_Nm=held_commands(cm["torque_Nm"][:K]),
+                    q_C=held_commands(cm["q_C"][:K]))
+
+
+def input_from_history(h: Mapping[str, Any], s: Scenario) -> NavInput:
+    """The Python filter's input from a ctf-batch history recorded every step
+    (ctfsil.batch.read_history): the measurements the plant delivers for its truth
+    (ctfsil.sensors.expected_messages) and the commands of the history."""
+    if int(h.get("every", 1)) != 1:
+        raise ValueError("input_from_history: the history must hold every step (--every 1)")
+    m = sensors.expected_messages(s, h["X"])
+    return NavInput(tau=h["tau"], valid=m["valid"], od_tau=m["od_tau"], od=m["od"],
+                    range_tau=m["range_tau"], range_eps=m["range_eps"],
+                    angles_tau=m["angles_tau"], angles=m["angles"],
+                    thrust_N=held_commands(h["thrust_N"]),
+                    torque_Nm=held_commands(h["torque_Nm"]), q_C=held_commands(h["q_C"]))
 
 
 def transient_end(h: NavHistory, od_interval_tau: float) -> tuple[float, str]:

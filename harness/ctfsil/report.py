@@ -24,6 +24,8 @@ Outputs in the run folder: fig04_srp.png ... fig12_charge.png, summary.json, rep
 (d) for a diverged run: closed-loop eigenvalues at X0, the eps weight (Q66 e6^2 against the
     other terms), the SRP torque against the gravity-gradient torque at X0, and
     ||T1||/||T0||, ||T2||/||T0|| along the run (ctfsil.control).
+(e) for a run with sensors (CTF_NAV records): the navigation section of ctfsil.navstats and
+    ctfsil.navfigures (docs/navigation.md §4: errors, NEES, NIS, whiteness, gates).
 """
 
 from __future__ import annotations

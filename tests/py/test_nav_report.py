@@ -19,40 +19,19 @@ NAV_SCENARIO = REPO / "harness" / "scenarios" / "paper-tuned-nav.json"
 STEPS = 2000
 
 
-def _first(d: dict, seq_key: str) -> dict:
-    """The first record of each sequence number (re-sends dropped), in order."""
-    seq = np.asarray(d[seq_key]).astype(np.int64)
-    _u, first = np.unique(seq, return_index=True)
-    keep = np.sort(first)
-    return {k: np.asarray(v)[keep] for k, v in d.items()}
-
-
 def test_sil_nav_report_and_python_filter(tmp_path, no_leftovers) -> None:
     res = sil.run(NAV_SCENARIO, tmp_path / "run", steps=STEPS, timeout_s=300)
     no_leftovers.append(res)
     assert res.status == "ok", res
     rd = tmp_path / "run"
     log = logio.load_npz(rd / "run.npz")
-    st = _first(log.state, "seq")
-    cm = _first(log.command, "state_seq")
-    nav = _first(log.nav, "state_seq")
+    st = navstats.first_records(log.state, "seq")
+    nav = navstats.first_records(log.nav, "state_seq")
     K = STEPS
-    assert np.array_equal(st["seq"][:K], np.arange(K))
-    assert np.array_equal(cm["state_seq"][:K], np.arange(K))
     assert np.array_equal(nav["state_seq"], np.arange(K))
     assert np.all(st["flags"][:K] & 4)  # FLAG_MEASURED: x[] is not sent
     assert np.all(st["x"][:K] == 0.0)
-
-    def held(a: np.ndarray) -> np.ndarray:
-        out = np.zeros_like(a[:K], dtype=float)
-        out[1:] = a[:K - 1]
-        return out
-
-    inp = nf.NavInput(tau=st["tau"][:K], valid=st["valid"][:K], od_tau=st["od_tau"][:K],
-                      od=st["od"][:K], range_tau=st["range_tau"][:K],
-                      range_eps=st["range_eps"][:K], angles_tau=st["angles_tau"][:K],
-                      angles=st["angles"][:K], thrust_N=held(cm["thrust_N"]),
-                      torque_Nm=held(cm["torque_Nm"]), q_C=held(cm["q_C"]))
+    inp = navstats.input_from_log(log, K)
     h, X = navstats.from_log(log)
     p = nf.NavParams.from_scenario(load_scenario(NAV_SCENARIO))
     r = nf.run_filter(p, inp, truth=X, store_cov=True)

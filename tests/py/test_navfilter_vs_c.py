@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ctfsil import batch, sensors
+from ctfsil import batch, navstats, sensors
 from ctfsil import navfilter as nf
 from ctfsil.paths import REPO
 from ctfsil.scenario import load_scenario
@@ -41,13 +41,6 @@ def _variant(tmp_path: Path) -> Path:
     return out
 
 
-def _held(cmd: np.ndarray) -> np.ndarray:
-    """NavInput's convention: row k holds the command sent at step k - 1."""
-    out = np.zeros_like(cmd)
-    out[1:] = cmd[:-1]
-    return out
-
-
 def _compare(path: Path, steps: int, tmp: Path) -> tuple[dict, nf.NavResult, dict, dict]:
     hist, navh = tmp / "h.bin", tmp / "n.bin"
     r = batch.run(path, history=hist, every=1, steps=steps, extra=["--nav-history", str(navh)])
@@ -55,11 +48,7 @@ def _compare(path: Path, steps: int, tmp: Path) -> tuple[dict, nf.NavResult, dic
     h, n = batch.read_history(hist), batch.read_nav_history(navh)
     s = load_scenario(path)
     m = sensors.expected_messages(s, h["X"])
-    inp = nf.NavInput(tau=h["tau"], valid=m["valid"], od_tau=m["od_tau"], od=m["od"],
-                      range_tau=m["range_tau"], range_eps=m["range_eps"],
-                      angles_tau=m["angles_tau"], angles=m["angles"],
-                      thrust_N=_held(h["thrust_N"]), torque_Nm=_held(h["torque_Nm"]),
-                      q_C=_held(h["q_C"]))
+    inp = navstats.input_from_history(h, s)
     res = nf.run_filter(nf.NavParams.from_scenario(s), inp, store_cov=True)
     return h, res, n, m
 
