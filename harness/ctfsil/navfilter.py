@@ -283,7 +283,7 @@ def design_deriv(p: NavParams, xi: NDArray[Any], thrust_N: NDArray[Any],
     differentiation is exact); commands broadcast against xi[..., 0]: thrust (..., 3) [N],
     torques (..., 2) [N m], charges (..., 2) [C]. The rows are those of docs/model.md §3
     without SRP (d = 0); U6 is the Coulomb force of the held charges at the current
-    separation with the assumed Debye length (docs/model.md §4, Eq. 25), so it varies with
+    separation with the assumed Debye length (docs/model.md §4), so it varies with
     eps inside the period.
     """
     nu = p.nu
@@ -291,7 +291,7 @@ def design_deriv(p: NavParams, xi: NDArray[Any], thrust_N: NDArray[Any],
     xp, yp, zp, ap, bp, ep = (xi[..., i] for i in range(6, 12))
     a = xi[..., 12:18]
     sa, ca, sb, cb = np.sin(al), np.cos(al), np.sin(be), np.cos(be)
-    # tether frame (docs/model.md §1, Eq. 4)
+    # tether frame (docs/model.md §1)
     u1 = (cb * ca, cb * sa, sb)
     u2 = (-sa, ca, 0.0 * sa)
     u3 = (-sb * ca, -sb * sa, cb)
