@@ -453,7 +453,7 @@ class NavResult:
     """Per step, after the updates: xhat (R, K, 18), the scaled covariance's diagonal pdiag
     (R, K, 18) (and P (R, K, 18, 18) when kept), D (24), per group status (R, K, 3), NIS
     (R, K, 3; NaN without an update), innovations and their sigmas (R, K, 9, model units;
-    NaN without an update), the consecutive-rejection counters (R, K, 3), resets (K,), NEES
+    NaN without an update), the consecutive-rejection counters (R, K, 3), resets (R, K), NEES
     of the 12 physical states (R, K) when a truth was given, and the covariance P_12
     (scaled) at the steps asked for."""
 
@@ -480,17 +480,37 @@ class NavResult:
 
 
 def _init_state(p: NavParams, R: int) -> tuple[Array, Array]:
+    """§3.2 with docs/navigation.md §3.7: xi = [X0; 0], P = I over all 24 components (the
+    clone block is not read before a clone overwrites it)."""
     xi = np.zeros((R, NFULL))
     xi[:, :NX] = np.asarray(p.x0)
-    P = np.zeros((R, NFULL, NFULL))
-    P[:, :NXI, :NXI] = np.eye(NXI)
+    P = np.broadcast_to(np.eye(NFULL), (R, NFULL, NFULL)).copy()
     return xi, P
 
 
+def _cholesky(C: Array) -> tuple[Array, Array]:
+    """Batched Cholesky factors and, per run, whether C was positive definite (a failed
+    run gets the identity, its update is not applied and the filter restarts, §3.7)."""
+    try:
+        return np.linalg.cholesky(C), np.ones(C.shape[0], bool)
+    except np.linalg.LinAlgError:
+        L = np.broadcast_to(np.eye(C.shape[-1]), C.shape).copy()
+        ok = np.zeros(C.shape[0], bool)
+        for i in range(C.shape[0]):
+            try:
+                L[i] = np.linalg.cholesky(C[i])
+                ok[i] = True
+            except np.linalg.LinAlgError:
+                pass
+        return L, ok
+
+
 def _update_group(p: NavParams, g: int, xi: Array, P: Array, active: Array, z: Array,
-                  zhat: Array, Hs: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
+                  zhat: Array, Hs: Array
+                  ) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
     """One group's update (§3.4) on every run where `active`; the gate decides per run.
-    Returns xi, P, accepted (R,), nis (R,), r (R, m), sqrt(diag C) (R, m)."""
+    Returns xi, P, accepted (R,), nis (R,), r (R, m), sqrt(diag C) (R, m), and per run
+    whether C was positive definite."""
     m = GROUP_M[g]
     sl = Z_SLICES[g]
     Rm = np.diag(np.asarray(p.r_sigma[sl]) ** 2)
@@ -498,10 +518,10 @@ def _update_group(p: NavParams, g: int, xi: Array, P: Array, active: Array, z: A
     r = z - zhat
     PHt = P @ np.swapaxes(Hs, -1, -2)  # (R, N, m)
     C = Hs @ PHt + Rm
-    L = np.linalg.cholesky(C)
+    L, pd = _cholesky(C)
     w = np.linalg.solve(L, r[..., None])[..., 0]
     nis = np.sum(w * w, axis=-1)
-    acc = active & (nis <= p.gate[g])
+    acc = active & pd & (nis <= p.gate[g])
     Linv = np.linalg.solve(L, np.broadcast_to(np.eye(m), C.shape))
     Cinv = np.swapaxes(Linv, -1, -2) @ Linv
     K = PHt @ Cinv  # (R, N, m)
@@ -511,8 +531,8 @@ def _update_group(p: NavParams, g: int, xi: Array, P: Array, active: Array, z: A
     Pn = 0.5 * (Pn + np.swapaxes(Pn, -1, -2))
     xi = np.where(acc[:, None], xi + dxi, xi)
     P = np.where(acc[:, None, None], Pn, P)
-    sd = np.sqrt(np.diagonal(C, axis1=-2, axis2=-1))
-    return xi, P, acc, nis, r, sd
+    sd = np.sqrt(np.abs(np.diagonal(C, axis1=-2, axis2=-1)))
+    return xi, P, acc, nis, r, sd, pd | ~active
 
 
 def run_filter(p: NavParams, inp: NavInput, *, truth: Array | None = None,
@@ -534,7 +554,7 @@ def run_filter(p: NavParams, inp: NavInput, *, truth: Array | None = None,
     inn = np.full((R, K, 9), np.nan)
     inn_sd = np.full((R, K, 9), np.nan)
     rej_o = np.zeros((R, K, 3), dtype=np.int64)
-    resets_o = np.zeros(K, dtype=np.int64)
+    resets_o = np.zeros((R, K), dtype=np.int64)
     accepted = np.zeros((R, 3), dtype=np.int64)
     rejected = np.zeros((R, 3), dtype=np.int64)
     unmatched = np.zeros((R, 3), dtype=np.int64)
@@ -547,38 +567,45 @@ def run_filter(p: NavParams, inp: NavInput, *, truth: Array | None = None,
     cov_set = set(int(k) for k in cov_steps)
 
     xi, P = _init_state(p, R)
-    has_clone = False
-    clone_tau = 0.0
+    has_clone = np.zeros(R, bool)
+    clone_tau = np.zeros(R)
+    restart = np.zeros(R, bool)  # a numeric failure at the previous step (§3.7)
     counters = np.zeros((R, 3), dtype=np.int64)
-    resets = 0
+    resets = np.zeros(R, dtype=np.int64)
     Qd_cache: dict[float, Array] = {}
     for k in range(K):
         if k > 0:
             delta = float(tau[k] - tau[k - 1])
-            ns = int(math.ceil(delta / p.T - 1e-9))
+            ns = max(1, int(math.ceil(delta / p.T - 1e-9)))  # §3.3, §3.7
             if ns > MAX_SUBSTEPS:  # §3.3: too long a gap re-initialises (§3.2)
-                xi, P = _init_state(p, R)
-                has_clone = False
-                resets += 1
-            elif ns >= 1:
+                restart[:] = True
+            elif not restart.all():
                 h = delta / ns
                 if h not in Qd_cache:
                     Qd_cache[h] = process_noise(p, h) * Dinv_outer
                 Qs = Qd_cache[h]
                 cmd = (inp.thrust_N[:, k], inp.torque_Nm[:, k], inp.q_C[:, k])
-                for _ in range(ns):
-                    x18 = xi[:, :NXI]
-                    J = design_jacobian(p, x18, *cmd)
-                    A = J * (D18[None, :] / D18[:, None]) * h  # J_s h, J_s = D^-1 J D
-                    Phi = I18 + A + 0.5 * (A @ A)
-                    xi = xi.copy()
-                    xi[:, :NXI] = rk4_design(p, x18, h, *cmd)
-                    Pn = P.copy()
-                    Pn[:, :NXI, :NXI] = (Phi @ P[:, :NXI, :NXI] @ np.swapaxes(Phi, -1, -2)
-                                         + Qs)
-                    Pn[:, :NXI, NXI:] = Phi @ P[:, :NXI, NXI:]
-                    Pn[:, NXI:, :NXI] = np.swapaxes(Pn[:, :NXI, NXI:], -1, -2)
-                    P = Pn
+                with np.errstate(all="ignore"):  # a failing run is caught below (§3.7)
+                    for _ in range(ns):
+                        x18 = xi[:, :NXI]
+                        J = design_jacobian(p, x18, *cmd)
+                        A = J * (D18[None, :] / D18[:, None]) * h  # J_s h, J_s = D^-1 J D
+                        Phi = I18 + A + 0.5 * (A @ A)
+                        xi = xi.copy()
+                        xi[:, :NXI] = rk4_design(p, x18, h, *cmd)
+                        Pn = P.copy()
+                        Pn[:, :NXI, :NXI] = (Phi @ P[:, :NXI, :NXI] @ np.swapaxes(Phi, -1, -2)
+                                             + Qs)
+                        Pn[:, :NXI, NXI:] = Phi @ P[:, :NXI, NXI:]
+                        Pn[:, NXI:, :NXI] = np.swapaxes(Pn[:, :NXI, NXI:], -1, -2)
+                        P = Pn
+            if restart.any():  # §3.2 again, without the prediction; counted as a reset
+                x0, P0 = _init_state(p, 1)
+                xi = np.where(restart[:, None], x0, xi)
+                P = np.where(restart[:, None, None], P0, P)
+                has_clone = has_clone & ~restart
+                resets += restart
+                restart[:] = False
         # clone at an OD epoch (§3.4), after the prediction and before the updates
         if p.T_od > 0.0:
             j = round(float(tau[k]) / p.T_od)
@@ -589,7 +616,8 @@ def run_filter(p: NavParams, inp: NavInput, *, truth: Array | None = None,
                 P = P.copy()
                 P[:, NXI:, :] = P[:, sel, :]
                 P[:, :, NXI:] = P[:, :, sel]
-                has_clone, clone_tau = True, float(tau[k])
+                has_clone[:] = True
+                clone_tau[:] = float(tau[k])
         tk = float(tau[k])
         for g in range(3):
             v = (inp.valid[:, k] & VALID_BITS[g]) != 0
@@ -607,16 +635,22 @@ def run_filter(p: NavParams, inp: NavInput, *, truth: Array | None = None,
                 zhat = xi[:, NXI:]
                 for c in range(NC):
                     Hs[:, c, NXI + c] = D[NXI + c]
-            elif g == 1:
-                active = v
-                dl = tk - inp.range_tau[:, k]
+            else:
+                # §3.7: the epoch must lie within [-T/2, latency_max + T/2] of tau_k, else
+                # the measurement is dropped as unmatched; a negative dl is taken as 0
+                dl = tk - (inp.range_tau[:, k] if g == 1 else inp.angles_tau[:, k])
+                ok = (dl >= -0.5 * p.T) & (dl <= p.latency[g] + 0.5 * p.T)
+                um = v & ~ok
+                unmatched[:, g] += um
+                status[:, k, g] = np.where(um, STATUS_UNMATCHED, status[:, k, g])
+                active = v & ok
+                dl = np.maximum(dl, 0.0)
+            if g == 1:
                 z = inp.range_eps[:, k][:, None]
                 zhat = (xi[:, 5] - dl * xi[:, 11])[:, None]
                 Hs[:, 0, 5] = D[5]
                 Hs[:, 0, 11] = -dl * D[11]
-            else:
-                active = v
-                dl = tk - inp.angles_tau[:, k]
+            elif g == 2:
                 z = inp.angles[:, k]
                 zhat = np.stack([xi[:, 3] - dl * xi[:, 9], xi[:, 4] - dl * xi[:, 10]], axis=-1)
                 Hs[:, 0, 3] = D[3]
@@ -625,7 +659,8 @@ def run_filter(p: NavParams, inp: NavInput, *, truth: Array | None = None,
                 Hs[:, 1, 10] = -dl * D[10]
             if not active.any():
                 continue
-            xi, P, acc, nis, r, sd = _update_group(p, g, xi, P, active, z, zhat, Hs)
+            xi, P, acc, nis, r, sd, pd = _update_group(p, g, xi, P, active, z, zhat, Hs)
+            restart |= ~pd
             rej = active & ~acc
             accepted[:, g] += acc
             rejected[:, g] += rej
@@ -641,6 +676,10 @@ def run_filter(p: NavParams, inp: NavInput, *, truth: Array | None = None,
             if bump.any():
                 P = P.copy()
                 P[bump, :NXI, :NXI] += I18
+        # a numeric failure (§3.7): a non-finite state or covariance, or the design model's
+        # domain (eps > 0) left; the filter starts again at the next step
+        restart |= ~(np.all(np.isfinite(xi), axis=1) & np.all(np.isfinite(P), axis=(1, 2))
+                     & (xi[:, 5] > 0.0))
         out_x[:, k] = xi[:, :NXI]
         out_pd[:, k] = np.diagonal(P[:, :NXI, :NXI], axis1=-2, axis2=-1)
         if out_P is not None:
@@ -648,7 +687,7 @@ def run_filter(p: NavParams, inp: NavInput, *, truth: Array | None = None,
         if k in cov_set:
             cov_at[k] = P[:, :NX, :NX].copy()
         rej_o[:, k] = counters
-        resets_o[k] = resets
+        resets_o[:, k] = resets
         if nees is not None:
             e = (xi[:, :NX] - tr[:, k]) / D[:NX]
             Pe = np.linalg.solve(P[:, :NX, :NX], e[..., None])[..., 0]

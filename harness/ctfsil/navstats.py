@@ -84,7 +84,7 @@ def from_result(r: NavResult, run: int = 0) -> NavHistory:
     return NavHistory(tau=r.tau, xhat=r.xhat[run], P=r.P[run], D=np.asarray(r.D[:NXI]),
                       status=r.status[run].astype(np.int64), nis=r.nis[run],
                       innov=r.innov[run], innov_sigma=r.innov_sigma[run],
-                      reject_run=r.reject_run[run], resets=r.resets)
+                      reject_run=r.reject_run[run], resets=r.resets[run])
 
 
 def from_records(rec: Mapping[str, Any], scale: Array | None = None) -> NavHistory:

@@ -33,7 +33,7 @@ def test_a_gap_of_more_than_64_periods_resets() -> None:
     for gap, resets in ((64, 0), (65, 1)):
         tau = np.array([0.0, p.T, (1 + gap) * p.T])
         r = nf.run_filter(p, _input(tau), store_cov=True)
-        assert r.resets.tolist() == [0, 0, resets]
+        assert r.resets[0].tolist() == [0, 0, resets]
         if resets:  # back to the nominal X0 and P = I (no measurement in that step)
             assert np.array_equal(r.xhat[0, 2, :12], np.asarray(p.x0))
             assert np.array_equal(r.xhat[0, 2, 12:], np.zeros(6))
@@ -58,3 +58,24 @@ def test_od_without_its_clone_is_unmatched() -> None:
                                           nf.STATUS_UNMATCHED, nf.STATUS_ACCEPTED]
     assert r.unmatched[0, 0] == 1 and r.accepted[0, 0] == 1
     assert np.isnan(r.nis[0, 2, 0]) and np.isfinite(r.nis[0, 3, 0])
+
+
+def test_range_epoch_outside_the_latency_window_is_unmatched() -> None:
+    """docs/navigation.md §3.7: a range epoch with dl = tau_k - epoch outside [-T/2,
+    latency_max + T/2] (latency_max = 0 here) is unmatched and dropped; dl in [-T/2, 0) is
+    taken as 0 (the update then equals that of dl = 0)."""
+    p = _params()
+    tau = np.arange(3) * p.T
+    eps0 = float(p.x0[5])
+    results = {}
+    # dl = 0.6 T (late: beyond T/2), -0.4 T (early: taken as 0), 0
+    for name, epoch in (("late", 1.4 * p.T), ("early", 2.4 * p.T), ("now", 2.0 * p.T)):
+        inp = _input(tau, valid=np.array([0, 0, nf.VALID_BITS[1]], np.int64))
+        inp.range_tau[0, 2] = epoch
+        inp.range_eps[0, 2] = eps0 + 1e-12
+        results[name] = nf.run_filter(p, inp)
+    assert results["late"].status[0, 2, 1] == nf.STATUS_UNMATCHED
+    assert results["late"].unmatched[0, 1] == 1
+    for name in ("early", "now"):
+        assert results[name].status[0, 2, 1] == nf.STATUS_ACCEPTED
+    assert np.array_equal(results["early"].xhat, results["now"].xhat)
