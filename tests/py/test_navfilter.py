@@ -140,6 +140,7 @@ def test_complex_step_jacobian_against_central_differences(case: Case) -> None:
     Js, Jcs = J * s, Jc * s
     rowmax = np.max(np.abs(Js), axis=-1, keepdims=True)
     worst = float(np.max(np.abs(Js - Jcs) / rowmax))
+    print(f"complex step vs central differences: {worst:.3g} of the row's largest entry")
     assert worst < 1e-6, worst
     for i in range(6):
         assert np.all(J[:, i, 6 + i] == 1.0)
@@ -148,6 +149,7 @@ def test_complex_step_jacobian_against_central_differences(case: Case) -> None:
     # the spectral radius of J_s h: docs/navigation.md §3.3 gives about 3e-3 at 10 s, so
     # 18e-3 at this case's 60 s; Phi_s's truncation is then within rho^3 / 6 of the exponential
     rho = np.max(np.abs(np.linalg.eigvals(Js * p.T)))
+    print(f"spectral radius of J_s h at {PERIOD_S:g} s: {rho:.3g}")
     assert rho < 3e-3 * PERIOD_S / 10.0, rho
 
 
@@ -161,6 +163,7 @@ def test_nees_inside_band_at_95_percent(case: Case) -> None:
     lo, hi = nf.NEES_BAND_12
     assert (lo, hi) == pytest.approx(chi2.ppf([0.025, 0.975], 12), abs=1e-3)
     frac = float(np.mean((ne >= lo) & (ne <= hi)))
+    print(f"NEES: {frac:.4f} of {ne.size} (run, step) inside [{lo}, {hi}], mean {ne.mean():.3f}")
     assert frac >= 0.90, frac
     # not overconfident: the Monte Carlo average over the runs below the 99.9 % point of
     # chi-square(12 M) / M at every step of the window (a conservative filter passes this
@@ -182,6 +185,9 @@ def test_nis_time_averages_in_their_bands(case: Case) -> None:
         m = nf.GROUP_M[g]
         lo, hi = chi2.ppf([0.005, 0.995], m * n[0]) / n[0]
         mean = np.nanmean(v, axis=1)
+        print(f"NIS {nf.GROUPS[g]}: pooled mean {np.nanmean(v):.4f}, runs inside the 99 % "
+              f"band [{lo:.4f}, {hi:.4f}]: {np.mean((mean >= lo) & (mean <= hi)):.3f}, "
+              f"rejected {int(r.rejected[:, g].sum())}")
         assert np.mean((mean >= lo) & (mean <= hi)) >= 0.90, (g, mean, lo, hi)
         steps = np.sum(~np.isnan(r.nis[:, :, g]))
         assert r.rejected[:, g].sum() <= 3.0 * 1e-3 * steps
@@ -189,6 +195,7 @@ def test_nis_time_averages_in_their_bands(case: Case) -> None:
     v = v[~np.isnan(v)]
     assert v.size == 2 * RUNS
     lo, hi = chi2.ppf([0.005, 0.995], 6 * v.size) / v.size
+    print(f"NIS od: mean {v.mean():.4f} of {v.size} updates, band [{lo:.4f}, {hi:.4f}]")
     assert lo <= v.mean() <= hi, v.mean()
     assert r.unmatched.sum() == 0
 
@@ -214,6 +221,8 @@ def test_innovations_white(case: Case) -> None:
         frac = np.mean([c["fraction_outside"] for c in comp])
         rho = np.array([c["rho"] for c in comp])
         n = comp[0]["samples"]
+        print(f"whiteness {navstats.INNOV_NAMES[j]}: fraction outside {frac:.3f}, mean rho "
+              f"{np.round(rho.mean(axis=0), 3).tolist()}, bound {1.96 / np.sqrt(n):.4f}")
         assert frac <= 0.25, (j, frac)
         assert np.all(np.abs(rho.mean(axis=0)) <= 1.96 / np.sqrt(n)), (j, rho.mean(axis=0))
 
@@ -231,6 +240,8 @@ def test_monte_carlo_covariance_matches_P(case: Case) -> None:
     ratio = S / Pd
     a = 0.01 / 12
     lo, hi = chi2.ppf([a / 2, 1 - a / 2], RUNS) / RUNS
+    print(f"Monte Carlo S_ii / P_ii at 18 h: {np.round(ratio, 3).tolist()}, band "
+          f"[{lo:.3f}, {hi:.3f}]")
     assert np.all((ratio >= lo) & (ratio <= hi)), (ratio, lo, hi)
 
 
@@ -258,6 +269,7 @@ def test_small_sigmas_follow_the_truth(case: Case) -> None:
     rms_small = np.sqrt(np.mean(e * e, axis=(0, 1)))
     rms_default = np.sqrt(np.mean(e0 * e0, axis=(0, 1)))
     ratio = rms_small / rms_default
+    print(f"small sigmas: rms error ratio {np.round(ratio, 4).tolist()}")
     assert np.all(ratio[[0, 1, 2, 3, 4, 5, 9, 10, 11]] <= 0.1), ratio
     assert np.all(ratio[[6, 7, 8]] < 1.0), ratio
 
@@ -286,6 +298,8 @@ def test_consistent_when_the_model_is_exact() -> None:
     w = tau / pp.omega / 3600.0 >= WINDOW_H
     lo, hi = chi2.ppf([0.005, 0.995], 12 * runs) / runs
     avg = r.nees[:, w].mean(axis=0)
+    print(f"exact model: M-average NEES mean {avg.mean():.3f}, steps inside "
+          f"[{lo:.3f}, {hi:.3f}]: {np.mean((avg >= lo) & (avg <= hi)):.3f}")
     assert np.mean((avg >= lo) & (avg <= hi)) >= 0.90, (avg.mean(), lo, hi)
     e = (r.xhat[:, -1, :12] - X[:, -1]) / np.asarray(p.D[:12])
     ratio = np.mean(e * e, axis=0) / np.mean(r.pdiag[:, -1, :12], axis=0)

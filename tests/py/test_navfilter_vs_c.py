@@ -71,6 +71,8 @@ def _assert_agree(res: nf.NavResult, n: dict) -> dict:
         isd = n["innov_sigma"][u, sl]
         assert np.all(np.abs(res.innov[0][u, sl] - n["innov"][u, sl]) <= TOL_X * isd)
         assert np.allclose(res.innov_sigma[0][u, sl], isd, rtol=1e-9, atol=0.0)
+    print(f"flight vs Python over {res.tau.size} steps: max |dx|/D {dx:.3g}, "
+          f"max |dP|/sqrt(Pii Pjj) {dp:.3g}")
     return {"dx": dx, "dp": dp}
 
 
