@@ -33,8 +33,8 @@ from .scenario import NX, STATE_NAMES, Scenario
 
 __all__ = ["NavHistory", "from_result", "from_records", "has_nav", "from_log", "transient_end",
            "first_records", "held_commands", "input_from_log", "input_from_history",
-           "upper_to_full", "chi2_band", "nees", "nees_summary", "nis_summary", "autocorr",
-           "whiteness_arrays", "whiteness",
+           "upper_to_full", "full_to_upper", "chi2_band", "nees", "nees_summary", "nis_summary",
+           "autocorr", "whiteness_arrays", "whiteness",
            "error_summary", "gate_summary", "PHYS_UNITS", "INNOV_NAMES", "nav_summary",
            "section", "markdown"]
 
@@ -46,13 +46,15 @@ PHYS_UNITS = ("m", "m", "m", "rad", "rad", "m", "m/s", "m/s", "m/s", "rad/s", "r
 
 @dataclass
 class NavHistory:
-    """One run's filter history: tau (K,), xhat (K, 18), P (K, 18, 18) scaled, D (18,),
-    status (K, 3), nis (K, 3; NaN without an update), innov and innov_sigma (K, 9; model
-    units, NaN without an update), reject_run (K, 3) consecutive rejections, resets (K,)."""
+    """One run's filter history: tau (K,), xhat (K, 18), p_upper (K, 171) the scaled
+    covariance's upper triangle row-major (as nav_t carries it: a 54-day run's full P would
+    take 1.2 GB), D (18,), status (K, 3), nis (K, 3; NaN without an update), innov and
+    innov_sigma (K, 9; model units, NaN without an update), reject_run (K, 3) consecutive
+    rejections, resets (K,)."""
 
     tau: Array
     xhat: Array
-    P: Array
+    p_upper: Array
     D: Array
     status: NDArray[np.int64]
     nis: Array
@@ -62,9 +64,28 @@ class NavHistory:
     resets: NDArray[np.int64]
 
     @property
+    def P(self) -> Array:
+        """The full scaled covariance (K, 18, 18) (for short histories)."""
+        return upper_to_full(self.p_upper)
+
+    def P_block(self, start: int, stop: int, n: int = NXI) -> Array:
+        """The scaled covariance's leading n x n block of the records start..stop-1."""
+        return upper_to_full(self.p_upper[start:stop])[:, :n, :n]
+
+    @property
     def sigma(self) -> Array:
         """1-sigma of each xi component, model units (K, 18)."""
-        return np.sqrt(np.diagonal(self.P, axis1=-2, axis2=-1)) * self.D
+        return np.sqrt(self.p_upper[:, _DIAG]) * self.D
+
+
+_IU = np.triu_indices(NXI)
+_DIAG = np.flatnonzero(_IU[0] == _IU[1])  # the diagonal's positions in the upper triangle
+CHUNK = 20000  # records per block when a statistic needs P
+
+
+def full_to_upper(P: Array) -> Array:
+    """(..., 18, 18) -> (..., 171) upper triangles, row-major."""
+    return np.asarray(P, float)[..., _IU[0], _IU[1]]
 
 
 def upper_to_full(p_upper: Array, n: int = NXI) -> Array:
@@ -81,7 +102,8 @@ def from_result(r: NavResult, run: int = 0) -> NavHistory:
     """One run of the Python reference (its full P must have been kept: store_cov=True)."""
     if r.P is None:
         raise ValueError("from_result: the NavResult has no covariance (store_cov=False)")
-    return NavHistory(tau=r.tau, xhat=r.xhat[run], P=r.P[run], D=np.asarray(r.D[:NXI]),
+    return NavHistory(tau=r.tau, xhat=r.xhat[run], p_upper=full_to_upper(r.P[run]),
+                      D=np.asarray(r.D[:NXI]),
                       status=r.status[run].astype(np.int64), nis=r.nis[run],
                       innov=r.innov[run], innov_sigma=r.innov_sigma[run],
                       reject_run=r.reject_run[run], resets=r.resets[run])
@@ -103,10 +125,12 @@ def from_records(rec: Mapping[str, Any], scale: Array | None = None) -> NavHisto
         nis[off, g] = np.nan
         innov[off, Z_SLICES[g]] = np.nan
         isd[off, Z_SLICES[g]] = np.nan
-    if "P" in rec:
-        P = np.asarray(rec["P"], float).reshape(K, NXI, NXI)
+    if "p" in rec:
+        pu = np.asarray(rec["p"], float).reshape(K, -1)
+    elif "p_upper" in rec:
+        pu = np.asarray(rec["p_upper"], float).reshape(K, -1)
     else:
-        P = upper_to_full(np.asarray(rec["p"], float).reshape(K, -1))
+        pu = full_to_upper(np.asarray(rec["P"], float).reshape(K, NXI, NXI))
     if scale is not None:
         D = np.asarray(scale, float)[:NXI]
     else:
@@ -116,7 +140,7 @@ def from_records(rec: Mapping[str, Any], scale: Array | None = None) -> NavHisto
     resets = (np.asarray(rec["resets"]).astype(np.int64).reshape(K) if "resets" in rec
               else np.zeros(K, dtype=np.int64))
     return NavHistory(tau=np.asarray(rec["tau"], float).reshape(K),
-                      xhat=np.asarray(rec["xhat"], float).reshape(K, NXI), P=P, D=D,
+                      xhat=np.asarray(rec["xhat"], float).reshape(K, NXI), p_upper=pu, D=D,
                       status=status, nis=nis, innov=innov, innov_sigma=isd, reject_run=rej,
                       resets=resets)
 
@@ -147,6 +171,8 @@ def first_records(d: Mapping[str, Any], seq_key: str) -> dict[str, Array]:
     seq = np.asarray(d[seq_key]).astype(np.int64)
     _u, first = np.unique(seq, return_index=True)
     keep = np.sort(first)
+    if keep.size == seq.size:  # no repeated seq: the arrays as they are (no copy)
+        return {k: np.asarray(v) for k, v in d.items()}
     return {k: np.asarray(v)[keep] for k, v in d.items()}
 
 
@@ -216,7 +242,12 @@ def chi2_band(dof: float, n: int = 1, level: float = 0.95) -> tuple[float, float
 def nees(h: NavHistory, truth: Array) -> Array:
     """NEES_k = e^T P_12^-1 e of the 12 physical states, e = (xhat - truth) / D (scaled)."""
     e = (h.xhat[:, :NX] - np.asarray(truth, float)[:, :NX]) / h.D[:NX]
-    return np.einsum("ki,ki->k", e, np.linalg.solve(h.P[:, :NX, :NX], e[..., None])[..., 0])
+    out = np.empty(e.shape[0])
+    for a in range(0, e.shape[0], CHUNK):  # P in blocks: bounded memory on long runs
+        b = min(a + CHUNK, e.shape[0])
+        x = np.linalg.solve(h.P_block(a, b, NX), e[a:b, :, None])[..., 0]
+        out[a:b] = np.einsum("ki,ki->k", e[a:b], x)
+    return out
 
 
 def nees_summary(values: Array, window: Array, level: float = 0.95) -> dict[str, Any]:

@@ -20,7 +20,8 @@ def _history(K: int, nis: np.ndarray | None = None, innov: np.ndarray | None = N
     status[:, 1:] = nf.STATUS_ACCEPTED
     return navstats.NavHistory(
         tau=np.arange(K, dtype=float), xhat=np.zeros((K, nf.NXI)) if xhat is None else xhat,
-        P=np.broadcast_to(np.eye(nf.NXI), (K, nf.NXI, nf.NXI)).copy() if P is None else P,
+        p_upper=navstats.full_to_upper(np.broadcast_to(np.eye(nf.NXI), (K, nf.NXI, nf.NXI))
+                                       if P is None else P),
         D=D, status=status,
         nis=np.full((K, 3), np.nan) if nis is None else nis,
         innov=np.full((K, 9), np.nan) if innov is None else innov,
@@ -100,3 +101,17 @@ def test_upper_triangle_round_trip() -> None:
     up = P[:, iu[0], iu[1]]
     assert up.shape == (3, 171)
     assert np.array_equal(navstats.upper_to_full(up), P)
+    assert np.array_equal(navstats.full_to_upper(P), up)
+
+
+def test_nees_in_blocks_is_the_nees(monkeypatch) -> None:
+    """The block-wise NEES (bounded memory on a long run) equals the one-shot solve."""
+    K = 50
+    A = RNG.standard_normal((K, nf.NXI, nf.NXI))
+    P = A @ np.swapaxes(A, -1, -2) + np.eye(nf.NXI)
+    x = RNG.standard_normal((K, nf.NXI))
+    h = _history(K, P=P, xhat=x)
+    ref = np.einsum("ki,ki->k", x[:, :12],
+                    np.linalg.solve(P[:, :12, :12], x[:, :12, None])[..., 0])
+    monkeypatch.setattr(navstats, "CHUNK", 7)
+    assert np.allclose(navstats.nees(h, np.zeros((K, 12))), ref, rtol=1e-12)
