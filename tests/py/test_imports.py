@@ -18,11 +18,12 @@ PKG = Path(__file__).resolve().parents[2] / "harness" / "ctfsil"
 # bottom to top: a module may import modules of its own or a lower layer only
 LAYERS: list[tuple[str, set[str]]] = [
     ("base", {"paths", "progress", "scenario", "lcmtypes", "codes"}),
-    ("reference model", {"model", "control", "sdc_oracle", "closedloop", "sensors"}),
+    ("reference model", {"model", "control", "sdc_oracle", "closedloop", "sensors",
+                         "navfilter"}),
     ("run machinery", {"netns", "netns_supervisor", "udplogger", "logio", "sil", "batch",
                        "flooder"}),
     ("analysis", {"design", "claims", "runstats", "transient", "diagnostics", "figures", "report",
-                  "robust_condition"}),
+                  "robust_condition", "navstats", "navfigures"}),
     ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
                    "study", "pil", "flood", "replay", "mcap_export", "spy"}),
     ("command line", {"sil_cli", "__main__"}),
