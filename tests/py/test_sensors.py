@@ -318,16 +318,20 @@ def test_epochs_and_delivery_steps(tmp_path: Path) -> None:
 
 # --- the closed loops ------------------------------------------------------------------------
 
-SIL_STEPS = 80
+SIL_STEPS = 120
 
 
-def _sil_scenario(tmp_path: Path, seed: int = 5, sensors_on: bool = True) -> Path:
+def _sil_scenario(tmp_path: Path, seed: int = 6, sensors_on: bool = True) -> Path:
     d = _base()
     if sensors_on:
+        # every group with a latency (OD every 10 steps, delivered 9 later; range every 3,
+        # 2 later; angles every 7, 6 later) and dropouts on two: with this seed a valid
+        # measurement is in flight at every step, so a resume at any step has one to take
+        # again (test_sil_resume_takes_the_same_measurements checks it for its step)
         d["sensors"] = {"seed": seed,
-                        "od": {"interval_s": 100, "latency_s": 70, "dropout": 0.2},
-                        "range": {"interval_s": 20, "latency_s": 10, "dropout": 0.2},
-                        "angles": {"dropout": 0.3}}
+                        "od": {"interval_s": 100, "latency_s": 90},
+                        "range": {"interval_s": 30, "latency_s": 20, "dropout": 0.2},
+                        "angles": {"interval_s": 70, "latency_s": 60, "dropout": 0.3}}
     else:
         del d["sensors"]
     return _write(tmp_path, "sil.json", d)
@@ -372,7 +376,13 @@ def test_sil_state_messages_carry_the_measurements(sil_measured, no_leftovers) -
             assert np.all(np.abs(got - exp) <= 1e-12 * scale), f
     v = want["valid"]
     assert np.any(v & 1) and np.any(v & 2) and np.any(v & 4)  # every group delivered
-    assert np.sum(v & 1 != 0) < SIL_STEPS // 10 + 1  # OD rarely (every 10 steps, latency 7)
+    for g in ("range", "angles"):  # and some lost, never delivered
+        ep = sensors.epochs(s, g, SIL_STEPS)
+        m = sensors.measure(s, g, ep, np.zeros((ep.size, 12)))
+        assert np.any(~m.valid), g
+        late = m.deliver[~m.valid]
+        assert np.all(v[late[late < SIL_STEPS]] & sensors.valid_bits()[g] == 0), g
+    assert np.sum(v & 1 != 0) == len(range(9, SIL_STEPS, 10))  # OD: epochs 0, 10, .. at k + 9
     # re-sent messages: some, and each the same as its first transmission
     assert np.any(st["resend"] > 0), "the proxy dropped nothing: no re-send to check"
     first = _first_per_seq(st)
@@ -407,19 +417,25 @@ def test_batch_flies_the_same_inputs_as_the_node(sil_measured, tmp_path: Path) -
 
 def test_sil_resume_takes_the_same_measurements(sil_measured, tmp_path: Path,
                                                 no_leftovers) -> None:
-    """A plant killed and resumed from its log (at a step where an OD product is in flight)
+    """A plant killed and resumed from its log (at a step where a measurement is in flight)
     sends the same measurements as the uninterrupted run."""
     scn, res, _d = sil_measured
+    # the flight software slowed to 3 ms a step so that the kill lands inside the run
     r2 = sil.run(scn, tmp_path / "resume", steps=SIL_STEPS, timeout_s=180,
-                 restart_sim_at_step=34)
+                 restart_sim_at_step=50, slow_us=3000)
     assert r2.status == "ok", r2.message
-    text = (tmp_path / "resume" / "sim.2.stderr").read_text()
+    resumed = tmp_path / "resume" / "sim.2.stderr"
+    assert resumed.is_file(), "the plant was not restarted"
+    text = resumed.read_text()
     k0 = int(re.search(r"resuming at step (\d+)", text).group(1))
-    # the case this checks: an OD product measured before the resume, delivered after it
+    # the case this checks: a measurement taken before the resume, delivered after it
     s = load_scenario(scn)
-    ep = sensors.epochs(s, "od", SIL_STEPS)
-    m = sensors.measure(s, "od", ep, np.zeros((ep.size, 12)))
-    assert np.any(m.valid & (ep < k0) & (m.deliver >= k0)), (k0, ep, m.valid)
+    in_flight = []
+    for g in ("od", "range", "angles"):
+        ep = sensors.epochs(s, g, SIL_STEPS)
+        m = sensors.measure(s, g, ep, np.zeros((ep.size, 12)))
+        in_flight += list(ep[m.valid & (ep < k0) & (m.deliver >= k0)])
+    assert in_flight, f"nothing in flight at the resume step {k0}"
     a, b = logio.load_npz(res.npz).state, logio.load_npz(r2.npz).state
     fa, fb = _first_per_seq(a), _first_per_seq(b)
     assert np.array_equal(a["seq"][fa], b["seq"][fb])
