@@ -415,20 +415,28 @@ def test_batch_flies_the_same_inputs_as_the_node(sil_measured, tmp_path: Path) -
     assert np.array_equal(h["X"], log.truth["x"][tfirst])
 
 
+def _last_per_seq(seq: np.ndarray) -> np.ndarray:
+    """Index of the last message of each seq (in log order), seqs ascending."""
+    order = np.argsort(seq, kind="stable")
+    return order[np.r_[np.diff(seq[order]) != 0, True]]
+
+
 def test_sil_resume_takes_the_same_measurements(sil_measured, tmp_path: Path,
                                                 no_leftovers) -> None:
-    """A plant killed and resumed from its log (at a step where a measurement is in flight)
-    sends the same measurements as the uninterrupted run."""
-    scn, res, _d = sil_measured
+    """A plant killed and resumed from its log at a step where a measurement is in flight:
+    every state message the run ends with (the resumed plant's from its first step on)
+    carries exactly the measurements of the run's truth, the one in flight taken again from
+    the truth at its epoch before the kill. (The flight software lives on across the
+    restart, so with a filter its commands, and the truth after the resume, may differ
+    from an uninterrupted run's; the measurements of a given truth may not.)"""
+    scn, _res, _d = sil_measured
     # the flight software slowed to 3 ms a step so that the kill lands inside the run
     r2 = sil.run(scn, tmp_path / "resume", steps=SIL_STEPS, timeout_s=180,
                  restart_sim_at_step=50, slow_us=3000)
     assert r2.status == "ok", r2.message
     resumed = tmp_path / "resume" / "sim.2.stderr"
     assert resumed.is_file(), "the plant was not restarted"
-    text = resumed.read_text()
-    k0 = int(re.search(r"resuming at step (\d+)", text).group(1))
-    # the case this checks: a measurement taken before the resume, delivered after it
+    k0 = int(re.search(r"resuming at step (\d+)", resumed.read_text()).group(1))
     s = load_scenario(scn)
     in_flight = []
     for g in ("od", "range", "angles"):
@@ -436,11 +444,23 @@ def test_sil_resume_takes_the_same_measurements(sil_measured, tmp_path: Path,
         m = sensors.measure(s, g, ep, np.zeros((ep.size, 12)))
         in_flight += list(ep[m.valid & (ep < k0) & (m.deliver >= k0)])
     assert in_flight, f"nothing in flight at the resume step {k0}"
-    a, b = logio.load_npz(res.npz).state, logio.load_npz(r2.npz).state
-    fa, fb = _first_per_seq(a), _first_per_seq(b)
-    assert np.array_equal(a["seq"][fa], b["seq"][fb])
+    log = logio.load_npz(r2.npz)
+    st, tr = log.state, log.truth
+    ti = _last_per_seq(tr["seq"])
+    assert np.array_equal(tr["seq"][ti], np.arange(SIL_STEPS))
+    want = sensors.expected_messages(s, tr["x"][ti])
+    run = np.nonzero(st["flags"] & 1 == 0)[0]
+    si = run[_last_per_seq(st["seq"][run])]
+    assert np.array_equal(st["seq"][si], np.arange(SIL_STEPS))
+    assert st["flags"][si][k0] & 2, "the resumed plant's first state is not RESYNC"
     for f in ("valid", "od_tau", "od", "range_tau", "range_eps", "angles_tau", "angles"):
-        assert np.array_equal(a[f][fa], b[f][fb]), f
+        got, exp = st[f][si], want[f]
+        if f == "valid":
+            assert np.array_equal(got.astype(np.int64), exp), np.nonzero(got != exp)
+        else:
+            assert np.all(np.abs(got - exp) <= 1e-12 * np.abs(exp)), f
+    # the measurement in flight was delivered by the resumed plant
+    assert np.all(st["valid"][si][k0:] == want["valid"][k0:])
 
 
 def test_without_sensors_the_message_is_the_perfect_state(tmp_path: Path,
