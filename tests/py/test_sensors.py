@@ -13,8 +13,9 @@ implementation (ctfsil.sensors, written from the document) and against their con
   re-sent): every state message carries FLAG_MEASURED, x[] zero and exactly the measurements
   that ctfsil.sensors derives from the run's own truth (epochs, latency, delivery step,
   values), and a re-sent message carries the same; the batch loop's outcome equals the
-  node's at every step; a plant resumed from its log while an OD product is in flight sends
-  the same measurements;
+  node's at every step (with a flight filter, that is the same inputs); a plant resumed
+  from its log while a measurement is in flight still sends exactly the measurements of the
+  run's truth;
 - without sensors the state message is the perfect state and its measurement fields are
   zero.
 """
