@@ -21,6 +21,47 @@ typedef struct {
     double m[CTF_NX][CTF_NM];
 } ctf_matw_t; /* wide 12 x 18 (Bm) */
 
+/* The two row kernels of the theta-D step and its Lyapunov solve (ctf_thetad.c, ctf_lyap.c),
+ * written out over the 12 columns: with constant indices the compiler keeps an accumulator
+ * row in registers and pairs the multiply-adds into vector instructions (SSE2 at -O2,
+ * docs/performance.md §1), where a loop over the columns would load and store the row at
+ * every step of the outer loop.
+ *   CTF_LA_AXPY12(acc, c, b):        acc[0..11] += c b[0..11]
+ *   CTF_LA_AXPY12X2(t, a, x, b, y):  t[0..11] -= a x[0..11] + b y[0..11] */
+#define CTF_LA_AXPY1_(acc, c, b, j) (acc)[j] += (c) * (b)[j]
+#define CTF_LA_AXPY12(acc, c, b)                                                                   \
+    do {                                                                                           \
+        CTF_LA_AXPY1_(acc, c, b, 0);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 1);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 2);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 3);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 4);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 5);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 6);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 7);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 8);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 9);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 10);                                                              \
+        CTF_LA_AXPY1_(acc, c, b, 11);                                                              \
+    } while (0)
+#define CTF_LA_AXPY2_(t, a, x, b, y, j) (t)[j] -= (a) * (x)[j] + (b) * (y)[j]
+#define CTF_LA_AXPY12X2(t, a, x, b, y)                                                             \
+    do {                                                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 0);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 1);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 2);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 3);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 4);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 5);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 6);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 7);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 8);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 9);                                                           \
+        CTF_LA_AXPY2_(t, a, x, b, y, 10);                                                          \
+        CTF_LA_AXPY2_(t, a, x, b, y, 11);                                                          \
+    } while (0)
+CTF_STATIC_ASSERT(CTF_NX == 12, row_kernels_are_12_wide);
+
 /* 1 if |v| <= DBL_MAX (finite, not NaN), else 0. */
 int ctf_la_isfinite(double v);
 /* 1 if all n entries of v are finite. */

@@ -50,12 +50,12 @@ ctf_status_t ctf_lyap_blocks(const ctf_mat_t *S, ctf_lyap_blocks_t *blk)
 
 /* 2 x 2 system by Cramer's rule (forward stable for n = 2); CTF_E_NUMERIC if the
  * determinant is below eps times the size of its terms (numerically singular). */
-static ctf_status_t solve2(double M[SMALL_MAX][SMALL_MAX], const double r[SMALL_MAX],
-                           double y[SMALL_MAX])
+static inline ctf_status_t solve2(double M[SMALL_MAX][SMALL_MAX], const double r[SMALL_MAX],
+                                  double y[SMALL_MAX])
 {
     const double a = M[0][0] * M[1][1], b = M[0][1] * M[1][0];
     const double det = a - b;
-    if (!(fabs(det) > DBL_EPSILON * (fabs(a) + fabs(b))) || !ctf_la_isfinite(det)) {
+    if (!(fabs(det) > DBL_EPSILON * (fabs(a) + fabs(b))) || !(fabs(det) <= DBL_MAX)) {
         return CTF_E_NUMERIC;
     }
     y[0] = (r[0] * M[1][1] - M[0][1] * r[1]) / det;
@@ -109,8 +109,8 @@ static ctf_status_t solve22(const ctf_mat_t *S, int i0, int j0, const double r[S
 
 /* Solves the p x q block equation S_II^T Y_IJ + Y_IJ S_JJ = r of the blocks at rows i0
  * (size p) and j0 (size q), r its right-hand side (row-major p x q, destroyed), into yv. */
-static ctf_status_t block_solve(const ctf_mat_t *S, int i0, int p, int j0, int q,
-                                double r[SMALL_MAX], double yv[SMALL_MAX])
+static inline ctf_status_t block_solve(const ctf_mat_t *S, int i0, int p, int j0, int q,
+                                       double r[SMALL_MAX], double yv[SMALL_MAX])
 {
     double M[SMALL_MAX][SMALL_MAX];
     if (p == 1 && q == 1) { /* (s_ii + s_jj) y = r: no system to build */
@@ -201,43 +201,57 @@ ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
     return CTF_OK;
 }
 
-/* Right-hand side of entry (ii, jj) of block (I, J) starting at (i0, j0), i0 <= j0:
- * C_ii,jj - sum_{k<i0} S[k][ii] Y[k][jj] - sum_{k<j0} Y[ii][k] S[k][jj], with
- * S[k][ii] Y[k][jj] = S^T[ii][k] Y[jj][k] (k < i0 <= jj: a complete, mirrored row of Y):
- * all four rows contiguous; C read at (min, max) (the upper triangle). */
-static inline double sym_rhs(const ctf_mat_t *ST, const ctf_mat_t *CY, int ii, int jj, int i0,
-                             int j0)
+void ctf_lyap_partition(const ctf_mat_t *S, ctf_lyap_blocks_t *blk)
 {
-    const double *sti = ST->m[ii], *stj = ST->m[jj];
-    const double *yi = CY->m[ii], *yj = CY->m[jj];
-    double s = (ii <= jj) ? CY->m[ii][jj] : CY->m[jj][ii];
-    int k;
-    for (k = 0; k < i0; ++k) { /* i0 <= j0: the common part in one pass */
-        s -= sti[k] * yj[k] + yi[k] * stj[k];
+    int i = 0, k = 0;
+    while (i < CTF_NX) { /* bounded: i grows by 1 or 2 every pass, k by 1 */
+        const int two = (i + 1 < CTF_NX && fabs(S->m[i + 1][i]) > 0.0) ? 1 : 0;
+        blk->start[k] = i;
+        blk->size[k] = 1 + two;
+        i += 1 + two;
+        ++k;
     }
-    for (; k < j0; ++k) {
-        s -= yi[k] * stj[k];
+    blk->nblk = k;
+    for (; k < CTF_NX; ++k) {
+        blk->start[k] = CTF_NX;
+        blk->size[k] = 0;
     }
-    return s;
 }
 
-ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
-                                   const ctf_lyap_blocks_t *blk, ctf_mat_t *CY)
+/* t[0..11] -= a x[0..11] + b y[0..11] and t[0..11] -= a x[0..11] on rows that do not
+ * overlap (restrict: the compiler may pair the columns into vector instructions). */
+static inline void row_sub2(double *restrict t, double a, const double *restrict x, double b,
+                            const double *restrict y)
 {
-    int bi, bj, a, c;
+    CTF_LA_AXPY12X2(t, a, x, b, y);
+}
+
+static inline void row_sub1(double *restrict t, double a, const double *restrict x)
+{
+    CTF_LA_AXPY12(t, -a, x);
+}
+
+ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk, ctf_mat_t *CY,
+                                   ctf_mat_t *T)
+{
+    int bi, bj, a, c, i;
     ctf_status_t st;
-    if (S == 0 || ST == 0 || blk == 0 || CY == 0) {
+    if (S == 0 || blk == 0 || CY == 0 || T == 0 || T == CY) {
         return CTF_E_ARG;
     }
     st = check_blocks(blk);
     if (st != CTF_OK) {
         return st;
     }
-    /* Blocks (I, J) with J >= I in increasing I, then J; Y_JI = Y_IJ^T is written at once.
-     * Every Y entry the recurrence reads is then known: Y_KJ (K < I) and Y_IK (K < J) lie
-     * in earlier block rows (directly or mirrored) or earlier in this row. C is read only
-     * at (min(i, j), max(i, j)) before that place is overwritten: mirrored writes go to
-     * the strict lower triangle, which is never read as C. */
+    /* T = C; T's upper triangle becomes the right-hand side of each entry as the known
+     * terms are subtracted from it (right-looking):
+     *  - Y_IJ solved: for each column k of block J, rows i of block I lose Y_ik S_kj for all
+     *    j (the entries of later blocks J' > J use it, the earlier ones are already read);
+     *  - block row I complete (Y_Ij for all j, the columns before I mirrored): every later
+     *    row i loses S_ki Y_kj + Y_ki S_kj for k in block I.
+     * The row updates run over all 12 columns (vector instructions, CTF_LA_AXPY12X2); what
+     * they write below the diagonal is never read. Y_JI = Y_IJ^T is written at once. */
+    *T = *CY;
     for (bi = 0; bi < blk->nblk; ++bi) {
         const int i0 = blk->start[bi], p = blk->size[bi];
         for (bj = bi; bj < blk->nblk; ++bj) {
@@ -245,17 +259,19 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
             double r[SMALL_MAX] = { 0.0, 0.0, 0.0, 0.0 }, yv[SMALL_MAX];
             if (p == 1 && q == 1) { /* the common 1x1 case without the block machinery */
                 const double den = S->m[i0][i0] + S->m[j0][j0];
-                const double s = sym_rhs(ST, CY, i0, j0, i0, j0);
+                double y;
                 if (!(fabs(den) > 0.0)) {
                     return CTF_E_NUMERIC;
                 }
-                CY->m[i0][j0] = s / den;
-                CY->m[j0][i0] = s / den;
+                y = T->m[i0][j0] / den;
+                CY->m[i0][j0] = y;
+                CY->m[j0][i0] = y;
+                row_sub1(T->m[i0], y, S->m[j0]);
                 continue;
             }
             for (a = 0; a < p; ++a) {
                 for (c = 0; c < q; ++c) {
-                    r[a * q + c] = sym_rhs(ST, CY, i0 + a, j0 + c, i0, j0);
+                    r[a * q + c] = T->m[i0 + a][j0 + c];
                 }
             }
             st = block_solve(S, i0, p, j0, q, r, yv);
@@ -264,14 +280,19 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
             }
             for (a = 0; a < p; ++a) {
                 for (c = 0; c < q; ++c) {
-                    CY->m[i0 + a][j0 + c] = yv[a * q + c];
-                    CY->m[j0 + c][i0 + a] = yv[a * q + c];
+                    const double y = yv[a * q + c];
+                    CY->m[i0 + a][j0 + c] = y;
+                    CY->m[j0 + c][i0 + a] = y;
+                    row_sub1(T->m[i0 + a], y, S->m[j0 + c]);
                 }
             }
         }
-    }
-    if (!ctf_la_mat_finite(CY)) {
-        return CTF_E_NUMERIC;
+        for (i = i0 + p; i < CTF_NX; ++i) { /* the later rows: S_ki Y_kj + Y_ki S_kj */
+            for (a = 0; a < p; ++a) {
+                const int k = i0 + a;
+                row_sub2(T->m[i], S->m[k][i], CY->m[k], CY->m[k][i], S->m[k]);
+            }
+        }
     }
     return CTF_OK;
 }

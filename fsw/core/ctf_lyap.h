@@ -55,15 +55,24 @@ ctf_status_t ctf_lyap_blocks(const ctf_mat_t *S, ctf_lyap_blocks_t *blk);
 ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk, const ctf_mat_t *C,
                                ctf_mat_t *Y);
 
+/* The block structure of an S already checked by ctf_lyap_blocks, read from its
+ * subdiagonal only (the step's per-call partition; about a tenth of ctf_lyap_blocks'
+ * cost): S[i+1][i] != 0 starts a 2x2 block unless row i is the second row of one. Always a
+ * valid partition of 0..11 into blocks of 1 or 2, whatever S holds (so a change of S after
+ * its check cannot make the solver index outside the matrix; the probe residual of the
+ * theta-D step, which reads all of S, shows what it does to the solution). */
+void ctf_lyap_partition(const ctf_mat_t *S, ctf_lyap_blocks_t *blk);
+
 /* Solves S^T Y + Y S = C for a SYMMETRIC C in place (CY holds C on entry, Y on return):
  * only the upper triangle of C is read, only the blocks on and above the block diagonal
  * are solved and Y_JI = Y_IJ^T is copied (the solution of a symmetric right-hand side is
- * symmetric: it is unique, and its transpose solves the same equation). About half the
- * work of ctf_lyap_solve_qt and no second matrix (the theta-D fast path, ctf_thetad.c).
- * ST = S^T (the caller's copy: the recurrence then reads rows only).
- * CTF_E_NUMERIC as ctf_lyap_solve_qt. */
-ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_mat_t *ST,
-                                   const ctf_lyap_blocks_t *blk, ctf_mat_t *CY);
+ * symmetric: it is unique, and its transpose solves the same equation). T is scratch (the
+ * running right-hand sides; must not be CY). The theta-D fast path's solver (ctf_thetad.c).
+ * CTF_E_NUMERIC if a block system is (numerically) singular. Unlike ctf_lyap_solve_qt the
+ * result is not checked for finiteness here: its one caller, the theta-D step, checks it
+ * through P e and the probe residuals (a non-finite Y makes both non-finite). */
+ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk, ctf_mat_t *CY,
+                                   ctf_mat_t *T);
 
 /* Solves Acl^T T + T Acl = C from the Schur factors (Z, S) of Acl. T must not alias C. */
 ctf_status_t ctf_lyap_solve(const ctf_mat_t *S, const ctf_mat_t *Z, const ctf_mat_t *C,

@@ -99,9 +99,9 @@ static void geom_of(const double X[CTF_NX], geom_t *g)
     g->r25 = g->r23 * r2s;
 }
 
-ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_mat_t *F)
+/* F(X) for valid p and an X inside the domain (the callers check both). */
+static ctf_status_t f_body(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_mat_t *F)
 {
-    ctf_status_t st;
     double x, y, z, al, be, eps, ald, bed, epsd;
     double sa, ca, sb, cb, tb, X1, r1, r2, r13, r23, ux, uy, uz, c1, c2;
     double S2c1, S2c2, P2c1, P2c2, nu, k1, k2, w1, w2, g, cb2, sb_cb, ca2msa2, cb2msb2;
@@ -109,16 +109,6 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
     geom_t gm;
     int i;
 
-    if (F == 0) {
-        return CTF_E_ARG;
-    }
-    if (!params_ok(p)) {
-        return CTF_E_ARG;
-    }
-    st = ctf_sdc_check_state(X);
-    if (st != CTF_OK) {
-        return st;
-    }
     (void)ctf_la_zero(F);
 
     x = X[CTF_IX_X];
@@ -218,22 +208,24 @@ ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_ma
     return CTF_OK;
 }
 
-ctf_status_t ctf_sdc_Bdiag(const ctf_sdc_params_t *p, const double X[CTF_NX], double d[CTF_NU])
+ctf_status_t ctf_sdc_F(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_mat_t *F)
 {
     ctf_status_t st;
-    double Ld, cb;
-    if (d == 0) {
-        return CTF_E_ARG;
-    }
-    if (!params_ok(p)) {
+    if (F == 0 || !params_ok(p)) {
         return CTF_E_ARG;
     }
     st = ctf_sdc_check_state(X);
     if (st != CTF_OK) {
         return st;
     }
-    Ld = X[CTF_IX_EPS] * p->l; /* eps l = Ld [m]: U4, U5 are in m^2 (docs/model.md §3) */
-    cb = cos(X[CTF_IX_BETA]);
+    return f_body(p, X, F);
+}
+
+/* B's diagonal for valid p and an X inside the domain. */
+static ctf_status_t bdiag_body(const ctf_sdc_params_t *p, const double X[CTF_NX], double d[CTF_NU])
+{
+    const double Ld = X[CTF_IX_EPS] * p->l; /* eps l = Ld [m]: U4, U5 in m^2 (docs/model.md §3) */
+    const double cb = cos(X[CTF_IX_BETA]);
     d[0] = 1.0;
     d[1] = 1.0;
     d[2] = 1.0;
@@ -244,6 +236,28 @@ ctf_status_t ctf_sdc_Bdiag(const ctf_sdc_params_t *p, const double X[CTF_NX], do
         return CTF_E_NUMERIC;
     }
     return CTF_OK;
+}
+
+ctf_status_t ctf_sdc_Bdiag_checked(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                                   double d[CTF_NU])
+{
+    if (d == 0 || X == 0 || !params_ok(p)) {
+        return CTF_E_ARG;
+    }
+    return bdiag_body(p, X, d);
+}
+
+ctf_status_t ctf_sdc_Bdiag(const ctf_sdc_params_t *p, const double X[CTF_NX], double d[CTF_NU])
+{
+    ctf_status_t st;
+    if (d == 0 || !params_ok(p)) {
+        return CTF_E_ARG;
+    }
+    st = ctf_sdc_check_state(X);
+    if (st != CTF_OK) {
+        return st;
+    }
+    return bdiag_body(p, X, d);
 }
 
 ctf_status_t ctf_sdc_Bm(const ctf_sdc_params_t *p, const double X[CTF_NX], ctf_matw_t *Bm)
@@ -405,26 +419,16 @@ static void refresh(int j, const double Z[CTF_NX], trig_t *t, geom_t *gm)
     }
 }
 
-ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX], const double Xr[CTF_NX],
-                        ctf_mat_t *F)
+/* F_e(X) for valid p and X, Xr inside the domain (the callers check them). */
+static ctf_status_t fe_body(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                            const double Xr[CTF_NX], ctf_mat_t *F)
 {
     double Z[CTF_NX], a0[CTF_NU], a1[CTF_NU], ap[CTF_NU], am[CTF_NU];
     double g0[3], g1[3], gp[3], gm3[3];
     trig_t t, tk;
     geom_t gm, gk;
-    ctf_status_t st;
     int i, j;
 
-    if (F == 0 || X == 0 || Xr == 0 || !params_ok(p)) {
-        return CTF_E_ARG;
-    }
-    st = ctf_sdc_check_state(X);
-    if (st == CTF_OK) {
-        st = ctf_sdc_check_state(Xr);
-    }
-    if (st != CTF_OK) {
-        return st;
-    }
     (void)ctf_la_zero(F);
     for (i = 0; i < CTF_NU; ++i) {
         F->m[i][CTF_NU + i] = 1.0;
@@ -482,6 +486,23 @@ ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX], const
     return CTF_OK;
 }
 
+ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX], const double Xr[CTF_NX],
+                        ctf_mat_t *F)
+{
+    ctf_status_t st;
+    if (F == 0 || X == 0 || Xr == 0 || !params_ok(p)) {
+        return CTF_E_ARG;
+    }
+    st = ctf_sdc_check_state(X);
+    if (st == CTF_OK) {
+        st = ctf_sdc_check_state(Xr);
+    }
+    if (st != CTF_OK) {
+        return st;
+    }
+    return fe_body(p, X, Xr, F);
+}
+
 ctf_status_t ctf_sdc_design(const ctf_sdc_params_t *p, uint32_t sdc, const double X[CTF_NX],
                             const double Xr[CTF_NX], ctf_mat_t *F)
 {
@@ -490,6 +511,21 @@ ctf_status_t ctf_sdc_design(const ctf_sdc_params_t *p, uint32_t sdc, const doubl
     }
     if (sdc == CTF_FSW_SDC_TARGET) {
         return ctf_sdc_Fe(p, X, Xr, F);
+    }
+    return CTF_E_UNSUPPORTED;
+}
+
+ctf_status_t ctf_sdc_design_checked(const ctf_sdc_params_t *p, uint32_t sdc, const double X[CTF_NX],
+                                    const double Xr[CTF_NX], ctf_mat_t *F)
+{
+    if (F == 0 || X == 0 || Xr == 0 || !params_ok(p)) {
+        return CTF_E_ARG;
+    }
+    if (sdc == CTF_FSW_SDC_MOON) {
+        return f_body(p, X, F);
+    }
+    if (sdc == CTF_FSW_SDC_TARGET) {
+        return fe_body(p, X, Xr, F);
     }
     return CTF_E_UNSUPPORTED;
 }

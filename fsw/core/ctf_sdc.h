@@ -97,6 +97,16 @@ ctf_status_t ctf_sdc_Fe(const ctf_sdc_params_t *p, const double X[CTF_NX], const
 ctf_status_t ctf_sdc_design(const ctf_sdc_params_t *p, uint32_t sdc, const double X[CTF_NX],
                             const double Xr[CTF_NX], ctf_mat_t *F);
 
+/* ctf_sdc_design and ctf_sdc_Bdiag for an X that has passed ctf_sdc_check_state and, for
+ * F_e, a target Xr inside the domain (the table's, checked at load): the same results
+ * without checking them again (the theta-D step checks its state once, ctf_thetad.c).
+ * CTF_E_ARG for NULL or invalid p; CTF_E_NUMERIC for a non-finite result as the checked
+ * functions. */
+ctf_status_t ctf_sdc_design_checked(const ctf_sdc_params_t *p, uint32_t sdc, const double X[CTF_NX],
+                                    const double Xr[CTF_NX], ctf_mat_t *F);
+ctf_status_t ctf_sdc_Bdiag_checked(const ctf_sdc_params_t *p, const double X[CTF_NX],
+                                   double d[CTF_NU]);
+
 /* Equilibrium feed-forward U_ff = -B^+(X) f(X) (docs/control.md §7); B^+ = (B^T B)^-1 B^T is
  * the diagonal inverse on rows 6..11: U_ff[i] = -f[6+i] / d[i]. */
 ctf_status_t ctf_sdc_feedforward(const ctf_sdc_params_t *p, const double X[CTF_NX],

@@ -38,10 +38,44 @@ static void zero_u(double U[CTF_NU])
     }
 }
 
-/* w->AZ = rows 6..11 of (F - A0) Z, after checking that rows 0..5 of F - A0 are zero. */
+/* The probe vector of the residual checks: fixed, all entries positive and distinct. */
+static const double k_probe[CTF_NX] = {
+    1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 2.1
+};
+
+/* The product kernel of the step: out[i][j] = sum_{k<nk} a(i, k) B[k][j] for i < nout (even)
+ * and j < 12, with a(i, k) = A[i * si + k * sk] (si, sk select A or A^T). Two output rows
+ * per pass over B; with skip, a pair a(i, k), a(i + 1, k) that is exactly zero skips row k
+ * of B (a NaN is not skipped). */
+static void mul_rows(int nout, int nk, const double *A, int si, int sk, const double (*B)[CTF_NX],
+                     double (*out)[CTF_NX], int skip)
+{
+    int i, j, k;
+    for (i = 0; i < nout; i += 2) {
+        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
+        const double *a0 = A + i * si, *a1 = A + (i + 1) * si;
+        for (k = 0; k < nk; ++k) {
+            const double c0 = a0[k * sk], c1 = a1[k * sk];
+            if (skip && !(fabs(c0) > 0.0) && !(fabs(c1) > 0.0)) {
+                continue;
+            }
+            CTF_LA_AXPY12(acc0, c0, B[k]);
+            CTF_LA_AXPY12(acc1, c1, B[k]);
+        }
+        for (j = 0; j < CTF_NX; ++j) {
+            out[i][j] = acc0[j];
+            out[i + 1][j] = acc1[j];
+        }
+    }
+}
+
+/* w->AZ = rows 6..11 of (D^-1 (F - A0) D) Z, after checking that rows 0..5 of F - A0 are
+ * zero. An exactly zero pair of entries of Ad skips its row of Z (the Moon factorization's
+ * Ad has 3 to 6 non-zero entries per row). */
 static ctf_status_t perturbation_ad(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
 {
-    int r, j, k;
+    double ad[NR][CTF_NX];
+    int r, j;
     for (r = 0; r < R0; ++r) {
         for (j = 0; j < CTF_NX; ++j) {
             if (fabs(w->FY2.m[r][j] - cfg->A0.m[r][j]) > 0.0) {
@@ -49,49 +83,32 @@ static ctf_status_t perturbation_ad(const ctf_thetad_config_t *cfg, ctf_thetad_w
             }
         }
     }
-    for (r = 0; r < NR; r += 2) { /* two rows per pass over Z, innermost along the rows */
-        double ad0[CTF_NX], ad1[CTF_NX], acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
-        for (k = 0; k < CTF_NX; ++k) {
-            /* D^-1 Ad D */
-            ad0[k] = (w->FY2.m[R0 + r][k] - cfg->A0.m[R0 + r][k]) * (cfg->D[k] / cfg->D[R0 + r]);
-            ad1[k] = (w->FY2.m[R0 + r + 1][k] - cfg->A0.m[R0 + r + 1][k]) *
-                     (cfg->D[k] / cfg->D[R0 + r + 1]);
-        }
-        for (k = 0; k < CTF_NX; ++k) {
-            for (j = 0; j < CTF_NX; ++j) {
-                acc0[j] += ad0[k] * cfg->Z.m[k][j];
-                acc1[j] += ad1[k] * cfg->Z.m[k][j];
-            }
-        }
+    for (r = 0; r < NR; ++r) { /* D^-1 Ad D */
+        const double di = 1.0 / cfg->D[R0 + r];
         for (j = 0; j < CTF_NX; ++j) {
-            w->AZ[r][j] = acc0[j];
-            w->AZ[r + 1][j] = acc1[j];
+            ad[r][j] = (w->FY2.m[R0 + r][j] - cfg->A0.m[R0 + r][j]) * (cfg->D[j] * di);
         }
     }
+    mul_rows(NR, CTF_NX, &ad[0][0], CTF_NX, 1, (const double(*)[CTF_NX])cfg->Z.m, &w->E.m[R0], 1);
     return CTF_OK;
 }
 
-/* w->W = columns 6..11 of Z^T T0; w->g1, w->g2 = diagonals of G1, G2 (rows 6..11):
- * Bd = Bm(X) - Bm0 is non-zero only at (6+i, i), so
+/* w->WT = rows 6..11 of (D T0 D) Z (W^T, W = Z^T (D T0 D) columns 6..11, T0 symmetric);
+ * w->g1, w->g2 = diagonals of D^-1 G1 D^-1, D^-1 G2 D^-1 (rows 6..11): Bd = Bm(X) - Bm0 is
+ * non-zero only at (6+i, i), so
  *   G1 = Bm0 R^-1 Bd^T + Bd R^-1 Bm0^T = diag(2 Bm0[6+i][i] R^-1_i dB_i),
- *   G2 = Bd R^-1 Bd^T = diag(R^-1_i dB_i^2),   dB_i = B(X)_ii - Bm0[6+i][i]. */
+ *   G2 = Bd R^-1 Bd^T = diag(R^-1_i dB_i^2),   dB_i = B(X)_ii - Bm0[6+i][i];
+ * w->g0 = the diagonal of D^-1 G0 D^-1 (G0 is diagonal: ctf_thetad_check_structure). */
 static void perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
 {
-    int i, r, k;
-    for (i = 0; i < CTF_NX; i += 2) { /* two rows of W per pass over T0 */
-        double acc0[NR] = { 0.0 }, acc1[NR] = { 0.0 };
-        for (k = 0; k < CTF_NX; ++k) { /* Z^T (D T0 D): the D_k here, D_(6+r) below */
-            const double z0 = cfg->Z.m[k][i] * cfg->D[k], z1 = cfg->Z.m[k][i + 1] * cfg->D[k];
-            for (r = 0; r < NR; ++r) {
-                acc0[r] += z0 * cfg->T0.m[k][R0 + r];
-                acc1[r] += z1 * cfg->T0.m[k][R0 + r];
-            }
-        }
-        for (r = 0; r < NR; ++r) {
-            w->W[i][r] = acc0[r] * cfg->D[R0 + r];
-            w->W[i + 1][r] = acc1[r] * cfg->D[R0 + r];
+    double tz[CTF_NX][NR];
+    int i, k;
+    for (k = 0; k < CTF_NX; ++k) {
+        for (i = 0; i < NR; ++i) {
+            tz[k][i] = cfg->T0.m[k][R0 + i] * (cfg->D[k] * cfg->D[R0 + i]);
         }
     }
+    mul_rows(NR, CTF_NX, &tz[0][0], 1, NR, (const double(*)[CTF_NX])cfg->Z.m, w->WT, 0);
     for (i = 0; i < CTF_NU; ++i) { /* D^-1 G D^-1 */
         const double b0 = cfg->Bm0.m[R0 + i][i];
         const double db = w->bdiag[i] - b0;
@@ -99,168 +116,131 @@ static void perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t
         w->g1[i] = 2.0 * b0 * cfg->Rinv[i] * db / d2;
         w->g2[i] = cfg->Rinv[i] * db * db / d2;
     }
+    for (i = 0; i < CTF_NX; ++i) {
+        w->g0[i] = cfg->G0.m[i][i] / (cfg->D[i] * cfg->D[i]);
+    }
+}
+
+/* C := -z (R + R^T) with R in C on entry, both triangles; cv = C v, the probe's right-hand
+ * side (ctf_thetad_probe_rhs) formed on the way. */
+static void symmetric_rhs(ctf_mat_t *C, double z, double cv[CTF_NX])
+{
+    int i, j;
+    for (i = 0; i < CTF_NX; ++i) {
+        cv[i] = 0.0;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        const double cii = -2.0 * z * C->m[i][i];
+        double s = cii * k_probe[i];
+        C->m[i][i] = cii;
+        for (j = i + 1; j < CTF_NX; ++j) {
+            const double cij = -z * (C->m[i][j] + C->m[j][i]);
+            C->m[i][j] = cij;
+            C->m[j][i] = cij;
+            s += cij * k_probe[j];
+            cv[j] += cij * k_probe[i];
+        }
+        cv[i] += s;
+    }
 }
 
 /* Y1 := Z^T C1 Z = zeta1 (-(K + K^T) + sum_k g1_k w_k w_k^T), K = Z^T T0 Ad Z = W6 (Ad Z)6
- * (Eq. B.9-B.10, first order), symmetric, both triangles written. */
+ * (Eq. B.9-B.10, first order), formed as -zeta1 (R + R^T) with R = W E1,
+ * E1 = (Ad Z)6 - 1/2 diag(g1) W^T: the rank-one terms of G1 folded into one 12 x 6 x 12
+ * product. w->AZ holds E1 afterwards; w->cv = C1 v. */
 static void rhs1(ctf_thetad_work_t *w)
 {
-    int i, j, r;
-    ctf_mat_t *K = &w->Y1;
-    for (i = 0; i < CTF_NX; i += 2) { /* two rows of K per pass over (Ad Z)6 */
-        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
-        for (r = 0; r < NR; ++r) {
-            const double w0 = w->W[i][r], w1 = w->W[i + 1][r];
-            for (j = 0; j < CTF_NX; ++j) {
-                acc0[j] += w0 * w->AZ[r][j];
-                acc1[j] += w1 * w->AZ[r][j];
-            }
-        }
+    int r, j;
+    for (r = 0; r < NR; ++r) {
+        const double h = 0.5 * w->g1[r];
         for (j = 0; j < CTF_NX; ++j) {
-            K->m[i][j] = acc0[j];
-            K->m[i + 1][j] = acc1[j];
+            w->E.m[R0 + r][j] -= h * w->WT[r][j];
         }
     }
-    for (i = 0; i < CTF_NX; ++i) {
-        for (j = i; j < CTF_NX; ++j) {
-            K->m[i][j] = -(K->m[i][j] + K->m[j][i]);
-        }
-    }
-    for (r = 0; r < NR; ++r) { /* + T0 G1 T0: only B's X-dependent diagonal entries */
-        const double g1 = w->g1[r];
-        if (!(fabs(g1) > 0.0)) {
-            continue;
-        }
-        for (i = 0; i < CTF_NX; ++i) {
-            const double gw = g1 * w->W[i][r];
-            for (j = i; j < CTF_NX; ++j) {
-                K->m[i][j] += gw * w->W[j][r];
-            }
-        }
-    }
-    for (i = 0; i < CTF_NX; ++i) {
-        for (j = i; j < CTF_NX; ++j) {
-            const double s = w->zeta[0] * K->m[i][j];
-            K->m[i][j] = s;
-            K->m[j][i] = s;
-        }
-    }
+    mul_rows(CTF_NX, NR, &w->WT[0][0], 1, CTF_NX, (const double(*)[CTF_NX]) & w->E.m[R0], w->Y1.m,
+             0);
+    symmetric_rhs(&w->Y1, w->zeta[0], w->cv);
 }
 
 /* FY2 := Z^T C2 Z (Eq. B.11-B.12, second order) in Schur coordinates:
  *   zeta2 (-(Y1 Adz + Adz^T Y1) + V^T G0 V + sum_k g1_k (y_k w_k^T + w_k y_k^T)
  *          + sum_k g2_k w_k w_k^T),
  * V = Z Y1 (Z^T T1 G0 T1 Z = V^T G0 V, G0 diagonal), Adz = Z^T Ad Z = Z6^T (Ad Z)6 so
- * Y1 Adz = (Z6 Y1)^T (Ad Z)6 = V6^T (Ad Z)6 (Y1 symmetric), w_k = W e_k and
- * y_k = Y1 Z^T e_k = (row k of V)^T. */
+ * Y1 Adz = V6^T (Ad Z)6 (Y1 symmetric), w_k = W e_k, y_k = (row 6+k of V)^T. Every term
+ * but the last is folded into one product, C2 = -zeta2 (R + R^T), R = V^T E - 1/2 W G2 W^T,
+ * E = [-1/2 G0_0 V0; E1 - 1/2 diag(g1) W^T - 1/2 G0_6 V6] (rows 0..5, 6..11; E1 of rhs1,
+ * G0 = diag(G0_0, G0_6)). */
 static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
 {
-    int i, j, k, r;
-    ctf_mat_t *C = &w->FY2; /* F is no longer needed */
-    const ctf_mat_t *Y = &w->Y1;
-    ctf_mat_t *V = &w->V;
-    for (r = 0; r < CTF_NX; r += 2) { /* V = Z Y1, two rows per pass over Y1 */
-        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
-        for (k = 0; k < CTF_NX; ++k) {
-            const double z0 = cfg->Z.m[r][k], z1 = cfg->Z.m[r + 1][k];
-            for (j = 0; j < CTF_NX; ++j) {
-                acc0[j] += z0 * Y->m[k][j];
-                acc1[j] += z1 * Y->m[k][j];
-            }
-        }
+    ctf_mat_t *R = &w->FY2;      /* F is no longer needed */
+    double(*E)[CTF_NX] = w->E.m; /* rows 6..11: E1 of rhs1 */
+    const ctf_mat_t *V = &w->V;
+    int i, j, r;
+    mul_rows(CTF_NX, CTF_NX, &cfg->Z.m[0][0], CTF_NX, 1, (const double(*)[CTF_NX])w->Y1.m, w->V.m,
+             0);
+    for (r = 0; r < R0; ++r) {
+        const double h = -0.5 * w->g0[r];
         for (j = 0; j < CTF_NX; ++j) {
-            V->m[r][j] = acc0[j];
-            V->m[r + 1][j] = acc1[j];
+            E[r][j] = h * V->m[r][j];
         }
     }
-    for (i = 0; i < CTF_NX; i += 2) { /* R = Y1 Adz = V6^T (Ad Z)6, two rows per pass */
-        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
-        for (r = 0; r < NR; ++r) {
-            const double v0 = V->m[R0 + r][i], v1 = V->m[R0 + r][i + 1];
-            for (j = 0; j < CTF_NX; ++j) {
-                acc0[j] += v0 * w->AZ[r][j];
-                acc1[j] += v1 * w->AZ[r][j];
-            }
-        }
-        for (j = 0; j < CTF_NX; ++j) {
-            C->m[i][j] = acc0[j];
-            C->m[i + 1][j] = acc1[j];
-        }
-    }
-    for (i = 0; i < CTF_NX; ++i) { /* upper triangle: -(R + R^T) */
-        for (j = i; j < CTF_NX; ++j) {
-            C->m[i][j] = -(C->m[i][j] + C->m[j][i]);
-        }
-    }
-    for (r = 0; r < CTF_NX; r += 2) { /* + V^T G0 V, two rows of V per pass over C */
-        const double g0 = cfg->G0.m[r][r] / (cfg->D[r] * cfg->D[r]); /* D^-1 G0 D^-1 */
-        const double g1r = cfg->G0.m[r + 1][r + 1] / (cfg->D[r + 1] * cfg->D[r + 1]);
-        for (i = 0; i < CTF_NX; ++i) {
-            const double gv0 = g0 * V->m[r][i], gv1 = g1r * V->m[r + 1][i];
-            for (j = i; j < CTF_NX; ++j) {
-                C->m[i][j] += gv0 * V->m[r][j] + gv1 * V->m[r + 1][j];
-            }
-        }
-    }
-    /* + rank-one terms of G1 (with T1 and T0) and G2 (with T0) */
     for (r = 0; r < NR; ++r) {
-        const double g1 = w->g1[r], g2 = w->g2[r];
-        const double *y = V->m[R0 + r];
-        if (!(fabs(g1) > 0.0) && !(fabs(g2) > 0.0)) {
-            continue; /* B's diagonal entry r does not depend on X */
+        const double h1 = 0.5 * w->g1[r], h0 = 0.5 * w->g0[R0 + r];
+        for (j = 0; j < CTF_NX; ++j) {
+            E[R0 + r][j] -= h1 * w->WT[r][j] + h0 * V->m[R0 + r][j];
+        }
+    }
+    mul_rows(CTF_NX, CTF_NX, &V->m[0][0], 1, CTF_NX, (const double(*)[CTF_NX])E, R->m, 0);
+    for (r = 0; r < NR; ++r) { /* - 1/2 W G2 W^T: B's X-dependent diagonal entries only */
+        const double h = -0.5 * w->g2[r];
+        const double *wr = w->WT[r];
+        if (!(fabs(h) > 0.0)) {
+            continue;
         }
         for (i = 0; i < CTF_NX; ++i) {
-            for (j = i; j < CTF_NX; ++j) {
-                C->m[i][j] +=
-                    g1 * (y[i] * w->W[j][r] + w->W[i][r] * y[j]) + g2 * w->W[i][r] * w->W[j][r];
+            const double hw = h * wr[i];
+            for (j = 0; j < CTF_NX; ++j) {
+                R->m[i][j] += hw * wr[j];
             }
         }
     }
-    for (i = 0; i < CTF_NX; ++i) {
-        for (j = i; j < CTF_NX; ++j) {
-            const double s = w->zeta[1] * C->m[i][j];
-            C->m[i][j] = s;
-            C->m[j][i] = s;
-        }
-    }
+    symmetric_rhs(R, w->zeta[1], w->cv);
 }
 
 /* Pe = sym(T0) e + D^-1 Z (Y1 + Y2) Z^T D^-1 e   (P = T0 + T1 + T2, T_i = D^-1 Z Y_i Z^T D^-1). */
 static void p_times_e(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, int with_y)
 {
     int i, k;
-    double y[CTF_NX];
+    double y[CTF_NX], t0t[CTF_NX];
     for (i = 0; i < CTF_NX; ++i) {
         w->ez[i] = 0.0;
         y[i] = 0.0;
+        t0t[i] = 0.0;
     }
-    for (k = 0; k < CTF_NX; ++k) { /* ez = Z^T D^-1 e */
-        const double ek = w->e[k] / cfg->D[k];
+    for (k = 0; k < CTF_NX; ++k) { /* ez = Z^T D^-1 e, T0^T e */
+        const double ek = w->e[k] / cfg->D[k], e = w->e[k];
         for (i = 0; i < CTF_NX; ++i) {
             w->ez[i] += ek * cfg->Z.m[k][i];
+            t0t[i] += e * cfg->T0.m[k][i];
         }
     }
     if (with_y) { /* y = (Y1 + Y2) ez, both symmetric: row k times ez_k */
         for (k = 0; k < CTF_NX; ++k) {
+            const double ek = w->ez[k];
             for (i = 0; i < CTF_NX; ++i) {
-                y[i] += (w->Y1.m[k][i] + w->FY2.m[k][i]) * w->ez[k];
+                y[i] += (w->Y1.m[k][i] + w->FY2.m[k][i]) * ek;
             }
         }
     }
     for (i = 0; i < CTF_NX; ++i) {
         double s0 = 0.0, s = 0.0;
         for (k = 0; k < CTF_NX; ++k) {
-            s0 += 0.5 * (cfg->T0.m[i][k] + cfg->T0.m[k][i]) * w->e[k];
+            s0 += cfg->T0.m[i][k] * w->e[k];
             s += cfg->Z.m[i][k] * y[k];
         }
-        w->Pe[i] = s0 + s / cfg->D[i];
+        w->Pe[i] = 0.5 * (s0 + t0t[i]) + s / cfg->D[i];
     }
 }
-
-/* The probe vector of the residual checks: fixed, all entries positive and distinct. */
-static const double k_probe[CTF_NX] = {
-    1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 2.1
-};
 
 void ctf_thetad_probe_rhs(const ctf_mat_t *C, double cv[CTF_NX])
 {
@@ -274,38 +254,73 @@ void ctf_thetad_probe_rhs(const ctf_mat_t *C, double cv[CTF_NX])
     }
 }
 
-double ctf_thetad_probe_residual(const ctf_mat_t *S, const ctf_mat_t *Y, const double cv[CTF_NX])
+/* S v and |S| v of the probe (v > 0), once per step for both residuals. */
+static void probe_sv(const ctf_mat_t *S, double sv[CTF_NX], double sa[CTF_NX])
 {
-    double sv[CTF_NX], yv[CTF_NX], sa[CTF_NX], ya[CTF_NX], worst = 0.0;
     int i, j;
-    for (i = 0; i < CTF_NX; ++i) { /* S v, Y v and |S| v, |Y| v (v > 0) */
-        double a = 0.0, b = 0.0, aa = 0.0, ba = 0.0;
+    for (i = 0; i < CTF_NX; ++i) {
+        double a = 0.0, aa = 0.0;
         for (j = 0; j < CTF_NX; ++j) {
-            const double s = S->m[i][j] * k_probe[j], y = Y->m[i][j] * k_probe[j];
+            const double s = S->m[i][j] * k_probe[j];
             a += s;
-            b += y;
             aa += fabs(s);
-            ba += fabs(y);
         }
         sv[i] = a;
-        yv[i] = b;
         sa[i] = aa;
-        ya[i] = ba;
     }
+}
+
+/* acc += c1 x + c2 |x| over the rows x = M[k] (sum over k < 12) for two pairs of weights
+ * (c1, c2) = (u_k, w_k) into acc1, (p_k, q_k) into acc2: the row combinations of the probe. */
+static void rows_and_abs(const ctf_mat_t *M, const double u[CTF_NX], const double w[CTF_NX],
+                         double acc1[CTF_NX], double acc2[CTF_NX])
+{
+    double a1[CTF_NX] = { 0.0 }, a2[CTF_NX] = { 0.0 };
+    int j, k;
+    for (k = 0; k < CTF_NX; ++k) {
+        double ab[CTF_NX];
+        for (j = 0; j < CTF_NX; ++j) {
+            ab[j] = fabs(M->m[k][j]);
+        }
+        CTF_LA_AXPY12(a1, u[k], M->m[k]);
+        CTF_LA_AXPY12(a2, w[k], ab);
+    }
+    for (j = 0; j < CTF_NX; ++j) {
+        acc1[j] += a1[j];
+        acc2[j] += a2[j];
+    }
+}
+
+/* ctf_thetad_probe_residual with S v, |S| v given. Y is symmetric (the solver writes both
+ * triangles), so Y x = sum_k x_k Y[k] is a combination of Y's rows, as S^T x is of S's:
+ * the six products are row combinations (vector instructions), no dot products. */
+static double probe_residual(const ctf_mat_t *S, const ctf_mat_t *Y, const double cv[CTF_NX],
+                             const double sv[CTF_NX], const double sa[CTF_NX])
+{
+    double yv[CTF_NX] = { 0.0 }, ya[CTF_NX] = { 0.0 }, num[CTF_NX], den[CTF_NX], worst = 0.0;
+    int i;
+    for (i = 0; i < CTF_NX; ++i) {
+        num[i] = -cv[i];
+        den[i] = fabs(cv[i]);
+    }
+    rows_and_abs(Y, k_probe, k_probe, yv, ya); /* Y v, |Y| v */
+    rows_and_abs(Y, sv, sa, num, den);         /* + Y (S v), + |Y| |S| v */
+    rows_and_abs(S, yv, ya, num, den);         /* + S^T (Y v), + |S|^T |Y| v */
     for (i = 0; i < CTF_NX; ++i) { /* r = S^T (Y v) + Y (S v) - C v, each entry against the
                                      * size of the terms it sums: max_i |r_i| / d_i */
-        double s = -cv[i], d = fabs(cv[i]);
-        for (j = 0; j < CTF_NX; ++j) {
-            const double p1 = S->m[j][i], p2 = Y->m[i][j];
-            s += p1 * yv[j] + p2 * sv[j];
-            d += fabs(p1) * ya[j] + fabs(p2) * sa[j];
-        }
-        s = fabs(s) / (d + DBL_MIN);
+        const double s = fabs(num[i]) / (den[i] + DBL_MIN);
         if (!(s <= worst)) {
             worst = s; /* also takes a NaN */
         }
     }
     return worst;
+}
+
+double ctf_thetad_probe_residual(const ctf_mat_t *S, const ctf_mat_t *Y, const double cv[CTF_NX])
+{
+    double sv[CTF_NX], sa[CTF_NX];
+    probe_sv(S, sv, sa);
+    return probe_residual(S, Y, cv, sv, sa);
 }
 
 ctf_status_t ctf_thetad_scaling(const double Q[CTF_NX], double D[CTF_NX])
@@ -337,14 +352,15 @@ static ctf_status_t step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, d
         return CTF_E_UNSUPPORTED;
     }
     theta_d = (cfg->design == CTF_FSW_DESIGN_THETA_D);
+    /* the state's one check; the design model below relies on it */
     st = ctf_sdc_check_state(X);
     if (st != CTF_OK) {
         return st;
     }
     /* the design matrix F(X) or F_e(X) (ctf_sdc_design): the one place it is evaluated */
-    st = ctf_sdc_design(&cfg->model, cfg->sdc, X, cfg->Xr, &w->FY2);
+    st = ctf_sdc_design_checked(&cfg->model, cfg->sdc, X, cfg->Xr, &w->FY2);
     if (st == CTF_OK) {
-        st = ctf_sdc_Bdiag(&cfg->model, X, w->bdiag);
+        st = ctf_sdc_Bdiag_checked(&cfg->model, X, w->bdiag);
     }
     if (st != CTF_OK) {
         return st;
@@ -362,37 +378,32 @@ static ctf_status_t step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, d
         for (i = 0; i < 2; ++i) {
             w->zeta[i] = 1.0 - cfg->k[i] * exp(-cfg->c[i] * tau);
         }
-        st = ctf_lyap_blocks(&cfg->S, &blk);
-        for (i = 0; i < CTF_NX; ++i) {
-            int j;
-            for (j = 0; j < CTF_NX; ++j) {
-                w->ST.m[i][j] = cfg->S.m[j][i];
-            }
-        }
-        if (st == CTF_OK) {
-            st = perturbation_ad(cfg, w);
-        }
+        /* S's blocks from its subdiagonal (S itself was checked at load, ctf_lyap_blocks;
+         * a later change of S shows in the probe residuals, which read all of S) */
+        ctf_lyap_partition(&cfg->S, &blk);
+        probe_sv(&cfg->S, w->sv, w->sa);
+        st = perturbation_ad(cfg, w);
         if (st == CTF_OK) {
             perturbation_gains(cfg, w);
             rhs1(w);
-            ctf_thetad_probe_rhs(&w->Y1, w->cv);
-            st = ctf_lyap_solve_qt_sym(&cfg->S, &w->ST, &blk, &w->Y1);
+            st = ctf_lyap_solve_qt_sym(&cfg->S, &blk, &w->Y1, &w->V); /* V: not yet used */
         }
         if (st == CTF_OK) {
-            w->lyap_res[0] = ctf_thetad_probe_residual(&cfg->S, &w->Y1, w->cv);
+            w->lyap_res[0] = probe_residual(&cfg->S, &w->Y1, w->cv, w->sv, w->sa);
             rhs2(cfg, w);
-            ctf_thetad_probe_rhs(&w->FY2, w->cv);
-            st = ctf_lyap_solve_qt_sym(&cfg->S, &w->ST, &blk, &w->FY2);
+            st = ctf_lyap_solve_qt_sym(&cfg->S, &blk, &w->FY2, &w->V); /* V: no longer used */
         }
         if (st == CTF_OK) {
-            w->lyap_res[1] = ctf_thetad_probe_residual(&cfg->S, &w->FY2, w->cv);
+            w->lyap_res[1] = probe_residual(&cfg->S, &w->FY2, w->cv, w->sv, w->sa);
         }
         if (st != CTF_OK) {
             return (st == CTF_E_TABLE_SCHUR) ? CTF_E_NUMERIC : st;
         }
     }
 
-    /* M = -R^-1 Bm(X)^T P e,  U = M[0..5]   (Eqs. 63, B.13); Bm = [B, diag(I6, 0)] */
+    /* M = -R^-1 Bm(X)^T P e,  U = M[0..5]   (Eqs. 63, B.13); Bm = [B, diag(I6, 0)].
+     * A non-finite Y1 or Y2 reaches P e (every entry of y = (Y1 + Y2) Z^T D^-1 e is a sum
+     * over a whole row), and both residuals (NaN): checked here and by the caller. */
     for (i = 0; i < CTF_NX; ++i) {
         w->e[i] = X[i] - cfg->Xr[i];
     }

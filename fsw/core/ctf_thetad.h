@@ -62,32 +62,35 @@ typedef struct {
 #define CTF_THETAD_AD_ROWS (CTF_NX - CTF_THETAD_AD_ROW0)
 
 /* Scratch and last intermediate results of one step, in the Schur coordinates of Acl
- * (D^-1 Acl D = Z S Z^T; a matrix M there is Z^T M Z). 6464 bytes (the dense reference's,
- * ctf_tref_work_t in tests/oracle/ctf_oracle_thetad.h, is about three times that), about the
- * size of the table validation's scratch it shares memory with (ctf_fsw.h): the fast path
- * needs no 12 x 18 matrix and no second Lyapunov workspace (docs/performance.md). */
+ * (D^-1 Acl D = Z S Z^T; a matrix M there is Z^T M Z). 6176 bytes (the dense reference's,
+ * ctf_tref_work_t in tests/oracle/ctf_oracle_thetad.h, is about three times that), below the
+ * table validation's scratch it shares memory with (ctf_fsw.h): the fast path needs no
+ * 12 x 18 matrix, no second Lyapunov workspace and no copy of S^T (docs/performance.md). */
 typedef struct {
     /* F(X), the design matrix (its ONE call site is in ctf_thetad.c); after (F - A0) Z is
-     * formed, the second-order right-hand side Z^T C2 Z, solved in place into
-     * Y2 = Z^T T2 Z (ctf_lyap_solve_qt_sym) */
+     * formed, the product R of the second-order right-hand side, then Z^T C2 Z, solved in
+     * place into Y2 = Z^T T2 Z (ctf_lyap_solve_qt_sym) */
     ctf_mat_t FY2;
-    ctf_mat_t Y1;                          /* Z^T C1 Z, solved in place: Z^T T1 Z */
-    ctf_mat_t V;                           /* Z Y1 = T1 Z */
-    ctf_mat_t ST;                          /* S^T (rows for the solver) */
-    double AZ[CTF_THETAD_AD_ROWS][CTF_NX]; /* rows 6..11 of (F(X) - A0) Z */
-    double W[CTF_NX][CTF_THETAD_AD_ROWS];  /* columns 6..11 of Z^T T0 */
+    ctf_mat_t Y1; /* the product R of Z^T C1 Z, then Z^T C1 Z, solved in place: Z^T T1 Z */
+    ctf_mat_t V;  /* Z Y1 = T1 Z */
+    /* rows 6..11: (F(X) - A0) Z, then E1 = (Ad Z)6 - 1/2 diag(g1) W^T (rhs1), then the rows
+     * 6..11 of E (rhs2); rows 0..5: the rows 0..5 of E (ctf_thetad.c) */
+    ctf_mat_t E;
+    double WT[CTF_THETAD_AD_ROWS][CTF_NX]; /* W^T: rows 6..11 of (D T0 D) Z */
     double bdiag[CTF_NU];                  /* diagonal of B(X) (rows 6..11) */
-    double g1[CTF_NU];                     /* G1 = diag(0, g1) (rows 6..11) */
-    double g2[CTF_NU];                     /* G2 = diag(0, g2) */
+    double g1[CTF_NU];                     /* D^-1 G1 D^-1 = diag(0, g1) (rows 6..11) */
+    double g2[CTF_NU];                     /* D^-1 G2 D^-1 = diag(0, g2) */
+    double g0[CTF_NX];                     /* diagonal of D^-1 G0 D^-1 */
+    double sv[CTF_NX], sa[CTF_NX];         /* S v and |S| v of the probe v */
     double zeta[2];
     double e[CTF_NX];   /* X - Xr */
-    double ez[CTF_NX];  /* Z^T e */
+    double ez[CTF_NX];  /* Z^T D^-1 e */
     double Pe[CTF_NX];  /* P e, P = T0 + T1 + T2 */
     double M[CTF_NM];   /* [U; v] */
     double cv[CTF_NX];  /* C v of the probe residual (before the in-place solve) */
     double lyap_res[2]; /* relative residuals of the two solves along the probe v */
 } ctf_thetad_work_t;
-CTF_STATIC_ASSERT(sizeof(ctf_thetad_work_t) == 6464u, thetad_work_bytes);
+CTF_STATIC_ASSERT(sizeof(ctf_thetad_work_t) == 6176u, thetad_work_bytes);
 
 /* D = diag(Q)^-1/2 (1 where Q_ii <= 0): the state scaling in which the online Lyapunov
  * equations are solved. Acl^T T + T Acl = C is the same equation as
