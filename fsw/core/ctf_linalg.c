@@ -31,16 +31,19 @@ int ctf_la_vec_finite(const double *v, int n)
 
 int ctf_la_mat_finite(const ctf_mat_t *A)
 {
+    /* as ctf_la_vec_finite, a row at a time into 12 partial sums (vector instructions) */
+    double acc[CTF_NX] = { 0.0 }, s = 0.0;
     int i;
     if (A == 0) {
         return 0;
     }
     for (i = 0; i < CTF_NX; ++i) {
-        if (!ctf_la_vec_finite(A->m[i], CTF_NX)) {
-            return 0;
-        }
+        CTF_LA_AXPY12(acc, 0.0, A->m[i]);
     }
-    return 1;
+    for (i = 0; i < CTF_NX; ++i) {
+        s += acc[i];
+    }
+    return ctf_la_isfinite(s);
 }
 
 int ctf_la_matw_finite(const ctf_matw_t *A)

@@ -27,6 +27,7 @@ typedef struct {
  * docs/performance.md §1), where a loop over the columns would load and store the row at
  * every step of the outer loop.
  *   CTF_LA_AXPY12(acc, c, b):        acc[0..11] += c b[0..11]
+ *   CTF_LA_AXPY12ABS(acc, c, b):     acc[0..11] += c |b[0..11]|   (fabs: include math.h)
  *   CTF_LA_AXPY12X2(t, a, x, b, y):  t[0..11] -= a x[0..11] + b y[0..11] */
 #define CTF_LA_AXPY1_(acc, c, b, j) (acc)[j] += (c) * (b)[j]
 #define CTF_LA_AXPY12(acc, c, b)                                                                   \
@@ -59,6 +60,22 @@ typedef struct {
         CTF_LA_AXPY2_(t, a, x, b, y, 9);                                                           \
         CTF_LA_AXPY2_(t, a, x, b, y, 10);                                                          \
         CTF_LA_AXPY2_(t, a, x, b, y, 11);                                                          \
+    } while (0)
+#define CTF_LA_AXPYA_(acc, c, b, j) (acc)[j] += (c)*fabs((b)[j])
+#define CTF_LA_AXPY12ABS(acc, c, b)                                                                \
+    do {                                                                                           \
+        CTF_LA_AXPYA_(acc, c, b, 0);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 1);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 2);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 3);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 4);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 5);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 6);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 7);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 8);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 9);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 10);                                                              \
+        CTF_LA_AXPYA_(acc, c, b, 11);                                                              \
     } while (0)
 CTF_STATIC_ASSERT(CTF_NX == 12, row_kernels_are_12_wide);
 

@@ -7,6 +7,9 @@
 #include <math.h>
 
 #define SMALL_MAX 4 /* largest block system: 2x2 block times 2x2 block */
+#define HALF                                                                                       \
+    (CTF_NX / 2) /* the row updates of the symmetric solve skip columns 0..5 of rows
+                           * that read only columns 6..11 from then on */
 
 ctf_status_t ctf_lyap_blocks(const ctf_mat_t *S, ctf_lyap_blocks_t *blk)
 {
@@ -218,23 +221,62 @@ void ctf_lyap_partition(const ctf_mat_t *S, ctf_lyap_blocks_t *blk)
     }
 }
 
-/* t[0..11] -= a x[0..11] + b y[0..11] and t[0..11] -= a x[0..11] on rows that do not
- * overlap (restrict: the compiler may pair the columns into vector instructions). */
+/* t[j] -= a x[j] + b y[j] and t[j] -= a x[j] for j = 0..11, or for j = 6..11 only when
+ * half (the caller knows that the row's entries before column 6 are never read again), on
+ * rows that do not overlap (restrict: the compiler may pair the columns into vector
+ * instructions). */
+#define SUB2_(j) t[j] -= a * x[j] + b * y[j]
+#define SUB1_(j) t[j] -= a * x[j]
 static inline void row_sub2(double *restrict t, double a, const double *restrict x, double b,
-                            const double *restrict y)
+                            const double *restrict y, int half)
 {
-    CTF_LA_AXPY12X2(t, a, x, b, y);
+    if (!half) {
+        SUB2_(0);
+        SUB2_(1);
+        SUB2_(2);
+        SUB2_(3);
+        SUB2_(4);
+        SUB2_(5);
+    }
+    SUB2_(6);
+    SUB2_(7);
+    SUB2_(8);
+    SUB2_(9);
+    SUB2_(10);
+    SUB2_(11);
 }
 
-static inline void row_sub1(double *restrict t, double a, const double *restrict x)
+static inline void row_sub1(double *restrict t, double a, const double *restrict x, int half)
 {
-    CTF_LA_AXPY12(t, -a, x);
+    if (!half) {
+        SUB1_(0);
+        SUB1_(1);
+        SUB1_(2);
+        SUB1_(3);
+        SUB1_(4);
+        SUB1_(5);
+    }
+    SUB1_(6);
+    SUB1_(7);
+    SUB1_(8);
+    SUB1_(9);
+    SUB1_(10);
+    SUB1_(11);
+}
+#undef SUB1_
+#undef SUB2_
+
+/* Y_ij = Y_ji = y. */
+static inline void put_sym(ctf_mat_t *Y, int i, int j, double y)
+{
+    Y->m[i][j] = y;
+    Y->m[j][i] = y;
 }
 
 ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk, ctf_mat_t *CY,
                                    ctf_mat_t *T)
 {
-    int bi, bj, a, c, i;
+    int bi, bj, a, i, lo[CTF_NX];
     ctf_status_t st;
     if (S == 0 || blk == 0 || CY == 0 || T == 0 || T == CY) {
         return CTF_E_ARG;
@@ -249,14 +291,20 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
      *    j (the entries of later blocks J' > J use it, the earlier ones are already read);
      *  - block row I complete (Y_Ij for all j, the columns before I mirrored): every later
      *    row i loses S_ki Y_kj + Y_ki S_kj for k in block I.
-     * The row updates run over all 12 columns (vector instructions, CTF_LA_AXPY12X2); what
-     * they write below the diagonal is never read. Y_JI = Y_IJ^T is written at once. */
+     * The row updates run over all 12 columns, or over 6..11 for a row whose entries still
+     * to be read all lie there (vector instructions); what they write below the diagonal
+     * is never read. Y_JI = Y_IJ^T is written at once. */
     *T = *CY;
+    for (bi = 0; bi < blk->nblk; ++bi) { /* lo[i]: the first column row i still reads */
+        for (a = 0; a < blk->size[bi]; ++a) {
+            lo[blk->start[bi] + a] = blk->start[bi];
+        }
+    }
     for (bi = 0; bi < blk->nblk; ++bi) {
         const int i0 = blk->start[bi], p = blk->size[bi];
         for (bj = bi; bj < blk->nblk; ++bj) {
             const int j0 = blk->start[bj], q = blk->size[bj];
-            double r[SMALL_MAX] = { 0.0, 0.0, 0.0, 0.0 }, yv[SMALL_MAX];
+            double M[SMALL_MAX][SMALL_MAX], r[SMALL_MAX], yv[SMALL_MAX];
             if (p == 1 && q == 1) { /* the common 1x1 case without the block machinery */
                 const double den = S->m[i0][i0] + S->m[j0][j0];
                 double y;
@@ -266,31 +314,57 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
                 y = T->m[i0][j0] / den;
                 CY->m[i0][j0] = y;
                 CY->m[j0][i0] = y;
-                row_sub1(T->m[i0], y, S->m[j0]);
+                row_sub1(T->m[i0], y, S->m[j0], j0 + 1 >= HALF);
                 continue;
             }
-            for (a = 0; a < p; ++a) {
-                for (c = 0; c < q; ++c) {
-                    r[a * q + c] = T->m[i0 + a][j0 + c];
+            r[0] = T->m[i0][j0];
+            if (p == 1) { /* 1x2, Kronecker form: (s_ii I + S_JJ^T) y = r */
+                M[0][0] = S->m[i0][i0] + S->m[j0][j0];
+                M[0][1] = S->m[j0 + 1][j0];
+                M[1][0] = S->m[j0][j0 + 1];
+                M[1][1] = S->m[i0][i0] + S->m[j0 + 1][j0 + 1];
+                r[1] = T->m[i0][j0 + 1];
+                st = solve2(M, r, yv);
+                if (st != CTF_OK) {
+                    return st;
                 }
-            }
-            st = block_solve(S, i0, p, j0, q, r, yv);
-            if (st != CTF_OK) {
-                return st;
-            }
-            for (a = 0; a < p; ++a) {
-                for (c = 0; c < q; ++c) {
-                    const double y = yv[a * q + c];
-                    CY->m[i0 + a][j0 + c] = y;
-                    CY->m[j0 + c][i0 + a] = y;
-                    row_sub1(T->m[i0 + a], y, S->m[j0 + c]);
+                put_sym(CY, i0, j0, yv[0]);
+                put_sym(CY, i0, j0 + 1, yv[1]);
+                row_sub2(T->m[i0], yv[0], S->m[j0], yv[1], S->m[j0 + 1], j0 + 2 >= HALF);
+            } else if (q == 1) { /* 2x1: (S_II^T + s_jj I) y = r */
+                M[0][0] = S->m[i0][i0] + S->m[j0][j0];
+                M[0][1] = S->m[i0 + 1][i0];
+                M[1][0] = S->m[i0][i0 + 1];
+                M[1][1] = S->m[i0 + 1][i0 + 1] + S->m[j0][j0];
+                r[1] = T->m[i0 + 1][j0];
+                st = solve2(M, r, yv);
+                if (st != CTF_OK) {
+                    return st;
                 }
+                put_sym(CY, i0, j0, yv[0]);
+                put_sym(CY, i0 + 1, j0, yv[1]);
+                row_sub1(T->m[i0], yv[0], S->m[j0], j0 + 1 >= HALF);
+                row_sub1(T->m[i0 + 1], yv[1], S->m[j0], j0 + 1 >= HALF);
+            } else { /* 2x2 by 2x2 (row-major r, yv) */
+                r[1] = T->m[i0][j0 + 1];
+                r[2] = T->m[i0 + 1][j0];
+                r[3] = T->m[i0 + 1][j0 + 1];
+                st = solve22(S, i0, j0, r, yv);
+                if (st != CTF_OK) {
+                    return st;
+                }
+                put_sym(CY, i0, j0, yv[0]);
+                put_sym(CY, i0, j0 + 1, yv[1]);
+                put_sym(CY, i0 + 1, j0, yv[2]);
+                put_sym(CY, i0 + 1, j0 + 1, yv[3]);
+                row_sub2(T->m[i0], yv[0], S->m[j0], yv[1], S->m[j0 + 1], j0 + 2 >= HALF);
+                row_sub2(T->m[i0 + 1], yv[2], S->m[j0], yv[3], S->m[j0 + 1], j0 + 2 >= HALF);
             }
         }
         for (i = i0 + p; i < CTF_NX; ++i) { /* the later rows: S_ki Y_kj + Y_ki S_kj */
             for (a = 0; a < p; ++a) {
                 const int k = i0 + a;
-                row_sub2(T->m[i], S->m[k][i], CY->m[k], CY->m[k][i], S->m[k]);
+                row_sub2(T->m[i], S->m[k][i], CY->m[k], CY->m[k][i], S->m[k], lo[i] >= HALF);
             }
         }
     }

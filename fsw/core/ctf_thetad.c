@@ -56,7 +56,7 @@ static void mul_rows(int nout, int nk, const double *A, int si, int sk, const do
         const double *a0 = A + i * si, *a1 = A + (i + 1) * si;
         for (k = 0; k < nk; ++k) {
             const double c0 = a0[k * sk], c1 = a1[k * sk];
-            if (skip && !(fabs(c0) > 0.0) && !(fabs(c1) > 0.0)) {
+            if (skip && fabs(c0) <= 0.0 && fabs(c1) <= 0.0) {
                 continue;
             }
             CTF_LA_AXPY12(acc0, c0, B[k]);
@@ -119,6 +119,12 @@ static void perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t
     for (i = 0; i < CTF_NX; ++i) {
         w->g0[i] = cfg->G0.m[i][i] / (cfg->D[i] * cfg->D[i]);
     }
+}
+
+/* t[0..11] += a x[0..11] on rows that do not overlap (restrict: vector instructions). */
+static inline void row_add(double *restrict t, double a, const double *restrict x)
+{
+    CTF_LA_AXPY12(t, a, x);
 }
 
 /* C := -z (R + R^T) with R in C on entry, both triangles; cv = C v, the probe's right-hand
@@ -194,14 +200,11 @@ static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
     for (r = 0; r < NR; ++r) { /* - 1/2 W G2 W^T: B's X-dependent diagonal entries only */
         const double h = -0.5 * w->g2[r];
         const double *wr = w->WT[r];
-        if (!(fabs(h) > 0.0)) {
+        if (fabs(h) <= 0.0) { /* (a NaN is not skipped) */
             continue;
         }
         for (i = 0; i < CTF_NX; ++i) {
-            const double hw = h * wr[i];
-            for (j = 0; j < CTF_NX; ++j) {
-                R->m[i][j] += hw * wr[j];
-            }
+            row_add(R->m[i], h * wr[i], wr);
         }
     }
     symmetric_rhs(R, w->zeta[1], w->cv);
@@ -211,25 +214,16 @@ static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
 static void p_times_e(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, int with_y)
 {
     int i, k;
-    double y[CTF_NX], t0t[CTF_NX];
-    for (i = 0; i < CTF_NX; ++i) {
-        w->ez[i] = 0.0;
-        y[i] = 0.0;
-        t0t[i] = 0.0;
-    }
-    for (k = 0; k < CTF_NX; ++k) { /* ez = Z^T D^-1 e, T0^T e */
+    double y[CTF_NX] = { 0.0 }, t0t[CTF_NX] = { 0.0 }, ez[CTF_NX] = { 0.0 };
+    for (k = 0; k < CTF_NX; ++k) { /* ez = Z^T D^-1 e, T0^T e: combinations of rows */
         const double ek = w->e[k] / cfg->D[k], e = w->e[k];
-        for (i = 0; i < CTF_NX; ++i) {
-            w->ez[i] += ek * cfg->Z.m[k][i];
-            t0t[i] += e * cfg->T0.m[k][i];
-        }
+        CTF_LA_AXPY12(ez, ek, cfg->Z.m[k]);
+        CTF_LA_AXPY12(t0t, e, cfg->T0.m[k]);
     }
-    if (with_y) { /* y = (Y1 + Y2) ez, both symmetric: row k times ez_k */
+    if (with_y) { /* y = (Y1 + Y2) ez, both symmetric: rows k times ez_k */
         for (k = 0; k < CTF_NX; ++k) {
-            const double ek = w->ez[k];
-            for (i = 0; i < CTF_NX; ++i) {
-                y[i] += (w->Y1.m[k][i] + w->FY2.m[k][i]) * ek;
-            }
+            CTF_LA_AXPY12(y, ez[k], w->Y1.m[k]);
+            CTF_LA_AXPY12(y, ez[k], w->FY2.m[k]);
         }
     }
     for (i = 0; i < CTF_NX; ++i) {
@@ -238,6 +232,7 @@ static void p_times_e(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, int 
             s0 += cfg->T0.m[i][k] * w->e[k];
             s += cfg->Z.m[i][k] * y[k];
         }
+        w->ez[i] = ez[i];
         w->Pe[i] = 0.5 * (s0 + t0t[i]) + s / cfg->D[i];
     }
 }
@@ -278,12 +273,8 @@ static void rows_and_abs(const ctf_mat_t *M, const double u[CTF_NX], const doubl
     double a1[CTF_NX] = { 0.0 }, a2[CTF_NX] = { 0.0 };
     int j, k;
     for (k = 0; k < CTF_NX; ++k) {
-        double ab[CTF_NX];
-        for (j = 0; j < CTF_NX; ++j) {
-            ab[j] = fabs(M->m[k][j]);
-        }
         CTF_LA_AXPY12(a1, u[k], M->m[k]);
-        CTF_LA_AXPY12(a2, w[k], ab);
+        CTF_LA_AXPY12ABS(a2, w[k], M->m[k]);
     }
     for (j = 0; j < CTF_NX; ++j) {
         acc1[j] += a1[j];
