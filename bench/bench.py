@@ -71,7 +71,7 @@ def callgrind(bin_: Path, what: str, scn: Path, hist: Path, n: int, func: str,
     cg = out / f"callgrind.{what}.out"
     argv = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={cg}",
             f"--toggle-collect={func}", str(bin_), "callgrind", "--scenario", str(scn),
-            "--history", str(hist), "--what", what, "--n", str(n)]
+            "--history", str(hist), "--what", what.split("_paper")[0], "--n", str(n)]
     r = subprocess.run(argv, capture_output=True, text=True, timeout=1800)
     if r.returncode != 0:
         raise RuntimeError(f"callgrind {what}: {r.stderr[-500:]}")
@@ -86,8 +86,11 @@ def callgrind(bin_: Path, what: str, scn: Path, hist: Path, n: int, func: str,
 
 
 # the parts of the flight step whose inclusive cost the split reports (docs/performance.md §1)
-SPLIT_FUNCS = ("ctf_thetad_step", "ctf_lyap_solve_qt_sym", "ctf_sdc_design",
-               "ctf_thetad_probe_residual", "ctf_lyap_blocks")
+SPLIT_FUNCS = ("ctf_thetad_step", "ctf_lyap_solve_qt_sym", "ctf_sdc_design_checked",
+               "probe_residual", "mul_rows")
+# the flight step's instruction budget and the SDRE ratio (docs/performance.md §1)
+FSW_INSN_MAX = 60000
+SDRE_RATIO_MIN = 20.0
 
 
 def callgrind_split(cg: Path, calls: int, funcs: tuple[str, ...] = SPLIT_FUNCS) -> dict:
@@ -199,9 +202,13 @@ def render(res: dict) -> str:
           f"of `ctf_gen_sdre` {res['sdre_newton_steps_mean']:.2f}.", "",
           "## Instructions per call (callgrind, collection inside the function only)", "",
           "| step | calls | instructions per call |", "|---|---:|---:|"]
-    for k in ("callgrind_fsw", "callgrind_dense", "callgrind_sdre_min", "callgrind_sdre"):
+    for k in ("callgrind_fsw", "callgrind_fsw_paper_table", "callgrind_dense",
+              "callgrind_sdre_min", "callgrind_sdre"):
+        if k not in res:
+            continue
         d = res[k]
-        L.append(f"| `{d['function']}` | {d['calls']} | {d['instructions_per_call']:.0f} |")
+        what = f" ({d['table']})" if "table" in d else ""
+        L.append(f"| `{d['function']}`{what} | {d['calls']} | {d['instructions_per_call']:.0f} |")
     fs = res["callgrind_fsw"]["instructions_per_call"]
     L += ["", f"By instructions: SDRE (one Schur solve) / flight step "
           f"{res['callgrind_sdre_min']['instructions_per_call'] / fs:.1f}×, `ctf_gen_sdre` / "
@@ -295,6 +302,12 @@ def main(argv: list[str] | None = None) -> int:
     res["callgrind_fsw"] = callgrind(b / "ctf-bench", "fsw", scn, hist_p, a.cg_n,
                                      "ctf_app_update", work)
     res["callgrind_fsw_split"] = callgrind_split(Path(res["callgrind_fsw"]["out"]), a.cg_n)
+    # the same path with the paper.json table (its own closed loop leaves the model's domain
+    # after ~135 steps, so its states are the default design's): the Moon SDC F, other weights
+    paper_scn = REPO / "harness" / "scenarios" / "paper.json"
+    res["callgrind_fsw_paper_table"] = callgrind(b / "ctf-bench", "fsw_paper", paper_scn, hist_p,
+                                                 a.cg_n, "ctf_app_update", work)
+    res["callgrind_fsw_paper_table"]["table"] = "paper.json table"
     res["callgrind_dense"] = callgrind(b / "ctf-bench", "dense", scn, hist_p, a.cg_n,
                                        "ctf_tref_thetad_step", work)
     res["callgrind_sdre"] = callgrind(b / "ctf-bench", "sdre", scn, hist_p, max(50, a.cg_n // 20),
@@ -311,14 +324,22 @@ def main(argv: list[str] | None = None) -> int:
     # 6. SIL vs raw LCM
     res["sil"] = sil_vs_pingpong(scn, work, a.sil_steps, a.sil_steps)
     res["sil"]["real_time_factor"] = a.sil_steps * 10.0 / res["sil"]["sil_wall_s"]
+    fs_insn = res["callgrind_fsw"]["instructions_per_call"]
+    res["ratios"]["sdre_min_over_fsw_instructions"] = (
+        res["callgrind_sdre_min"]["instructions_per_call"] / fs_insn)
     res["targets"] = {
+        "fsw_insn_le_60000": fs_insn <= FSW_INSN_MAX,
+        "fsw_insn_paper_table_le_60000":
+            res["callgrind_fsw_paper_table"]["instructions_per_call"] <= FSW_INSN_MAX,
+        "sdre_one_schur_insn_ratio_ge_20":
+            res["ratios"]["sdre_min_over_fsw_instructions"] >= SDRE_RATIO_MIN,
         "fsw_median_le_5us": res["fsw_step"]["median_us"] <= 5.0,
         "fsw_median_fastest_of_3_le_5us": res["fsw_step_min_of_reps"]["median_us"] <= 5.0,
         "sdre_ratio_ge_20": res["ratios"]["sdre_refined_over_fsw_median"] >= 20.0,
-        "sdre_one_schur_ratio_ge_20": res["ratios"]["sdre_min_over_fsw_median"] >= 20.0,
+        "sdre_one_schur_ratio_ge_20": res["ratios"]["sdre_min_over_fsw_median"] >= SDRE_RATIO_MIN,
         "python_ratio_ge_1000": res["ratios"]["python_over_fsw_median"] >= 1000.0,
         "batch_ge_1e5_steps_per_s": res["batch_2days"]["steps_per_s"] >= 1e5,
-        "paper_length_le_10s": res["batch_paper_length"]["wall_s"] <= 10.0,
+        "paper_length_le_5s": res["batch_paper_length"]["wall_s"] <= 5.0,
         "sil_ge_80pct_pingpong": res["sil"]["sil_over_pingpong"] >= 0.8,
     }
     res["work_dir"] = str(work)
