@@ -329,14 +329,25 @@ ctf_status_t ctf_sdc_feedforward(const ctf_sdc_params_t *p, const double X[CTF_N
  * the two parts apart: G is ~1e-15 of the CRTBP terms, so a difference of their sum along
  * alpha, beta or eps (on which the CRTBP terms do not depend) would be rounding noise of the
  * large terms. No checks (the callers check X). */
-static void accel_core(const ctf_sdc_params_t *p, const double X[CTF_NX], const trig_t *t,
-                       const geom_t *gm, double a[CTF_NU], double gg[3])
+/* The part of a(X) that does not depend on the rates x', y', alpha', beta', eps' (positions,
+ * angles and eps only): the CRTBP terms, the gravity gradient gg and the gravity torques
+ * and stretch. accel_rates completes a(X) from it with the same operations in the same
+ * order as the whole expressions of docs/model.md §3, so that F_e's rate columns, along
+ * which only rates change, reuse it (ctf_sdc_Fe). */
+typedef struct {
+    double c0, c1x, c2x, c1y, c2y; /* 1 - nu + x, mu1 X1/r1^3, nu x/r2^3, mu1 y/r1^3, nu y/r2^3 */
+    double az;                     /* a[2] (Eq. 20: no rate terms) */
+    double gg[3];                  /* b eps^2 G */
+    double ga, gb, ge;             /* the gravity terms of Eqs. 21, 22, 23 */
+} accel_geo_t;
+
+static void accel_geo(const ctf_sdc_params_t *p, const double X[CTF_NX], const trig_t *t,
+                      const geom_t *gm, accel_geo_t *o)
 {
     const double x = X[CTF_IX_X], y = X[CTF_IX_Y], z = X[CTF_IX_Z];
-    const double eps = X[CTF_IX_EPS], xd = X[CTF_IX_XD], yd = X[CTF_IX_YD];
-    const double ald = X[CTF_IX_ALPHAD], bed = X[CTF_IX_BETAD], epsd = X[CTF_IX_EPSD];
+    const double eps = X[CTF_IX_EPS];
     const double nu = p->nu, mu1 = 1.0 - nu, X1 = gm->X1;
-    double d11, d21, d12, d22, d13, d23, c1, c2, S1, S2, P1, P2, k1, k2, g, w, er;
+    double d11, d21, d12, d22, d13, d23, c1, c2, S1, S2, P1, P2, k1, k2, g;
 
     d11 = X1 * t->u1x + y * t->u1y + z * t->u1z;
     d21 = x * t->u1x + y * t->u1y + z * t->u1z;
@@ -353,21 +364,52 @@ static void accel_core(const ctf_sdc_params_t *p, const double X[CTF_NX], const 
     k1 = mu1 / gm->r15;
     k2 = nu / gm->r25;
     g = p->b * eps * eps; /* gravity gradient with the mass factor b eps^2 (docs/model.md §8) */
-    w = 1.0 + ald;
-    er = 2.0 * epsd / eps; /* Is'/Is */
 
-    a[0] = 2.0 * yd + (1.0 - nu + x) - mu1 * X1 / gm->r13 - nu * x / gm->r23; /* Eq. 18 */
-    a[1] = -2.0 * xd + y - mu1 * y / gm->r13 - nu * y / gm->r23;              /* Eq. 19 */
-    a[2] = -mu1 * z / gm->r13 - nu * z / gm->r23;                             /* Eq. 20 */
-    gg[0] = g * (k1 * (3.0 * d11 * t->u1x - X1 * S1) + k2 * (3.0 * d21 * t->u1x - x * S2));
-    gg[1] = g * (k1 * (3.0 * d11 * t->u1y - y * S1) + k2 * (3.0 * d21 * t->u1y - y * S2));
-    gg[2] = g * (k1 * (3.0 * d11 * t->u1z - z * S1) + k2 * (3.0 * d21 * t->u1z - z * S2));
-    a[3] = 2.0 * w * bed * t->tb - er * w + /* Eq. 21 */
-           (3.0 / t->cb) * (mu1 * d11 * d12 / gm->r15 + nu * d21 * d22 / gm->r25);
-    a[4] = -er * bed - w * w * t->sb * t->cb + /* Eq. 22 */
-           3.0 * (mu1 * d11 * d13 / gm->r15 + nu * d21 * d23 / gm->r25);
-    a[5] = eps * (bed * bed + w * w * t->cb * t->cb) + /* Eq. 23 */
-           2.0 * eps * (mu1 * P1 / gm->r13 + nu * P2 / gm->r23);
+    o->c0 = 1.0 - nu + x;
+    o->c1x = mu1 * X1 / gm->r13;
+    o->c2x = nu * x / gm->r23;
+    o->c1y = mu1 * y / gm->r13;
+    o->c2y = nu * y / gm->r23;
+    o->az = -mu1 * z / gm->r13 - nu * z / gm->r23; /* Eq. 20 */
+    o->gg[0] = g * (k1 * (3.0 * d11 * t->u1x - X1 * S1) + k2 * (3.0 * d21 * t->u1x - x * S2));
+    o->gg[1] = g * (k1 * (3.0 * d11 * t->u1y - y * S1) + k2 * (3.0 * d21 * t->u1y - y * S2));
+    o->gg[2] = g * (k1 * (3.0 * d11 * t->u1z - z * S1) + k2 * (3.0 * d21 * t->u1z - z * S2));
+    o->ga = (3.0 / t->cb) * (mu1 * d11 * d12 / gm->r15 + nu * d21 * d22 / gm->r25);
+    o->gb = 3.0 * (mu1 * d11 * d13 / gm->r15 + nu * d21 * d23 / gm->r25);
+    o->ge = 2.0 * eps * (mu1 * P1 / gm->r13 + nu * P2 / gm->r23);
+}
+
+/* a(X) from accel_geo's part and X's rates, with the gravity-gradient part of the x, y, z
+ * rows apart: a[0..2] without it, gg[0..2] = b eps^2 G. The divided differences of F_e take
+ * the two parts apart: G is ~1e-15 of the CRTBP terms, so a difference of their sum along
+ * alpha, beta or eps (on which the CRTBP terms do not depend) would be rounding noise of the
+ * large terms. No checks (the callers check X). */
+static void accel_rates(const double X[CTF_NX], const trig_t *t, const accel_geo_t *o,
+                        double a[CTF_NU], double gg[3])
+{
+    const double eps = X[CTF_IX_EPS], xd = X[CTF_IX_XD], yd = X[CTF_IX_YD];
+    const double ald = X[CTF_IX_ALPHAD], bed = X[CTF_IX_BETAD], epsd = X[CTF_IX_EPSD];
+    const double y = X[CTF_IX_Y];
+    const double w = 1.0 + ald;
+    const double er = 2.0 * epsd / eps; /* Is'/Is */
+
+    a[0] = 2.0 * yd + o->c0 - o->c1x - o->c2x;                /* Eq. 18 */
+    a[1] = -2.0 * xd + y - o->c1y - o->c2y;                   /* Eq. 19 */
+    a[2] = o->az;                                             /* Eq. 20 */
+    a[3] = 2.0 * w * bed * t->tb - er * w + o->ga;            /* Eq. 21 */
+    a[4] = -er * bed - w * w * t->sb * t->cb + o->gb;         /* Eq. 22 */
+    a[5] = eps * (bed * bed + w * w * t->cb * t->cb) + o->ge; /* Eq. 23 */
+    gg[0] = o->gg[0];
+    gg[1] = o->gg[1];
+    gg[2] = o->gg[2];
+}
+
+static void accel_core(const ctf_sdc_params_t *p, const double X[CTF_NX], const trig_t *t,
+                       const geom_t *gm, double a[CTF_NU], double gg[3])
+{
+    accel_geo_t o;
+    accel_geo(p, X, t, gm, &o);
+    accel_rates(X, t, &o, a, gg);
 }
 
 ctf_status_t ctf_sdc_accel(const ctf_sdc_params_t *p, const double X[CTF_NX], double a[CTF_NU])
@@ -420,6 +462,19 @@ static void refresh(int j, const double Z[CTF_NX], trig_t *t, geom_t *gm)
 }
 
 /* F_e(X) for valid p and X, Xr inside the domain (the callers check them). */
+/* a(Z) on F_e's path after Z's component j changed: the trigonometry, the geometry and
+ * accel_geo's part are recomputed only for j <= 5 (a position, an angle or eps); a rate
+ * column reuses them (accel_rates alone, the same result). */
+static void path_accel(const ctf_sdc_params_t *p, int j, const double Z[CTF_NX], trig_t *t,
+                       geom_t *gm, accel_geo_t *o, double a[CTF_NU], double gg[3])
+{
+    if (j < CTF_NU) {
+        refresh(j, Z, t, gm);
+        accel_geo(p, Z, t, gm, o);
+    }
+    accel_rates(Z, t, o, a, gg);
+}
+
 static ctf_status_t fe_body(const ctf_sdc_params_t *p, const double X[CTF_NX],
                             const double Xr[CTF_NX], ctf_mat_t *F)
 {
@@ -427,6 +482,7 @@ static ctf_status_t fe_body(const ctf_sdc_params_t *p, const double X[CTF_NX],
     double g0[3], g1[3], gp[3], gm3[3];
     trig_t t, tk;
     geom_t gm, gk;
+    accel_geo_t o, ok;
     int i, j;
 
     (void)ctf_la_zero(F);
@@ -439,13 +495,13 @@ static ctf_status_t fe_body(const ctf_sdc_params_t *p, const double X[CTF_NX],
      * X's or Xr's, so the model's divisions stay defined; a NaN would reach F (checked) */
     trig_of(Z[CTF_IX_ALPHA], Z[CTF_IX_BETA], &t);
     geom_of(Z, &gm);
-    accel_core(p, Z, &t, &gm, a0, g0); /* a(Z_0) = a(Xr) */
+    accel_geo(p, Z, &t, &gm, &o);
+    accel_rates(Z, &t, &o, a0, g0); /* a(Z_0) = a(Xr) */
     for (j = 0; j < CTF_NX; ++j) {
         double dj = X[j] - Xr[j];
         double h = fe_step(j, Xr);
         Z[j] = X[j];
-        refresh(j, Z, &t, &gm);
-        accel_core(p, Z, &t, &gm, a1, g1); /* a(Z_{j+1}) */
+        path_accel(p, j, Z, &t, &gm, &o, a1, g1); /* a(Z_{j+1}) */
         if (fabs(dj) > h) {
             for (i = 0; i < CTF_NU; ++i) {
                 double da = a1[i] - a0[i];
@@ -458,12 +514,11 @@ static ctf_status_t fe_body(const ctf_sdc_params_t *p, const double X[CTF_NX],
             double mid = Xr[j] + 0.5 * dj;
             tk = t;
             gk = gm;
+            ok = o;
             Z[j] = mid + 0.5 * h;
-            refresh(j, Z, &tk, &gk);
-            accel_core(p, Z, &tk, &gk, ap, gp);
+            path_accel(p, j, Z, &tk, &gk, &ok, ap, gp);
             Z[j] = mid - 0.5 * h;
-            refresh(j, Z, &tk, &gk);
-            accel_core(p, Z, &tk, &gk, am, gm3);
+            path_accel(p, j, Z, &tk, &gk, &ok, am, gm3);
             Z[j] = X[j];
             for (i = 0; i < CTF_NU; ++i) {
                 double da = ap[i] - am[i];

@@ -54,13 +54,21 @@ static void mul_rows(int nout, int nk, const double *A, int si, int sk, const do
     for (i = 0; i < nout; i += 2) {
         double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
         const double *a0 = A + i * si, *a1 = A + (i + 1) * si;
-        for (k = 0; k < nk; ++k) {
-            const double c0 = a0[k * sk], c1 = a1[k * sk];
-            if (skip && fabs(c0) <= 0.0 && fabs(c1) <= 0.0) {
-                continue;
+        if (skip) {
+            for (k = 0; k < nk; ++k) {
+                const double c0 = a0[k * sk], c1 = a1[k * sk];
+                if (fabs(c0) <= 0.0 && fabs(c1) <= 0.0) {
+                    continue;
+                }
+                CTF_LA_AXPY12(acc0, c0, B[k]);
+                CTF_LA_AXPY12(acc1, c1, B[k]);
             }
-            CTF_LA_AXPY12(acc0, c0, B[k]);
-            CTF_LA_AXPY12(acc1, c1, B[k]);
+        } else {
+            for (k = 0; k < nk; ++k) {
+                const double c0 = a0[k * sk], c1 = a1[k * sk];
+                CTF_LA_AXPY12(acc0, c0, B[k]);
+                CTF_LA_AXPY12(acc1, c1, B[k]);
+            }
         }
         for (j = 0; j < CTF_NX; ++j) {
             out[i][j] = acc0[j];
@@ -128,25 +136,24 @@ static inline void row_add(double *restrict t, double a, const double *restrict 
 }
 
 /* C := -z (R + R^T) with R in C on entry, both triangles; cv = C v, the probe's right-hand
- * side (ctf_thetad_probe_rhs) formed on the way. */
+ * side (ctf_thetad_probe_rhs), as the combination sum_i v_i C[i] of C's rows (C symmetric). */
 static void symmetric_rhs(ctf_mat_t *C, double z, double cv[CTF_NX])
 {
+    double acc[CTF_NX] = { 0.0 };
     int i, j;
     for (i = 0; i < CTF_NX; ++i) {
-        cv[i] = 0.0;
-    }
-    for (i = 0; i < CTF_NX; ++i) {
-        const double cii = -2.0 * z * C->m[i][i];
-        double s = cii * k_probe[i];
-        C->m[i][i] = cii;
+        C->m[i][i] = -2.0 * z * C->m[i][i];
         for (j = i + 1; j < CTF_NX; ++j) {
             const double cij = -z * (C->m[i][j] + C->m[j][i]);
             C->m[i][j] = cij;
             C->m[j][i] = cij;
-            s += cij * k_probe[j];
-            cv[j] += cij * k_probe[i];
         }
-        cv[i] += s;
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        CTF_LA_AXPY12(acc, k_probe[i], C->m[i]);
+    }
+    for (i = 0; i < CTF_NX; ++i) {
+        cv[i] = acc[i];
     }
 }
 
