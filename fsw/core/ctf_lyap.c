@@ -263,8 +263,30 @@ static inline void row_sub1(double *restrict t, double a, const double *restrict
     SUB1_(10);
     SUB1_(11);
 }
+#define SUB4_(j) t[j] -= (a * x[j] + b * y[j]) + (c * u[j] + d * v[j])
+/* row_sub2 for the two rows of a 2x2 block at once (one pass over t). */
+static inline void row_sub4(double *restrict t, double a, const double *restrict x, double b,
+                            const double *restrict y, double c, const double *restrict u, double d,
+                            const double *restrict v, int half)
+{
+    if (!half) {
+        SUB4_(0);
+        SUB4_(1);
+        SUB4_(2);
+        SUB4_(3);
+        SUB4_(4);
+        SUB4_(5);
+    }
+    SUB4_(6);
+    SUB4_(7);
+    SUB4_(8);
+    SUB4_(9);
+    SUB4_(10);
+    SUB4_(11);
+}
 #undef SUB1_
 #undef SUB2_
+#undef SUB4_
 
 /* Y_ij = Y_ji = y. */
 static inline void put_sym(ctf_mat_t *Y, int i, int j, double y)
@@ -362,9 +384,11 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
             }
         }
         for (i = i0 + p; i < CTF_NX; ++i) { /* the later rows: S_ki Y_kj + Y_ki S_kj */
-            for (a = 0; a < p; ++a) {
-                const int k = i0 + a;
-                row_sub2(T->m[i], S->m[k][i], CY->m[k], CY->m[k][i], S->m[k], lo[i] >= HALF);
+            if (p == 1) {
+                row_sub2(T->m[i], S->m[i0][i], CY->m[i0], CY->m[i0][i], S->m[i0], lo[i] >= HALF);
+            } else {
+                row_sub4(T->m[i], S->m[i0][i], CY->m[i0], CY->m[i0][i], S->m[i0], S->m[i0 + 1][i],
+                         CY->m[i0 + 1], CY->m[i0 + 1][i], S->m[i0 + 1], lo[i] >= HALF);
             }
         }
     }

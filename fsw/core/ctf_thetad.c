@@ -82,7 +82,7 @@ static void mul_rows(int nout, int nk, const double *A, int si, int sk, const do
  * Ad has 3 to 6 non-zero entries per row). */
 static ctf_status_t perturbation_ad(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
 {
-    double ad[NR][CTF_NX];
+    double(*ad)[CTF_NX] = w->V.m; /* rows 0..5: D^-1 Ad D (V is not yet in use) */
     int r, j;
     for (r = 0; r < R0; ++r) {
         for (j = 0; j < CTF_NX; ++j) {
@@ -109,14 +109,14 @@ static ctf_status_t perturbation_ad(const ctf_thetad_config_t *cfg, ctf_thetad_w
  * w->g0 = the diagonal of D^-1 G0 D^-1 (G0 is diagonal: ctf_thetad_check_structure). */
 static void perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
 {
-    double tz[CTF_NX][NR];
+    double(*tz)[CTF_NX] = w->V.m; /* columns 0..5: D T0 D, columns 6..11 (V not yet in use) */
     int i, k;
     for (k = 0; k < CTF_NX; ++k) {
         for (i = 0; i < NR; ++i) {
             tz[k][i] = cfg->T0.m[k][R0 + i] * (cfg->D[k] * cfg->D[R0 + i]);
         }
     }
-    mul_rows(NR, CTF_NX, &tz[0][0], 1, NR, (const double(*)[CTF_NX])cfg->Z.m, w->WT, 0);
+    mul_rows(NR, CTF_NX, &tz[0][0], 1, CTF_NX, (const double(*)[CTF_NX])cfg->Z.m, w->WT, 0);
     for (i = 0; i < CTF_NU; ++i) { /* D^-1 G D^-1 */
         const double b0 = cfg->Bm0.m[R0 + i][i];
         const double db = w->bdiag[i] - b0;
