@@ -171,7 +171,7 @@ STEP_ROWS = (
     ("sdre_min_step", "SDRE, one scaled Hamiltonian Schur solve + law"),
     ("sdre_step", "SDRE, the ground tool's `ctf_gen_sdre` (+ Newton refinement) + law"),
     ("python_step", "Python reference controller (numpy/scipy)"),
-    ("plant_rk4", "plant RK4 sub-step `ctf_plant_rk4` (1 s)"),
+    ("plant_rk4", "plant RK4 sub-step `ctf_plant_rk4` (sim.rk4_step_s = {rk4} s)"),
 )
 
 
@@ -191,6 +191,7 @@ def render(res: dict) -> str:
          "| step | n | median µs | p99 µs | max µs |", "|---|---:|---:|---:|---:|"]
     for k, name in STEP_ROWS:
         d = res[k]
+        name = name.format(rk4=f"{res.get('rk4_step_s', 1):g}")
         L.append(f"| {name} | {d['n']} | {d['median_us']:.3f} | {d['p99_us']:.3f} | "
                  f"{d['max_us']:.1f} |")
     r = res["ratios"]
@@ -274,7 +275,8 @@ def main(argv: list[str] | None = None) -> int:
                              "nproc": os.cpu_count(), "python": platform.python_version(),
                              "loadavg_1_5_15_start": list(os.getloadavg())},
                  "scenario": str(scn.relative_to(REPO) if scn.is_absolute() and
-                                 REPO in scn.parents else scn)}
+                                 REPO in scn.parents else scn),
+                 "rk4_step_s": json.loads(scn.read_text())["sim"]["rk4_step_s"]}
     # 1. the paper-length path (also the full-length batch figure)
     hist_p = work / "path.hist"
     full = batch.run(scn, sets=[f"sim.duration_days={PAPER_DAYS}"], history=hist_p, every=4,

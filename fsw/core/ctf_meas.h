@@ -20,7 +20,7 @@
 #define CTF_MEAS_ANGLES 2 /* relative camera and star tracker: alpha, beta */
 #define CTF_MEAS_NGROUPS 3
 
-#define CTF_MEAS_OD_M 6     /* components of each group */
+#define CTF_MEAS_OD_M 6 /* components of each group */
 #define CTF_MEAS_RANGE_M 1
 #define CTF_MEAS_ANGLES_M 2
 #define CTF_MEAS_M_MAX 6
@@ -33,12 +33,12 @@
 #define CTF_MEAS_VALID_ALL 7u
 
 typedef struct {
-    uint32_t valid;                  /* CTF_MEAS_VALID_* bits */
-    double od_tau;                   /* epoch of the OD product */
-    double od[CTF_MEAS_OD_M];        /* x y z x' y' z' of C at od_tau */
-    double range_tau;                /* epoch of the ranging measurement */
-    double eps;                      /* Ld / l at range_tau */
-    double angles_tau;               /* epoch of the angle measurement */
+    uint32_t valid;                   /* CTF_MEAS_VALID_* bits */
+    double od_tau;                    /* epoch of the OD product */
+    double od[CTF_MEAS_OD_M];         /* x y z x' y' z' of C at od_tau */
+    double range_tau;                 /* epoch of the ranging measurement */
+    double eps;                       /* Ld / l at range_tau */
+    double angles_tau;                /* epoch of the angle measurement */
     double angles[CTF_MEAS_ANGLES_M]; /* alpha, beta at angles_tau [rad] */
 } ctf_meas_t;
 

@@ -22,6 +22,7 @@
 
 #include <float.h>
 #include <math.h>
+#include <stddef.h>
 
 #define R0 CTF_THETAD_AD_ROW0
 #define NR CTF_THETAD_AD_ROWS
@@ -47,8 +48,8 @@ static const double k_probe[CTF_NX] = {
  * and j < 12, with a(i, k) = A[i * si + k * sk] (si, sk select A or A^T). Two output rows
  * per pass over B; with skip, a pair a(i, k), a(i + 1, k) that is exactly zero skips row k
  * of B (a NaN is not skipped). */
-static void mul_rows(int nout, int nk, const double *A, int si, int sk, const double (*B)[CTF_NX],
-                     double (*out)[CTF_NX], int skip)
+static void mul_rows(int nout, int nk, const double *A, ptrdiff_t si, ptrdiff_t sk,
+                     const double (*B)[CTF_NX], double (*out)[CTF_NX], int skip)
 {
     int i, j, k;
     for (i = 0; i < nout; i += 2) {
