@@ -56,7 +56,7 @@ ctf_status_t ctf_lyap_solve_qt(const ctf_mat_t *S, const ctf_lyap_blocks_t *blk,
                                ctf_mat_t *Y);
 
 /* The block structure of an S already checked by ctf_lyap_blocks, read from its
- * subdiagonal only (the step's per-call partition; about a tenth of ctf_lyap_blocks'
+ * subdiagonal only (the step's per-call partition; about a sixth of ctf_lyap_blocks'
  * cost): S[i+1][i] != 0 starts a 2x2 block unless row i is the second row of one. Always a
  * valid partition of 0..11 into blocks of 1 or 2, whatever S holds (so a change of S after
  * its check cannot make the solver index outside the matrix; the probe residual of the

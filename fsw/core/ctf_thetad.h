@@ -72,7 +72,9 @@ typedef struct {
      * place into Y2 = Z^T T2 Z (ctf_lyap_solve_qt_sym) */
     ctf_mat_t FY2;
     ctf_mat_t Y1; /* the product R of Z^T C1 Z, then Z^T C1 Z, solved in place: Z^T T1 Z */
-    ctf_mat_t V;  /* Z Y1 = T1 Z */
+    /* Z Y1 = T1 Z; before it is formed, the step's scratch (D^-1 Ad D, D T0 D, the first
+     * solve's running right-hand sides), and after rhs2 the second solve's */
+    ctf_mat_t V;
     /* rows 6..11: (F(X) - A0) Z, then E1 = (Ad Z)6 - 1/2 diag(g1) W^T (rhs1), then the rows
      * 6..11 of E (rhs2); rows 0..5: the rows 0..5 of E (ctf_thetad.c) */
     ctf_mat_t E;
