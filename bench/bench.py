@@ -33,6 +33,7 @@ import json
 import os
 import platform
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -233,6 +234,10 @@ def render(res: dict) -> str:
           f"| batch, 2 days ({b2['steps']} steps), median of 3 runs | {b2['steps_per_s']:.0f} "
           f"steps/s (runs " + ", ".join(f"{v:.0f}" for v in b2["steps_per_s_runs"])
           + f"), real-time factor {b2['real_time_factor']:.3g} |",
+          "| the same per second of CPU time the process got (user + system, "
+          "includes its start-up) | "
+          + (", ".join(f"{v:.0f}" for v in b2["steps_per_cpu_s_runs"]) + " steps/s"
+             if "steps_per_cpu_s_runs" in b2 else "not measured") + " |",
           f"| batch, paper length ({bp['steps']} steps, history of every 4th step) | "
           f"{bp['wall_s']:.2f} s ({bp['steps_per_s']:.0f} steps/s), real-time factor "
           f"{bp['real_time_factor']:.3g} |",
@@ -317,12 +322,21 @@ def main(argv: list[str] | None = None) -> int:
     res["callgrind_sdre_min"] = callgrind(b / "ctf-bench", "sdre_min", scn, hist_p,
                                           max(50, a.cg_n // 20), "sdre_min_step", work)
     # 5. batch 2 days
-    runs = [batch.run(scn, sets=["sim.duration_days=2"]) for _ in range(3)]
+    runs = []
+    for _ in range(3):
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        r = batch.run(scn, sets=["sim.duration_days=2"])
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        # the CPU time the run got (user + system of the finished child): on a shared machine
+        # the wall time also holds the time other processes had the core
+        r["cpu_s"] = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+        runs.append(r)
     two = sorted(runs, key=lambda r: r["wall_s"])[1]  # the median of three runs
     res["batch_2days"] = {k: two[k] for k in ("steps", "wall_s", "steps_per_s", "exit")}
     res["batch_2days"]["real_time_factor"] = two["t_s"] / two["wall_s"]
     res["batch_2days"]["steps_per_s_runs"] = [r["steps_per_s"] for r in runs]
     res["batch_2days"]["steps_per_s_best"] = max(r["steps_per_s"] for r in runs)
+    res["batch_2days"]["steps_per_cpu_s_runs"] = [r["steps"] / r["cpu_s"] for r in runs]
     # 6. SIL vs raw LCM
     res["sil"] = sil_vs_pingpong(scn, work, a.sil_steps, a.sil_steps)
     res["sil"]["real_time_factor"] = a.sil_steps * 10.0 / res["sil"]["sil_wall_s"]
