@@ -547,6 +547,32 @@ static void test_residual_check(void **s)
     }
 }
 
+/* An upset below S's subdiagonal after the load (where S is exactly zero): the step reads
+ * S's block structure from the subdiagonal alone (ctf_lyap_partition) and its solver never
+ * reads the entries below it, so the Y it returns solves the equation without the upset;
+ * the probe residuals read all of S, see the difference and exceed the tolerance: SAFE with
+ * CTF_E_RESIDUAL and the zero command. The same state with the table as loaded passes. */
+static void test_lower_schur_upset_is_caught(void **s)
+{
+    ctf_app_input_t in;
+    ctf_fsw_output_t o;
+    (void)s;
+    good_input(&in, 0);
+    in.tau = 1.0; /* zeta well away from 0: T1, T2 not negligible */
+    in.X[CTF_IX_ALPHAD] = 1e-3;
+    fresh(5u, 3u);
+    assert_int_equal(step(&in, &o), CTF_OK);
+    fresh(5u, 3u);
+    assert_true(!(fabs(g_app.fsw.table.ctl.S.m[9][2]) > 0.0));
+    g_app.fsw.table.ctl.S.m[9][2] = 1e-3 * ctf_la_maxabs(&g_app.fsw.table.ctl.S);
+    assert_int_equal(step(&in, &o), CTF_E_RESIDUAL);
+    assert_int_equal(g_app.mode, CTF_MODE_SAFE);
+    assert_int_equal(g_app.reason, CTF_E_RESIDUAL);
+    assert_true(fmax(g_app.fsw.scratch.ctl.lyap_res[0], g_app.fsw.scratch.ctl.lyap_res[1]) >
+                CTF_APP_TOL_RESIDUAL);
+    assert_zero(&o);
+}
+
 static void test_bad_mode_config(void **s)
 {
     ctf_app_config_t cfg;
@@ -711,6 +737,7 @@ int main(void)
         cmocka_unit_test(test_no_state_at_start_is_safe),
         cmocka_unit_test(test_numeric_overflow_is_safe),
         cmocka_unit_test(test_residual_check),
+        cmocka_unit_test(test_lower_schur_upset_is_caught),
         cmocka_unit_test(test_bad_mode_config),
         cmocka_unit_test(test_message_checks),
         cmocka_unit_test(test_command_nan_is_rejected),
