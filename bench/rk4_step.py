@@ -9,7 +9,8 @@ global error is O(h^4), so that of X_ref is (h_ref/h)^4 of X_h's when truncation
 What the differences measure when they are all of one size whatever h: the rounding of the
 state updates, not the truncation (the truncation is then below it).
 
-    CTF_BUILD=build .venv/bin/python bench/rk4_step.py [--days D] [--steps 0.5,1,2]
+    PYTHONPATH=harness CTF_BUILD=build .venv/bin/python bench/rk4_step.py [--days D] \
+        [--steps 0.5,1,2.5,5]
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(REPO / "harness" / "scenarios" / "paper-tuned.json"))
     ap.add_argument("--days", type=float, default=54.6372, help="run length (default: the paper's)")
-    ap.add_argument("--steps", default="0.5,1,2", help="the RK4 sub-steps h [s], comma-separated")
+    ap.add_argument("--steps", default="0.5,1,2.5,5",
+                    help="the RK4 sub-steps h [s], comma-separated")
     ap.add_argument("--out", default=str(REPO / "bench" / "rk4_step.json"))
     a = ap.parse_args(argv)
     steps = sorted(float(v) for v in a.steps.split(","))
