@@ -573,6 +573,27 @@ static void test_lower_schur_upset_is_caught(void **s)
     assert_zero(&o);
 }
 
+/* ctf_app_residual_check reads both residuals of the step's work struct, written here
+ * directly: either one above the tolerance is CTF_E_RESIDUAL, a non-finite one CTF_E_NUMERIC
+ * (the step's corrupted-S tests above make both residuals large at once). */
+static void test_residual_check_reads_both(void **s)
+{
+    ctf_thetad_work_t *w = &g_app.fsw.scratch.ctl;
+    (void)s;
+    fresh(5u, 3u);
+    w->lyap_res[0] = 0.0;
+    w->lyap_res[1] = 0.0;
+    assert_int_equal(ctf_app_residual_check(&g_app), CTF_OK);
+    w->lyap_res[1] = 10.0 * CTF_APP_TOL_RESIDUAL;
+    assert_int_equal(ctf_app_residual_check(&g_app), CTF_E_RESIDUAL);
+    w->lyap_res[0] = 10.0 * CTF_APP_TOL_RESIDUAL;
+    w->lyap_res[1] = 0.0;
+    assert_int_equal(ctf_app_residual_check(&g_app), CTF_E_RESIDUAL);
+    w->lyap_res[0] = 0.0;
+    w->lyap_res[1] = NAN;
+    assert_int_equal(ctf_app_residual_check(&g_app), CTF_E_NUMERIC);
+}
+
 static void test_bad_mode_config(void **s)
 {
     ctf_app_config_t cfg;
@@ -738,6 +759,7 @@ int main(void)
         cmocka_unit_test(test_numeric_overflow_is_safe),
         cmocka_unit_test(test_residual_check),
         cmocka_unit_test(test_lower_schur_upset_is_caught),
+        cmocka_unit_test(test_residual_check_reads_both),
         cmocka_unit_test(test_bad_mode_config),
         cmocka_unit_test(test_message_checks),
         cmocka_unit_test(test_command_nan_is_rejected),
