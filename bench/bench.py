@@ -33,6 +33,7 @@ import json
 import os
 import platform
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -71,7 +72,7 @@ def callgrind(bin_: Path, what: str, scn: Path, hist: Path, n: int, func: str,
     cg = out / f"callgrind.{what}.out"
     argv = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={cg}",
             f"--toggle-collect={func}", str(bin_), "callgrind", "--scenario", str(scn),
-            "--history", str(hist), "--what", what, "--n", str(n)]
+            "--history", str(hist), "--what", what.split("_paper")[0], "--n", str(n)]
     r = subprocess.run(argv, capture_output=True, text=True, timeout=1800)
     if r.returncode != 0:
         raise RuntimeError(f"callgrind {what}: {r.stderr[-500:]}")
@@ -86,8 +87,11 @@ def callgrind(bin_: Path, what: str, scn: Path, hist: Path, n: int, func: str,
 
 
 # the parts of the flight step whose inclusive cost the split reports (docs/performance.md §1)
-SPLIT_FUNCS = ("ctf_thetad_step", "ctf_lyap_solve_qt_sym", "ctf_sdc_design",
-               "ctf_thetad_probe_residual", "ctf_lyap_blocks")
+SPLIT_FUNCS = ("ctf_thetad_step", "ctf_lyap_solve_qt_sym", "ctf_sdc_design_checked",
+               "probe_residual", "mul_rows")
+# the flight step's instruction budget and the SDRE ratio (docs/performance.md §1)
+FSW_INSN_MAX = 60000
+SDRE_RATIO_MIN = 20.0
 
 
 def callgrind_split(cg: Path, calls: int, funcs: tuple[str, ...] = SPLIT_FUNCS) -> dict:
@@ -168,7 +172,7 @@ STEP_ROWS = (
     ("sdre_min_step", "SDRE, one scaled Hamiltonian Schur solve + law"),
     ("sdre_step", "SDRE, the ground tool's `ctf_gen_sdre` (+ Newton refinement) + law"),
     ("python_step", "Python reference controller (numpy/scipy)"),
-    ("plant_rk4", "plant RK4 sub-step `ctf_plant_rk4` (1 s)"),
+    ("plant_rk4", "plant RK4 sub-step `ctf_plant_rk4` (sim.rk4_step_s = {rk4} s)"),
 )
 
 
@@ -188,6 +192,7 @@ def render(res: dict) -> str:
          "| step | n | median µs | p99 µs | max µs |", "|---|---:|---:|---:|---:|"]
     for k, name in STEP_ROWS:
         d = res[k]
+        name = name.format(rk4=f"{res.get('rk4_step_s', 1):g}")
         L.append(f"| {name} | {d['n']} | {d['median_us']:.3f} | {d['p99_us']:.3f} | "
                  f"{d['max_us']:.1f} |")
     r = res["ratios"]
@@ -199,9 +204,13 @@ def render(res: dict) -> str:
           f"of `ctf_gen_sdre` {res['sdre_newton_steps_mean']:.2f}.", "",
           "## Instructions per call (callgrind, collection inside the function only)", "",
           "| step | calls | instructions per call |", "|---|---:|---:|"]
-    for k in ("callgrind_fsw", "callgrind_dense", "callgrind_sdre_min", "callgrind_sdre"):
+    for k in ("callgrind_fsw", "callgrind_fsw_paper_table", "callgrind_dense",
+              "callgrind_sdre_min", "callgrind_sdre"):
+        if k not in res:
+            continue
         d = res[k]
-        L.append(f"| `{d['function']}` | {d['calls']} | {d['instructions_per_call']:.0f} |")
+        what = f" ({d['table']})" if "table" in d else ""
+        L.append(f"| `{d['function']}`{what} | {d['calls']} | {d['instructions_per_call']:.0f} |")
     fs = res["callgrind_fsw"]["instructions_per_call"]
     L += ["", f"By instructions: SDRE (one Schur solve) / flight step "
           f"{res['callgrind_sdre_min']['instructions_per_call'] / fs:.1f}×, `ctf_gen_sdre` / "
@@ -225,6 +234,10 @@ def render(res: dict) -> str:
           f"| batch, 2 days ({b2['steps']} steps), median of 3 runs | {b2['steps_per_s']:.0f} "
           f"steps/s (runs " + ", ".join(f"{v:.0f}" for v in b2["steps_per_s_runs"])
           + f"), real-time factor {b2['real_time_factor']:.3g} |",
+          "| the same per second of CPU time the process got (user + system, "
+          "includes its start-up) | "
+          + (", ".join(f"{v:.0f}" for v in b2["steps_per_cpu_s_runs"]) + " steps/s"
+             if "steps_per_cpu_s_runs" in b2 else "not measured") + " |",
           f"| batch, paper length ({bp['steps']} steps, history of every 4th step) | "
           f"{bp['wall_s']:.2f} s ({bp['steps_per_s']:.0f} steps/s), real-time factor "
           f"{bp['real_time_factor']:.3g} |",
@@ -267,7 +280,8 @@ def main(argv: list[str] | None = None) -> int:
                              "nproc": os.cpu_count(), "python": platform.python_version(),
                              "loadavg_1_5_15_start": list(os.getloadavg())},
                  "scenario": str(scn.relative_to(REPO) if scn.is_absolute() and
-                                 REPO in scn.parents else scn)}
+                                 REPO in scn.parents else scn),
+                 "rk4_step_s": json.loads(scn.read_text())["sim"]["rk4_step_s"]}
     # 1. the paper-length path (also the full-length batch figure)
     hist_p = work / "path.hist"
     full = batch.run(scn, sets=[f"sim.duration_days={PAPER_DAYS}"], history=hist_p, every=4,
@@ -295,6 +309,12 @@ def main(argv: list[str] | None = None) -> int:
     res["callgrind_fsw"] = callgrind(b / "ctf-bench", "fsw", scn, hist_p, a.cg_n,
                                      "ctf_app_update", work)
     res["callgrind_fsw_split"] = callgrind_split(Path(res["callgrind_fsw"]["out"]), a.cg_n)
+    # the same path with the paper.json table (its own closed loop leaves the model's domain
+    # after ~135 steps, so its states are the default design's): the Moon SDC F, other weights
+    paper_scn = REPO / "harness" / "scenarios" / "paper.json"
+    res["callgrind_fsw_paper_table"] = callgrind(b / "ctf-bench", "fsw_paper", paper_scn, hist_p,
+                                                 a.cg_n, "ctf_app_update", work)
+    res["callgrind_fsw_paper_table"]["table"] = "paper.json table"
     res["callgrind_dense"] = callgrind(b / "ctf-bench", "dense", scn, hist_p, a.cg_n,
                                        "ctf_tref_thetad_step", work)
     res["callgrind_sdre"] = callgrind(b / "ctf-bench", "sdre", scn, hist_p, max(50, a.cg_n // 20),
@@ -302,23 +322,40 @@ def main(argv: list[str] | None = None) -> int:
     res["callgrind_sdre_min"] = callgrind(b / "ctf-bench", "sdre_min", scn, hist_p,
                                           max(50, a.cg_n // 20), "sdre_min_step", work)
     # 5. batch 2 days
-    runs = [batch.run(scn, sets=["sim.duration_days=2"]) for _ in range(3)]
+    runs = []
+    for _ in range(3):
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        r = batch.run(scn, sets=["sim.duration_days=2"])
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        # the CPU time the run got (user + system of the finished child): on a shared machine
+        # the wall time also holds the time other processes had the core
+        r["cpu_s"] = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+        runs.append(r)
     two = sorted(runs, key=lambda r: r["wall_s"])[1]  # the median of three runs
     res["batch_2days"] = {k: two[k] for k in ("steps", "wall_s", "steps_per_s", "exit")}
     res["batch_2days"]["real_time_factor"] = two["t_s"] / two["wall_s"]
     res["batch_2days"]["steps_per_s_runs"] = [r["steps_per_s"] for r in runs]
     res["batch_2days"]["steps_per_s_best"] = max(r["steps_per_s"] for r in runs)
+    res["batch_2days"]["steps_per_cpu_s_runs"] = [r["steps"] / r["cpu_s"] for r in runs]
     # 6. SIL vs raw LCM
     res["sil"] = sil_vs_pingpong(scn, work, a.sil_steps, a.sil_steps)
     res["sil"]["real_time_factor"] = a.sil_steps * 10.0 / res["sil"]["sil_wall_s"]
+    fs_insn = res["callgrind_fsw"]["instructions_per_call"]
+    res["ratios"]["sdre_min_over_fsw_instructions"] = (
+        res["callgrind_sdre_min"]["instructions_per_call"] / fs_insn)
     res["targets"] = {
+        "fsw_insn_le_60000": fs_insn <= FSW_INSN_MAX,
+        "fsw_insn_paper_table_le_60000":
+            res["callgrind_fsw_paper_table"]["instructions_per_call"] <= FSW_INSN_MAX,
+        "sdre_one_schur_insn_ratio_ge_20":
+            res["ratios"]["sdre_min_over_fsw_instructions"] >= SDRE_RATIO_MIN,
         "fsw_median_le_5us": res["fsw_step"]["median_us"] <= 5.0,
         "fsw_median_fastest_of_3_le_5us": res["fsw_step_min_of_reps"]["median_us"] <= 5.0,
         "sdre_ratio_ge_20": res["ratios"]["sdre_refined_over_fsw_median"] >= 20.0,
-        "sdre_one_schur_ratio_ge_20": res["ratios"]["sdre_min_over_fsw_median"] >= 20.0,
+        "sdre_one_schur_ratio_ge_20": res["ratios"]["sdre_min_over_fsw_median"] >= SDRE_RATIO_MIN,
         "python_ratio_ge_1000": res["ratios"]["python_over_fsw_median"] >= 1000.0,
         "batch_ge_1e5_steps_per_s": res["batch_2days"]["steps_per_s"] >= 1e5,
-        "paper_length_le_10s": res["batch_paper_length"]["wall_s"] <= 10.0,
+        "paper_length_le_5s": res["batch_paper_length"]["wall_s"] <= 5.0,
         "sil_ge_80pct_pingpong": res["sil"]["sil_over_pingpong"] >= 0.8,
     }
     res["work_dir"] = str(work)
