@@ -33,16 +33,19 @@ import hashlib
 import json
 import math
 import os
+import pickle
 import platform
 import subprocess
 import sys
 import time
 import uuid
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
+import cloudpickle
 import numpy as np
 
+from . import campaign_remote, campaign_summary
 from .campaign_results import (
     PCTS,
     _jdefault,
@@ -71,7 +74,7 @@ from .campaign_spec import (
 )
 from .campaign_task import _nan_metrics, mode_counts, run_one
 from .paths import binary as _binary
-from .paths import repo_relative
+from .paths import REPO, repo_relative
 from .progress import ProgressBar
 
 # the campaign's public names, from its three parts (campaign_spec, campaign_task,
@@ -85,12 +88,34 @@ __all__ = ["CampaignError", "Spec", "Dispersion", "load_spec", "parse_spec", "sc
 # --- the campaign -----------------------------------------------------------------------------
 
 
+def _rel(path: str | os.PathLike) -> str | None:
+    """A path relative to this checkout (a worker finds it in its own), or None outside."""
+    q = Path(path).resolve()
+    return str(q.relative_to(REPO)) if q.is_relative_to(REPO) else None
+
+
 def _tasks(spec: Spec, binary: Path, applied: Sequence[Mapping[str, Any]],
            ids: Sequence[int]) -> list[dict[str, Any]]:
-    return [{"run_id": i, "scenario": spec.scenario, "sets": set_args(spec, applied[i]),
-             "applied": dict(applied[i]), "binary": str(binary),
-             "history_every": spec.history_every, "timeout_s": spec.timeout_s,
-             "spec_obj": spec} for i in ids]
+    """The tasks of the runs `ids`, plain data only (ctfsil.campaign_remote: a bare scheduler
+    deserializes them): the campaign file as read, the paths of the checkout, the program and
+    the base scenario here (and relative to the checkout), the scenario's SHA-256."""
+    common = {"root": str(REPO), "binary": str(binary), "binary_rel": _rel(binary),
+              "scenario": spec.scenario, "scenario_rel": _rel(spec.scenario),
+              "scenario_sha256": _sha256(spec.scenario), "spec_doc": spec.doc,
+              "spec_file": spec.file, "history_every": spec.history_every,
+              "timeout_s": spec.timeout_s}
+    return [{**common, "run_id": i, "sets": set_args(spec, applied[i]),
+             "applied": dict(applied[i])} for i in ids]
+
+
+class ClusterError(RuntimeError):
+    """The cluster cannot run the campaign (no scheduler, no workers); one line."""
+
+
+SHOW_WORST = 3  # worst runs printed with their re-run command after a campaign
+CONNECT_S = 30  # a scheduler that does not answer within this is "no scheduler"
+WAIT_WORKERS_S = 60.0  # a scheduler without a worker for this long cannot run a campaign
+WATCH_S = 5.0  # how often a campaign waiting for results looks at the workers
 
 
 def _client(scheduler: str | None, workers: int):
@@ -108,7 +133,19 @@ def _client(scheduler: str | None, workers: int):
     if here not in pp.split(os.pathsep):
         os.environ["PYTHONPATH"] = here + (os.pathsep + pp if pp else "")
     if scheduler:
-        return Client(scheduler), None
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_S}s")
+        except (OSError, TimeoutError) as e:
+            raise ClusterError(f"no Dask scheduler at {scheduler} ({type(e).__name__}: "
+                               f"{e})") from None
+        try:
+            client.wait_for_workers(1, timeout=WAIT_WORKERS_S)
+        except (TimeoutError, OSError):
+            client.close()
+            raise ClusterError(f"the Dask scheduler at {scheduler} has no workers (waited "
+                               f"{WAIT_WORKERS_S:g} s; start `dask worker {scheduler}`)"
+                               ) from None
+        return client, None
     # the local workers' heartbeats can race the scheduler's close at the end: keep their
     # logs to critical messages (a task's failure is in its result, not in a log)
     os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "critical")
@@ -116,6 +153,80 @@ def _client(scheduler: str | None, workers: int):
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                            dashboard_address=None, host="127.0.0.1", silence_logs=50)
     return Client(cluster), cluster
+
+
+class ByValue:
+    """A function of ctfsil.campaign_remote that pickles by value, also inside a task graph.
+
+    distributed pickles a graph with the standard pickle first, which stores a module's
+    function by reference (its module and name), and the scheduler then fails to import
+    ctfsil; its by-value registry is consulted only for the top-level object, not for a
+    function inside a graph. This wrapper's reduction is the cloudpickle bytes of the
+    function pickled by value (campaign_remote registered with
+    cloudpickle.register_pickle_by_value): what it loads needs only the standard library."""
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.fn = fn
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.fn(*args, **kwargs)
+
+    def __reduce__(self) -> tuple[Any, tuple[bytes]]:
+        cloudpickle.register_pickle_by_value(campaign_remote)
+        # cloudpickle.loads is pickle.loads: the scheduler needs nothing else
+        return pickle.loads, (cloudpickle.dumps(self.fn),)
+
+
+def _check_workers(client: Any, task: Mapping[str, Any]) -> dict[str, dict[str, str]]:
+    """campaign_remote.check_worker on every worker: {address: {"host", "problem"}}."""
+    return {a: {"host": c["host"], "problem": c["problem"]}
+            for a, c in client.run(ByValue(campaign_remote.check_worker), dict(task)).items()}
+
+
+def _completed(client: Any, futs: Mapping[Any, int], able: Sequence[str] | None,
+               tasks: Sequence[Mapping[str, Any]]) -> Iterator[tuple[int, dict[str, Any]]]:
+    """(run_id, record) of each task as it finishes, its result released from the worker; a
+    task that failed (a worker died, the scheduler refused it) is a `lost` record. When no
+    worker that may run the tasks (`able`, None: any) has been connected for WAIT_WORKERS_S,
+    the tasks still pending are cancelled and recorded as lost with that cause (Dask itself
+    would wait for a worker for ever)."""
+    from distributed import wait  # noqa: PLC0415 - Dask is slow to import
+
+    pending = set(futs)
+    alone_since: float | None = None
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=WATCH_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        for fut in done:
+            rid = futs[fut]
+            try:
+                rec = fut.result()
+            except Exception as e:  # noqa: BLE001 - a lost task (worker died) is a result
+                rec = _lost(tasks[rid], f"{type(e).__name__}: {e}")
+            fut.release()  # the result leaves the worker's memory
+            yield rid, rec
+        if done:
+            continue
+        have = set(client.scheduler_info(n_workers=-1)["workers"])
+        if have & set(able) if able is not None else have:
+            alone_since = None
+        elif alone_since is None:
+            alone_since = time.monotonic()
+        elif time.monotonic() - alone_since > WAIT_WORKERS_S:
+            why = (f"no worker that can run the campaign connected for {WAIT_WORKERS_S:g} s "
+                   f"(the workers left the scheduler)")
+            client.cancel(list(pending))
+            for fut in sorted(pending, key=lambda x: futs[x]):
+                yield futs[fut], _lost(tasks[futs[fut]], why)
+            return
+
+
+def _lost(task: Mapping[str, Any], reason: str) -> dict[str, Any]:
+    return {"run_id": int(task["run_id"]), "status": "lost", "exit_status": None,
+            "reason": reason, "applied": task["applied"], "sets": task["sets"],
+            **_nan_metrics()}
 
 
 def _versions() -> dict[str, str]:
@@ -139,18 +250,23 @@ def _versions() -> dict[str, str]:
     return v
 
 
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
 def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
                  scheduler: str | None = None, max_runs: int | None = None,
                  binary: str | os.PathLike | None = None, progress: bool = True,
-                 plots: bool = True, task_fn: Callable[[Mapping[str, Any]], dict] | None = None
-                 ) -> dict[str, Any]:
+                 plots: bool = True, task_fn: Callable[[Mapping[str, Any]], dict] | None = None,
+                 say: Callable[[str], None] = _stderr) -> dict[str, Any]:
     """Runs the campaign (the first `max_runs` runs of it when given: the same draws) on Dask
-    and writes the outputs into `out`; returns campaign.json's content. task_fn: the
-    function run per task (default run_one; the tests give one that fails)."""
-
-    from distributed import (
-        as_completed,  # noqa: PLC0415 - Dask is slow to import and only a campaign needs it
-    )
+    and writes the outputs into `out`; returns campaign.json's content. Every worker is
+    checked first (campaign_remote.check_worker): one line per worker that cannot run the
+    tasks goes to `say` (and campaign.json's worker_problems), and the tasks go to the
+    others; with none left every run is an `error` record naming the workers' causes.
+    task_fn: the function run per task (default campaign_remote.run_task, which runs
+    campaign_task.run_one on the worker; the tests give one that fails). Raises ClusterError
+    when there is no scheduler at `scheduler` or it has no workers."""
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -165,35 +281,54 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
     bar = None
     t_setup = time.perf_counter()
     client, cluster = _client(scheduler, workers)
+    problems: dict[str, dict[str, str]] = {}
     try:
+        # the task functions go by value: the scheduler need not import ctfsil
+        # (docs/montecarlo.md §Several machines)
+        fn: Callable[[Mapping[str, Any]], dict] = ByValue(campaign_remote.run_task)
+        if task_fn is not None:
+            fn = task_fn
+        checks = _check_workers(client, tasks[0]) if tasks else {}
+        problems = {a: c for a, c in checks.items() if c["problem"]}
+        good = [a for a in checks if a not in problems]
+        for a, c in problems.items():
+            say(f"campaign {spec.name}: worker {a} (host {c['host']}) cannot run it: "
+                f"{c['problem']}")
+        nworkers = len(good) if scheduler else workers
         if progress:
             bar = ProgressBar(f"campaign {spec.name}")
-        nworkers = len(client.scheduler_info()["workers"]) if scheduler else workers
         t0 = time.perf_counter()
-        # task keys unique to this campaign (a shared scheduler may hold other campaigns')
-        tag = f"{spec.name}-{uuid.uuid4().hex[:12]}-run-"
-        fn = task_fn if task_fn is not None else run_one
-        ac = as_completed([client.submit(fn, t, pure=False, key=f"{tag}{t['run_id']}")
-                           for t in tasks])
         with jl.open("a") as f:
-            for k, fut in enumerate(ac, 1):
-                rid = int(str(fut.key)[len(tag):])
-                try:
-                    rec = fut.result()
-                except Exception as e:  # noqa: BLE001 - a lost task (worker died) is a result
-                    rec = {"run_id": rid, "status": "lost", "exit_status": None,
-                           "reason": f"{type(e).__name__}: {e}", "applied": tasks[rid]["applied"],
-                           "sets": tasks[rid]["sets"], **_nan_metrics()}
-                fut.release()  # the result leaves the worker's memory
-                del fut
-                h = rec.pop("_history", None)
-                if h is not None:
-                    hists[rid] = h
-                records[rid] = rec
-                f.write(json.dumps(rec, default=_jdefault) + "\n")
-                f.flush()
-                if bar is not None:
-                    bar.update(k, n)
+            if not good:
+                # no worker can run a task: every run is an error with the workers' causes
+                why = "; ".join(f"worker {a}: {c['problem']}" for a, c in problems.items()) \
+                    or "the cluster has no workers"
+                for t in tasks:
+                    rec = {"run_id": t["run_id"], "status": "error", "exit_status": None,
+                           "reason": f"no worker can run the campaign: {why}",
+                           "applied": t["applied"], "sets": t["sets"], **_nan_metrics()}
+                    records[t["run_id"]] = rec
+                    f.write(json.dumps(rec, default=_jdefault) + "\n")
+            else:
+                # task keys unique to this campaign (a shared scheduler may hold others')
+                tag = f"{spec.name}-{uuid.uuid4().hex[:12]}-run-"
+                # only on the workers that passed the check (a loose restriction would let
+                # work stealing move tasks to the others)
+                where = {"workers": good} if problems else {}
+                futs = {client.submit(fn, t, pure=False, key=f"{tag}{t['run_id']}", **where):
+                        t["run_id"] for t in tasks}
+                for k, (rid, rec) in enumerate(
+                        _completed(client, futs, good if problems else None, tasks), 1):
+                    h = rec.pop("_history", None)
+                    if h is not None:
+                        hists[rid] = h
+                    for m, v in _nan_metrics().items():  # a worker's error record has none
+                        rec.setdefault(m, v)
+                    records[rid] = rec
+                    f.write(json.dumps(rec, default=_jdefault) + "\n")
+                    f.flush()
+                    if bar is not None:
+                        bar.update(k, n)
         wall = time.perf_counter() - t0
     finally:
         if bar is not None:
@@ -210,8 +345,8 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
     info = {"name": spec.name, "file": spec.file, "spec": spec.doc,
             "scenario": repo_relative(spec.scenario),
             "seed": spec.seed, "runs": n, "runs_in_spec": spec.runs,
-            "workers": nworkers, "scheduler": scheduler or "LocalCluster (processes, 1 thread "
-                                                         "each)",
+            "workers": nworkers, "worker_problems": problems,
+            "scheduler": scheduler or "LocalCluster (processes, 1 thread each)",
             "wall_s": wall, "setup_s": t0 - t_setup, "throughput_runs_per_s": n / wall,
             "per_run_wall_s": {"mean": float(np.mean(per_run)) if per_run else None,
                                "median": float(np.median(per_run)) if per_run else None},
@@ -222,7 +357,10 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
     (out / "campaign.json").write_text(json.dumps(info, indent=1, default=_jdefault) + "\n")
     (out / "summary.json").write_text(json.dumps(summ, indent=1, default=_jdefault) + "\n")
     figs = make_plots(out, recs, spec, hists) if plots else []
-    (out / "summary.md").write_text(summary_markdown(info, summ, spec, figs))
+    (out / "summary.md").write_text(
+        summary_markdown(info, summ, spec, figs) + "\nThe claims of each run, every numeric "
+        "metric and the worst runs with their re-run commands: [overview.md](overview.md)\n")
+    campaign_summary.write(out)
     return info
 
 
@@ -260,14 +398,42 @@ def rerun(folder: str | os.PathLike, run_id: int, *,
         raise CampaignError(str(folder), "run_id", run_id,
                             f"a run of the campaign (0..{max(rows) if rows else -1})")
     row = rows[run_id]
-    exe = Path(binary) if binary is not None else _binary("ctf-batch")
+    exe = Path(binary) if binary is not None else _recorded_binary(info)
     task = {"run_id": run_id, "scenario": spec.scenario, "sets": json.loads(row["sets_json"]),
             "applied": json.loads(row["applied_json"]), "binary": str(exe.resolve()),
             "history_every": 0, "timeout_s": spec.timeout_s, "spec_obj": spec}
     rec = run_one(task)
     diff = [m for m in ["status"] + _kept(spec) if m not in TIMING_KEYS
             and not _same(rec.get(m), row.get(m))]
+    # and every other field of its results.jsonl record (claims' verdicts, reason, counts)
+    jl = folder / "results.jsonl"
+    old = {int(r["run_id"]): r for r in campaign_summary.read_jsonl(jl)} if jl.exists() else {}
+    for k, v in old.get(run_id, {}).items():
+        if k in TIMING_KEYS or k in ("worker_pid",) or k in diff:
+            continue
+        if not _same_json(rec.get(k), v):
+            diff.append(k)
     return rec, diff
+
+
+def _same_json(a: Any, b: Any) -> bool:
+    """A new record's value against its results.jsonl text decoded (NaN equal to NaN)."""
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        return a.keys() == b.keys() and all(_same_json(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, list):
+        return len(a) == len(b) and all(_same_json(x, y) for x, y in zip(a, b))
+    return _same(a, b)
+
+
+def _recorded_binary(info: Mapping[str, Any]) -> Path:
+    """The program the campaign ran (campaign.json, relative to the checkout) when it is
+    still there, else the one of CTF_BUILD."""
+    rec = info.get("binary")
+    if rec:
+        p = Path(rec) if Path(rec).is_absolute() else REPO / rec
+        if p.is_file():
+            return p
+    return _binary("ctf-batch")
 
 
 # --- scaling ----------------------------------------------------------------------------------
@@ -300,7 +466,8 @@ def scaling(spec: Spec, out: str | os.PathLike, workers_list: Sequence[int], run
 
 def args_campaign(p: argparse.ArgumentParser) -> None:
     p.add_argument("argv", nargs=argparse.REMAINDER,
-                   help="FILE [options] | rerun RESULTS_DIR RUN_ID | scaling FILE [options] "
+                   help="FILE [options] | rerun RESULTS_DIR RUN_ID | summary RESULTS_DIR | "
+                        "scaling FILE [options] "
                         "(`python -m ctfsil campaign FILE --help` for the options)")
 
 
@@ -313,7 +480,8 @@ def _run_parser(prog: str) -> argparse.ArgumentParser:
                    help="LocalCluster worker processes, one thread each (default 2)")
     g.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="address of a running Dask scheduler (e.g. tcp://host:8786); its "
-                        "workers need this repository and build at the same paths")
+                        "workers need this checkout and its build at the same paths (or "
+                        "at the worker's CTFSIL_ROOT)")
     p.add_argument("--out", default=None,
                    help="campaign folder (default runs/campaign-<name>-<UTC time>)")
     p.add_argument("--runs", type=int, default=None,
@@ -327,12 +495,14 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     """`campaign`: a Monte Carlo campaign of ctf-batch runs on Dask (docs/montecarlo.md).
     Forms: `campaign FILE [--workers N | --scheduler ADDR] [--out DIR] [--runs N]`,
     `campaign rerun RESULTS_DIR RUN_ID` (one run alone; exit 0 when its metrics are
-    identical to the recorded ones), `campaign scaling FILE --runs N [--workers-list 1 2]
-    [--out DIR]` (throughput at each worker count)."""
+    identical to the recorded ones), `campaign summary RESULTS_DIR` (overview.md again),
+    `campaign scaling FILE --runs N [--workers-list 1 2] [--out DIR]` (throughput at each
+    worker count). Exit 1 when no run of a campaign ran (one line with the cause) or the
+    cluster cannot run it."""
     argv = list(a.argv)
     if not argv:
         print("usage: python -m ctfsil campaign FILE [options] | rerun RESULTS_DIR RUN_ID | "
-              "scaling FILE [options]", file=sys.stderr)
+              "summary RESULTS_DIR | scaling FILE [options]", file=sys.stderr)
         return 2
     if argv[0] == "rerun":
         p = argparse.ArgumentParser(prog="python -m ctfsil campaign rerun")
@@ -344,6 +514,14 @@ def cmd_campaign(a: argparse.Namespace) -> int:
               + ("metrics identical to the recorded ones (bit for bit)" if not diff else
                  "DIFFERENT: " + ", ".join(diff)))
         return 0 if not diff else 1
+    if argv[0] == "summary":
+        p = argparse.ArgumentParser(prog="python -m ctfsil campaign summary")
+        p.add_argument("results", help="campaign folder")
+        r = p.parse_args(argv[1:])
+        ov = campaign_summary.write(r.results)
+        print(f"claims: {ov['claims_pass']} of {ov['runs']} runs reproduce every claim "
+              f"(physical verdicts); {Path(r.results) / 'overview.md'}")
+        return 0
     if argv[0] == "scaling":
         p = argparse.ArgumentParser(prog="python -m ctfsil campaign scaling")
         p.add_argument("file")
@@ -362,15 +540,49 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     r = _run_parser("python -m ctfsil campaign").parse_args(argv)
     spec = load_spec(r.file)
     out = Path(r.out) if r.out else _default_out(spec, "campaign")
-    info = run_campaign(spec, out, workers=r.workers, scheduler=r.scheduler, max_runs=r.runs,
-                        progress=not r.quiet, plots=not r.no_plots)
+    try:
+        info = run_campaign(spec, out, workers=r.workers, scheduler=r.scheduler,
+                            max_runs=r.runs, progress=not r.quiet, plots=not r.no_plots)
+    except ClusterError as e:
+        print(f"campaign {spec.name}: {e}", file=sys.stderr)
+        return 1
     summ = json.loads((out / "summary.json").read_text())
     print(f"campaign {spec.name}: {info['runs']} runs in {info['wall_s']:.1f} s on "
           f"{info['workers']} workers ({info['throughput_runs_per_s']:.3f} runs/s); success "
           f"{summ['success']}/{summ['runs']}; status " + ", ".join(
               f"{k} {v}" for k, v in summ["status_counts"].items() if v))
     print(out / "summary.md")
+    ov = json.loads((out / "overview.json").read_text())
+    print(f"claims: {ov['claims_pass']} of {ov['runs']} runs reproduce every claim (physical "
+          f"verdicts); {out / 'overview.md'}")
+    for w in ov["worst_runs"][:SHOW_WORST]:
+        print(f"worst: run {w['run_id']} ({w['status']}, missed: "
+              f"{', '.join(w['claims_missed']) or 'none'}): {w['rerun']}")
+    why = nothing_ran(campaign_summary.read_jsonl(out / "results.jsonl"))
+    if why:
+        print(f"campaign {spec.name}: {why}", file=sys.stderr)
+        return 1
     return 0
+
+
+def nothing_ran(recs: Sequence[Mapping[str, Any]]) -> str:
+    """"" when a run of the campaign ran (ended normally or at a guard, whatever its
+    metrics); else one line: the counts per status and the most frequent cause, with a run
+    that had it."""
+    if any(r.get("status") in ("ok", "guard") for r in recs):
+        return ""
+    if not recs:
+        return "no run ran: the campaign has no runs"
+    counts: dict[str, int] = {}
+    causes: dict[str, list[int]] = {}
+    for r in recs:
+        counts[str(r.get("status"))] = counts.get(str(r.get("status")), 0) + 1
+        # the first line of the reason (a Dask error spans several)
+        cause = (str(r.get("reason") or "(no reason)").strip().splitlines() or [""])[0]
+        causes.setdefault(cause, []).append(int(r["run_id"]))
+    top = max(causes, key=lambda c: len(causes[c]))
+    return (f"no run ran ({', '.join(f'{v} {k}' for k, v in counts.items())}): "
+            f"{top} ({len(causes[top])} runs, e.g. run {causes[top][0]})")
 
 
 def _default_out(spec: Spec, what: str) -> Path:

@@ -343,5 +343,6 @@ def metric_names() -> list[str]:
     names = list(BATCH_KEYS) + ["final_angle_rad"] + list(report.metrics(h))
     names += ["mode_changes", "safe_entries", "safe_steps_hist", "hold_steps_hist",
               "stale_steps", "input_error_steps", "claims_reproduced", "claims_evaluated",
+              "claims_physical_reproduced", "claims_pass",
               "batch_wall_s", "wall_s"]
     return names

@@ -18,9 +18,18 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from . import batch, report
-from .campaign_spec import BATCH_KEYS, HIST_KEYS, _is_num, metric_names, scenario_of
+from . import batch, design, report
+from .campaign_spec import (
+    BATCH_KEYS,
+    HIST_KEYS,
+    Spec,
+    _is_num,
+    metric_names,
+    parse_spec,
+    scenario_of,
+)
 from .codes import FLAG_INPUT_ERROR, FLAG_STALE_INPUT, MODE_HOLD, MODE_SAFE
+from .study import claims_pass
 
 # --- one run (on a worker) --------------------------------------------------------------------
 
@@ -40,6 +49,33 @@ def mode_counts(mode: np.ndarray, flags: np.ndarray) -> dict[str, int]:
             "input_error_steps": int(np.count_nonzero(flags & FLAG_INPUT_ERROR))}
 
 
+def _claims(h: Mapping[str, np.ndarray], scn: Any, stopped: str | None) -> list:
+    """The claims of a run under both readings, as the study's batch cases evaluate them
+    (docs/claims.md §1): with the hold forces along the history and the thrust bounds of the
+    scenario, so that the physical readings are evaluated; without the bound (its design
+    cannot be made for this scenario) those readings are not evaluated."""
+    hh = dict(h)
+    kw: dict[str, Any] = {}
+    try:
+        bound = design.thrust_lower_bound(scn)
+    except (np.linalg.LinAlgError, ValueError):
+        bound = None
+    if bound is not None:
+        hh.update(report.hold_histories(h, scn))
+        kw = {"thrust_bound_N": bound.per_axis_N,
+              "thrust_catch_N": bound.catch_N(report.CRITERIA["thrust_max"]["catch_days"])}
+    return report.evaluate_claims(hh, target_Ld_m=scn.target.Ld_m, stopped=stopped,
+                                  planned_days=scn.sim.duration_days,
+                                  limits=report.scenario_limits(scn), **kw)
+
+
+def _spec_of(task: Mapping[str, Any]) -> Spec:
+    """The campaign of a task sent as plain data (ctfsil.campaign_remote): its file as read
+    (spec_doc, spec_file) with the base scenario at the task's path on this machine."""
+    return parse_spec({**task["spec_doc"], "scenario": str(task["scenario"])},
+                      str(task["spec_file"]))
+
+
 def _nan_metrics() -> dict[str, float]:
     return {k: float("nan") for k in metric_names()}
 
@@ -47,8 +83,9 @@ def _nan_metrics() -> dict[str, float]:
 def run_one(task: Mapping[str, Any]) -> dict[str, Any]:
     """One run: `ctf-batch run` with the task's --set strings in a temporary folder, then the
     metrics. Never raises: a failure is a result with status invalid/guard/timeout/error.
-    task: run_id, scenario, sets, applied, binary, history_every, timeout_s, spec (the
-    campaign document, for scenario_of), base_dir. Returns the result record."""
+    task: run_id, scenario, sets, applied, binary, history_every, timeout_s and the campaign
+    (for scenario_of): spec_obj (a Spec) or spec_doc and spec_file (the file as read, sent
+    as plain data by ctfsil.campaign_remote). Returns the result record."""
     rid = int(task["run_id"])
     rec: dict[str, Any] = {"run_id": rid, "status": "error", "exit_status": None, "reason": "",
                            "applied": task["applied"], "sets": list(task["sets"]),
@@ -90,17 +127,21 @@ def run_one(task: Mapping[str, Any]) -> dict[str, Any]:
         if _is_num(bm.get("final_alpha_rad")) and _is_num(bm.get("final_beta_rad")):
             rec["final_angle_rad"] = max(abs(bm["final_alpha_rad"]), abs(bm["final_beta_rad"]))
         hraw = batch.read_history(hpath)
-        spec = task["spec_obj"]
+        spec = task["spec_obj"] if "spec_obj" in task else _spec_of(task)
         scn = scenario_of(spec, task["applied"])
         log = batch.HistoryLog(hraw)
         h = report.histories(log, scn)
         rec.update(report.metrics(h, target_Ld_m=scn.target.Ld_m))
         rec.update(mode_counts(hraw["mode"], hraw["flags"]))
-        claims = report.evaluate_claims(h, target_Ld_m=scn.target.Ld_m,
-                                        stopped=rec["reason"] if rec["status"] == "guard"
-                                        else None)
+        claims = _claims(h, scn, rec["reason"] if rec["status"] == "guard" else None)
         rec["claims_reproduced"] = sum(1 for c in claims if c.reproduced)
         rec["claims_evaluated"] = sum(1 for c in claims if c.reproduced is not None)
+        # the physical verdicts decide whether a run reproduces the paper (docs/claims.md §1)
+        rec["claims_physical_reproduced"] = sum(1 for c in claims if c.physical_reproduced)
+        cds = [report.claim_dict(c) for c in claims]
+        rec["claims_pass"] = int(claims_pass(cds))
+        rec["claims"] = {c["key"]: {"verdict": c["verdict"],
+                                    "physical_verdict": c["physical_verdict"]} for c in cds}
         every = int(task["history_every"])
         if every > 0:
             hist = {k: np.asarray(h[k], dtype=float)[::every] for k in ("t_days",) + HIST_KEYS}
