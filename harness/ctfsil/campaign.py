@@ -2,6 +2,7 @@
 
     python -m ctfsil campaign FILE [--workers N | --scheduler ADDR] [--out DIR] [--runs N]
     python -m ctfsil campaign rerun RESULTS_DIR RUN_ID      # one run alone, compared
+    python -m ctfsil campaign summary RESULTS_DIR           # overview.md again
     python -m ctfsil campaign scaling FILE --runs N --workers-list 1 2 [--out DIR]
 
 A campaign file (JSON, docs/montecarlo.md) names a base scenario, the number of runs, a seed,
@@ -22,8 +23,11 @@ campaign.json (the spec, seed, versions, wall time, throughput), summary.json (s
 percentiles of each metric), histograms.png, scatter_<metric>.png, envelope.png, summary.md.
 
 Parts: ctfsil.campaign_spec (the file and its draws), ctfsil.campaign_task (one run on a
-worker), ctfsil.campaign_results (the results table, statistics, plots, summary.md); this
-module runs them on Dask and holds rerun, scaling and the command line.
+worker), ctfsil.campaign_remote (what is sent to the cluster: the worker check and the task
+function, pickled by value so that a bare scheduler serves the campaign),
+ctfsil.campaign_results (the results table, statistics, plots, summary.md),
+ctfsil.campaign_summary (overview.md: claims per run, every numeric metric, the worst
+runs); this module runs them on Dask and holds rerun, scaling and the command line.
 """
 
 from __future__ import annotations

@@ -8,12 +8,12 @@ the fixture, and the test fails if one is still alive.
 
 Independent facts checked: the same campaign gives bit-identical records on the external
 cluster and on a LocalCluster, and its batch metrics equal direct `ctf-batch run`s of the
-recorded --set strings; the submission of the old form (the task function by reference)
-is refused by the bare scheduler with "Error during deserialization of the task graph", so
+recorded --set strings; a task function pickled by reference is refused by the bare
+scheduler with "Error during deserialization of the task graph", so
 the scheduler is really bare and the campaign's own submission is what makes it work; a
 worker whose checkout has no build is named in one line with the missing program, and the
 campaign runs on the other worker; with no worker able to run, the exit status is 1 with the
-cause in one line; all runs lost (the old submission) exit 1 with the cause; the worst runs'
+cause in one line; all runs lost (tasks pickled by reference) exit 1 with the cause; the worst runs'
 printed re-run commands re-run each run alone with a record identical to the recorded one,
 and a changed recorded verdict is detected; the overview counts claims and numeric metrics
 against values recomputed here from the records, including a metric it was never told of.
@@ -167,7 +167,7 @@ def test_bare_scheduler_serves_a_campaign_equal_to_local_and_direct_runs(
     from distributed import Client  # noqa: PLC0415 - Dask is slow to import
 
     # the scheduler is bare: it cannot import ctfsil, and a task pickled by reference to
-    # the harness (the submission before the fix) is refused there
+    # the harness is refused there
     with Client(cluster.address) as c:
         def probe() -> str:
             try:
@@ -274,8 +274,8 @@ def test_worker_problem_lines(tmp_path, repo_root, scenarios_dir, exe, monkeypat
 
 def test_all_runs_lost_exit_1_with_the_cause(tmp_path, cluster, scenarios_dir, repo_root,
                                              monkeypatch, capsys, exe):
-    """The campaign of the report: the task function submitted by reference (as before the
-    fix) to the bare scheduler; every run is lost and the command exits 1 with the cause."""
+    """The task function submitted by reference (campaign_task.run_one itself) to the bare
+    scheduler: every run is lost and the command exits 1 with the cause."""
     real = campaign.run_campaign
 
     def by_reference(*a, **k):
