@@ -21,8 +21,8 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("reference model", {"model", "control", "sdc_oracle", "closedloop"}),
     ("run machinery", {"netns", "netns_supervisor", "udplogger", "logio", "sil", "batch"}),
     ("analysis", {"design", "claims", "runstats", "diagnostics", "figures", "report"}),
-    ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
-                   "study", "pil"}),
+    ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_remote",
+                   "campaign_results", "campaign_summary", "campaign", "study", "pil"}),
     ("command line", {"sil_cli", "__main__"}),
 ]
 # no intra-package import inside a function, except these (module -> reason)
