@@ -16,7 +16,8 @@ campaign runs on the other worker; with no worker able to run, the exit status i
 cause in one line; all runs lost (tasks pickled by reference) exit 1 with the cause; the worst runs'
 printed re-run commands re-run each run alone with a record identical to the recorded one,
 and a changed recorded verdict is detected; the overview counts claims and numeric metrics
-against values recomputed here from the records, including a metric it was never told of.
+against values recomputed here from the records, including a metric it was never told of;
+with the only worker stopped mid-campaign, the pending runs end as lost instead of waiting.
 """
 
 from __future__ import annotations
@@ -313,13 +314,13 @@ def test_worst_runs_rerun_commands_and_overview(tmp_path, scenarios_dir, repo_ro
     recs = {x["run_id"]: x for x in campaign_summary.read_jsonl(out / "results.jsonl")}
     for rid, _status, cmd in cmds:
         argv = shlex.split(cmd)
-        assert argv[:4] == ["python", "-m", "ctfsil", "campaign"], cmd
+        assert argv[:5] == ["python", "-m", "ctfsil", "campaign", "rerun"], cmd
+        assert argv[-1] == rid and Path(argv[-2]) == out, cmd
         rr = subprocess.run([sys.executable, *argv[1:]], capture_output=True, text=True,
                             timeout=120, cwd=repo_root,
                             env={**os.environ, "CTF_BUILD": str(build_dir)})
+        # "identical": every field of the results table and of the results.jsonl record
         assert rr.returncode == 0 and "identical" in rr.stdout, rr.stdout + rr.stderr
-        rec, diff = campaign.rerun(out, int(rid))
-        assert diff == [] and not _same_records(rec, recs[int(rid)]), diff
     # a recorded verdict changed is detected by the same command
     rid = int(cmds[1][0])
     lines = (out / "results.jsonl").read_text().splitlines()
@@ -355,3 +356,49 @@ def test_worst_runs_rerun_commands_and_overview(tmp_path, scenarios_dir, repo_ro
     assert ov["metrics"]["final_pos_err_m"]["min"] == min(fp)
     md = (out / "overview.md").read_text()
     assert "| zz_new_metric | 5 |" in md and "## Worst runs" in md
+    (out / "overview.md").unlink()
+    r = _cli(["summary", str(out)], repo_root, build_dir, timeout=60)
+    assert r.returncode == 0 and f"claims: {n_pass} of 5 runs" in r.stdout, r.stdout + r.stderr
+    assert (out / "overview.md").read_text() == md
+
+
+def test_workers_gone_mid_campaign_pending_runs_lost(tmp_path, scenarios_dir, monkeypatch, exe):
+    """The only worker stopped while its task runs: the runs still pending are recorded lost
+    with that cause once no worker has been connected for WAIT_WORKERS_S (Dask alone would
+    wait for a worker for ever), and the campaign ends."""
+    import threading  # noqa: PLC0415 - only this test
+
+    monkeypatch.setattr(campaign, "WAIT_WORKERS_S", 2.0)
+    monkeypatch.setattr(campaign, "WATCH_S", 0.5)
+    c = Cluster(tmp_path)
+    try:
+        c.start_scheduler()
+        c.start_worker("only")
+        c.wait_workers(1)
+        started = tmp_path / "started"
+
+        def slow(task):
+            started.write_text(str(task["run_id"]))
+            time.sleep(120)
+            return {"run_id": task["run_id"], "status": "ok"}
+
+        def stop_when_started() -> None:
+            deadline = time.monotonic() + 60
+            while not started.exists() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            c.stop("only")
+
+        th = threading.Thread(target=stop_when_started)
+        th.start()
+        spec = campaign.load_spec(_file(tmp_path, scenarios_dir, runs=3))
+        t0 = time.monotonic()
+        campaign.run_campaign(spec, tmp_path / "o", scheduler=c.address, binary=exe,
+                              progress=False, plots=False, task_fn=slow)
+        th.join(timeout=60)
+        assert time.monotonic() - t0 < 100  # not the 120 s of a task, nor for ever
+        recs = campaign_summary.read_jsonl(tmp_path / "o" / "results.jsonl")
+        assert [x["status"] for x in recs] == ["lost"] * 3, recs
+        assert all("no worker that can run the campaign connected for 2 s" in x["reason"]
+                   for x in recs), recs
+    finally:
+        c.close()
