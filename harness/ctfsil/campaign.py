@@ -120,6 +120,7 @@ SHOW_WORST = 3  # worst runs printed with their re-run command after a campaign
 CONNECT_S = 30  # a scheduler that does not answer within this is "no scheduler"
 WAIT_WORKERS_S = 60.0  # a scheduler without a worker for this long cannot run a campaign
 WATCH_S = 5.0  # how often a campaign waiting for results looks at the workers
+CLOSE_S = 60  # the wait for a LocalCluster's workers to stop
 
 
 def _client(scheduler: str | None, workers: int):
@@ -157,6 +158,19 @@ def _client(scheduler: str | None, workers: int):
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                            dashboard_address=None, host="127.0.0.1", silence_logs=50)
     return Client(cluster), cluster
+
+
+def close_cluster(client: Any, cluster: Any) -> None:
+    """Closes the client and the LocalCluster (if any). On a loaded machine the workers can
+    take longer to stop than Dask's close waits for; they are then killed by their nannies,
+    and the campaign, whose results are all in hand, goes on writing them."""
+    client.close()
+    if cluster is None:
+        return
+    try:
+        cluster.close(timeout=CLOSE_S)
+    except (TimeoutError, OSError):
+        pass
 
 
 class ByValue:
@@ -337,9 +351,7 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int = 2,
     finally:
         if bar is not None:
             bar.close()
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        close_cluster(client, cluster)
     recs = [records[i] for i in sorted(records)]
     table = write_results(out, recs, spec)
     if hists:

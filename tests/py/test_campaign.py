@@ -63,8 +63,7 @@ def scheduler():
     try:
         yield cluster.scheduler_address
     finally:
-        client.close()
-        cluster.close()
+        campaign.close_cluster(client, cluster)
 
 
 def _spec(tmp: Path, tuned: Path, doc: dict, name: str = "c.json") -> campaign.Spec:
