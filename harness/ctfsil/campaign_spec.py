@@ -17,7 +17,7 @@ from . import report, transient
 from .design import apply_overrides
 from .scenario import ScenarioError, validate_scenario
 
-DISTS = ("uniform", "normal", "list", "choice", "same_as")
+DISTS = ("uniform", "normal", "list", "choice", "same_as", "index")
 APPLY = ("value", "offset", "scale")
 # the time histories kept per run (report.histories keys) and the envelope plot's panels
 HIST_KEYS = ("pos_err_km", "alpha", "beta", "Ld_m")
@@ -141,7 +141,7 @@ def _dispersion(name: str, path: str, d: Any, base: Mapping[str, Any],
                             "scale (nominal x draw)")
     allowed = {"dist", "apply"} | {"uniform": {"low", "high"}, "normal": {"mean", "sigma"},
                                    "list": {"values"}, "choice": {"values"},
-                                   "same_as": {"key"}}[dist]
+                                   "same_as": {"key"}, "index": {"base"}}[dist]
     for k in d:
         if k not in allowed:
             raise CampaignError(name, f"{key}.{k}", d[k],
@@ -170,6 +170,12 @@ def _dispersion(name: str, path: str, d: Any, base: Mapping[str, Any],
             raise CampaignError(name, f"{key}.values", vals, "a non-empty list of values")
         p = {"values": np.stack([_vec(name, f"{key}.values[{i}]", v, n, "each value")
                                  for i, v in enumerate(vals)])}
+    elif dist == "index":  # run i gets base + i: a distinct integer per run (a noise seed)
+        base = d["base"]
+        if isinstance(base, bool) or not isinstance(base, int) or base < 0 or n != 1:
+            raise CampaignError(name, f"{key}.base", base,
+                                "an integer >= 0, for a key holding one number")
+        p = {"base": base}
     else:  # same_as
         other = d["key"]
         if other not in earlier:
@@ -295,7 +301,7 @@ def draw(spec: Spec) -> list[dict[str, Any]]:
     """The applied values of every run: a list (run_id order) of {key path: value} (a float,
     or a list of floats for a vector key). One numpy PCG64 generator seeded with spec.seed
     draws each dispersion for all runs at once, in file order (uniform and normal: an array
-    (runs, n); choice: indices); list values are taken in run order, cyclically."""
+    (runs, n); choice: indices); list values are taken in run order, cyclically; index: run i gets base + i."""
     rng = np.random.default_rng(spec.seed)
     cols: dict[str, np.ndarray] = {}
     R = spec.runs
@@ -308,6 +314,8 @@ def draw(spec: Spec) -> list[dict[str, Any]]:
             x = d.params["values"][rng.integers(0, len(d.params["values"]), size=R)]
         elif d.dist == "list":
             x = d.params["values"][np.arange(R) % len(d.params["values"])]
+        elif d.dist == "index":
+            x = (d.params["base"] + np.arange(R, dtype=float)).reshape(R, 1)
         else:  # same_as: the other key's applied value
             cols[d.path] = cols[d.params["key"]].copy()
             continue
@@ -344,5 +352,6 @@ def metric_names() -> list[str]:
     names += list(transient.KEYS)
     names += ["mode_changes", "safe_entries", "safe_steps_hist", "hold_steps_hist",
               "stale_steps", "input_error_steps", "claims_reproduced", "claims_evaluated",
+              "claims_physical_reproduced", "claims_pass",
               "batch_wall_s", "wall_s"]
     return names

@@ -24,8 +24,9 @@ LAYERS: list[tuple[str, set[str]]] = [
                        "flooder"}),
     ("analysis", {"design", "claims", "runstats", "transient", "diagnostics", "figures", "report",
                   "robust_condition", "navstats", "navfigures"}),
-    ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_results", "campaign",
-                   "study", "pil", "flood", "replay", "mcap_export", "spy"}),
+    ("pipelines", {"pipeline", "campaign_spec", "campaign_task", "campaign_remote",
+                   "campaign_results", "campaign_summary", "campaign", "study", "pil", "flood",
+                   "replay", "mcap_export", "spy"}),
     ("command line", {"sil_cli", "__main__"}),
 ]
 # no intra-package import inside a function, except these (module -> reason)
