@@ -150,7 +150,16 @@ def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 3) 
             raise RuntimeError(f"SIL run: {res.status}: {res.message}")
         wall = float(res.sim_summary["wall_s"]) if res.sim_summary else res.wall_s
         ppj, iso = _pingpong(out / f"pingpong{i}", pp_n)
+        # the same loop without the truth message (ctf-sim --no-truth): what the third
+        # message per step costs against the round trip's two
+        nt = sil.run(scn, out / f"sil-no-truth{i}", steps=steps, timeout_s=1800,
+                     write_npz=False, sim_args=["--no-truth"])
+        if nt.status != "ok":
+            raise RuntimeError(f"SIL run without truth: {nt.status}: {nt.message}")
+        wall_nt = float(nt.sim_summary["wall_s"]) if nt.sim_summary else nt.wall_s
         pairs.append({"sil_steps_per_s": steps / wall, "sil_wall_s": wall,
+                      "sil_no_truth_steps_per_s": steps / wall_nt,
+                      "ratio_no_truth": steps / wall_nt / ppj["rate_hz"],
                       "pingpong_hz": ppj["rate_hz"], "ratio": steps / wall / ppj["rate_hz"],
                       "sil_isolated": res.isolated, "pingpong_isolated": iso,
                       "links": res.links})
@@ -158,6 +167,8 @@ def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 3) 
     return {"sil_steps": steps, "pingpong_round_trips": pp_n, "pairs": pairs,
             "sil_steps_per_s": med("sil_steps_per_s"), "sil_wall_s": med("sil_wall_s"),
             "pingpong_hz": med("pingpong_hz"), "sil_over_pingpong": med("ratio"),
+            "sil_no_truth_steps_per_s": med("sil_no_truth_steps_per_s"),
+            "sil_no_truth_over_pingpong": med("ratio_no_truth"),
             "isolated": all(p["sil_isolated"] and p["pingpong_isolated"] for p in pairs)}
 
 
@@ -247,7 +258,13 @@ def render(res: dict) -> str:
           f"{sl['pingpong_hz']:.0f} /s |",
           "| SIL / raw round trip (median of the pair ratios: "
           + ", ".join(f"{100 * p['ratio']:.0f} %" for p in sl["pairs"]) + f") | "
-          f"{100 * sl['sil_over_pingpong']:.0f} % |", "",
+          f"{100 * sl['sil_over_pingpong']:.0f} % |"]
+    if "sil_no_truth_over_pingpong" in sl:
+        L += ["| the same loop without its truth message (`ctf-sim --no-truth`) / raw round trip "
+              "(median of: " + ", ".join(f"{100 * p['ratio_no_truth']:.0f} %"
+                                         for p in sl["pairs"]) + f") | "
+              f"{100 * sl['sil_no_truth_over_pingpong']:.0f} % |"]
+    L += ["",
           "## Targets", "", "| target | result |", "|---|---|"]
     for k, v in res["targets"].items():
         L.append(f"| {k} | {'met' if v else '**not met**'} |")

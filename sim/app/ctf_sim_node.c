@@ -40,6 +40,7 @@ typedef struct {
     int64_t run_id;    /* --run-id; 0: a new random one */
     long steps;        /* 0: the scenario's */
     int progress;      /* print "progress k K" lines on stderr */
+    int no_truth;      /* --no-truth: publish no truth messages (a benchmark of the loop) */
     ctf_guard_t guard; /* thrust_N, charge_C <= 0: the defaults (ctf_run.h) */
 } node_opts_t;
 
@@ -119,7 +120,7 @@ static void usage(void)
             "                   [--speed N] [--steps K] [--progress]\n"
             "                   [--guard-thrust-n F] [--guard-charge-c Q] [--guard-ld-m MIN MAX]\n"
             "                   [--guard-beta-rad B] [--guard-pos-km D] [--command-chan C]\n"
-            "                   [--resume-log LOG] [--run-id ID]\n"
+            "                   [--resume-log LOG] [--run-id ID] [--no-truth]\n"
             "  lockstep by default; --speed N paces the plant at N simulated s per wall s.\n");
 }
 
@@ -153,6 +154,8 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
                         argv[i]);
                 return -1;
             }
+        } else if (strcmp(a, "--no-truth") == 0) {
+            o->no_truth = 1;
         } else if (strcmp(a, "--progress") == 0) {
             o->progress = 1;
         } else if (strcmp(a, "--guard-ld-m") == 0 && i + 2 < argc) {
@@ -533,7 +536,7 @@ int ctf_sim_node_main(int argc, char **argv)
             status = CTF_SIM_EXIT_GUARD;
             break;
         }
-        truth_pending = 1;
+        truth_pending = !o.no_truth;
         truth_k = k;
         memcpy(truth_X, X, sizeof truth_X);
         truth_in = in;
