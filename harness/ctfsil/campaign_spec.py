@@ -301,7 +301,8 @@ def draw(spec: Spec) -> list[dict[str, Any]]:
     """The applied values of every run: a list (run_id order) of {key path: value} (a float,
     or a list of floats for a vector key). One numpy PCG64 generator seeded with spec.seed
     draws each dispersion for all runs at once, in file order (uniform and normal: an array
-    (runs, n); choice: indices); list values are taken in run order, cyclically; index: run i gets base + i."""
+    (runs, n); choice: indices); list values are taken in run order, cyclically; index: run
+    i gets base + i."""
     rng = np.random.default_rng(spec.seed)
     cols: dict[str, np.ndarray] = {}
     R = spec.runs
