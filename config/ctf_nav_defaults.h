@@ -24,13 +24,16 @@
 #define CTF_NAVDEF_DROPOUT 0.0 /* every group */
 
 /* nav: the filter's tuning (docs/navigation.md §3.5) */
-#define CTF_NAVDEF_P0_POS_M 1000.0           /* x y z */
-#define CTF_NAVDEF_P0_ANGLE_RAD 1e-3         /* alpha beta */
-#define CTF_NAVDEF_P0_EPS_M 0.01             /* eps (as a length) */
-#define CTF_NAVDEF_P0_VEL_MPS 1e-3           /* x' y' z' */
-#define CTF_NAVDEF_P0_ANGLE_RATE_RPS 1e-6    /* alpha' beta' */
-#define CTF_NAVDEF_P0_EPS_RATE_MPS 1e-3      /* eps' (as a velocity) */
-#define CTF_NAVDEF_TAU_A_S 86400.0           /* Gauss-Markov time constant */
+#define CTF_NAVDEF_P0_POS_M 1000.0        /* x y z */
+#define CTF_NAVDEF_P0_ANGLE_RAD 1e-3      /* alpha beta */
+#define CTF_NAVDEF_P0_EPS_M 0.01          /* eps (as a length) */
+#define CTF_NAVDEF_P0_VEL_MPS 1e-3        /* x' y' z' */
+#define CTF_NAVDEF_P0_ANGLE_RATE_RPS 1e-6 /* alpha' beta' */
+#define CTF_NAVDEF_P0_EPS_RATE_MPS 1e-3   /* eps' (as a velocity) */
+/* Gauss-Markov time constant 2 / (ws^2 T_od), ws = omega - omega_B the Sun line's rate in the
+ * rotating frame (docs/model.md §5), T_od the OD interval: the walk's spread over one OD
+ * interval equals the smooth turn of an SRP bias of size sigma_a (docs/navigation.md §3.5) */
+#define CTF_NAVDEF_TAU_A_S 3.816e6
 #define CTF_NAVDEF_SIGMA_A_POS_MPS2 7.6e-8   /* SRP on C, per axis */
 #define CTF_NAVDEF_SIGMA_A_ANGLE_RPS2 1.2e-9 /* SRP on alpha, beta */
 #define CTF_NAVDEF_SIGMA_A_EPS_MPS2 4e-8     /* SRP on the separation */

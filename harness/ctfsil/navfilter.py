@@ -107,6 +107,8 @@ class NavConfig:
 
 # docs/navigation.md §1 table and §2 (sensor defaults), §3.5 (nav defaults)
 _SIGMA_A_DEFAULT = (7.6e-8, 7.6e-8, 7.6e-8, 1.2e-9, 1.2e-9, 4e-8)
+# tau_a = 2 / (ws^2 T_od) of the default scenario, 4 digits (docs/navigation.md §3.5 table)
+_TAU_A_DEFAULT = 3.816e6
 _P0_DEFAULT = (1e3, 1e3, 1e3, 1e-3, 1e-3, 0.01, 1e-3, 1e-3, 1e-3, 1e-6, 1e-6, 1e-3)
 # q is not given on the page ("see ctf-gen"): the ground tool's defaults (white acceleration
 # densities, m^2/s^3 and rad^2/s^3); tests/py/test_navfilter_params.py checks them against
@@ -148,7 +150,7 @@ def nav_config(doc: Mapping[str, Any] | None) -> NavConfig:
     p0_sigma default to sigma_a (their steady state)."""
     sigma_a = tuple(float(v) for v in _get(doc, "sigma_a", _SIGMA_A_DEFAULT))
     p0 = tuple(float(v) for v in _get(doc, "p0_sigma", _P0_DEFAULT + sigma_a))
-    return NavConfig(p0_sigma=p0, tau_a_s=float(_get(doc, "tau_a_s", 86400.0)),
+    return NavConfig(p0_sigma=p0, tau_a_s=float(_get(doc, "tau_a_s", _TAU_A_DEFAULT)),
                      sigma_a=sigma_a,
                      q=tuple(float(v) for v in _get(doc, "q", _Q_DEFAULT)),
                      bias_sigma=tuple(float(v) for v in _get(doc, "bias_sigma", [0.0] * 9)),

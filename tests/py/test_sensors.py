@@ -138,7 +138,13 @@ def test_defaults_are_the_documented_ones(tmp_path: Path) -> None:
     sig_a = [7.6e-8] * 3 + [1.2e-9] * 2 + [4e-8]
     assert n["p0_sigma"] == [1e3] * 3 + [1e-3] * 2 + [1e-2] + [1e-3] * 3 + [1e-6] * 2 + [1e-3] \
         + sig_a
-    assert n["sigma_a"] == sig_a and n["tau_a_s"] == 86400
+    assert n["sigma_a"] == sig_a
+    # tau_a: the header's value, which is 2 / (ws^2 T_od) of the default scenario rounded to
+    # four digits (docs/navigation.md §3.5; ws = omega - omega_B, docs/model.md §5)
+    assert n["tau_a_s"] == nav_defaults()["TAU_A_S"]
+    doc = json.loads(NAV_SCENARIO.read_text())
+    ws = doc["omega"] - doc["omega_B"]
+    assert abs(n["tau_a_s"] * ws**2 * od["interval_s"] / 2.0 - 1.0) <= 5e-4
     assert n["q"] == [1e-14] * 3 + [1e-22] * 2 + [1e-15]
     assert n["bias_sigma"] == [0] * 9 and n["gate"] == [22.458, 10.828, 13.816]
     assert (n["reject_hold"], n["reject_safe"]) == (30, 360)

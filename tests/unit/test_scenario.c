@@ -14,6 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "ctf_nav_defaults.h"
 #include "ctf_scenario.h"
 
 #define PAPER "harness/scenarios/paper.json"
@@ -147,7 +148,7 @@ static void test_sensors_section(void **state)
         assert_true(fabs(s.nav.q[i] - q[i]) <= 0.0);
         assert_true(fabs(s.nav.sigma_a[i] - p0[12 + i]) <= 0.0);
     }
-    assert_true(fabs(s.nav.tau_a_s - 86400.0) <= 0.0);
+    assert_true(fabs(s.nav.tau_a_s - CTF_NAVDEF_TAU_A_S) <= 0.0); /* docs/navigation.md §3.5 */
     assert_true(fabs(s.nav.gate[0] - 22.458) <= 0.0 && fabs(s.nav.gate[1] - 10.828) <= 0.0 &&
                 fabs(s.nav.gate[2] - 13.816) <= 0.0);
     for (int i = 0; i < 9; ++i)
