@@ -37,7 +37,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "harness"))
 
-from ctfsil import batch, navstats, paths, scenario  # noqa: E402
+from ctfsil import batch, navstats, paths, scenario  # noqa: E402 - after the sys.path set-up
 
 NAV_SCENARIO = REPO / "harness" / "scenarios" / "paper-tuned-nav.json"
 NOISE_FACTORS = (0.5, 3.0, 10.0)  # ctfsil.design.NOISE_SWEEP's factors other than x1
