@@ -33,7 +33,7 @@ import pytest
 from scipy import stats
 
 from ctfsil import batch, logio, sensors, sil
-from ctfsil.scenario import SENSOR_GROUPS, load_scenario, nav_defaults
+from ctfsil.scenario import SENSOR_GROUPS, load_scenario, nav_defaults, parse_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 NAV_SCENARIO = REPO / "harness" / "scenarios" / "paper-tuned-nav.json"
@@ -490,3 +490,15 @@ def test_without_sensors_the_message_is_the_perfect_state(tmp_path: Path,
     out = batch.run(scn, history=hist, steps=30)
     assert out["returncode"] == 0, out
     assert np.array_equal(batch.read_history(hist)["X"], tr["x"][ft])
+
+
+def test_nav_scenario_states_the_default_tuning() -> None:
+    """paper-tuned-nav.json writes out the filter's initial uncertainty and assumed bias sigma
+    (a campaign disperses and overrides them, harness/campaigns/mc-nav.json): they are the
+    defaults of config/ctf_nav_defaults.h, the section read as if it were absent."""
+    scn = Path(__file__).resolve().parents[2] / "harness" / "scenarios" / "paper-tuned-nav.json"
+    doc = json.loads(scn.read_text())
+    explicit = load_scenario(scn).nav
+    doc.pop("nav")
+    implicit = parse_scenario(json.dumps(doc), "paper-tuned-nav.json without nav").nav
+    assert explicit == implicit
