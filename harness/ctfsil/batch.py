@@ -29,28 +29,36 @@ HIST_COLUMNS = {"tau": (0, 1), "t_s": (1, 1), "X": (2, 12), "thrust_N": (14, 3),
                 "flags": (23, 1), "reason": (24, 1)}
 
 
-def read_history(path: str | os.PathLike) -> dict:
-    """The history as a dict: header fields (version, every, records, period_s, omega,
-    l_m) and one array per column of HIST_COLUMNS (width-1 columns as 1-D arrays)."""
+def _read_records(path: str | os.PathLike, magic: bytes, version_expected: int,
+                  fields: int, columns: dict, what: str) -> dict:
+    """A ctf-batch record file (the history and the nav history share the 64-byte header,
+    batch/ctf_batch.h): header fields (version, every, records, period_s, omega, l_m) and one
+    array per column (width-1 columns as 1-D arrays); ValueError naming the file otherwise."""
     raw = Path(path).read_bytes()
-    if len(raw) < HIST_HEADER or raw[:8] != HIST_MAGIC:
-        raise ValueError(f"{path}: not a ctf-batch history (magic {raw[:8]!r})")
+    if len(raw) < HIST_HEADER or raw[:8] != magic:
+        raise ValueError(f"{path}: not a ctf-batch {what} (magic {raw[:8]!r})")
     version, hsize, nfields, every = struct.unpack_from("<4I", raw, 8)
     (nrec,) = struct.unpack_from("<Q", raw, 24)
     period_s, omega, l_m = struct.unpack_from("<3d", raw, 32)
-    if version != HIST_VERSION or hsize != HIST_HEADER or nfields != HIST_FIELDS:
-        raise ValueError(f"{path}: unsupported history (version {version}, header {hsize}, "
-                         f"fields {nfields}; expected version {HIST_VERSION}, header "
-                         f"{HIST_HEADER}, fields {HIST_FIELDS})")
+    if version != version_expected or hsize != HIST_HEADER or nfields != fields:
+        raise ValueError(f"{path}: unsupported {what} (version {version}, header {hsize}, "
+                         f"fields {nfields}; expected version {version_expected}, header "
+                         f"{HIST_HEADER}, fields {fields})")
     body = np.frombuffer(raw, dtype="<f8", offset=HIST_HEADER)
-    if body.size != nrec * HIST_FIELDS:
-        raise ValueError(f"{path}: {body.size} reals for {nrec} records of {HIST_FIELDS}")
-    rec = body.reshape(nrec, HIST_FIELDS)
+    if body.size != nrec * fields:
+        raise ValueError(f"{path}: {body.size} reals for {nrec} records of {fields}")
+    rec = body.reshape(nrec, fields)
     out: dict = {"version": version, "every": every, "records": nrec, "period_s": period_s,
                  "omega": omega, "l_m": l_m}
-    for name, (c, w) in HIST_COLUMNS.items():
+    for name, (c, w) in columns.items():
         out[name] = rec[:, c] if w == 1 else rec[:, c:c + w]
     return out
+
+
+def read_history(path: str | os.PathLike) -> dict:
+    """The history as a dict: header fields (version, every, records, period_s, omega,
+    l_m) and one array per column of HIST_COLUMNS (width-1 columns as 1-D arrays)."""
+    return _read_records(path, HIST_MAGIC, HIST_VERSION, HIST_FIELDS, HIST_COLUMNS, "history")
 
 
 NAVH_MAGIC = b"CTFNAVH1"
@@ -67,26 +75,10 @@ def read_nav_history(path: str | os.PathLike) -> dict:
     omega, l_m), one array per column of NAVH_COLUMNS, and "P": the scaled 18 x 18
     covariance of each record rebuilt symmetric from its upper triangle (records x 18 x 18;
     the physical one is D P D with D the table's nav.p0_sigma), "status" as int."""
-    raw = Path(path).read_bytes()
-    if len(raw) < HIST_HEADER or raw[:8] != NAVH_MAGIC:
-        raise ValueError(f"{path}: not a ctf-batch nav history (magic {raw[:8]!r})")
-    version, hsize, nfields, every = struct.unpack_from("<4I", raw, 8)
-    (nrec,) = struct.unpack_from("<Q", raw, 24)
-    period_s, omega, l_m = struct.unpack_from("<3d", raw, 32)
-    if version != NAVH_VERSION or hsize != HIST_HEADER or nfields != NAVH_FIELDS:
-        raise ValueError(f"{path}: unsupported nav history (version {version}, header {hsize}, "
-                         f"fields {nfields}; expected version {NAVH_VERSION}, header "
-                         f"{HIST_HEADER}, fields {NAVH_FIELDS})")
-    body = np.frombuffer(raw, dtype="<f8", offset=HIST_HEADER)
-    if body.size != nrec * NAVH_FIELDS:
-        raise ValueError(f"{path}: {body.size} reals for {nrec} records of {NAVH_FIELDS}")
-    rec = body.reshape(nrec, NAVH_FIELDS)
-    out: dict = {"version": version, "every": every, "records": nrec, "period_s": period_s,
-                 "omega": omega, "l_m": l_m}
-    for name, (c, w) in NAVH_COLUMNS.items():
-        out[name] = rec[:, c] if w == 1 else rec[:, c:c + w]
+    out = _read_records(path, NAVH_MAGIC, NAVH_VERSION, NAVH_FIELDS, NAVH_COLUMNS,
+                        "nav history")
     iu, ju = np.triu_indices(NAVH_NXI)
-    P = np.zeros((int(nrec), NAVH_NXI, NAVH_NXI))
+    P = np.zeros((int(out["records"]), NAVH_NXI, NAVH_NXI))
     P[:, iu, ju] = out["p_upper"]
     P[:, ju, iu] = out["p_upper"]
     out["P"] = P
