@@ -394,8 +394,11 @@ def _py(v: Any) -> Any:
 def payload(log: LogData, ch: str) -> dict[str, np.ndarray]:
     """A channel's fields that a run's content consists of: all but IGNORED_FIELDS (clocks,
     run identity, CRC) and the logger's receive time."""
-    return {k: v for k, v in log.channel(ch).items()
-            if k not in IGNORED_FIELDS and k != "log_us"}
+    return _payload_fields(log.channel(ch))
+
+
+def _payload_fields(d: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {k: v for k, v in d.items() if k not in IGNORED_FIELDS and k != "log_us"}
 
 
 def first_per_seq(log: LogData, ch: str) -> dict[str, np.ndarray]:
@@ -416,10 +419,7 @@ def first_content_difference(a: LogData, b: LogData,
     (first at message i)" or the two counts. Per channel the first message of each sequence
     number (first_per_seq) is compared, payload fields only (payload)."""
     for ch in channels:
-        pa = {k: v for k, v in first_per_seq(a, ch).items() if k not in IGNORED_FIELDS
-              and k != "log_us"}
-        pb = {k: v for k, v in first_per_seq(b, ch).items() if k not in IGNORED_FIELDS
-              and k != "log_us"}
+        pa, pb = _payload_fields(first_per_seq(a, ch)), _payload_fields(first_per_seq(b, ch))
         for k in pa:
             va, vb = pa[k], pb[k]
             if va.shape[0] != vb.shape[0]:

@@ -20,12 +20,6 @@ SCENARIO = HERE.parents[1] / "harness" / "scenarios" / "paper-tuned.json"
 STEPS = 300
 
 
-def _payload(log: logio.LogData, ch: str) -> dict[str, np.ndarray]:
-    """A channel's fields that a run's content consists of (identity, clocks, CRC out)."""
-    return {k: v for k, v in log.channel(ch).items()
-            if k not in logio.IGNORED_FIELDS and k != "log_us"}
-
-
 def _stale_file(run_log: str, out: Path, n: int = 20) -> Path:
     """The first n first-transmission state messages of an earlier run, for the player."""
     raw, _ = logio.read_raw(run_log, ["CTF_STATE"])["CTF_STATE"]
@@ -64,7 +58,7 @@ def test_stale_states_before_and_during_a_run_change_nothing(clean, tmp_path, no
     assert res.fsw_summary["other_run"] >= 20, res.fsw_summary  # the node ignored it
     assert res.fsw_summary["run_switches"] == 0
     for ch in ("CTF_STATE", "CTF_COMMAND", "CTF_TRUTH"):
-        a, b = _payload(log_a, ch), _payload(log_b, ch)
+        a, b = logio.payload(log_a, ch), logio.payload(log_b, ch)
         assert a.keys() == b.keys()
         for k in a:
             assert np.array_equal(a[k], b[k]), f"{ch}.{k} differs from the clean run"
@@ -84,7 +78,7 @@ def test_unlocked_node_takes_the_new_run_on_its_start(clean, tmp_path, no_leftov
     log_c = logio.load_npz(res.npz)
     assert res.fsw_summary["run_switches"] == 1, res.fsw_summary
     for ch in ("CTF_STATE", "CTF_TRUTH"):
-        a, c = _payload(log_a, ch), _payload(log_c, ch)
+        a, c = logio.payload(log_a, ch), logio.payload(log_c, ch)
         for k in a:
             assert np.array_equal(a[k], c[k]), f"{ch}.{k} differs from the clean run"
 
