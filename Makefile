@@ -66,6 +66,12 @@ APT_PKGS := gcc make liblcm-dev liblcm-bin libcmocka-dev liblapacke-dev liblapac
             libblas-dev libcjson-dev iproute2 util-linux python3 python3-venv binutils \
             cppcheck clang-tidy clang-format
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# every apt-get of the build goes through this one command: under `make -j` several stamps
+# (the host's, the Cortex-M7 tools', QEMU's, the fuzzer's) may install at once, and apt holds
+# one lock per machine, so they take turns on a lock of their own (flock: util-linux)
+APT_LOCK := /tmp/ctf-apt.lock
+APT_INSTALL = $(SUDO) flock $(APT_LOCK) sh -c 'apt-get update -qq && \
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$$@"' apt-install
 
 $(BUILD)/.stamp-apt:
 	@mkdir -p $(BUILD)
@@ -74,8 +80,7 @@ $(BUILD)/.stamp-apt:
 	done; \
 	if [ -n "$$missing" ]; then \
 	  echo "deps: installing Debian packages:$$missing"; \
-	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
+	  $(APT_INSTALL) $$missing; \
 	fi
 	@touch $@
 

@@ -38,8 +38,7 @@ $(FUZZ_DIR)/.stamp-deps:
 	  dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; \
 	done; \
 	if [ -n "$$missing" ]; then echo "deps: installing$$missing"; \
-	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq \
-	    --no-install-recommends $$missing; fi
+	  $(APT_INSTALL) $$missing; fi
 	@touch $@
 
 $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_MSG_TARGETS)): $(FUZZ_DIR)/fuzz_%: $(FUZZ_MSG_SRC) $(HDRS) \
