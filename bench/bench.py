@@ -139,7 +139,7 @@ def _pingpong(out: Path, n: int) -> tuple[dict, bool]:
             o.isolated)
 
 
-def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 3) -> dict:
+def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5) -> dict:
     """`reps` pairs of (lockstep SIL run, raw ping-pong) back to back, both with the
     harness's logger listening as in a SIL run; the ratio of each pair, and the medians
     (the machine is shared: pairs taken close in time are compared)."""
@@ -277,7 +277,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(REPO / "bench" / "results.json"))
     ap.add_argument("--sdre-n", type=int, default=int(os.environ.get("BENCH_SDRE_N", 5000)))
     ap.add_argument("--py-n", type=int, default=int(os.environ.get("BENCH_PY_N", 2000)))
-    ap.add_argument("--sil-steps", type=int, default=int(os.environ.get("BENCH_SIL_STEPS", 3000)))
+    # 10 000 steps (about a second of each loop) and 5 pairs: at 3000 steps and 3 pairs the
+    # pair ratios spread over tens of per cent from scheduling alone
+    ap.add_argument("--sil-steps", type=int, default=int(os.environ.get("BENCH_SIL_STEPS", 10000)))
+    ap.add_argument("--sil-reps", type=int, default=int(os.environ.get("BENCH_SIL_REPS", 5)))
     ap.add_argument("--cg-n", type=int, default=2000)
     ap.add_argument("--scenario", default=str(REPO / "harness" / "scenarios" / "paper-tuned.json"),
                     help="the scenario whose closed-loop path the steps are timed along "
@@ -355,7 +358,7 @@ def main(argv: list[str] | None = None) -> int:
     res["batch_2days"]["steps_per_s_best"] = max(r["steps_per_s"] for r in runs)
     res["batch_2days"]["steps_per_cpu_s_runs"] = [r["steps"] / r["cpu_s"] for r in runs]
     # 6. SIL vs raw LCM
-    res["sil"] = sil_vs_pingpong(scn, work, a.sil_steps, a.sil_steps)
+    res["sil"] = sil_vs_pingpong(scn, work, a.sil_steps, a.sil_steps, reps=a.sil_reps)
     res["sil"]["real_time_factor"] = a.sil_steps * 10.0 / res["sil"]["sil_wall_s"]
     fs_insn = res["callgrind_fsw"]["instructions_per_call"]
     res["ratios"]["sdre_min_over_fsw_instructions"] = (

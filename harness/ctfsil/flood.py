@@ -35,8 +35,8 @@ DEFAULT_SCENARIO = REPO / "harness" / "scenarios" / "paper-tuned.json"
 def flooder_proc(run_id: int, rate: float, seed: int = 1) -> Proc:
     """The flooder as a process of a run's namespace, ended (SIGTERM) when the run ends."""
     return Proc("flooder", [sys.executable, "-m", "ctfsil.flooder", "--lcm-url", "{LCM_URL}",
-                            "--run-id", str(run_id), "--rate", f"{rate:g}", "--seed",
-                            str(seed)],
+                            "--truth-url", "{TRUTH_URL}", "--run-id", str(run_id),
+                            "--rate", f"{rate:g}", "--seed", str(seed)],
                 ready={"delay_s": 0.3}, grace_s=0.5)
 
 

@@ -10,7 +10,8 @@ Round-robin over the two channels (CTF_STATE, CTF_COMMAND) and four kinds of mes
               right fingerprint and a wrong CRC: only the CRC keeps it out
   old         a valid message of the run (right fingerprint, run id and CRC) with an old
               sequence number: 10 steps behind the newest truth message heard (the flooder
-              listens to CTF_TRUTH, which only the plant sends); not sent before step 10
+              listens to CTF_TRUTH, which only the plant sends, on the run's bus and on
+              --truth-url, the run's truth bus, docs/sil.md §2.4); not sent before step 10
 Prints one JSON line at the end: messages sent per kind, the achieved rate.
 """
 
@@ -88,6 +89,7 @@ class Flood:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lcm-url", required=True)
+    ap.add_argument("--truth-url", default=None, help="the run's truth bus, if it has one")
     ap.add_argument("--run-id", type=int, required=True)
     ap.add_argument("--rate", type=float, default=10000.0, help="messages per second")
     ap.add_argument("--duration-s", type=float, default=86400.0,
@@ -103,7 +105,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if len(data) >= _SEQ_OFFSET + 8:
             newest[0] = max(newest[0], struct.unpack_from(">q", data, _SEQ_OFFSET)[0])
 
-    lc.subscribe("CTF_TRUTH", on_truth)
+    listeners = [lc] + ([lcm.LCM(a.truth_url)] if a.truth_url else [])
+    for li in listeners:
+        li.subscribe("CTF_TRUTH", on_truth)
     stop = [False]
     signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))  # the run's end
     signal.signal(signal.SIGINT, lambda *_: stop.__setitem__(0, True))
@@ -120,8 +124,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             lc.publish(ch, msg)
             sent[kind] += 1
             n += 1
-        while lc.handle_timeout(0) > 0:
-            pass
+        for li in listeners:
+            while li.handle_timeout(0) > 0:
+                pass
         wait = t0 + n / a.rate - time.monotonic()
         if wait > 0:
             time.sleep(wait)

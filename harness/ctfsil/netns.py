@@ -63,6 +63,21 @@ from typing import Callable, Sequence
 
 
 NETNS_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
+
+
+def truth_bus_url(url: str) -> str:
+    """The truth bus of a run on LCM URL `url` (docs/sil.md §2.4): the same udpm group and
+    options, the next port. Truth is for the log only; on a port of its own, the flight node
+    never receives it. Only udpm:// URLs have one (ValueError otherwise)."""
+    if not url.startswith("udpm://"):
+        raise ValueError(f"LCM URL {url!r}: a truth bus needs an udpm:// URL")
+    rest = url[len("udpm://"):]
+    hostport, sep, opts = rest.partition("?")
+    host, _, port = hostport.partition(":")
+    p = int(port or 7667)
+    if not 0 < p < 65535:
+        raise ValueError(f"LCM URL {url!r}: port {p}: expected 1..65534")
+    return f"udpm://{host or '239.255.76.67'}:{p + 1}{sep}{opts}"
 PROBE_CHANNEL = "SIL_PROBE"
 PROGRESS_RE = re.compile(r"^progress\s+(\d+)\s+(\d+)\s*$")
 STDERR_TAIL_LINES = 20
@@ -70,6 +85,7 @@ PR_SET_PDEATHSIG = 1
 
 __all__ = [
     "NETNS_LCM_URL",
+    "truth_bus_url",
     "NetnsError",
     "Proc",
     "ProcResult",
@@ -201,7 +217,8 @@ def _logger_spec(kind: str, url: str, log: Path, run_dir: Path, logger_bin: str,
     if kind == "udp":
         ready = run_dir / ".logger-ready"
         return {"argv": _nice(nice) + [sys.executable, "-m", "ctfsil.udplogger",
-                                       "--lcm-url", url, "--out", str(log),
+                                       "--lcm-url", url, "--lcm-url", truth_bus_url(url),
+                                       "--out", str(log),
                                        "--ready-file", str(ready)],
                 "log": str(log), "ready_file": str(ready), "kind": kind}
     if kind == "lcm-logger":
@@ -228,7 +245,9 @@ def run_processes(procs: Sequence[Proc], run_dir: str | os.PathLike, *,
                   logger_nice: int | None = None) -> RunOutcome:
     """Runs `procs` (in order; the main one last by default) with a logger writing
     `log_path` (None: no logger), inside a private network namespace, and returns the
-    outcome. Each argv may contain the placeholder "{LCM_URL}", replaced by the URL used.
+    outcome. Each argv may contain the placeholders "{LCM_URL}", replaced by the URL used,
+    and "{TRUTH_URL}", replaced by its truth bus (truth_bus_url; the udp logger records
+    both, lcm-logger only the first).
 
     lcm_url: None -> a private namespace with NETNS_LCM_URL (NetnsError when it cannot be
     made); a URL -> the namespace if it can be made (with that URL), else the current
@@ -273,10 +292,21 @@ def run_processes(procs: Sequence[Proc], run_dir: str | os.PathLike, *,
         "timeout_s": timeout_s,
         "echo_stderr": echo_stderr,
     }
+    subst = {"{LCM_URL}": url, "{TRUTH_URL}": truth_bus_url(url) if url.startswith("udpm://")
+             else url}
+
+    def fill(argv: list[str]) -> list[str]:
+        out = []
+        for a in argv:
+            for k, v in subst.items():
+                a = a.replace(k, v)
+            out.append(a)
+        return out
+
     for p in spec["procs"]:
-        p["argv"] = [a.replace("{LCM_URL}", url) for a in p["argv"]]
+        p["argv"] = fill(p["argv"])
         if p.get("restart_argv"):
-            p["restart_argv"] = [a.replace("{LCM_URL}", url) for a in p["restart_argv"]]
+            p["restart_argv"] = fill(p["restart_argv"])
     spec_path = run_dir / "netns-spec.json"
     spec_path.write_text(json.dumps(spec, indent=1))
     argv = [sys.executable, "-m", "ctfsil.netns_supervisor", "supervise", str(spec_path)]

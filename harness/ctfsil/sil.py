@@ -10,8 +10,10 @@ Sequence (docs/sil.md):
    harness's udp-logger by default, or lcm-logger), then
    `ctf-fsw run --table T --lcm-url URL [--speed N] [--slow-us N]`, a readiness wait, then
    `ctf-sim run --scenario S --lcm-url URL --progress [--speed N] [--steps K]
-   [--timeout-ms M] [--retries R]`; the run ends when ctf-sim ends; ctf-fsw is waited for
-   (bounded), the logger stopped with SIGINT;
+   [--timeout-ms M] [--retries R] [--truth-url TRUTH_URL]`; the run ends when ctf-sim
+   ends; ctf-fsw is waited for (bounded), the logger stopped with SIGINT. With the
+   udp-logger the truth goes on its own bus (netns.truth_bus_url, docs/sil.md §2.4), which
+   the logger records beside the run's bus and the flight node never hears;
 3. OUT/run.npz from the log (ctfsil.logio), OUT/run.json with the outcome.
 
 Robustness options (docs/robustness.md):
@@ -288,6 +290,10 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         sim_argv += ["--timeout-ms", str(int(timeout_ms))]
     if retries is not None:
         sim_argv += ["--retries", str(int(retries))]
+    if logger == "udp" and (lcm_url is None or lcm_url.startswith("udpm://")):
+        # truth on its own bus, which the udp logger records and the flight node never hears
+        # (docs/sil.md §2.4); lcm-logger records one bus, so with it truth stays on the run's
+        sim_argv += ["--truth-url", "{TRUTH_URL}"]
     fsw_argv += (["--run-id", str(run_id)] if lock_fsw else []) + list(fsw_args)
     sim_argv += ["--run-id", str(run_id)] + list(sim_args)
     procs: list[Proc] = list(extra)

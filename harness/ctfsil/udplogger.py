@@ -1,11 +1,13 @@
-"""The default logger of a SIL run: the LCM multicast group read with a plain socket with a large
-receive buffer, written as an LCM event log (`python -m ctfsil.udplogger --out LOG`).
+"""The default logger of a SIL run: the LCM multicast groups of the run (its bus and its truth
+bus, docs/sil.md §2.4) read with plain sockets with large receive buffers, written as one LCM
+event log (`python -m ctfsil.udplogger --out LOG [--lcm-url URL ...]`).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import select
 import signal
 import socket
 import struct
@@ -27,28 +29,37 @@ def _parse_udpm(url: str) -> tuple[str, int]:
 LOG_MAGIC = 0xEDA1DA01  # LCM event-log sync word
 
 
-def run(args: argparse.Namespace) -> int:
-    """A logger that reads the LCM multicast group with a plain socket (receive buffer forced
-    to --rcvbuf bytes as root) and writes an LCM event log (the lcm-logger format): a slow
-    moment of this process is absorbed by the kernel buffer instead of losing messages.
-    LCM short and fragmented messages; event timestamp = receive wall clock [us]. Counts
-    gaps in each sender's LCM sequence numbers (kernel-level loss) and reports them on
-    stderr at the end. Writes --ready-file once it is a member of the group. Ends on SIGINT
-    or SIGTERM after draining what is queued (flushes and closes)."""
-
-    host, port = _parse_udpm(args.lcm_url)
+def _open_group(url: str, rcvbuf: int) -> socket.socket:
+    """A non-blocking member socket of the multicast group and port of an udpm:// URL, its
+    receive buffer forced to rcvbuf bytes (SO_RCVBUFFORCE as root, else SO_RCVBUF)."""
+    host, port = _parse_udpm(url)
     sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
     sk.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     if hasattr(socket, "SO_REUSEPORT"):
         sk.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
     try:
-        sk.setsockopt(socket.SOL_SOCKET, 33, args.rcvbuf)  # SO_RCVBUFFORCE (needs root)
+        sk.setsockopt(socket.SOL_SOCKET, 33, rcvbuf)  # SO_RCVBUFFORCE (needs root)
     except OSError:
-        sk.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, args.rcvbuf)
+        sk.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
     sk.bind(("", port))
     mreq = struct.pack("=4s4s", socket.inet_aton(host), socket.inet_aton("0.0.0.0"))
     sk.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, mreq)
-    sk.settimeout(0.1)
+    sk.setblocking(False)
+    return sk
+
+
+def run(args: argparse.Namespace) -> int:
+    """A logger that reads the LCM multicast groups of --lcm-url (one or more; the run's bus
+    and its truth bus) with plain sockets (receive buffers forced to --rcvbuf bytes as root)
+    and writes one LCM event log (the lcm-logger format), in the order the messages are
+    read: a slow moment of this process is absorbed by the kernel buffers instead of losing
+    messages. LCM short and fragmented messages; event timestamp = receive wall clock [us].
+    Counts gaps in each sender's LCM sequence numbers (kernel-level loss) and reports them
+    on stderr at the end. Writes --ready-file once it is a member of every group. Ends on
+    SIGINT or SIGTERM after draining what is queued (flushes and closes)."""
+
+    urls = args.lcm_url or [NETNS_LCM_URL]
+    socks = [_open_group(u, args.rcvbuf) for u in dict.fromkeys(urls)]
     fh = open(args.out, "wb")
     stop: list[int] = []
 
@@ -73,14 +84,24 @@ def run(args: argparse.Namespace) -> int:
         fh.write(payload)
         n += 1
 
+    pending: list[tuple[bytes, tuple]] = []
+    timeout = 0.1
     while True:
-        try:
-            data, src = sk.recvfrom(65536)
-        except socket.timeout:
-            if stop:
-                break
-            fh.flush()
-            continue
+        if not pending:
+            ready, _, _ = select.select(socks, [], [], timeout)
+            if not ready:
+                if stop:
+                    break
+                fh.flush()
+                continue
+            for sk in ready:  # each ready socket drained of what it holds now
+                while True:
+                    try:
+                        pending.append(sk.recvfrom(65536))
+                    except BlockingIOError:
+                        break
+            pending.reverse()  # popped from the end: in the order read
+        data, src = pending.pop()
         now = time.time_ns() // 1000
         if len(data) < 8:
             continue
@@ -117,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
             fh.flush()
             last_flush = time.monotonic()
         if stop:
-            sk.settimeout(0.05)
+            timeout = 0.05
     fh.close()
     sys.stderr.write(f"udp-logger: {n} messages, {gaps} sequence gaps, "
                      f"{len(frags)} incomplete\n")
@@ -127,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m ctfsil.udplogger",
                                  description="LCM logger on a plain socket with a large buffer")
-    ap.add_argument("--lcm-url", default=NETNS_LCM_URL)
+    ap.add_argument("--lcm-url", action="append", default=None,
+                    help=f"an udpm:// bus to record (repeat for several; default {NETNS_LCM_URL})")
     ap.add_argument("--out", required=True)
     ap.add_argument("--rcvbuf", type=int, default=256 * 1024 * 1024)
     ap.add_argument("--ready-file", default=None)

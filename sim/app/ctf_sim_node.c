@@ -4,7 +4,10 @@
  * Lockstep (default): publish state k, wait for the command answering k (re-send on
  * timeout, bounded), hold it over one control period while RK4 integrates, publish state
  * k+1 and then truth k (truth is for the log only: published after the next state, it is off
- * the loop's critical path, docs/sil.md §3.1), repeat; end with an END_OF_RUN state answered by the flight software's final health.
+ * the loop's critical path, docs/sil.md §3.1), repeat; end with an END_OF_RUN state answered
+ * by the flight software's final health. With --truth-url the truth goes out on a bus of its
+ * own (the harness's truth bus, docs/sil.md §2.4): the flight node, which never reads truth,
+ * then neither receives nor discards it.
  * Paced (--speed N): publish state k at wall time k dt / N, integrate each period with the
  * latest command received by its end; never wait for the flight software.
  *
@@ -34,6 +37,7 @@ typedef struct {
     const char *resume_log;   /* restart: resume from the last state in this LCM log */
     const char *scenario;
     const char *lcm_url;
+    const char *truth_url; /* --truth-url: the truth on this bus; NULL: on lcm_url's */
     int timeout_ms;
     int retries;
     double speed;      /* 0: lockstep */
@@ -120,7 +124,7 @@ static void usage(void)
             "                   [--speed N] [--steps K] [--progress]\n"
             "                   [--guard-thrust-n F] [--guard-charge-c Q] [--guard-ld-m MIN MAX]\n"
             "                   [--guard-beta-rad B] [--guard-pos-km D] [--command-chan C]\n"
-            "                   [--resume-log LOG] [--run-id ID] [--no-truth]\n"
+            "                   [--resume-log LOG] [--run-id ID] [--truth-url URL] [--no-truth]\n"
             "  lockstep by default; --speed N paces the plant at N simulated s per wall s.\n");
 }
 
@@ -142,6 +146,8 @@ static int parse_opts(int argc, char **argv, node_opts_t *o)
             o->scenario = argv[++i];
         } else if (strcmp(a, "--lcm-url") == 0 && more) {
             o->lcm_url = argv[++i];
+        } else if (strcmp(a, "--truth-url") == 0 && more) {
+            o->truth_url = argv[++i];
         } else if (strcmp(a, "--command-chan") == 0 && more) {
             o->command_chan = argv[++i];
         } else if (strcmp(a, "--resume-log") == 0 && more) {
@@ -448,6 +454,13 @@ int ctf_sim_node_main(int argc, char **argv)
     double truth_X[CTF_SIM_NX];
     ctf_plant_input_t truth_in;
     memset(&truth_in, 0, sizeof truth_in);
+    /* the truth's bus: publish-only (no subscription, so LCM opens no receive socket on it) */
+    lcm_t *lt = lc;
+    if (o.truth_url != NULL && (lt = lcm_create(o.truth_url)) == NULL) {
+        fprintf(stderr, "ctf-sim: --truth-url %s: cannot open LCM there\n", o.truth_url);
+        lcm_destroy(lc);
+        return CTF_SIM_EXIT_USAGE;
+    }
     const int64_t t0 = ctf_lcmio_now_ns();
 
     for (k = k0; k < n; ++k) {
@@ -481,7 +494,7 @@ int ctf_sim_node_main(int argc, char **argv)
             }
             if (truth_pending) {
                 truth_pending = 0;
-                if (publish_truth(lc, truth_k, &p, period_s, truth_X, &truth_in) != 0) {
+                if (publish_truth(lt, truth_k, &p, period_s, truth_X, &truth_in) != 0) {
                     status = CTF_SIM_EXIT_INTERNAL;
                     why = "truth message failed (model or LCM)";
                     break;
@@ -506,7 +519,7 @@ int ctf_sim_node_main(int argc, char **argv)
                     resends++;
                 if (truth_pending) {
                     truth_pending = 0;
-                    if (publish_truth(lc, truth_k, &p, period_s, truth_X, &truth_in) != 0) {
+                    if (publish_truth(lt, truth_k, &p, period_s, truth_X, &truth_in) != 0) {
                         truth_failed = 1;
                         break;
                     }
@@ -554,7 +567,7 @@ int ctf_sim_node_main(int argc, char **argv)
             break;
         }
     }
-    if (truth_pending && publish_truth(lc, truth_k, &p, period_s, truth_X, &truth_in) != 0 &&
+    if (truth_pending && publish_truth(lt, truth_k, &p, period_s, truth_X, &truth_in) != 0 &&
         status == CTF_SIM_EXIT_OK) {
         status = CTF_SIM_EXIT_INTERNAL;
         why = "truth message failed (model or LCM)";
@@ -578,6 +591,8 @@ int ctf_sim_node_main(int argc, char **argv)
         "%ld of another run; run id %lld\n",
         k, wall_s, resends, g_io.commands, g_io.bad_decodes, g_io.other_run,
         (long long)g_io.run_id);
+    if (lt != lc)
+        lcm_destroy(lt);
     lcm_destroy(lc);
     return status;
 }

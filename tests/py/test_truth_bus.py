@@ -1,0 +1,58 @@
+"""The truth bus (docs/sil.md §2.4): in a harness run the plant sends CTF_TRUTH on a bus of
+its own, which the run's logger records and the flight node never hears. A second recorder
+on the run's bus alone shows what the nodes hear: every state and command, no truth; the
+run's log still holds every truth message, equal to a run with truth on the run's bus."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ctfsil import logio, sil
+from ctfsil.netns import NETNS_LCM_URL, Proc, truth_bus_url
+
+SCENARIO = Path(__file__).resolve().parents[2] / "harness" / "scenarios" / "paper-tuned.json"
+STEPS = 200
+
+
+def test_truth_bus_url_is_the_next_port_of_the_same_group():
+    assert truth_bus_url(NETNS_LCM_URL) == "udpm://239.255.76.67:7668?ttl=0"
+    assert truth_bus_url("udpm://239.1.2.3:9000") == "udpm://239.1.2.3:9001"
+    assert truth_bus_url("udpm://") == "udpm://239.255.76.67:7668"  # LCM's defaults
+    for bad in ("memq://", "udpm://239.1.2.3:65535", "tcpq://x:1"):
+        with pytest.raises(ValueError, match="LCM URL"):
+            truth_bus_url(bad)
+
+
+def _bus_recorder(log: Path) -> Proc:
+    """A second udp-logger on the run's bus alone: what a node subscribed there receives."""
+    return Proc("bus-recorder", [sys.executable, "-m", "ctfsil.udplogger", "--lcm-url",
+                                 "{LCM_URL}", "--out", str(log)],
+                ready={"delay_s": 0.5}, grace_s=0.5)
+
+
+def test_flight_bus_carries_no_truth_and_the_log_holds_it_all(tmp_path, no_leftovers):
+    bus_log = tmp_path / "bus.lcmlog"
+    res = sil.run(SCENARIO, tmp_path / "split", steps=STEPS, run_id=4242,
+                  extra=[_bus_recorder(bus_log)])
+    assert res.ok, res.message
+    assert "--truth-url" in res.sim_args
+    sil.require_complete_log(res)  # every truth seq in the run's log
+    heard = logio.read_raw(str(bus_log), ["CTF_STATE", "CTF_COMMAND", "CTF_TRUTH"])
+    assert "CTF_TRUTH" not in heard, "truth reached the flight node's bus"
+    assert len(heard["CTF_STATE"][0]) >= STEPS and len(heard["CTF_COMMAND"][0]) >= STEPS
+
+    # the same run with truth on the run's bus (lcm-logger records one bus): the same log
+    same = sil.run(SCENARIO, tmp_path / "one-bus", steps=STEPS, run_id=4243,
+                   logger="lcm-logger")
+    assert same.ok, same.message
+    assert "--truth-url" not in same.sim_args
+    a, b = logio.load_npz(res.npz), logio.load_npz(same.npz)
+    for ch in ("CTF_STATE", "CTF_COMMAND", "CTF_TRUTH"):
+        pa, pb = logio.payload(a, ch), logio.payload(b, ch)
+        assert pa.keys() == pb.keys()
+        for k in pa:
+            assert np.array_equal(pa[k], pb[k]), f"{ch}.{k} differs between the two buses"
