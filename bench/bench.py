@@ -45,7 +45,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "py"))
 
-from ctfsil import batch, sil  # noqa: E402 - after the sys.path set-up
+from ctfsil import batch, logio, sil  # noqa: E402 - after the sys.path set-up
 from ctfsil.netns import Proc, run_processes  # noqa: E402 - after the sys.path set-up
 
 PAPER_DAYS = 54.6372
@@ -139,6 +139,27 @@ def _pingpong(out: Path, n: int) -> tuple[dict, bool]:
             o.isolated)
 
 
+def _hops(log: Path, out_ch: str, back_ch: str, out_type: str | None = None) -> tuple[float, float]:
+    """Median one-way hops of a lockstep loop from its log: out (e.g. state k -> the command
+    answering k) and back (that command -> state k + 1) [us], by the logger's receive times,
+    which are the kernel's (udp-logger, SO_TIMESTAMPNS): first transmissions only. For the
+    SIL, out_type "state_t" pairs by seq / state_seq; for the ping-pong, by position."""
+    raw = logio.read_raw(log, [out_ch, back_ch])
+    (om, ot), (bm, bt) = raw[out_ch], raw[back_ch]
+    if out_type is None:
+        n = min(len(ot), len(bt)) - 1
+        return float(np.median(bt[:n] - ot[:n])), float(np.median(ot[1:n + 1] - bt[:n]))
+    st, cm = logio.decode_messages(out_type, om), logio.decode_messages("command_t", bm)
+    first = (st["resend"] == 0) & ((st["flags"] & 1) == 0)
+    s_t = dict(zip(st["seq"][first].tolist(), ot[first].tolist()))
+    c_t: dict = {}
+    for k, t in zip(cm["state_seq"].tolist(), bt.tolist()):
+        c_t.setdefault(k, t)
+    ks = [k for k in c_t if k in s_t and k + 1 in s_t]
+    return (float(np.median([c_t[k] - s_t[k] for k in ks])),
+            float(np.median([s_t[k + 1] - c_t[k] for k in ks])))
+
+
 def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5) -> dict:
     """`reps` pairs of (lockstep SIL run, raw ping-pong) back to back, both with the
     harness's logger listening as in a SIL run; the ratio of each pair, and the medians
@@ -157,7 +178,10 @@ def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5) 
         if nt.status != "ok":
             raise RuntimeError(f"SIL run without truth: {nt.status}: {nt.message}")
         wall_nt = float(nt.sim_summary["wall_s"]) if nt.sim_summary else nt.wall_s
-        pairs.append({"sil_steps_per_s": steps / wall, "sil_wall_s": wall,
+        sil_hops = _hops(Path(res.log), "CTF_STATE", "CTF_COMMAND", "state_t")
+        pp_hops = _hops(out / f"pingpong{i}" / "pp.lcmlog", "PP_PING", "PP_PONG")
+        pairs.append({"sil_hops_us": sil_hops, "pingpong_hops_us": pp_hops,
+                      "sil_steps_per_s": steps / wall, "sil_wall_s": wall,
                       "sil_no_truth_steps_per_s": steps / wall_nt,
                       "ratio_no_truth": steps / wall_nt / ppj["rate_hz"],
                       "pingpong_hz": ppj["rate_hz"], "ratio": steps / wall / ppj["rate_hz"],
@@ -169,6 +193,10 @@ def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5) 
             "pingpong_hz": med("pingpong_hz"), "sil_over_pingpong": med("ratio"),
             "sil_no_truth_steps_per_s": med("sil_no_truth_steps_per_s"),
             "sil_no_truth_over_pingpong": med("ratio_no_truth"),
+            "sil_hops_us": [float(np.median([p["sil_hops_us"][j] for p in pairs]))
+                            for j in (0, 1)],
+            "pingpong_hops_us": [float(np.median([p["pingpong_hops_us"][j] for p in pairs]))
+                                 for j in (0, 1)],
             "isolated": all(p["sil_isolated"] and p["pingpong_isolated"] for p in pairs)}
 
 
@@ -264,6 +292,14 @@ def render(res: dict) -> str:
               "(median of: " + ", ".join(f"{100 * p['ratio_no_truth']:.0f} %"
                                          for p in sl["pairs"]) + f") | "
               f"{100 * sl['sil_no_truth_over_pingpong']:.0f} % |"]
+    if "sil_hops_us" in sl:
+        (a, b), (c, d) = sl["sil_hops_us"], sl["pingpong_hops_us"]
+        L += [f"| one-way hops, median over the pairs (the logger's kernel receive times): SIL "
+              f"state → command, command → next state | {a:.0f} µs, {b:.0f} µs "
+              f"(sum {a + b:.0f} µs) |",
+              f"| the same for the round trip: ping → pong, pong → ping | {c:.0f} µs, "
+              f"{d:.0f} µs (sum {c + d:.0f} µs; ratio of the sums "
+              f"{100 * (c + d) / (a + b):.0f} %) |"]
     L += ["",
           "## Targets", "", "| target | result |", "|---|---|"]
     for k, v in res["targets"].items():

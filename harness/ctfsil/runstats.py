@@ -71,9 +71,10 @@ def timing(log: Any, run: Mapping[str, Any] | None, period_s: float) -> dict[str
         if run.get("mode", "lockstep") == "lockstep":
             rt = [s_t[k + 1] - s_t[k] for k in ks if k + 1 in s_t]
             out["round_trip_state_to_next_state_us"] = _stats(np.array(rt, dtype=float))
-        out["latency_note"] = ("measured with the logger's receive times (one clock, the same "
-                               "loopback path for both messages); the messages carry no receive "
-                               "time, so this includes the logger's own delivery jitter")
+        out["latency_note"] = ("measured with the logger's receive times, which the udp-logger "
+                               "takes from the kernel (SO_TIMESTAMPNS: one clock, the same "
+                               "loopback path for both messages); lcm-logger's are its own "
+                               "read times and include its delivery jitter")
     if len(seq) and "wall_ns" in st:
         w = np.asarray(st["wall_ns"], dtype=float)[first]
         if w.size > 1:

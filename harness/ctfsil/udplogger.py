@@ -27,6 +27,10 @@ def _parse_udpm(url: str) -> tuple[str, int]:
 
 
 LOG_MAGIC = 0xEDA1DA01  # LCM event-log sync word
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # Linux: kernel receive time, ns
+_ANC = socket.CMSG_SPACE(16)  # one struct timespec
+_TS = struct.Struct("@qq")
+BATCH_MS = 2.0  # default pause between drains (--batch-ms)
 
 
 def _open_group(url: str, rcvbuf: int) -> socket.socket:
@@ -44,8 +48,26 @@ def _open_group(url: str, rcvbuf: int) -> socket.socket:
     sk.bind(("", port))
     mreq = struct.pack("=4s4s", socket.inet_aton(host), socket.inet_aton("0.0.0.0"))
     sk.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, mreq)
+    sk.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
     sk.setblocking(False)
     return sk
+
+
+def _drain(sk: socket.socket, out: list[tuple[int, bytes, tuple]]) -> None:
+    """Appends (receive time [us, wall clock], datagram, sender) for every datagram queued on
+    sk now. The time is the kernel's (SO_TIMESTAMPNS), taken when the datagram arrived, so it
+    does not depend on when this process reads it; our clock if the kernel gave none."""
+    while True:
+        try:
+            data, anc, _flags, src = sk.recvmsg(65536, _ANC)
+        except BlockingIOError:
+            return
+        us = None
+        for level, kind, cd in anc:
+            if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(cd) >= _TS.size:
+                sec, ns = _TS.unpack_from(cd)
+                us = sec * 1_000_000 + ns // 1000
+        out.append((time.time_ns() // 1000 if us is None else us, data, src))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -53,7 +75,10 @@ def run(args: argparse.Namespace) -> int:
     and its truth bus) with plain sockets (receive buffers forced to --rcvbuf bytes as root)
     and writes one LCM event log (the lcm-logger format), in the order the messages are
     read: a slow moment of this process is absorbed by the kernel buffers instead of losing
-    messages. LCM short and fragmented messages; event timestamp = receive wall clock [us].
+    messages. It reads in batches, --batch-ms apart (one wake-up per batch, not per
+    datagram: the nodes keep the cores), and writes each batch in the order of the kernel's
+    receive times. LCM short and fragmented messages; event timestamp = the kernel's receive
+    time of the datagram (wall clock [us]).
     Counts gaps in each sender's LCM sequence numbers (kernel-level loss) and reports them
     on stderr at the end. Writes --ready-file once it is a member of every group. Ends on
     SIGINT or SIGTERM after draining what is queued (flushes and closes)."""
@@ -84,27 +109,10 @@ def run(args: argparse.Namespace) -> int:
         fh.write(payload)
         n += 1
 
-    pending: list[tuple[bytes, tuple]] = []
-    timeout = 0.1
-    while True:
-        if not pending:
-            ready, _, _ = select.select(socks, [], [], timeout)
-            if not ready:
-                if stop:
-                    break
-                fh.flush()
-                continue
-            for sk in ready:  # each ready socket drained of what it holds now
-                while True:
-                    try:
-                        pending.append(sk.recvfrom(65536))
-                    except BlockingIOError:
-                        break
-            pending.reverse()  # popped from the end: in the order read
-        data, src = pending.pop()
-        now = time.time_ns() // 1000
+    def handle(now: int, data: bytes, src: tuple) -> None:
+        nonlocal gaps
         if len(data) < 8:
-            continue
+            return
         magic = data[:4]
         seqno = struct.unpack(">I", data[4:8])[0]
         if magic == b"LC02":
@@ -128,17 +136,35 @@ def run(args: argparse.Namespace) -> int:
                 body = body[z + 1:]
             ent = frags.get(key)
             if ent is None:
-                continue
+                return
             ent[1][off:off + len(body)] = body
             ent[2] -= 1
             if ent[2] == 0:
                 write(ent[3], ent[0], bytes(ent[1]))
                 del frags[key]
+    timeout = 0.1
+    while True:
+        ready, _, _ = select.select(socks, [], [], timeout)
+        if not ready:
+            if stop:
+                break
+            fh.flush()
+            continue
+        batch: list[tuple[int, bytes, tuple]] = []
+        for sk in ready:  # each ready socket drained of what it holds now
+            _drain(sk, batch)
+        batch.sort(key=lambda e: e[0])  # the buses merged in the order the kernel received
+        for now, data, src in batch:
+            handle(now, data, src)
         if time.monotonic() - last_flush > 0.1:
             fh.flush()
             last_flush = time.monotonic()
         if stop:
             timeout = 0.05
+        elif args.batch_ms > 0:
+            # let messages gather in the kernel buffers (their receive times are the
+            # kernel's): a wake-up per batch, not per datagram, leaves the cores to the nodes
+            time.sleep(args.batch_ms * 1e-3)
     fh.close()
     sys.stderr.write(f"udp-logger: {n} messages, {gaps} sequence gaps, "
                      f"{len(frags)} incomplete\n")
@@ -153,6 +179,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--rcvbuf", type=int, default=256 * 1024 * 1024)
     ap.add_argument("--ready-file", default=None)
+    ap.add_argument("--batch-ms", type=float, default=BATCH_MS,
+                    help=f"pause between drains of the sockets [ms] (default {BATCH_MS}; 0: none)")
     return run(ap.parse_args(argv))
 
 
