@@ -55,6 +55,7 @@ module_inc = $(if $(filter $(1),$(MODULES)),$(INC_$(1)),$(INC_ALL))
 src_inc = $(call module_inc,$(patsubst %/,%,$(dir $(1))))
 CPPFLAGS := $(CPPDEFS) $(INC_ALL)
 CFLAGS := $(WARN) -O2 -g
+OPT_fsw/core := -O3
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 GENFLAGS := -std=c99 -O2 -g -w -D_DEFAULT_SOURCE
 LDLIBS_HOST := -lcjson -lm
@@ -129,7 +130,7 @@ HDRS := $(wildcard lcm_types/*.h sim/*.h sim/run/*.h sim/app/*.h config/*.h conf
 
 $(BUILD)/obj/%.o: %.c $(HDRS) $(BUILD)/gen/.stamp
 	@mkdir -p $(@D)
-	$(CC) $(CPPDEFS) $(call src_inc,$<) $(CFLAGS) -c $< -o $@
+	$(CC) $(CPPDEFS) $(call src_inc,$<) $(CFLAGS) $(OPT_$(patsubst %/,%,$(dir $<))) -c $< -o $@
 
 $(BUILD)/san/%.o: %.c $(HDRS) $(BUILD)/gen/.stamp
 	@mkdir -p $(@D)

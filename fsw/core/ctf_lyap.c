@@ -7,10 +7,6 @@
 #include <math.h>
 
 #define SMALL_MAX 4 /* largest block system: 2x2 block times 2x2 block */
-#define HALF                                                                                       \
-    (CTF_NX / 2) /* the row updates of the symmetric solve skip columns 0..5 of rows
-                           * that read only columns 6..11 from then on */
-
 ctf_status_t ctf_lyap_blocks(const ctf_mat_t *S, ctf_lyap_blocks_t *blk)
 {
     int i, j, k;
@@ -221,69 +217,36 @@ void ctf_lyap_partition(const ctf_mat_t *S, ctf_lyap_blocks_t *blk)
     }
 }
 
-/* t[j] -= a x[j] + b y[j] and t[j] -= a x[j] for j = 0..11, or for j = 6..11 only when
- * half (the caller knows that the row's entries before column 6 are never read again), on
- * rows that do not overlap (restrict: the compiler may pair the columns into vector
- * instructions). */
+/* t[j] -= a x[j] + b y[j] (row_sub2), t[j] -= a x[j] (row_sub1) and the two-row form
+ * (row_sub4) on the columns j >= from rounded down to even, 0 <= from <= 12: the caller
+ * passes the row's first column that is still read, the columns before it are never read
+ * again. The columns go in pairs with constant indices (one switch entry, falling through
+ * the later pairs), so the compiler pairs each into one vector instruction; the rows do not
+ * overlap (restrict). Every entry that is computed gets the same operations in the same
+ * order as over all 12 columns. */
 #define SUB2_(j) t[j] -= a * x[j] + b * y[j]
 #define SUB1_(j) t[j] -= a * x[j]
+#define SUB4_(j) t[j] -= (a * x[j] + b * y[j]) + (c * u[j] + d * v[j])
+#define PAIRS_(OP)                                                                                     switch (from >> 1) {                                                                               case 0:                                                                                                OP(0);                                                                                             OP(1);                                                                                             /* fall through */                                                                             case 1:                                                                                                OP(2);                                                                                             OP(3);                                                                                             /* fall through */                                                                             case 2:                                                                                                OP(4);                                                                                             OP(5);                                                                                             /* fall through */                                                                             case 3:                                                                                                OP(6);                                                                                             OP(7);                                                                                             /* fall through */                                                                             case 4:                                                                                                OP(8);                                                                                             OP(9);                                                                                             /* fall through */                                                                             case 5:                                                                                                OP(10);                                                                                            OP(11);                                                                                            break;                                                                                         default:                                                                                               break;                                                                                         }
 static inline void row_sub2(double *restrict t, double a, const double *restrict x, double b,
-                            const double *restrict y, int half)
+                            const double *restrict y, int from)
 {
-    if (!half) {
-        SUB2_(0);
-        SUB2_(1);
-        SUB2_(2);
-        SUB2_(3);
-        SUB2_(4);
-        SUB2_(5);
-    }
-    SUB2_(6);
-    SUB2_(7);
-    SUB2_(8);
-    SUB2_(9);
-    SUB2_(10);
-    SUB2_(11);
+    PAIRS_(SUB2_)
 }
 
-static inline void row_sub1(double *restrict t, double a, const double *restrict x, int half)
+static inline void row_sub1(double *restrict t, double a, const double *restrict x, int from)
 {
-    if (!half) {
-        SUB1_(0);
-        SUB1_(1);
-        SUB1_(2);
-        SUB1_(3);
-        SUB1_(4);
-        SUB1_(5);
-    }
-    SUB1_(6);
-    SUB1_(7);
-    SUB1_(8);
-    SUB1_(9);
-    SUB1_(10);
-    SUB1_(11);
+    PAIRS_(SUB1_)
 }
-#define SUB4_(j) t[j] -= (a * x[j] + b * y[j]) + (c * u[j] + d * v[j])
+
 /* row_sub2 for the two rows of a 2x2 block at once (one pass over t). */
 static inline void row_sub4(double *restrict t, double a, const double *restrict x, double b,
                             const double *restrict y, double c, const double *restrict u, double d,
-                            const double *restrict v, int half)
+                            const double *restrict v, int from)
 {
-    if (!half) {
-        SUB4_(0);
-        SUB4_(1);
-        SUB4_(2);
-        SUB4_(3);
-        SUB4_(4);
-        SUB4_(5);
-    }
-    SUB4_(6);
-    SUB4_(7);
-    SUB4_(8);
-    SUB4_(9);
-    SUB4_(10);
-    SUB4_(11);
+    PAIRS_(SUB4_)
 }
+#undef PAIRS_
 #undef SUB1_
 #undef SUB2_
 #undef SUB4_
@@ -313,9 +276,10 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
      *    j (the entries of later blocks J' > J use it, the earlier ones are already read);
      *  - block row I complete (Y_Ij for all j, the columns before I mirrored): every later
      *    row i loses S_ki Y_kj + Y_ki S_kj for k in block I.
-     * The row updates run over all 12 columns, or over 6..11 for a row whose entries still
-     * to be read all lie there (vector instructions); what they write below the diagonal
-     * is never read. Y_JI = Y_IJ^T is written at once. */
+     * The row updates start at the row's first column still to be read (rounded down to
+     * even: pairs of columns, vector instructions), j0 + q after Y_IJ, the row's block start
+     * lo[i] after block row I; what they write before it is never read. Y_JI = Y_IJ^T is
+     * written at once. */
     *T = *CY;
     for (bi = 0; bi < blk->nblk; ++bi) { /* lo[i]: the first column row i still reads */
         for (a = 0; a < blk->size[bi]; ++a) {
@@ -336,7 +300,7 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
                 y = T->m[i0][j0] / den;
                 CY->m[i0][j0] = y;
                 CY->m[j0][i0] = y;
-                row_sub1(T->m[i0], y, S->m[j0], j0 + 1 >= HALF);
+                row_sub1(T->m[i0], y, S->m[j0], j0 + 1);
                 continue;
             }
             r[0] = T->m[i0][j0];
@@ -352,7 +316,7 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
                 }
                 put_sym(CY, i0, j0, yv[0]);
                 put_sym(CY, i0, j0 + 1, yv[1]);
-                row_sub2(T->m[i0], yv[0], S->m[j0], yv[1], S->m[j0 + 1], j0 + 2 >= HALF);
+                row_sub2(T->m[i0], yv[0], S->m[j0], yv[1], S->m[j0 + 1], j0 + 2);
             } else if (q == 1) { /* 2x1: (S_II^T + s_jj I) y = r */
                 M[0][0] = S->m[i0][i0] + S->m[j0][j0];
                 M[0][1] = S->m[i0 + 1][i0];
@@ -365,8 +329,8 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
                 }
                 put_sym(CY, i0, j0, yv[0]);
                 put_sym(CY, i0 + 1, j0, yv[1]);
-                row_sub1(T->m[i0], yv[0], S->m[j0], j0 + 1 >= HALF);
-                row_sub1(T->m[i0 + 1], yv[1], S->m[j0], j0 + 1 >= HALF);
+                row_sub1(T->m[i0], yv[0], S->m[j0], j0 + 1);
+                row_sub1(T->m[i0 + 1], yv[1], S->m[j0], j0 + 1);
             } else { /* 2x2 by 2x2 (row-major r, yv) */
                 r[1] = T->m[i0][j0 + 1];
                 r[2] = T->m[i0 + 1][j0];
@@ -379,16 +343,16 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
                 put_sym(CY, i0, j0 + 1, yv[1]);
                 put_sym(CY, i0 + 1, j0, yv[2]);
                 put_sym(CY, i0 + 1, j0 + 1, yv[3]);
-                row_sub2(T->m[i0], yv[0], S->m[j0], yv[1], S->m[j0 + 1], j0 + 2 >= HALF);
-                row_sub2(T->m[i0 + 1], yv[2], S->m[j0], yv[3], S->m[j0 + 1], j0 + 2 >= HALF);
+                row_sub2(T->m[i0], yv[0], S->m[j0], yv[1], S->m[j0 + 1], j0 + 2);
+                row_sub2(T->m[i0 + 1], yv[2], S->m[j0], yv[3], S->m[j0 + 1], j0 + 2);
             }
         }
         for (i = i0 + p; i < CTF_NX; ++i) { /* the later rows: S_ki Y_kj + Y_ki S_kj */
             if (p == 1) {
-                row_sub2(T->m[i], S->m[i0][i], CY->m[i0], CY->m[i0][i], S->m[i0], lo[i] >= HALF);
+                row_sub2(T->m[i], S->m[i0][i], CY->m[i0], CY->m[i0][i], S->m[i0], lo[i]);
             } else {
                 row_sub4(T->m[i], S->m[i0][i], CY->m[i0], CY->m[i0][i], S->m[i0], S->m[i0 + 1][i],
-                         CY->m[i0 + 1], CY->m[i0 + 1][i], S->m[i0 + 1], lo[i] >= HALF);
+                         CY->m[i0 + 1], CY->m[i0 + 1][i], S->m[i0 + 1], lo[i]);
             }
         }
     }
