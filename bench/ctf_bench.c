@@ -11,7 +11,8 @@
  *       (ctf_gen_sdre: the Riccati equation of F(X), Bm(X) solved with LAPACKE, Newton
  *       refinement, then U = -R^-1 Bm(X)^T P e) and a minimal SDRE step (one scaled
  *       Hamiltonian Schur solve, ctf_care_schur_scaled) on M states spread evenly over the
- *       path, and the plant RK4
+ *       path, the flight step and the minimal SDRE step again in B alternating blocks
+ *       (--pair-blocks B, default 50: the paired ratio), and the plant RK4
  *       step (ctf_plant_rk4 with the recorded command) on K states. Each call is timed
  *       alone with CLOCK_MONOTONIC; prints one JSON object with median/p99/max/mean [us].
  *   ctf-bench callgrind --scenario FILE --history HIST --what fsw|thetad|dense|sdre|sdre_min --n N
@@ -61,6 +62,15 @@ static void stats(FILE *f, const char *name, double *t, long n, int last)
             "\"mean_us\": %.6g}%s\n",
             name, n, n % 2 ? t[n / 2] : 0.5 * (t[n / 2 - 1] + t[n / 2]), t[p99], t[n - 1],
             sum / (double)n, last ? "" : ",");
+}
+
+/* The median of t[0..n-1] (sorts t). */
+static double median_of(double *t, long n)
+{
+    if (n <= 0)
+        return 0.0;
+    qsort(t, (size_t)n, sizeof *t, cmp_dbl);
+    return n % 2 ? t[n / 2] : 0.5 * (t[n / 2 - 1] + t[n / 2]);
 }
 
 /* Reads the records of a ctf-batch history; returns the count (records in *rec, malloc'd). */
@@ -348,6 +358,66 @@ int main(int argc, char **argv)
         sink += U[0];
     }
     stats(stdout, "sdre_min_step", t, nsdre, 0);
+    /* The paired comparison: the flight step over the whole path and the minimal SDRE step
+     * on the same nsdre states as above, in alternating blocks (a block of consecutive
+     * flight steps, then a block of SDRE steps, --pair-blocks of each), so that both see the
+     * same load of the shared machine; each call timed alone as above (the SDRE step without
+     * its residual, as in the callgrind mode). The ratio of the two medians, and the median
+     * of the per-block ratios of medians. */
+    long nblk = arg_long(argc, argv, "--pair-blocks", 50);
+    if (nblk > nsdre)
+        nblk = nsdre;
+    if (nblk > 0 && nsdre > 0) {
+        double *tf = malloc((size_t)n * sizeof *tf), *ts = malloc((size_t)nsdre * sizeof *ts);
+        double *bf = malloc((size_t)n * sizeof *bf), *bs = malloc((size_t)nsdre * sizeof *bs);
+        double *rb = malloc((size_t)nblk * sizeof *rb);
+        if (tf == NULL || ts == NULL || bf == NULL || bs == NULL || rb == NULL)
+            return 5;
+        for (long b = 0; b < nblk; ++b) {
+            long f0 = b * n / nblk, f1 = (b + 1) * n / nblk;
+            long s0 = b * nsdre / nblk, s1 = (b + 1) * nsdre / nblk;
+            for (long k = f0; k < f1; ++k) {
+                const double *r = rec + (size_t)k * NF;
+                ctf_app_input_t in;
+                ctf_app_output_t out;
+                memset(&in, 0, sizeof in);
+                in.has_state = 1;
+                in.resync = k == 0;
+                in.seq = k;
+                in.tau = r[0];
+                memcpy(in.X, r + 2, sizeof in.X);
+                double t0 = now_us();
+                ctf_status_t st = ctf_app_update(&g_app, &in, &out);
+                tf[k] = now_us() - t0;
+                bad += st != CTF_OK;
+                sink += out.cmd.u[0];
+            }
+            for (long k = s0; k < s1; ++k) {
+                const double *r = rec + (size_t)(k * nrec / nsdre) * NF;
+                double U[CTF_NU];
+                double t0 = now_us();
+                int rc = sdre_min_step(r + 2, U, NULL);
+                ts[k] = now_us() - t0;
+                bad += rc != 0;
+                sink += U[0];
+            }
+            memcpy(bf, tf + f0, (size_t)(f1 - f0) * sizeof *bf);
+            memcpy(bs, ts + s0, (size_t)(s1 - s0) * sizeof *bs);
+            double mf = median_of(bf, f1 - f0), ms = median_of(bs, s1 - s0);
+            rb[b] = mf > 0.0 ? ms / mf : 0.0;
+        }
+        double ratio_blocks = median_of(rb, nblk);
+        stats(stdout, "paired_fsw_step", tf, n, 0);
+        stats(stdout, "paired_sdre_min_step", ts, nsdre, 0);
+        printf("  \"paired_blocks\": %ld,\n  \"paired_sdre_min_over_fsw_median\": %.6g,\n"
+               "  \"paired_sdre_min_over_fsw_block_median\": %.6g,\n",
+               nblk, median_of(ts, nsdre) / median_of(tf, n), ratio_blocks);
+        free(tf);
+        free(ts);
+        free(bf);
+        free(bs);
+        free(rb);
+    }
     printf("  \"sdre_min_residual_max\": %.3e,\n  \"sdre_min_residual_mean\": %.3e,\n"
            "  \"sdre_min_vs_refined_U_rel_max\": %.3e,\n",
            res_max, nsdre > 0 ? res_sum / (double)nsdre : 0.0, Udiff);
