@@ -52,6 +52,9 @@ ctf_status_t ctf_fsw_init(ctf_fsw_t *ws, const uint8_t *table, size_t len)
         return CTF_E_ARG;
     }
     st = ctf_table_load(table, len, &ws->table, &ws->scratch.table);
+    if (st == CTF_OK) { /* the step's constants of the table (the load's scratch is gone) */
+        st = ctf_thetad_prepare(&ws->table.ctl, &ws->scratch.ctl);
+    }
     if (st == CTF_OK) {
         ws->initialized = 1;
     }

@@ -161,6 +161,33 @@ ctf_status_t ctf_la_wdwt(const ctf_matw_t *A, const double d[CTF_NM], const ctf_
     return CTF_OK;
 }
 
+ctf_status_t ctf_la_mul_rows(int nout, int nk, const double *A, ptrdiff_t si, ptrdiff_t sk,
+                             const double (*B)[CTF_NX], double (*out)[CTF_NX], int skip)
+{
+    int i, j, k;
+    if (A == 0 || B == 0 || out == 0 || nout < 0 || nout > CTF_NX || nout % 2 != 0 || nk < 0 ||
+        nk > CTF_NX) {
+        return CTF_E_ARG;
+    }
+    for (i = 0; i < nout; i += 2) { /* two output rows per pass over B */
+        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
+        const double *a0 = A + i * si, *a1 = A + (i + 1) * si;
+        for (k = 0; k < nk; ++k) { /* (one loop: gcc -O3 keeps it in vector registers) */
+            const double c0 = a0[k * sk], c1 = a1[k * sk];
+            if (skip && fabs(c0) <= 0.0 && fabs(c1) <= 0.0) {
+                continue;
+            }
+            CTF_LA_AXPY12(acc0, c0, B[k]);
+            CTF_LA_AXPY12(acc1, c1, B[k]);
+        }
+        for (j = 0; j < CTF_NX; ++j) {
+            out[i][j] = acc0[j];
+            out[i + 1][j] = acc1[j];
+        }
+    }
+    return CTF_OK;
+}
+
 ctf_status_t ctf_la_axpby(double alpha, const ctf_mat_t *A, double beta, const ctf_mat_t *B,
                           ctf_mat_t *C)
 {

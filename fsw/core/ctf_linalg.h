@@ -11,6 +11,8 @@
 #ifndef CTF_LINALG_H
 #define CTF_LINALG_H
 
+#include <stddef.h>
+
 #include "ctf_dims.h"
 #include "ctf_status.h"
 
@@ -96,6 +98,16 @@ ctf_status_t ctf_la_mul_nt(const ctf_mat_t *A, const ctf_mat_t *B, ctf_mat_t *C)
 /* C = A diag(d) B^T, A and B wide (12 x 18), d of length CTF_NM. */
 ctf_status_t ctf_la_wdwt(const ctf_matw_t *A, const double d[CTF_NM], const ctf_matw_t *B,
                          ctf_mat_t *C);
+/* The product kernel of the theta-D step (ctf_thetad.c): out[i][j] = sum_{k<nk} a(i, k) B[k][j]
+ * for i < nout and j < 12, with a(i, k) = A[i * si + k * sk] (si, sk select A or A^T), the
+ * sum in the order of k from 0. Two output rows per pass over B, each accumulated in twelve
+ * partial sums (CTF_LA_AXPY12, vector registers); with skip, a pair a(i, k), a(i + 1, k)
+ * that is exactly zero skips row k of B (a NaN is not skipped; exact for a finite B). A
+ * function of its own (not inlined into the step): the compiler keeps one tight loop.
+ * CTF_E_ARG for a NULL pointer, an odd nout or nout, nk outside 0..12; out must not alias
+ * A or B. */
+ctf_status_t ctf_la_mul_rows(int nout, int nk, const double *A, ptrdiff_t si, ptrdiff_t sk,
+                             const double (*B)[CTF_NX], double (*out)[CTF_NX], int skip);
 /* C = alpha A + beta B (C may alias A or B). */
 ctf_status_t ctf_la_axpby(double alpha, const ctf_mat_t *A, double beta, const ctf_mat_t *B,
                           ctf_mat_t *C);

@@ -44,40 +44,6 @@ static const double k_probe[CTF_NX] = {
     1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 2.1
 };
 
-/* The product kernel of the step: out[i][j] = sum_{k<nk} a(i, k) B[k][j] for i < nout (even)
- * and j < 12, with a(i, k) = A[i * si + k * sk] (si, sk select A or A^T). Two output rows
- * per pass over B; with skip, a pair a(i, k), a(i + 1, k) that is exactly zero skips row k
- * of B (a NaN is not skipped). */
-static void mul_rows(int nout, int nk, const double *A, ptrdiff_t si, ptrdiff_t sk,
-                     const double (*B)[CTF_NX], double (*out)[CTF_NX], int skip)
-{
-    int i, j, k;
-    for (i = 0; i < nout; i += 2) {
-        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
-        const double *a0 = A + i * si, *a1 = A + (i + 1) * si;
-        if (skip) {
-            for (k = 0; k < nk; ++k) {
-                const double c0 = a0[k * sk], c1 = a1[k * sk];
-                if (fabs(c0) <= 0.0 && fabs(c1) <= 0.0) {
-                    continue;
-                }
-                CTF_LA_AXPY12(acc0, c0, B[k]);
-                CTF_LA_AXPY12(acc1, c1, B[k]);
-            }
-        } else {
-            for (k = 0; k < nk; ++k) {
-                const double c0 = a0[k * sk], c1 = a1[k * sk];
-                CTF_LA_AXPY12(acc0, c0, B[k]);
-                CTF_LA_AXPY12(acc1, c1, B[k]);
-            }
-        }
-        for (j = 0; j < CTF_NX; ++j) {
-            out[i][j] = acc0[j];
-            out[i + 1][j] = acc1[j];
-        }
-    }
-}
-
 /* w->AZ = rows 6..11 of (D^-1 (F - A0) D) Z, after checking that rows 0..5 of F - A0 are
  * zero. An exactly zero pair of entries of Ad skips its row of Z (the Moon factorization's
  * Ad has 3 to 6 non-zero entries per row). */
@@ -98,26 +64,17 @@ static ctf_status_t perturbation_ad(const ctf_thetad_config_t *cfg, ctf_thetad_w
             ad[r][j] = (w->FY2.m[R0 + r][j] - cfg->A0.m[R0 + r][j]) * (cfg->D[j] * di);
         }
     }
-    mul_rows(NR, CTF_NX, &ad[0][0], CTF_NX, 1, (const double(*)[CTF_NX])cfg->Z.m, &w->E.m[R0], 1);
-    return CTF_OK;
+    return ctf_la_mul_rows(NR, CTF_NX, &ad[0][0], CTF_NX, 1, (const double(*)[CTF_NX])cfg->Z.m,
+                           &w->E.m[R0], 1);
 }
 
-/* w->WT = rows 6..11 of (D T0 D) Z (W^T, W = Z^T (D T0 D) columns 6..11, T0 symmetric);
- * w->g1, w->g2 = diagonals of D^-1 G1 D^-1, D^-1 G2 D^-1 (rows 6..11): Bd = Bm(X) - Bm0 is
+/* w->g1, w->g2 = diagonals of D^-1 G1 D^-1, D^-1 G2 D^-1 (rows 6..11): Bd = Bm(X) - Bm0 is
  * non-zero only at (6+i, i), so
  *   G1 = Bm0 R^-1 Bd^T + Bd R^-1 Bm0^T = diag(2 Bm0[6+i][i] R^-1_i dB_i),
- *   G2 = Bd R^-1 Bd^T = diag(R^-1_i dB_i^2),   dB_i = B(X)_ii - Bm0[6+i][i];
- * w->g0 = the diagonal of D^-1 G0 D^-1 (G0 is diagonal: ctf_thetad_check_structure). */
+ *   G2 = Bd R^-1 Bd^T = diag(R^-1_i dB_i^2),   dB_i = B(X)_ii - Bm0[6+i][i]. */
 static void perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
 {
-    double(*tz)[CTF_NX] = w->V.m; /* columns 0..5: D T0 D, columns 6..11 (V not yet in use) */
-    int i, k;
-    for (k = 0; k < CTF_NX; ++k) {
-        for (i = 0; i < NR; ++i) {
-            tz[k][i] = cfg->T0.m[k][R0 + i] * (cfg->D[k] * cfg->D[R0 + i]);
-        }
-    }
-    mul_rows(NR, CTF_NX, &tz[0][0], 1, CTF_NX, (const double(*)[CTF_NX])cfg->Z.m, w->WT, 0);
+    int i;
     for (i = 0; i < CTF_NU; ++i) { /* D^-1 G D^-1 */
         const double b0 = cfg->Bm0.m[R0 + i][i];
         const double db = w->bdiag[i] - b0;
@@ -125,9 +82,35 @@ static void perturbation_gains(const ctf_thetad_config_t *cfg, ctf_thetad_work_t
         w->g1[i] = 2.0 * b0 * cfg->Rinv[i] * db / d2;
         w->g2[i] = cfg->Rinv[i] * db * db / d2;
     }
+}
+
+/* w->WT = rows 6..11 of (D T0 D) Z (W^T, W = Z^T (D T0 D) columns 6..11, T0 symmetric);
+ * w->g0 = the diagonal of D^-1 G0 D^-1 (G0 is diagonal: ctf_thetad_check_structure). Both
+ * depend on the table only. */
+ctf_status_t ctf_thetad_prepare(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
+{
+    double(*tz)[CTF_NX]; /* columns 0..5: D T0 D, columns 6..11 (V: the step's scratch) */
+    ctf_status_t st;
+    int i, k;
+    if (cfg == 0 || w == 0) {
+        return CTF_E_ARG;
+    }
+    tz = w->V.m;
+    for (k = 0; k < CTF_NX; ++k) {
+        for (i = 0; i < NR; ++i) {
+            tz[k][i] = cfg->T0.m[k][R0 + i] * (cfg->D[k] * cfg->D[R0 + i]);
+        }
+    }
+    st = ctf_la_mul_rows(NR, CTF_NX, &tz[0][0], 1, CTF_NX, (const double(*)[CTF_NX])cfg->Z.m,
+                         w->WT, 0);
+    if (st != CTF_OK) {
+        return st;
+    }
     for (i = 0; i < CTF_NX; ++i) {
         w->g0[i] = cfg->G0.m[i][i] / (cfg->D[i] * cfg->D[i]);
     }
+    w->prep = cfg;
+    return CTF_OK;
 }
 
 /* t[0..11] += a x[0..11] on rows that do not overlap (restrict: vector instructions). */
@@ -162,8 +145,9 @@ static void symmetric_rhs(ctf_mat_t *C, double z, double cv[CTF_NX])
  * (Eq. B.9-B.10, first order), formed as -zeta1 (R + R^T) with R = W E1,
  * E1 = (Ad Z)6 - 1/2 diag(g1) W^T: the rank-one terms of G1 folded into one 12 x 6 x 12
  * product. w->AZ holds E1 afterwards; w->cv = C1 v. */
-static void rhs1(ctf_thetad_work_t *w)
+static ctf_status_t rhs1(ctf_thetad_work_t *w)
 {
+    ctf_status_t st;
     int r, j;
     for (r = 0; r < NR; ++r) {
         const double h = 0.5 * w->g1[r];
@@ -171,9 +155,12 @@ static void rhs1(ctf_thetad_work_t *w)
             w->E.m[R0 + r][j] -= h * w->WT[r][j];
         }
     }
-    mul_rows(CTF_NX, NR, &w->WT[0][0], 1, CTF_NX, (const double(*)[CTF_NX]) & w->E.m[R0], w->Y1.m,
-             0);
-    symmetric_rhs(&w->Y1, w->zeta[0], w->cv);
+    st = ctf_la_mul_rows(CTF_NX, NR, &w->WT[0][0], 1, CTF_NX, (const double(*)[CTF_NX]) & w->E.m[R0],
+                         w->Y1.m, 0);
+    if (st == CTF_OK) {
+        symmetric_rhs(&w->Y1, w->zeta[0], w->cv);
+    }
+    return st;
 }
 
 /* FY2 := Z^T C2 Z (Eq. B.11-B.12, second order) in Schur coordinates:
@@ -184,14 +171,18 @@ static void rhs1(ctf_thetad_work_t *w)
  * but the last is folded into one product, C2 = -zeta2 (R + R^T), R = V^T E - 1/2 W G2 W^T,
  * E = [-1/2 G0_0 V0; E1 - 1/2 diag(g1) W^T - 1/2 G0_6 V6] (rows 0..5, 6..11; E1 of rhs1,
  * G0 = diag(G0_0, G0_6)). */
-static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
+static ctf_status_t rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
 {
     ctf_mat_t *R = &w->FY2;      /* F is no longer needed */
     double(*E)[CTF_NX] = w->E.m; /* rows 6..11: E1 of rhs1 */
     const ctf_mat_t *V = &w->V;
+    ctf_status_t st;
     int i, j, r;
-    mul_rows(CTF_NX, CTF_NX, &cfg->Z.m[0][0], CTF_NX, 1, (const double(*)[CTF_NX])w->Y1.m, w->V.m,
-             0);
+    st = ctf_la_mul_rows(CTF_NX, CTF_NX, &cfg->Z.m[0][0], CTF_NX, 1, (const double(*)[CTF_NX])w->Y1.m,
+                         w->V.m, 0);
+    if (st != CTF_OK) {
+        return st;
+    }
     for (r = 0; r < R0; ++r) {
         const double h = -0.5 * w->g0[r];
         for (j = 0; j < CTF_NX; ++j) {
@@ -204,7 +195,10 @@ static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
             E[R0 + r][j] -= h1 * w->WT[r][j] + h0 * V->m[R0 + r][j];
         }
     }
-    mul_rows(CTF_NX, CTF_NX, &V->m[0][0], 1, CTF_NX, (const double(*)[CTF_NX])E, R->m, 0);
+    st = ctf_la_mul_rows(CTF_NX, CTF_NX, &V->m[0][0], 1, CTF_NX, (const double(*)[CTF_NX])E, R->m, 0);
+    if (st != CTF_OK) {
+        return st;
+    }
     for (r = 0; r < NR; ++r) { /* - 1/2 W G2 W^T: B's X-dependent diagonal entries only */
         const double h = -0.5 * w->g2[r];
         const double *wr = w->WT[r];
@@ -216,6 +210,7 @@ static void rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
         }
     }
     symmetric_rhs(R, w->zeta[1], w->cv);
+    return CTF_OK;
 }
 
 /* Pe = sym(T0) e + D^-1 Z (Y1 + Y2) Z^T D^-1 e   (P = T0 + T1 + T2, T_i = D^-1 Z Y_i Z^T D^-1). */
@@ -381,15 +376,22 @@ static ctf_status_t step(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w, d
          * a later change of S shows in the probe residuals, which read all of S) */
         ctf_lyap_partition(&cfg->S, &blk);
         probe_sv(&cfg->S, w->sv, w->sa);
-        st = perturbation_ad(cfg, w);
+        st = (w->prep == cfg) ? CTF_OK : ctf_thetad_prepare(cfg, w); /* W^T, g0 */
+        if (st == CTF_OK) {
+            st = perturbation_ad(cfg, w);
+        }
         if (st == CTF_OK) {
             perturbation_gains(cfg, w);
-            rhs1(w);
+            st = rhs1(w);
+        }
+        if (st == CTF_OK) {
             st = ctf_lyap_solve_qt_sym(&cfg->S, &blk, &w->Y1, &w->V); /* V: not yet used */
         }
         if (st == CTF_OK) {
             w->lyap_res[0] = probe_residual(&cfg->S, &w->Y1, w->cv, w->sv, w->sa);
-            rhs2(cfg, w);
+            st = rhs2(cfg, w);
+        }
+        if (st == CTF_OK) {
             st = ctf_lyap_solve_qt_sym(&cfg->S, &blk, &w->FY2, &w->V); /* V: no longer used */
         }
         if (st == CTF_OK) {

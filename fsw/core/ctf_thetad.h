@@ -62,7 +62,8 @@ typedef struct {
 #define CTF_THETAD_AD_ROWS (CTF_NX - CTF_THETAD_AD_ROW0)
 
 /* Scratch and last intermediate results of one step, in the Schur coordinates of Acl
- * (D^-1 Acl D = Z S Z^T; a matrix M there is Z^T M Z). 6176 bytes (the dense reference's,
+ * (D^-1 Acl D = Z S Z^T; a matrix M there is Z^T M Z), and the table's constants of the step
+ * (prep, WT, g0: ctf_thetad_prepare). 6184 bytes (the dense reference's,
  * ctf_tref_work_t in tests/oracle/ctf_oracle_thetad.h, is about three times that), below the
  * table validation's scratch it shares memory with (ctf_fsw.h): the fast path needs no
  * 12 x 18 matrix, no second Lyapunov workspace and no copy of S^T (docs/performance.md). */
@@ -78,11 +79,14 @@ typedef struct {
     /* rows 6..11: (F(X) - A0) Z, then E1 = (Ad Z)6 - 1/2 diag(g1) W^T (rhs1), then the rows
      * 6..11 of E (rhs2); rows 0..5: the rows 0..5 of E (ctf_thetad.c) */
     ctf_mat_t E;
-    double WT[CTF_THETAD_AD_ROWS][CTF_NX]; /* W^T: rows 6..11 of (D T0 D) Z */
+    /* the table's constants of the step, formed by ctf_thetad_prepare for the config *prep:
+     * W^T (rows 6..11 of (D T0 D) Z) and, below, g0 */
+    const ctf_thetad_config_t *prep;
+    double WT[CTF_THETAD_AD_ROWS][CTF_NX];
     double bdiag[CTF_NU];                  /* diagonal of B(X) (rows 6..11) */
     double g1[CTF_NU];                     /* D^-1 G1 D^-1 = diag(0, g1) (rows 6..11) */
     double g2[CTF_NU];                     /* D^-1 G2 D^-1 = diag(0, g2) */
-    double g0[CTF_NX];                     /* diagonal of D^-1 G0 D^-1 */
+    double g0[CTF_NX];                     /* diagonal of D^-1 G0 D^-1 (ctf_thetad_prepare) */
     double sv[CTF_NX], sa[CTF_NX];         /* S v and |S| v of the probe v */
     double zeta[2];
     double e[CTF_NX];   /* X - Xr */
@@ -92,7 +96,7 @@ typedef struct {
     double cv[CTF_NX];  /* C v of the probe residual (before the in-place solve) */
     double lyap_res[2]; /* relative residuals of the two solves along the probe v */
 } ctf_thetad_work_t;
-CTF_STATIC_ASSERT(sizeof(ctf_thetad_work_t) == 6176u, thetad_work_bytes);
+CTF_STATIC_ASSERT(sizeof(ctf_thetad_work_t) == 6184u, thetad_work_bytes);
 
 /* D = diag(Q)^-1/2 (1 where Q_ii <= 0): the state scaling in which the online Lyapunov
  * equations are solved. Acl^T T + T Acl = C is the same equation as
@@ -101,6 +105,14 @@ CTF_STATIC_ASSERT(sizeof(ctf_thetad_work_t) == 6176u, thetad_work_bytes);
  * Acl only to rounding of its largest entries, and the entries of T1, T2 that the small
  * controls see lose up to 6 digits; in the scaled state every entry keeps its own accuracy. */
 ctf_status_t ctf_thetad_scaling(const double Q[CTF_NX], double D[CTF_NX]);
+
+/* Forms the step's constants of the config cfg in w: W^T = rows 6..11 of (D T0 D) Z and the
+ * diagonal of D^-1 G0 D^-1 (T0, Z, D, G0 of the table: 864 multiply-adds that every step
+ * would otherwise repeat), and records cfg in w->prep. ctf_fsw_init calls it after the
+ * table is loaded (the load's scratch shares memory with w); ctf_thetad_step calls it when
+ * w->prep is not cfg. A caller that changes T0, Z, D or G0 of a config in place calls it
+ * again. CTF_E_ARG for a NULL pointer. */
+ctf_status_t ctf_thetad_prepare(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w);
 
 /* One controller evaluation: U (CTF_NU, non-dimensional, feedback only) at time tau >= 0
  * and state X. Errors: CTF_E_INPUT_NONFINITE / CTF_E_INPUT_DOMAIN for a rejected input
