@@ -120,17 +120,32 @@ static inline void row_add(double *restrict t, double a, const double *restrict 
 }
 
 /* C := -z (R + R^T) with R in C on entry, both triangles; cv = C v, the probe's right-hand
- * side (ctf_thetad_probe_rhs), as the combination sum_i v_i C[i] of C's rows (C symmetric). */
+ * side (ctf_thetad_probe_rhs), as the combination sum_i v_i C[i] of C's rows (C symmetric).
+ * In 2 x 2 blocks of C and their mirrors (each entry the same two operations, fewer passes). */
 static void symmetric_rhs(ctf_mat_t *C, double z, double cv[CTF_NX])
 {
     double acc[CTF_NX] = { 0.0 };
+    const double nz = -z, d2 = -2.0 * z;
     int i, j;
-    for (i = 0; i < CTF_NX; ++i) {
-        C->m[i][i] = -2.0 * z * C->m[i][i];
-        for (j = i + 1; j < CTF_NX; ++j) {
-            const double cij = -z * (C->m[i][j] + C->m[j][i]);
-            C->m[i][j] = cij;
-            C->m[j][i] = cij;
+    for (i = 0; i < CTF_NX; i += 2) {
+        double *ci = C->m[i], *ci1 = C->m[i + 1];
+        const double off = nz * (ci[i + 1] + ci1[i]);
+        ci[i] = d2 * ci[i];
+        ci1[i + 1] = d2 * ci1[i + 1];
+        ci[i + 1] = off;
+        ci1[i] = off;
+        for (j = i + 2; j < CTF_NX; j += 2) {
+            double *cj = C->m[j], *cj1 = C->m[j + 1];
+            const double a = nz * (ci[j] + cj[i]), b = nz * (ci[j + 1] + cj1[i]);
+            const double c = nz * (ci1[j] + cj[i + 1]), d = nz * (ci1[j + 1] + cj1[i + 1]);
+            ci[j] = a;
+            ci[j + 1] = b;
+            ci1[j] = c;
+            ci1[j + 1] = d;
+            cj[i] = a;
+            cj[i + 1] = c;
+            cj1[i] = b;
+            cj1[i + 1] = d;
         }
     }
     for (i = 0; i < CTF_NX; ++i) {
