@@ -14,7 +14,9 @@ from this one run (ratios from the same run). Steps:
    of the three per state), two SDRE steps
    (BENCH_SDRE_N states evenly spread): the project's SDRE baseline ctf_gen_sdre (residual
    ~1e-12: Schur solves and Newton refinement) and a stripped one (a single scaled
-   Hamiltonian Schur solve, residual up to ~1e-6); the plant RK4 step (1e5 states);
+   Hamiltonian Schur solve, residual up to ~1e-6); the flight step and the one-Schur SDRE
+   step again in 50 alternating blocks (the paired ratio of the targets: both see the same
+   machine load); the plant RK4 step (1e5 states);
 3. the Python reference controller (harness/ctfsil/control.py, ReferenceController.control)
    on BENCH_PY_N states evenly spread;
 4. callgrind instructions per call of the flight entry point ctf_app_update and of the
@@ -182,6 +184,10 @@ STEP_ROWS = (
     ("dense_thetad_step_min_of_reps", "the same, fastest of 3 passes per state"),
     ("sdre_min_step", "SDRE, one scaled Hamiltonian Schur solve + law"),
     ("sdre_step", "SDRE, the ground tool's `ctf_gen_sdre` (+ Newton refinement) + law"),
+    ("paired_fsw_step", "paired: the flight step `ctf_app_update`, in {blocks} blocks alternating "
+                        "with the next row's"),
+    ("paired_sdre_min_step", "paired: SDRE, one scaled Schur solve + law, in the same {blocks} "
+                             "blocks"),
     ("python_step", "Python reference controller (numpy/scipy)"),
     ("plant_rk4", "plant RK4 sub-step `ctf_plant_rk4` (sim.rk4_step_s = {rk4} s)"),
 )
@@ -202,14 +208,21 @@ def render(res: dict) -> str:
          "## Steps (wall time, CLOCK_MONOTONIC per call)", "",
          "| step | n | median µs | p99 µs | max µs |", "|---|---:|---:|---:|---:|"]
     for k, name in STEP_ROWS:
+        if k not in res:  # (a results.json written before the paired rows)
+            continue
         d = res[k]
-        name = name.format(rk4=f"{res.get('rk4_step_s', 1):g}")
+        name = name.format(rk4=f"{res.get('rk4_step_s', 1):g}", blocks=res.get("paired_blocks"))
         L.append(f"| {name} | {d['n']} | {d['median_us']:.3f} | {d['p99_us']:.3f} | "
                  f"{d['max_us']:.1f} |")
     r = res["ratios"]
     L += ["", f"Ratios of the medians to the flight step's: SDRE (one Schur solve) "
           f"{r['sdre_min_over_fsw_median']:.1f}×, SDRE (`ctf_gen_sdre`) "
           f"{r['sdre_refined_over_fsw_median']:.1f}×, Python {r['python_over_fsw_median']:.0f}×. "
+          + (f"Paired (the two steps in {res['paired_blocks']} alternating blocks on the same "
+             f"states): SDRE (one Schur solve) / flight step "
+             f"{r['sdre_min_over_fsw_paired_median']:.1f}× (ratio of the medians), "
+             f"{r['sdre_min_over_fsw_paired_block_median']:.1f}× (median of the blocks' "
+             f"ratios of medians). " if "sdre_min_over_fsw_paired_median" in r else "") +
           f"One-Schur SDRE: Riccati residual max {res['sdre_min_residual_max']:.1e}, U within "
           f"{res['sdre_min_vs_refined_U_rel_max']:.1e} of the refined one; mean Newton steps "
           f"of `ctf_gen_sdre` {res['sdre_newton_steps_mean']:.2f}.", "",
@@ -314,12 +327,18 @@ def main(argv: list[str] | None = None) -> int:
     for k in ("fsw_step", "thetad_step", "dense_thetad_step", "fsw_step_min_of_reps",
               "thetad_step_min_of_reps", "dense_thetad_step_min_of_reps", "sdre_step",
               "sdre_min_step", "plant_rk4", "sdre_newton_steps_mean",
-              "sdre_min_residual_max", "sdre_min_residual_mean", "sdre_min_vs_refined_U_rel_max"):
+              "sdre_min_residual_max", "sdre_min_residual_mean", "sdre_min_vs_refined_U_rel_max",
+              "paired_fsw_step", "paired_sdre_min_step", "paired_blocks",
+              "paired_sdre_min_over_fsw_median", "paired_sdre_min_over_fsw_block_median"):
         res[k] = c[k]
     # 3. Python reference
     res["python_step"] = python_reference(scn, hist, a.py_n)
     fm = res["fsw_step"]["median_us"]
     res["ratios"] = {"sdre_min_over_fsw_median": res["sdre_min_step"]["median_us"] / fm,
+                     # the same two steps timed in alternating blocks (ctf-bench --pair-blocks)
+                     "sdre_min_over_fsw_paired_median": res["paired_sdre_min_over_fsw_median"],
+                     "sdre_min_over_fsw_paired_block_median":
+                         res["paired_sdre_min_over_fsw_block_median"],
                      "sdre_refined_over_fsw_median": res["sdre_step"]["median_us"] / fm,
                      "python_over_fsw_median": res["python_step"]["median_us"] / fm}
     # 4. callgrind
@@ -369,7 +388,10 @@ def main(argv: list[str] | None = None) -> int:
         "fsw_median_le_5us": res["fsw_step"]["median_us"] <= 5.0,
         "fsw_median_fastest_of_3_le_5us": res["fsw_step_min_of_reps"]["median_us"] <= 5.0,
         "sdre_ratio_ge_20": res["ratios"]["sdre_refined_over_fsw_median"] >= 20.0,
-        "sdre_one_schur_ratio_ge_20": res["ratios"]["sdre_min_over_fsw_median"] >= SDRE_RATIO_MIN,
+        # by wall time in the same run: the paired measurement (both steps in alternating
+        # blocks, so both see the same load of the shared machine)
+        "sdre_one_schur_ratio_ge_20":
+            res["ratios"]["sdre_min_over_fsw_paired_median"] >= SDRE_RATIO_MIN,
         "python_ratio_ge_1000": res["ratios"]["python_over_fsw_median"] >= 1000.0,
         "batch_ge_1e5_steps_per_s": res["batch_2days"]["steps_per_s"] >= 1e5,
         "paper_length_le_5s": res["batch_paper_length"]["wall_s"] <= 5.0,
