@@ -262,6 +262,7 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
                                    ctf_mat_t *T)
 {
     int bi, bj, a, i, lo[CTF_NX];
+    double sd[CTF_NX]; /* the diagonal of S */
     ctf_status_t st;
     if (S == 0 || blk == 0 || CY == 0 || T == 0 || T == CY) {
         return CTF_E_ARG;
@@ -281,6 +282,9 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
      * lo[i] after block row I; what they write before it is never read. Y_JI = Y_IJ^T is
      * written at once. */
     *T = *CY;
+    for (i = 0; i < CTF_NX; ++i) {
+        sd[i] = S->m[i][i];
+    }
     for (bi = 0; bi < blk->nblk; ++bi) { /* lo[i]: the first column row i still reads */
         for (a = 0; a < blk->size[bi]; ++a) {
             lo[blk->start[bi] + a] = blk->start[bi];
@@ -292,7 +296,7 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
             const int j0 = blk->start[bj], q = blk->size[bj];
             double M[SMALL_MAX][SMALL_MAX], r[SMALL_MAX], yv[SMALL_MAX];
             if (p == 1 && q == 1) { /* the common 1x1 case without the block machinery */
-                const double den = S->m[i0][i0] + S->m[j0][j0];
+                const double den = sd[i0] + sd[j0];
                 double y;
                 if (!(fabs(den) > 0.0)) {
                     return CTF_E_NUMERIC;
@@ -347,12 +351,15 @@ ctf_status_t ctf_lyap_solve_qt_sym(const ctf_mat_t *S, const ctf_lyap_blocks_t *
                 row_sub2(T->m[i0 + 1], yv[2], S->m[j0], yv[3], S->m[j0 + 1], j0 + 2);
             }
         }
-        for (i = i0 + p; i < CTF_NX; ++i) { /* the later rows: S_ki Y_kj + Y_ki S_kj */
-            if (p == 1) {
-                row_sub2(T->m[i], S->m[i0][i], CY->m[i0], CY->m[i0][i], S->m[i0], lo[i]);
-            } else {
-                row_sub4(T->m[i], S->m[i0][i], CY->m[i0], CY->m[i0][i], S->m[i0], S->m[i0 + 1][i],
-                         CY->m[i0 + 1], CY->m[i0 + 1][i], S->m[i0 + 1], lo[i]);
+        if (p == 1) { /* the later rows: S_ki Y_kj + Y_ki S_kj */
+            const double *y0 = CY->m[i0], *s0 = S->m[i0];
+            for (i = i0 + 1; i < CTF_NX; ++i) {
+                row_sub2(T->m[i], s0[i], y0, y0[i], s0, lo[i]);
+            }
+        } else {
+            const double *y0 = CY->m[i0], *s0 = S->m[i0], *y1 = CY->m[i0 + 1], *s1 = S->m[i0 + 1];
+            for (i = i0 + 2; i < CTF_NX; ++i) {
+                row_sub4(T->m[i], s0[i], y0, y0[i], s0, s1[i], y1, y1[i], s1, lo[i]);
             }
         }
     }
