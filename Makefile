@@ -55,12 +55,15 @@ module_inc = $(if $(filter $(1),$(MODULES)),$(INC_$(1)),$(INC_ALL))
 src_inc = $(call module_inc,$(patsubst %/,%,$(dir $(1))))
 CPPFLAGS := $(CPPDEFS) $(INC_ALL)
 CFLAGS := $(WARN) -O2 -g
-# The flight core's objects (and only they) are built at -O3: OPT_<folder> is added after
-# CFLAGS in the object rule below. gcc keeps IEEE semantics at every -O level without
-# -ffast-math, and -std=c99 implies -ffp-contract=off (no fused multiply-adds), so the
-# results are the same bits as at -O2 (ctf-batch histories compared with cmp), while the
-# step's row kernels take fewer instructions (docs/performance.md §1).
+# Optimisation of the flight core, in this one place. On the host every object of fsw/core is
+# built at -O3 (OPT_<folder> is added after CFLAGS in the object rule below); the Cortex-M7
+# image (mk/pil.mk) builds only the two row kernels at -O3 (FSW_ARM_O3_SRC), as -O3 for all of
+# fsw/core would take the image past its 64 KiB of flash. gcc keeps IEEE semantics at every
+# -O level without -ffast-math, and -std=c99 implies -ffp-contract=off (no fused
+# multiply-adds), so the results are the same bits as at -O2 (ctf-batch histories compared
+# with cmp), while the step takes fewer instructions (docs/performance.md §1, §3).
 OPT_fsw/core := -O3
+FSW_ARM_O3_SRC := fsw/core/ctf_linalg.c fsw/core/ctf_lyap.c
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 GENFLAGS := -std=c99 -O2 -g -w -D_DEFAULT_SOURCE
 LDLIBS_HOST := -lcjson -lm

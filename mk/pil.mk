@@ -22,7 +22,7 @@ $(ARM_DIR)/.stamp-apt:
 
 ARM_HDRS := $(wildcard fsw/core/*.h fsw/link/*.h fsw/target/*.h)
 $(ARM_DIR)/%.o: fsw/core/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
-	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(INC_fsw/core) -c $< -o $@
+	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(if $(filter $<,$(FSW_ARM_O3_SRC)),-O3) $(INC_fsw/core) -c $< -o $@
 $(ARM_DIR)/%.o: fsw/link/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
 	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(INC_fsw/link) -c $< -o $@
 $(ARM_DIR)/%.o: fsw/target/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
