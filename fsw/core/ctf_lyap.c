@@ -227,7 +227,30 @@ void ctf_lyap_partition(const ctf_mat_t *S, ctf_lyap_blocks_t *blk)
 #define SUB2_(j) t[j] -= a * x[j] + b * y[j]
 #define SUB1_(j) t[j] -= a * x[j]
 #define SUB4_(j) t[j] -= (a * x[j] + b * y[j]) + (c * u[j] + d * v[j])
-#define PAIRS_(OP)                                                                                     switch (from >> 1) {                                                                               case 0:                                                                                                OP(0);                                                                                             OP(1);                                                                                             /* fall through */                                                                             case 1:                                                                                                OP(2);                                                                                             OP(3);                                                                                             /* fall through */                                                                             case 2:                                                                                                OP(4);                                                                                             OP(5);                                                                                             /* fall through */                                                                             case 3:                                                                                                OP(6);                                                                                             OP(7);                                                                                             /* fall through */                                                                             case 4:                                                                                                OP(8);                                                                                             OP(9);                                                                                             /* fall through */                                                                             case 5:                                                                                                OP(10);                                                                                            OP(11);                                                                                            break;                                                                                         default:                                                                                               break;                                                                                         }
+#define PAIRS_(OP)                                                                                 \
+    switch (from >> 1) {                                                                           \
+        case 0:                                                                                    \
+            OP(0);                                                                                 \
+            OP(1); /* fall through */                                                              \
+        case 1:                                                                                    \
+            OP(2);                                                                                 \
+            OP(3); /* fall through */                                                              \
+        case 2:                                                                                    \
+            OP(4);                                                                                 \
+            OP(5); /* fall through */                                                              \
+        case 3:                                                                                    \
+            OP(6);                                                                                 \
+            OP(7); /* fall through */                                                              \
+        case 4:                                                                                    \
+            OP(8);                                                                                 \
+            OP(9); /* fall through */                                                              \
+        case 5:                                                                                    \
+            OP(10);                                                                                \
+            OP(11);                                                                                \
+            break;                                                                                 \
+        default:                                                                                   \
+            break;                                                                                 \
+    }
 static inline void row_sub2(double *restrict t, double a, const double *restrict x, double b,
                             const double *restrict y, int from)
 {

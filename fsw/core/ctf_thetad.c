@@ -101,8 +101,8 @@ ctf_status_t ctf_thetad_prepare(const ctf_thetad_config_t *cfg, ctf_thetad_work_
             tz[k][i] = cfg->T0.m[k][R0 + i] * (cfg->D[k] * cfg->D[R0 + i]);
         }
     }
-    st = ctf_la_mul_rows(NR, CTF_NX, &tz[0][0], 1, CTF_NX, (const double(*)[CTF_NX])cfg->Z.m,
-                         w->WT, 0);
+    st = ctf_la_mul_rows(NR, CTF_NX, &tz[0][0], 1, CTF_NX, (const double(*)[CTF_NX])cfg->Z.m, w->WT,
+                         0);
     if (st != CTF_OK) {
         return st;
     }
@@ -170,8 +170,8 @@ static ctf_status_t rhs1(ctf_thetad_work_t *w)
             w->E.m[R0 + r][j] -= h * w->WT[r][j];
         }
     }
-    st = ctf_la_mul_rows(CTF_NX, NR, &w->WT[0][0], 1, CTF_NX, (const double(*)[CTF_NX]) & w->E.m[R0],
-                         w->Y1.m, 0);
+    st = ctf_la_mul_rows(CTF_NX, NR, &w->WT[0][0], 1, CTF_NX,
+                         (const double(*)[CTF_NX]) & w->E.m[R0], w->Y1.m, 0);
     if (st == CTF_OK) {
         symmetric_rhs(&w->Y1, w->zeta[0], w->cv);
     }
@@ -193,8 +193,8 @@ static ctf_status_t rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
     const ctf_mat_t *V = &w->V;
     ctf_status_t st;
     int i, j, r;
-    st = ctf_la_mul_rows(CTF_NX, CTF_NX, &cfg->Z.m[0][0], CTF_NX, 1, (const double(*)[CTF_NX])w->Y1.m,
-                         w->V.m, 0);
+    st = ctf_la_mul_rows(CTF_NX, CTF_NX, &cfg->Z.m[0][0], CTF_NX, 1,
+                         (const double(*)[CTF_NX])w->Y1.m, w->V.m, 0);
     if (st != CTF_OK) {
         return st;
     }
@@ -210,7 +210,8 @@ static ctf_status_t rhs2(const ctf_thetad_config_t *cfg, ctf_thetad_work_t *w)
             E[R0 + r][j] -= h1 * w->WT[r][j] + h0 * V->m[R0 + r][j];
         }
     }
-    st = ctf_la_mul_rows(CTF_NX, CTF_NX, &V->m[0][0], 1, CTF_NX, (const double(*)[CTF_NX])E, R->m, 0);
+    st = ctf_la_mul_rows(CTF_NX, CTF_NX, &V->m[0][0], 1, CTF_NX, (const double(*)[CTF_NX])E, R->m,
+                         0);
     if (st != CTF_OK) {
         return st;
     }

@@ -83,11 +83,11 @@ typedef struct {
      * W^T (rows 6..11 of (D T0 D) Z) and, below, g0 */
     const ctf_thetad_config_t *prep;
     double WT[CTF_THETAD_AD_ROWS][CTF_NX];
-    double bdiag[CTF_NU];                  /* diagonal of B(X) (rows 6..11) */
-    double g1[CTF_NU];                     /* D^-1 G1 D^-1 = diag(0, g1) (rows 6..11) */
-    double g2[CTF_NU];                     /* D^-1 G2 D^-1 = diag(0, g2) */
-    double g0[CTF_NX];                     /* diagonal of D^-1 G0 D^-1 (ctf_thetad_prepare) */
-    double sv[CTF_NX], sa[CTF_NX];         /* S v and |S| v of the probe v */
+    double bdiag[CTF_NU];          /* diagonal of B(X) (rows 6..11) */
+    double g1[CTF_NU];             /* D^-1 G1 D^-1 = diag(0, g1) (rows 6..11) */
+    double g2[CTF_NU];             /* D^-1 G2 D^-1 = diag(0, g2) */
+    double g0[CTF_NX];             /* diagonal of D^-1 G0 D^-1 (ctf_thetad_prepare) */
+    double sv[CTF_NX], sa[CTF_NX]; /* S v and |S| v of the probe v */
     double zeta[2];
     double e[CTF_NX];   /* X - Xr */
     double ez[CTF_NX];  /* Z^T D^-1 e */

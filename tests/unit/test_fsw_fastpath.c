@@ -12,6 +12,8 @@
  *    T_TOL);
  *  - the LQR design agrees exactly in structure (P = T0);
  *  - rejected inputs give the same status and U = 0;
+ *  - the step's table constants (ctf_thetad_prepare): W^T against the product written out,
+ *    and a work struct prepared for another table is prepared again by the step;
  *  - the structure the fast path relies on is enforced by the table validation: a Bm0
  *    entry off B's pattern or a G0 off-diagonal entry is CTF_E_TABLE_MODEL.
  */
@@ -53,6 +55,14 @@ static ctf_table_t g_paper, g_stable, g_tuned;
 static ctf_thetad_work_t g_fast;
 static ctf_thetad_diag_t g_diag;
 static ctf_tref_work_t g_ref;
+
+static void close_or_fail(double got, double want, double tol)
+{
+    if (!(fabs(got - want) <= tol * fabs(want))) {
+        print_error("got %.17g, want %.17g\n", got, want);
+        fail();
+    }
+}
 
 /* The stable scenario of tests/py/test_sil.py (stable_scenario): Bryson-rule weights on
  * physical scales, small initial offset, zero rates, feed-forward on. */
@@ -261,6 +271,48 @@ static void test_rejections_match(void **state)
     }
 }
 
+/* The step's table constants (ctf_thetad_prepare): W^T against the product written out here,
+ * rows 6..11 of (D T0 D) Z, relative to the size of its terms; a work struct prepared for
+ * one table and then stepped with another re-prepares (the same U, bit for bit, as a work
+ * struct used with that table alone); a NULL argument is CTF_E_ARG. */
+static void test_prepared_constants(void **state)
+{
+    static ctf_thetad_work_t w1, w2;
+    const ctf_thetad_config_t *c = &g_tuned.ctl;
+    double X[N], U1[CTF_NU], U2[CTF_NU], worst = 0.0;
+    int r, j, k, i;
+    (void)state;
+    assert_int_equal(ctf_thetad_prepare(NULL, &w1), CTF_E_ARG);
+    assert_int_equal(ctf_thetad_prepare(c, NULL), CTF_E_ARG);
+    assert_int_equal(ctf_thetad_prepare(c, &w1), CTF_OK);
+    assert_ptr_equal(w1.prep, c);
+    for (r = 0; r < CTF_THETAD_AD_ROWS; ++r) {
+        for (j = 0; j < N; ++j) {
+            double sum = 0.0, size = 0.0;
+            for (k = 0; k < N; ++k) {
+                const double t = c->D[k] * c->T0.m[k][CTF_THETAD_AD_ROW0 + r] *
+                                 c->D[CTF_THETAD_AD_ROW0 + r] * c->Z.m[k][j];
+                sum += t;
+                size += fabs(t);
+            }
+            worst = fmax(worst, fabs(w1.WT[r][j] - sum) / size);
+        }
+    }
+    for (i = 0; i < N; ++i) {
+        close_or_fail(w1.g0[i], c->G0.m[i][i] / (c->D[i] * c->D[i]), 1e-15);
+    }
+    print_message("[ figure ] prepared W^T vs the product written out: %.3e of its terms\n", worst);
+    assert_true(worst <= 1e-15);
+    for (i = 0; i < N; ++i) {
+        X[i] = g_tuned.X0[i] + 1e-3 * (double)(i + 1) * (fabs(g_tuned.X0[i]) + 1e-3);
+    }
+    assert_int_equal(ctf_thetad_prepare(&g_paper.ctl, &w2), CTF_OK);
+    assert_int_equal(ctf_thetad_step(c, &w1, 2.0, X, U1), CTF_OK);
+    assert_int_equal(ctf_thetad_step(c, &w2, 2.0, X, U2), CTF_OK); /* prepared for paper.json */
+    assert_ptr_equal(w2.prep, c);
+    assert_memory_equal(U1, U2, sizeof U1);
+}
+
 static void test_structure_is_validated(void **state)
 {
     static ctf_table_t t;
@@ -284,9 +336,13 @@ static void test_structure_is_validated(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_paper_table),      cmocka_unit_test(test_stable_table),
-        cmocka_unit_test(test_tuned_table),      cmocka_unit_test(test_lqr_design),
-        cmocka_unit_test(test_rejections_match), cmocka_unit_test(test_structure_is_validated),
+        cmocka_unit_test(test_paper_table),
+        cmocka_unit_test(test_stable_table),
+        cmocka_unit_test(test_tuned_table),
+        cmocka_unit_test(test_lqr_design),
+        cmocka_unit_test(test_rejections_match),
+        cmocka_unit_test(test_prepared_constants),
+        cmocka_unit_test(test_structure_is_validated),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
 }
