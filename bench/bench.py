@@ -90,7 +90,7 @@ def callgrind(bin_: Path, what: str, scn: Path, hist: Path, n: int, func: str,
 
 # the parts of the flight step whose inclusive cost the split reports (docs/performance.md §1)
 SPLIT_FUNCS = ("ctf_thetad_step", "ctf_lyap_solve_qt_sym", "ctf_sdc_design_checked",
-               "probe_residual", "mul_rows")
+               "probe_residual", "ctf_la_mul_rows")
 # the flight step's instruction budget and the SDRE ratio (docs/performance.md §1)
 FSW_INSN_MAX = 60000
 SDRE_RATIO_MIN = 20.0
