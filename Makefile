@@ -63,6 +63,11 @@ CFLAGS := $(WARN) -O2 -g
 # multiply-adds), so the results are the same bits as at -O2 (ctf-batch histories compared
 # with cmp), while the step takes fewer instructions (docs/performance.md §1, §3).
 OPT_fsw/core := -O3
+# the SIL loop's own work beside the flight step, built the same way for the same reason: the
+# plant's RK4 (sim/, sim/run/) and the messages' codecs and checks (lcm_types/)
+OPT_sim := -O3
+OPT_sim/run := -O3
+OPT_lcm_types := -O3
 FSW_ARM_O3_SRC := fsw/core/ctf_linalg.c fsw/core/ctf_lyap.c
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 GENFLAGS := -std=c99 -O2 -g -w -D_DEFAULT_SOURCE

@@ -128,11 +128,11 @@ def python_reference(scn: Path, hist: dict, n: int) -> dict:
     return stats_us(np.array(t))
 
 
-def _pingpong(out: Path, n: int) -> tuple[dict, bool]:
-    pp = str(sil.binary("ctf-lcm-pingpong"))
-    procs = [Proc("echo", [pp, "echo", "--lcm-url", "{LCM_URL}"],
+def _pingpong(out: Path, n: int, cpus: str | None = None) -> tuple[dict, bool]:
+    pp = sil.cpu_prefix(cpus) + [str(sil.binary("ctf-lcm-pingpong"))]
+    procs = [Proc("echo", pp + ["echo", "--lcm-url", "{LCM_URL}"],
                   ready={"channel": "PP_READY", "timeout_s": 10.0}, grace_s=5.0),
-             Proc("drive", [pp, "drive", "--lcm-url", "{LCM_URL}", "--n", str(n)],
+             Proc("drive", pp + ["drive", "--lcm-url", "{LCM_URL}", "--n", str(n)],
                   main=True)]
     o = run_processes(procs, out, log_path=out / "pp.lcmlog", timeout_s=600)
     if not o.ok or o.procs["drive"].rc != 0:
@@ -162,21 +162,23 @@ def _hops(log: Path, out_ch: str, back_ch: str, out_type: str | None = None) -> 
             float(np.median([s_t[k + 1] - c_t[k] for k in ks])))
 
 
-def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5) -> dict:
+def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5,
+                    cpus: str | None = None) -> dict:
     """`reps` pairs of (lockstep SIL run, raw ping-pong) back to back, both with the
     harness's logger listening as in a SIL run; the ratio of each pair, and the medians
     (the machine is shared: pairs taken close in time are compared)."""
     pairs = []
     for i in range(reps):
-        res = sil.run(scn, out / f"sil{i}", steps=steps, timeout_s=1800, write_npz=False)
+        res = sil.run(scn, out / f"sil{i}", steps=steps, timeout_s=1800, write_npz=False,
+                      cpus=cpus)
         if res.status != "ok":
             raise RuntimeError(f"SIL run: {res.status}: {res.message}")
         wall = float(res.sim_summary["wall_s"]) if res.sim_summary else res.wall_s
-        ppj, iso = _pingpong(out / f"pingpong{i}", pp_n)
+        ppj, iso = _pingpong(out / f"pingpong{i}", pp_n, cpus)
         # the same loop without the truth message (ctf-sim --no-truth): what the third
         # message per step costs against the round trip's two
         nt = sil.run(scn, out / f"sil-no-truth{i}", steps=steps, timeout_s=1800,
-                     write_npz=False, sim_args=["--no-truth"])
+                     write_npz=False, sim_args=["--no-truth"], cpus=cpus)
         if nt.status != "ok":
             raise RuntimeError(f"SIL run without truth: {nt.status}: {nt.message}")
         wall_nt = float(nt.sim_summary["wall_s"]) if nt.sim_summary else nt.wall_s
@@ -190,7 +192,7 @@ def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5) 
                       "sil_isolated": res.isolated, "pingpong_isolated": iso,
                       "links": res.links})
     med = lambda k: float(np.median([p[k] for p in pairs]))  # noqa: E731 - a one-line local formula
-    return {"sil_steps": steps, "pingpong_round_trips": pp_n, "pairs": pairs,
+    return {"sil_steps": steps, "pingpong_round_trips": pp_n, "pairs": pairs, "cpus": cpus,
             "sil_steps_per_s": med("sil_steps_per_s"), "sil_wall_s": med("sil_wall_s"),
             "pingpong_hz": med("pingpong_hz"), "sil_over_pingpong": med("ratio"),
             "sil_no_truth_steps_per_s": med("sil_no_truth_steps_per_s"),
@@ -223,6 +225,27 @@ STEP_ROWS = (
 
 def _load(res: dict, when: str) -> str:
     return ", ".join(f"{v:.2f}" for v in res["machine"][f"loadavg_1_5_15_{when}"])
+
+
+def _sil_rows(sl: dict, where: str) -> list[str]:
+    """results.md's rows of one sil_vs_pingpong measurement."""
+    L = [f"| lockstep SIL over LCM, {where} ({sl['sil_steps']} steps, median of "
+         f"{len(sl['pairs'])}) | {sl['sil_steps_per_s']:.0f} steps/s, real-time factor "
+         f"{sl['real_time_factor']:.3g} |",
+         f"| raw LCM round trip (ctf-lcm-pingpong, same namespace, logger and placement) | "
+         f"{sl['pingpong_hz']:.0f} /s |",
+         "| SIL / raw round trip (median of the pair ratios: "
+         + ", ".join(f"{100 * p['ratio']:.0f} %" for p in sl["pairs"]) + f") | "
+         f"**{100 * sl['sil_over_pingpong']:.0f} %** |",
+         "| the same loop without its truth message (`ctf-sim --no-truth`) / raw round trip "
+         "(median of: " + ", ".join(f"{100 * p['ratio_no_truth']:.0f} %" for p in sl["pairs"])
+         + f") | {100 * sl['sil_no_truth_over_pingpong']:.0f} % |"]
+    (a, b), (c, d) = sl["sil_hops_us"], sl["pingpong_hops_us"]
+    L += [f"| one-way hops, median over the pairs (the logger's kernel receive times): SIL "
+          f"state → command, command → next state | {a:.0f} µs, {b:.0f} µs (sum {a + b:.0f} µs) |",
+          f"| the same for the round trip: ping → pong, pong → ping | {c:.0f} µs, {d:.0f} µs "
+          f"(sum {c + d:.0f} µs; ratio of the sums {100 * (c + d) / (a + b):.0f} %) |"]
+    return L
 
 
 def render(res: dict) -> str:
@@ -293,26 +316,10 @@ def render(res: dict) -> str:
           f"| batch, paper length ({bp['steps']} steps, history of every 4th step) | "
           f"{bp['wall_s']:.2f} s ({bp['steps_per_s']:.0f} steps/s), real-time factor "
           f"{bp['real_time_factor']:.3g} |",
-          f"| lockstep SIL over LCM ({sl['sil_steps']} steps, median of {len(sl['pairs'])}) | "
-          f"{sl['sil_steps_per_s']:.0f} steps/s, real-time factor {sl['real_time_factor']:.3g} |",
-          f"| raw LCM round trip (ctf-lcm-pingpong, same namespace and logger) | "
-          f"{sl['pingpong_hz']:.0f} /s |",
-          "| SIL / raw round trip (median of the pair ratios: "
-          + ", ".join(f"{100 * p['ratio']:.0f} %" for p in sl["pairs"]) + f") | "
-          f"{100 * sl['sil_over_pingpong']:.0f} % |"]
-    if "sil_no_truth_over_pingpong" in sl:
-        L += ["| the same loop without its truth message (`ctf-sim --no-truth`) / raw round trip "
-              "(median of: " + ", ".join(f"{100 * p['ratio_no_truth']:.0f} %"
-                                         for p in sl["pairs"]) + f") | "
-              f"{100 * sl['sil_no_truth_over_pingpong']:.0f} % |"]
-    if "sil_hops_us" in sl:
-        (a, b), (c, d) = sl["sil_hops_us"], sl["pingpong_hops_us"]
-        L += [f"| one-way hops, median over the pairs (the logger's kernel receive times): SIL "
-              f"state → command, command → next state | {a:.0f} µs, {b:.0f} µs "
-              f"(sum {a + b:.0f} µs) |",
-              f"| the same for the round trip: ping → pong, pong → ping | {c:.0f} µs, "
-              f"{d:.0f} µs (sum {c + d:.0f} µs; ratio of the sums "
-              f"{100 * (c + d) / (a + b):.0f} %) |"]
+          ]
+    L += _sil_rows(sl, "both nodes of each loop on CPU " + str(sl["cpus"]))
+    if "sil_unpinned" in res:
+        L += _sil_rows(res["sil_unpinned"], "placed by the scheduler")
     L += ["",
           "## Targets", "", "| target | result |", "|---|---|"]
     for k, v in res["targets"].items():
@@ -330,6 +337,11 @@ def main(argv: list[str] | None = None) -> int:
     # pair ratios spread over tens of per cent from scheduling alone
     ap.add_argument("--sil-steps", type=int, default=int(os.environ.get("BENCH_SIL_STEPS", 10000)))
     ap.add_argument("--sil-reps", type=int, default=int(os.environ.get("BENCH_SIL_REPS", 5)))
+    # both nodes of each loop on one CPU (the last this process may use), the SIL and the
+    # round trip alike: unpinned, the same ping-pong binary ran at 21 or 38 us per hop from
+    # one run to the next, by where the scheduler put its threads (docs/performance.md §2)
+    ap.add_argument("--sil-cpus", default=os.environ.get(
+        "BENCH_SIL_CPUS", str(max(os.sched_getaffinity(0)))))
     ap.add_argument("--cg-n", type=int, default=2000)
     ap.add_argument("--scenario", default=str(REPO / "harness" / "scenarios" / "paper-tuned.json"),
                     help="the scenario whose closed-loop path the steps are timed along "
@@ -413,8 +425,12 @@ def main(argv: list[str] | None = None) -> int:
     res["batch_2days"]["steps_per_s_best"] = max(r["steps_per_s"] for r in runs)
     res["batch_2days"]["steps_per_cpu_s_runs"] = [r["steps"] / r["cpu_s"] for r in runs]
     # 6. SIL vs raw LCM
-    res["sil"] = sil_vs_pingpong(scn, work, a.sil_steps, a.sil_steps, reps=a.sil_reps)
-    res["sil"]["real_time_factor"] = a.sil_steps * 10.0 / res["sil"]["sil_wall_s"]
+    res["sil"] = sil_vs_pingpong(scn, work / "pinned", a.sil_steps, a.sil_steps,
+                                 reps=a.sil_reps, cpus=a.sil_cpus)
+    res["sil_unpinned"] = sil_vs_pingpong(scn, work / "unpinned", a.sil_steps, a.sil_steps,
+                                          reps=a.sil_reps)
+    for k in ("sil", "sil_unpinned"):
+        res[k]["real_time_factor"] = a.sil_steps * 10.0 / res[k]["sil_wall_s"]
     fs_insn = res["callgrind_fsw"]["instructions_per_call"]
     res["ratios"]["sdre_min_over_fsw_instructions"] = (
         res["callgrind_sdre_min"]["instructions_per_call"] / fs_insn)
@@ -434,7 +450,9 @@ def main(argv: list[str] | None = None) -> int:
         "python_ratio_ge_1000": res["ratios"]["python_over_fsw_median"] >= 1000.0,
         "batch_ge_1e5_steps_per_s": res["batch_2days"]["steps_per_s"] >= 1e5,
         "paper_length_le_5s": res["batch_paper_length"]["wall_s"] <= 5.0,
+        # both loops placed the same way (--sil-cpus); unpinned beside it
         "sil_ge_80pct_pingpong": res["sil"]["sil_over_pingpong"] >= 0.8,
+        "sil_ge_80pct_pingpong_unpinned": res["sil_unpinned"]["sil_over_pingpong"] >= 0.8,
     }
     res["work_dir"] = str(work)
     res["machine"]["loadavg_1_5_15_end"] = list(os.getloadavg())

@@ -4,13 +4,15 @@
 #include <math.h>
 #include <string.h>
 
-/* The byte-at-a-time table of CRC-32C (reflected polynomial 0x82F63B78, ctf_msgcheck.h):
- * entry i is the register after shifting the byte i through it eight times,
- * T[i] = s^8(i) with s(c) = (c >> 1) ^ (0x82F63B78 if c & 1). One lookup per byte instead of
- * eight shifts: the CRC is computed twice per message (sealed by the sender, checked by the
- * receiver), and bit by bit it took several microseconds of every lockstep step.
- * tests/unit/test_msgcheck.c rebuilds the table from the polynomial and checks the CRC
- * against the bitwise definition and the published check value. */
+/* CRC-32C (reflected polynomial 0x82F63B78, ctf_msgcheck.h), eight bytes per round
+ * ("slicing by 8"). The byte table T0: entry i is the register after shifting the byte i
+ * through it eight times, T0[i] = s^8(i) with s(c) = (c >> 1) ^ (0x82F63B78 if c & 1);
+ * Tk[i] = (T(k-1)[i] >> 8) ^ T0[T(k-1)[i] & 0xFF] is the same followed by k zero bytes, so
+ * one round folds eight message bytes with eight lookups. T1..T7 are derived from T0 on the
+ * first call (the nodes call it from one thread). The CRC is computed twice per message,
+ * by the sender and the receiver, four times per lockstep step on the loop's path; bit by
+ * bit it took several microseconds of every step. tests/unit/test_msgcheck.c checks it
+ * against the bitwise definition on every length and offset and the published check value. */
 static const uint32_t crc32c_table[256] = {
     0x00000000u, 0xF26B8303u, 0xE13B70F7u, 0x1350F3F4u, 0xC79A971Fu, 0x35F1141Cu,
     0x26A1E7E8u, 0xD4CA64EBu, 0x8AD958CFu, 0x78B2DBCCu, 0x6BE22838u, 0x9989AB3Bu,
@@ -57,10 +59,36 @@ static const uint32_t crc32c_table[256] = {
     0xBE2DA0A5u, 0x4C4623A6u, 0x5F16D052u, 0xAD7D5351u,
 };
 
+static uint32_t crc32c_slice[7][256]; /* T1..T7 */
+static int crc32c_slice_ready;
+
+static void crc32c_slice_init(void)
+{
+    for (int i = 0; i < 256; ++i) {
+        uint32_t c = crc32c_table[i];
+        for (int k = 0; k < 7; ++k) {
+            c = (c >> 8) ^ crc32c_table[c & 0xFFu];
+            crc32c_slice[k][i] = c;
+        }
+    }
+    crc32c_slice_ready = 1;
+}
+
 uint32_t ctf_msg_crc32c(const uint8_t *buf, size_t n)
 {
+    if (!crc32c_slice_ready)
+        crc32c_slice_init();
+    uint32_t(*const t)[256] = crc32c_slice; /* t[k] = T(k+1) */
     uint32_t c = 0xFFFFFFFFu;
-    for (size_t i = 0; i < n; ++i)
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        const uint8_t *q = buf + i;
+        c ^= (uint32_t)q[0] | ((uint32_t)q[1] << 8) | ((uint32_t)q[2] << 16) |
+             ((uint32_t)q[3] << 24);
+        c = t[6][c & 0xFFu] ^ t[5][(c >> 8) & 0xFFu] ^ t[4][(c >> 16) & 0xFFu] ^ t[3][c >> 24] ^
+            t[2][q[4]] ^ t[1][q[5]] ^ t[0][q[6]] ^ crc32c_table[q[7]];
+    }
+    for (; i < n; ++i)
         c = (c >> 8) ^ crc32c_table[(c ^ buf[i]) & 0xFFu];
     return c ^ 0xFFFFFFFFu;
 }

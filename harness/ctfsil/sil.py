@@ -66,7 +66,7 @@ SIM_EXIT = {0: "normal end", 2: "bad input", 3: "lost commands after the re-send
 
 __all__ = ["RunResult", "run", "build_dir", "binary", "make_table", "SIM_EXIT", "NetnsError",
            "parse_sim_stderr", "parse_fsw_stderr", "check_log", "LogIncomplete",
-           "require_complete_log", "realtime_prefix"]
+           "require_complete_log", "realtime_prefix", "cpu_prefix"]
 
 
 
@@ -197,6 +197,25 @@ def realtime_prefix(prio: int | None) -> list[str]:
     return argv
 
 
+def cpu_prefix(cpus: str | None) -> list[str]:
+    """`taskset -c CPUS` if cpus (a CPU list such as "1" or "0,1") is given; ValueError if it
+    names no CPU this process may use."""
+    if cpus is None:
+        return []
+    want: set[int] = set()
+    try:
+        for part in str(cpus).split(","):
+            lo, _, hi = part.partition("-")
+            want.update(range(int(lo), int(hi or lo) + 1))
+    except ValueError:
+        raise ValueError(f"cpus={cpus!r}: expected a CPU list such as '1' or '0,2-3'") from None
+    allowed = os.sched_getaffinity(0)
+    if not want or not want <= allowed:
+        raise ValueError(f"cpus={cpus!r}: CPUs {sorted(want - allowed) or '(none)'} are not "
+                         f"among this process's {sorted(allowed)}")
+    return ["taskset", "-c", str(cpus)]
+
+
 def _read_lines(path: str | None) -> list[str]:
     if not path:
         return []
@@ -229,6 +248,7 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         restart_delay_s: float = 0.5,
         valgrind: bool = False,
         realtime: int | None = None,
+        cpus: str | None = None,
         env: dict | None = None,
         fsw: str = "host",
         run_id: int | None = None,
@@ -249,6 +269,10 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     kill_fsw_at_step: fault injection: SIGKILL ctf-fsw when the plant reports progress >= k.
     table: an existing parameter table (skip ctf-gen).
     logger: "udp" (the harness's socket logger, default) or "lcm-logger" (ctfsil.netns).
+    cpus: both nodes (and the fault proxy) on these CPUs (`taskset -c`, cpu_prefix): a
+      lockstep loop is serial, and its two nodes on one CPU hand each message over by a
+      context switch instead of a cross-CPU wake-up (docs/sil.md §3.1; make bench compares
+      the loop with the raw round trip placed the same way, docs/performance.md §2).
     faults, restart_*, valgrind, realtime: see the module docstring. env: extra environment of the
     flight software (e.g. LD_PRELOAD of a test build).
     fsw: "host" (`ctf-fsw run`) or "pil" (`ctf-pil run`: the same node with the updates on the
@@ -297,7 +321,7 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
     fsw_argv += (["--run-id", str(run_id)] if lock_fsw else []) + list(fsw_args)
     sim_argv += ["--run-id", str(run_id)] + list(sim_args)
     procs: list[Proc] = list(extra)
-    rt = realtime_prefix(realtime)
+    rt = cpu_prefix(cpus) + realtime_prefix(realtime)
     if faults is not None:  # in the data path: at the nodes' priority
         procs.append(Proc("faultproxy", rt + fault_proxy_argv(faults), ready={"delay_s": 0.3},
                           grace_s=0.5))

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import sys
 import time
@@ -653,3 +654,21 @@ def test_explicit_url_still_runs_in_the_namespace(tmp_path, no_leftovers):
     assert out.ok and out.isolated and out.links == ["lo"] and out.lcm_url == url
     assert out.rc("driver") == 0
     assert len(logio.read_raw(tmp_path / "d.lcmlog")["DUMMY_PONG"][0]) == 50
+
+
+def test_cpus_places_both_nodes_and_bad_lists_are_refused(tmp_path, no_leftovers):
+    """sil.run(cpus=...) starts both nodes under `taskset -c`; the run is the same run (its
+    log equals an unpinned one's); a CPU list naming no allowed CPU is refused up front."""
+    cpu = str(max(os.sched_getaffinity(0)))
+    tuned = REPO / "harness" / "scenarios" / "paper-tuned.json"
+    a = sil.run(tuned, tmp_path / "pinned", steps=100, cpus=cpu, run_id=51)
+    b = sil.run(tuned, tmp_path / "free", steps=100, run_id=52)
+    assert a.ok and b.ok, (a.message, b.message)
+    assert a.sim_args[:3] == ["taskset", "-c", cpu] and a.fsw_args[:3] == ["taskset", "-c", cpu]
+    la, lb = logio.load_npz(a.npz), logio.load_npz(b.npz)
+    for ch in ("CTF_STATE", "CTF_COMMAND", "CTF_TRUTH"):
+        pa, pb = logio.payload(la, ch), logio.payload(lb, ch)
+        assert all(np.array_equal(pa[k], pb[k]) for k in pa), ch
+    for bad in ("x", "99999", "", "3-1"):
+        with pytest.raises(ValueError, match="cpus="):
+            sil.cpu_prefix(bad)
