@@ -125,7 +125,19 @@ def python_reference(scn: Path, hist: dict, n: int) -> dict:
         t0 = time.perf_counter_ns()
         ctrl.control(tau, X)
         t.append((time.perf_counter_ns() - t0) / 1e3)
-    return stats_us(np.array(t))
+    # what a call is made of: Python-level function calls per step (cProfile, 20 states),
+    # each with the interpreter's and numpy's per-call overhead (docs/performance.md §1)
+    import cProfile  # noqa: PLC0415 - only this measurement needs it
+    import pstats  # noqa: PLC0415
+
+    prof = cProfile.Profile()
+    prof.enable()
+    for k in idx[:20]:
+        ctrl.control(float(hist["tau"][k]), np.array(hist["X"][k]))
+    prof.disable()
+    out = stats_us(np.array(t))
+    out["python_calls_per_step"] = pstats.Stats(prof).total_calls / min(20, len(idx))
+    return out
 
 
 def _pingpong(out: Path, n: int, cpus: str | None = None) -> tuple[dict, bool]:
@@ -268,7 +280,10 @@ def render(res: dict) -> str:
     r = res["ratios"]
     L += ["", f"Ratios of the medians to the flight step's: SDRE (one Schur solve) "
           f"{r['sdre_min_over_fsw_median']:.1f}×, SDRE (`ctf_gen_sdre`) "
-          f"{r['sdre_refined_over_fsw_median']:.1f}×, Python {r['python_over_fsw_median']:.0f}×. "
+          f"{r['sdre_refined_over_fsw_median']:.1f}×, Python {r['python_over_fsw_median']:.0f}×"
+          + (f" (the Python step makes {res['python_step']['python_calls_per_step']:.0f} "
+             f"Python-level function calls, cProfile)"
+             if "python_calls_per_step" in res["python_step"] else "") + ". "
           + (f"Paired (the two steps in {res['paired_blocks']} alternating blocks on the same "
              f"states): SDRE (one Schur solve) / flight step "
              f"{r['sdre_min_over_fsw_paired_median']:.1f}× (ratio of the medians), "

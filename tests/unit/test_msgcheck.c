@@ -56,7 +56,7 @@ static void test_table_equals_bitwise_on_every_length_and_offset(void **state)
     }
     /* every byte value in every position of the register */
     for (unsigned v = 0; v < 256; ++v) {
-        uint8_t b[3] = {(uint8_t)v, (uint8_t)(255u - v), (uint8_t)(v * 7u)};
+        uint8_t b[3] = { (uint8_t)v, (uint8_t)(255u - v), (uint8_t)(v * 7u) };
         assert_int_equal(ctf_msg_crc32c(b, 3), crc32c_bitwise(b, 3));
     }
 }
@@ -68,8 +68,8 @@ static void test_seal_and_check_catch_one_flipped_bit(void **state)
     fill(m, sizeof m, 11u);
     assert_int_equal(ctf_msg_seal(m, sizeof m), 0);
     const uint32_t want = crc32c_bitwise(m, sizeof m - 4);
-    assert_int_equal(((uint32_t)m[246] << 24) | ((uint32_t)m[247] << 16) |
-                         ((uint32_t)m[248] << 8) | m[249],
+    assert_int_equal(((uint32_t)m[246] << 24) | ((uint32_t)m[247] << 16) | ((uint32_t)m[248] << 8) |
+                         m[249],
                      want); /* big-endian, like every LCM integer */
     assert_true(ctf_msg_crc_ok(m, sizeof m));
     for (size_t bit = 0; bit < 8 * sizeof m; bit += 13) {
