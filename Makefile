@@ -62,8 +62,15 @@ CFLAGS := $(WARN) -O2 -g
 # -O level without -ffast-math, and -std=c99 implies -ffp-contract=off (no fused
 # multiply-adds), so the results are the same bits as at -O2 (ctf-batch histories compared
 # with cmp), while the step takes fewer instructions (docs/performance.md §1, §3).
+# FSW_ARM_DEFS: the image's row kernels keep their partial sums for 6 columns at a time
+# (CTF_LA_COLS, fsw/core/ctf_linalg.h): two rows of 12 would be 24 live doubles, more than
+# the M7's 16 double registers, and the spilled ones cost a load and a store per
+# multiply-add. The host keeps 12 (12 of its 16 SSE2 registers). Each entry is summed in the
+# same order either way: the same bits (a host build with -DCTF_LA_COLS=6 gives ctf-batch
+# histories equal to the default's, compared with cmp; docs/performance.md §3).
 OPT_fsw/core := -O3
 FSW_ARM_O3_SRC := fsw/core/ctf_linalg.c fsw/core/ctf_lyap.c
+FSW_ARM_DEFS := -DCTF_LA_COLS=6
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 GENFLAGS := -std=c99 -O2 -g -w -D_DEFAULT_SOURCE
 LDLIBS_HOST := -lcjson -lm

@@ -6,7 +6,7 @@ ARM_PREFIX := arm-none-eabi-
 ARM_APT := gcc-arm-none-eabi libnewlib-arm-none-eabi
 ARM_DIR := $(BUILD)/arm
 ARM_FLAGS := -mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb
-ARM_CFLAGS := $(WARN) $(ARM_FLAGS) -O2 -g -ffunction-sections -fdata-sections \
+ARM_CFLAGS := $(WARN) $(ARM_FLAGS) $(FSW_ARM_DEFS) -O2 -g -ffunction-sections -fdata-sections \
               -fno-common -fstack-usage -fcallgraph-info=su
 LINK_SRC := $(wildcard fsw/link/*.c)
 TARGET_SRC := $(wildcard fsw/target/*.c)
@@ -22,7 +22,7 @@ $(ARM_DIR)/.stamp-apt:
 
 ARM_HDRS := $(wildcard fsw/core/*.h fsw/link/*.h fsw/target/*.h)
 $(ARM_DIR)/%.o: fsw/core/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
-	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(if $(filter $<,$(FSW_ARM_O3_SRC)),-O3) $(INC_fsw/core) -c $< -o $@
+	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(if $(filter $<,$(FSW_ARM_O3_SRC)),-O3)$(if $(filter $<,$(FSW_ARM_OS_SRC)),-Os) $(INC_fsw/core) -c $< -o $@
 $(ARM_DIR)/%.o: fsw/link/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
 	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(INC_fsw/link) -c $< -o $@
 $(ARM_DIR)/%.o: fsw/target/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt

@@ -161,29 +161,43 @@ ctf_status_t ctf_la_wdwt(const ctf_matw_t *A, const double d[CTF_NM], const ctf_
     return CTF_OK;
 }
 
+/* The columns j0 .. j0 + CTF_LA_COLS - 1 of ctf_la_mul_rows' output rows i, i + 1
+ * (rows a0, a1 of A). Inlined with a constant j0, so that every access has a constant offset and
+ * the partial sums stay in registers. */
+static inline void mul_rows_cols(int nk, const double *a0, const double *a1, ptrdiff_t sk,
+                                 const double (*B)[CTF_NX], double (*out)[CTF_NX], int i, int skip,
+                                 int j0)
+{
+    double acc0[CTF_LA_COLS] = { 0.0 }, acc1[CTF_LA_COLS] = { 0.0 };
+    int j, k;
+    for (k = 0; k < nk; ++k) { /* (one loop: gcc -O3 keeps it in vector registers) */
+        const double c0 = a0[k * sk], c1 = a1[k * sk];
+        if (skip && fabs(c0) <= 0.0 && fabs(c1) <= 0.0) {
+            continue;
+        }
+        CTF_LA_AXPYCOLS(acc0, c0, B[k] + j0);
+        CTF_LA_AXPYCOLS(acc1, c1, B[k] + j0);
+    }
+    for (j = 0; j < CTF_LA_COLS; ++j) {
+        out[i][j0 + j] = acc0[j];
+        out[i + 1][j0 + j] = acc1[j];
+    }
+}
+
 ctf_status_t ctf_la_mul_rows(int nout, int nk, const double *A, ptrdiff_t si, ptrdiff_t sk,
                              const double (*B)[CTF_NX], double (*out)[CTF_NX], int skip)
 {
-    int i, j, k;
+    int i;
     if (A == 0 || B == 0 || out == 0 || nout < 0 || nout > CTF_NX || nout % 2 != 0 || nk < 0 ||
         nk > CTF_NX) {
         return CTF_E_ARG;
     }
-    for (i = 0; i < nout; i += 2) { /* two output rows per pass over B */
-        double acc0[CTF_NX] = { 0.0 }, acc1[CTF_NX] = { 0.0 };
+    for (i = 0; i < nout; i += 2) { /* two output rows per pass over B (per column block) */
         const double *a0 = A + i * si, *a1 = A + (i + 1) * si;
-        for (k = 0; k < nk; ++k) { /* (one loop: gcc -O3 keeps it in vector registers) */
-            const double c0 = a0[k * sk], c1 = a1[k * sk];
-            if (skip && fabs(c0) <= 0.0 && fabs(c1) <= 0.0) {
-                continue;
-            }
-            CTF_LA_AXPY12(acc0, c0, B[k]);
-            CTF_LA_AXPY12(acc1, c1, B[k]);
-        }
-        for (j = 0; j < CTF_NX; ++j) {
-            out[i][j] = acc0[j];
-            out[i + 1][j] = acc1[j];
-        }
+        mul_rows_cols(nk, a0, a1, sk, B, out, i, skip, 0);
+#if CTF_LA_COLS == 6
+        mul_rows_cols(nk, a0, a1, sk, B, out, i, skip, 6);
+#endif
     }
     return CTF_OK;
 }

@@ -79,6 +79,47 @@ typedef struct {
         CTF_LA_AXPYA_(acc, c, b, 10);                                                              \
         CTF_LA_AXPYA_(acc, c, b, 11);                                                              \
     } while (0)
+/* The column block of the accumulating kernels (ctf_la_mul_rows and the probe's row
+ * combinations, ctf_thetad.c): their partial sums are kept for CTF_LA_COLS columns at a
+ * time, 12 (one block) or 6 (two blocks, the second after the first). Each entry gets the
+ * same operations in the same order either way, so the results are the same bits; what
+ * changes is how many partial sums are live. Two output rows of 12 are 24 doubles: on the
+ * host 12 SSE2 registers of the 16, on a Cortex-M7 (16 double registers, no vector unit)
+ * 11 of them spilled to the stack, a load and a store per multiply-add. The target's build
+ * sets 6 (mk/pil.mk, the flag choice in the Makefile, docs/performance.md §3).
+ *   CTF_LA_AXPYCOLS(acc, c, b):  acc[0..CTF_LA_COLS-1] += c b[0..CTF_LA_COLS-1]
+ *   CTF_LA_AXPYCOLSABS(acc, c, b): the same with |b| */
+#ifndef CTF_LA_COLS
+#define CTF_LA_COLS 12
+#endif
+#if CTF_LA_COLS != 12 && CTF_LA_COLS != 6
+#error "CTF_LA_COLS must be 12 or 6"
+#endif
+#define CTF_LA_AXPY6(acc, c, b)                                                                    \
+    do {                                                                                           \
+        CTF_LA_AXPY1_(acc, c, b, 0);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 1);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 2);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 3);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 4);                                                               \
+        CTF_LA_AXPY1_(acc, c, b, 5);                                                               \
+    } while (0)
+#define CTF_LA_AXPY6ABS(acc, c, b)                                                                 \
+    do {                                                                                           \
+        CTF_LA_AXPYA_(acc, c, b, 0);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 1);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 2);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 3);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 4);                                                               \
+        CTF_LA_AXPYA_(acc, c, b, 5);                                                               \
+    } while (0)
+#if CTF_LA_COLS == 12
+#define CTF_LA_AXPYCOLS(acc, c, b) CTF_LA_AXPY12(acc, c, b)
+#define CTF_LA_AXPYCOLSABS(acc, c, b) CTF_LA_AXPY12ABS(acc, c, b)
+#else
+#define CTF_LA_AXPYCOLS(acc, c, b) CTF_LA_AXPY6(acc, c, b)
+#define CTF_LA_AXPYCOLSABS(acc, c, b) CTF_LA_AXPY6ABS(acc, c, b)
+#endif
 CTF_STATIC_ASSERT(CTF_NX == 12, row_kernels_are_12_wide);
 
 /* 1 if |v| <= DBL_MAX (finite, not NaN), else 0. */
@@ -100,8 +141,9 @@ ctf_status_t ctf_la_wdwt(const ctf_matw_t *A, const double d[CTF_NM], const ctf_
                          ctf_mat_t *C);
 /* The product kernel of the theta-D step (ctf_thetad.c): out[i][j] = sum_{k<nk} a(i, k) B[k][j]
  * for i < nout and j < 12, with a(i, k) = A[i * si + k * sk] (si, sk select A or A^T), the
- * sum in the order of k from 0. Two output rows per pass over B, each accumulated in twelve
- * partial sums (CTF_LA_AXPY12, vector registers); with skip, a pair a(i, k), a(i + 1, k)
+ * sum in the order of k from 0. Two output rows per pass over B, each accumulated in
+ * CTF_LA_COLS partial sums (CTF_LA_AXPYCOLS, vector registers on the host; with 6 columns,
+ * two passes); with skip, a pair a(i, k), a(i + 1, k)
  * that is exactly zero skips row k of B (a NaN is not skipped; exact for a finite B). A
  * function of its own (not inlined into the step): the compiler keeps one tight loop.
  * CTF_E_ARG for a NULL pointer, an odd nout or nout, nk outside 0..12; out must not alias

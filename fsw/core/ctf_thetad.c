@@ -284,21 +284,33 @@ static void probe_sv(const ctf_mat_t *S, double sv[CTF_NX], double sa[CTF_NX])
     }
 }
 
+/* rows_and_abs on the columns j0 .. j0 + CTF_LA_COLS - 1 (inlined with a constant j0: every
+ * access at a constant offset, the partial sums in registers). */
+static inline void rows_and_abs_cols(const ctf_mat_t *M, const double u[CTF_NX],
+                                     const double w[CTF_NX], double acc1[CTF_NX],
+                                     double acc2[CTF_NX], int j0)
+{
+    double a1[CTF_LA_COLS] = { 0.0 }, a2[CTF_LA_COLS] = { 0.0 };
+    int j, k;
+    for (k = 0; k < CTF_NX; ++k) {
+        CTF_LA_AXPYCOLS(a1, u[k], M->m[k] + j0);
+        CTF_LA_AXPYCOLSABS(a2, w[k], M->m[k] + j0);
+    }
+    for (j = 0; j < CTF_LA_COLS; ++j) {
+        acc1[j0 + j] += a1[j];
+        acc2[j0 + j] += a2[j];
+    }
+}
 /* acc += c1 x + c2 |x| over the rows x = M[k] (sum over k < 12) for two pairs of weights
  * (c1, c2) = (u_k, w_k) into acc1, (p_k, q_k) into acc2: the row combinations of the probe. */
 static void rows_and_abs(const ctf_mat_t *M, const double u[CTF_NX], const double w[CTF_NX],
                          double acc1[CTF_NX], double acc2[CTF_NX])
 {
-    double a1[CTF_NX] = { 0.0 }, a2[CTF_NX] = { 0.0 };
-    int j, k;
-    for (k = 0; k < CTF_NX; ++k) {
-        CTF_LA_AXPY12(a1, u[k], M->m[k]);
-        CTF_LA_AXPY12ABS(a2, w[k], M->m[k]);
-    }
-    for (j = 0; j < CTF_NX; ++j) {
-        acc1[j] += a1[j];
-        acc2[j] += a2[j];
-    }
+    /* in column blocks of CTF_LA_COLS (ctf_linalg.h), each with a constant j0 */
+    rows_and_abs_cols(M, u, w, acc1, acc2, 0);
+#if CTF_LA_COLS == 6
+    rows_and_abs_cols(M, u, w, acc1, acc2, 6);
+#endif
 }
 
 /* ctf_thetad_probe_residual with S v, |S| v given. Y is symmetric (the solver writes both
