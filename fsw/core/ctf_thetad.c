@@ -291,10 +291,11 @@ static inline void rows_and_abs_cols(const ctf_mat_t *M, const double u[CTF_NX],
                                      double acc2[CTF_NX], int j0)
 {
     double a1[CTF_LA_COLS] = { 0.0 }, a2[CTF_LA_COLS] = { 0.0 };
+    const double *mk = &M->m[0][j0]; /* row k's block, one pointer */
     int j, k;
-    for (k = 0; k < CTF_NX; ++k) {
-        CTF_LA_AXPYCOLS(a1, u[k], M->m[k] + j0);
-        CTF_LA_AXPYCOLSABS(a2, w[k], M->m[k] + j0);
+    for (k = 0; k < CTF_NX; ++k, mk += CTF_NX) {
+        CTF_LA_AXPYCOLS(a1, u[k], mk);
+        CTF_LA_AXPYCOLSABS(a2, w[k], mk);
     }
     for (j = 0; j < CTF_LA_COLS; ++j) {
         acc1[j0 + j] += a1[j];
