@@ -56,12 +56,17 @@ src_inc = $(call module_inc,$(patsubst %/,%,$(dir $(1))))
 CPPFLAGS := $(CPPDEFS) $(INC_ALL)
 CFLAGS := $(WARN) -O2 -g
 # Optimisation of the flight core, in this one place. On the host every object of fsw/core is
-# built at -O3 (OPT_<folder> is added after CFLAGS in the object rule below); the Cortex-M7
-# image (mk/pil.mk) builds only the two row kernels at -O3 (FSW_ARM_O3_SRC), as -O3 for all of
-# fsw/core would take the image past its 64 KiB of flash. gcc keeps IEEE semantics at every
-# -O level without -ffast-math, and -std=c99 implies -ffp-contract=off (no fused
-# multiply-adds), so the results are the same bits as at -O2 (ctf-batch histories compared
-# with cmp), while the step takes fewer instructions (docs/performance.md §1, §3).
+# built at -O3 (OPT_<folder> is added after CFLAGS in the object rule below). The Cortex-M7
+# image (mk/pil.mk) is built at -O2 except FSW_ARM_O3_SRC at -O3 and FSW_ARM_OS_SRC at -Os,
+# chosen by the step's emulated instructions against the image's 64 KiB of flash
+# (docs/performance.md §3): the two row kernels and the design matrix (ctf_sdc.c: F_e's
+# accelerations, about 900 instructions per step for 1.2 KiB) at -O3; ctf_table.c (the
+# table's decoding and validation, run once at INIT) at -Os to pay for it. -O3 for
+# ctf_thetad.c would save about 3 000 more but needs 7.5 KiB, past the budget; -Os for
+# ctf_nav.c would make the navigation step about 23 000 instructions dearer. gcc keeps IEEE
+# semantics at every -O level without -ffast-math, and -std=c99 implies -ffp-contract=off
+# (no fused multiply-adds), so the results are the same bits as at -O2 (ctf-batch histories
+# compared with cmp), while the step takes fewer instructions (docs/performance.md §1, §3).
 # FSW_ARM_DEFS: the image's row kernels keep their partial sums for 6 columns at a time
 # (CTF_LA_COLS, fsw/core/ctf_linalg.h): two rows of 12 would be 24 live doubles, more than
 # the M7's 16 double registers, and the spilled ones cost a load and a store per
@@ -69,7 +74,8 @@ CFLAGS := $(WARN) -O2 -g
 # same order either way: the same bits (a host build with -DCTF_LA_COLS=6 gives ctf-batch
 # histories equal to the default's, compared with cmp; docs/performance.md §3).
 OPT_fsw/core := -O3
-FSW_ARM_O3_SRC := fsw/core/ctf_linalg.c fsw/core/ctf_lyap.c
+FSW_ARM_O3_SRC := fsw/core/ctf_linalg.c fsw/core/ctf_lyap.c fsw/core/ctf_sdc.c
+FSW_ARM_OS_SRC := fsw/core/ctf_table.c
 FSW_ARM_DEFS := -DCTF_LA_COLS=6
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 GENFLAGS := -std=c99 -O2 -g -w -D_DEFAULT_SOURCE
