@@ -60,10 +60,10 @@ CFLAGS := $(WARN) -O2 -g
 # image (mk/pil.mk) is built at -O2 except FSW_ARM_O3_SRC at -O3 and FSW_ARM_OS_SRC at -Os,
 # chosen by the step's emulated instructions against the image's 64 KiB of flash
 # (docs/performance.md §3): the two row kernels and the design matrix (ctf_sdc.c: F_e's
-# accelerations, about 900 instructions per step for 1.2 KiB) at -O3; ctf_table.c (the
+# accelerations, about 900 instructions per step for 1.3 KiB) at -O3; ctf_table.c (the
 # table's decoding and validation, run once at INIT) at -Os to pay for it. -O3 for
-# ctf_thetad.c would save about 3 000 more but needs 7.5 KiB, past the budget; -Os for
-# ctf_nav.c would make the navigation step about 23 000 instructions dearer. gcc keeps IEEE
+# ctf_thetad.c would save about 3 100 more but needs 7.3 KiB, past the budget; -Os for
+# ctf_nav.c would make the navigation step about 25 000 instructions dearer. gcc keeps IEEE
 # semantics at every -O level without -ffast-math, and -std=c99 implies -ffp-contract=off
 # (no fused multiply-adds), so the results are the same bits as at -O2 (ctf-batch histories
 # compared with cmp), while the step takes fewer instructions (docs/performance.md §1, §3).

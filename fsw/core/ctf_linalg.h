@@ -84,9 +84,9 @@ typedef struct {
  * time, 12 (one block) or 6 (two blocks, the second after the first). Each entry gets the
  * same operations in the same order either way, so the results are the same bits; what
  * changes is how many partial sums are live. Two output rows of 12 are 24 doubles: on the
- * host 12 SSE2 registers of the 16, on a Cortex-M7 (16 double registers, no vector unit)
- * 11 of them spilled to the stack, a load and a store per multiply-add. The target's build
- * sets 6 (mk/pil.mk, the flag choice in the Makefile, docs/performance.md §3).
+ * host 12 SSE2 registers of the 16; on a Cortex-M7 (16 double registers, no vector unit)
+ * half of them are spilled to the stack, a load and a store per multiply-add. The target's
+ * build sets 6 (FSW_ARM_DEFS, the flag choice in the Makefile, docs/performance.md §3).
  *   CTF_LA_AXPYCOLS(acc, c, b):  acc[0..CTF_LA_COLS-1] += c b[0..CTF_LA_COLS-1]
  *   CTF_LA_AXPYCOLSABS(acc, c, b): the same with |b| */
 #ifndef CTF_LA_COLS
