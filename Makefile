@@ -56,19 +56,32 @@ src_inc = $(call module_inc,$(patsubst %/,%,$(dir $(1))))
 CPPFLAGS := $(CPPDEFS) $(INC_ALL)
 CFLAGS := $(WARN) -O2 -g
 # Optimisation of the flight core, in this one place. On the host every object of fsw/core is
-# built at -O3 (OPT_<folder> is added after CFLAGS in the object rule below); the Cortex-M7
-# image (mk/pil.mk) builds only the two row kernels at -O3 (FSW_ARM_O3_SRC), as -O3 for all of
-# fsw/core would take the image past its 64 KiB of flash. gcc keeps IEEE semantics at every
-# -O level without -ffast-math, and -std=c99 implies -ffp-contract=off (no fused
-# multiply-adds), so the results are the same bits as at -O2 (ctf-batch histories compared
-# with cmp), while the step takes fewer instructions (docs/performance.md §1, §3).
+# built at -O3 (OPT_<folder> is added after CFLAGS in the object rule below). The Cortex-M7
+# image (mk/pil.mk) is built at -O2 except FSW_ARM_O3_SRC at -O3 and FSW_ARM_OS_SRC at -Os,
+# chosen by the step's emulated instructions against the image's 64 KiB of flash
+# (docs/performance.md §3): the two row kernels and the design matrix (ctf_sdc.c: F_e's
+# accelerations, about 900 instructions per step for 1.3 KiB) at -O3; ctf_table.c (the
+# table's decoding and validation, run once at INIT) at -Os to pay for it. -O3 for
+# ctf_thetad.c would save about 3 100 more but needs 7.3 KiB, past the budget; -Os for
+# ctf_nav.c would make the navigation step about 25 000 instructions dearer. gcc keeps IEEE
+# semantics at every -O level without -ffast-math, and -std=c99 implies -ffp-contract=off
+# (no fused multiply-adds), so the results are the same bits as at -O2 (ctf-batch histories
+# compared with cmp), while the step takes fewer instructions (docs/performance.md §1, §3).
+# FSW_ARM_DEFS: the image's row kernels keep their partial sums for 6 columns at a time
+# (CTF_LA_COLS, fsw/core/ctf_linalg.h): two rows of 12 would be 24 live doubles, more than
+# the M7's 16 double registers, and the spilled ones cost a load and a store per
+# multiply-add. The host keeps 12 (12 of its 16 SSE2 registers). Each entry is summed in the
+# same order either way: the same bits (a host build with -DCTF_LA_COLS=6 gives ctf-batch
+# histories equal to the default's, compared with cmp; docs/performance.md §3).
 OPT_fsw/core := -O3
+FSW_ARM_O3_SRC := fsw/core/ctf_linalg.c fsw/core/ctf_lyap.c fsw/core/ctf_sdc.c
+FSW_ARM_OS_SRC := fsw/core/ctf_table.c
+FSW_ARM_DEFS := -DCTF_LA_COLS=6
 # the SIL loop's own work beside the flight step, built the same way for the same reason: the
 # plant's RK4 (sim/, sim/run/) and the messages' codecs and checks (lcm_types/)
 OPT_sim := -O3
 OPT_sim/run := -O3
 OPT_lcm_types := -O3
-FSW_ARM_O3_SRC := fsw/core/ctf_linalg.c fsw/core/ctf_lyap.c
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 GENFLAGS := -std=c99 -O2 -g -w -D_DEFAULT_SOURCE
 LDLIBS_HOST := -lcjson -lm
