@@ -262,6 +262,7 @@ lint: $(BUILD)/.stamp-apt $(BUILD)/gen/.stamp $(VENV)/.stamp
 	  --std=c99 --inline-suppr $(INC_ALL) $(LINT_SRC)
 	clang-tidy --quiet $(LINT_SRC) -- $(CPPFLAGS) -std=c99
 	@$(MAKE) --no-print-directory format-check
+	@$(PY) tests/mutate/run.py --check # every mutant still applies to the code it mutates
 .PHONY: lint
 
 # One C style (.clang-format) for every C file of the repository.
