@@ -153,6 +153,24 @@ def _pingpong(out: Path, n: int, cpus: str | None = None) -> tuple[dict, bool]:
             o.isolated)
 
 
+def pil_insn(scn: Path, out: Path, steps: int) -> dict:
+    """The flight step on the emulated Cortex-M7 in the loop (`python -m ctfsil pil`,
+    docs/pil.md): emulated instructions per ctf_app_update (QEMU -icount) over `steps` steps
+    of the scenario's own closed loop, and whether its commands equal the host's."""
+    r = subprocess.run([sys.executable, "-m", "ctfsil", "pil", "--scenario", str(scn), "--steps",
+                        str(steps), "--out", str(out), "--quiet"], capture_output=True, text=True,
+                       timeout=1800, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                           [str(REPO / "harness")] + sys.path)})
+    summ = out / "summary.json"
+    if not summ.exists():
+        raise RuntimeError(f"ctfsil pil {scn.name}: exit {r.returncode}: {r.stderr[-500:]}")
+    d = json.loads(summ.read_text())
+    ins = d["insn_per_step"]
+    return {"scenario": scn.name, "steps": ins["steps"], "median": ins["median"],
+            "p99": ins["p99"], "max": ins["max"], "commands_equal_host": bool(d["ok"]),
+            "max_rel_diff": float((d.get("max_rel_diff") or {}).get("overall", float("nan")))}
+
+
 def _hops(log: Path, out_ch: str, back_ch: str, out_type: str | None = None) -> tuple[float, float]:
     """Median one-way hops of a lockstep loop from its log: out (e.g. state k -> the command
     answering k) and back (that command -> state k + 1) [us], by the logger's receive times,
@@ -306,6 +324,16 @@ def render(res: dict) -> str:
           f"{res['callgrind_sdre_min']['instructions_per_call'] / fs:.1f}×, `ctf_gen_sdre` / "
           f"flight step {res['callgrind_sdre']['instructions_per_call'] / fs:.1f}×, dense / "
           f"fast θ–D {res['callgrind_dense']['instructions_per_call'] / fs:.1f}×.", ""]
+    if "pil" in res:
+        L += ["On the target: `ctf_app_update` on the emulated Cortex-M7 in the loop (`python -m "
+              "ctfsil pil`, QEMU mps2-an500, emulated instructions per update; docs/pil.md):", "",
+              "| scenario (its own closed loop) | steps | median | p99 | max | commands equal "
+              "the host's |", "|---|---:|---:|---:|---:|---|"]
+        for r in res["pil"]:
+            L.append(f"| {r['scenario']} | {r['steps']} | {r['median']} | {r['p99']} | "
+                     f"{r['max']} | {'yes' if r['commands_equal_host'] else '**no**'} "
+                     f"(max rel. difference {r['max_rel_diff']:.1e}) |")
+        L.append("")
     if "callgrind_fsw_split" in res:
         L += ["Where the flight step's instructions go (inclusive counts per step):", "",
               "| function | instructions per step | share |", "|---|---:|---:|"]
@@ -351,6 +379,7 @@ def main(argv: list[str] | None = None) -> int:
     # 10 000 steps (about a second of each loop) and 5 pairs: at 3000 steps and 3 pairs the
     # pair ratios spread over tens of per cent from scheduling alone
     ap.add_argument("--sil-steps", type=int, default=int(os.environ.get("BENCH_SIL_STEPS", 10000)))
+    ap.add_argument("--pil-steps", type=int, default=int(os.environ.get("BENCH_PIL_STEPS", 1000)))
     ap.add_argument("--sil-reps", type=int, default=int(os.environ.get("BENCH_SIL_REPS", 5)))
     # both nodes of each loop on one CPU (the last this process may use), the SIL and the
     # round trip alike: unpinned, the same ping-pong binary ran at 21 or 38 us per hop from
@@ -439,6 +468,11 @@ def main(argv: list[str] | None = None) -> int:
     res["batch_2days"]["steps_per_s_runs"] = [r["steps_per_s"] for r in runs]
     res["batch_2days"]["steps_per_s_best"] = max(r["steps_per_s"] for r in runs)
     res["batch_2days"]["steps_per_cpu_s_runs"] = [r["steps"] / r["cpu_s"] for r in runs]
+    # 5b. the same step on the target (PIL): paper-tuned's loop, and paper.json's own loop up
+    # to its divergence guard (step 135; the host figure flies the paper.json table on the
+    # paper-tuned path, which the target run cannot)
+    res["pil"] = [pil_insn(scn, work / "pil-tuned", a.pil_steps),
+                  pil_insn(REPO / "harness" / "scenarios" / "paper.json", work / "pil-paper", 130)]
     # 6. SIL vs raw LCM
     res["sil"] = sil_vs_pingpong(scn, work / "pinned", a.sil_steps, a.sil_steps,
                                  reps=a.sil_reps, cpus=a.sil_cpus)
@@ -463,6 +497,8 @@ def main(argv: list[str] | None = None) -> int:
         "sdre_one_schur_ratio_ge_20":
             res["ratios"]["sdre_min_over_fsw_paired_median"] >= SDRE_RATIO_MIN,
         "python_ratio_ge_1000": res["ratios"]["python_over_fsw_median"] >= 1000.0,
+        "pil_insn_le_60000": all(r["median"] <= FSW_INSN_MAX and r["commands_equal_host"]
+                                 for r in res["pil"]),
         "batch_ge_1e5_steps_per_s": res["batch_2days"]["steps_per_s"] >= 1e5,
         "paper_length_le_5s": res["batch_paper_length"]["wall_s"] <= 5.0,
         # both loops placed the same way (--sil-cpus); unpinned beside it

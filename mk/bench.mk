@@ -29,7 +29,7 @@ $(BUILD)/bin/ctf-lcm-pingpong: $(call obj,bench/ctf_lcm_pingpong.c)
 BENCH_ARGS ?=
 $(BUILD)/bench-apt/.stamp-apt:
 	@$(MAKE) --no-print-directory BUILD=$(BUILD)/bench-apt APT_PKGS="valgrind" $@
-bench: deps all $(BUILD)/bench-apt/.stamp-apt $(BUILD)/bin/ctf-bench $(BUILD)/bin/ctf-lcm-pingpong
+bench: deps all pil-deps $(BUILD)/bench-apt/.stamp-apt $(BUILD)/bin/ctf-bench $(BUILD)/bin/ctf-lcm-pingpong
 	@CTF_BUILD=$(BUILD) $(PY) bench/bench.py $(BENCH_ARGS)
 .PHONY: bench
 
