@@ -123,7 +123,10 @@ def run_default(scenario: str, out: str | Path | None = None, runs_dir: str = "r
                   retries=retries, lcm_url=lcm_url, echo=echo, logger=logger)
     print_run(res)
     done = res.sim_summary["steps"] if res.sim_summary else None
-    if not no_reference:
+    if s.has_sensors and not no_reference:
+        print("reference closed loop: not run (the scenario has sensors; the report's "
+              "accuracy section says why)")
+    elif not no_reference:
         win = int(round(window_days * 86400.0 / s.control.period_s))
         planned = steps if steps is not None else int(round(
             s.sim.duration_days * 86400.0 / s.control.period_s))

@@ -219,7 +219,9 @@ def make_report(run_dir: str | os.PathLike, *, reference: str | os.PathLike | No
     tim = timing(log, run, period_s)
     acc = None
     window_steps = int(round(window_days * 86400.0 / period_s))
-    if ref is not None:
+    if s.has_sensors:  # no like-for-like reference (runstats.NO_ACCURACY_WITH_SENSORS)
+        acc = accuracy(log, None, s)
+    elif ref is not None:
         acc = accuracy(log, ref, s, window_steps=window_steps)
         acc["reference"] = {"path": str(ref_path), "integrator": ref.integrator,
                             "plant": ref.plant, "steps": ref.steps, "status": ref.status,

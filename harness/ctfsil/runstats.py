@@ -125,12 +125,22 @@ def timing(log: Any, run: Mapping[str, Any] | None, period_s: float) -> dict[str
 # accuracy
 
 
+NO_ACCURACY_WITH_SENSORS = (
+    "the scenario has sensors: the flight software flies on its navigation estimate, the "
+    "reference closed loop on the perfect state, so their trajectories differ by what the "
+    "estimate costs and a tolerance on the difference would judge nothing; the navigation "
+    "section judges the estimate against the truth (docs/navigation.md §4), the claims judge "
+    "the trajectory")
+
+
 def accuracy(sil: Any, ref: Any, scenario: Any, window_steps: int | None = None,
              tol: float = ACCURACY_TOL) -> dict[str, Any]:
     """Largest difference between the SIL trajectory and the reference closed loop over the
     first `window_steps` steps (both truth/state arrays), per state component relative to
     the component's scale = max(|X_i - Xr_i|) over the window (both runs; floored at 1e-12
     |Xr_i| + 1e-300), and of the commands relative to their largest magnitude."""
+    if getattr(scenario, "has_sensors", False):
+        return {"steps": 0, "note": NO_ACCURACY_WITH_SENSORS}
     p = model.PlantParams.from_scenario(scenario)
     Xr = model.target_state(p, scenario)
     s_seq, _, s_X = trajectory(sil)

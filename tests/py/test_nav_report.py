@@ -52,6 +52,9 @@ def test_sil_nav_report_and_python_filter(tmp_path, no_leftovers) -> None:
     sm = json.loads((rd / "summary.json").read_text())
     sec = sm["navigation"]
     assert "## Navigation (docs/navigation.md §4)" in text
+    # no perfect-state accuracy verdict on a run that flies its estimate
+    assert sm["accuracy"]["steps"] == 0 and "navigation estimate" in sm["accuracy"]["note"]
+    assert "No comparison: the scenario has sensors" in text and "NOT met" not in text
     # the window: one OD interval (1 day) after the first OD update is past this run's end,
     # so it starts at that update (step 1440), and the report says so
     assert sec["window"]["steps"] == K - 1440
