@@ -128,7 +128,7 @@ def python_reference(scn: Path, hist: dict, n: int) -> dict:
     # what a call is made of: Python-level function calls per step (cProfile, 20 states),
     # each with the interpreter's and numpy's per-call overhead (docs/performance.md §1)
     import cProfile  # noqa: PLC0415 - only this measurement needs it
-    import pstats  # noqa: PLC0415
+    import pstats  # noqa: PLC0415 - only this measurement needs it
 
     prof = cProfile.Profile()
     prof.enable()

@@ -249,6 +249,7 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         valgrind: bool = False,
         realtime: int | None = None,
         cpus: str | None = None,
+        truth_bus: bool = True,
         env: dict | None = None,
         fsw: str = "host",
         run_id: int | None = None,
@@ -273,6 +274,8 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
       lockstep loop is serial, and its two nodes on one CPU hand each message over by a
       context switch instead of a cross-CPU wake-up (docs/sil.md §3.1; make bench compares
       the loop with the raw round trip placed the same way, docs/performance.md §2).
+    truth_bus: the truth on its own bus (docs/sil.md §2.4) when the logger can record it (the
+      udp logger on an udpm URL); False: on the run's bus.
     faults, restart_*, valgrind, realtime: see the module docstring. env: extra environment of the
     flight software (e.g. LD_PRELOAD of a test build).
     fsw: "host" (`ctf-fsw run`) or "pil" (`ctf-pil run`: the same node with the updates on the
@@ -314,7 +317,7 @@ def run(scenario: str | os.PathLike, out_dir: str | os.PathLike, *,
         sim_argv += ["--timeout-ms", str(int(timeout_ms))]
     if retries is not None:
         sim_argv += ["--retries", str(int(retries))]
-    if logger == "udp" and (lcm_url is None or lcm_url.startswith("udpm://")):
+    if truth_bus and logger == "udp" and (lcm_url is None or lcm_url.startswith("udpm://")):
         # truth on its own bus, which the udp logger records and the flight node never hears
         # (docs/sil.md §2.4); lcm-logger records one bus, so with it truth stays on the run's
         sim_argv += ["--truth-url", "{TRUTH_URL}"]

@@ -665,10 +665,7 @@ def test_cpus_places_both_nodes_and_bad_lists_are_refused(tmp_path, no_leftovers
     b = sil.run(tuned, tmp_path / "free", steps=100, run_id=52)
     assert a.ok and b.ok, (a.message, b.message)
     assert a.sim_args[:3] == ["taskset", "-c", cpu] and a.fsw_args[:3] == ["taskset", "-c", cpu]
-    la, lb = logio.load_npz(a.npz), logio.load_npz(b.npz)
-    for ch in ("CTF_STATE", "CTF_COMMAND", "CTF_TRUTH"):
-        pa, pb = logio.payload(la, ch), logio.payload(lb, ch)
-        assert all(np.array_equal(pa[k], pb[k]) for k in pa), ch
+    assert logio.first_content_difference(logio.load_npz(a.npz), logio.load_npz(b.npz)) is None
     for bad in ("x", "99999", "", "3-1"):
         with pytest.raises(ValueError, match="cpus="):
             sil.cpu_prefix(bad)

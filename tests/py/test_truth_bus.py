@@ -8,7 +8,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from ctfsil import logio, sil
@@ -45,14 +44,16 @@ def test_flight_bus_carries_no_truth_and_the_log_holds_it_all(tmp_path, no_lefto
     assert "CTF_TRUTH" not in heard, "truth reached the flight node's bus"
     assert len(heard["CTF_STATE"][0]) >= STEPS and len(heard["CTF_COMMAND"][0]) >= STEPS
 
-    # the same run with truth on the run's bus (lcm-logger records one bus): the same log
-    same = sil.run(SCENARIO, tmp_path / "one-bus", steps=STEPS, run_id=4243,
-                   logger="lcm-logger")
+    # the same run with truth on the run's bus: the recorder hears it there (so it would
+    # have heard it above), and the run's log holds the same messages
+    bus_one = tmp_path / "bus-one.lcmlog"
+    same = sil.run(SCENARIO, tmp_path / "one-bus", steps=STEPS, run_id=4243, truth_bus=False,
+                   extra=[_bus_recorder(bus_one)])
     assert same.ok, same.message
     assert "--truth-url" not in same.sim_args
-    a, b = logio.load_npz(res.npz), logio.load_npz(same.npz)
-    for ch in ("CTF_STATE", "CTF_COMMAND", "CTF_TRUTH"):
-        pa, pb = logio.payload(a, ch), logio.payload(b, ch)
-        assert pa.keys() == pb.keys()
-        for k in pa:
-            assert np.array_equal(pa[k], pb[k]), f"{ch}.{k} differs between the two buses"
+    sil.require_complete_log(same)
+    assert len(logio.read_raw(str(bus_one), ["CTF_TRUTH"])["CTF_TRUTH"][0]) >= STEPS
+    # the first message of each seq (the END_OF_RUN state is re-sent until the final health
+    # arrives, as often as the timing makes it), payload fields
+    assert logio.first_content_difference(logio.load_npz(res.npz),
+                                          logio.load_npz(same.npz)) is None
