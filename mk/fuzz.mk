@@ -56,6 +56,11 @@ $(FUZZ_DIR)/fuzz_table: tests/fuzz/fuzz_table.c $(FSW_SRC) $(HDRS) $(FUZZ_DIR)/.
 $(FUZZ_DIR)/table.bin: $(BUILD)/bin/ctf-gen harness/scenarios/paper.json
 	@mkdir -p $(@D)
 	$(BUILD)/bin/ctf-gen --scenario harness/scenarios/paper.json --out $@ > /dev/null
+# the navigation table (paper-tuned-nav.json: the filter's block): the state target's measured
+# states are flown with it, in an application of their own
+$(FUZZ_DIR)/table-nav.bin: $(BUILD)/bin/ctf-gen harness/scenarios/paper-tuned-nav.json
+	@mkdir -p $(@D)
+	$(BUILD)/bin/ctf-gen --scenario harness/scenarios/paper-tuned-nav.json --out $@ > /dev/null
 $(FUZZ_DIR)/seeds/table/.stamp: $(FUZZ_DIR)/table.bin
 	@mkdir -p $(@D)
 	@{ printf '\000'; cat $<; } > $(@D)/paper-asis
@@ -63,14 +68,15 @@ $(FUZZ_DIR)/seeds/table/.stamp: $(FUZZ_DIR)/table.bin
 	@touch $@
 fuzz_seed_dir = $(if $(filter table,$(1)),$(FUZZ_DIR)/seeds/table,tests/fuzz/seeds/$(1))
 
-fuzz: $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/seeds/table/.stamp
+fuzz: $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/seeds/table/.stamp $(FUZZ_DIR)/table-nav.bin
 	@set -e; for t in $(FUZZ_TARGETS); do \
 	  case $$t in state|command|truth|health) ml=512;; scenario) ml=8192;; table) ml=9400;; esac; \
 	  seeds=tests/fuzz/seeds/$$t; [ $$t = table ] && seeds=$(FUZZ_DIR)/seeds/table; \
 	  rm -rf $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/artifacts/$$t; \
 	  mkdir -p $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/artifacts/$$t; \
 	  t0=$$(date +%s); \
-	  if ! CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin $(FUZZ_DIR)/fuzz_$$t -runs=$(FUZZ_RUNS) -seed=1 \
+	  if ! CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin CTF_FUZZ_NAV_TABLE=$(FUZZ_DIR)/table-nav.bin \
+	      $(FUZZ_DIR)/fuzz_$$t -runs=$(FUZZ_RUNS) -seed=1 \
 	      -max_len=$$ml -print_final_stats=1 -artifact_prefix=$(FUZZ_DIR)/artifacts/$$t/ \
 	      $(FUZZ_DIR)/corpus/$$t $$seeds > $(FUZZ_DIR)/$$t.log 2>&1; then \
 	    mkdir -p tests/fuzz/regress/$$t; cp $(FUZZ_DIR)/artifacts/$$t/* tests/fuzz/regress/$$t/; \
@@ -108,15 +114,16 @@ $(FUZZ_DIR)/replay_table: tests/fuzz/fuzz_table.c tests/fuzz/fuzz_replay_main.c 
 # set that stops reaching the code behind the checks fails. The state target aborts without
 # a valid $CTF_FUZZ_TABLE; the rule always passes the paper table, a prerequisite.
 fuzz-regress: $(addprefix $(FUZZ_DIR)/replay_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/table.bin \
-    $(FUZZ_DIR)/seeds/table/.stamp
+    $(FUZZ_DIR)/table-nav.bin $(FUZZ_DIR)/seeds/table/.stamp
 	@set -e; for t in $(FUZZ_TARGETS); do \
 	  seeds=$(FUZZ_SEEDS)/$$t; [ $$t = table ] && seeds=$(FUZZ_DIR)/seeds/table; \
 	  nseeds=$$(find $$seeds -type f ! -name '.*' ! -name '*.md' 2>/dev/null | wc -l); \
 	  if [ "$$nseeds" -eq 0 ]; then echo "fuzz-regress $$t: no seed in $$seeds: FAILED"; exit 1; fi; \
 	  files=$$(find $$seeds tests/fuzz/regress/$$t -type f ! -name '.*' ! -name '*.md' 2>/dev/null | sort); \
 	  printf 'fuzz-regress %s: ' $$t; \
-	  CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin ASAN_OPTIONS=detect_leaks=1 $(FUZZ_DIR)/replay_$$t \
-	    --min-accepted 1 --min-nominal 1 $$files; \
+	  CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin CTF_FUZZ_NAV_TABLE=$(FUZZ_DIR)/table-nav.bin \
+	    ASAN_OPTIONS=detect_leaks=1 $(FUZZ_DIR)/replay_$$t \
+	    --min-accepted 1 --min-nominal 1 $$([ $$t = state ] && echo --min-measured 1) $$files; \
 	done
 
 test: fuzz-regress

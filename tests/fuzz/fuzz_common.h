@@ -35,10 +35,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
  *             validation, table load);
  *   nominal   accepted inputs that went through the whole path: for states a NOMINAL
  *             command from the flight application, for tables a controller step with
- *             CTF_OK; for the other targets equal to accepted. */
+ *             CTF_OK; for the other targets equal to accepted;
+ *   measured  for states: accepted measured states that the navigation table's application
+ *             filtered (has_nav) and flew NOMINAL; 0 for the other targets. */
 typedef struct {
     long accepted;
     long nominal;
+    long measured;
 } fuzz_counts_t;
 extern fuzz_counts_t fuzz_counts;
 

@@ -4,9 +4,12 @@
  * crash or sanitizer report; an accepted message re-encodes to the same bytes (the decoder
  * read exactly what was sent) and satisfies the documented field checks.
  * For states, an accepted message also goes through the flight application's entry point
- * (ctf_app_update) with the table named by $CTF_FUZZ_TABLE: the command must be finite.
- * A missing or invalid table is an error (the target would otherwise only ever reach
- * SAFE with CTF_E_NOT_INIT and test nothing of the controller).
+ * (ctf_app_update): a perfect state with the table named by $CTF_FUZZ_TABLE, a measured one
+ * (FLAG_MEASURED) with the navigation table named by $CTF_FUZZ_NAV_TABLE, each in its own
+ * application, so that the onboard filter is fuzzed with what a hostile bus can carry and
+ * a measured state does not put the perfect-state application in SAFE (NAV_CONFIG) for
+ * the inputs after it. The command must be finite. A missing or invalid table is an error
+ * (the target would otherwise only ever reach SAFE and test nothing of the controller).
  */
 #include <math.h>
 #include <stdio.h>
@@ -26,34 +29,45 @@
 fuzz_counts_t fuzz_counts;
 
 #if FUZZ_IS_STATE
-static ctf_app_t g_app;
+static ctf_app_t g_app;     /* perfect states: $CTF_FUZZ_TABLE */
+static ctf_app_t g_nav_app; /* measured states: $CTF_FUZZ_NAV_TABLE */
 static uint8_t g_table[CTF_TABLE_BYTES + 1];
+
+static void app_from_env(ctf_app_t *app, const char *var, int want_nav)
+{
+    ctf_app_config_t cfg;
+    const char *path = getenv(var);
+    FILE *fp = path != NULL ? fopen(path, "rb") : NULL;
+    if (fp == NULL) {
+        fprintf(stderr, "fuzz: %s=%s: cannot open (a valid table is required)\n", var,
+                path != NULL ? path : "(unset)");
+        abort();
+    }
+    size_t n = fread(g_table, 1, sizeof g_table, fp);
+    (void)fclose(fp);
+    (void)ctf_app_config_default(&cfg);
+    ctf_status_t st = ctf_app_init(app, &cfg, g_table, n);
+    if (st != CTF_OK) {
+        fprintf(stderr, "fuzz: %s=%s: %s\n", var, path, ctf_status_str(st));
+        abort();
+    }
+    if ((app->fsw.table.nav.enabled > 0.5) != want_nav) {
+        fprintf(stderr, "fuzz: %s=%s: expected a table %s the navigation filter\n", var, path,
+                want_nav ? "with" : "without");
+        abort();
+    }
+}
 #endif
 
 static void init_once(void)
 {
 #if FUZZ_IS_STATE
     static int done;
-    ctf_app_config_t cfg;
     if (done)
         return;
     done = 1;
-    const char *path = getenv("CTF_FUZZ_TABLE");
-    size_t n = 0;
-    FILE *fp = path != NULL ? fopen(path, "rb") : NULL;
-    if (fp == NULL) {
-        fprintf(stderr, "fuzz: CTF_FUZZ_TABLE=%s: cannot open (a valid table is required)\n",
-                path != NULL ? path : "(unset)");
-        abort();
-    }
-    n = fread(g_table, 1, sizeof g_table, fp);
-    (void)fclose(fp);
-    (void)ctf_app_config_default(&cfg);
-    ctf_status_t st = ctf_app_init(&g_app, &cfg, g_table, n);
-    if (st != CTF_OK) {
-        fprintf(stderr, "fuzz: CTF_FUZZ_TABLE=%s: %s\n", path, ctf_status_str(st));
-        abort();
-    }
+    app_from_env(&g_app, "CTF_FUZZ_TABLE", 0);
+    app_from_env(&g_nav_app, "CTF_FUZZ_NAV_TABLE", 1);
 #endif
 }
 
@@ -80,7 +94,8 @@ static void state_through_modes(const ctf_state_t *m)
         in.meas.angles_tau = m->angles_tau;
         memcpy(in.meas.angles, m->angles, sizeof in.meas.angles);
     }
-    (void)ctf_app_update(&g_app, &in, &res);
+    ctf_app_t *app = in.measured ? &g_nav_app : &g_app;
+    (void)ctf_app_update(app, &in, &res);
     for (int i = 0; i < CTF_NU; ++i)
         FUZZ_REQUIRE(isfinite(res.cmd.u[i]));
     for (int i = 0; i < 3; ++i)
@@ -89,11 +104,13 @@ static void state_through_modes(const ctf_state_t *m)
         FUZZ_REQUIRE(isfinite(res.cmd.torque_Nm[i]) && isfinite(res.cmd.q_C[i]));
     FUZZ_REQUIRE(isfinite(res.cmd.coulomb_N));
     FUZZ_REQUIRE(res.mode >= CTF_MODE_NOMINAL && res.mode <= CTF_MODE_SAFE);
-    FUZZ_REQUIRE(res.mode == g_app.mode && res.reason == g_app.reason);
+    FUZZ_REQUIRE(res.mode == app->mode && res.reason == app->reason);
     if (res.mode == CTF_MODE_SAFE)
         FUZZ_REQUIRE((res.cmd.flags & CTF_FLAG_SAFE) != 0);
     if (res.mode == CTF_MODE_NOMINAL)
         fuzz_counts.nominal++;
+    if (in.measured && res.mode == CTF_MODE_NOMINAL && res.has_nav)
+        fuzz_counts.measured++; /* the filter ran on it and the controller flew its estimate */
 }
 #endif
 
