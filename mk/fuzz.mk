@@ -23,12 +23,11 @@ FUZZ_TARGETS := $(FUZZ_MSG_TARGETS) scenario table
 FUZZ_FLAGS := -std=c99 -g -O1 -w -D_DEFAULT_SOURCE -fsanitize=fuzzer,address,undefined \
               -fno-sanitize-recover=all -Itests/fuzz
 FUZZ_MSG_SRC := tests/fuzz/fuzz_msg.c lcm_types/ctf_msgcheck.c $(FSW_SRC)
-FUZZ_MAXLEN_state := 512
-FUZZ_MAXLEN_command := 512
-FUZZ_MAXLEN_truth := 512
-FUZZ_MAXLEN_health := 512
+# libFuzzer's largest input per target: a message (the flag byte and one encoded message),
+# a scenario file; the table's is its seed's size (the flag byte and one table of the
+# current format), taken from the file so that a longer format is never cut short
+FUZZ_MAXLEN_msg := 512
 FUZZ_MAXLEN_scenario := 8192
-FUZZ_MAXLEN_table := 9400
 fuzz_is_state = $(if $(filter state,$(1)),1,0)
 
 # libFuzzer's runtime comes with clang (Debian: libclang-rt-14-dev)
@@ -70,7 +69,8 @@ fuzz_seed_dir = $(if $(filter table,$(1)),$(FUZZ_DIR)/seeds/table,tests/fuzz/see
 
 fuzz: $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/seeds/table/.stamp $(FUZZ_DIR)/table-nav.bin
 	@set -e; for t in $(FUZZ_TARGETS); do \
-	  case $$t in state|command|truth|health) ml=512;; scenario) ml=8192;; table) ml=9400;; esac; \
+	  case $$t in table) ml=$$(stat -c %s $(FUZZ_DIR)/seeds/table/paper-asis);; \
+	    scenario) ml=$(FUZZ_MAXLEN_scenario);; *) ml=$(FUZZ_MAXLEN_msg);; esac; \
 	  seeds=tests/fuzz/seeds/$$t; [ $$t = table ] && seeds=$(FUZZ_DIR)/seeds/table; \
 	  rm -rf $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/artifacts/$$t; \
 	  mkdir -p $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/artifacts/$$t; \
