@@ -32,52 +32,30 @@ typedef struct {
  *   CTF_LA_AXPY12ABS(acc, c, b):     acc[0..11] += c |b[0..11]|   (fabs: include math.h)
  *   CTF_LA_AXPY12X2(t, a, x, b, y):  t[0..11] -= a x[0..11] + b y[0..11] */
 #define CTF_LA_AXPY1_(acc, c, b, j) (acc)[j] += (c) * (b)[j]
+#define CTF_LA_AXPY2_(t, a, x, b, y, j) (t)[j] -= (a) * (x)[j] + (b) * (y)[j]
+#define CTF_LA_AXPYA_(acc, c, b, j) (acc)[j] += (c)*fabs((b)[j])
+/* M(args..., j) for the six columns j = o..o+5, the written-out loop of every kernel here */
+#define CTF_LA_EACH6_(M, o, ...)                                                                   \
+    M(__VA_ARGS__, (o) + 0);                                                                       \
+    M(__VA_ARGS__, (o) + 1);                                                                       \
+    M(__VA_ARGS__, (o) + 2);                                                                       \
+    M(__VA_ARGS__, (o) + 3);                                                                       \
+    M(__VA_ARGS__, (o) + 4);                                                                       \
+    M(__VA_ARGS__, (o) + 5)
 #define CTF_LA_AXPY12(acc, c, b)                                                                   \
     do {                                                                                           \
-        CTF_LA_AXPY1_(acc, c, b, 0);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 1);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 2);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 3);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 4);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 5);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 6);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 7);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 8);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 9);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 10);                                                              \
-        CTF_LA_AXPY1_(acc, c, b, 11);                                                              \
+        CTF_LA_EACH6_(CTF_LA_AXPY1_, 0, acc, c, b);                                                \
+        CTF_LA_EACH6_(CTF_LA_AXPY1_, 6, acc, c, b);                                                \
     } while (0)
-#define CTF_LA_AXPY2_(t, a, x, b, y, j) (t)[j] -= (a) * (x)[j] + (b) * (y)[j]
 #define CTF_LA_AXPY12X2(t, a, x, b, y)                                                             \
     do {                                                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 0);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 1);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 2);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 3);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 4);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 5);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 6);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 7);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 8);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 9);                                                           \
-        CTF_LA_AXPY2_(t, a, x, b, y, 10);                                                          \
-        CTF_LA_AXPY2_(t, a, x, b, y, 11);                                                          \
+        CTF_LA_EACH6_(CTF_LA_AXPY2_, 0, t, a, x, b, y);                                            \
+        CTF_LA_EACH6_(CTF_LA_AXPY2_, 6, t, a, x, b, y);                                            \
     } while (0)
-#define CTF_LA_AXPYA_(acc, c, b, j) (acc)[j] += (c)*fabs((b)[j])
 #define CTF_LA_AXPY12ABS(acc, c, b)                                                                \
     do {                                                                                           \
-        CTF_LA_AXPYA_(acc, c, b, 0);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 1);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 2);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 3);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 4);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 5);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 6);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 7);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 8);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 9);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 10);                                                              \
-        CTF_LA_AXPYA_(acc, c, b, 11);                                                              \
+        CTF_LA_EACH6_(CTF_LA_AXPYA_, 0, acc, c, b);                                                \
+        CTF_LA_EACH6_(CTF_LA_AXPYA_, 6, acc, c, b);                                                \
     } while (0)
 /* The column block of the accumulating kernels (ctf_la_mul_rows and the probe's row
  * combinations, ctf_thetad.c): their partial sums are kept for CTF_LA_COLS columns at a
@@ -97,21 +75,11 @@ typedef struct {
 #endif
 #define CTF_LA_AXPY6(acc, c, b)                                                                    \
     do {                                                                                           \
-        CTF_LA_AXPY1_(acc, c, b, 0);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 1);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 2);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 3);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 4);                                                               \
-        CTF_LA_AXPY1_(acc, c, b, 5);                                                               \
+        CTF_LA_EACH6_(CTF_LA_AXPY1_, 0, acc, c, b);                                                \
     } while (0)
 #define CTF_LA_AXPY6ABS(acc, c, b)                                                                 \
     do {                                                                                           \
-        CTF_LA_AXPYA_(acc, c, b, 0);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 1);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 2);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 3);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 4);                                                               \
-        CTF_LA_AXPYA_(acc, c, b, 5);                                                               \
+        CTF_LA_EACH6_(CTF_LA_AXPYA_, 0, acc, c, b);                                                \
     } while (0)
 #if CTF_LA_COLS == 12
 #define CTF_LA_AXPYCOLS(acc, c, b) CTF_LA_AXPY12(acc, c, b)
