@@ -63,28 +63,36 @@ from typing import Callable, Sequence
 
 
 NETNS_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
+PROBE_CHANNEL = "SIL_PROBE"
+PROGRESS_RE = re.compile(r"^progress\s+(\d+)\s+(\d+)\s*$")
+STDERR_TAIL_LINES = 20
+PR_SET_PDEATHSIG = 1
+UDPM_DEFAULT_GROUP, UDPM_DEFAULT_PORT = "239.255.76.67", 7667  # LCM's, for a bare udpm://
+
+
+def parse_udpm(url: str) -> tuple[str, int, str]:
+    """(group, port, options) of an udpm:// LCM URL, LCM's defaults where it leaves them out
+    ("udpm://239.1.2.3:9000?ttl=0" -> ("239.1.2.3", 9000, "ttl=0")); ValueError if it is not
+    one."""
+    if not url.startswith("udpm://"):
+        raise ValueError(f"LCM URL {url!r}: expected an udpm:// URL")
+    hostport, _, opts = url[len("udpm://"):].partition("?")
+    host, _, port = hostport.partition(":")
+    return host or UDPM_DEFAULT_GROUP, int(port or UDPM_DEFAULT_PORT), opts
 
 
 def truth_bus_url(url: str) -> str:
     """The truth bus of a run on LCM URL `url` (docs/sil.md §2.4): the same udpm group and
     options, the next port. Truth is for the log only; on a port of its own, the flight node
     never receives it. Only udpm:// URLs have one (ValueError otherwise)."""
-    if not url.startswith("udpm://"):
-        raise ValueError(f"LCM URL {url!r}: a truth bus needs an udpm:// URL")
-    rest = url[len("udpm://"):]
-    hostport, sep, opts = rest.partition("?")
-    host, _, port = hostport.partition(":")
-    p = int(port or 7667)
+    host, p, opts = parse_udpm(url)
     if not 0 < p < 65535:
         raise ValueError(f"LCM URL {url!r}: port {p}: expected 1..65534")
-    return f"udpm://{host or '239.255.76.67'}:{p + 1}{sep}{opts}"
-PROBE_CHANNEL = "SIL_PROBE"
-PROGRESS_RE = re.compile(r"^progress\s+(\d+)\s+(\d+)\s*$")
-STDERR_TAIL_LINES = 20
-PR_SET_PDEATHSIG = 1
+    return f"udpm://{host}:{p + 1}" + (f"?{opts}" if opts else "")
 
 __all__ = [
     "NETNS_LCM_URL",
+    "parse_udpm",
     "truth_bus_url",
     "NetnsError",
     "Proc",

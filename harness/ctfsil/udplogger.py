@@ -16,14 +16,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from .netns import NETNS_LCM_URL
-
-
-def _parse_udpm(url: str) -> tuple[str, int]:
-    rest = url.split("://", 1)[1]
-    hostport = rest.split("?", 1)[0]
-    host, _, port = hostport.partition(":")
-    return host or "239.255.76.67", int(port or 7667)
+from .netns import NETNS_LCM_URL, parse_udpm
 
 
 LOG_MAGIC = 0xEDA1DA01  # LCM event-log sync word
@@ -36,7 +29,7 @@ BATCH_MS = 2.0  # default pause between drains (--batch-ms)
 def _open_group(url: str, rcvbuf: int) -> socket.socket:
     """A non-blocking member socket of the multicast group and port of an udpm:// URL, its
     receive buffer forced to rcvbuf bytes (SO_RCVBUFFORCE as root, else SO_RCVBUF)."""
-    host, port = _parse_udpm(url)
+    host, port, _ = parse_udpm(url)
     sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
     sk.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     if hasattr(socket, "SO_REUSEPORT"):
