@@ -47,7 +47,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "py"))
 
-from ctfsil import batch, logio, sil  # noqa: E402 - after the sys.path set-up
+from ctfsil import batch, logio, runstats, sil  # noqa: E402 - after the sys.path set-up
 from ctfsil.netns import Proc, run_processes  # noqa: E402 - after the sys.path set-up
 
 PAPER_DAYS = 54.6372
@@ -171,25 +171,21 @@ def pil_insn(scn: Path, out: Path, steps: int) -> dict:
             "max_rel_diff": float((d.get("max_rel_diff") or {}).get("overall", float("nan")))}
 
 
-def _hops(log: Path, out_ch: str, back_ch: str, out_type: str | None = None) -> tuple[float, float]:
-    """Median one-way hops of a lockstep loop from its log: out (e.g. state k -> the command
-    answering k) and back (that command -> state k + 1) [us], by the logger's receive times,
-    which are the kernel's (udp-logger, SO_TIMESTAMPNS): first transmissions only. For the
-    SIL, out_type "state_t" pairs by seq / state_seq; for the ping-pong, by position."""
-    raw = logio.read_raw(log, [out_ch, back_ch])
-    (om, ot), (bm, bt) = raw[out_ch], raw[back_ch]
-    if out_type is None:
-        n = min(len(ot), len(bt)) - 1
-        return float(np.median(bt[:n] - ot[:n])), float(np.median(ot[1:n + 1] - bt[:n]))
-    st, cm = logio.decode_messages(out_type, om), logio.decode_messages("command_t", bm)
-    first = (st["resend"] == 0) & ((st["flags"] & 1) == 0)
-    s_t = dict(zip(st["seq"][first].tolist(), ot[first].tolist()))
-    c_t: dict = {}
-    for k, t in zip(cm["state_seq"].tolist(), bt.tolist()):
-        c_t.setdefault(k, t)
-    ks = [k for k in c_t if k in s_t and k + 1 in s_t]
-    return (float(np.median([c_t[k] - s_t[k] for k in ks])),
-            float(np.median([s_t[k + 1] - c_t[k] for k in ks])))
+def _pingpong_hops(log: Path) -> tuple[float, float]:
+    """Median one-way hops of the ping-pong from its log [us]: ping k -> pong k and pong k ->
+    ping k + 1, by the logger's receive times (the kernel's: udp-logger, SO_TIMESTAMPNS). The
+    SIL's are runstats.timing's state -> command and command -> next state, the same way."""
+    raw = logio.read_raw(log, ["PP_PING", "PP_PONG"])
+    ot, bt = raw["PP_PING"][1], raw["PP_PONG"][1]
+    n = min(len(ot), len(bt)) - 1
+    return float(np.median(bt[:n] - ot[:n])), float(np.median(ot[1:n + 1] - bt[:n]))
+
+
+def _sil_hops(res: sil.RunResult, period_s: float) -> tuple[float, float]:
+    t = runstats.timing(logio.read_log(res.log, run_id=res.run_id), {"mode": "lockstep"},
+                        period_s)
+    return (t["latency_state_to_command_us"]["median"],
+            t["plant_step_command_to_next_state_us"]["median"])
 
 
 def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5,
@@ -198,6 +194,7 @@ def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5,
     harness's logger listening as in a SIL run; the ratio of each pair, and the medians
     (the machine is shared: pairs taken close in time are compared)."""
     pairs = []
+    period_s = float(json.loads(scn.read_text())["control"]["period_s"])
     for i in range(reps):
         res = sil.run(scn, out / f"sil{i}", steps=steps, timeout_s=1800, write_npz=False,
                       cpus=cpus)
@@ -212,8 +209,8 @@ def sil_vs_pingpong(scn: Path, out: Path, steps: int, pp_n: int, reps: int = 5,
         if nt.status != "ok":
             raise RuntimeError(f"SIL run without truth: {nt.status}: {nt.message}")
         wall_nt = float(nt.sim_summary["wall_s"]) if nt.sim_summary else nt.wall_s
-        sil_hops = _hops(Path(res.log), "CTF_STATE", "CTF_COMMAND", "state_t")
-        pp_hops = _hops(out / f"pingpong{i}" / "pp.lcmlog", "PP_PING", "PP_PONG")
+        sil_hops = _sil_hops(res, period_s)
+        pp_hops = _pingpong_hops(out / f"pingpong{i}" / "pp.lcmlog")
         pairs.append({"sil_hops_us": sil_hops, "pingpong_hops_us": pp_hops,
                       "sil_steps_per_s": steps / wall, "sil_wall_s": wall,
                       "sil_no_truth_steps_per_s": steps / wall_nt,
