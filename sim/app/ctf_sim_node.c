@@ -291,14 +291,48 @@ static void finish(lcm_t *lc, const node_opts_t *o, long k, const ctf_plant_para
     }
 }
 
-/* Restart: the state of the last (highest seq, not END_OF_RUN) state message in an LCM
- * event log (the run's own log, written by the harness's logger). The plant resumes there:
- * X at tau_k is exactly the state it published for step k, so the continued run is the
- * same as an uninterrupted one. Returns k >= 0, or -1 if the log holds no usable state.
- * LCM event-log record: int32 sync 0xEDA1DA01, int64 event number, int64 timestamp, int32
- * channel length, int32 data length, channel, data (all big-endian). */
-static long resume_from_log(const char *path, double X[CTF_SIM_NX], const ctf_sensors_config_t *sc,
-                            ctf_run_sensors_t *rs, const ctf_plant_params_t *p, double period_s)
+/* One record of an LCM event log: int32 sync 0xEDA1DA01, int64 event number, int64
+ * timestamp, int32 channel length, int32 data length, channel, data (all big-endian).
+ * Returns 1 with chan (NUL-terminated) and data, 0 at the end or at a damaged record. */
+static int next_log_record(FILE *fp, char *chan, size_t chan_size, uint8_t *data, size_t data_size,
+                           uint32_t *dlen)
+{
+    uint8_t hdr[28];
+    if (fread(hdr, 1, sizeof hdr, fp) != sizeof hdr)
+        return 0;
+    uint32_t sync =
+        ((uint32_t)hdr[0] << 24) | ((uint32_t)hdr[1] << 16) | ((uint32_t)hdr[2] << 8) | hdr[3];
+    uint32_t clen =
+        ((uint32_t)hdr[20] << 24) | ((uint32_t)hdr[21] << 16) | ((uint32_t)hdr[22] << 8) | hdr[23];
+    *dlen =
+        ((uint32_t)hdr[24] << 24) | ((uint32_t)hdr[25] << 16) | ((uint32_t)hdr[26] << 8) | hdr[27];
+    if (sync != 0xEDA1DA01u || clen >= chan_size || *dlen > data_size)
+        return 0;
+    if (fread(chan, 1, clen, fp) != clen || fread(data, 1, *dlen, fp) != *dlen)
+        return 0;
+    chan[clen] = '\0';
+    return 1;
+}
+
+/* What a restart needs from the run's log besides the state it resumes from: truth k0-1 is
+ * published after state k0 (off the loop's critical path), so a plant killed between the two
+ * leaves state k0 in the log without truth k0-1. The resumed plant publishes that truth
+ * again from the logged state k0-1 and the command that answered it, the same numbers the
+ * killed plant would have sent. */
+typedef struct {
+    int truth_missing;    /* truth k0-1 is not in the log */
+    int can_rebuild;      /* state k0-1 and its command are: truth k0-1 can be rebuilt */
+    double X[CTF_SIM_NX]; /* state k0-1 */
+    ctf_plant_input_t in; /* the command that answered state k0-1 */
+} resume_truth_t;
+
+/* Restart: the state of the last (highest seq, not END_OF_RUN) state message of this run
+ * in an LCM event log (the run's own log, written by the harness's logger). The plant resumes
+ * there: X at tau_k is exactly the state it published for step k, so the continued run is
+ * the same as an uninterrupted one. Returns k >= 0, or -1 if the log holds no usable state. */
+static long resume_from_log(const char *path, const char *command_chan, double X[CTF_SIM_NX],
+                            const ctf_sensors_config_t *sc, ctf_run_sensors_t *rs,
+                            const ctf_plant_params_t *p, double period_s, resume_truth_t *rt)
 {
     /* with sensors the state messages carry no state: resume from the truth of the last
      * step instead, and take again (from the logged truth at their epochs, the same
@@ -307,27 +341,20 @@ static long resume_from_log(const char *path, double X[CTF_SIM_NX], const ctf_se
     long ep_k[CTF_SENSORS_NGROUPS] = { -1, -1, -1 };
     static uint8_t data[4096];
     char chan[256];
-    uint8_t hdr[28];
+    uint32_t dlen = 0;
     long best = -1;
+    memset(rt, 0, sizeof *rt);
     FILE *fp = fopen(path, "rb");
     if (fp == NULL)
         return -1;
-    for (long rec = 0; rec < 100000000L && fread(hdr, 1, sizeof hdr, fp) == sizeof hdr; ++rec) {
-        uint32_t sync =
-            ((uint32_t)hdr[0] << 24) | ((uint32_t)hdr[1] << 16) | ((uint32_t)hdr[2] << 8) | hdr[3];
-        uint32_t clen = ((uint32_t)hdr[20] << 24) | ((uint32_t)hdr[21] << 16) |
-                        ((uint32_t)hdr[22] << 8) | hdr[23];
-        uint32_t dlen = ((uint32_t)hdr[24] << 24) | ((uint32_t)hdr[25] << 16) |
-                        ((uint32_t)hdr[26] << 8) | hdr[27];
-        if (sync != 0xEDA1DA01u || clen >= sizeof chan || dlen > sizeof data)
-            break;
-        if (fread(chan, 1, clen, fp) != clen || fread(data, 1, dlen, fp) != dlen)
-            break;
-        chan[clen] = '\0';
+    for (long rec = 0;
+         rec < 100000000L && next_log_record(fp, chan, sizeof chan, data, sizeof data, &dlen);
+         ++rec) {
         if (sc != NULL) {
             ctf_truth_t t;
             if (strcmp(chan, CTF_CHAN_TRUTH) != 0 ||
-                ctf_msg_check_truth(data, dlen, &t) != CTF_MSG_OK || (long)t.seq <= best)
+                ctf_msg_check_truth(data, dlen, &t) != CTF_MSG_OK || t.run_id != g_io.run_id ||
+                (long)t.seq <= best)
                 continue;
             best = (long)t.seq;
             memcpy(X, t.x, sizeof t.x);
@@ -341,12 +368,43 @@ static long resume_from_log(const char *path, double X[CTF_SIM_NX], const ctf_se
         }
         ctf_state_t m;
         if (strcmp(chan, CTF_CHAN_STATE) != 0 ||
-            ctf_msg_check_state(data, dlen, &m) != CTF_MSG_OK ||
+            ctf_msg_check_state(data, dlen, &m) != CTF_MSG_OK || m.run_id != g_io.run_id ||
             (m.flags & CTF_STATE_T_FLAG_END_OF_RUN) || (long)m.seq <= best) {
             continue;
         }
         best = (long)m.seq;
         memcpy(X, m.x, sizeof m.x);
+    }
+    if (sc == NULL && best > 0) {
+        /* second pass: truth best-1, and what rebuilds it if it is missing */
+        int have_state = 0, have_cmd = 0;
+        rt->truth_missing = 1;
+        rewind(fp);
+        for (long rec = 0;
+             rec < 100000000L && next_log_record(fp, chan, sizeof chan, data, sizeof data, &dlen);
+             ++rec) {
+            ctf_truth_t t;
+            ctf_state_t m;
+            ctf_command_t c;
+            if (strcmp(chan, CTF_CHAN_TRUTH) == 0 &&
+                ctf_msg_check_truth(data, dlen, &t) == CTF_MSG_OK && t.run_id == g_io.run_id &&
+                (long)t.seq == best - 1) {
+                rt->truth_missing = 0;
+            } else if (!have_state && strcmp(chan, CTF_CHAN_STATE) == 0 &&
+                       ctf_msg_check_state(data, dlen, &m) == CTF_MSG_OK &&
+                       m.run_id == g_io.run_id && (long)m.seq == best - 1) {
+                have_state = 1;
+                memcpy(rt->X, m.x, sizeof m.x);
+            } else if (!have_cmd && strcmp(chan, command_chan) == 0 &&
+                       ctf_msg_check_command(data, dlen, &c) == CTF_MSG_OK &&
+                       c.run_id == g_io.run_id && (long)c.state_seq == best - 1) {
+                /* lockstep: the first command answering the state (a re-sent state's
+                 * answer repeats it) */
+                have_cmd = 1;
+                input_from_command(&c, &rt->in);
+            }
+        }
+        rt->can_rebuild = rt->truth_missing && have_state && have_cmd;
     }
     (void)fclose(fp);
     if (sc != NULL && best >= 0) {
@@ -437,8 +495,10 @@ int ctf_sim_node_main(int argc, char **argv)
     long k = 0;
     long k0 = 0;
     long resends = 0;
+    resume_truth_t rt;
+    memset(&rt, 0, sizeof rt);
     if (o.resume_log != NULL) {
-        k0 = resume_from_log(o.resume_log, X, scp, &rs, &p, period_s);
+        k0 = resume_from_log(o.resume_log, o.command_chan, X, scp, &rs, &p, period_s, &rt);
         if (k0 < 0) {
             fprintf(stderr, "ctf-sim: --resume-log %s: no state message to resume from\n",
                     o.resume_log);
@@ -460,6 +520,22 @@ int ctf_sim_node_main(int argc, char **argv)
         fprintf(stderr, "ctf-sim: --truth-url %s: cannot open LCM there\n", o.truth_url);
         lcm_destroy(lc);
         return CTF_SIM_EXIT_USAGE;
+    }
+    if (rt.truth_missing && !o.no_truth) {
+        if (rt.can_rebuild && !g_io.paced) {
+            /* published after state k0, where the killed plant would have sent it */
+            truth_pending = 1;
+            truth_k = k0 - 1;
+            memcpy(truth_X, rt.X, sizeof truth_X);
+            truth_in = rt.in;
+            fprintf(stderr, "ctf-sim: truth %ld is not in %s: rebuilt from its state and command\n",
+                    k0 - 1, o.resume_log);
+        } else {
+            fprintf(stderr, "ctf-sim: warning: truth %ld is not in %s and cannot be rebuilt (%s)\n",
+                    k0 - 1, o.resume_log,
+                    g_io.paced ? "paced: the command held over that period is not known"
+                               : "its state or its command is not in the log either");
+        }
     }
     const int64_t t0 = ctf_lcmio_now_ns();
 

@@ -63,7 +63,9 @@ def clean(tmp_path_factory):
 def _truth_by_seq(log) -> dict[int, bytes]:
     """seq -> the truth message's deterministic content (wall_ns, crc zeroed); asserts that
     repeated seqs (a restarted plant re-publishing one step) carry the same content."""
-    raw = logio.read_raw(log, ["CTF_TRUTH"])["CTF_TRUTH"][0]
+    raw = logio.read_raw(log, ["CTF_TRUTH"]).get("CTF_TRUTH", ([], None))[0]
+    if not raw:
+        return {}
     arr = logio._zeroed("truth_t", list(raw), logio.IGNORED_FIELDS)
     out: dict[int, bytes] = {}
     for row in arr:
@@ -258,6 +260,8 @@ def test_restart_mid_run_loses_nothing(clean, tmp_path, no_leftovers, node):
         m = re.search(r"resuming at step (\d+)", err)
         assert m, err
         at = f", resumed at step {m.group(1)}"
+        if "rebuilt from its state and command" in err:  # killed between state k and truth k-1
+            at += f" (truth {int(m.group(1)) - 1} rebuilt)"
     print(f"[ figure ] {node} killed at progress 500 and restarted{at}: {CLEAN_STEPS} steps, "
           f"truth identical to the clean run, log complete, plant re-sends "
           f"{res.sim_summary['resends']}, {res.wall_s:.1f} s wall")
@@ -314,6 +318,64 @@ def test_flight_node_allocates_nothing_after_startup(tmp_path, no_leftovers):
     print(f"[ figure ] ctf-fsw allocations: start-up {a['startup_allocs']}, after start-up "
           f"{a['main_steady']} by the node's thread and {a['other_steady']} by LCM's receive "
           f"thread over {steps} steps")
+
+
+def _write_killed_plant_log(src: Path, dst: Path, k: int, truth_before: bool) -> None:
+    """The run log as a plant killed right after sending state k would have left it: states
+    up to k (first transmissions and re-sends), the commands answering states before k, truth
+    up to k-2, and truth k-1 only if `truth_before` (the plant publishes truth k-1 after
+    state k, so the kill can fall between the two)."""
+    import lcm
+
+    last_truth = k - 1 if truth_before else k - 2
+    keep = {"CTF_STATE": ("state_t", "seq", k), "CTF_COMMAND": ("command_t", "state_seq", k - 1),
+            "CTF_TRUTH": ("truth_t", "seq", last_truth)}
+    rd, wr = lcm.EventLog(str(src), "r"), lcm.EventLog(str(dst), "w", overwrite=True)
+    try:
+        for ev in rd:
+            if ev.channel not in keep:
+                continue
+            typ, field, upto = keep[ev.channel]
+            row = np.frombuffer(ev.data, dtype=logio.message_dtype(typ))[0]
+            if int(row[field]) <= upto and not (typ == "state_t" and row["flags"] & 1):
+                wr.write_event(ev.timestamp, ev.channel, ev.data)
+    finally:
+        rd.close()
+        wr.close()
+
+
+@pytest.mark.parametrize("truth_before", [False, True])
+def test_resume_sends_the_truth_a_killed_plant_did_not(clean, tmp_path, no_leftovers,
+                                                       truth_before):
+    """A plant killed between state k and truth k-1 (the order it sends them in) leaves the
+    log without truth k-1; the resumed plant rebuilds it from the logged state k-1 and the
+    command that answered it, and sends it after state k, as the killed plant would have.
+    The reference is the clean run's own truth k-1. With truth k-1 in the log nothing is
+    re-sent. The plant runs alone (steps = k+1, no flight software): it re-sends state k,
+    gets no command and stops with EXIT_LOST, which is all this needs."""
+    scn, cres, clog = clean
+    k = 500
+    killed = tmp_path / "killed.lcmlog"
+    _write_killed_plant_log(Path(cres.out_dir) / "run.lcmlog", killed, k, truth_before)
+    sim = Proc("sim", [str(sil.binary("ctf-sim")), "run", "--scenario", str(scn), "--lcm-url",
+                       "{LCM_URL}", "--truth-url", "{TRUTH_URL}", "--run-id", str(cres.run_id),
+                       "--resume-log", str(killed), "--steps", str(k + 1), "--retries", "0",
+                       "--timeout-ms", "20"], main=True)
+    o = run_processes([sim], tmp_path, log_path=tmp_path / "resumed.lcmlog", timeout_s=60)
+    no_leftovers.append(o)
+    assert o.ok and o.rc("sim") == 3, o.procs["sim"].stderr_tail  # CTF_SIM_EXIT_LOST
+    err = Path(o.procs["sim"].stderr_path).read_text()
+    assert f"resuming at step {k} from" in err, err
+    out = logio.read_log(tmp_path / "resumed.lcmlog", run_id=cres.run_id)
+    assert out.state["seq"].tolist() == [k] and np.array_equal(out.state["x"][0],
+                                                                _clean_state_at(clog, k))
+    resent = _truth_by_seq(tmp_path / "resumed.lcmlog")
+    if truth_before:
+        assert resent == {} and "rebuilt" not in err, err
+    else:
+        assert f"truth {k - 1} is not in" in err and "rebuilt" in err, err
+        assert list(resent) == [k - 1]
+        assert resent[k - 1] == _truth_by_seq(Path(cres.out_dir) / "run.lcmlog")[k - 1]
 
 
 def drive_fsw_node(tmp_path: Path, table: Path, spec: list, no_leftovers: list,
