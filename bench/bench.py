@@ -48,6 +48,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "py"))
 
 from ctfsil import batch, logio, runstats, sil  # noqa: E402 - after the sys.path set-up
+from ctfsil.scenario import load_scenario  # noqa: E402 - after the sys.path set-up
 from ctfsil.netns import Proc, run_processes  # noqa: E402 - after the sys.path set-up
 
 PAPER_DAYS = 54.6372
@@ -475,8 +476,9 @@ def main(argv: list[str] | None = None) -> int:
                                  reps=a.sil_reps, cpus=a.sil_cpus)
     res["sil_unpinned"] = sil_vs_pingpong(scn, work / "unpinned", a.sil_steps, a.sil_steps,
                                           reps=a.sil_reps)
+    period_s = load_scenario(scn).control.period_s  # simulated time per SIL step
     for k in ("sil", "sil_unpinned"):
-        res[k]["real_time_factor"] = a.sil_steps * 10.0 / res[k]["sil_wall_s"]
+        res[k]["real_time_factor"] = a.sil_steps * period_s / res[k]["sil_wall_s"]
     fs_insn = res["callgrind_fsw"]["instructions_per_call"]
     res["ratios"]["sdre_min_over_fsw_instructions"] = (
         res["callgrind_sdre_min"]["instructions_per_call"] / fs_insn)
