@@ -192,8 +192,10 @@ $(BUILD)/san/lib/%.a:
 	@rm -f $@
 	ar rcs $@ $^
 
-# keep objects made through pattern chains (they are not intermediate files to delete)
-.SECONDARY:
+# the unit tests' objects are made through a pattern chain (tests/test_% <- san/%.o):
+# keep them. Only these: an empty .SECONDARY would make every file secondary, and make would
+# then not rebuild a target whose object was deleted.
+.SECONDARY: $(call san,$(UNIT_SRC) $(TEST_SUPPORT_SRC))
 
 SAN_LIBS := $(BUILD)/san/lib/libctforacle.a $(BUILD)/san/lib/libctfground.a \
             $(BUILD)/san/lib/libctfrun.a $(BUILD)/san/lib/libctfconfig.a \
