@@ -61,7 +61,8 @@ CFLAGS := $(WARN) -O2 -g
 # chosen by the step's emulated instructions against the image's 64 KiB of flash
 # (docs/performance.md §3): the two row kernels and the design matrix (ctf_sdc.c: F_e's
 # accelerations, about 900 instructions per step for 1.3 KiB) at -O3; ctf_table.c (the
-# table's decoding and validation, run once at INIT) at -Os to pay for it. -O3 for
+# table's decoding and validation, run once at INIT) and fsw/link/ctf_link.c (the link's
+# frames and codecs, outside the timed update) at -Os to pay for it. -O3 for
 # ctf_thetad.c would save about 3 100 more but needs 7.3 KiB, past the budget; -Os for
 # ctf_nav.c would make the navigation step about 25 000 instructions dearer. gcc keeps IEEE
 # semantics at every -O level without -ffast-math, and -std=c99 implies -ffp-contract=off
@@ -75,7 +76,7 @@ CFLAGS := $(WARN) -O2 -g
 # histories equal to the default's, compared with cmp; docs/performance.md §3).
 OPT_fsw/core := -O3
 FSW_ARM_O3_SRC := fsw/core/ctf_linalg.c fsw/core/ctf_lyap.c fsw/core/ctf_sdc.c
-FSW_ARM_OS_SRC := fsw/core/ctf_table.c
+FSW_ARM_OS_SRC := fsw/core/ctf_table.c fsw/link/ctf_link.c
 FSW_ARM_DEFS := -DCTF_LA_COLS=6
 # the SIL loop's own work beside the flight step, built the same way for the same reason: the
 # plant's RK4 (sim/, sim/run/) and the messages' codecs and checks (lcm_types/)

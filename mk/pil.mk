@@ -24,7 +24,7 @@ ARM_HDRS := $(wildcard fsw/core/*.h fsw/link/*.h fsw/target/*.h)
 $(ARM_DIR)/%.o: fsw/core/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
 	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(if $(filter $<,$(FSW_ARM_O3_SRC)),-O3)$(if $(filter $<,$(FSW_ARM_OS_SRC)),-Os) $(INC_fsw/core) -c $< -o $@
 $(ARM_DIR)/%.o: fsw/link/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
-	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(INC_fsw/link) -c $< -o $@
+	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(if $(filter $<,$(FSW_ARM_OS_SRC)),-Os) $(INC_fsw/link) -c $< -o $@
 $(ARM_DIR)/%.o: fsw/target/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
 	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(INC_fsw/target) -c $< -o $@
 

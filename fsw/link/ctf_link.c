@@ -7,9 +7,12 @@
 
 #include "ctf_table.h"
 
+/* A writer at logical offset n; it stores only bytes lo <= n < hi, at p[n - lo], so that one
+ * packer can write any chunk of a payload larger than its buffer (the NAV block). */
 typedef struct {
     uint8_t *p;
     size_t n;
+    size_t lo, hi;
 } wr_t;
 
 typedef struct {
@@ -17,11 +20,27 @@ typedef struct {
     size_t n;
 } rd_t;
 
+static void wr_init(wr_t *w, uint8_t *p)
+{
+    w->p = p;
+    w->n = 0u;
+    w->lo = 0u;
+    w->hi = SIZE_MAX;
+}
+
+static void put_u8(wr_t *w, uint8_t v)
+{
+    if (w->n >= w->lo && w->n < w->hi) {
+        w->p[w->n - w->lo] = v;
+    }
+    w->n++;
+}
+
 static void put_u32(wr_t *w, uint32_t v)
 {
     uint32_t k;
     for (k = 0u; k < 4u; ++k) {
-        w->p[w->n++] = (uint8_t)(v >> (8u * k));
+        put_u8(w, (uint8_t)(v >> (8u * k)));
     }
 }
 
@@ -29,7 +48,7 @@ static void put_u64(wr_t *w, uint64_t v)
 {
     uint32_t k;
     for (k = 0u; k < 8u; ++k) {
-        w->p[w->n++] = (uint8_t)(v >> (8u * k));
+        put_u8(w, (uint8_t)(v >> (8u * k)));
     }
 }
 
@@ -94,13 +113,12 @@ ctf_status_t ctf_link_seal(uint16_t type, uint32_t seq, size_t n, uint8_t *frame
         cap < CTF_LINK_HEADER_BYTES + n + CTF_LINK_CRC_BYTES) {
         return CTF_E_ARG;
     }
-    w.p = frame;
-    w.n = 0u;
+    wr_init(&w, frame);
     put_u32(&w, CTF_LINK_MAGIC);
-    frame[w.n++] = (uint8_t)(type & 0xFFu);
-    frame[w.n++] = (uint8_t)(type >> 8u);
-    frame[w.n++] = (uint8_t)(n & 0xFFu);
-    frame[w.n++] = (uint8_t)(n >> 8u);
+    put_u8(&w, (uint8_t)(type & 0xFFu));
+    put_u8(&w, (uint8_t)(type >> 8u));
+    put_u8(&w, (uint8_t)(n & 0xFFu));
+    put_u8(&w, (uint8_t)(n >> 8u));
     put_u32(&w, seq);
     w.n += n;
     put_u32(&w, ctf_crc32(frame, w.n));
@@ -187,8 +205,7 @@ ctf_status_t ctf_link_pack_config(const ctf_app_config_t *c, uint8_t *buf, size_
     if (c == NULL || buf == NULL || n == NULL) {
         return CTF_E_ARG;
     }
-    w.p = buf;
-    w.n = 0u;
+    wr_init(&w, buf);
     put_u32(&w, c->hold_steps);
     put_u32(&w, c->recover_steps);
     put_f64(&w, c->beta_max);
@@ -223,8 +240,7 @@ ctf_status_t ctf_link_pack_ready(const ctf_link_ready_t *rd, uint8_t *buf, size_
     if (rd == NULL || buf == NULL || n == NULL) {
         return CTF_E_ARG;
     }
-    w.p = buf;
-    w.n = 0u;
+    wr_init(&w, buf);
     put_i32(&w, (int32_t)rd->status);
     put_u32(&w, rd->table_addr);
     put_u32(&w, rd->table_len);
@@ -256,16 +272,15 @@ ctf_status_t ctf_link_pack_state(const ctf_app_input_t *in, uint8_t *buf, size_t
     if (in == NULL || buf == NULL || n == NULL) {
         return CTF_E_ARG;
     }
-    w.p = buf;
-    w.n = 0u;
-    buf[w.n++] = (uint8_t)(in->has_state != 0);
-    buf[w.n++] = (uint8_t)(in->resync != 0);
+    wr_init(&w, buf);
+    put_u8(&w, (uint8_t)(in->has_state != 0));
+    put_u8(&w, (uint8_t)(in->resync != 0));
     put_u64(&w, (uint64_t)in->seq);
     put_f64(&w, in->tau);
     for (k = 0; k < CTF_NX; ++k) {
         put_f64(&w, in->X[k]);
     }
-    buf[w.n++] = (uint8_t)(in->measured != 0);
+    put_u8(&w, (uint8_t)(in->measured != 0));
     put_u32(&w, in->meas.valid);
     put_f64(&w, in->meas.od_tau);
     for (k = 0; k < CTF_MEAS_OD_M; ++k) {
@@ -328,8 +343,7 @@ ctf_status_t ctf_link_pack_command(const ctf_link_command_t *c, uint8_t *buf, si
     }
     o = &c->out.cmd;
     h = &c->health;
-    w.p = buf;
-    w.n = 0u;
+    wr_init(&w, buf);
     for (k = 0; k < CTF_NU; ++k) {
         put_f64(&w, o->u[k]);
     }
@@ -358,6 +372,7 @@ ctf_status_t ctf_link_pack_command(const ctf_link_command_t *c, uint8_t *buf, si
     put_u64(&w, h->transitions);
     put_i32(&w, (int32_t)h->last_error);
     put_u32(&w, c->ticks);
+    put_u8(&w, (uint8_t)(c->out.has_nav != 0 && c->out.nav != NULL));
     *n = w.n;
     return CTF_OK;
 }
@@ -406,5 +421,133 @@ ctf_status_t ctf_link_unpack_command(const uint8_t *buf, size_t n, ctf_link_comm
     h->transitions = get_u64(&r);
     h->last_error = to_status(get_i32(&r));
     c->ticks = get_u32(&r);
+    c->out.has_nav = r.p[r.n++] != 0u;
+    c->out.nav = NULL; /* the NAV frames carry it */
     return CTF_OK;
+}
+
+/* The NAV block (ctf_link.h, CTF_LINK_NAV_BYTES) through w: the same walk packs any chunk. */
+static void put_nav_block(wr_t *w, const ctf_nav_output_t *o, const ctf_app_health_t *h)
+{
+    int k;
+    put_f64(w, o->tau);
+    for (k = 0; k < CTF_NAV_NXI; ++k) {
+        put_f64(w, o->xhat[k]);
+    }
+    for (k = 0; k < CTF_NAV_NP; ++k) {
+        put_f64(w, o->p[k]);
+    }
+    for (k = 0; k < CTF_NAV_NXI; ++k) {
+        put_f64(w, o->scale[k]);
+    }
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        put_i32(w, o->status[k]);
+    }
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        put_f64(w, o->nis[k]);
+    }
+    for (k = 0; k < CTF_MEAS_NZ; ++k) {
+        put_f64(w, o->innov[k]);
+    }
+    for (k = 0; k < CTF_MEAS_NZ; ++k) {
+        put_f64(w, o->innov_sigma[k]);
+    }
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        put_u32(w, o->reject_run[k]);
+    }
+    put_u32(w, o->resets);
+    put_u32(w, o->substeps);
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        put_u64(w, h->nav_accepted[k]);
+    }
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        put_u64(w, h->nav_rejected[k]);
+    }
+    put_u64(w, h->nav_unmatched_od);
+    put_u64(w, h->nav_resets);
+}
+
+static size_t nav_chunk_len(uint32_t index)
+{
+    size_t lo = (size_t)index * CTF_LINK_NAV_CHUNK;
+    size_t left = CTF_LINK_NAV_BYTES - lo;
+    return left < CTF_LINK_NAV_CHUNK ? left : CTF_LINK_NAV_CHUNK;
+}
+
+ctf_status_t ctf_link_pack_nav(const ctf_nav_output_t *o, const ctf_app_health_t *h, uint32_t index,
+                               uint8_t *buf, size_t *n)
+{
+    wr_t w;
+    if (o == NULL || h == NULL || buf == NULL || n == NULL || index >= CTF_LINK_NAV_CHUNKS) {
+        return CTF_E_ARG;
+    }
+    buf[0] = (uint8_t)index;
+    buf[1] = (uint8_t)CTF_LINK_NAV_CHUNKS;
+    wr_init(&w, buf + 2);
+    w.lo = (size_t)index * CTF_LINK_NAV_CHUNK;
+    w.hi = w.lo + nav_chunk_len(index);
+    put_nav_block(&w, o, h);
+    *n = 2u + (w.hi - w.lo);
+    return w.n == CTF_LINK_NAV_BYTES ? CTF_OK : CTF_E_ARG;
+}
+
+ctf_status_t ctf_link_unpack_nav(const uint8_t *buf, size_t n, uint32_t index,
+                                 uint8_t block[CTF_LINK_NAV_BYTES])
+{
+    if (buf == NULL || block == NULL || index >= CTF_LINK_NAV_CHUNKS) {
+        return CTF_E_ARG;
+    }
+    if (n != 2u + nav_chunk_len(index) || buf[0] != index || buf[1] != CTF_LINK_NAV_CHUNKS) {
+        return CTF_E_INPUT_CORRUPT;
+    }
+    memcpy(block + (size_t)index * CTF_LINK_NAV_CHUNK, buf + 2, n - 2u);
+    return CTF_OK;
+}
+
+ctf_status_t ctf_link_decode_nav(const uint8_t block[CTF_LINK_NAV_BYTES], ctf_nav_output_t *o,
+                                 ctf_app_health_t *h)
+{
+    rd_t r;
+    int k;
+    if (block == NULL || o == NULL || h == NULL) {
+        return CTF_E_ARG;
+    }
+    r.p = block;
+    r.n = 0u;
+    o->tau = get_f64(&r);
+    for (k = 0; k < CTF_NAV_NXI; ++k) {
+        o->xhat[k] = get_f64(&r);
+    }
+    for (k = 0; k < CTF_NAV_NP; ++k) {
+        o->p[k] = get_f64(&r);
+    }
+    for (k = 0; k < CTF_NAV_NXI; ++k) {
+        o->scale[k] = get_f64(&r);
+    }
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        o->status[k] = get_i32(&r);
+    }
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        o->nis[k] = get_f64(&r);
+    }
+    for (k = 0; k < CTF_MEAS_NZ; ++k) {
+        o->innov[k] = get_f64(&r);
+    }
+    for (k = 0; k < CTF_MEAS_NZ; ++k) {
+        o->innov_sigma[k] = get_f64(&r);
+    }
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        o->reject_run[k] = get_u32(&r);
+    }
+    o->resets = get_u32(&r);
+    o->substeps = get_u32(&r);
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        h->nav_accepted[k] = get_u64(&r);
+    }
+    for (k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        h->nav_rejected[k] = get_u64(&r);
+    }
+    h->nav_unmatched_od = get_u64(&r);
+    h->nav_resets = get_u64(&r);
+    return r.n == CTF_LINK_NAV_BYTES ? CTF_OK : CTF_E_ARG;
 }

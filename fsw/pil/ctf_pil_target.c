@@ -195,6 +195,7 @@ int ctf_pil_start(void *ctx, const ctf_app_config_t *cfg)
     t->to_fd = t->from_fd = -1;
     t->seq = 0;
     t->in_pos = t->in_len = 0;
+    memset(&t->nav_health, 0, sizeof t->nav_health);
     (void)ctf_link_rx_reset(&t->rx);
     if (spawn(t) != 0)
         return -1;
@@ -249,12 +250,27 @@ int ctf_pil_step(void *ctx, const ctf_app_input_t *in, ctf_fsw_step_result_t *r)
                 (unsigned)t->seq);
         return -1;
     }
+    for (uint32_t i = 0; c.out.has_nav && i < CTF_LINK_NAV_CHUNKS; ++i) {
+        if (read_frame(t, CTF_LINK_T_NAV, t->seq, deadline, t->link_timeout_s, &f) != 0)
+            return -1;
+        if (ctf_link_unpack_nav(f.payload, f.len, i, t->nav_block) != CTF_OK) {
+            fprintf(stderr, "ctf-pil: bad NAV chunk %u of frame %u from the target\n", (unsigned)i,
+                    (unsigned)t->seq);
+            return -1;
+        }
+    }
+    if (c.out.has_nav && ctf_link_decode_nav(t->nav_block, &t->nav, &t->nav_health) != CTF_OK)
+        return -1;
     t->seq++;
     r->out = c.out;
-    r->out.has_nav = 0; /* the link carries the command, not the filter's output (no nav_t) */
-    r->out.nav = NULL;
+    r->out.nav = c.out.has_nav ? &t->nav : NULL;
     r->ret = c.ret;
     r->health = c.health;
+    /* the filter's counters come with its output; between filter steps they stand */
+    memcpy(r->health.nav_accepted, t->nav_health.nav_accepted, sizeof r->health.nav_accepted);
+    memcpy(r->health.nav_rejected, t->nav_health.nav_rejected, sizeof r->health.nav_rejected);
+    r->health.nav_unmatched_od = t->nav_health.nav_unmatched_od;
+    r->health.nav_resets = t->nav_health.nav_resets;
     r->insn = ctf_pil_ticks_to_insn(c.ticks, t->icount_shift);
     return 0;
 }

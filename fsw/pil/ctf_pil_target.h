@@ -33,6 +33,9 @@ typedef struct {
     ctf_link_rx_t rx;
     uint8_t inbuf[512];
     size_t in_pos, in_len;
+    uint8_t nav_block[CTF_LINK_NAV_BYTES]; /* the NAV frames of one step, put together */
+    ctf_nav_output_t nav;                  /* the target filter's output of the last step */
+    ctf_app_health_t nav_health;           /* its nav counters, carried into every step */
 } ctf_pil_target_t;
 
 /* The stepper callbacks; ctx is a ctf_pil_target_t. */

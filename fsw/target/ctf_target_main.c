@@ -76,7 +76,20 @@ __attribute__((noinline)) static ctf_status_t on_state(ctf_link_rx_t *rx, const 
     c.ticks = ctf_timer_elapsed(t0, t1);
     c.health = g_app.health;
     st = ctf_link_pack_command(&c, rx->buf + CTF_LINK_HEADER_BYTES, &n);
-    return st == CTF_OK ? send(CTF_LINK_T_COMMAND, seq, rx, n) : st;
+    if (st == CTF_OK) {
+        st = send(CTF_LINK_T_COMMAND, seq, rx, n);
+    }
+    if (st != CTF_OK || !c.out.has_nav || c.out.nav == NULL) {
+        return st;
+    }
+    /* the filter's output, chunk by chunk, each packed straight from the application */
+    for (uint32_t i = 0u; i < CTF_LINK_NAV_CHUNKS && st == CTF_OK; ++i) {
+        st = ctf_link_pack_nav(c.out.nav, &g_app.health, i, rx->buf + CTF_LINK_HEADER_BYTES, &n);
+        if (st == CTF_OK) {
+            st = send(CTF_LINK_T_NAV, seq, rx, n);
+        }
+    }
+    return st;
 }
 
 int main(void)

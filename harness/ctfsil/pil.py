@@ -11,12 +11,16 @@ private network namespace, and writes DIR/summary.json and DIR/summary.md:
   over the steps and components (0 where both are 0), and the same difference relative to
   the field's largest host magnitude (`max_rel_diff_scaled`); the discrete fields (flags,
   mode, reason, status) must be equal (`discrete_mismatches`);
+- `nav` (a scenario with sensors): the same for the navigation filter's output (nav_t), each
+  component's difference relative to its largest host magnitude, the discrete fields (status,
+  reject_run, resets) and the filter's final health counters, which must be equal;
 - `insn_per_step`: emulated instructions per ctf_app_update (median, p99, max) from the PIL
   node's final health message (health_t.insn_*), and the time they take at a stated clock and
   CPI (docs/pil.md §4);
 - `footprint`: build/arm/footprint.json (`make fsw-arm`);
 - wall time and real-time factor of both runs.
-Exit status 0 when both runs ended normally and every discrete field agrees, 1 otherwise.
+Exit status 0 when both runs ended normally and every discrete field (and the filter's
+counters) agrees, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -38,6 +42,10 @@ from .scenario import load_scenario
 # the command fields compared (command_t): reals, and the discrete ones that must agree
 REAL_FIELDS = ("u", "thrust_N", "torque_Nm", "coulomb_N", "q_C")
 DISCRETE_FIELDS = ("flags", "mode", "reason", "status")
+# the filter's output compared (nav_t), and its counters in health_t
+NAV_REAL_FIELDS = ("tau", "xhat", "p", "scale", "nis", "innov", "innov_sigma")
+NAV_DISCRETE_FIELDS = ("status", "reject_run", "resets")
+NAV_HEALTH_FIELDS = ("nav_accepted", "nav_rejected", "nav_unmatched_od", "nav_resets")
 # time estimate of the instruction counts: an STM32F7-class Cortex-M7 clock, and the CPI
 # range of a dual-issue M7 running double-precision code from TCM (docs/pil.md §4)
 CLOCK_HZ = 216e6
@@ -88,6 +96,40 @@ def compare_commands(pil_log: str | Path, host_log: str | Path) -> dict[str, Any
     out["max_rel_diff"]["overall"] = max(out["max_rel_diff"][f] for f in REAL_FIELDS)
     out["max_rel_diff_scaled"]["overall"] = max(out["max_rel_diff_scaled"][f]
                                                 for f in REAL_FIELDS)
+    return out
+
+
+def compare_nav(pil_log: str | Path, host_log: str | Path) -> dict[str, Any] | None:
+    """Step-by-step comparison of the navigation filter's output (nav_t) of two runs, or None
+    when neither run flew the filter: per real field the largest |pil - host| relative to
+    that component's largest host magnitude over the run (`max_rel_diff_scaled`; components
+    are of very different sizes, and a covariance entry can pass through zero), the discrete
+    fields' mismatches, and the filter's final health counters of each run."""
+    la, lb = read_log(pil_log), read_log(host_log)
+    a, b = la.nav, lb.nav
+    sa, sb = np.asarray(a.get("state_seq", [])), np.asarray(b.get("state_seq", []))
+    if sa.size == 0 and sb.size == 0:
+        return None
+    if not np.array_equal(sa, sb):
+        raise RuntimeError(f"the runs' filters ran on different steps: {sa.size} vs {sb.size} "
+                           f"nav messages, {np.intersect1d(sa, sb).size} in common")
+    out: dict[str, Any] = {"steps_compared": int(sa.size), "max_rel_diff_scaled": {},
+                           "max_abs_diff": {}, "discrete_mismatches": {}, "health": {}}
+    for f in NAV_REAL_FIELDS:
+        x = np.asarray(a[f], dtype=float).reshape(sa.size, -1)
+        y = np.asarray(b[f], dtype=float).reshape(sb.size, -1)
+        d = np.abs(x - y)
+        scale = np.max(np.abs(y), axis=0)
+        scaled = np.divide(d, scale, out=np.zeros_like(d), where=scale > 0)
+        out["max_rel_diff_scaled"][f] = float(scaled.max())
+        out["max_abs_diff"][f] = float(d.max())
+    for f in NAV_DISCRETE_FIELDS:
+        x, y = np.asarray(a[f]).reshape(sa.size, -1), np.asarray(b[f]).reshape(sb.size, -1)
+        out["discrete_mismatches"][f] = int(np.sum(np.any(x != y, axis=1)))
+    out["max_rel_diff_scaled"]["overall"] = max(out["max_rel_diff_scaled"][f]
+                                                for f in NAV_REAL_FIELDS)
+    for k, log in (("pil", la), ("host", lb)):
+        out["health"][k] = {f: np.asarray(log.health[f])[-1].tolist() for f in NAV_HEALTH_FIELDS}
     return out
 
 
@@ -173,6 +215,11 @@ def cmd_pil(a: argparse.Namespace) -> int:
         summary["simulated_s"] = sim_s
         ok = all(v == 0 for v in cmp["discrete_mismatches"].values()) and \
             cmp["steps_compared"] == a.steps
+        nav = compare_nav(pil_res.log, host_res.log)
+        summary["nav"] = nav
+        if nav is not None:
+            ok = ok and all(v == 0 for v in nav["discrete_mismatches"].values()) and \
+                nav["health"]["pil"] == nav["health"]["host"]
     fp = sil.build_dir() / "arm" / "footprint.json"
     if fp.exists():
         f = json.loads(fp.read_text())
@@ -218,6 +265,18 @@ def render(s: dict[str, Any]) -> str:
                   f"MHz and CPI {e['cpi']}: median {e['median_us']:.0f} us, max "
                   f"{e['max_us']:.0f} us (CPI {e['cpi_range'][0]}..{e['cpi_range'][1]}: "
                   f"{e['max_us_range'][0]:.0f}..{e['max_us_range'][1]:.0f} us)"]
+    n = s.get("nav")
+    if n:
+        lines += ["", f"Navigation filter output (nav_t) compared step by step: "
+                  f"{n['steps_compared']}", "",
+                  "| field | max diff / component scale | max abs diff |", "|---|---|---|"]
+        for k in NAV_REAL_FIELDS:
+            lines.append(f"| {k} | {n['max_rel_diff_scaled'][k]:.3g} | "
+                         f"{n['max_abs_diff'][k]:.3g} |")
+        lines += ["", "Discrete fields differing: " + ", ".join(
+            f"{k} {v}" for k, v in n["discrete_mismatches"].items()),
+            "", "Filter counters (final health): " + "; ".join(
+                f"{k} {n['health'][k]}" for k in ("pil", "host"))]
     f = s.get("footprint")
     if f:
         lines += ["", f"Footprint: .text {f['text_bytes']} B, .rodata {f['rodata_bytes']} B "

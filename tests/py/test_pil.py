@@ -4,6 +4,9 @@ mps2-an500 in the LCM loop, against the host node.
 - A short lockstep run of paper-tuned.json with `ctf-pil` and with `ctf-fsw run` on the same
   table: every command equal within REL_TOL, every discrete field (flags, mode, reason,
   status) and the target's health counters equal, and instruction counts in health.
+- A short run of paper-tuned-nav.json (measured states through the target's filter): the
+  commands, the filter's output (nav_t, carried in NAV frames) and its counters against the
+  host node's.
 - The link on its own, with an encoder written here from the frame format of docs/pil.md §3
   (struct + zlib's CRC-32, not the C codec): INIT/READY, a state against `ctf-fsw eval` of the
   same state, a corrupt frame left unanswered, and the SysTick count of one update at two
@@ -98,6 +101,41 @@ def test_pil_health_is_the_targets_with_instruction_counts(runs):
           f"p99 {hp['insn_p99']}, max {hp['insn_max']}")
 
 
+NAV_SCENARIO = REPO / "harness" / "scenarios" / "paper-tuned-nav.json"
+NAV_STEPS = 120
+
+
+def test_pil_flies_the_filter_and_sends_its_output(tmp_path):
+    """Measured states (paper-tuned-nav.json): the target's filter gives the state, its
+    output (nav_t) crosses the link in NAV frames and the node publishes it. Against the
+    host node on the same table: every command within REL_TOL, one nav_t per step on both,
+    every component of the filter's output within REL_TOL of its largest host magnitude (the
+    libm argument of REL_TOL; docs/pil.md §5), the discrete fields and the filter's final
+    health counters equal, and some updates accepted (the filter did work)."""
+    p = sil.run(NAV_SCENARIO, tmp_path / "pil", steps=NAV_STEPS, fsw="pil", timeout_s=240)
+    h = sil.run(NAV_SCENARIO, tmp_path / "host", steps=NAV_STEPS,
+                table=tmp_path / "pil" / "table.bin", timeout_s=240)
+    try:
+        assert p.status == "ok", (p.message, p.fsw_stderr_tail, p.sim_stderr_tail)
+        assert h.status == "ok", (h.message, h.fsw_stderr_tail)
+        c = pil.compare_commands(p.log, h.log)
+        assert c["steps_compared"] == NAV_STEPS and c["max_rel_diff"]["overall"] <= REL_TOL, c
+        assert c["discrete_mismatches"] == {f: 0 for f in pil.DISCRETE_FIELDS}
+        n = pil.compare_nav(p.log, h.log)
+        assert n is not None and n["steps_compared"] == NAV_STEPS, n
+        assert n["max_rel_diff_scaled"]["overall"] <= REL_TOL, n
+        assert n["discrete_mismatches"] == {f: 0 for f in pil.NAV_DISCRETE_FIELDS}, n
+        assert n["health"]["pil"] == n["health"]["host"], n["health"]
+        assert sum(n["health"]["pil"]["nav_accepted"]) > 0, n["health"]
+    finally:
+        _assert_nothing_left(tmp_path)
+    hp = pil.final_health(p.log)
+    print(f"[ figure ] PIL with the filter over {NAV_STEPS} steps: nav_t max diff / scale "
+          f"{n['max_rel_diff_scaled']['overall']:.3g}, commands {c['max_rel_diff']['overall']:.3g} "
+          f"(bound {REL_TOL:g}); accepted updates {n['health']['pil']['nav_accepted']}; "
+          f"emulated instructions per update: median {hp['insn_median']}")
+
+
 # --- the link on its own -----------------------------------------------------------------------
 
 
@@ -188,7 +226,10 @@ def test_link_frames_timer_and_crc_with_an_independent_codec(tmp_path, build_dir
             t.send(_frame(T_STATE, 9, state))
             r = t.read()
             assert r is not None and r[0] == T_COMMAND and r[1] == 9
-            v = struct.unpack("<15d5i9QiI", r[2])
+            # ..., the health counters, last_error, ticks, has_nav (a perfect state: 0)
+            v = struct.unpack("<15d5i9QiIB", r[2])
+            assert v[-1] == 0, "has_nav after a perfect state"
+            assert t.read(timeout=1.0) is None, "a frame after the COMMAND of a perfect state"
         finally:
             t.close()
         u, thrust, torque, coulomb, q = v[0:6], v[6:9], v[9:11], v[12], v[13:15]
@@ -199,7 +240,7 @@ def test_link_frames_timer_and_crc_with_an_independent_codec(tmp_path, build_dir
         assert (flags, mode, reason) == tuple(int(x) for x in host[14:17])
         assert ret == reason and v[20] == 1  # health.steps after one update
         # SysTick counts the 25 MHz clock of a virtual time of 2^shift ns per instruction
-        insn[shift] = v[-1] * (1e9 / SYSCLK_HZ) / 2 ** shift
+        insn[shift] = v[-2] * (1e9 / SYSCLK_HZ) / 2 ** shift
     # the same update is the same number of instructions at either shift, to the coarser
     # shift's resolution of 40 / 16 = 2.5 instructions
     assert abs(insn[4] - insn[6]) <= 40 / 16 + 40 / 64, insn

@@ -1,7 +1,8 @@
 /*
  * test_link.c - the PIL link's frames and payload codecs (fsw/link/ctf_link.c, docs/pil.md
  * §3): the frame layout and CRC against a bitwise CRC-32 written here (with its published
- * check value), payload round trips, the receiver's hunt for the magic, a flipped bit, an
+ * check value), payload round trips, the navigation block in chunks, the receiver's hunt for
+ * the magic, a flipped bit, an
  * oversize length, wrong payload lengths and out-of-range status codes.
  */
 #include <setjmp.h>
@@ -183,6 +184,22 @@ static void test_command_round_trip(void **state)
     assert_true(d.health.transitions == 7 && d.health.hold_steps == 0);
     assert_int_equal(d.health.last_error, CTF_E_RESIDUAL);
     assert_int_equal(d.ticks, 0x00FFFFFEu);
+    assert_int_equal(d.out.has_nav, 0);
+    assert_null(d.out.nav);
+    /* has_nav, the last byte, is set only with an output to send after it */
+    c.out.has_nav = 1;
+    assert_int_equal(ctf_link_pack_command(&c, buf, &n), CTF_OK);
+    assert_int_equal(buf[n - 1], 0);
+    static ctf_nav_output_t no;
+    c.out.nav = &no;
+    assert_int_equal(ctf_link_pack_command(&c, buf, &n), CTF_OK);
+    assert_int_equal(buf[n - 1], 1);
+    assert_int_equal(ctf_link_unpack_command(buf, n, &d), CTF_OK);
+    assert_int_equal(d.out.has_nav, 1);
+    assert_null(d.out.nav); /* the NAV frames carry it */
+    c.out.has_nav = 0;
+    c.out.nav = NULL;
+    assert_int_equal(ctf_link_pack_command(&c, buf, &n), CTF_OK);
     /* the first double on the wire is u[0] = 1.0, little-endian */
     const uint8_t one[8] = { 0, 0, 0, 0, 0, 0, 0xF0, 0x3F };
     assert_memory_equal(buf, one, 8);
@@ -190,6 +207,115 @@ static void test_command_round_trip(void **state)
     buf[8 * 15 + 4] = 0xFF; /* status (i32 after flags) */
     assert_int_equal(ctf_link_unpack_command(buf, n, &d), CTF_OK);
     assert_int_equal(d.out.cmd.status, CTF_E_INPUT_CORRUPT);
+}
+
+static uint64_t le64(const uint8_t *p)
+{
+    return (uint64_t)le32(p) | ((uint64_t)le32(p + 4) << 32);
+}
+
+static uint64_t bits(double v)
+{
+    uint64_t b;
+    memcpy(&b, &v, sizeof b);
+    return b;
+}
+
+/* The NAV block in chunks: each chunk packed on its own, put together, decoded, equal in
+ * bits to what was packed; the layout checked at offsets computed here from the field list
+ * of docs/pil.md §3 (not from the codec); wrong chunks refused. */
+static void test_nav_block_in_chunks(void **state)
+{
+    (void)state;
+    static ctf_nav_output_t o, d;
+    static uint8_t block[CTF_LINK_NAV_BYTES];
+    ctf_app_health_t h, g;
+    uint8_t buf[CTF_LINK_PAYLOAD_MAX];
+    size_t n = 0, total = 0;
+    memset(&o, 0, sizeof o);
+    memset(&h, 0, sizeof h);
+    o.tau = 1.25;
+    for (int k = 0; k < CTF_NAV_NXI; ++k) {
+        o.xhat[k] = ldexp(1.0 + k, -40 * k); /* down to subnormal scales */
+        o.scale[k] = 1e3 + k;
+    }
+    for (int k = 0; k < CTF_NAV_NP; ++k)
+        o.p[k] = (k % 2 ? -1.0 : 1.0) / (1.0 + k);
+    o.p[7] = -0.0;
+    for (int k = 0; k < CTF_MEAS_NGROUPS; ++k) {
+        o.status[k] = k + 1;
+        o.nis[k] = 0.5 * k;
+        o.reject_run[k] = 0xFFFFFFF0u + (uint32_t)k;
+        h.nav_accepted[k] = UINT64_C(0x0102030405060708) + (uint64_t)k;
+        h.nav_rejected[k] = 9u + (uint64_t)k;
+    }
+    for (int k = 0; k < CTF_MEAS_NZ; ++k) {
+        o.innov[k] = -1e-9 * k;
+        o.innov_sigma[k] = 1e-6 * (k + 1);
+    }
+    o.resets = 3;
+    o.substeps = 2;
+    h.nav_unmatched_od = 4;
+    h.nav_resets = UINT64_C(0xA1B2C3D4E5F60718);
+    h.steps = 77;
+    memset(block, 0xEE, sizeof block);
+    for (uint32_t i = 0; i < CTF_LINK_NAV_CHUNKS; ++i) {
+        assert_int_equal(ctf_link_pack_nav(&o, &h, i, buf, &n), CTF_OK);
+        size_t want = i + 1 < CTF_LINK_NAV_CHUNKS ? CTF_LINK_NAV_CHUNK
+                                                  : CTF_LINK_NAV_BYTES - i * CTF_LINK_NAV_CHUNK;
+        assert_int_equal(n, 2 + want);
+        assert_int_equal(buf[0], i);
+        assert_int_equal(buf[1], CTF_LINK_NAV_CHUNKS);
+        /* a chunk in another place, of another length or count, is refused */
+        if (i + 1 < CTF_LINK_NAV_CHUNKS)
+            assert_int_equal(ctf_link_unpack_nav(buf, n, i + 1, block), CTF_E_INPUT_CORRUPT);
+        assert_int_equal(ctf_link_unpack_nav(buf, n - 1, i, block), CTF_E_INPUT_CORRUPT);
+        buf[1]++;
+        assert_int_equal(ctf_link_unpack_nav(buf, n, i, block), CTF_E_INPUT_CORRUPT);
+        buf[1]--;
+        assert_int_equal(ctf_link_unpack_nav(buf, n, i, block), CTF_OK);
+        total += n - 2;
+    }
+    assert_int_equal(total, CTF_LINK_NAV_BYTES);
+    assert_int_equal(ctf_link_pack_nav(&o, &h, CTF_LINK_NAV_CHUNKS, buf, &n), CTF_E_ARG);
+    assert_int_equal(ctf_link_unpack_nav(buf, n, CTF_LINK_NAV_CHUNKS, block), CTF_E_ARG);
+    /* the layout: tau, xhat[18], p[171], scale[18], status (i32 x3), nis[3], innov[9],
+     * innov_sigma[9], reject_run (u32 x3), resets, substeps, then the u64 counters */
+    const size_t off_p = 8 * (1 + 18), off_scale = off_p + 8 * 171, off_status = off_scale + 8 * 18;
+    const size_t off_nis = off_status + 4 * 3, off_innov = off_nis + 8 * 3;
+    const size_t off_rr = off_innov + 8 * 9 * 2, off_acc = off_rr + 4 * 5;
+    assert_true(le64(block) == bits(1.25));
+    assert_true(le64(block + 8 + 8 * 17) == bits(o.xhat[17]));
+    assert_true(le64(block + off_p + 8 * 170) == bits(o.p[170]));
+    assert_true(le64(block + off_scale) == bits(1e3));
+    assert_int_equal(le32(block + off_status + 8), 3);
+    assert_true(le64(block + off_nis + 16) == bits(1.0));
+    assert_true(le64(block + off_innov + 8 * 9) == bits(1e-6));
+    assert_int_equal(le32(block + off_rr), 0xFFFFFFF0u);
+    assert_int_equal(le32(block + off_rr + 16), 2);
+    assert_true(le64(block + off_acc) == UINT64_C(0x0102030405060708));
+    assert_true(le64(block + CTF_LINK_NAV_BYTES - 8) == UINT64_C(0xA1B2C3D4E5F60718));
+    assert_int_equal(off_acc + 8 * 8, CTF_LINK_NAV_BYTES);
+    /* decoded: the same bits; h's other fields untouched */
+    memset(&d, 0x5A, sizeof d);
+    memset(&g, 0, sizeof g);
+    g.steps = 5;
+    assert_int_equal(ctf_link_decode_nav(block, &d, &g), CTF_OK);
+    assert_memory_equal(&d.tau, &o.tau, sizeof o.tau);
+    assert_memory_equal(d.xhat, o.xhat, sizeof o.xhat);
+    assert_memory_equal(d.p, o.p, sizeof o.p); /* -0.0 too */
+    assert_memory_equal(d.scale, o.scale, sizeof o.scale);
+    assert_memory_equal(d.status, o.status, sizeof o.status);
+    assert_memory_equal(d.nis, o.nis, sizeof o.nis);
+    assert_memory_equal(d.innov, o.innov, sizeof o.innov);
+    assert_memory_equal(d.innov_sigma, o.innov_sigma, sizeof o.innov_sigma);
+    assert_memory_equal(d.reject_run, o.reject_run, sizeof o.reject_run);
+    assert_int_equal(d.resets, 3);
+    assert_int_equal(d.substeps, 2);
+    assert_memory_equal(g.nav_accepted, h.nav_accepted, sizeof h.nav_accepted);
+    assert_memory_equal(g.nav_rejected, h.nav_rejected, sizeof h.nav_rejected);
+    assert_true(g.nav_unmatched_od == 4 && g.nav_resets == h.nav_resets);
+    assert_true(g.steps == 5);
 }
 
 static void test_config_ready_round_trip_and_lengths(void **state)
@@ -246,6 +372,7 @@ int main(void)
         cmocka_unit_test(test_frame_layout),
         cmocka_unit_test(test_receiver_hunts_rejects_and_recovers),
         cmocka_unit_test(test_command_round_trip),
+        cmocka_unit_test(test_nav_block_in_chunks),
         cmocka_unit_test(test_config_ready_round_trip_and_lengths),
         cmocka_unit_test(test_encode_arguments),
     };
