@@ -317,108 +317,167 @@ static int next_log_record(FILE *fp, char *chan, size_t chan_size, uint8_t *data
 /* What a restart needs from the run's log besides the state it resumes from: truth k0-1 is
  * published after state k0 (off the loop's critical path), so a plant killed between the two
  * leaves state k0 in the log without truth k0-1. The resumed plant publishes that truth
- * again from the logged state k0-1 and the command that answered it, the same numbers the
- * killed plant would have sent. */
+ * again from state k0-1 and the command that answered it, the same numbers the killed plant
+ * would have sent. */
 typedef struct {
     int truth_missing;    /* truth k0-1 is not in the log */
-    int can_rebuild;      /* state k0-1 and its command are: truth k0-1 can be rebuilt */
+    int can_rebuild;      /* state k0-1 and its command are known: truth k0-1 can be rebuilt */
     double X[CTF_SIM_NX]; /* state k0-1 */
     ctf_plant_input_t in; /* the command that answered state k0-1 */
 } resume_truth_t;
 
-/* Restart: the state of the last (highest seq, not END_OF_RUN) state message of this run
- * in an LCM event log (the run's own log, written by the harness's logger). The plant resumes
- * there: X at tau_k is exactly the state it published for step k, so the continued run is
- * the same as an uninterrupted one. Returns k >= 0, or -1 if the log holds no usable state. */
-static long resume_from_log(const char *path, const char *command_chan, double X[CTF_SIM_NX],
-                            const ctf_sensors_config_t *sc, ctf_run_sensors_t *rs,
-                            const ctf_plant_params_t *p, double period_s, resume_truth_t *rt)
+/* The run a restart reads: its log, the plant it resumes. */
+typedef struct {
+    const char *path;
+    const char *command_chan; /* where the plant took its commands */
+    int lockstep;             /* commands answer states one by one (not paced) */
+    const ctf_sensors_config_t *sc;
+    const ctf_plant_params_t *p;
+    double period_s;
+    long substeps;
+} resume_ctx_t;
+
+/* the most steps a restart with sensors rolls forward from the last logged truth */
+#define RESUME_ROLL_MAX 8
+
+/* With sensors: the measurements still in flight at step `at` (taken at an epoch before
+ * it, delivered at or after it), taken again from the logged truth at their epochs: the
+ * same numbers (the generator is keyed by step). */
+static void retake_in_flight(const resume_ctx_t *c, ctf_run_sensors_t *rs, const long ep_k[],
+                             double ep_X[][CTF_SIM_NX], long at)
 {
-    /* with sensors the state messages carry no state: resume from the truth of the last
-     * step instead, and take again (from the logged truth at their epochs, the same
-     * numbers) the measurements still in flight there */
+    ctf_run_sensors_reset(rs);
+    for (int g = 0; g < CTF_SENSORS_NGROUPS; ++g) {
+        if (ep_k[g] < 0 || ep_k[g] >= at)
+            continue; /* the epoch at the resumed step itself is taken in the loop */
+        ctf_sensor_meas_t ms;
+        double tau = (double)ep_k[g] * c->period_s * c->p->omega; /* as fill_state's */
+        if (ctf_sensors_measure(c->sc, g, ep_k[g], tau, ep_X[g], &ms) == CTF_SIM_OK && ms.valid &&
+            ms.deliver_k >= at) {
+            rs->pending[g] = ms;
+        }
+    }
+}
+
+/* Restart (docs/robustness.md, "Restarts"): the plant resumes at the last (highest seq, not
+ * END_OF_RUN) state message of its run in an LCM event log (the run's own log, written by
+ * the harness's logger), with exactly the state it had there, so that the continued run is
+ * the uninterrupted one and the flight software meets no step it has already passed:
+ * - perfect state: X is in that state message;
+ * - with sensors the state messages carry no state: X is the last logged truth's, rolled
+ *   forward over the (one or two) steps after it with the logged commands and the plant's
+ *   own period, re-taking the measurements as the killed plant took them. Paced, or
+ *   without those commands, the plant resumes at the last truth instead (the flight
+ *   software then sees a step again: a warning says so).
+ * Returns k0 >= 0, or -1 if the log holds nothing to resume from. */
+static long resume_from_log(const resume_ctx_t *c, double X[CTF_SIM_NX], ctf_run_sensors_t *rs,
+                            resume_truth_t *rt)
+{
     double ep_X[CTF_SENSORS_NGROUPS][CTF_SIM_NX];
     long ep_k[CTF_SENSORS_NGROUPS] = { -1, -1, -1 };
+    double truth_X[CTF_SIM_NX], state_X[CTF_SIM_NX];
+    ctf_plant_input_t cmd[RESUME_ROLL_MAX];
+    int have_cmd[RESUME_ROLL_MAX] = { 0 };
     static uint8_t data[4096];
     char chan[256];
     uint32_t dlen = 0;
-    long best = -1;
+    long best = -1, truth_last = -1;
+    int truth_prev = 0, have_prev = 0;
     memset(rt, 0, sizeof *rt);
-    FILE *fp = fopen(path, "rb");
+    FILE *fp = fopen(c->path, "rb");
     if (fp == NULL)
         return -1;
     for (long rec = 0;
          rec < 100000000L && next_log_record(fp, chan, sizeof chan, data, sizeof data, &dlen);
          ++rec) {
-        if (sc != NULL) {
-            ctf_truth_t t;
-            if (strcmp(chan, CTF_CHAN_TRUTH) != 0 ||
-                ctf_msg_check_truth(data, dlen, &t) != CTF_MSG_OK || t.run_id != g_io.run_id ||
-                (long)t.seq <= best)
-                continue;
-            best = (long)t.seq;
-            memcpy(X, t.x, sizeof t.x);
-            for (int g = 0; g < CTF_SENSORS_NGROUPS; ++g) {
-                if (ctf_sensors_is_epoch(sc, g, t.seq)) {
+        ctf_truth_t t;
+        ctf_state_t m;
+        if (strcmp(chan, CTF_CHAN_TRUTH) == 0 &&
+            ctf_msg_check_truth(data, dlen, &t) == CTF_MSG_OK && t.run_id == g_io.run_id &&
+            (long)t.seq > truth_last) {
+            truth_last = (long)t.seq;
+            memcpy(truth_X, t.x, sizeof t.x);
+            for (int g = 0; c->sc != NULL && g < CTF_SENSORS_NGROUPS; ++g) {
+                if (ctf_sensors_is_epoch(c->sc, g, t.seq)) {
                     ep_k[g] = (long)t.seq;
                     memcpy(ep_X[g], t.x, sizeof t.x);
                 }
             }
-            continue;
+        } else if (strcmp(chan, CTF_CHAN_STATE) == 0 &&
+                   ctf_msg_check_state(data, dlen, &m) == CTF_MSG_OK && m.run_id == g_io.run_id &&
+                   !(m.flags & CTF_STATE_T_FLAG_END_OF_RUN) && (long)m.seq > best) {
+            best = (long)m.seq;
+            memcpy(X, m.x, sizeof m.x);
         }
-        ctf_state_t m;
-        if (strcmp(chan, CTF_CHAN_STATE) != 0 ||
-            ctf_msg_check_state(data, dlen, &m) != CTF_MSG_OK || m.run_id != g_io.run_id ||
-            (m.flags & CTF_STATE_T_FLAG_END_OF_RUN) || (long)m.seq <= best) {
-            continue;
-        }
-        best = (long)m.seq;
-        memcpy(X, m.x, sizeof m.x);
     }
-    if (sc == NULL && best > 0) {
-        /* second pass: truth best-1, and what rebuilds it if it is missing */
-        int have_state = 0, have_cmd = 0;
-        rt->truth_missing = 1;
-        rewind(fp);
-        for (long rec = 0;
-             rec < 100000000L && next_log_record(fp, chan, sizeof chan, data, sizeof data, &dlen);
-             ++rec) {
-            ctf_truth_t t;
-            ctf_state_t m;
-            ctf_command_t c;
-            if (strcmp(chan, CTF_CHAN_TRUTH) == 0 &&
-                ctf_msg_check_truth(data, dlen, &t) == CTF_MSG_OK && t.run_id == g_io.run_id &&
-                (long)t.seq == best - 1) {
-                rt->truth_missing = 0;
-            } else if (!have_state && strcmp(chan, CTF_CHAN_STATE) == 0 &&
-                       ctf_msg_check_state(data, dlen, &m) == CTF_MSG_OK &&
-                       m.run_id == g_io.run_id && (long)m.seq == best - 1) {
-                have_state = 1;
-                memcpy(rt->X, m.x, sizeof m.x);
-            } else if (!have_cmd && strcmp(chan, command_chan) == 0 &&
-                       ctf_msg_check_command(data, dlen, &c) == CTF_MSG_OK &&
-                       c.run_id == g_io.run_id && (long)c.state_seq == best - 1) {
-                /* lockstep: the first command answering the state (a re-sent state's
-                 * answer repeats it) */
-                have_cmd = 1;
-                input_from_command(&c, &rt->in);
-            }
+    if (c->sc != NULL && (truth_last < 0 || best < truth_last || !c->lockstep ||
+                          best - truth_last > RESUME_ROLL_MAX)) {
+        best = truth_last; /* the last truth itself, as the roll-forward cannot be had */
+    }
+    /* the commands of the steps rolled over (sensors) or of step best-1 (the truth rebuild) */
+    const long lo = c->sc != NULL ? truth_last : best - 1;
+    rewind(fp);
+    for (long rec = 0; best > 0 && rec < 100000000L &&
+                       next_log_record(fp, chan, sizeof chan, data, sizeof data, &dlen);
+         ++rec) {
+        ctf_truth_t t;
+        ctf_state_t m;
+        ctf_command_t cm;
+        if (strcmp(chan, CTF_CHAN_TRUTH) == 0 &&
+            ctf_msg_check_truth(data, dlen, &t) == CTF_MSG_OK && t.run_id == g_io.run_id &&
+            (long)t.seq == best - 1) {
+            truth_prev = 1;
+        } else if (c->sc == NULL && !have_prev && strcmp(chan, CTF_CHAN_STATE) == 0 &&
+                   ctf_msg_check_state(data, dlen, &m) == CTF_MSG_OK && m.run_id == g_io.run_id &&
+                   (long)m.seq == best - 1) {
+            have_prev = 1;
+            memcpy(state_X, m.x, sizeof m.x);
+        } else if (strcmp(chan, c->command_chan) == 0 &&
+                   ctf_msg_check_command(data, dlen, &cm) == CTF_MSG_OK &&
+                   cm.run_id == g_io.run_id && (long)cm.state_seq >= lo &&
+                   (long)cm.state_seq < best && (long)cm.state_seq - lo < RESUME_ROLL_MAX &&
+                   !have_cmd[cm.state_seq - lo]) {
+            /* lockstep: the first command answering the state (a re-sent state's answer
+             * repeats it) */
+            have_cmd[cm.state_seq - lo] = 1;
+            input_from_command(&cm, &cmd[cm.state_seq - lo]);
         }
-        rt->can_rebuild = rt->truth_missing && have_state && have_cmd;
     }
     (void)fclose(fp);
-    if (sc != NULL && best >= 0) {
-        ctf_run_sensors_reset(rs);
-        for (int g = 0; g < CTF_SENSORS_NGROUPS; ++g) {
-            if (ep_k[g] < 0 || ep_k[g] >= best)
-                continue; /* the epoch at the resumed step itself is taken in the loop */
-            ctf_sensor_meas_t ms;
-            double tau = (double)ep_k[g] * period_s * p->omega; /* as fill_state's */
-            if (ctf_sensors_measure(sc, g, ep_k[g], tau, ep_X[g], &ms) == CTF_SIM_OK && ms.valid &&
-                ms.deliver_k >= best) {
-                rs->pending[g] = ms;
+    if (best < 0)
+        return -1;
+    if (c->sc != NULL) {
+        long k = truth_last;
+        while (k < best && have_cmd[k - lo])
+            ++k;
+        if (k < best) { /* a command is not in the log: resume at the last truth */
+            best = truth_last;
+            truth_prev = 1; /* truth best-1 was logged before truth best */
+        }
+        retake_in_flight(c, rs, ep_k, ep_X, truth_last);
+        memcpy(X, truth_X, sizeof truth_X);
+        for (k = truth_last; k < best; ++k) { /* as the killed plant's loop did */
+            ctf_run_meas_t unused;
+            double tau = (double)k * c->period_s * c->p->omega;
+            memcpy(state_X, X, sizeof state_X);
+            have_prev = 1;
+            if (ctf_run_sensors_step(c->sc, rs, k, tau, X, &unused) != CTF_SIM_OK ||
+                ctf_run_period(c->p, k, c->period_s, c->substeps, &cmd[k - lo], X) != CTF_SIM_OK) {
+                return -1; /* the killed plant made this step: the log is not its run's */
             }
         }
+        if (best == truth_last)
+            fprintf(stderr,
+                    "ctf-sim: warning: resuming at the last logged truth (step %ld): the flight "
+                    "software may meet a step it has passed\n",
+                    best);
+    }
+    if (best > 0 && !truth_prev) {
+        rt->truth_missing = 1;
+        rt->can_rebuild = have_prev && best - 1 >= lo && have_cmd[best - 1 - lo];
+        memcpy(rt->X, state_X, sizeof state_X);
+        if (rt->can_rebuild)
+            rt->in = cmd[best - 1 - lo];
     }
     return best;
 }
@@ -498,7 +557,9 @@ int ctf_sim_node_main(int argc, char **argv)
     resume_truth_t rt;
     memset(&rt, 0, sizeof rt);
     if (o.resume_log != NULL) {
-        k0 = resume_from_log(o.resume_log, o.command_chan, X, scp, &rs, &p, period_s, &rt);
+        const resume_ctx_t rc = { o.resume_log, o.command_chan, !g_io.paced, scp,
+                                  &p,           period_s,       substeps };
+        k0 = resume_from_log(&rc, X, &rs, &rt);
         if (k0 < 0) {
             fprintf(stderr, "ctf-sim: --resume-log %s: no state message to resume from\n",
                     o.resume_log);

@@ -320,6 +320,53 @@ def test_flight_node_allocates_nothing_after_startup(tmp_path, no_leftovers):
           f"thread over {steps} steps")
 
 
+NAV_SCENARIO = sil.REPO / "harness" / "scenarios" / "paper-tuned-nav.json"
+
+
+def _nav_by_state_seq(log) -> dict[int, bytes]:
+    """state_seq -> the nav_t message's deterministic content (its own seq, run_id, wall
+    clock and crc zeroed); asserts that repeated ones carry the same content."""
+    raw = logio.read_raw(log, ["CTF_NAV"]).get("CTF_NAV", ([], None))[0]
+    arr = logio._zeroed("nav_t", list(raw), logio.IGNORED_FIELDS + ("seq",))
+    out: dict[int, bytes] = {}
+    for row in arr:
+        k, b = int(row["state_seq"]), row.tobytes()
+        assert out.get(k, b) == b, f"two different nav_t messages for step {k}"
+        out[k] = b
+    return out
+
+
+def test_restart_of_the_plant_with_the_filter_loses_nothing(tmp_path, no_leftovers):
+    """The same restart with measured states and the onboard filter (paper-tuned-nav.json):
+    the state messages hold no state, so the plant resumes from the last logged truth,
+    rolled forward over the steps after it with the logged commands; the flight software's
+    filter therefore never meets a step twice, and the run equals an uninterrupted one: every
+    truth (the last one is the final state's step) and every nav_t identical."""
+    clean = sil.run(NAV_SCENARIO, tmp_path / "clean", steps=CLEAN_STEPS, timeout_s=300)
+    no_leftovers.append(clean)
+    assert clean.status == "ok", (clean.message, clean.sim_stderr_tail)
+    sil.require_complete_log(clean)
+    res = sil.run(NAV_SCENARIO, tmp_path / "restart", steps=CLEAN_STEPS, timeout_ms=200,
+                  retries=30, timeout_s=300, restart_sim_at_step=500)
+    no_leftovers.append(res)
+    assert res.status == "ok", (res.message, res.sim_stderr_tail, res.fsw_stderr_tail)
+    assert res.restarted == ["sim"] and "sim" in res.killed
+    sil.require_complete_log(res)
+    err = Path(res.out_dir, "sim.2.stderr").read_text()
+    m = re.search(r"resuming at step (\d+)", err)
+    assert m and "may meet a step it has passed" not in err, err
+    a, b = _truth_by_seq(res.log), _truth_by_seq(clean.log)
+    assert sorted(a) == list(range(CLEAN_STEPS))
+    diff = [i for i in range(CLEAN_STEPS) if a[i] != b[i]]
+    assert not diff, f"truth differs from the clean run from step {diff[0]} on ({len(diff)})"
+    na, nb = _nav_by_state_seq(res.log), _nav_by_state_seq(clean.log)
+    assert sorted(na) == sorted(nb) == list(range(CLEAN_STEPS))
+    diff = [i for i in range(CLEAN_STEPS) if na[i] != nb[i]]
+    assert not diff, f"nav_t differs from the clean run from step {diff[0]} on ({len(diff)})"
+    print(f"[ figure ] plant with sensors killed at progress 500, resumed at step "
+          f"{m.group(1)}: {CLEAN_STEPS} steps, truth and nav_t identical to the clean run")
+
+
 def _write_killed_plant_log(src: Path, dst: Path, k: int, truth_before: bool) -> None:
     """The run log as a plant killed right after sending state k would have left it: states
     up to k (first transmissions and re-sends), the commands answering states before k, truth

@@ -433,9 +433,9 @@ def test_sil_resume_takes_the_same_measurements(sil_measured, tmp_path: Path,
     """A plant killed and resumed from its log at a step where a measurement is in flight:
     every state message the run ends with (the resumed plant's from its first step on)
     carries exactly the measurements of the run's truth, the one in flight taken again from
-    the truth at its epoch before the kill. (The flight software lives on across the
-    restart, so with a filter its commands, and the truth after the resume, may differ
-    from an uninterrupted run's; the measurements of a given truth may not.)"""
+    the truth at its epoch before the kill. (That the resumed run with a filter also equals
+    the uninterrupted one is test_robust.py's test_restart_of_the_plant_with_the_filter_loses_
+    nothing; here the measurements of the run's own truth are checked, whatever it is.)"""
     scn, _res, _d = sil_measured
     # the flight software slowed to 3 ms a step so that the kill lands inside the run
     r2 = sil.run(scn, tmp_path / "resume", steps=SIL_STEPS, timeout_s=180,
