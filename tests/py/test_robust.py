@@ -336,16 +336,34 @@ def _nav_by_state_seq(log) -> dict[int, bytes]:
     return out
 
 
-def test_restart_of_the_plant_with_the_filter_loses_nothing(tmp_path, no_leftovers):
+@pytest.fixture(scope="module")
+def clean_nav(tmp_path_factory):
+    d = tmp_path_factory.mktemp("clean_nav")
+    res = sil.run(NAV_SCENARIO, d / "run", steps=CLEAN_STEPS, timeout_s=300)
+    assert res.status == "ok", (res.message, res.sim_stderr_tail)
+    sil.require_complete_log(res)
+    return NAV_SCENARIO, res, logio.load_npz(res.npz)
+
+
+def _state_content(log, k: int) -> bytes:
+    """The first transmission of state k, its deterministic content (flags and resend,
+    which say how it was sent, zeroed with the wall clock, run_id and crc)."""
+    raw = logio.read_raw(log, ["CTF_STATE"])["CTF_STATE"][0]
+    arr = logio._zeroed("state_t", list(raw), logio.IGNORED_FIELDS)
+    rows = arr[(arr["seq"] == k) & (arr["resend"] == 0)]
+    assert rows.size == 1, f"{rows.size} first transmissions of state {k}"
+    row = rows[0].copy()
+    row["flags"] = 0
+    return row.tobytes()
+
+
+def test_restart_of_the_plant_with_the_filter_loses_nothing(clean_nav, tmp_path, no_leftovers):
     """The same restart with measured states and the onboard filter (paper-tuned-nav.json):
     the state messages hold no state, so the plant resumes from the last logged truth,
     rolled forward over the steps after it with the logged commands; the flight software's
     filter therefore never meets a step twice, and the run equals an uninterrupted one: every
     truth (the last one is the final state's step) and every nav_t identical."""
-    clean = sil.run(NAV_SCENARIO, tmp_path / "clean", steps=CLEAN_STEPS, timeout_s=300)
-    no_leftovers.append(clean)
-    assert clean.status == "ok", (clean.message, clean.sim_stderr_tail)
-    sil.require_complete_log(clean)
+    _scn, clean, _clog = clean_nav
     res = sil.run(NAV_SCENARIO, tmp_path / "restart", steps=CLEAN_STEPS, timeout_ms=200,
                   retries=30, timeout_s=300, restart_sim_at_step=500)
     no_leftovers.append(res)
@@ -392,15 +410,18 @@ def _write_killed_plant_log(src: Path, dst: Path, k: int, truth_before: bool) ->
 
 
 @pytest.mark.parametrize("truth_before", [False, True])
-def test_resume_sends_the_truth_a_killed_plant_did_not(clean, tmp_path, no_leftovers,
-                                                       truth_before):
+@pytest.mark.parametrize("run", ["clean", "clean_nav"])
+def test_resume_sends_the_truth_a_killed_plant_did_not(request, tmp_path, no_leftovers,
+                                                       run, truth_before):
     """A plant killed between state k and truth k-1 (the order it sends them in) leaves the
-    log without truth k-1; the resumed plant rebuilds it from the logged state k-1 and the
-    command that answered it, and sends it after state k, as the killed plant would have.
-    The reference is the clean run's own truth k-1. With truth k-1 in the log nothing is
-    re-sent. The plant runs alone (steps = k+1, no flight software): it re-sends state k,
-    gets no command and stops with EXIT_LOST, which is all this needs."""
-    scn, cres, clog = clean
+    log without truth k-1; the resumed plant rebuilds it from state k-1 and the command that
+    answered it, and sends it after state k, as the killed plant would have. On the perfect
+    state (`clean`) state k-1 is logged; with sensors (`clean_nav`) it is rolled forward two
+    steps from truth k-2 with the logged commands. The references are the clean run's own
+    truth k-1 and state k (with sensors: its measurements). With truth k-1 in the log
+    nothing is re-sent. The plant runs alone (steps = k+1, no flight software): it re-sends
+    state k, gets no command and stops with EXIT_LOST, which is all this needs."""
+    scn, cres, clog = request.getfixturevalue(run)
     k = 500
     killed = tmp_path / "killed.lcmlog"
     _write_killed_plant_log(Path(cres.out_dir) / "run.lcmlog", killed, k, truth_before)
@@ -414,8 +435,9 @@ def test_resume_sends_the_truth_a_killed_plant_did_not(clean, tmp_path, no_lefto
     err = Path(o.procs["sim"].stderr_path).read_text()
     assert f"resuming at step {k} from" in err, err
     out = logio.read_log(tmp_path / "resumed.lcmlog", run_id=cres.run_id)
-    assert out.state["seq"].tolist() == [k] and np.array_equal(out.state["x"][0],
-                                                                _clean_state_at(clog, k))
+    assert out.state["seq"].tolist() == [k] and out.state["flags"][0] & 2  # RESYNC
+    assert _state_content(tmp_path / "resumed.lcmlog", k) == \
+        _state_content(Path(cres.out_dir) / "run.lcmlog", k)
     resent = _truth_by_seq(tmp_path / "resumed.lcmlog")
     if truth_before:
         assert resent == {} and "rebuilt" not in err, err
