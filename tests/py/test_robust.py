@@ -60,19 +60,26 @@ def clean(tmp_path_factory):
     return scn, res, logio.load_npz(res.npz)
 
 
-def _truth_by_seq(log) -> dict[int, bytes]:
-    """seq -> the truth message's deterministic content (wall_ns, crc zeroed); asserts that
-    repeated seqs (a restarted plant re-publishing one step) carry the same content."""
-    raw = logio.read_raw(log, ["CTF_TRUTH"]).get("CTF_TRUTH", ([], None))[0]
+def _content_by(log, channel: str, type_name: str, key: str,
+                ignore: tuple[str, ...] = ()) -> dict[int, bytes]:
+    """key -> the deterministic content of the channel's messages (logio.IGNORED_FIELDS and
+    `ignore` zeroed); asserts that repeated keys (a restarted node re-publishing one step)
+    carry the same content."""
+    raw = logio.read_raw(log, [channel]).get(channel, ([], None))[0]
     if not raw:
         return {}
-    arr = logio._zeroed("truth_t", list(raw), logio.IGNORED_FIELDS)
+    arr = logio._zeroed(type_name, list(raw), logio.IGNORED_FIELDS + ignore)
     out: dict[int, bytes] = {}
     for row in arr:
-        k, b = int(row["seq"]), row.tobytes()
-        assert out.get(k, b) == b, f"two different truth messages for step {k}"
+        k, b = int(row[key]), row.tobytes()
+        assert out.get(k, b) == b, f"two different {type_name} messages for step {k}"
         out[k] = b
     return out
+
+
+def _truth_by_seq(log) -> dict[int, bytes]:
+    """seq -> the truth message's deterministic content (wall_ns, crc zeroed)."""
+    return _content_by(log, "CTF_TRUTH", "truth_t", "seq")
 
 
 def _final_state(log) -> tuple[int, np.ndarray]:
@@ -324,16 +331,8 @@ NAV_SCENARIO = sil.REPO / "harness" / "scenarios" / "paper-tuned-nav.json"
 
 
 def _nav_by_state_seq(log) -> dict[int, bytes]:
-    """state_seq -> the nav_t message's deterministic content (its own seq, run_id, wall
-    clock and crc zeroed); asserts that repeated ones carry the same content."""
-    raw = logio.read_raw(log, ["CTF_NAV"]).get("CTF_NAV", ([], None))[0]
-    arr = logio._zeroed("nav_t", list(raw), logio.IGNORED_FIELDS + ("seq",))
-    out: dict[int, bytes] = {}
-    for row in arr:
-        k, b = int(row["state_seq"]), row.tobytes()
-        assert out.get(k, b) == b, f"two different nav_t messages for step {k}"
-        out[k] = b
-    return out
+    """state_seq -> the nav_t message's deterministic content (its own seq zeroed too)."""
+    return _content_by(log, "CTF_NAV", "nav_t", "state_seq", ("seq",))
 
 
 @pytest.fixture(scope="module")
