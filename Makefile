@@ -260,7 +260,7 @@ run: deps all
 LINT_SRC := $(SIM_SRC) $(RUN_SRC) $(CONFIG_SRC) $(FSW_SRC) $(GROUND_SRC) \
             $(wildcard sim/app/*.c fsw/app/*.c fsw/ground/*_main.c lcm_types/*.c)
 lint: $(BUILD)/.stamp-apt $(BUILD)/gen/.stamp $(VENV)/.stamp
-	$(PY) -m ruff check harness tests/py bench tests/mutate
+	$(PY) -m ruff check harness tests/py tests/fuzz bench tests/mutate
 	cppcheck --quiet --error-exitcode=1 --enable=warning,performance,portability \
 	  --std=c99 --inline-suppr $(INC_ALL) $(LINT_SRC)
 	clang-tidy --quiet $(LINT_SRC) -- $(CPPFLAGS) -std=c99

@@ -11,7 +11,8 @@
 #
 # Targets: state, command, truth, health (lcm_types/ctf_msgcheck.c, the state also through
 # fsw/core/ctf_mode.c with the paper table), scenario (config/ctf_scenario.c), table
-# (fsw/core/ctf_table.c through ctf_fsw_init).
+# (fsw/core/ctf_table.c through ctf_fsw_init), link (fsw/link/ctf_link.c: the PIL link's
+# receiver and codecs, with the target's dispatch into ctf_app_update).
 
 FUZZ_CC ?= clang-14
 FUZZ_RUNS ?= 1000000
@@ -19,15 +20,17 @@ FUZZ_DIR := $(BUILD)/fuzz
 # the seed folders of make fuzz-regress (another folder: to see the checks below fail)
 FUZZ_SEEDS ?= tests/fuzz/seeds
 FUZZ_MSG_TARGETS := state command truth health
-FUZZ_TARGETS := $(FUZZ_MSG_TARGETS) scenario table
+FUZZ_TARGETS := $(FUZZ_MSG_TARGETS) scenario table link
 FUZZ_FLAGS := -std=c99 -g -O1 -w -D_DEFAULT_SOURCE -fsanitize=fuzzer,address,undefined \
               -fno-sanitize-recover=all -Itests/fuzz
-FUZZ_MSG_SRC := tests/fuzz/fuzz_msg.c lcm_types/ctf_msgcheck.c $(FSW_SRC)
+FUZZ_MSG_SRC := tests/fuzz/fuzz_msg.c tests/fuzz/fuzz_app.c lcm_types/ctf_msgcheck.c $(FSW_SRC)
+FUZZ_LINK_SRC := tests/fuzz/fuzz_link.c tests/fuzz/fuzz_app.c fsw/link/ctf_link.c
 # libFuzzer's largest input per target: a message (the flag byte and one encoded message),
 # a scenario file; the table's is its seed's size (the flag byte and one table of the
 # current format), taken from the file so that a longer format is never cut short
 FUZZ_MAXLEN_msg := 512
 FUZZ_MAXLEN_scenario := 8192
+FUZZ_MAXLEN_link := 4096
 fuzz_is_state = $(if $(filter state,$(1)),1,0)
 
 # libFuzzer's runtime comes with clang (Debian: libclang-rt-14-dev)
@@ -47,6 +50,9 @@ $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_MSG_TARGETS)): $(FUZZ_DIR)/fuzz_%: $(FUZZ_M
 $(FUZZ_DIR)/fuzz_scenario: tests/fuzz/fuzz_scenario.c config/ctf_scenario.c $(HDRS) $(FUZZ_DIR)/.stamp-deps
 	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -o $@ tests/fuzz/fuzz_scenario.c config/ctf_scenario.c \
 	  $(LDLIBS_HOST)
+$(FUZZ_DIR)/fuzz_link: $(FUZZ_LINK_SRC) $(FSW_SRC) $(HDRS) tests/fuzz/fuzz_common.h \
+    tests/fuzz/fuzz_app.h $(FUZZ_DIR)/.stamp-deps
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -o $@ $(FUZZ_LINK_SRC) $(FSW_SRC) -lm
 $(FUZZ_DIR)/fuzz_table: tests/fuzz/fuzz_table.c $(FSW_SRC) $(HDRS) $(FUZZ_DIR)/.stamp-deps
 	$(FUZZ_CC) $(FUZZ_FLAGS) $(CPPFLAGS) -o $@ tests/fuzz/fuzz_table.c $(FSW_SRC) -lm
 
@@ -70,7 +76,8 @@ fuzz_seed_dir = $(if $(filter table,$(1)),$(FUZZ_DIR)/seeds/table,tests/fuzz/see
 fuzz: $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/seeds/table/.stamp $(FUZZ_DIR)/table-nav.bin
 	@set -e; for t in $(FUZZ_TARGETS); do \
 	  case $$t in table) ml=$$(stat -c %s $(FUZZ_DIR)/seeds/table/paper-asis);; \
-	    scenario) ml=$(FUZZ_MAXLEN_scenario);; *) ml=$(FUZZ_MAXLEN_msg);; esac; \
+	    scenario) ml=$(FUZZ_MAXLEN_scenario);; link) ml=$(FUZZ_MAXLEN_link);; \
+	    *) ml=$(FUZZ_MAXLEN_msg);; esac; \
 	  seeds=tests/fuzz/seeds/$$t; [ $$t = table ] && seeds=$(FUZZ_DIR)/seeds/table; \
 	  rm -rf $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/artifacts/$$t; \
 	  mkdir -p $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/artifacts/$$t; \
@@ -92,11 +99,17 @@ fuzz: $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/seeds/table/.st
 # --- replay (make test) ---------------------------------------------------------------------
 FUZZ_REPLAY_CFLAGS := $(CFLAGS) -O1 $(SANFLAGS) -Itests/fuzz
 $(addprefix $(FUZZ_DIR)/replay_,$(FUZZ_MSG_TARGETS)): $(FUZZ_DIR)/replay_%: tests/fuzz/fuzz_msg.c \
-    tests/fuzz/fuzz_replay_main.c tests/fuzz/fuzz_common.h $(BUILD)/san/lib/libctffsw.a $(BUILD)/lib/libctflcm.a
+    tests/fuzz/fuzz_app.c tests/fuzz/fuzz_app.h tests/fuzz/fuzz_replay_main.c \
+    tests/fuzz/fuzz_common.h $(BUILD)/san/lib/libctffsw.a $(BUILD)/lib/libctflcm.a
 	@mkdir -p $(@D)
 	$(CC) $(CPPFLAGS) $(FUZZ_REPLAY_CFLAGS) -DFUZZ_TYPE=$* -DFUZZ_IS_STATE=$(call fuzz_is_state,$*) -o $@ \
-	  tests/fuzz/fuzz_replay_main.c tests/fuzz/fuzz_msg.c $(BUILD)/san/lib/libctffsw.a \
-	  $(BUILD)/lib/libctflcm.a $(LDLIBS_LCM) -lm
+	  tests/fuzz/fuzz_replay_main.c tests/fuzz/fuzz_msg.c tests/fuzz/fuzz_app.c \
+	  $(BUILD)/san/lib/libctffsw.a $(BUILD)/lib/libctflcm.a $(LDLIBS_LCM) -lm
+$(FUZZ_DIR)/replay_link: $(FUZZ_LINK_SRC) tests/fuzz/fuzz_app.h tests/fuzz/fuzz_replay_main.c \
+    tests/fuzz/fuzz_common.h $(BUILD)/san/lib/libctffsw.a
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(FUZZ_REPLAY_CFLAGS) -o $@ tests/fuzz/fuzz_replay_main.c $(FUZZ_LINK_SRC) \
+	  $(BUILD)/san/lib/libctffsw.a -lm
 $(FUZZ_DIR)/replay_scenario: tests/fuzz/fuzz_scenario.c tests/fuzz/fuzz_replay_main.c \
     $(BUILD)/san/lib/libctfconfig.a
 	@mkdir -p $(@D)
@@ -123,7 +136,8 @@ fuzz-regress: $(addprefix $(FUZZ_DIR)/replay_,$(FUZZ_TARGETS)) $(FUZZ_DIR)/table
 	  printf 'fuzz-regress %s: ' $$t; \
 	  CTF_FUZZ_TABLE=$(FUZZ_DIR)/table.bin CTF_FUZZ_NAV_TABLE=$(FUZZ_DIR)/table-nav.bin \
 	    ASAN_OPTIONS=detect_leaks=1 $(FUZZ_DIR)/replay_$$t \
-	    --min-accepted 1 --min-nominal 1 $$([ $$t = state ] && echo --min-measured 1) $$files; \
+	    --min-accepted 1 --min-nominal 1 \
+	    $$(case $$t in state|link) echo --min-measured 1;; esac) $$files; \
 	done
 
 test: fuzz-regress

@@ -18,6 +18,7 @@
 
 #include "ctf_app.h"
 #include "ctf_msgcheck.h"
+#include "fuzz_app.h"
 #include "fuzz_common.h"
 
 #define CAT2(a, b) a##b
@@ -36,26 +37,9 @@ static uint8_t g_table[CTF_TABLE_BYTES + 1];
 static void app_from_env(ctf_app_t *app, const char *var, int want_nav)
 {
     ctf_app_config_t cfg;
-    const char *path = getenv(var);
-    FILE *fp = path != NULL ? fopen(path, "rb") : NULL;
-    if (fp == NULL) {
-        fprintf(stderr, "fuzz: %s=%s: cannot open (a valid table is required)\n", var,
-                path != NULL ? path : "(unset)");
-        abort();
-    }
-    size_t n = fread(g_table, 1, sizeof g_table, fp);
-    (void)fclose(fp);
+    size_t n = 0;
     (void)ctf_app_config_default(&cfg);
-    ctf_status_t st = ctf_app_init(app, &cfg, g_table, n);
-    if (st != CTF_OK) {
-        fprintf(stderr, "fuzz: %s=%s: %s\n", var, path, ctf_status_str(st));
-        abort();
-    }
-    if ((app->fsw.table.nav.enabled > 0.5) != want_nav) {
-        fprintf(stderr, "fuzz: %s=%s: expected a table %s the navigation filter\n", var, path,
-                want_nav ? "with" : "without");
-        abort();
-    }
+    fuzz_app_from_env(app, &cfg, var, want_nav, g_table, sizeof g_table, &n);
 }
 #endif
 
@@ -96,17 +80,7 @@ static void state_through_modes(const ctf_state_t *m)
     }
     ctf_app_t *app = in.measured ? &g_nav_app : &g_app;
     (void)ctf_app_update(app, &in, &res);
-    for (int i = 0; i < CTF_NU; ++i)
-        FUZZ_REQUIRE(isfinite(res.cmd.u[i]));
-    for (int i = 0; i < 3; ++i)
-        FUZZ_REQUIRE(isfinite(res.cmd.thrust_N[i]));
-    for (int i = 0; i < 2; ++i)
-        FUZZ_REQUIRE(isfinite(res.cmd.torque_Nm[i]) && isfinite(res.cmd.q_C[i]));
-    FUZZ_REQUIRE(isfinite(res.cmd.coulomb_N));
-    FUZZ_REQUIRE(res.mode >= CTF_MODE_NOMINAL && res.mode <= CTF_MODE_SAFE);
-    FUZZ_REQUIRE(res.mode == app->mode && res.reason == app->reason);
-    if (res.mode == CTF_MODE_SAFE)
-        FUZZ_REQUIRE((res.cmd.flags & CTF_FLAG_SAFE) != 0);
+    fuzz_require_output(app, &res);
     if (res.mode == CTF_MODE_NOMINAL)
         fuzz_counts.nominal++;
     if (in.measured && res.mode == CTF_MODE_NOMINAL && res.has_nav)

@@ -1,6 +1,6 @@
 """Writes the message seeds of the fuzz targets (tests/fuzz/seeds/{state,command,truth,health};
-the state seeds by make_state_seeds.py) from the generated LCM types, so a change of a message
-layout re-makes them with one command:
+the state seeds by make_state_seeds.py, the link target's by make_link_seeds.py) from the
+generated LCM types, so a change of a message layout re-makes them with one command:
 
     PYTHONPATH=harness:build/gen/py python tests/fuzz/make_seeds.py
 
@@ -19,6 +19,7 @@ from ctfsil import lcmtypes
 from ctfsil.logio import seal
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import make_link_seeds  # noqa: E402 - the link target's seeds, from this folder
 import make_state_seeds  # noqa: E402 - the state target's seeds, from this folder
 
 ctf = lcmtypes.load()
@@ -61,6 +62,7 @@ def main() -> int:
             (d / f"{name}-sealed").write_bytes(b"\x00" + msg)
             (d / f"{name}-reseal").write_bytes(b"\x01" + msg)
     make_state_seeds.main()
+    make_link_seeds.main()  # from the state seeds just written
     print(f"seeds written under {SEEDS}")
     return 0
 

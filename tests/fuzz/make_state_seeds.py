@@ -3,8 +3,8 @@
 Each seed is a flag byte (0: the message as is, 1: the target recomputes the CRC) and one
 encoded, sealed state_t. The perfect-state seeds hold one state X_SEED that the paper
 table flies NOMINAL (a small offset, the paper's angles and a separation of 35 m), as a plain
-state, a RESYNC, a START and the END_OF_RUN message; the measured seeds (docs/navigation.md §2) carry
-FLAG_MEASURED, x[] zero and the measurements of X_SEED by the default sensors of
+state, a RESYNC, a START and the END_OF_RUN message; the measured seeds (docs/navigation.md
+§2) carry FLAG_MEASURED, x[] zero and the measurements of X_SEED by the default sensors of
 ctfsil.sensors (each group alone, all together, none). Run from the repository root:
 
     PYTHONPATH=harness:build/gen/py .venv/bin/python tests/fuzz/make_state_seeds.py
