@@ -9,8 +9,8 @@
 
 #include "fuzz_common.h"
 
-void fuzz_app_from_env(ctf_app_t *app, const ctf_app_config_t *cfg, const char *var,
-                       int want_nav, uint8_t *table, size_t cap, size_t *len)
+void fuzz_app_from_env(ctf_app_t *app, const ctf_app_config_t *cfg, const char *var, int want_nav,
+                       uint8_t *table, size_t cap, size_t *len)
 {
     const char *path = getenv(var);
     FILE *fp = path != NULL ? fopen(path, "rb") : NULL;

@@ -15,8 +15,8 @@
  * initialises app with cfg on it; aborts if the file is missing, the table is refused or
  * its navigation filter is not as want_nav says (a target that only ever reached SAFE
  * would test nothing of the controller). */
-void fuzz_app_from_env(ctf_app_t *app, const ctf_app_config_t *cfg, const char *var,
-                       int want_nav, uint8_t *table, size_t cap, size_t *len);
+void fuzz_app_from_env(ctf_app_t *app, const ctf_app_config_t *cfg, const char *var, int want_nav,
+                       uint8_t *table, size_t cap, size_t *len);
 
 /* The properties of one update's output (aborts on a violation): a finite command, a mode
  * of the three with the application's own mode and reason, the SAFE flag in SAFE. */

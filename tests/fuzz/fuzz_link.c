@@ -116,8 +116,8 @@ static void on_state(const ctf_link_frame_t *f, input_counts_t *c)
      * the rest must come back bit for bit */
     const size_t at_measured = 2u + 8u * (2u + CTF_NX);
     FUZZ_REQUIRE(n == f->len && memcmp(buf + 2, f->payload + 2, at_measured - 2u) == 0);
-    FUZZ_REQUIRE(memcmp(buf + at_measured + 1u, f->payload + at_measured + 1u,
-                        n - at_measured - 1u) == 0);
+    FUZZ_REQUIRE(
+        memcmp(buf + at_measured + 1u, f->payload + at_measured + 1u, n - at_measured - 1u) == 0);
     ctf_app_t *app = in.measured ? &g_nav_app : &g_app;
     if (!(in.measured ? g_nav_ready : g_ready))
         return; /* the target answers no state before a successful INIT */
