@@ -268,8 +268,9 @@ lint: $(BUILD)/.stamp-apt $(BUILD)/gen/.stamp $(VENV)/.stamp
 	@$(PY) tests/mutate/run.py --check # every mutant still applies to the code it mutates
 .PHONY: lint
 
-# One C style (.clang-format) for every C file of the repository.
-FORMAT_SRC = $(shell git ls-files '*.c' '*.h' 2>/dev/null || find . -name '*.[ch]' -not -path './build*' -not -path './.venv/*')
+# One C style (.clang-format) for every C file of the repository, committed or new (not
+# ignored), so that a file is checked before it is first committed.
+FORMAT_SRC = $(shell git ls-files --cached --others --exclude-standard '*.c' '*.h' 2>/dev/null || find . -name '*.[ch]' -not -path './build*' -not -path './.venv/*')
 format: $(BUILD)/.stamp-apt
 	clang-format -i $(FORMAT_SRC)
 format-check: $(BUILD)/.stamp-apt
