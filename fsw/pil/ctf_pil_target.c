@@ -259,8 +259,10 @@ int ctf_pil_step(void *ctx, const ctf_app_input_t *in, ctf_fsw_step_result_t *r)
             return -1;
         }
     }
-    if (c.out.has_nav && ctf_link_decode_nav(t->nav_block, &t->nav, &t->nav_health) != CTF_OK)
+    if (c.out.has_nav && ctf_link_decode_nav(t->nav_block, &t->nav, &t->nav_health) != CTF_OK) {
+        fprintf(stderr, "ctf-pil: the NAV block of frame %u does not decode\n", (unsigned)t->seq);
         return -1;
+    }
     t->seq++;
     r->out = c.out;
     r->out.nav = c.out.has_nav ? &t->nav : NULL;

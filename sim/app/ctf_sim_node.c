@@ -410,6 +410,7 @@ static long resume_from_log(const resume_ctx_t *c, double X[CTF_SIM_NX], ctf_run
             memcpy(X, m.x, sizeof m.x);
         }
     }
+    const long state_last = best;
     if (c->sc != NULL && (truth_last < 0 || best < truth_last || !c->lockstep ||
                           best - truth_last > RESUME_ROLL_MAX)) {
         best = truth_last; /* the last truth itself, as the roll-forward cannot be had */
@@ -466,7 +467,7 @@ static long resume_from_log(const resume_ctx_t *c, double X[CTF_SIM_NX], ctf_run
                 return -1; /* the killed plant made this step: the log is not its run's */
             }
         }
-        if (best == truth_last)
+        if (best < state_last)
             fprintf(stderr,
                     "ctf-sim: warning: resuming at the last logged truth (step %ld): the flight "
                     "software may meet a step it has passed\n",
@@ -475,11 +476,36 @@ static long resume_from_log(const resume_ctx_t *c, double X[CTF_SIM_NX], ctf_run
     if (best > 0 && !truth_prev) {
         rt->truth_missing = 1;
         rt->can_rebuild = have_prev && best - 1 >= lo && have_cmd[best - 1 - lo];
-        memcpy(rt->X, state_X, sizeof state_X);
-        if (rt->can_rebuild)
+        if (rt->can_rebuild) {
+            memcpy(rt->X, state_X, sizeof state_X);
             rt->in = cmd[best - 1 - lo];
+        }
     }
     return best;
+}
+
+/* The run of the last state message (not END_OF_RUN) in an LCM event log, or 0: a restart
+ * without --run-id continues that run. */
+static int64_t last_run_in_log(const char *path)
+{
+    static uint8_t data[4096];
+    char chan[256];
+    uint32_t dlen = 0;
+    int64_t id = 0;
+    FILE *fp = fopen(path, "rb");
+    if (fp == NULL)
+        return 0;
+    for (long rec = 0;
+         rec < 100000000L && next_log_record(fp, chan, sizeof chan, data, sizeof data, &dlen);
+         ++rec) {
+        ctf_state_t m;
+        if (strcmp(chan, CTF_CHAN_STATE) == 0 &&
+            ctf_msg_check_state(data, dlen, &m) == CTF_MSG_OK &&
+            !(m.flags & CTF_STATE_T_FLAG_END_OF_RUN))
+            id = m.run_id;
+    }
+    (void)fclose(fp);
+    return id;
 }
 
 static void progress(const node_opts_t *o, long k, long n)
@@ -539,6 +565,13 @@ int ctf_sim_node_main(int argc, char **argv)
     memset(&g_io, 0, sizeof g_io);
     g_io.paced = o.speed > 0.0;
     g_io.run_id = o.run_id;
+    if (g_io.run_id == 0 && o.resume_log != NULL &&
+        (g_io.run_id = last_run_in_log(o.resume_log)) != 0) {
+        fprintf(stderr,
+                "ctf-sim: --resume-log without --run-id: continuing run %lld, the log's "
+                "last\n",
+                (long long)g_io.run_id);
+    }
     if (g_io.run_id == 0 && ctf_lcmio_new_run_id(&g_io.run_id) != 0) {
         fprintf(stderr, "ctf-sim: cannot read /dev/urandom for a run id (give --run-id)\n");
         lcm_destroy(lc);
@@ -561,8 +594,11 @@ int ctf_sim_node_main(int argc, char **argv)
                                   &p,           period_s,       substeps };
         k0 = resume_from_log(&rc, X, &rs, &rt);
         if (k0 < 0) {
-            fprintf(stderr, "ctf-sim: --resume-log %s: no state message to resume from\n",
-                    o.resume_log);
+            fprintf(stderr,
+                    "ctf-sim: --resume-log %s: nothing to resume from: no state message of run "
+                    "%lld (with sensors: no truth), or a logged step this plant cannot repeat "
+                    "(another scenario's log?)\n",
+                    o.resume_log, (long long)g_io.run_id);
             lcm_destroy(lc);
             return CTF_SIM_EXIT_USAGE;
         }

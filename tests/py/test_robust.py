@@ -418,14 +418,17 @@ def test_resume_sends_the_truth_a_killed_plant_did_not(request, tmp_path, no_lef
     state (`clean`) state k-1 is logged; with sensors (`clean_nav`) it is rolled forward two
     steps from truth k-2 with the logged commands. The references are the clean run's own
     truth k-1 and state k (with sensors: its measurements). With truth k-1 in the log
-    nothing is re-sent. The plant runs alone (steps = k+1, no flight software): it re-sends
-    state k, gets no command and stops with EXIT_LOST, which is all this needs."""
+    nothing is re-sent; that plant is started without --run-id and continues the log's run.
+    The plant runs alone (steps = k+1, no flight software): it re-sends state k, gets no
+    command and stops with EXIT_LOST, which is all this needs."""
     scn, cres, clog = request.getfixturevalue(run)
     k = 500
     killed = tmp_path / "killed.lcmlog"
     _write_killed_plant_log(Path(cres.out_dir) / "run.lcmlog", killed, k, truth_before)
+    # with truth k-1 logged the plant is started without --run-id: it continues the log's run
+    run_id = [] if truth_before else ["--run-id", str(cres.run_id)]
     sim = Proc("sim", [str(sil.binary("ctf-sim")), "run", "--scenario", str(scn), "--lcm-url",
-                       "{LCM_URL}", "--truth-url", "{TRUTH_URL}", "--run-id", str(cres.run_id),
+                       "{LCM_URL}", "--truth-url", "{TRUTH_URL}", *run_id,
                        "--resume-log", str(killed), "--steps", str(k + 1), "--retries", "0",
                        "--timeout-ms", "20"], main=True)
     o = run_processes([sim], tmp_path, log_path=tmp_path / "resumed.lcmlog", timeout_s=60)
@@ -433,6 +436,7 @@ def test_resume_sends_the_truth_a_killed_plant_did_not(request, tmp_path, no_lef
     assert o.ok and o.rc("sim") == 3, o.procs["sim"].stderr_tail  # CTF_SIM_EXIT_LOST
     err = Path(o.procs["sim"].stderr_path).read_text()
     assert f"resuming at step {k} from" in err, err
+    assert truth_before == (f"continuing run {cres.run_id}" in err), err
     out = logio.read_log(tmp_path / "resumed.lcmlog", run_id=cres.run_id)
     assert out.state["seq"].tolist() == [k] and out.state["flags"][0] & 2  # RESYNC
     assert _state_content(tmp_path / "resumed.lcmlog", k) == \
