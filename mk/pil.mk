@@ -21,12 +21,14 @@ $(ARM_DIR)/.stamp-apt:
 	@touch $@
 
 ARM_HDRS := $(wildcard fsw/core/*.h fsw/link/*.h fsw/target/*.h)
+# the object's own optimisation level (the Makefile's FSW_ARM_O3_SRC, FSW_ARM_OS_SRC), after -O2
+arm_opt = $(if $(filter $<,$(FSW_ARM_O3_SRC)),-O3)$(if $(filter $<,$(FSW_ARM_OS_SRC)),-Os)
 $(ARM_DIR)/%.o: fsw/core/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
-	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(if $(filter $<,$(FSW_ARM_O3_SRC)),-O3)$(if $(filter $<,$(FSW_ARM_OS_SRC)),-Os) $(INC_fsw/core) -c $< -o $@
+	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(arm_opt) $(INC_fsw/core) -c $< -o $@
 $(ARM_DIR)/%.o: fsw/link/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
-	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(if $(filter $<,$(FSW_ARM_OS_SRC)),-Os) $(INC_fsw/link) -c $< -o $@
+	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(arm_opt) $(INC_fsw/link) -c $< -o $@
 $(ARM_DIR)/%.o: fsw/target/%.c $(ARM_HDRS) | $(ARM_DIR)/.stamp-apt
-	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(INC_fsw/target) -c $< -o $@
+	$(ARM_PREFIX)gcc $(ARM_CFLAGS) $(arm_opt) $(INC_fsw/target) -c $< -o $@
 
 $(ARM_ELF): $(ARM_OBJ) $(ARM_LD)
 	$(ARM_PREFIX)gcc $(ARM_FLAGS) -nostartfiles -T $(ARM_LD) -Wl,--gc-sections \
