@@ -218,6 +218,13 @@ static void input_from_command(const ctf_command_t *c, ctf_plant_input_t *in)
     memcpy(in->q_C, c->q_C, sizeof in->q_C);
 }
 
+/* tau_k = t_k omega (t_k = k period): the one expression of step k's time, so that the
+ * messages, the sensors and a resume's roll-forward see the same bits. */
+static double tau_of(const ctf_plant_params_t *p, double period_s, long k)
+{
+    return (double)k * period_s * p->omega;
+}
+
 /* The state message of step k: the perfect state X, or with sensors (meas != NULL,
  * docs/navigation.md §2) FLAG_MEASURED, x[] zero and the measurements delivered at k. */
 static void fill_state(ctf_state_t *m, long k, const ctf_plant_params_t *p, double period_s,
@@ -227,7 +234,7 @@ static void fill_state(ctf_state_t *m, long k, const ctf_plant_params_t *p, doub
     m->seq = k;
     m->run_id = g_io.run_id;
     m->t_s = (double)k * period_s;
-    m->tau = m->t_s * p->omega;
+    m->tau = tau_of(p, period_s, k);
     if (meas == NULL) {
         memcpy(m->x, X, sizeof m->x);
         return;
@@ -253,7 +260,7 @@ static int publish_truth(lcm_t *lc, long k, const ctf_plant_params_t *p, double 
     t.seq = k;
     t.run_id = g_io.run_id;
     t.t_s = (double)k * period_s;
-    t.tau = t.t_s * p->omega;
+    t.tau = tau_of(p, period_s, k);
     memcpy(t.x, X, sizeof t.x);
     if (ctf_plant_deriv(p, t.tau, X, in, dX, &aux) != CTF_SIM_OK)
         return -1;
@@ -321,7 +328,8 @@ static int next_log_record(FILE *fp, char *chan, size_t chan_size, uint8_t *data
  * would have sent. */
 typedef struct {
     int truth_missing;    /* truth k0-1 is not in the log */
-    int can_rebuild;      /* state k0-1 and its command are known: truth k0-1 can be rebuilt */
+    int can_rebuild;      /* lockstep, and state k0-1 and its command are known: truth k0-1
+                           * can be rebuilt */
     double X[CTF_SIM_NX]; /* state k0-1 */
     ctf_plant_input_t in; /* the command that answered state k0-1 */
 } resume_truth_t;
@@ -351,9 +359,9 @@ static void retake_in_flight(const resume_ctx_t *c, ctf_run_sensors_t *rs, const
         if (ep_k[g] < 0 || ep_k[g] >= at)
             continue; /* the epoch at the resumed step itself is taken in the loop */
         ctf_sensor_meas_t ms;
-        double tau = (double)ep_k[g] * c->period_s * c->p->omega; /* as fill_state's */
-        if (ctf_sensors_measure(c->sc, g, ep_k[g], tau, ep_X[g], &ms) == CTF_SIM_OK && ms.valid &&
-            ms.deliver_k >= at) {
+        if (ctf_sensors_measure(c->sc, g, ep_k[g], tau_of(c->p, c->period_s, ep_k[g]), ep_X[g],
+                                &ms) == CTF_SIM_OK &&
+            ms.valid && ms.deliver_k >= at) {
             rs->pending[g] = ms;
         }
     }
@@ -459,10 +467,10 @@ static long resume_from_log(const resume_ctx_t *c, double X[CTF_SIM_NX], ctf_run
         memcpy(X, truth_X, sizeof truth_X);
         for (k = truth_last; k < best; ++k) { /* as the killed plant's loop did */
             ctf_run_meas_t unused;
-            double tau = (double)k * c->period_s * c->p->omega;
             memcpy(state_X, X, sizeof state_X);
             have_prev = 1;
-            if (ctf_run_sensors_step(c->sc, rs, k, tau, X, &unused) != CTF_SIM_OK ||
+            if (ctf_run_sensors_step(c->sc, rs, k, tau_of(c->p, c->period_s, k), X, &unused) !=
+                    CTF_SIM_OK ||
                 ctf_run_period(c->p, k, c->period_s, c->substeps, &cmd[k - lo], X) != CTF_SIM_OK) {
                 return -1; /* the killed plant made this step: the log is not its run's */
             }
@@ -475,7 +483,7 @@ static long resume_from_log(const resume_ctx_t *c, double X[CTF_SIM_NX], ctf_run
     }
     if (best > 0 && !truth_prev) {
         rt->truth_missing = 1;
-        rt->can_rebuild = have_prev && best - 1 >= lo && have_cmd[best - 1 - lo];
+        rt->can_rebuild = c->lockstep && have_prev && best - 1 >= lo && have_cmd[best - 1 - lo];
         if (rt->can_rebuild) {
             memcpy(rt->X, state_X, sizeof state_X);
             rt->in = cmd[best - 1 - lo];
@@ -619,7 +627,7 @@ int ctf_sim_node_main(int argc, char **argv)
         return CTF_SIM_EXIT_USAGE;
     }
     if (rt.truth_missing && !o.no_truth) {
-        if (rt.can_rebuild && !g_io.paced) {
+        if (rt.can_rebuild) {
             /* published after state k0, where the killed plant would have sent it */
             truth_pending = 1;
             truth_k = k0 - 1;
@@ -642,7 +650,7 @@ int ctf_sim_node_main(int argc, char **argv)
         ctf_run_meas_t meas;
         if (scp != NULL) {
             /* measured once per step: a re-sent message carries the same measurements */
-            if (ctf_run_sensors_step(scp, &rs, k, (double)k * period_s * p.omega, X, &meas) !=
+            if (ctf_run_sensors_step(scp, &rs, k, tau_of(&p, period_s, k), X, &meas) !=
                 CTF_SIM_OK) {
                 status = CTF_SIM_EXIT_INTERNAL;
                 why = "sensor model failed (non-finite measurement)";
