@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from . import sil
-from .logio import read_log
+from .logio import LogData, read_log
 from .pipeline import bar
 from .scenario import load_scenario
 
@@ -65,9 +65,27 @@ def _by_seq(cmd: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     return u, len(seq) - 1 - first_rev
 
 
-def compare_commands(pil_log: str | Path, host_log: str | Path) -> dict[str, Any]:
+Log = str | Path | LogData  # a run's log: its path, or the log already read
+
+
+def _read(log: Log) -> LogData:
+    return log if isinstance(log, LogData) else read_log(log)
+
+
+def _diffs(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """|x - y|, that relative to max(|x|, |y|) (0 where both are 0) and relative to the
+    largest |y| of each component over the rows (0 where it is 0); rows are steps."""
+    d = np.abs(x - y)
+    m = np.maximum(np.abs(x), np.abs(y))
+    rel = np.divide(d, m, out=np.zeros_like(d), where=m > 0)
+    scale = np.max(np.abs(y), axis=0)
+    scaled = np.divide(d, scale, out=np.zeros_like(d), where=scale > 0)
+    return d, rel, scaled
+
+
+def compare_commands(pil_log: Log, host_log: Log) -> dict[str, Any]:
     """Step-by-step comparison of the commands of two runs of one scenario (module doc)."""
-    a, b = read_log(pil_log).command, read_log(host_log).command
+    a, b = _read(pil_log).command, _read(host_log).command
     sa, ia = _by_seq(a)
     sb, ib = _by_seq(b)
     if len(sa) != len(sb) or not np.array_equal(sa, sb):
@@ -80,11 +98,7 @@ def compare_commands(pil_log: str | Path, host_log: str | Path) -> dict[str, Any
     for f in REAL_FIELDS:
         x = np.asarray(a[f], dtype=float)[ia].reshape(len(ia), -1)
         y = np.asarray(b[f], dtype=float)[ib].reshape(len(ib), -1)
-        d = np.abs(x - y)
-        m = np.maximum(np.abs(x), np.abs(y))
-        rel = np.divide(d, m, out=np.zeros_like(d), where=m > 0)
-        scale = np.max(np.abs(y), axis=0)
-        scaled = np.divide(d, scale, out=np.zeros_like(d), where=scale > 0)
+        d, rel, scaled = _diffs(x, y)
         k = np.unravel_index(int(np.argmax(rel)), rel.shape)
         out["max_rel_diff"][f] = float(rel.max())
         out["max_rel_diff_scaled"][f] = float(scaled.max())
@@ -99,13 +113,13 @@ def compare_commands(pil_log: str | Path, host_log: str | Path) -> dict[str, Any
     return out
 
 
-def compare_nav(pil_log: str | Path, host_log: str | Path) -> dict[str, Any] | None:
+def compare_nav(pil_log: Log, host_log: Log) -> dict[str, Any] | None:
     """Step-by-step comparison of the navigation filter's output (nav_t) of two runs, or None
     when neither run flew the filter: per real field the largest |pil - host| relative to
     that component's largest host magnitude over the run (`max_rel_diff_scaled`; components
     are of very different sizes, and a covariance entry can pass through zero), the discrete
     fields' mismatches, and the filter's final health counters of each run."""
-    la, lb = read_log(pil_log), read_log(host_log)
+    la, lb = _read(pil_log), _read(host_log)
     a, b = la.nav, lb.nav
     sa, sb = np.asarray(a.get("state_seq", [])), np.asarray(b.get("state_seq", []))
     if sa.size == 0 and sb.size == 0:
@@ -118,9 +132,7 @@ def compare_nav(pil_log: str | Path, host_log: str | Path) -> dict[str, Any] | N
     for f in NAV_REAL_FIELDS:
         x = np.asarray(a[f], dtype=float).reshape(sa.size, -1)
         y = np.asarray(b[f], dtype=float).reshape(sb.size, -1)
-        d = np.abs(x - y)
-        scale = np.max(np.abs(y), axis=0)
-        scaled = np.divide(d, scale, out=np.zeros_like(d), where=scale > 0)
+        d, _rel, scaled = _diffs(x, y)
         out["max_rel_diff_scaled"][f] = float(scaled.max())
         out["max_abs_diff"][f] = float(d.max())
     for f in NAV_DISCRETE_FIELDS:
@@ -133,11 +145,12 @@ def compare_nav(pil_log: str | Path, host_log: str | Path) -> dict[str, Any] | N
     return out
 
 
-def final_health(log: str | Path) -> dict[str, int]:
+def final_health(log: Log) -> dict[str, int]:
     """The last health message's fields (the FINAL one after END_OF_RUN) as ints."""
-    h = read_log(log).health
+    h = _read(log).health
     if len(h["seq"]) == 0:
-        raise RuntimeError(f"{log}: no health message")
+        where = "the log" if isinstance(log, LogData) else str(log)
+        raise RuntimeError(f"{where}: no health message")
     return {k: int(np.asarray(v)[-1]) for k, v in h.items() if np.asarray(v).ndim == 1
             and np.issubdtype(np.asarray(v).dtype, np.integer)}
 
@@ -204,9 +217,10 @@ def cmd_pil(a: argparse.Namespace) -> int:
     }
     ok = pil_res.status == "ok" and host_res.status == "ok"
     if ok:
-        cmp = compare_commands(pil_res.log, host_res.log)
+        pil_log, host_log = read_log(pil_res.log), read_log(host_res.log)  # each read once
+        cmp = compare_commands(pil_log, host_log)
         summary.update(cmp)
-        h = final_health(pil_res.log)
+        h = final_health(pil_log)
         summary["insn_per_step"] = insn_summary(h)
         period = _period_s(a.scenario)
         sim_s = a.steps * period
@@ -215,7 +229,7 @@ def cmd_pil(a: argparse.Namespace) -> int:
         summary["simulated_s"] = sim_s
         ok = all(v == 0 for v in cmp["discrete_mismatches"].values()) and \
             cmp["steps_compared"] == a.steps
-        nav = compare_nav(pil_res.log, host_res.log)
+        nav = compare_nav(pil_log, host_log)
         summary["nav"] = nav
         if nav is not None:
             ok = ok and all(v == 0 for v in nav["discrete_mismatches"].values()) and \
